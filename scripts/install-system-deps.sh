@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Debian packages the test suite needs: Chromium (studio end-to-end test) and a threaded OpenBLAS.
+# Installs only what is missing; does nothing (with a note) where apt-get or root is not available.
+set -u
+need=()
+[ -x /usr/bin/chromium ] || need+=(chromium)
+dpkg -s libopenblas0-pthread >/dev/null 2>&1 || need+=(libopenblas0-pthread)
+[ ${#need[@]} -eq 0 ] && exit 0
+if [ "$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then
+  echo "note: cannot install ${need[*]} (needs root and apt-get); the tests that need them will skip" >&2
+  exit 0
+fi
+echo "installing Debian packages: ${need[*]}" >&2
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq >/dev/null 2>&1 || true
+apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null 2>&1 \
+  || echo "note: apt-get install ${need[*]} failed; the tests that need them will skip" >&2
+exit 0

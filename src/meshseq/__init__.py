@@ -1,0 +1,48 @@
+"""meshseq: gradient-domain editing of deforming mesh sequences.
+
+After Xu, Zhou, Yu, Tan, Peng and Guo, "Gradient Domain Editing of Deforming
+Mesh Sequences", ACM SIGGRAPH 2007.
+"""
+
+from __future__ import annotations
+
+from .errors import ConstraintError, FormatError, MeshseqError, SpecError, UsageError
+from .sequence import MeshSequence, MeshWarning, validate_mesh
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "MeshSequence",
+    "MeshWarning",
+    "MeshseqError",
+    "FormatError",
+    "SpecError",
+    "ConstraintError",
+    "UsageError",
+    "validate_mesh",
+    "load",
+    "save",
+    "edit",
+    "__version__",
+]
+
+
+def load(path, faces=None, fps: float | None = None) -> MeshSequence:
+    """Read a sequence; the format is chosen by the extension (see :mod:`meshseq.io`)."""
+    from .io import load as _load
+
+    return _load(path, faces=faces, fps=fps)
+
+
+def save(seq: MeshSequence, path, **options) -> None:
+    """Write a sequence atomically; the format is chosen by the extension (see :mod:`meshseq.io`)."""
+    from .io import save as _save
+
+    _save(seq, path, **options)
+
+
+def edit(seq: MeshSequence, spec, **options) -> MeshSequence:
+    """Edit a whole sequence from an edit spec (path, dict or parsed spec); see :mod:`meshseq.spacetime`."""
+    from .spacetime import edit as _edit
+
+    return _edit(seq, spec, **options)

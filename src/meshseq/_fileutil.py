@@ -1,0 +1,80 @@
+"""Atomic writes: outputs go to a temporary file beside the target and are renamed into place."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import UsageError
+
+__all__ = ["atomic_path", "atomic_dir", "check_output"]
+
+
+def check_output(path, force: bool = False, inputs=()) -> Path:
+    """Refuse to overwrite an input, or an existing output without ``force``.
+
+    Raises
+    ------
+    UsageError
+        ``path`` is one of ``inputs``, or exists and ``force`` is false.
+    """
+    path = Path(path)
+    for src in inputs:
+        if src is None:
+            continue
+        try:
+            if Path(src).resolve() == path.resolve():
+                raise UsageError(f"{path}: refusing to write over the input file")
+        except OSError:
+            pass
+    if path.exists() and not force:
+        raise UsageError(f"{path}: output exists (use --force to replace it)")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path, suffix: str | None = None):
+    """Yield a temporary path in the target's folder; on success rename it onto ``path``.
+
+    The temporary keeps the target's extension (or ``suffix``) so libraries that
+    choose a format by extension still work.  On error the temporary is removed
+    and the target is left untouched.
+    """
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    ext = suffix if suffix is not None else "".join(path.suffixes[-1:])
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{ext}", dir=parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+@contextlib.contextmanager
+def atomic_dir(path):
+    """Yield a temporary folder beside ``path``; on success it replaces ``path``."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    try:
+        yield tmp
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
+            os.replace(path, old / path.name)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

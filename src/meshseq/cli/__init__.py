@@ -1,0 +1,1 @@
+"""The ``meshseq`` command line.  It holds no algorithm: every command calls the library."""

@@ -1,0 +1,95 @@
+"""Entry point of the ``meshseq`` command line.
+
+Each group of commands lives in its own module with a ``register(app)``
+function; this module only assembles them and turns user errors into one
+``error: ...`` line with exit status 2 (``--debug`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import warnings
+
+import typer
+
+from .. import __version__
+from ..errors import MeshseqError
+from .common import state
+
+COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio"]
+
+app = typer.Typer(
+    name="meshseq",
+    help="Gradient-domain editing of deforming mesh sequences.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool):
+    if value:
+        print(f"meshseq {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks of errors."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or warnings."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+):
+    state.debug = debug
+    state.quiet = quiet
+    if quiet:
+        warnings.simplefilter("ignore")
+
+
+for _name in COMMAND_MODULES:
+    importlib.import_module(f"{__package__}.{_name}").register(app)
+
+
+def _format_warning(message, category, filename, lineno, line=None):
+    return f"warning: {message}\n"
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    warnings.formatwarning = _format_warning
+    try:
+        app(args=argv, prog_name="meshseq", standalone_mode=False)
+    except typer.Exit as e:
+        return e.exit_code
+    except SystemExit as e:
+        return int(e.code or 0) if not isinstance(e.code, str) else 2
+    except MeshseqError as e:
+        if state.debug:
+            raise
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        if state.debug:
+            raise
+        print(f"error: {e.filename}: {e.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # click (vendored by typer) usage errors arrive here in standalone_mode=False
+        kind = type(e).__name__
+        if kind in ("UsageError", "BadParameter", "MissingParameter", "NoSuchOption", "BadOptionUsage",
+                    "BadArgumentUsage", "NoArgsIsHelpError", "FileError") and hasattr(e, "format_message"):
+            if kind == "NoArgsIsHelpError":
+                print(e.format_message(), file=sys.stderr)
+                return 2
+            print(f"error: {e.format_message()}", file=sys.stderr)
+            return 2
+        if kind == "Abort":
+            return 1
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

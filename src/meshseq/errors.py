@@ -1,0 +1,63 @@
+"""One exception family for user-facing errors.
+
+Every error a user can cause (a bad file, a bad spec, an impossible constraint)
+is a :class:`MeshseqError`.  Its message is one line that says where (file,
+line, spec key), what was expected and what came.  The command line prints it
+as ``error: <message>`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MeshseqError",
+    "FormatError",
+    "SpecError",
+    "ConstraintError",
+    "UsageError",
+]
+
+
+class MeshseqError(Exception):
+    """Base class of all user-facing meshseq errors."""
+
+
+class FormatError(MeshseqError, ValueError):
+    """A file could not be read or written: wrong magic, truncated, inconsistent counts.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file concerned.
+    message : str
+        What was expected and what came.
+    line : int, optional
+        1-based line number in a text file.
+    """
+
+    def __init__(self, path, message: str, line: int | None = None):
+        self.path = str(path)
+        self.line = line
+        where = self.path if line is None else f"{self.path}:{line}"
+        super().__init__(f"{where}: {message}")
+
+
+class SpecError(MeshseqError, ValueError):
+    """An edit spec is invalid.  ``key`` is the dotted key path (``keyframes[2].handles.nose``)."""
+
+    def __init__(self, message: str, key: str | None = None, source: str | None = None):
+        self.key = key
+        self.source = source
+        prefix = ""
+        if source:
+            prefix += f"{source}: "
+        if key:
+            prefix += f"{key}: "
+        super().__init__(prefix + message)
+
+
+class ConstraintError(MeshseqError, ValueError):
+    """Constraints cannot be met or leave the problem under-determined."""
+
+
+class UsageError(MeshseqError, ValueError):
+    """A bad argument to a public function or command."""

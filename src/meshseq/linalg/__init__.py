@@ -1,0 +1,5 @@
+"""Sparse linear algebra shared by every solver: factor once, solve many."""
+
+from .cholesky import CholeskyFactor, available_backends, factor_spd
+
+__all__ = ["CholeskyFactor", "factor_spd", "available_backends"]

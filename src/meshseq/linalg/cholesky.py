@@ -1,0 +1,135 @@
+"""Sparse Cholesky factorization with batched multi-column solves.
+
+One layer used by every solver in meshseq.  Backends, in order of preference:
+
+- ``cholmod``: scikit-sparse (CHOLMOD), when importable;
+- ``cholespy``: the cholespy wheel (default install);
+- ``scipy``: ``scipy.sparse.linalg.splu`` (always available, slowest).
+
+Examples
+--------
+>>> import numpy as np, scipy.sparse as sp
+>>> A = sp.diags([2.0, 3.0, 4.0]).tocsc()
+>>> f = factor_spd(A)
+>>> np.allclose(f.solve(np.ones((3, 2))), [[0.5, 0.5], [1/3, 1/3], [0.25, 0.25]])
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConstraintError
+
+__all__ = ["CholeskyFactor", "factor_spd", "available_backends"]
+
+
+def available_backends() -> list[str]:
+    """Names of the backends that import here, best first."""
+    out = []
+    try:
+        import sksparse.cholmod  # noqa: F401
+
+        out.append("cholmod")
+    except Exception:  # ImportError, or a broken shared library
+        pass
+    try:
+        import cholespy  # noqa: F401
+
+        out.append("cholespy")
+    except ImportError:
+        pass
+    out.append("scipy")
+    return out
+
+
+class CholeskyFactor:
+    """Factor a sparse symmetric positive-definite matrix once; solve many right-hand sides.
+
+    Parameters
+    ----------
+    A : (n, n) sparse matrix
+        Symmetric positive definite.
+    backend : {"auto", "cholmod", "cholespy", "scipy"}
+
+    Attributes
+    ----------
+    n : int
+    backend : str
+        The backend actually used.
+    """
+
+    def __init__(self, A, backend: str = "auto"):
+        A = sp.csc_matrix(A, dtype=np.float64)
+        if A.shape[0] != A.shape[1]:
+            raise ValueError(f"expected a square matrix, got {A.shape}")
+        self.n = A.shape[0]
+        names = available_backends()
+        if backend == "auto":
+            backend = names[0]
+        elif backend not in names:
+            raise ValueError(f"backend {backend!r} is not available here (have {names})")
+        self.backend = backend
+        self._A = A
+        if backend == "cholmod":
+            from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
+
+            try:
+                self._f = cholesky(A)
+            except CholmodNotPositiveDefiniteError as e:
+                raise ConstraintError(
+                    "the system is singular: some part of the mesh has no constraint (add a handle on it)"
+                ) from e
+        elif backend == "cholespy":
+            from cholespy import CholeskySolverD, MatrixType
+
+            Acoo = A.tocoo()
+            self._f = CholeskySolverD(
+                self.n,
+                Acoo.row.astype(np.int32),
+                Acoo.col.astype(np.int32),
+                Acoo.data.astype(np.float64),
+                MatrixType.COO,
+            )
+            # cholespy does not report a failed factorization: probe one solve
+            probe = self._solve_cholespy(np.ones((self.n, 1)))
+            if not np.all(np.isfinite(probe)):
+                raise ConstraintError(
+                    "the system is singular: some part of the mesh has no constraint (add a handle on it)"
+                )
+        else:
+            import scipy.sparse.linalg as spla
+
+            try:
+                self._f = spla.splu(A)
+            except RuntimeError as e:
+                raise ConstraintError(
+                    "the system is singular: some part of the mesh has no constraint (add a handle on it)"
+                ) from e
+
+    def _solve_cholespy(self, B: np.ndarray) -> np.ndarray:
+        X = np.empty_like(B)
+        self._f.solve(B, X)
+        return X
+
+    def solve(self, B) -> np.ndarray:
+        """Solve ``A X = B`` for ``B`` of shape ``(n,)`` or ``(n, k)``; returns the same shape."""
+        B = np.asarray(B, dtype=np.float64)
+        vec = B.ndim == 1
+        B2 = np.ascontiguousarray(B.reshape(self.n, -1))
+        if self.backend == "cholmod":
+            X = self._f(B2)
+        elif self.backend == "cholespy":
+            X = self._solve_cholespy(B2)
+        else:
+            X = self._f.solve(B2)
+        X = np.asarray(X)
+        return X.ravel() if vec else X.reshape(B.shape)
+
+    __call__ = solve
+
+
+def factor_spd(A, backend: str = "auto") -> CholeskyFactor:
+    """One-call form of :class:`CholeskyFactor`."""
+    return CholeskyFactor(A, backend=backend)

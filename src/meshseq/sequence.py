@@ -1,0 +1,344 @@
+"""The deforming mesh sequence: frames that share one connectivity.
+
+All arrays are converted and validated once, here, at the boundary
+(:func:`validate_mesh`, :func:`as_sequence`); code inside the library trusts
+them.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import FormatError, UsageError
+from .tolerances import DEGENERATE_AREA_RTOL
+
+__all__ = [
+    "MeshSequence",
+    "MeshWarning",
+    "validate_mesh",
+    "validate_faces",
+    "validate_groups",
+    "connected_components",
+    "boundary_loops",
+]
+
+
+class MeshWarning(UserWarning):
+    """A mesh is usable but has something a user should know (degenerate faces, isolated vertices ...)."""
+
+
+def _where(source) -> str:
+    return str(source) if source is not None else "input"
+
+
+def validate_faces(F, n_vertices: int, source=None) -> np.ndarray:
+    """Check a face array and return it as ``(m, 3) int64``.
+
+    Parameters
+    ----------
+    F : (m, 3) array_like of int
+        Triangle vertex indices, 0-based.
+    n_vertices : int
+        Number of vertices the indices refer to.
+    source : str, optional
+        File or argument name used in error messages.
+
+    Raises
+    ------
+    FormatError
+        No faces, wrong shape, non-integer values or indices out of range.
+    """
+    where = _where(source)
+    F = np.asarray(F)
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise FormatError(where, f"faces: expected an (m, 3) array of triangles, got shape {F.shape}")
+    if F.shape[0] == 0:
+        raise FormatError(where, "faces: expected at least one face, got none")
+    if F.dtype.kind == "f":
+        if not np.all(np.isfinite(F)) or np.any(F != np.round(F)):
+            raise FormatError(where, "faces: expected integer vertex indices, got non-integer values")
+    elif F.dtype.kind not in "iu":
+        raise FormatError(where, f"faces: expected integer vertex indices, got dtype {F.dtype}")
+    F = F.astype(np.int64)
+    lo, hi = int(F.min()), int(F.max())
+    if lo < 0 or hi >= n_vertices:
+        bad = lo if lo < 0 else hi
+        raise FormatError(
+            where, f"faces: vertex index {bad} out of range for {n_vertices} vertices (expected 0..{n_vertices - 1})"
+        )
+    return np.ascontiguousarray(F)
+
+
+def validate_groups(groups, n_vertices: int, source=None) -> dict:
+    """Check named vertex sets: ``{name: (k,) int}`` with indices in range; returns int64 arrays."""
+    where = _where(source)
+    out = {}
+    for name, ids in dict(groups or {}).items():
+        a = np.asarray(ids)
+        if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu":
+            raise FormatError(where, f"group {name!r}: expected a non-empty list of vertex indices")
+        a = np.unique(a.astype(np.int64))
+        if a[0] < 0 or a[-1] >= n_vertices:
+            raise FormatError(where, f"group {name!r}: vertex index out of range for {n_vertices} vertices")
+        out[str(name)] = a
+    return out
+
+
+def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The one validator at the boundary, for a single mesh or a sequence.
+
+    Parameters
+    ----------
+    Vs : (n, 3) or (T, n, 3) array_like of float
+        Positions of one mesh or of every frame.
+    F : (m, 3) array_like of int
+        Triangles.
+    source : str, optional
+        Where the arrays came from (a file name), for messages.
+    warn : bool
+        Emit :class:`MeshWarning` for degenerate faces, isolated vertices and
+        several connected components.
+
+    Returns
+    -------
+    Vs : (T, n, 3) float64
+        Always with a frame axis.
+    F : (m, 3) int64
+
+    Raises
+    ------
+    FormatError
+        Non-finite values, wrong shapes, no frames or faces, indices out of range.
+    """
+    where = _where(source)
+    Vs = np.asarray(Vs)
+    if Vs.dtype.kind not in "fiu":
+        raise FormatError(where, f"vertices: expected numbers, got dtype {Vs.dtype}")
+    if Vs.ndim == 2:
+        Vs = Vs[None]
+    if Vs.ndim != 3 or Vs.shape[2] != 3:
+        raise FormatError(where, f"vertices: expected a (T, n, 3) or (n, 3) array, got shape {Vs.shape}")
+    if Vs.shape[0] == 0:
+        raise FormatError(where, "vertices: expected at least one frame, got none")
+    if Vs.shape[1] == 0:
+        raise FormatError(where, "vertices: expected at least one vertex, got none")
+    Vs = np.ascontiguousarray(Vs, dtype=np.float64)
+    if not np.all(np.isfinite(Vs)):
+        t, i = np.argwhere(~np.isfinite(Vs).all(axis=2))[0]
+        raise FormatError(where, f"vertices: expected finite values, got NaN or inf at frame {t}, vertex {i}")
+    F = validate_faces(F, Vs.shape[1], source)
+    if warn:
+        _warn_mesh(Vs[0], F, where)
+    return Vs, F
+
+
+def _warn_mesh(V: np.ndarray, F: np.ndarray, where: str) -> None:
+    e1 = V[F[:, 1]] - V[F[:, 0]]
+    e2 = V[F[:, 2]] - V[F[:, 0]]
+    area2 = np.einsum("ij,ij->i", *(np.cross(e1, e2),) * 2)
+    diag = float(np.linalg.norm(V.max(0) - V.min(0))) or 1.0
+    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
+    n_deg = int(np.count_nonzero(repeated | (area2 <= DEGENERATE_AREA_RTOL * diag**4)))
+    if n_deg:
+        warnings.warn(f"{where}: {n_deg} degenerate face(s) (zero area)", MeshWarning, stacklevel=3)
+    used = np.zeros(V.shape[0], bool)
+    used[F.ravel()] = True
+    n_iso = int(np.count_nonzero(~used))
+    if n_iso:
+        warnings.warn(f"{where}: {n_iso} isolated vertex/vertices (in no face)", MeshWarning, stacklevel=3)
+    n_comp = connected_components(F, V.shape[0], only_used=True)[0]
+    if n_comp > 1:
+        warnings.warn(f"{where}: {n_comp} connected components", MeshWarning, stacklevel=3)
+
+
+def connected_components(F: np.ndarray, n_vertices: int, only_used: bool = False) -> tuple[int, np.ndarray]:
+    """Connected components of the vertex graph.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+    n_vertices : int
+    only_used : bool
+        Do not count isolated vertices as components.
+
+    Returns
+    -------
+    count : int
+    labels : (n,) int64
+        Component of each vertex (isolated vertices get their own label, or -1
+        with ``only_used``).
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components as cc
+
+    i = F[:, [0, 1, 2]].ravel()
+    j = F[:, [1, 2, 0]].ravel()
+    A = sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n_vertices, n_vertices)).tocsr()
+    n, labels = cc(A, directed=False)
+    labels = labels.astype(np.int64)
+    if only_used:
+        used = np.zeros(n_vertices, bool)
+        used[F.ravel()] = True
+        kept = np.unique(labels[used])
+        remap = -np.ones(n, np.int64)
+        remap[kept] = np.arange(kept.size)
+        labels = remap[labels]
+        n = int(kept.size)
+    return int(n), labels
+
+
+def boundary_loops(F: np.ndarray) -> int:
+    """Number of boundary loops (closed chains of edges used by one face only)."""
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(E, axis=0, return_counts=True)
+    b = uniq[counts == 1]
+    if b.size == 0:
+        return 0
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components as cc
+
+    verts, inv = np.unique(b.ravel(), return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    A = sp.coo_matrix((np.ones(len(inv)), (inv[:, 0], inv[:, 1])), shape=(verts.size, verts.size))
+    return int(cc(A, directed=False)[0])
+
+
+@dataclass(eq=False)
+class MeshSequence:
+    """A deforming mesh sequence: ``T`` frames of ``n`` vertices sharing ``m`` triangles.
+
+    Parameters
+    ----------
+    vertices : (T, n, 3) float64
+        Positions of every frame (an ``(n, 3)`` array is one frame).
+    faces : (m, 3) int64
+        Triangles, 0-based, shared by all frames.
+    fps : float
+        Frames per second.
+    name : str, optional
+    groups : dict of str to (k,) int64, optional
+        Named vertex sets carried with the sequence (for instance the feet of
+        the built-in walker); an edit spec can use them as handles
+        (``{ group = "foot_l" }``).  The native NPZ format stores them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> seq = MeshSequence(np.stack([V, V + 1]), [[0, 1, 2]], fps=24)
+    >>> seq.n_frames, seq.n_vertices, seq.n_faces
+    (2, 3, 1)
+    >>> seq[1:].n_frames
+    1
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    fps: float = 30.0
+    name: str | None = None
+    groups: dict = field(default_factory=dict)
+    _validated: bool = field(default=False, repr=False)
+
+    def __post_init__(self):
+        if not self._validated:
+            self.vertices, self.faces = validate_mesh(self.vertices, self.faces, source=self.name, warn=False)
+            self.groups = validate_groups(self.groups, self.vertices.shape[1], source=self.name)
+        fps = float(self.fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise UsageError(f"fps: expected a positive number, got {self.fps!r}")
+        self.fps = fps
+        self._validated = True
+
+    # -- sizes -------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[1])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    # -- frames ------------------------------------------------------------
+    def frame(self, k: int) -> np.ndarray:
+        """Positions of frame ``k``, ``(n, 3)`` (negative indices count from the end)."""
+        if not -self.n_frames <= k < self.n_frames:
+            raise UsageError(f"frame {k} out of range for {self.n_frames} frames")
+        return self.vertices[k]
+
+    def __getitem__(self, key) -> "MeshSequence":
+        if isinstance(key, (int, np.integer)):
+            key = slice(int(key), int(key) + 1 if key != -1 else None)
+        if not isinstance(key, slice):
+            key = np.asarray(key)
+        Vs = self.vertices[key]
+        if Vs.shape[0] == 0:
+            raise UsageError(f"frames {key}: selects no frame of {self.n_frames}")
+        return self.replace(vertices=Vs)
+
+    def frames(self, spec: str | None) -> "MeshSequence":
+        """Slice by a frame range ``"a:b"`` (Python slice syntax, ``b`` exclusive; ``"a:b:s"`` too)."""
+        if spec is None or spec == "":
+            return self
+        parts = str(spec).split(":")
+        try:
+            if len(parts) == 1:
+                return self[int(parts[0])]
+            if len(parts) > 3:
+                raise ValueError
+            s = slice(*[int(p) if p.strip() else None for p in parts])
+        except ValueError:
+            raise UsageError(f"--frames: expected 'a:b' (e.g. 0:24), got {spec!r}") from None
+        return self[s]
+
+    def replace(self, **changes) -> "MeshSequence":
+        """A copy with some fields replaced (validated again unless only ``name``/``fps`` change)."""
+        kw = dict(vertices=self.vertices, faces=self.faces, fps=self.fps, name=self.name, groups=self.groups)
+        kw.update(changes)
+        revalidate = "vertices" in changes or "faces" in changes
+        return MeshSequence(**kw, _validated=not revalidate)
+
+    def copy(self) -> "MeshSequence":
+        groups = {k: v.copy() for k, v in self.groups.items()}
+        return MeshSequence(self.vertices.copy(), self.faces.copy(), self.fps, self.name, groups, _validated=True)
+
+    # -- derived -----------------------------------------------------------
+    @property
+    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corner over all frames, each ``(3,)``."""
+        return self.vertices.min(axis=(0, 1)), self.vertices.max(axis=(0, 1))
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the bounding-box diagonal over all frames."""
+        lo, hi = self.bbox
+        return float(np.linalg.norm(hi - lo))
+
+    @property
+    def duration(self) -> float:
+        return self.n_frames / self.fps
+
+    @cached_property
+    def n_components(self) -> int:
+        return connected_components(self.faces, self.n_vertices, only_used=True)[0]
+
+    @cached_property
+    def n_boundary_loops(self) -> int:
+        return boundary_loops(self.faces)
+
+    def __repr__(self) -> str:
+        nm = f" {self.name!r}" if self.name else ""
+        return (
+            f"<MeshSequence{nm}: {self.n_frames} frames, {self.n_vertices} vertices, "
+            f"{self.n_faces} faces, {self.fps:g} fps>"
+        )
