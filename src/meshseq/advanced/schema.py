@@ -1,34 +1,314 @@
 """Edit-spec models of the advanced sections (paper §4).  Owned by the advanced-editing area.
 
-Initial permissive versions; the advanced area replaces them with validated models.
+Each class is one optional section of :class:`meshseq.spacetime.spec.EditSpec`:
+``footprints``, ``path``, ``mixing``, ``filter`` and ``morph``.  All are strict
+(``extra="forbid"``), so a misspelt key is a :class:`~meshseq.errors.SpecError`
+naming the key path.  Handles are referred to by the names given in the spec's
+``handles`` table; sequences in other files by a path relative to the spec.
+
+The documentation of every key is in ``docs/edit-spec.md`` (advanced sections)
+and ``docs/advanced.md``.
 """
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict
+from typing import Literal, Optional, Union
 
-__all__ = ["FootprintsSpec", "PathSpec", "MixingSpec", "FilterSpec", "MorphSpec"]
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+__all__ = [
+    "FootprintsSpec",
+    "PathSpec",
+    "MixingSpec",
+    "FilterSpec",
+    "MorphSpec",
+    "TerrainSpec",
+    "DetectSpec",
+    "FootprintEdit",
+    "Rotate",
+    "SourceHandle",
+    "MixPair",
+    "MorphConstraint",
+    "UP_AXES",
+]
+
+UP_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+UpAxis = Literal["+X", "-X", "+Y", "-Y", "+Z", "-Z"]
+Vec3 = tuple[float, float, float]
+Vec2 = tuple[float, float]
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=True)
+
+
+class DetectSpec(_Section):
+    """How footprints are detected on foot handles (§4.1).
+
+    A frame is *still* when the handle centroid moves less than
+    ``speed_threshold`` × bounding-box diagonal per frame (the smaller of the
+    forward and backward step); runs of still frames separated by at most
+    ``merge_gap`` moving frames merge, and runs shorter than ``min_frames`` are
+    dropped.
+    """
+
+    speed_threshold: float = Field(0.004, gt=0, le=1)
+    min_frames: int = Field(3, ge=1)
+    merge_gap: int = Field(1, ge=0)
+
+
+class Rotate(_Section):
+    """A rotation by ``degrees`` about ``axis`` (world axis, through the footprint centre)."""
+
+    axis: Vec3 = (0.0, 1.0, 0.0)
+    degrees: float = 0.0
+
+    @field_validator("axis")
+    @classmethod
+    def _nonzero(cls, v):
+        if sum(c * c for c in v) <= 1e-24:
+            raise ValueError("expected a non-zero axis vector, got (0, 0, 0)")
+        return v
+
+
+class FootprintEdit(_Section):
+    """Move / rotate one footprint (``index``) or all (``index`` omitted) of a handle."""
+
+    handle: str
+    index: Optional[int] = Field(None, ge=0, description="footprint number (0-based, in time order); all when omitted")
+    translate: Optional[Vec3] = None
+    position: Optional[Vec3] = Field(None, description="absolute new footprint centre (only with index)")
+    rotate: Optional[Rotate] = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.translate is not None and self.position is not None:
+            raise ValueError("give either translate or position, not both")
+        if self.position is not None and self.index is None:
+            raise ValueError("position needs an index (one footprint); use translate to move all footprints")
+        return self
+
+
+class TerrainSpec(_Section):
+    """A terrain to place or project footprints onto.
+
+    ``kind``: ``plane`` (height ``height``), ``stairs`` (steps of ``step_height``
+    and ``step_depth`` along ``direction``, the first riser at ``start``, at most
+    ``steps`` steps), ``slope`` (rises ``angle_degrees`` along ``direction`` from
+    ``start``), ``bumps`` (``amplitude`` × sin·sin with ``wavelength``) or ``obj``
+    (a triangle mesh from ``file``, queried by casting rays down along −up).
+    ``direction`` is a vector in the ground plane (its up component is ignored).
+    """
+
+    kind: Literal["plane", "stairs", "slope", "bumps", "obj"] = "plane"
+    height: float = 0.0
+    step_height: float = Field(0.1, gt=0)
+    step_depth: float = Field(0.4, gt=0)
+    steps: Optional[int] = Field(None, ge=1)
+    direction: Vec3 = (1.0, 0.0, 0.0)
+    start: float = 0.0
+    angle_degrees: float = Field(10.0, gt=-80, lt=80)
+    amplitude: float = 0.05
+    wavelength: float = Field(1.0, gt=0)
+    file: Optional[str] = None
+    offset: Vec3 = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.kind == "obj" and not self.file:
+            raise ValueError("kind 'obj' needs file = path of an OBJ terrain mesh")
+        if self.kind != "obj" and self.file:
+            raise ValueError(f"file is only used with kind 'obj', got kind {self.kind!r}")
+        return self
 
 
 class FootprintsSpec(_Section):
-    pass
+    """Footprint editing (§4.1): detect, edit, place on a terrain; every footprint frame is a keyframe.
+
+    ``handles`` name the foot handles (from the spec's ``handles`` table).
+    ``terrain_mode``: ``project`` keeps each footprint's height above the
+    ground and drops it along −up onto the terrain (rotating its up axis onto
+    the terrain normal); ``place`` puts the footprint's lowest vertex exactly on
+    the surface.  ``body``: ``follow`` adds a ``_body`` handle (the vertices
+    not in any handle) that rises and falls with the mean footprint height
+    change, interpolated in time, so the creature climbs instead of stretching
+    its legs; ``free`` leaves the body to the solver.
+    """
+
+    handles: list[str] = Field(..., min_length=1)
+    detect: DetectSpec = Field(default_factory=DetectSpec)
+    edits: list[FootprintEdit] = Field(default_factory=list)
+    terrain: Optional[TerrainSpec] = None
+    terrain_mode: Literal["project", "place"] = "project"
+    align_normal: bool = True
+    body: Literal["follow", "free"] = "follow"
+    up: UpAxis = "+Y"
 
 
 class PathSpec(_Section):
-    pass
+    """Path editing (§4.2): make the sequence follow a new ground path.
+
+    The new path is ``points`` (ground points: 2 numbers are the two ground
+    coordinates in the order of the remaining axes, e.g. (x, z) for +Y up; 3
+    numbers are projected on the ground) or ``file`` (CSV with 2 or 3 columns,
+    or JSON: a list of points or ``{"points": [...]}``).  ``timing``:
+    ``keep_speed`` keeps the arc length walked per frame (the gait is
+    unchanged; the walk ends early on a longer path or runs on along the end
+    tangent on a shorter one), ``scale`` stretches it to cover the new path
+    exactly.  ``feet`` name foot handles whose footprints are kept as planted
+    constraints.
+    """
+
+    points: Optional[list[list[float]]] = None
+    file: Optional[str] = None
+    up: UpAxis = "+Y"
+    smoothing: float = Field(0.02, ge=0, description="original-path spline smoothing, relative to the diagonal")
+    new_smoothing: float = Field(0.0, ge=0, description="new-path spline smoothing, relative to its length")
+    timing: Literal["keep_speed", "scale"] = "keep_speed"
+    feet: list[str] = Field(default_factory=list)
+    detect: DetectSpec = Field(default_factory=DetectSpec)
+
+    @field_validator("points")
+    @classmethod
+    def _points(cls, v):
+        if v is None:
+            return v
+        if len(v) < 2:
+            raise ValueError(f"expected at least 2 points, got {len(v)}")
+        dims = {len(p) for p in v}
+        if not dims <= {2, 3} or len(dims) != 1:
+            raise ValueError(f"expected points of 2 or 3 numbers each, got lengths {sorted(dims)}")
+        return v
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.points is None) == (self.file is None):
+            raise ValueError("give exactly one of points or file")
+        return self
+
+
+class SourceHandle(_Section):
+    """A handle on the mixing source sequence: ``vertices``, ``group`` or ``sphere``."""
+
+    vertices: Optional[list[int]] = None
+    group: Optional[str] = None
+    sphere: Optional[dict] = Field(None, description="{frame, center, radius}")
+
+    @model_validator(mode="after")
+    def _one(self):
+        n = sum(x is not None for x in (self.vertices, self.group, self.sphere))
+        if n != 1:
+            raise ValueError(f"expected exactly one of vertices, group or sphere, got {n}")
+        if self.sphere is not None:
+            keys = set(self.sphere)
+            if not {"center", "radius"} <= keys or not keys <= {"frame", "center", "radius"}:
+                raise ValueError(f"sphere: expected keys frame, center, radius, got {sorted(keys)}")
+        return self
+
+
+class MixPair(_Section):
+    """One pair of corresponding handles: ``source`` (on the source sequence) drives ``target`` (a spec handle)."""
+
+    source: Union[str, SourceHandle]
+    target: str
 
 
 class MixingSpec(_Section):
-    pass
+    """Deformation mixing (§4.3): the target's handles follow the source's aligned handle trajectories.
+
+    ``source`` is the source sequence file (any format meshseq reads), or
+    ``dataset:NAME`` for a built-in.  ``align``: ``similarity`` (scale,
+    rotation, translation per pair, Umeyama), ``rigid`` or ``none``.  Sequences
+    of different lengths are resampled in time to the target's frames.
+    """
+
+    source: str
+    pairs: list[MixPair] = Field(..., min_length=1)
+    align: Literal["similarity", "rigid", "none"] = "similarity"
+    rotations: bool = True
+    source_frames: Optional[str] = Field(None, description="'a:b' slice of the source")
 
 
 class FilterSpec(_Section):
-    pass
+    """Deformation filtering (§4.4) on handle trajectories in their parents' frames.
+
+    ``kind``: ``cartoon`` (``X − strength · X ⊗ LoG_sigma``, Wang et al. 2006) or
+    ``gaussian`` (``(1 − strength) X + strength · X ⊗ G_sigma``).  ``sigma`` is
+    in frames.  ``handles`` to filter (default: every spec handle);
+    ``parents`` maps a handle to its parent handle (default: the root, the
+    mesh centroid).  ``feet``: foot handles whose footprints are never
+    filtered (blended back over ``blend_frames``).
+    """
+
+    kind: Literal["cartoon", "gaussian"] = "cartoon"
+    sigma: float = Field(3.0, gt=0)
+    strength: float = Field(1.0, ge=0)
+    handles: Optional[list[str]] = None
+    parents: dict[str, str] = Field(default_factory=dict)
+    filter_root: bool = True
+    filter_rotations: bool = True
+    feet: list[str] = Field(default_factory=list)
+    detect: DetectSpec = Field(default_factory=DetectSpec)
+    blend_frames: int = Field(3, ge=0)
+
+    @model_validator(mode="after")
+    def _no_self_parent(self):
+        for k, v in self.parents.items():
+            if k == v:
+                raise ValueError(f"parents: handle {k!r} cannot be its own parent")
+        return self
+
+
+class MorphConstraint(_Section):
+    """Keep ``handle`` planted (at its mean blended position) over output frames ``frames`` = [a, b] inclusive."""
+
+    handle: str
+    frames: tuple[int, int]
+
+    @field_validator("frames")
+    @classmethod
+    def _order(cls, v):
+        if v[0] < 0 or v[1] < v[0]:
+            raise ValueError(f"expected [a, b] with 0 <= a <= b, got {list(v)}")
+        return v
 
 
 class MorphSpec(_Section):
-    pass
+    """Spacetime morphing (§4.5) of the input (source) into ``target`` (a sequence file or ``dataset:NAME``).
+
+    ``source_interval`` / ``target_interval``: inclusive frame ranges [a, b]
+    (lengths may differ).  The output is the source before its interval,
+    ``frames`` blended frames (default: the mean of the two interval lengths),
+    then the aligned target after its interval.  ``align``: ``rigid`` (best
+    rigid transform of target frame a_t onto source frame a_s), ``none``, or a
+    4×4 matrix (row-major list of 4 rows).  ``correspondence``: optional file
+    (.npy or text) with, per source vertex, the target vertex index.
+    ``feet``: handles whose detected footprints in the blend stay planted;
+    ``constraints``: explicit planted handle intervals in output frames.
+    """
+
+    target: str
+    source_interval: tuple[int, int]
+    target_interval: tuple[int, int]
+    frames: Optional[int] = Field(None, ge=2)
+    align: Union[Literal["rigid", "none"], list[list[float]]] = "rigid"
+    correspondence: Optional[str] = None
+    feet: list[str] = Field(default_factory=list)
+    detect: DetectSpec = Field(default_factory=DetectSpec)
+    constraints: list[MorphConstraint] = Field(default_factory=list)
+    laplacian: Literal["uniform", "cotan"] = "uniform"
+
+    @field_validator("source_interval", "target_interval")
+    @classmethod
+    def _interval(cls, v):
+        if v[0] < 0 or v[1] <= v[0]:
+            raise ValueError(f"expected [a, b] with 0 <= a < b, got {list(v)}")
+        return v
+
+    @field_validator("align")
+    @classmethod
+    def _matrix(cls, v):
+        if isinstance(v, list):
+            if len(v) != 4 or any(len(r) != 4 for r in v):
+                raise ValueError("expected 'rigid', 'none' or a 4x4 matrix (4 rows of 4 numbers)")
+        return v
