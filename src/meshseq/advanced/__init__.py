@@ -1,0 +1,1 @@
+"""Advanced editing modes (paper §4): footprints, terrains, path editing, mixing, filtering, morphing."""
