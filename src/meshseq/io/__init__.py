@@ -1,0 +1,193 @@
+"""Reading and writing mesh sequences; the format is chosen by the extension.
+
+>>> import meshseq
+>>> seq = meshseq.load("walk/")                          # doctest: +SKIP
+>>> seq = meshseq.load("crane.pc2")                      # faces from crane.obj beside it  # doctest: +SKIP
+>>> meshseq.save(seq, "out/frame_%04d.obj")              # doctest: +SKIP
+
+============================  ==========================================  =======
+path                          format                                      module
+============================  ==========================================  =======
+folder, ``*.obj`` glob,       OBJ sequence (one file per frame)           obj
+``frame_%04d.obj``
+``.obj`` ``.off`` ``.ply``    one mesh = one frame                        obj/off/ply
+``.pc2`` ``.mdd``             point caches (+ faces from an OBJ)          pointcache
+``.npz``                      native: vertices, faces, fps, name, groups  npz
+``.usd`` ``.usda`` ``.usdc``  USD mesh with time-sampled points           usd
+``.gltf`` ``.glb``            glTF 2.0, one morph target per frame        gltf
+``.abc``                      Alembic PolyMesh                            alembic
+============================  ==========================================  =======
+
+Every reader ends in :func:`meshseq.sequence.validate_mesh` (with warnings);
+every writer goes through :func:`meshseq._fileutil.atomic_path` /
+``atomic_dir``.  Details and precision per format: ``docs/formats.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FormatError, UsageError
+from ..sequence import MeshSequence
+
+__all__ = ["load", "save", "Format", "FORMATS", "supported_extensions", "format_for"]
+
+
+@dataclass(frozen=True)
+class Format:
+    """One file format: its extensions and where its reader and writer live (imported on use)."""
+
+    name: str
+    extensions: tuple[str, ...]
+    reader: str
+    writer: str
+    description: str
+
+    def _get(self, spec: str):
+        mod, func = spec.split(":")
+        return getattr(importlib.import_module(f"{__name__}.{mod}"), func)
+
+    def read_func(self):
+        return self._get(self.reader)
+
+    def write_func(self):
+        return self._get(self.writer)
+
+
+FORMATS: tuple[Format, ...] = (
+    Format("obj", (".obj",), "obj:read_obj", "obj:save_obj", "Wavefront OBJ (one frame; folders/patterns are sequences)"),
+    Format("off", (".off",), "off:read_off", "off:save_off", "OFF (one frame)"),
+    Format("ply", (".ply",), "ply:read_ply", "ply:save_ply", "PLY ascii / binary (one frame)"),
+    Format("pc2", (".pc2",), "pointcache:read_pc2", "pointcache:save_pc2", "PC2 point cache (+ OBJ for faces)"),
+    Format("mdd", (".mdd",), "pointcache:read_mdd", "pointcache:save_mdd", "MDD point cache (+ OBJ for faces)"),
+    Format("npz", (".npz",), "npz:read_npz", "npz:save_npz", "native numpy archive"),
+    Format("usd", (".usd", ".usda", ".usdc"), "usd:read_usd", "usd:save_usd", "USD mesh, time-sampled points"),
+    Format("gltf", (".gltf", ".glb"), "gltf:read_gltf", "gltf:save_gltf", "glTF 2.0, morph target per frame"),
+    Format("abc", (".abc",), "alembic:read_abc", "alembic:save_abc", "Alembic PolyMesh"),
+)
+_OBJ_SEQUENCE = Format(
+    "obj-sequence", (), "obj:read_obj_sequence", "obj:write_obj_sequence", "OBJ sequence (folder, glob, printf pattern)"
+)
+
+
+def supported_extensions() -> list[str]:
+    """All file extensions :func:`load` and :func:`save` understand."""
+    return [e for f in FORMATS for e in f.extensions]
+
+
+def _ext(path: str) -> str:
+    return Path(path).suffix.lower()
+
+
+def format_for(path, writing: bool = False) -> Format:
+    """The format of ``path``: a folder or pattern is an OBJ sequence, else by extension.
+
+    Raises
+    ------
+    UsageError
+        The extension is unknown.
+    """
+    from .obj import is_pattern
+
+    s = os.fspath(path)
+    if is_pattern(s) or Path(s).is_dir() or (writing and _ext(s) == ""):
+        return _OBJ_SEQUENCE
+    ext = _ext(s)
+    for f in FORMATS:
+        if ext in f.extensions:
+            return f
+    raise UsageError(
+        f"{s}: unknown extension {ext or '(none)'!r}; expected one of {', '.join(supported_extensions())}"
+        " or a folder / pattern of .obj files"
+    )
+
+
+def _check_options(func, options: dict, path, fixed: tuple[str, ...]) -> None:
+    params = inspect.signature(func).parameters
+    allowed = [p for p in params if p not in fixed and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise UsageError(
+            f"{path}: unknown option(s) {', '.join(unknown)} for this format; expected {', '.join(allowed) or 'none'}"
+        )
+
+
+def load(path, faces=None, fps: float | None = None, **options) -> MeshSequence:
+    """Read a mesh sequence; the format is chosen by the extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, a folder of ``.obj`` files, a glob (``frames/*.obj``) or a
+        printf pattern (``frame_%04d.obj``).
+    faces : None, str, Path, (m, 3) array_like or MeshSequence
+        Triangles for point caches (PC2, MDD); default: the OBJ of the same
+        stem beside the cache.
+    fps : float, optional
+        Frames per second, overriding what the file says (default 30 where it
+        says nothing).
+    **options
+        Format options: ``prim=`` (USD), ``local=`` (USD, Alembic).
+
+    Returns
+    -------
+    MeshSequence
+
+    Raises
+    ------
+    UsageError
+        Unknown extension or option, bad ``fps``, missing optional dependency.
+    FormatError
+        The file is missing, malformed or inconsistent.
+    """
+    if fps is not None:
+        try:
+            ok = np.isfinite(float(fps)) and float(fps) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise UsageError(f"fps: expected a positive number, got {fps!r}")
+        fps = float(fps)
+    s = os.fspath(path)
+    fmt = format_for(s)
+    if fmt is not _OBJ_SEQUENCE and not Path(s).is_file():
+        raise FormatError(s, "no such file" if not Path(s).exists() else "expected a file, got a folder")
+    func = fmt.read_func()
+    _check_options(func, options, s, ("path", "spec", "faces", "fps"))
+    return func(s, faces=faces, fps=fps, **options)
+
+
+def save(seq: MeshSequence, path, **options) -> list[Path]:
+    """Write a sequence atomically; the format is chosen by the extension.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    path : str or Path
+        A file; for OBJ sequences a folder or a printf pattern
+        (``out/frame_%04d.obj``).
+    **options
+        ``overwrite=True`` (False: UsageError if a target exists),
+        ``inputs=()`` (paths never to write over), and per format:
+        ``precision`` (OBJ/OFF), ``start`` (OBJ sequence), ``ascii``/``float32``
+        (PLY), ``write_obj`` (PC2/MDD), ``sidecar`` (PC2), ``compressed`` (NPZ),
+        ``binary`` (glTF: .gltf with an embedded buffer or not).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    if not isinstance(seq, MeshSequence):
+        raise UsageError(f"save: expected a MeshSequence, got {type(seq).__name__}")
+    s = os.fspath(path)
+    fmt = format_for(s, writing=True)
+    func = fmt.write_func()
+    _check_options(func, options, s, ("seq", "path"))
+    return func(seq, s, **options)

@@ -1,0 +1,375 @@
+"""Wavefront OBJ: one file is one frame; a folder, glob or printf pattern of files is a sequence.
+
+Only ``v`` and ``f`` records matter; ``vt``/``vn`` and the ``/vt/vn`` parts of
+face corners are ignored, negative (relative) indices are resolved, and
+polygons are fan-triangulated with a :class:`~meshseq.MeshWarning`.  Parsing
+is done on whole blocks of lines with numpy, so a 48-file, 8k-vertex sequence
+loads in about a second.
+"""
+
+from __future__ import annotations
+
+import glob as _glob
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .._fileutil import atomic_dir, atomic_path
+from ..errors import FormatError, UsageError
+from ..sequence import MeshSequence
+from ._common import check_target, fan_triangulate, finish
+
+__all__ = [
+    "read_obj",
+    "parse_obj",
+    "write_obj",
+    "read_obj_sequence",
+    "write_obj_sequence",
+    "sequence_files",
+    "is_pattern",
+    "natural_key",
+]
+
+_PRINTF = re.compile(r"%(0?)(\d*)d")
+_GLOB_CHARS = set("*?[")
+#: significant digits written by default: 17 round-trips every float64 exactly
+DEFAULT_PRECISION = 17
+
+
+def natural_key(name: str):
+    """Sort key putting ``frame2`` before ``frame10``."""
+    return [(0, int(t), "") if t.isdigit() else (1, 0, t.lower()) for t in re.split(r"(\d+)", str(name))]
+
+
+def is_pattern(path) -> bool:
+    """Whether ``path`` is a glob (``*?[``) or printf (``%04d``) pattern rather than one file."""
+    s = os.fspath(path)
+    return bool(_PRINTF.search(Path(s).name)) or any(c in s for c in _GLOB_CHARS)
+
+
+def _decode(data: bytes) -> str:
+    return data.decode("utf-8", errors="replace")
+
+
+def _line_of(lines, prefix, k) -> int:
+    """1-based line number of the k-th line starting with ``prefix``."""
+    seen = -1
+    for i, line in enumerate(lines):
+        if line[:2] in prefix:
+            seen += 1
+            if seen == k:
+                return i + 1
+    return len(lines)
+
+
+_V = ("v ", "v\t")
+_F = ("f ", "f\t")
+
+
+def _parse_vertices(vb, lines, path) -> np.ndarray:
+    tokens = " ".join(vb).split()
+    try:
+        if len(tokens) == 3 * len(vb):
+            return np.array(tokens, dtype=np.float64).reshape(-1, 3)
+    except ValueError:
+        pass
+    # slow path: extra values (w, colours) or a bad number somewhere
+    V = np.empty((len(vb), 3))
+    for k, body in enumerate(vb):
+        parts = body.split()
+        if len(parts) < 3:
+            raise FormatError(path, f"vertex: expected 3 coordinates, got {len(parts)}", line=_line_of(lines, _V, k))
+        try:
+            V[k] = [float(p) for p in parts[:3]]
+        except ValueError:
+            raise FormatError(
+                path, f"vertex: expected numbers, got {body.strip()[:40]!r}", line=_line_of(lines, _V, k)
+            ) from None
+    return V
+
+
+def _parse_faces(fb, lines, n_vertices, path, warn) -> np.ndarray:
+    if not fb:
+        return np.zeros((0, 3), np.int64)
+    text = "\n".join(fb)
+    if "/" in text:
+        text = re.sub(r"/\S*", "", text)
+        fb = text.split("\n")
+    counts = np.fromiter((len(b.split()) for b in fb), dtype=np.int64, count=len(fb))
+    try:
+        idx = np.array(text.split(), dtype=np.int64)
+    except (ValueError, OverflowError):
+        for k, body in enumerate(fb):
+            try:
+                [int(t) for t in body.split()]
+            except ValueError:
+                raise FormatError(
+                    path, f"face: expected integer indices, got {body.strip()[:40]!r}", line=_line_of(lines, _F, k)
+                ) from None
+        raise FormatError(path, "face: index too large") from None
+    if np.any(counts < 3):
+        k = int(np.flatnonzero(counts < 3)[0])
+        raise FormatError(path, f"face: expected at least 3 corners, got {int(counts[k])}", line=_line_of(lines, _F, k))
+    if np.any(idx == 0):
+        k = int(np.searchsorted(np.cumsum(counts), int(np.flatnonzero(idx == 0)[0]), side="right"))
+        raise FormatError(path, "face: index 0 (OBJ indices start at 1)", line=_line_of(lines, _F, k))
+    if np.any(idx < 0):
+        # relative indices: -1 is the last vertex defined before this face line
+        nv_before = np.empty(len(fb), np.int64)
+        c = j = 0
+        for line in lines:
+            h = line[:2]
+            if h in _V:
+                c += 1
+            elif h in _F:
+                nv_before[j] = c
+                j += 1
+        per_corner = np.repeat(nv_before, counts)
+        idx = np.where(idx < 0, per_corner + idx, idx - 1)
+    else:
+        idx = idx - 1
+    return fan_triangulate(counts, idx, str(path), warn=warn)
+
+
+def parse_obj(data: bytes | str, path="input", warn: bool = True, faces_like=None):
+    """Parse OBJ text into positions and triangles (no validation).
+
+    Parameters
+    ----------
+    data : bytes or str
+    path : str
+        For messages.
+    warn : bool
+        Warn when polygons are triangulated.
+    faces_like : tuple (key, F), optional
+        Faces of an earlier file; when this file's face block is the same text
+        they are reused without parsing.
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    key : str
+        The raw face block (to compare files cheaply).
+    """
+    text = _decode(data) if isinstance(data, (bytes, bytearray, memoryview)) else data
+    lines = text.splitlines()
+    vb = [ln[2:] for ln in lines if ln[:2] in _V]
+    fb = [ln[2:] for ln in lines if ln[:2] in _F]
+    V = _parse_vertices(vb, lines, path)
+    key = "\n".join(fb)
+    if faces_like is not None and faces_like[0] == key and "-" not in key:
+        return V, faces_like[1], key
+    F = _parse_faces(fb, lines, V.shape[0], path, warn)
+    return V, F, key
+
+
+def read_obj(path, faces=None, fps=None) -> MeshSequence:
+    """Read one OBJ file as a one-frame sequence."""
+    path = Path(path)
+    V, F, _ = parse_obj(path.read_bytes(), path)
+    return finish(V, F, path, fps=fps)
+
+
+def _format_obj(V: np.ndarray, F: np.ndarray, precision: int, comment: str | None = None) -> str:
+    p = int(precision)
+    head = f"# {comment}\n" if comment else ""
+    vfmt = f"v %.{p}g %.{p}g %.{p}g\n"
+    vs = (vfmt * V.shape[0]) % tuple(V.ravel().tolist())
+    fs = ("f %d %d %d\n" * F.shape[0]) % tuple((F + 1).ravel().tolist())
+    return head + vs + fs
+
+
+def write_obj(path, V, F, precision: int = DEFAULT_PRECISION, comment: str | None = "written by meshseq") -> None:
+    """Write one mesh as OBJ, atomically.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    precision : int
+        Significant digits per coordinate (17 = exact float64 round trip).
+    """
+    if not 1 <= int(precision) <= 17:
+        raise UsageError(f"precision: expected 1..17 significant digits, got {precision!r}")
+    text = _format_obj(np.asarray(V, float), np.asarray(F, np.int64), precision, comment)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="ascii")
+
+
+# -- sequences ---------------------------------------------------------------
+
+
+def _pattern_regex(name: str):
+    parts = _PRINTF.split(name)
+    # split gives [lit, zero, width, lit, zero, width, lit ...]
+    rx = ""
+    for i in range(0, len(parts), 3):
+        rx += re.escape(parts[i])
+        if i + 2 < len(parts):
+            rx += r"(\d+)"
+    return re.compile("^" + rx + "$")
+
+
+def sequence_files(spec) -> list[Path]:
+    """The files of an OBJ sequence given as a folder, a glob or a printf pattern, sorted naturally.
+
+    Raises
+    ------
+    FormatError
+        Nothing matches (an empty folder, a pattern with no files).
+    """
+    s = os.fspath(spec)
+    p = Path(s)
+    if p.is_dir():
+        files = [q for q in p.iterdir() if q.suffix.lower() == ".obj" and q.is_file()]
+        what = "folder"
+    elif _PRINTF.search(p.name):
+        folder = p.parent if str(p.parent) else Path(".")
+        rx = _pattern_regex(p.name)
+        matched = []
+        if folder.is_dir():
+            for q in folder.iterdir():
+                m = rx.match(q.name)
+                if m and q.is_file():
+                    matched.append((tuple(int(g) for g in m.groups()), q))
+        files = [q for _, q in sorted(matched)]
+        what = "pattern"
+    elif any(c in s for c in _GLOB_CHARS):
+        files = [Path(q) for q in _glob.glob(s) if Path(q).is_file()]
+        what = "glob"
+    else:
+        raise FormatError(s, "expected a folder of .obj files, a glob (frames/*.obj) or a pattern (frame_%04d.obj)")
+    if what != "pattern":
+        files.sort(key=lambda q: natural_key(q.name))
+    if not files:
+        raise FormatError(s, f"no .obj files found (an empty {what})")
+    return files
+
+
+def read_obj_sequence(spec, faces=None, fps=None) -> MeshSequence:
+    """Read a sequence of OBJ files (folder, glob or printf pattern); all must share the faces of the first.
+
+    Raises
+    ------
+    FormatError
+        No files; a file whose vertex count or faces (count or indices) differ from the first file's.
+    """
+    files = sequence_files(spec)
+    first = files[0]
+    V0, F0, key0 = parse_obj(first.read_bytes(), first)
+    Vs = np.empty((len(files),) + V0.shape)
+    Vs[0] = V0
+    for t, f in enumerate(files[1:], start=1):
+        V, F, key = parse_obj(f.read_bytes(), f, warn=False, faces_like=(key0, F0))
+        if V.shape[0] != V0.shape[0]:
+            raise FormatError(f, f"{V.shape[0]} vertices, expected {V0.shape[0]} as in the first file {first.name}")
+        if F is not F0:
+            if F.shape[0] != F0.shape[0]:
+                raise FormatError(f, f"faces differ from the first file {first.name}: {F.shape[0]} faces, expected {F0.shape[0]}")
+            diff = np.flatnonzero(np.any(F != F0, axis=1))
+            if diff.size:
+                j = int(diff[0])
+                raise FormatError(
+                    f,
+                    f"faces differ from the first file {first.name}: face {j} has indices {F[j].tolist()}, "
+                    f"expected {F0[j].tolist()}",
+                )
+        Vs[t] = V
+    p = Path(os.fspath(spec))
+    name = p.name if p.is_dir() else (p.parent.name or p.stem)
+    return finish(Vs, F0, os.fspath(spec), fps=fps, name=name or None)
+
+
+def _frame_names(n_frames: int, start: int, pattern: str | None, stem: str) -> list[str]:
+    if pattern is not None:
+        try:
+            return [pattern % (start + k) for k in range(n_frames)]
+        except (TypeError, ValueError):
+            raise UsageError(f"{pattern}: expected one printf field such as %04d") from None
+    digits = max(4, len(str(start + n_frames - 1)))
+    return [f"{stem}_{start + k:0{digits}d}.obj" for k in range(n_frames)]
+
+
+def write_obj_sequence(
+    seq: MeshSequence,
+    path,
+    precision: int = DEFAULT_PRECISION,
+    start: int = 0,
+    overwrite: bool = True,
+    inputs=(),
+) -> list[Path]:
+    """Write one OBJ per frame, to a folder or to a printf pattern (``out/frame_%04d.obj``).
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    path : str or Path
+        A folder (files ``frame_0000.obj`` ...) or a printf pattern.
+    precision : int
+        Significant digits (17 = exact float64).
+    start : int
+        Number of the first file.
+    overwrite : bool
+        Replace existing outputs.  A folder that holds anything besides
+        ``.obj`` files is never replaced; stale frames of a longer earlier
+        write that match the pattern are removed.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    s = os.fspath(path)
+    p = Path(s)
+    if _PRINTF.search(p.name):
+        folder = p.parent if str(p.parent) else Path(".")
+        names = _frame_names(seq.n_frames, start, p.name, "")
+        rx = _pattern_regex(p.name)
+        stale = [q for q in folder.iterdir() if rx.match(q.name) and q.name not in set(names)] if folder.is_dir() else []
+        targets = [folder / n for n in names]
+        for q in targets:
+            check_target(q, overwrite, inputs)
+        if stale and not overwrite:
+            raise UsageError(f"{stale[0]}: output exists (pass overwrite=True to replace it)")
+        folder.mkdir(parents=True, exist_ok=True)
+        for k, q in enumerate(targets):
+            write_obj(q, seq.vertices[k], seq.faces, precision)
+        for q in stale:
+            q.unlink()
+        return targets
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"{p}: expected a folder or a pattern such as frame_%04d.obj for a sequence, got a file")
+    for src in inputs or ():
+        if src is not None and Path(src).resolve() == p.resolve():
+            raise UsageError(f"{p}: refusing to write over the input folder")
+    if p.is_dir() and any(p.iterdir()):
+        others = [q for q in p.iterdir() if not (q.is_file() and q.suffix.lower() == ".obj")]
+        if others:
+            raise UsageError(f"{p}: folder holds other files ({others[0].name}); write to a new or empty folder")
+        if not overwrite:
+            raise UsageError(f"{p}: output folder exists (pass overwrite=True to replace it)")
+    names = _frame_names(seq.n_frames, start, None, "frame")
+    with atomic_dir(p) as tmp:
+        for k, n in enumerate(names):
+            (tmp / n).write_text(_format_obj(seq.vertices[k], seq.faces, precision, "written by meshseq"), encoding="ascii")
+    return [p / n for n in names]
+
+
+def save_obj(
+    seq: MeshSequence, path, overwrite: bool = True, inputs=(), precision: int = DEFAULT_PRECISION, start: int = 0
+):
+    """Save to ``.obj``: one frame to a file; several frames need a folder or printf pattern."""
+    if is_pattern(path):
+        return write_obj_sequence(seq, path, precision=precision, start=start, overwrite=overwrite, inputs=inputs)
+    if seq.n_frames != 1:
+        raise UsageError(
+            f"{path}: a single .obj holds one frame but the sequence has {seq.n_frames}; "
+            "give a folder or a pattern such as frames/frame_%04d.obj (or save seq[k])"
+        )
+    check_target(path, overwrite, inputs)
+    write_obj(path, seq.vertices[0], seq.faces, precision)
+    return [Path(path)]
+
