@@ -1,0 +1,6 @@
+"""Keyframe deformer (paper §2): ALS with subspace initialization, linear baselines, handles."""
+
+from .deformer import DeformResult, Deformer, deform
+from .system import ArapSystem
+
+__all__ = ["Deformer", "DeformResult", "deform", "ArapSystem"]

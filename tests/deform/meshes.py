@@ -1,0 +1,90 @@
+"""Small procedural test meshes for the geometry / deform tests (closed, open, with degenerate faces)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def grid(nx: int = 8, ny: int = 5, size=(1.0, 0.6)):
+    """Open flat grid in the xy plane; (V, F)."""
+    xs = np.linspace(0, size[0], nx)
+    ys = np.linspace(0, size[1], ny)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    V = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], 1)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    F = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
+    return V, F
+
+
+def cylinder(nu: int = 12, nv: int = 10, r: float = 0.2, h: float = 1.0, capped: bool = True):
+    """Tube along z, optionally closed with centre-vertex caps; (V, F)."""
+    th = np.linspace(0, 2 * np.pi, nu, endpoint=False)
+    z = np.linspace(0, h, nv)
+    V = np.stack([np.tile(r * np.cos(th), nv), np.tile(r * np.sin(th), nv), np.repeat(z, nu)], 1)
+    F = []
+    for j in range(nv - 1):
+        for i in range(nu):
+            a = j * nu + i
+            b = j * nu + (i + 1) % nu
+            F += [[a, b, b + nu], [a, b + nu, a + nu]]
+    if capped:
+        c0 = len(V)
+        c1 = c0 + 1
+        V = np.vstack([V, [[0, 0, 0], [0, 0, h]]])
+        top = (nv - 1) * nu
+        for i in range(nu):
+            F.append([c0, (i + 1) % nu, i])
+            F.append([c1, top + i, top + (i + 1) % nu])
+    return V, np.asarray(F, dtype=np.int64)
+
+
+def icosphere(level: int = 2, r: float = 1.0):
+    """Closed genus-0 sphere; (V, F)."""
+    t = (1 + 5 ** 0.5) / 2
+    V = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
+    F = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    V = V / np.linalg.norm(V, axis=1, keepdims=True)
+    for _ in range(level):
+        cache = {}
+        Vl = list(V)
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                m = (Vl[a] + Vl[b]) / 2
+                Vl.append(m / np.linalg.norm(m))
+                cache[key] = len(Vl) - 1
+            return cache[key]
+
+        NF = []
+        for a, b, c in F:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            NF += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        V, F = np.array(Vl), np.array(NF)
+    return r * V, F.astype(np.int64)
+
+
+def with_degenerate(V, F):
+    """Append a zero-area face (three collinear vertices) and a sliver face glued to the mesh; (V, F)."""
+    n = len(V)
+    a, b = F[0, 0], F[0, 1]
+    m = (V[a] + V[b]) / 2
+    sliver = m + 1e-9 * np.cross(V[b] - V[a], [0.0, 0.0, 1.0] if abs(V[b] - V[a])[2] < 0.9 else [1.0, 0, 0])
+    V2 = np.vstack([V, m, sliver])
+    F2 = np.vstack([F, [[a, b, n]], [[b, a, n + 1]], [[a, n, n + 1]]])
+    return V2, F2.astype(np.int64)
+
+
+def catalog():
+    """Named meshes looped over by the invariant tests."""
+    return {
+        "grid_open": grid(),
+        "cylinder_open": cylinder(capped=False),
+        "cylinder_closed": cylinder(),
+        "icosphere_closed": icosphere(2),
+        "degenerate": with_degenerate(*cylinder()),
+    }
