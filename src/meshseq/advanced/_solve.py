@@ -1,0 +1,56 @@
+"""The one seam between the advanced modes and the spacetime :class:`~meshseq.spacetime.Editor`.
+
+Every mode reduces to: a (possibly transformed) input sequence, named handles,
+and per keyframe a target pose (centroid position, rotation about the centroid
+relative to the input at that frame) for some handles.  :func:`solve_targets`
+hands that to the Editor (lazy import) and returns the edited sequence and its
+report.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["solve_targets", "EDITOR_OPTIONS"]
+
+#: Editor keyword arguments an advanced mode passes through
+EDITOR_OPTIONS = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside", "propagation",
+                  "chunk_frames")
+
+
+def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None):
+    """Set one keyframe per entry of ``targets`` and propagate.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+        The sequence the Editor edits (the original, or a rigidly transformed one).
+    handles : dict of str to (k,) int
+    targets : dict of int to dict of str to (position, rotation)
+        ``position`` (3,) is the absolute handle-centroid target, ``rotation`` (3, 3)
+        (or None, solved) the rotation about the centroid relative to ``seq`` at that frame.
+    options : dict, optional
+        Editor keyword arguments (see :data:`EDITOR_OPTIONS`); others are ignored.
+
+    Returns
+    -------
+    sequence : MeshSequence
+    report : dict
+    """
+    from ..spacetime import Editor, HandleTarget
+
+    opts = {k: v for k, v in dict(options or {}).items() if k in EDITOR_OPTIONS and v is not None}
+    t0 = time.perf_counter()
+    ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, **opts)
+    for f in sorted(targets):
+        ed.set_keyframe(int(f), {
+            name: HandleTarget(position=np.asarray(p, float), rotation=None if R is None else np.asarray(R, float))
+            for name, (p, R) in targets[f].items()
+        })
+    res = ed.propagate(progress=progress) if progress is not None else ed.propagate()
+    report = dict(getattr(res, "report", {}) or {})
+    report.setdefault("advanced_solve_seconds", time.perf_counter() - t0)
+    report["advanced_keyframes"] = len(targets)
+    return res.sequence, report

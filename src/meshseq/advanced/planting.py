@@ -1,0 +1,218 @@
+"""Footprint editing (paper §4.1): edit planted footprints, put them on a terrain, solve with them as keyframes.
+
+The steps, each a function:
+
+1. :func:`~meshseq.advanced.footprints.detect_footprints` finds the footprints;
+2. :func:`edit_footprints` moves / rotates single footprints or all of a handle's;
+3. :func:`place_on_terrain` projects (or places) them on a terrain, turning each
+   so its up axis follows the terrain normal;
+4. :func:`body_offsets` — what the body does: it follows the mean change of the
+   footprints, interpolated in time (a creature walking up stairs climbs rather
+   than stretching its legs); the input frames are translated by it before solving;
+5. :func:`footprint_targets` turns every footprint frame into a keyframe target
+   (the foot handle at its planted pose), and :func:`plant` runs the spacetime
+   Editor on them.
+
+Choices (documented in ``docs/advanced.md``): the original ground is the
+lowest point of the whole sequence along up; ``project`` keeps each footprint's
+clearance above that ground (its lowest vertex stays as high above the new
+surface as it was above the old), ``place`` puts the lowest vertex on the
+surface; both test every vertex of the foot, so a foot straddling a stair edge
+rests on the higher tread and never sinks in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import SpecError
+from .footprints import Footprint, handle_trajectory
+from .signal import gaussian_smooth
+from .transforms import axis_angle_matrix, rotation_between, similarity_fit, up_basis
+
+__all__ = ["edit_footprints", "place_on_terrain", "body_offsets", "footprint_targets", "plant", "ground_height",
+           "transform_footprint"]
+
+
+def ground_height(seq, up: str = "+Y") -> float:
+    """The original ground: the lowest vertex of the whole sequence along ``up``."""
+    u, _, _ = up_basis(up)
+    return float((seq.vertices @ u).min())
+
+
+def transform_footprint(fp: Footprint, R=None, t=None, about=None) -> Footprint:
+    """The footprint rotated by ``R`` about ``about`` (its centre by default), then translated by ``t``."""
+    R = np.eye(3) if R is None else np.asarray(R, float)
+    t = np.zeros(3) if t is None else np.asarray(t, float)
+    c = fp.position if about is None else np.asarray(about, float)
+    V = (fp.vertices - c) @ R.T + c + t
+    return replace(fp, position=V.mean(0), rotation=R @ fp.rotation, vertices=V)
+
+
+def edit_footprints(footprints: dict, edits, key: str = "footprints.edits") -> dict:
+    """Apply :class:`~meshseq.advanced.schema.FootprintEdit` s (translate / position / rotate).
+
+    Parameters
+    ----------
+    footprints : dict of str to list of Footprint
+    edits : list of FootprintEdit (or dicts)
+
+    Returns
+    -------
+    dict of str to list of Footprint
+        New footprints (the input is not changed).
+    """
+    from .schema import FootprintEdit
+
+    out = {k: list(v) for k, v in footprints.items()}
+    for i, e in enumerate(edits):
+        if isinstance(e, dict):
+            e = FootprintEdit(**e)
+        if e.handle not in out:
+            raise SpecError(f"unknown foot handle {e.handle!r} (expected one of: {', '.join(sorted(out))})",
+                            key=f"{key}[{i}].handle")
+        fps = out[e.handle]
+        if e.index is not None and e.index >= len(fps):
+            raise SpecError(f"footprint index {e.index} out of range: handle {e.handle!r} has {len(fps)} footprints",
+                            key=f"{key}[{i}].index")
+        which = range(len(fps)) if e.index is None else [e.index]
+        R = None if e.rotate is None else axis_angle_matrix(e.rotate.axis, e.rotate.degrees)
+        for j in which:
+            fp = fps[j]
+            t = np.zeros(3)
+            if e.translate is not None:
+                t = np.asarray(e.translate, float)
+            fp2 = transform_footprint(fp, R=R)
+            if e.position is not None:
+                t = np.asarray(e.position, float) - fp2.position
+            fps[j] = transform_footprint(fp2, t=t)
+    return out
+
+
+def place_on_terrain(footprints: dict, terrain, ground: float, mode: str = "project", align_normal: bool = True,
+                     handles=None) -> dict:
+    """Move footprints onto a terrain.
+
+    Parameters
+    ----------
+    footprints : dict of str to list of Footprint
+    terrain : Terrain
+    ground : float
+        Height of the original ground along the terrain's up axis.
+    mode : {"project", "place"}
+        ``project`` keeps the clearance of the footprint's lowest vertex above
+        ``ground``; ``place`` puts that vertex on the surface.
+    align_normal : bool
+        Rotate each footprint about its centre so its up axis follows the
+        terrain normal under it.
+    handles : iterable of str, optional
+        Only these handles (default all).
+
+    Returns
+    -------
+    dict of str to list of Footprint
+    """
+    u = terrain.u
+    out = {}
+    for name, fps in footprints.items():
+        if handles is not None and name not in handles:
+            out[name] = list(fps)
+            continue
+        new = []
+        for fp in fps:
+            clearance = 0.0 if mode == "place" else max(float((fp.vertices @ u).min()) - ground, 0.0)
+            R = rotation_between(u, terrain.normal(fp.position[None])[0]) if align_normal else np.eye(3)
+            fp2 = transform_footprint(fp, R=R)
+            gap = fp2.vertices @ u - terrain.height(fp2.vertices)
+            fp2 = transform_footprint(fp2, t=(clearance - gap.min()) * u)
+            new.append(fp2)
+        out[name] = new
+    return out
+
+
+def body_offsets(old: dict, new: dict, n_frames: int, sigma: float = 2.0) -> np.ndarray:
+    """Per-frame body translation (T, 3): the mean over feet of each foot's footprint displacement.
+
+    Each foot's displacement is constant over a footprint and linear in time
+    between footprints (held before the first and after the last); the mean
+    over feet is smoothed with a Gaussian of ``sigma`` frames.
+    """
+    T = int(n_frames)
+    tracks = []
+    for name, fps in old.items():
+        if not fps:
+            continue
+        times, vals = [], []
+        for a, b in zip(fps, new[name]):
+            d = b.position - a.position
+            times += [a.start, a.end]
+            vals += [d, d]
+        times = np.asarray(times, float)
+        vals = np.asarray(vals)
+        f = np.arange(T, dtype=float)
+        tracks.append(np.stack([np.interp(f, times, vals[:, j]) for j in range(3)], 1))
+    if not tracks:
+        return np.zeros((T, 3))
+    D = np.mean(tracks, axis=0)
+    return gaussian_smooth(D, sigma) if sigma > 0 and T > 2 else D
+
+
+def footprint_targets(seq, handles: dict, footprints: dict) -> dict:
+    """Keyframe targets: at every frame of every footprint, the foot handle at its planted pose.
+
+    Returns
+    -------
+    dict of int to dict of str to (position (3,), rotation (3, 3))
+        The rotation is relative to the handle in ``seq`` at that frame.
+    """
+    targets: dict = {}
+    for name, fps in footprints.items():
+        ids = np.asarray(handles[name], np.int64)
+        for fp in fps:
+            for k in fp.frames:
+                H = seq.vertices[k, ids]
+                if len(ids) >= 3:
+                    _, R, _ = similarity_fit(H, fp.vertices, scale=False)
+                else:
+                    R = np.eye(3)
+                targets.setdefault(k, {})[name] = (fp.position.copy(), R)
+    return targets
+
+
+def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None, progress=None):
+    """Solve the sequence with every footprint frame as a keyframe (the feet stay planted).
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    handles : dict of str to (k,) int
+        At least the foot handles.
+    footprints : dict of str to list of Footprint
+    options : dict, optional
+        Editor options.
+    extra_targets : dict, optional
+        More keyframe targets, same layout as :func:`footprint_targets`
+        (footprints win on a clash).
+
+    Returns
+    -------
+    sequence : MeshSequence
+    report : dict
+    """
+    from ._solve import solve_targets
+
+    targets = {}
+    for f, d in (extra_targets or {}).items():
+        targets.setdefault(f, {}).update(d)
+    for f, d in footprint_targets(seq, handles, footprints).items():
+        targets.setdefault(f, {}).update(d)
+    used = {n: handles[n] for d in targets.values() for n in d}
+    return solve_targets(seq, used, targets, options, progress=progress)
+
+
+def foot_skate(seq, ids, fp: Footprint) -> float:
+    """Largest distance of the handle centroid from its mean over a footprint (0 = perfectly planted)."""
+    c, _ = handle_trajectory(seq.vertices[fp.start:fp.end + 1], ids)
+    return float(np.linalg.norm(c - c.mean(0), axis=1).max())
