@@ -1,5 +1,64 @@
-"""Commands of this group are registered here (work in progress)."""
+"""``meshseq studio``: serve the browser editor (:mod:`meshseq.studio`) for one sequence."""
+
+from __future__ import annotations
+
+import ipaddress
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..errors import UsageError
+
+__all__ = ["register"]
+
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+def _check_host(host: str) -> str:
+    if host in LOCAL_HOSTS:
+        return host
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if not host or any(c in host for c in " /\\\t"):
+            raise UsageError(f"--host: expected an IP address or host name, got {host!r}") from None
+    return host
+
+
+def studio(
+    input: str = typer.Argument(..., metavar="IN",
+                                help="Sequence file, folder/glob of OBJ frames, or a built-in name (walker, twist_bar, cloth)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Edit spec (TOML/JSON) to start from."),
+    port: int = typer.Option(8080, "--port", help="TCP port (0: any free port)."),
+    host: str = typer.Option("127.0.0.1", "--host",
+                             help="Interface to bind. Default 127.0.0.1 (this machine only); "
+                                  "another address makes the editor reachable from the network."),
+    faces: Optional[str] = typer.Option(None, "--faces", help="Triangles for a .pc2/.mdd point cache."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second (overrides the file)."),
+    workdir: Optional[Path] = typer.Option(None, "--workdir",
+                                           help="Folder for relative spec/export paths typed in the panel (default: here)."),
+):
+    """Edit a sequence in the browser: handles, keyframes, propagate, footprints, path; save the spec.
+
+    Prints the URL and serves until Ctrl-C; opens no browser.
+    """
+    from ..studio.app import Studio, load_input
+
+    host = _check_host(host)
+    if not 0 <= port <= 65535:
+        raise UsageError(f"--port: expected 0..65535, got {port}")
+    seq = load_input(input, faces=faces, fps=fps)
+    app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=Path(input).name)
+    app.start()
+    if host not in LOCAL_HOSTS:
+        print(f"warning: serving on {host}: anyone who can reach this address can use the editor", file=sys.stderr)
+    print(f"meshseq studio: {app.url}  ({seq.n_frames} frames, {seq.n_vertices} vertices; Ctrl-C stops)", flush=True)
+    app.serve_forever()
+    print("meshseq studio: stopped", file=sys.stderr)
 
 
 def register(app) -> None:
-    """Add this module's commands to the typer app."""
+    """Add ``studio`` to the typer app."""
+    app.command("studio")(studio)

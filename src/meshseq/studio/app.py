@@ -1,0 +1,625 @@
+"""The viser front end of ``meshseq studio``.
+
+Every GUI and scene callback here only posts a job to one worker
+(:class:`~meshseq.studio.throttle.LatestOnly`); the worker runs the job on the
+:class:`~meshseq.studio.session.EditSession` and then refreshes the scene.
+Gizmo drags and frame scrubs are keyed jobs, so a burst of events costs one
+solve for the latest pose; a release, a propagate or a button press is a
+barrier job that always runs.  Mesh updates send new vertex positions only
+(the existing mesh handle's ``vertices``), never a new mesh.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MeshseqError, UsageError
+from ..sequence import MeshSequence
+from .session import EditSession, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+
+__all__ = ["Studio"]
+
+log = logging.getLogger(__name__)
+
+EDITED_COLOR = (160, 190, 220)
+ORIGINAL_COLOR = (200, 200, 200)
+GROUND_COLOR = (225, 225, 215)
+FOOTPRINT_COLOR = (40, 40, 40)
+FOOTPRINT_SELECTED = (255, 200, 0)
+PATH_COLOR = (0, 200, 220)
+
+
+class Studio:
+    """A browser editor for one sequence, served by viser.
+
+    Parameters
+    ----------
+    seq : MeshSequence or EditSession
+    spec : path-like, dict or str, optional
+        Edit spec to start from.
+    host : str
+        Interface to bind; ``127.0.0.1`` (this machine only) by default.
+    port : int
+        TCP port; 0 picks a free one.
+    workdir : path-like, optional
+        Base folder for relative spec / export paths typed in the panel
+        (default: the current directory).
+
+    Examples
+    --------
+    >>> from meshseq.studio import Studio                      # doctest: +SKIP
+    >>> st = Studio(seq, port=0).start(); print(st.url)        # doctest: +SKIP
+    >>> st.stop()                                              # doctest: +SKIP
+    """
+
+    def __init__(self, seq, spec=None, host: str = "127.0.0.1", port: int = 8080, workdir=None,
+                 input_name: str | None = None):
+        self.session = seq if isinstance(seq, EditSession) else EditSession(seq, spec=spec)
+        if isinstance(seq, EditSession) and spec is not None:
+            self.session.load_spec(spec)
+        if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
+            raise UsageError(f"--port: expected 0..65535, got {port!r}")
+        self.host = host
+        self.port = port
+        self.workdir = Path(workdir) if workdir is not None else Path.cwd()
+        self.input_name = input_name or (self.session.seq.name or "sequence")
+        self.server = None
+        self._worker = None
+        self._play_thread = None
+        self._stop = threading.Event()
+        self.errors: list[str] = []
+        self._scene_ready = False
+
+    # -- lifecycle -----------------------------------------------------------
+    @property
+    def url(self) -> str:
+        host = self.host if self.host not in ("0.0.0.0", "::", "") else "127.0.0.1"
+        if ":" in host:
+            host = f"[{host}]"
+        return f"http://{host}:{self.port}"
+
+    def start(self) -> "Studio":
+        """Start serving (returns at once; the server runs on background threads)."""
+        import viser
+
+        from .throttle import LatestOnly
+
+        if self.port == 0:
+            self.port = _free_port(self.host)
+        try:
+            self.server = viser.ViserServer(host=self.host, port=self.port, label="meshseq studio", verbose=False)
+        except OSError as e:
+            raise UsageError(f"--port: cannot serve on {self.host}:{self.port} ({e.strerror or e})") from None
+        self.port = self.server.get_port()
+        self._worker = LatestOnly(self._run_job, on_error=self._report_error)
+        self._build_scene()
+        self._build_gui()
+        self._scene_ready = True
+        self._refresh(full=True)
+        self._stop.clear()
+        self._play_thread = threading.Thread(target=self._play_loop, name="meshseq-studio-play", daemon=True)
+        self._play_thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop playback, the worker and the server."""
+        self._stop.set()
+        if self._play_thread is not None:
+            self._play_thread.join(2.0)
+            self._play_thread = None
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    def serve_forever(self) -> None:
+        """Block until Ctrl-C, then stop cleanly."""
+        try:
+            while not self._stop.is_set():
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+
+    def __enter__(self) -> "Studio":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def wait_idle(self, timeout: float = 60.0) -> bool:
+        """Wait until every posted job has run (for tests and scripts)."""
+        return self._worker.wait_idle(timeout) if self._worker is not None else True
+
+    # -- jobs ----------------------------------------------------------------
+    def post(self, action: str, key=None, **kw) -> None:
+        """Post a job ``action`` for the worker; keyed jobs coalesce (latest wins)."""
+        if self._worker is not None:
+            self._worker.submit((action, kw), key=key)
+
+    def _report_error(self, e: BaseException) -> None:
+        if isinstance(e, MeshseqError):
+            msg = f"error: {e}"
+        else:
+            log.exception("studio job failed", exc_info=e)
+            msg = f"internal error: {type(e).__name__}: {e}"
+        self.errors.append(msg)
+        self.session.state.status = msg
+        try:
+            self._refresh()
+        except Exception:  # the scene may be gone while stopping; nothing more to show
+            log.debug("refresh after error failed", exc_info=True)
+
+    def _run_job(self, job) -> None:
+        action, kw = job
+        s = self.session
+        st = s.state
+        full = False
+        if action == "show":
+            pass
+        elif action == "frame":
+            st.set_frame(kw["frame"])
+        elif action == "create_handle":
+            s.create_handle(kw["vertex"], name=kw.get("name") or None)
+            full = True
+        elif action == "delete_handle":
+            s.delete_handle(kw["name"])
+            full = True
+        elif action == "rename_handle":
+            s.rename_handle(kw["old"], kw["new"])
+            full = True
+        elif action == "select":
+            st.select(kw["name"])
+        elif action == "region":
+            st.set_region(**kw)
+        elif action == "drag":
+            s.drag(kw["name"], kw["frame"], kw["translate"], kw.get("rotation"), final=kw.get("final", False))
+        elif action == "remove_keyframe":
+            s.remove_keyframe(kw["frame"])
+        elif action == "propagate":
+            self._propagate()
+        elif action == "detect":
+            s.detect_footprints()
+            full = True
+        elif action == "move_footprint":
+            s.move_footprint(kw["handle"], kw["index"], kw["translate"])
+        elif action == "path_point":
+            st.add_path_point(kw["point"])
+            st.status = f"path: {len(st.path_points)} point(s) sketched"
+        elif action == "apply_path":
+            s.set_path(st.path_points)
+        elif action == "clear_path":
+            s.clear_path()
+        elif action == "save_spec":
+            s.save_spec(self._path(kw["path"]))
+        elif action == "load_spec":
+            s.load_spec(self._path(kw["path"]))
+            full = True
+        elif action == "export":
+            s.export(self._path(kw["path"]), force=kw.get("force", False))
+        elif action == "play":
+            st.play(kw["on"])
+            if kw["on"] and kw.get("view"):
+                st.set_view(kw["view"])
+        elif action == "view":
+            st.set_view(kw["view"])
+        elif action == "fps":
+            st.set_fps(kw["fps"])
+        else:
+            raise UsageError(f"studio: unknown action {action!r}")
+        self._refresh(full=full)
+
+    def _path(self, p) -> Path:
+        p = Path(str(p).strip())
+        if not str(p) or str(p) == ".":
+            raise UsageError("path: expected a file name, got nothing")
+        return p if p.is_absolute() else self.workdir / p
+
+    def _propagate(self) -> None:
+        st = self.session.state
+        self.g_progress.value = 0.0
+        self.g_progress.animated = True
+        done = {"n": 0}
+        total = self.session.seq.n_frames
+
+        def progress(*args, **kw):
+            # accepts advance(n), advance(n, total=...), progress(done, total) or a fraction
+            if len(args) >= 2:
+                frac = float(args[0]) / max(float(args[1]), 1.0)
+            elif args and isinstance(args[0], float) and args[0] <= 1.0:
+                frac = args[0]
+            else:
+                done["n"] += int(args[0]) if args else 1
+                frac = done["n"] / max(kw.get("total") or total, 1)
+            self.g_progress.value = float(np.clip(100.0 * frac, 0, 100))
+
+        st.status = "propagating …"
+        self._refresh_text()
+        try:
+            self.session.propagate(progress=progress)
+        finally:
+            self.g_progress.animated = False
+        self.g_progress.value = 100.0
+        st.set_view("edited")
+        st.play(True)
+
+    # -- playback --------------------------------------------------------------
+    def _play_loop(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(1 / 60):
+            now = time.perf_counter()
+            dt, last = now - last, now
+            if self.session.state.tick(dt):
+                self.post("show", key="show")
+
+    # -- scene ---------------------------------------------------------------
+    def _build_scene(self) -> None:
+        srv = self.server
+        s = self.session
+        seq = s.seq
+        srv.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
+        up = s.up_vector
+        srv.scene.set_up_direction(tuple(up))
+        lo, hi = seq.bbox
+        centre = (lo + hi) / 2
+        diag = seq.diagonal
+        self._point_size = 0.012 * diag
+        srv.initial_camera.look_at = tuple(centre)
+        # look from the side (perpendicular to the longest ground extent) and a little above
+        ext = hi - lo
+        ext_ground = ext * (1 - np.abs(up))
+        side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
+        srv.initial_camera.position = tuple(centre + 1.4 * diag * side + 0.35 * diag * up)
+        srv.initial_camera.up = tuple(up)
+        V0 = s.display_vertices()
+        F = seq.faces
+        self.m_edited = srv.scene.add_mesh_simple(
+            "/edited", V0, F, color=EDITED_COLOR, side="double", cast_shadow=False, receive_shadow=False)
+        self.m_original = srv.scene.add_mesh_simple(
+            "/original", seq.vertices[0], F, color=ORIGINAL_COLOR, opacity=0.35, side="double",
+            cast_shadow=False, receive_shadow=False, visible=False)
+        self.m_edited.on_click(self._on_mesh_click)
+        self.m_original.on_click(self._on_mesh_click)
+        # ground: a clickable quad at the lowest point, for sketching paths
+        g = s.ground_height()
+        a, b = [np.eye(3)[i] for i in range(3) if abs(up[i]) < 0.5]
+        half = 0.9 * diag
+        c0 = centre - (centre @ up) * up + g * up
+        quad = np.array([c0 - half * a - half * b, c0 + half * a - half * b, c0 + half * a + half * b,
+                         c0 - half * a + half * b])
+        self.m_ground = srv.scene.add_mesh_simple(
+            "/ground", quad, np.array([[0, 1, 2], [0, 2, 3]]), color=GROUND_COLOR, opacity=0.5, side="double",
+            cast_shadow=False, receive_shadow=False)
+        self.m_ground.on_click(self._on_ground_click)
+        self._ground = (c0, up)
+        self.h_points = None
+        self.gizmo = srv.scene.add_transform_controls(
+            "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
+        self.gizmo.on_update(self._on_gizmo)
+        self._gizmo_for: tuple[str, int] | None = None
+        self.fp_points = None
+        self.fp_gizmo = srv.scene.add_transform_controls(
+            "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
+        self.fp_gizmo.on_update(self._on_footprint_gizmo)
+        self.path_line = None
+
+    # -- GUI -----------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        s = self.session
+        st = s.state
+        T = s.seq.n_frames
+        gui.set_panel_label("meshseq studio")
+        gui.add_markdown(f"**{self.input_name}** · {T} frames · {s.seq.n_vertices} vertices")
+        self.g_status = gui.add_markdown("ready")
+        with gui.add_folder("Timeline"):
+            self.g_timeline = gui.add_markdown(st.timeline_markdown())
+            self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=0,
+                                          disabled=T < 2)
+            self.g_play = gui.add_button("Play / pause")
+            self.g_fps = gui.add_number("FPS", initial_value=float(st.fps), min=0.5, max=240.0, step=0.5)
+            self.g_view = gui.add_dropdown("View", ("edited", "original", "overlay"), initial_value=st.view)
+        with gui.add_folder("Handles"):
+            self.g_click = gui.add_dropdown("Click on mesh", ("create handle", "select handle", "nothing"),
+                                            initial_value="create handle")
+            self.g_mode = gui.add_dropdown("Region", ("sphere", "rings"), initial_value=st.region_mode)
+            self.g_radius = gui.add_number("Radius", initial_value=round(float(st.radius), 6), min=1e-9,
+                                           step=round(float(st.radius) / 10, 6) or 1e-3)
+            self.g_rings = gui.add_number("Rings", initial_value=st.rings, min=0, max=1000, step=1)
+            self.g_vertex = gui.add_number("Vertex id", initial_value=0, min=0, max=s.seq.n_vertices - 1, step=1)
+            self.g_name = gui.add_text("Name", initial_value="")
+            self.g_create = gui.add_button("Create handle")
+            self.g_handle = gui.add_dropdown("Handle", ("(none)",), initial_value="(none)")
+            self.g_rename = gui.add_button("Rename handle")
+            self.g_delete = gui.add_button("Delete handle", color="red")
+            self.g_handles = gui.add_markdown(st.handles_markdown())
+        with gui.add_folder("Keyframe"):
+            gui.add_markdown("Drag the gizmo on the selected handle, or type an offset:")
+            self.g_offset = gui.add_vector3("Offset", initial_value=(0.0, 0.0, 0.0), step=0.001)
+            self.g_rotate = gui.add_vector3("Rotate (deg xyz)", initial_value=(0.0, 0.0, 0.0), step=1.0)
+            self.g_apply = gui.add_button("Apply offset")
+            self.g_remove_kf = gui.add_button("Remove keyframe")
+        with gui.add_folder("Propagate"):
+            self.g_propagate = gui.add_button("Propagate", color="green")
+            self.g_progress = gui.add_progress_bar(0.0)
+        with gui.add_folder("Footprints & path", expand_by_default=False):
+            self.g_detect = gui.add_button("Detect footprints (selected handle)")
+            self.g_footprint = gui.add_dropdown("Footprint", ("(none)",), initial_value="(none)")
+            self.g_fp_offset = gui.add_vector3("Footprint offset", initial_value=(0.0, 0.0, 0.0), step=0.001)
+            self.g_fp_apply = gui.add_button("Move footprint")
+            self.g_sketch = gui.add_checkbox("Sketch path (click the ground)", initial_value=False)
+            self.g_path_apply = gui.add_button("Apply path")
+            self.g_path_clear = gui.add_button("Clear path")
+        with gui.add_folder("File"):
+            stem = (self.input_name or "edit").replace("/", "_")
+            self.g_spec_path = gui.add_text("Spec file", initial_value=f"{stem}.edit.toml")
+            self.g_save = gui.add_button("Save spec")
+            self.g_load = gui.add_button("Load spec")
+            self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz")
+            self.g_force = gui.add_checkbox("Replace existing", initial_value=False)
+            self.g_export = gui.add_button("Export")
+
+        # Callbacks: only post jobs.  Server-side assignments (client None) are ignored.
+        def user(fn):
+            def cb(event):
+                if event.client is None:
+                    return
+                fn(event)
+            return cb
+
+        self.g_frame.on_update(user(lambda e: self.post("frame", key="frame", frame=int(self.g_frame.value))))
+        self.g_play.on_click(user(lambda e: self.post("play", on=not st.playing)))
+        self.g_fps.on_update(user(lambda e: self.post("fps", fps=float(self.g_fps.value))))
+        self.g_view.on_update(user(lambda e: self.post("view", view=self.g_view.value)))
+        self.g_mode.on_update(user(lambda e: self.post("region", mode=self.g_mode.value)))
+        self.g_radius.on_update(user(lambda e: self.post("region", radius=float(self.g_radius.value))))
+        self.g_rings.on_update(user(lambda e: self.post("region", rings=int(self.g_rings.value))))
+        self.g_create.on_click(user(lambda e: self.post(
+            "create_handle", vertex=int(self.g_vertex.value), name=self.g_name.value.strip())))
+        self.g_handle.on_update(user(lambda e: self.post(
+            "select", name=None if self.g_handle.value == "(none)" else self.g_handle.value)))
+        self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=st.selected, new=self.g_name.value)))
+        self.g_delete.on_click(user(lambda e: st.selected and self.post("delete_handle", name=st.selected)))
+        self.g_apply.on_click(user(self._on_apply_offset))
+        self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=st.frame)))
+        self.g_propagate.on_click(user(lambda e: self.post("propagate")))
+        self.g_detect.on_click(user(lambda e: self.post("detect")))
+        self.g_footprint.on_update(user(lambda e: self._select_footprint()))
+        self.g_fp_apply.on_click(user(self._on_footprint_offset))
+        self.g_path_apply.on_click(user(lambda e: self.post("apply_path")))
+        self.g_path_clear.on_click(user(lambda e: self.post("clear_path")))
+        self.g_save.on_click(user(lambda e: self.post("save_spec", path=self.g_spec_path.value)))
+        self.g_load.on_click(user(lambda e: self.post("load_spec", path=self.g_spec_path.value)))
+        self.g_export.on_click(user(lambda e: self.post(
+            "export", path=self.g_export_path.value, force=bool(self.g_force.value))))
+
+    # -- scene callbacks -------------------------------------------------------
+    def _on_mesh_click(self, event) -> None:
+        mode = self.g_click.value
+        if mode == "nothing":
+            return
+        which = "original" if event.target is self.m_original and self.session.state.view == "original" else "edited"
+        v = self.session.pick(event.ray_origin, event.ray_direction, which=which)
+        if v is None:
+            return
+        if mode == "create handle":
+            self.post("create_handle", vertex=v, name=self.g_name.value.strip())
+        else:
+            owner = next((h.name for h in self.session.state.handles.values() if v in h.ids), None)
+            if owner:
+                self.post("select", name=owner)
+
+    def _on_ground_click(self, event) -> None:
+        if not self.g_sketch.value:
+            return
+        from .regions import ray_plane
+
+        p = ray_plane(event.ray_origin, event.ray_direction, *self._ground)
+        if p is not None:
+            self.post("path_point", point=p)
+
+    def _on_gizmo(self, event) -> None:
+        if event.client is None or self._gizmo_for is None:
+            return
+        name, frame = self._gizmo_for
+        c = self.session.original_centroid(name, frame)
+        t = np.asarray(event.target.position, float) - c
+        R = quat_wxyz_to_matrix(event.target.wxyz)
+        final = event.phase == "end"
+        if event.phase == "start":
+            return
+        self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t, rotation=R,
+                  final=final)
+
+    def _on_apply_offset(self, event) -> None:
+        st = self.session.state
+        if st.selected is None:
+            self.post("drag", name="", frame=st.frame, translate=(0, 0, 0))  # reports "no handle" in the status
+            return
+        from scipy.spatial.transform import Rotation
+
+        R = Rotation.from_euler("xyz", np.asarray(self.g_rotate.value, float), degrees=True).as_matrix()
+        self.post("drag", name=st.selected, frame=st.frame, translate=np.asarray(self.g_offset.value, float),
+                  rotation=R, final=True)
+
+    def _footprint_choice(self):
+        v = self.g_footprint.value
+        if v == "(none)" or "#" not in v:
+            return None
+        h, i = v.rsplit("#", 1)
+        return h, int(i.split()[0])
+
+    def _select_footprint(self) -> None:
+        self.post("show")
+
+    def _on_footprint_offset(self, event) -> None:
+        ch = self._footprint_choice()
+        if ch is None:
+            return
+        self.post("move_footprint", handle=ch[0], index=ch[1], translate=np.asarray(self.g_fp_offset.value, float))
+
+    def _on_footprint_gizmo(self, event) -> None:
+        if event.client is None or event.phase != "end":
+            return
+        ch = self._footprint_choice()
+        if ch is None:
+            return
+        fp = self.session.footprints[ch[0]][ch[1]]
+        t = np.asarray(event.target.position, float) - fp.position
+        self.post("move_footprint", handle=ch[0], index=ch[1], translate=t)
+
+    # -- refresh (runs on the worker) ------------------------------------------
+    def _refresh_text(self) -> None:
+        st = self.session.state
+        self.g_status.content = f"*{st.status}*"
+        self.g_timeline.content = st.timeline_markdown()
+        self.g_handles.content = st.handles_markdown()
+
+    def _refresh(self, full: bool = False) -> None:
+        if not self._scene_ready or self.server is None:
+            return
+        s = self.session
+        st = s.state
+        srv = self.server
+        k = st.frame
+        with srv.atomic():
+            # meshes: positions only
+            if st.view == "original":
+                self.m_edited.visible = False
+                self.m_original.vertices = s.display_vertices(k, "original")
+                self.m_original.opacity = None
+                self.m_original.visible = True
+            else:
+                self.m_edited.vertices = s.display_vertices(k, "edited")
+                self.m_edited.visible = True
+                if st.view == "overlay":
+                    self.m_original.vertices = s.display_vertices(k, "original")
+                    self.m_original.opacity = 0.35
+                    self.m_original.visible = True
+                else:
+                    self.m_original.visible = False
+            V = s.display_vertices(k, "original" if st.view == "original" else "edited")
+            # handle markers, one colour per handle
+            if st.handles:
+                ids = np.concatenate([h.ids for h in st.handles.values()])
+                cols = np.concatenate([np.tile(h.color, (h.ids.size, 1)) for h in st.handles.values()])
+                if full or self.h_points is None or self.h_points.points.shape[0] != ids.size:
+                    if self.h_points is not None:
+                        self.h_points.remove()
+                    self.h_points = srv.scene.add_point_cloud(
+                        "/handles", points=V[ids].astype(np.float32), colors=cols.astype(np.uint8),
+                        point_size=self._point_size, point_shape="circle", precision="float32")
+                else:
+                    self.h_points.points = V[ids].astype(np.float32)
+            elif self.h_points is not None:
+                self.h_points.remove()
+                self.h_points = None
+            # gizmo on the selected handle
+            if st.selected is not None and st.selected in st.handles:
+                self._gizmo_for = (st.selected, k)
+                self.gizmo.position = tuple(s.handle_centroid(st.selected, k))
+                e = st.edit_at(k, st.selected)
+                self.gizmo.wxyz = tuple(matrix_to_quat_wxyz(e.rotation)) if e is not None and e.rotation is not None \
+                    else (1.0, 0.0, 0.0, 0.0)
+                self.gizmo.visible = True
+            else:
+                self._gizmo_for = None
+                self.gizmo.visible = False
+            self._refresh_footprints(full)
+            self._refresh_path()
+            # GUI mirrors of the state (server-side assignments do not post jobs)
+            if self.g_frame.value != k:
+                self.g_frame.value = k
+            if self.g_view.value != st.view:
+                self.g_view.value = st.view
+            names = tuple(st.handles) or ("(none)",)
+            if tuple(self.g_handle.options) != names:
+                self.g_handle.options = names
+            want = st.selected or "(none)"
+            if self.g_handle.value != want:
+                self.g_handle.value = want
+            self._refresh_text()
+
+    def _refresh_footprints(self, full: bool) -> None:
+        s = self.session
+        srv = self.server
+        fps = [(h, i) for h in s.foot_handles for i in range(len(s.footprints.get(h, [])))]
+        labels = tuple(f"{h}#{i} (frames {s.footprints[h][i].start}-{s.footprints[h][i].end})" for h, i in fps)
+        opts = labels or ("(none)",)
+        if tuple(self.g_footprint.options) != opts:
+            self.g_footprint.options = opts
+        if not fps:
+            if self.fp_points is not None:
+                self.fp_points.remove()
+                self.fp_points = None
+            self.fp_gizmo.visible = False
+            return
+        P = np.array([s.footprint_position(h, i) for h, i in fps], np.float32)
+        ch = self._footprint_choice()
+        cols = np.array([FOOTPRINT_SELECTED if (h, i) == ch else FOOTPRINT_COLOR for h, i in fps], np.uint8)
+        if full or self.fp_points is None or self.fp_points.points.shape[0] != len(P):
+            if self.fp_points is not None:
+                self.fp_points.remove()
+            self.fp_points = srv.scene.add_point_cloud("/footprints", points=P, colors=cols,
+                                                       point_size=2 * self._point_size, point_shape="square",
+                                                       precision="float32")
+        else:
+            self.fp_points.points = P
+            self.fp_points.colors = cols
+        if ch is not None and ch[0] in s.footprints:
+            self.fp_gizmo.position = tuple(s.footprint_position(*ch))
+            self.fp_gizmo.visible = True
+        else:
+            self.fp_gizmo.visible = False
+
+    def _refresh_path(self) -> None:
+        st = self.session.state
+        pts = [p for p in (self.session.path or st.path_points)]
+        if len(pts) >= 2:
+            P = np.asarray(pts, np.float32)
+            seg = np.stack([P[:-1], P[1:]], axis=1)
+            if self.path_line is not None:
+                self.path_line.remove()
+            self.path_line = self.server.scene.add_line_segments("/path", seg, colors=PATH_COLOR, thickness=3.0,
+                                                              thickness_units="screen")
+        elif self.path_line is not None:
+            self.path_line.remove()
+            self.path_line = None
+
+
+def _free_port(host: str) -> int:
+    import socket
+
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(fam, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def load_input(name_or_path, faces=None, fps: float | None = None) -> MeshSequence:
+    """A sequence from a file (any supported format, a folder or glob of OBJs) or a built-in name.
+
+    A built-in name (``walker``, ``twist_bar``, ``cloth``: :func:`meshseq.datasets.names`)
+    is used only where no file of that name exists.
+    """
+    text = str(name_or_path)
+    if not Path(text).exists():
+        try:
+            from .. import datasets
+        except ImportError:
+            datasets = None
+        names = list(datasets.names()) if datasets is not None and hasattr(datasets, "names") else []
+        if text in names:
+            seq = datasets.load(text)
+            return seq.replace(fps=float(fps)) if fps else seq
+    from .. import load
+
+    return load(text, faces=faces, fps=fps)

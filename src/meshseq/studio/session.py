@@ -1,0 +1,502 @@
+"""The one place where the studio does work: it turns state into library calls.
+
+:class:`EditSession` owns the sequence, the :class:`~meshseq.studio.state.StudioState`
+and a :class:`meshseq.spacetime.Editor`.  It grows handle regions, re-solves a
+keyframe while a handle is dragged (few warm-started iterations) and on release
+(full ALS), propagates, detects footprints, builds and reads the edit spec, and
+exports.  It holds no algorithm of its own.
+
+The spec it writes (:meth:`EditSession.to_spec`) lists every handle by its
+vertices and every keyframe target by its translation (and rotation when one
+was given), so ``meshseq edit IN --spec SPEC`` replays the studio's propagate
+exactly: propagation always runs from that spec (:meth:`EditSession.propagate`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import SpecError, UsageError
+from ..sequence import MeshSequence
+from .regions import grow_region, pick_vertex, vertex_graph
+from .state import HandleEdit, StudioState
+
+__all__ = ["EditSession", "quat_wxyz_to_matrix", "matrix_to_quat_wxyz", "UP_VECTORS"]
+
+UP_VECTORS = {
+    "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
+    "+Y": (0.0, 1.0, 0.0), "-Y": (0.0, -1.0, 0.0),
+    "+Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0),
+}
+
+#: a gizmo rotation closer to the identity than this (radians) counts as "no rotation"
+ROTATION_EPS = 1e-6
+
+
+def quat_wxyz_to_matrix(q_wxyz) -> np.ndarray:
+    """Rotation matrix ``(3, 3)`` of a quaternion in ``wxyz`` order (normalised first)."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q_wxyz, float)
+    return Rotation.from_quat(q, scalar_first=True).as_matrix()
+
+
+def matrix_to_quat_wxyz(R) -> np.ndarray:
+    """Quaternion ``(4,)`` in ``wxyz`` order, ``w >= 0``, of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(np.asarray(R, float)).as_quat(scalar_first=True)
+    return q if q[0] >= 0 else -q
+
+
+def _rotate_spec_to_matrix(rot) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    if rot.matrix is not None:
+        return Rotation.from_matrix(np.asarray(rot.matrix, float)).as_matrix()
+    if rot.quat_wxyz is not None:
+        return quat_wxyz_to_matrix(rot.quat_wxyz)
+    axis = np.asarray(rot.axis, float)
+    return Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.deg2rad(rot.degrees)).as_matrix()
+
+
+class EditSession:
+    """An interactive edit of one sequence.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    spec : path-like, dict, str or EditSpec, optional
+        An edit spec to start from (handles, keyframes, advanced sections).
+    drag_iterations : int
+        ALS iterations per re-solve while dragging (warm-started).
+    up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}
+        Up axis, for the ground plane (path sketching) and footprint specs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from meshseq import MeshSequence
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> F = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+    >>> s = EditSession(MeshSequence(np.stack([V, V]), F))
+    >>> s.create_handle(3, mode="rings", rings=0).ids.tolist()
+    [3]
+    >>> s.to_spec()["handles"]
+    {'handle_1': {'vertices': [3]}}
+    """
+
+    def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str = "+Y"):
+        if not isinstance(seq, MeshSequence):
+            raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
+        if up not in UP_VECTORS:
+            raise UsageError(f"up: expected one of {', '.join(UP_VECTORS)}, got {up!r}")
+        self.seq = seq
+        self.state = StudioState(seq.n_frames, seq.n_vertices, seq.fps)
+        self.state.radius = 0.05 * seq.diagonal
+        self.drag_iterations = int(drag_iterations)
+        self.up = up
+        self.solver: dict = {}
+        self.extra_sections: dict = {}  # advanced sections the studio does not edit (mixing, filter, morph)
+        self.foot_handles: list[str] = []
+        self.footprints: dict[str, list] = {}
+        self.footprint_edits: dict[tuple[str, int], np.ndarray] = {}
+        self.path: list[np.ndarray] | None = None
+        self.previews: dict[int, np.ndarray] = {}
+        self.edited: MeshSequence | None = None
+        self.report: dict | None = None
+        self.last_solve_seconds: float | None = None
+        self._graph = None
+        self._editor = None
+        self._pushed: dict[int, dict] = {}  # keyframe targets last given to the editor
+        if spec is not None:
+            self.load_spec(spec)
+
+    # -- geometry helpers --------------------------------------------------
+    @property
+    def graph(self):
+        if self._graph is None:
+            self._graph = vertex_graph(self.seq.faces, self.seq.n_vertices)
+        return self._graph
+
+    @property
+    def up_vector(self) -> np.ndarray:
+        return np.asarray(UP_VECTORS[self.up])
+
+    def ground_height(self) -> float:
+        """Lowest point of the original sequence along the up axis."""
+        return float((self.seq.vertices.reshape(-1, 3) @ self.up_vector).min())
+
+    def original_centroid(self, name: str, frame: int) -> np.ndarray:
+        h = self.state._need_handle(name)
+        return self.seq.vertices[int(frame), h.ids].mean(axis=0)
+
+    def handle_centroid(self, name: str, frame: int) -> np.ndarray:
+        """Where the handle's target is at ``frame``: the original centroid plus its edit there."""
+        c = self.original_centroid(name, frame)
+        e = self.state.edit_at(frame, name)
+        return c + e.translate if e is not None else c
+
+    def display_vertices(self, frame: int | None = None, which: str = "edited") -> np.ndarray:
+        """Positions to show at ``frame``: ``"original"`` or ``"edited"``, ``(n, 3)``.
+
+        The edited view shows the keyframe's latest solve while the propagated
+        result is out of date, the propagated result otherwise, and the
+        original where neither exists.
+        """
+        k = self.state.frame if frame is None else int(frame)
+        if which == "original":
+            return self.seq.vertices[k]
+        stale = self.edited is None or self.state.result_stale
+        if stale and k in self.previews:
+            return self.previews[k]
+        if self.edited is not None:
+            return self.edited.vertices[k]
+        return self.seq.vertices[k]
+
+    def pick(self, origin, direction, which: str = "edited") -> int | None:
+        """The vertex under a click ray on the displayed mesh of the current frame."""
+        return pick_vertex(self.display_vertices(which=which), self.seq.faces, origin, direction)
+
+    # -- handles -----------------------------------------------------------
+    def create_handle(self, vertex: int, name: str | None = None, mode: str | None = None,
+                      radius: float | None = None, rings: int | None = None, color=None):
+        """Grow a region from ``vertex`` on the current frame and add it as a handle.
+
+        Returns
+        -------
+        Handle
+        """
+        st = self.state
+        st.set_region(mode=mode, radius=radius, rings=rings)
+        ids = grow_region(self.seq.vertices[st.frame], self.graph, vertex, st.region_mode, st.radius, st.rings)
+        taken = np.concatenate([h.ids for h in st.handles.values()]) if st.handles else np.empty(0, np.int64)
+        ids = np.setdiff1d(ids, taken)  # a grown region stops at existing handles
+        if ids.size == 0:
+            raise UsageError(f"vertex id: vertex {vertex} already belongs to a handle")
+        h = st.add_handle(ids, name=name, color=color)
+        if self._editor is not None:
+            self._editor.add_handle(h.name, h.ids)
+        self.previews.clear()
+        st.status = f"handle {h.name!r}: {h.ids.size} vertices"
+        return h
+
+    def delete_handle(self, name: str) -> None:
+        self.state.remove_handle(name)
+        if name in self.foot_handles:
+            self.foot_handles.remove(name)
+            self.footprints.pop(name, None)
+            self.footprint_edits = {k: v for k, v in self.footprint_edits.items() if k[0] != name}
+        if self._editor is not None:
+            self._editor.remove_handle(name)
+            # keyframes whose edits changed are re-sent by _sync
+        self.previews.clear()
+        self.state.status = f"deleted handle {name!r}"
+
+    def rename_handle(self, old: str, new: str) -> None:
+        self.state.rename_handle(old, new)
+        self.foot_handles = [new if n == old else n for n in self.foot_handles]
+        if old in self.footprints:
+            self.footprints[new] = self.footprints.pop(old)
+        self.footprint_edits = {((new if h == old else h), i): v for (h, i), v in self.footprint_edits.items()}
+        self._editor = None  # rebuilt with the new names on the next solve
+        self._pushed = {}
+
+    # -- the editor --------------------------------------------------------
+    def _solver_kwargs(self) -> dict:
+        keys = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside")
+        return {k: self.solver[k] for k in keys if k in self.solver}
+
+    def editor(self):
+        """The :class:`meshseq.spacetime.Editor`, in step with the state."""
+        from ..spacetime import Editor, HandleTarget
+
+        st = self.state
+        if not st.handles:
+            raise UsageError("no handles yet: create a handle first (click a vertex, or give a vertex id)")
+        if self._editor is None:
+            self._editor = Editor(self.seq, {n: h.ids for n, h in st.handles.items()}, **self._solver_kwargs())
+            self._pushed = {}
+        ed = self._editor
+        for k in list(self._pushed):
+            if k not in st.keyframes:
+                ed.remove_keyframe(k)
+                del self._pushed[k]
+        for k, edits in st.keyframes.items():
+            snap = {n: (tuple(e.translate), None if e.rotation is None else tuple(e.rotation.ravel()))
+                    for n, e in edits.items()}
+            if self._pushed.get(k) != snap:
+                targets = {n: HandleTarget(translate=e.translate.copy(), rotation=e.rotation)
+                           for n, e in edits.items()}
+                ed.set_keyframe(k, targets)
+                self._pushed[k] = snap
+        return ed
+
+    # -- keyframes ---------------------------------------------------------
+    def drag(self, name: str, frame: int, translate, rotation=None, final: bool = False) -> np.ndarray:
+        """Move handle ``name`` at ``frame`` and re-solve that keyframe.
+
+        Parameters
+        ----------
+        name : str
+        frame : int
+        translate : (3,) float
+            Offset from the original centroid at that frame.
+        rotation : (3, 3) float, optional
+            Rotation about the centroid (``None``: solved).
+        final : bool
+            The drag's release: full ALS from the rest pose instead of a few
+            warm-started iterations.
+
+        Returns
+        -------
+        V : (n, 3) float64
+            The keyframe's new positions (also kept for display).
+        """
+        if rotation is not None and np.allclose(rotation, np.eye(3), atol=ROTATION_EPS):
+            rotation = None
+        self.state.set_target(frame, name, translate, rotation)
+        ed = self.editor()
+        t0 = time.perf_counter()
+        if final:
+            V = ed.solve_keyframe(int(frame))
+        else:
+            V = ed.solve_keyframe(int(frame), iterations=self.drag_iterations, init="warm")
+        self.last_solve_seconds = time.perf_counter() - t0
+        self.previews[int(frame)] = np.asarray(V)
+        self.state.status = (f"keyframe {frame}: {'solved' if final else 'preview'} "
+                             f"in {1000 * self.last_solve_seconds:.0f} ms")
+        return self.previews[int(frame)]
+
+    def remove_keyframe(self, frame: int) -> None:
+        self.state.remove_keyframe(frame)
+        self.previews.pop(int(frame), None)
+        self.state.status = f"removed keyframe {frame}"
+
+    # -- footprints and path -------------------------------------------------
+    def detect_footprints(self, names: list[str] | None = None, **params) -> dict[str, list]:
+        """Detect footprints of foot handles (default: the selected one) on the original sequence."""
+        from ..advanced.footprints import detect_footprints
+
+        st = self.state
+        if names is None:
+            names = [st.selected] if st.selected else []
+        if not names:
+            raise UsageError("footprints: select a foot handle first")
+        for n in names:
+            h = st._need_handle(n)
+            self.footprints[n] = detect_footprints(self.seq, h.ids, handle=n, **params)
+            if n not in self.foot_handles:
+                self.foot_handles.append(n)
+        self.detect_params = dict(params)
+        st.footprints = [fp for n in self.foot_handles for fp in self.footprints.get(n, [])]
+        st.version += 1
+        st.status = f"{len(st.footprints)} footprint(s) on {', '.join(self.foot_handles)}"
+        return self.footprints
+
+    def footprint_position(self, handle: str, index: int) -> np.ndarray:
+        fp = self.footprints[handle][index]
+        return fp.position + self.footprint_edits.get((handle, index), np.zeros(3))
+
+    def move_footprint(self, handle: str, index: int, translate) -> None:
+        """Set the offset of footprint ``index`` of ``handle`` (replaces an earlier offset)."""
+        if handle not in self.footprints:
+            raise UsageError(f"footprint: handle {handle!r} has no detected footprints")
+        if not 0 <= int(index) < len(self.footprints[handle]):
+            raise UsageError(f"footprint: index expected 0..{len(self.footprints[handle]) - 1}, got {index}")
+        t = np.asarray(translate, float).reshape(3)
+        self.footprint_edits[(handle, int(index))] = t
+        self.state.version += 1
+        self.state.status = f"footprint {handle}[{index}] moved by {np.round(t, 4).tolist()}"
+
+    def set_path(self, points) -> None:
+        """Make the sequence follow a new ground path (at least 2 points, (k, 3))."""
+        P = np.asarray(points, float)
+        if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)):
+            raise UsageError(f"path: expected at least 2 ground points of 3 numbers, got shape {P.shape}")
+        self.path = [p for p in P]
+        self.state.version += 1
+        self.state.status = f"path of {len(P)} points set"
+
+    def clear_path(self) -> None:
+        self.path = None
+        self.state.clear_path()
+        self.state.version += 1
+
+    # -- spec ----------------------------------------------------------------
+    def to_spec(self) -> dict:
+        """The edit as a spec dict (version 1) that ``meshseq edit`` replays."""
+        st = self.state
+        spec: dict = {"version": 1}
+        if self.solver:
+            spec["solver"] = dict(self.solver)
+        spec["handles"] = {n: {"vertices": [int(i) for i in h.ids]} for n, h in st.handles.items()}
+        kfs = []
+        for k in st.keyframe_frames():
+            hs = {}
+            for n, e in st.keyframes[k].items():
+                t = {"translate": [float(x) for x in e.translate]}
+                if e.rotation is not None:
+                    t["rotate"] = {"matrix": [[float(x) for x in row] for row in e.rotation]}
+                hs[n] = t
+            kfs.append({"frame": int(k), "handles": hs})
+        spec["keyframes"] = kfs
+        if self.foot_handles:
+            fps = {"handles": list(self.foot_handles), "up": self.up}
+            if getattr(self, "detect_params", None):
+                fps["detect"] = dict(self.detect_params)
+            edits = [{"handle": h, "index": int(i), "translate": [float(x) for x in t]}
+                     for (h, i), t in sorted(self.footprint_edits.items())]
+            if edits:
+                fps["edits"] = edits
+            prev = self.extra_sections.get("footprints") or {}
+            for key in ("terrain", "terrain_mode", "align_normal", "body"):
+                if key in prev:
+                    fps[key] = prev[key]
+            spec["footprints"] = fps
+        if self.path is not None:
+            path = {"points": [[float(x) for x in p] for p in self.path], "up": self.up}
+            if self.foot_handles:
+                path["feet"] = list(self.foot_handles)
+            spec["path"] = path
+        for key in ("mixing", "filter", "morph"):
+            if key in self.extra_sections:
+                spec[key] = self.extra_sections[key]
+        return spec
+
+    def save_spec(self, path) -> Path:
+        """Write :meth:`to_spec` as TOML or JSON (by the extension), atomically."""
+        from ..spacetime.spec import save_spec
+
+        path = Path(path)
+        save_spec(self.to_spec(), path)
+        self.state.status = f"saved spec {path}"
+        return path
+
+    def load_spec(self, spec) -> None:
+        """Replace the handles, keyframes and advanced sections by those of ``spec``.
+
+        Raises
+        ------
+        SpecError
+            An invalid spec, or one that does not fit this sequence (vertex or
+            frame out of range, unknown group).
+        """
+        from ..spacetime.spec import load_spec
+
+        sp = load_spec(spec)
+        seq = self.seq
+        st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps)
+        st.radius, st.rings, st.region_mode, st.view = (self.state.radius, self.state.rings,
+                                                        self.state.region_mode, self.state.view)
+        for name, hs in sp.handles.items():
+            key = f"handles.{name}"
+            if hs.vertices is not None:
+                ids = np.asarray(hs.vertices, np.int64)
+                if ids.max() >= seq.n_vertices:
+                    raise SpecError(f"vertex {int(ids.max())} out of range for {seq.n_vertices} vertices", key=key)
+            elif hs.group is not None:
+                if hs.group not in seq.groups:
+                    have = ", ".join(seq.groups) or "none"
+                    raise SpecError(f"unknown group {hs.group!r} (sequence has: {have})", key=key)
+                ids = seq.groups[hs.group]
+            else:
+                s = hs.sphere
+                if s.frame >= seq.n_frames:
+                    raise SpecError(f"sphere.frame: expected 0..{seq.n_frames - 1}, got {s.frame}", key=key)
+                d = np.linalg.norm(seq.vertices[s.frame] - np.asarray(s.center), axis=1)
+                ids = np.flatnonzero(d <= s.radius)
+                if ids.size == 0:
+                    raise SpecError("sphere selects no vertex", key=key)
+            try:
+                st.add_handle(ids, name=name)
+            except UsageError as e:
+                raise SpecError(str(e), key=key) from None
+        st.pin_others = False
+        for i, kf in enumerate(sp.keyframes):
+            if kf.frame >= seq.n_frames:
+                raise SpecError(f"expected 0..{seq.n_frames - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
+            if kf.influence is not None:
+                raise SpecError("influence intervals are not editable in the studio; use meshseq edit",
+                                key=f"keyframes[{i}].influence")
+            for name, t in kf.handles.items():
+                c = seq.vertices[kf.frame, st.handles[name].ids].mean(axis=0)
+                if t.position is not None:
+                    tr = np.asarray(t.position) - c
+                else:
+                    tr = np.asarray(t.translate if t.translate is not None else [0.0, 0.0, 0.0])
+                R = _rotate_spec_to_matrix(t.rotate) if t.rotate is not None else None
+                st.set_target(kf.frame, name, tr, R)
+            if not kf.handles:
+                st.keyframes[kf.frame] = {}
+        st.pin_others = True
+        st.selected = next(iter(st.handles), None)
+        self.state = st
+        self.solver = sp.solver.model_dump(mode="json", exclude_unset=True)
+        self.extra_sections = {k: getattr(sp, k).model_dump(mode="json", exclude_unset=True)
+                               for k in ("footprints", "path", "mixing", "filter", "morph")
+                               if getattr(sp, k) is not None}
+        self.foot_handles, self.footprints, self.footprint_edits, self.path = [], {}, {}, None
+        fsec = sp.footprints
+        if fsec is not None:
+            self.up = fsec.up
+            self.detect_footprints(list(fsec.handles), speed_threshold=fsec.detect.speed_threshold,
+                                   min_frames=fsec.detect.min_frames, merge_gap=fsec.detect.merge_gap)
+            for j, e in enumerate(fsec.edits):
+                if e.index is None or e.rotate is not None or e.position is not None:
+                    raise SpecError("the studio edits footprints one at a time by translate; "
+                                    "use meshseq edit for this edit", key=f"footprints.edits[{j}]")
+                if e.translate is not None:
+                    self.move_footprint(e.handle, e.index, e.translate)
+        if sp.path is not None:
+            if sp.path.points is None or len(sp.path.points[0]) != 3:
+                raise SpecError("the studio reads paths of 3D points only", key="path.points")
+            self.up = sp.path.up
+            self.path = [np.asarray(p, float) for p in sp.path.points]
+            st.path_points = [p.copy() for p in self.path]
+        self._editor = None
+        self._pushed = {}
+        self.previews = {}
+        self.edited = None
+        self.report = None
+        st.status = f"loaded spec: {len(st.handles)} handle(s), {len(st.keyframes)} keyframe(s)"
+
+    # -- whole sequence ------------------------------------------------------
+    def propagate(self, progress: Callable | None = None) -> MeshSequence:
+        """Solve the whole sequence from :meth:`to_spec` (exactly what ``meshseq edit`` does).
+
+        Parameters
+        ----------
+        progress : callable, optional
+            Passed to :meth:`meshseq.spacetime.Editor.propagate`.
+        """
+        from ..spacetime import Editor
+
+        if not self.state.handles:
+            raise UsageError("propagate: no handles yet")
+        if not self.state.keyframes and not self.foot_handles and self.path is None:
+            raise UsageError("propagate: no keyframes yet (drag a handle at some frame first)")
+        version = self.state.version
+        t0 = time.perf_counter()
+        result = Editor.from_spec(self.seq, self.to_spec()).propagate(progress=progress)
+        self.edited = result.sequence
+        self.report = result.report
+        self.state.result_version = version
+        self.state.status = f"propagated {self.seq.n_frames} frames in {time.perf_counter() - t0:.1f} s"
+        return self.edited
+
+    def export(self, path, force: bool = False) -> Path:
+        """Write the propagated sequence; the format is chosen by the extension."""
+        from .. import save
+        from .._fileutil import check_output
+
+        if self.edited is None:
+            raise UsageError("export: nothing to export yet (propagate first)")
+        path = check_output(path, force=force)
+        save(self.edited, path)
+        self.state.status = f"exported {path}"
+        return Path(path)
