@@ -1,5 +1,347 @@
-"""Commands of this group are registered here (work in progress)."""
+"""I/O commands: ``info``, ``convert``, ``example`` and ``render``.
+
+They hold no algorithms: reading and writing is :mod:`meshseq.io`, the
+built-in sequences are :mod:`meshseq.datasets`, pictures are
+:mod:`meshseq.render`.  Every output goes through a check (no overwrite
+without ``--force``, never an input) before any work, and is written
+atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from ..errors import UsageError
+from ..sequence import MeshWarning
+from ..tolerances import DEGENERATE_AREA_RTOL
+from .common import ForceOption, output_path, progress, state
+
+__all__ = ["register", "sequence_info", "parse_param", "format_name"]
+
+#: point caches take their faces from elsewhere (the OBJ beside them or --faces)
+POINT_CACHE_EXTS = (".pc2", ".mdd")
 
 
-def register(app) -> None:
-    """Add this module's commands to the typer app."""
+def format_name(path) -> str:
+    """A human name of the format of ``path`` (from :func:`meshseq.io.format_for`)."""
+    from ..io import format_for
+
+    fmt = format_for(path)
+    return f"{fmt.name}: {fmt.description}"
+
+
+def _is_cache(path) -> bool:
+    return Path(str(path)).suffix.lower() in POINT_CACHE_EXTS
+
+
+def _load(path: str, faces: Optional[str] = None, fps: Optional[float] = None, collect: Optional[list] = None,
+          strict: bool = True):
+    """Read a sequence; ``faces`` only goes to point caches (``strict``: refuse it for others).
+
+    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines.
+    """
+    from .. import load
+
+    p = Path(path)
+    face_arg = faces if _is_cache(path) else None
+    if strict and faces is not None and face_arg is None:
+        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
+    with progress(f"reading {p.name}", total=None):
+        if collect is None:
+            return load(path, faces=face_arg, fps=fps)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", MeshWarning)
+            seq = load(path, faces=face_arg, fps=fps)
+        for w in caught:
+            if issubclass(w.category, MeshWarning):
+                collect.append(str(w.message))
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return seq
+
+
+def _count_degenerate(Vs: np.ndarray, F: np.ndarray) -> tuple[int, int]:
+    """Degenerate faces (repeated corner or zero area, as the validator counts them) in frame 0 and in any frame."""
+    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
+    any_deg = repeated.copy()
+    first = None
+    chunk = max(1, 2_000_000 // max(1, F.shape[0]))
+    for t0 in range(0, Vs.shape[0], chunk):
+        V = Vs[t0:t0 + chunk]
+        e1 = V[:, F[:, 1]] - V[:, F[:, 0]]
+        e2 = V[:, F[:, 2]] - V[:, F[:, 0]]
+        c = np.cross(e1, e2)
+        area2 = np.einsum("tij,tij->ti", c, c)
+        lo = V.min(axis=1)
+        hi = V.max(axis=1)
+        diag = np.linalg.norm(hi - lo, axis=1)
+        diag[diag == 0] = 1.0
+        deg = area2 <= DEGENERATE_AREA_RTOL * diag[:, None] ** 4
+        if first is None:
+            first = int(np.count_nonzero(repeated | deg[0]))
+        any_deg |= deg.any(axis=0)
+    return int(first), int(np.count_nonzero(any_deg))
+
+
+def sequence_info(seq, path=None, warnings_seen=()) -> dict:
+    """Facts about a sequence, as a JSON-ready dict (what ``meshseq info`` prints).
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    path : str, optional
+        Where it came from (for ``path`` and ``format``).
+    warnings_seen : sequence of str
+        Reader warnings to pass on.
+    """
+    lo, hi = seq.bbox
+    used = np.zeros(seq.n_vertices, bool)
+    used[seq.faces.ravel()] = True
+    deg0, deg_any = _count_degenerate(seq.vertices, seq.faces)
+    info = {
+        "path": None if path is None else str(path),
+        "format": None if path is None else format_name(path),
+        "name": seq.name,
+        "frames": seq.n_frames,
+        "vertices": seq.n_vertices,
+        "faces": seq.n_faces,
+        "fps": seq.fps,
+        "duration_s": seq.duration,
+        "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi], "diagonal": seq.diagonal},
+        "components": seq.n_components,
+        "boundary_loops": seq.n_boundary_loops,
+        "closed": seq.n_boundary_loops == 0,
+        "degenerate_faces": deg0,
+        "degenerate_faces_any_frame": deg_any,
+        "isolated_vertices": int(np.count_nonzero(~used)),
+        # one face array serves every frame; readers of multi-file formats refuse files that differ
+        "connectivity": "constant",
+        "groups": {k: int(v.size) for k, v in sorted(seq.groups.items())},
+        "warnings": list(warnings_seen),
+    }
+    return info
+
+
+def _print_info(info: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    def vec(v):
+        return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+
+    t = Table(show_header=False, box=None, pad_edge=False)
+    t.add_column("key", style="bold")
+    t.add_column("value")
+    rows = [
+        ("file", info["path"] or "-"),
+        ("format", info["format"] or "-"),
+        ("name", info["name"] or "-"),
+        ("frames", str(info["frames"])),
+        ("vertices", str(info["vertices"])),
+        ("faces", str(info["faces"])),
+        ("fps", f"{info['fps']:g}  ({info['duration_s']:.3g} s)"),
+        ("bbox min", vec(info["bbox"]["min"])),
+        ("bbox max", vec(info["bbox"]["max"])),
+        ("bbox diagonal", f"{info['bbox']['diagonal']:.6g}"),
+        ("components", str(info["components"])),
+        ("boundary loops", f"{info['boundary_loops']}" + ("  (closed)" if info["closed"] else "")),
+        ("degenerate faces", f"{info['degenerate_faces']} in frame 0, {info['degenerate_faces_any_frame']} in any frame"),
+        ("isolated vertices", str(info["isolated_vertices"])),
+        ("connectivity", info["connectivity"]),
+    ]
+    if info["groups"]:
+        rows.append(("groups", ", ".join(f"{k} ({n})" for k, n in info["groups"].items())))
+    for w in info["warnings"]:
+        rows.append(("note", w))
+    for k, v in rows:
+        t.add_row(k, v)
+    Console(file=sys.stdout, highlight=False, soft_wrap=True).print(t)
+
+
+def parse_param(text: str):
+    """``key=value`` to ``(key, value)``; the value becomes a bool, int, float, list or stays a string.
+
+    >>> parse_param("legs=4"), parse_param("speed=1.5"), parse_param("name=bob"), parse_param("loop=true")
+    (('legs', 4), ('speed', 1.5), ('name', 'bob'), ('loop', True))
+    """
+    if "=" not in text:
+        raise UsageError(f"--param: expected key=value, got {text!r}")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key.isidentifier():
+        raise UsageError(f"--param: expected a parameter name before '=', got {key!r}")
+    low = raw.lower()
+    if low in ("true", "yes", "on"):
+        return key, True
+    if low in ("false", "no", "off"):
+        return key, False
+    for conv in (int, float):
+        try:
+            return key, conv(raw)
+        except ValueError:
+            pass
+    if raw.startswith("[") or raw.startswith("{"):
+        try:
+            return key, json.loads(raw)
+        except json.JSONDecodeError:
+            raise UsageError(f"--param {key}: expected a JSON list/object, got {raw!r}") from None
+    return key, raw
+
+
+def _parse_at(text: Optional[str]):
+    if text is None:
+        return None
+    try:
+        return [int(t) for t in text.replace(" ", "").split(",") if t]
+    except ValueError:
+        raise UsageError(f"--at: expected frame numbers separated by commas (e.g. 0,10,20), got {text!r}") from None
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``info``, ``convert``, ``example`` and ``render`` to the typer app."""
+
+    @app.command("info")
+    def info_cmd(
+        inp: str = typer.Argument(..., metavar="IN", help="Sequence: a file, an OBJ folder, glob or %04d pattern."),
+        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd cache."),
+        as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+    ):
+        """Frames, vertices, faces, fps, bounding box, components, boundary loops, degenerate faces."""
+        seen: list[str] = []
+        seq = _load(inp, faces, collect=seen)
+        info = sequence_info(seq, inp, seen)
+        if faces is not None:
+            info["faces_from"] = faces
+        if as_json:
+            print(json.dumps(info, indent=2))
+        else:
+            _print_info(info)
+
+    @app.command("convert")
+    def convert_cmd(
+        inp: str = typer.Argument(..., metavar="IN", help="Input sequence."),
+        out: str = typer.Argument(..., metavar="OUT", help="Output; the format is chosen by the extension."),
+        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
+        fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
+        frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive), e.g. 0:24."),
+        force: bool = ForceOption,
+    ):
+        """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
+        from .. import save
+
+        if fps is not None and not (np.isfinite(fps) and fps > 0):
+            raise UsageError(f"--fps: expected a positive number, got {fps:g}")
+        target = output_path(out, force, inputs=[inp, faces])
+        seq = _load(inp, faces, fps=fps)
+        seq = seq.frames(frames)
+        with progress(f"writing {target.name}", total=None):
+            save(seq, out, overwrite=force, inputs=[p for p in (inp, faces) if p is not None])
+        if not state.quiet:
+            print(f"wrote {out}: {seq.n_frames} frames, {seq.n_vertices} vertices, {seq.n_faces} faces",
+                  file=sys.stderr)
+
+    @app.command("example")
+    def example_cmd(
+        name: Optional[str] = typer.Argument(None, metavar="NAME", help="Built-in sequence (see --list)."),
+        output: Optional[str] = typer.Option(None, "--output", "-o", help="Output file."),
+        frames: Optional[int] = typer.Option(None, "--frames", help="Number of frames."),
+        param: list[str] = typer.Option([], "--param", "-p", help="A generator parameter key=value (repeatable)."),
+        list_: bool = typer.Option(False, "--list", help="List the built-in sequences."),
+        force: bool = ForceOption,
+    ):
+        """Write a built-in procedural sequence (twist_bar, cloth, walker)."""
+        from .. import datasets, save
+
+        names = list(datasets.names())
+        if list_:
+            for n in names:
+                print(n)
+            return
+        if name is None:
+            raise UsageError(f"example: expected a NAME (one of {', '.join(names)})")
+        if name not in names:
+            raise UsageError(f"example: unknown sequence {name!r} (expected one of {', '.join(names)})")
+        if output is None:
+            raise UsageError("example: expected an output file, -o OUT (e.g. -o walker.npz)")
+        params = dict(parse_param(p) for p in param)
+        if frames is not None:
+            if frames < 1:
+                raise UsageError(f"--frames: expected a positive number of frames, got {frames}")
+            params["frames"] = frames
+        target = output_path(output, force)
+        with progress(f"generating {name}", total=None):
+            seq = datasets.load(name, **params)
+        with progress(f"writing {target.name}", total=None):
+            save(seq, output, overwrite=force)
+        if not state.quiet:
+            print(f"wrote {output}: {seq.n_frames} frames, {seq.n_vertices} vertices, {seq.n_faces} faces",
+                  file=sys.stderr)
+
+    @app.command("render")
+    def render_cmd(
+        inp: str = typer.Argument(..., metavar="IN", help="Sequence to render."),
+        output: str = typer.Option(..., "--output", "-o", help="OUT.png (frame or filmstrip), OUT.gif or OUT.mp4."),
+        compare: Optional[str] = typer.Option(None, "--compare", help="A second sequence shown side by side."),
+        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of .pc2/.mdd inputs."),
+        frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive)."),
+        frame: Optional[int] = typer.Option(None, "--frame", help="PNG of this one frame."),
+        filmstrip: Optional[int] = typer.Option(None, "--filmstrip", help="PNG filmstrip of N evenly spaced frames."),
+        at: Optional[str] = typer.Option(None, "--at", help="PNG filmstrip of these frames, e.g. 0,10,20."),
+        size: str = typer.Option("640x480", "--size", help="Size of one panel, WIDTHxHEIGHT."),
+        fps: Optional[float] = typer.Option(None, "--fps", help="Video frame rate (default: the sequence's)."),
+        labels: Optional[str] = typer.Option(None, "--labels", help="Panel captions, comma separated."),
+        force: bool = ForceOption,
+    ):
+        """Render offscreen to a PNG (one frame or a filmstrip), a GIF or an MP4."""
+        from .. import render
+
+        ext = Path(output).suffix.lower()
+        if ext not in (".png", ".gif", ".mp4"):
+            raise UsageError(f"{output}: expected an output ending in .png, .gif or .mp4, got {ext or 'no extension'!r}")
+        if ext != ".png":
+            for flag, val in (("--frame", frame), ("--filmstrip", filmstrip), ("--at", at)):
+                if val is not None:
+                    raise UsageError(f"{flag}: only for a .png output, got {output}")
+        if fps is not None and not (np.isfinite(fps) and fps > 0):
+            raise UsageError(f"--fps: expected a positive number, got {fps:g}")
+        panel = render.parse_size(size)
+        at_list = _parse_at(at)
+        target = output_path(output, force, inputs=[inp, compare, faces])
+        if faces is not None and not (_is_cache(inp) or (compare is not None and _is_cache(compare))):
+            raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {inp} carries its own faces")
+        seqs = [_load(inp, faces, strict=False)]
+        if compare is not None:
+            other = _load(compare, faces, strict=False)
+            if other.n_frames != seqs[0].n_frames:
+                raise UsageError(
+                    f"--compare: {compare} has {other.n_frames} frames but {inp} has {seqs[0].n_frames} "
+                    "(expected the same number)")
+            seqs.append(other)
+        if labels is not None:
+            label_list = [s.strip() for s in labels.split(",")]
+            if len(label_list) != len(seqs):
+                raise UsageError(f"--labels: expected {len(seqs)} comma-separated label(s), got {labels!r}")
+        elif compare is not None:
+            label_list = [Path(inp).name, Path(compare).name]
+        else:
+            label_list = None
+        n = seqs[0].n_frames
+        if ext == ".png":
+            if frame is None and at_list is None and filmstrip is None:
+                count = render.output.FILMSTRIP_FRAMES
+            else:
+                count = filmstrip
+            chosen = render.pick_frames(n, count=count, at=at_list, frames=frames, frame=frame)
+        else:
+            chosen = render.pick_frames(n, frames=frames)
+        with progress(f"rendering {target.name}", total=len(chosen)) as advance:
+            render.render_to_file(seqs, target, frames=chosen, size=panel, labels=label_list, fps=fps,
+                                  progress=advance)
+        if not state.quiet:
+            print(f"wrote {output}: {len(chosen)} frame(s)", file=sys.stderr)
