@@ -1,0 +1,163 @@
+"""USD (``.usd``, ``.usda``, ``.usdc``) through usd-core (``pxr``).
+
+Written: one ``UsdGeom.Mesh`` (default prim ``/<name>``) with ``points``
+time-sampled at time codes ``0 .. T-1``, ``timeCodesPerSecond`` and
+``framesPerSecond`` equal to fps, start/end time codes, ``extent`` per time,
+``faceVertexCounts``/``faceVertexIndices``, ``subdivisionScheme = none`` and
+each group as an int array attribute ``meshseq:group:<name>``.  USD points are
+float32, so coordinates are rounded to float32 (exact for float32 values).
+
+Read: the first Mesh prim (or ``prim="/path"``), polygons fan-triangulated,
+left-handed orientation turned into counter-clockwise triangles, points in
+world space (parent transforms applied at each time; ``local=True`` keeps
+the prim's own space).  Time samples of ``points`` are the frames; a mesh
+without samples is one frame.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .._fileutil import atomic_path
+from ..errors import FormatError, UsageError
+from ..sequence import MeshSequence
+from ._common import check_target, fan_triangulate, finish, float32_frames, require
+
+__all__ = ["read_usd", "save_usd"]
+
+_GROUP_PREFIX = "meshseq:group:"
+
+
+def _pxr():
+    require("pxr", ".usd", "usd", "usd-core")
+    from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+    return Gf, Sdf, Usd, UsdGeom, Vt
+
+
+def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = False) -> MeshSequence:
+    """Read a USD stage's mesh as a sequence.
+
+    Parameters
+    ----------
+    prim : str, optional
+        Path of the Mesh prim (default: the first one in traversal order).
+    local : bool
+        Return points in the prim's own space instead of world space.
+
+    Raises
+    ------
+    FormatError
+        The stage cannot be opened, has no Mesh (or ``prim`` is not one), or
+        the topology changes over time.
+    """
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+    path = Path(path)
+    from pxr import Tf
+
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as e:
+        quoted = re.findall(r": '(.*?)'\s*$", str(e), flags=re.M)
+        reason = quoted[0] if quoted else "not a USD layer"
+        raise FormatError(path, f"could not open the USD stage ({reason[:120]})") from None
+    if stage is None:
+        raise FormatError(path, "could not open the USD stage")
+    if prim is not None:
+        p = stage.GetPrimAtPath(prim) if Sdf.Path.IsValidPathString(prim) else None
+        if not p or not p.IsA(UsdGeom.Mesh):
+            raise FormatError(path, f"prim {prim!r}: expected a Mesh prim, got {p.GetTypeName() if p else 'nothing'}")
+    else:
+        p = next((q for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
+        if p is None:
+            raise FormatError(path, "expected a UsdGeom.Mesh prim, found none")
+    mesh = UsdGeom.Mesh(p)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], np.int64)
+    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], np.int64)
+    if counts.size == 0:
+        raise FormatError(path, f"{p.GetPath()}: expected faceVertexCounts, got none")
+    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+        # reverse each polygon's corners
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        within = np.arange(idx.size) - np.repeat(starts, counts)
+        idx = idx[np.repeat(starts, counts) + np.repeat(counts, counts) - 1 - within]
+    F = fan_triangulate(counts, idx, f"{path}:{p.GetPath()}")
+    pts = mesh.GetPointsAttr()
+    times = pts.GetTimeSamples()
+    codes = list(times) if times else [Usd.TimeCode.Default()]
+    frames = []
+    xf = UsdGeom.Xformable(p)
+    for tc in codes:
+        code = Usd.TimeCode(tc) if times else tc
+        P = pts.Get(code)
+        if P is None:
+            raise FormatError(path, f"{p.GetPath()}: points have no value at time {tc}")
+        P = np.asarray(P, np.float64)
+        if not local:
+            M = np.asarray(xf.ComputeLocalToWorldTransform(code), np.float64)
+            if not np.allclose(M, np.eye(4)):
+                P = P @ M[:3, :3] + M[3, :3]
+        frames.append(P)
+    n = frames[0].shape[0]
+    for k, P in enumerate(frames):
+        if P.ndim != 2 or P.shape != (n, 3):
+            raise FormatError(path, f"{p.GetPath()}: time {codes[k]}: {P.shape[0]} points, expected {n} as at the first time")
+    file_fps = stage.GetTimeCodesPerSecond() if stage.HasAuthoredTimeCodeRange() or times else None
+    if len(codes) >= 2:
+        dt = float(np.mean(np.diff(np.asarray(codes, float))))
+        # frames are the samples; fps in frames per second = timeCodesPerSecond / spacing
+        file_fps = stage.GetTimeCodesPerSecond() / dt
+    groups = {}
+    for attr in p.GetAttributes():
+        nm = attr.GetName()
+        if nm.startswith(_GROUP_PREFIX):
+            v = attr.Get()
+            if v is not None and len(v):
+                groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
+    return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=p.GetName(), groups=groups or None)
+
+
+def _prim_name(name: str | None) -> str:
+    s = re.sub(r"[^A-Za-z0-9_]", "_", name or "mesh")
+    if not s or s[0].isdigit():
+        s = "m_" + s
+    return s
+
+
+def save_usd(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
+    """Save as USD (format by extension: ``.usda`` text, ``.usdc``/``.usd`` crate binary)."""
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+    path = Path(path)
+    check_target(path, overwrite, inputs)
+    Vs = float32_frames(seq, path)
+    with atomic_path(path) as tmp:
+        tmp.unlink()  # CreateNew refuses an existing file
+        stage = Usd.Stage.CreateNew(str(tmp))
+        if stage is None:
+            raise UsageError(f"{path}: usd-core could not create the stage")
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        stage.SetTimeCodesPerSecond(seq.fps)
+        stage.SetFramesPerSecond(seq.fps)
+        stage.SetStartTimeCode(0)
+        stage.SetEndTimeCode(seq.n_frames - 1)
+        mesh = UsdGeom.Mesh.Define(stage, "/" + _prim_name(seq.name))
+        stage.SetDefaultPrim(mesh.GetPrim())
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(seq.faces.astype(np.int32).ravel()))
+        pts = mesh.CreatePointsAttr()
+        ext = mesh.CreateExtentAttr()
+        for k in range(seq.n_frames):
+            pts.Set(Vt.Vec3fArray.FromNumpy(Vs[k]), Usd.TimeCode(k))
+            box = np.stack([Vs[k].min(0), Vs[k].max(0)])
+            ext.Set(Vt.Vec3fArray.FromNumpy(box), Usd.TimeCode(k))
+        for g, ids in seq.groups.items():
+            a = mesh.GetPrim().CreateAttribute(_GROUP_PREFIX + _prim_name(g), Sdf.ValueTypeNames.IntArray, custom=True)
+            a.Set(Vt.IntArray.FromNumpy(np.asarray(ids, np.int32)))
+        stage.GetRootLayer().Save()
+        del stage
+    return [path]
