@@ -1,0 +1,253 @@
+"""Spacetime morphing (paper §4.5): blend a source sequence into a target in shape and motion.
+
+Both sequences must share connectivity (or come with a vertex
+correspondence).  The target is aligned rigidly (best rigid transform of its
+frame ``a_t`` onto the source's frame ``a_s``, or a given 4×4 matrix), then the
+two morph intervals — of any lengths — are sampled at ``N`` blended frames with
+``t = i / (N − 1)``.  Per blended frame and vertex, the local frames of the two
+samples (:func:`meshseq.geometry.local_frames`) are interpolated through the
+quaternion log of their relative rotation, the Laplacian coordinates expressed
+in those frames are interpolated linearly, and the mesh is reconstructed from
+``δ(t) = R(t) δ_local(t)`` by one sparse least-squares solve (uniform
+Laplacian: one factorization serves every frame).  A faint pull towards the
+linearly blended positions fixes the translation; at ``t = 0`` and ``t = 1`` the
+reconstruction returns the source and target frames exactly.  Constraints
+(planted footprints) are kept at their frames by strong soft constraints.
+
+The output is the source before its interval, the ``N`` blended frames, then
+the aligned target after its interval.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConstraintError, FormatError
+from .transforms import similarity_fit
+
+__all__ = ["check_compatible", "read_correspondence", "sample_frames", "blend_frame", "MorphSolver", "morph"]
+
+#: weight (relative to the mean diagonal of LᵀL) pulling towards the linear blend
+ANCHOR_WEIGHT = 1e-8
+#: weight (relative to the mean diagonal of LᵀL) of kept constraints
+CONSTRAINT_WEIGHT = 1e4
+
+
+def read_correspondence(path, n_source: int) -> np.ndarray:
+    """Per source vertex, the index of the corresponding target vertex (``.npy`` or whitespace text)."""
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        a = np.load(p) if p.suffix.lower() == ".npy" else np.loadtxt(p, dtype=np.int64, ndmin=1)
+    except FileNotFoundError:
+        raise FormatError(p, "correspondence file not found") from None
+    except ValueError as e:
+        raise FormatError(p, f"expected one integer vertex index per line, got an unreadable value ({e})") from None
+    a = np.asarray(a).ravel()
+    if a.dtype.kind not in "iu":
+        raise FormatError(p, f"expected integer vertex indices, got dtype {a.dtype}")
+    if len(a) != n_source:
+        raise FormatError(p, f"expected {n_source} indices (one per source vertex), got {len(a)}")
+    return a.astype(np.int64)
+
+
+def _face_key(F):
+    G = np.sort(F, axis=1)
+    return np.unique(G, axis=0)
+
+
+def check_compatible(source, target, correspondence=None) -> np.ndarray:
+    """Vertex order taking target vertices to source vertices; raises when connectivities differ."""
+    ns, nt = source.n_vertices, target.n_vertices
+    hint = ("spacetime morphing needs both sequences on one connectivity: remesh them compatibly first "
+            "(cross-parameterization, paper §4.5) or give morph.correspondence")
+    if correspondence is None:
+        if ns != nt or source.n_faces != target.n_faces:
+            raise ConstraintError(
+                f"morph: source has {ns} vertices / {source.n_faces} faces, target has {nt} / {target.n_faces}; {hint}")
+        perm = np.arange(ns)
+    else:
+        perm = np.asarray(correspondence, np.int64)
+        if perm.min() < 0 or perm.max() >= nt or len(np.unique(perm)) != ns:
+            raise ConstraintError(f"morph.correspondence: expected {ns} distinct target vertex indices in 0..{nt - 1}")
+    inv = -np.ones(nt, np.int64)
+    inv[perm] = np.arange(ns)
+    Ft = inv[target.faces]
+    if np.any(Ft < 0) or len(Ft) != source.n_faces or not np.array_equal(_face_key(Ft), _face_key(source.faces)):
+        raise ConstraintError(f"morph: the source and target faces differ (same vertex count, other triangles); {hint}")
+    return perm
+
+
+def sample_frames(Vs, a: int, b: int, n: int) -> np.ndarray:
+    """``n`` frames sampled uniformly over ``[a, b]`` (linear between neighbouring frames) → (n, nv, 3)."""
+    x = np.linspace(a, b, n)
+    i0 = np.floor(x).astype(int)
+    i1 = np.minimum(i0 + 1, b)
+    w = (x - i0)[:, None, None]
+    return (1 - w) * Vs[i0] + w * Vs[i1]
+
+
+def blend_frame(L, F, rings, Vs_, Vt_, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Blended differential coordinates ``δ(t)`` (n, 3) and linear blend (n, 3) of two frames."""
+    from ..geometry import local_frames
+    from ..rotations.quaternion import log_to_matrix, matrix_to_log
+
+    Fs = local_frames(Vs_, F, rings)
+    Ft = local_frames(Vt_, F, rings)
+    ds = Fs.transpose(0, 2, 1) @ (L @ Vs_)[:, :, None]
+    dt = Ft.transpose(0, 2, 1) @ (L @ Vt_)[:, :, None]
+    Q = Fs.transpose(0, 2, 1) @ Ft
+    Rt = Fs @ log_to_matrix(t * matrix_to_log(Q))
+    d = Rt @ ((1 - t) * ds + t * dt)
+    return d[:, :, 0], (1 - t) * Vs_ + t * Vt_
+
+
+class MorphSolver:
+    """Reconstruct meshes from differential coordinates: factor once per constraint set, solve many.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+        Geometry for the Laplacian (only used for ``kind="cotan"``).
+    F : (m, 3) int64
+    kind : {"uniform", "cotan"}
+    """
+
+    def __init__(self, V, F, kind: str = "uniform"):
+        from ..geometry import laplacian, one_rings
+
+        self.F = F
+        self.n = len(V)
+        self.L = laplacian(V, F, kind).tocsc()
+        self.rings = one_rings(F, self.n)
+        self.LtL = (self.L.T @ self.L).tocsc()
+        self.scale = float(self.LtL.diagonal().mean())
+        self._factors = {}
+
+    def _factor(self, ids: tuple):
+        if ids not in self._factors:
+            from ..linalg import factor_spd
+
+            w = np.full(self.n, ANCHOR_WEIGHT * self.scale)
+            if ids:
+                w[list(ids)] += CONSTRAINT_WEIGHT * self.scale
+            self._factors[ids] = (factor_spd(self.LtL + sp.diags(w)), w)
+        return self._factors[ids]
+
+    def solve(self, delta, anchor, constrained=None, positions=None) -> np.ndarray:
+        """Least-squares mesh ``(n, 3)`` for ``δ``: ``‖Lx − δ‖² + ε‖x − anchor‖² (+ strong ‖x_C − p_C‖²)``."""
+        ids = tuple(sorted(int(i) for i in constrained)) if constrained is not None and len(constrained) else ()
+        f, w = self._factor(ids)
+        target = np.array(anchor, float)
+        if ids:
+            target[list(ids)] = positions
+        rhs = self.L.T @ delta + w[:, None] * target
+        return f.solve(rhs)
+
+
+def _align_matrix(source, target, a_s, a_t, align):
+    if isinstance(align, str):
+        if align == "none":
+            return np.eye(3), np.zeros(3)
+        _, R, t = similarity_fit(target.vertices[a_t], source.vertices[a_s], scale=False)
+        return R, t
+    M = np.asarray(align, float)
+    if M.shape != (4, 4):
+        raise ConstraintError(f"morph.align: expected a 4x4 matrix, got shape {M.shape}")
+    return M[:3, :3], M[:3, 3]
+
+
+def morph(source, target, source_interval, target_interval, frames: int | None = None, align="rigid",
+          correspondence=None, feet: dict | None = None, detect=None, constraints=(), laplacian: str = "uniform"):
+    """Spacetime morphing end to end.
+
+    Parameters
+    ----------
+    source, target : MeshSequence
+    source_interval, target_interval : (a, b)
+        Inclusive frame ranges (their lengths may differ).
+    frames : int, optional
+        Number of blended frames (default: the mean of the interval lengths).
+    align : "rigid", "none" or (4, 4)
+    correspondence : (n,) int, optional
+        Target vertex per source vertex.
+    feet : dict of str to (k,) int, optional
+        Handles whose footprints (detected in the blended frames) are kept planted.
+    detect : dict, optional
+        Footprint detection parameters.
+    constraints : list of (ids, (a, b))
+        Keep these vertices planted (at their mean blended pose) over output frames a..b.
+    laplacian : {"uniform", "cotan"}
+
+    Returns
+    -------
+    sequence : MeshSequence
+    report : dict
+    """
+    from .footprints import detect_all
+    from .planting import transform_footprint  # noqa: F401  (same rigid-pose convention)
+
+    a_s, b_s = map(int, source_interval)
+    a_t, b_t = map(int, target_interval)
+    for name, (a, b), seq in (("source_interval", (a_s, b_s), source), ("target_interval", (a_t, b_t), target)):
+        if not 0 <= a < b < seq.n_frames:
+            raise ConstraintError(f"morph.{name}: expected 0 <= a < b < {seq.n_frames}, got [{a}, {b}]")
+    perm = check_compatible(source, target, correspondence)
+    Vt_all = target.vertices[:, perm]
+    tseq = target.replace(vertices=Vt_all, faces=source.faces)
+    R, tr = _align_matrix(source, tseq, a_s, a_t, align)
+    Vt_all = Vt_all @ R.T + tr
+    N = int(frames) if frames else int(round(((b_s - a_s + 1) + (b_t - a_t + 1)) / 2))
+    N = max(N, 2)
+    S = sample_frames(source.vertices, a_s, b_s, N)
+    Tg = sample_frames(Vt_all, a_t, b_t, N)
+    solver = MorphSolver(source.vertices[a_s], source.faces, laplacian)
+    ts = np.linspace(0.0, 1.0, N)
+    deltas, anchors, out = [], [], np.empty_like(S)
+    for i, t in enumerate(ts):
+        d, anc = blend_frame(solver.L, source.faces, solver.rings, S[i], Tg[i], float(t))
+        deltas.append(d)
+        anchors.append(anc)
+        out[i] = solver.solve(d, anc)
+    head = source.vertices[:a_s]
+    tail = Vt_all[b_t + 1:]
+    off = len(head)
+    # constraints: explicit ones plus footprints detected in the blend
+    cons = [(np.asarray(ids, np.int64), (int(a), int(b))) for ids, (a, b) in constraints]
+    kept_fp = {}
+    if feet:
+        blend_seq = source.replace(vertices=out)
+        for name, fps in detect_all(blend_seq, feet, **(detect or {})).items():
+            kept_fp[name] = [(fp.start + off, fp.end + off) for fp in fps]
+            cons += [(np.asarray(feet[name], np.int64), (fp.start + off, fp.end + off)) for fp in fps]
+    per_frame: dict[int, list] = {}
+    for ids, (a, b) in cons:
+        lo, hi = max(a - off, 0), min(b - off, N - 1)
+        if lo > hi:
+            raise ConstraintError(f"morph constraint frames [{a}, {b}] lie outside the blended frames "
+                                  f"[{off}, {off + N - 1}]")
+        H = out[lo:hi + 1, ids]
+        M = H.mean(0)
+        _, Rr, trr = similarity_fit(H[0], M, scale=False) if len(ids) >= 3 else (1, np.eye(3), M.mean(0) - H[0].mean(0))
+        P = H[0] @ Rr.T + trr  # a rigid mean pose
+        for i in range(lo, hi + 1):
+            per_frame.setdefault(i, []).append((ids, P))
+    for i, lst in per_frame.items():
+        ids = np.concatenate([x[0] for x in lst])
+        pos = np.concatenate([x[1] for x in lst])
+        ids, first = np.unique(ids, return_index=True)
+        out[i] = solver.solve(deltas[i], anchors[i], ids, pos[first])
+    Vs = np.concatenate([head, out, tail])
+    res = source.replace(vertices=Vs, name=(source.name or "source") + "_morph")
+    report = {
+        "morph": {
+            "source_interval": [a_s, b_s], "target_interval": [a_t, b_t], "blended_frames": N,
+            "output_frames": int(len(Vs)), "blend_start": off,
+            "alignment": {"rotation": R.tolist(), "translation": tr.tolist()},
+            "constrained_frames": sorted(int(i + off) for i in per_frame),
+            "footprints": kept_fp,
+        }
+    }
+    return res, report
