@@ -1,0 +1,162 @@
+"""Alembic (``.abc``, Ogawa) through the optional ``alembic3d`` wheel.
+
+Read: the first ``PolyMesh`` (or ``SubD``) object in the hierarchy, or
+``prim="/Parent/Shape"``.  Each sample of its positions is one frame; samples
+are selected by their *time* (from the object's time sampling) because
+``ISampleSelector(int)`` would be taken as a time in seconds.  fps is
+``1 / time per cycle`` of a uniform sampling (else the mean spacing).
+Alembic stores polygons clockwise; they are reversed to counter-clockwise
+and fan-triangulated.  Positions are returned in **world space**: the
+matrices of the parent ``Xform`` objects (sampled at the same time, stopping
+where ``inheritsXforms`` is false) are applied.  ``local=True`` returns the
+shape's own (local) space instead.
+
+Write: ``/<name>`` Xform (identity) with a ``<name>Shape`` PolyMesh whose
+positions are sampled uniformly at ``k / fps`` from time 0, triangles stored
+clockwise.  Positions are float32.  Groups are not stored.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .._fileutil import atomic_path
+from ..errors import FormatError
+from ..sequence import MeshSequence
+from ._common import check_target, fan_triangulate, finish, float32_frames, require
+
+__all__ = ["read_abc", "save_abc"]
+
+
+def _abc():
+    return require("alembic3d", ".abc", "alembic", "alembic3d")
+
+
+def _reverse_polygons(counts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    starts = np.repeat(np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+    within = np.arange(idx.size) - starts
+    return idx[starts + np.repeat(counts, counts) - 1 - within]
+
+
+def _find_mesh(top, G, prim):
+    stack = [top]
+    while stack:
+        o = stack.pop(0)
+        md = o.getMetaData()
+        if prim is None or o.getFullName() == prim:
+            if G.IPolyMesh.matches(md):
+                return o, "polymesh"
+            if G.ISubD.matches(md):
+                return o, "subd"
+            if prim is not None:
+                return o, None
+        stack.extend(o.getChild(i) for i in range(o.getNumChildren()))
+    return None, None
+
+
+def _world_matrix(obj, A, G, time: float) -> np.ndarray:
+    M = np.eye(4)
+    p = obj.getParent()
+    while p is not None and p.valid() and p.getFullName() != "/":
+        if G.IXform.matches(p.getMetaData()):
+            sch = G.IXform(p, A.WrapExistingFlag.kWrapExisting).getSchema()
+            v = sch.getValue(A.ISampleSelector(float(time))) if sch.getNumSamples() else None
+            if v is not None:
+                M = M @ np.asarray(v.getMatrix(), np.float64)
+                if not v.getInheritsXforms():
+                    break
+        p = p.getParent()
+    return M
+
+
+def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = False) -> MeshSequence:
+    """Read an Alembic archive's mesh as a sequence (world space unless ``local``).
+
+    Raises
+    ------
+    FormatError
+        Not an Alembic archive (or truncated), no PolyMesh (or ``prim`` is not
+        one), topology that changes between samples.
+    """
+    a = _abc()
+    A, G = a.Abc, a.AbcGeom
+    path = Path(path)
+    try:
+        arc = A.IArchive(str(path))
+        obj, kind = _find_mesh(arc.getTop(), G, prim)
+        if obj is None or kind is None:
+            what = f"prim {prim!r}: expected a PolyMesh" if prim else "expected a PolyMesh object"
+            raise FormatError(path, f"{what}, found none")
+        cls = G.IPolyMesh if kind == "polymesh" else G.ISubD
+        sch = cls(obj, A.WrapExistingFlag.kWrapExisting).getSchema()
+        ns = sch.getNumSamples()
+        if ns == 0:
+            raise FormatError(path, f"{obj.getFullName()}: no samples")
+        ts = sch.getTimeSampling()
+        times = [ts.getSampleTime(k) for k in range(ns)]
+        frames = []
+        counts0 = idx0 = None
+        for k, t in enumerate(times):
+            s = sch.getValue(A.ISampleSelector(float(t)))
+            P = np.array(s.getPositions(), np.float64)
+            if k == 0 or sch.getTopologyVariance() == G.MeshTopologyVariance.kHeterogenousTopology:
+                counts = np.array(s.getFaceCounts(), np.int64)
+                idx = np.array(s.getFaceIndices(), np.int64)
+                if counts0 is None:
+                    counts0, idx0 = counts, idx
+                elif counts.shape != counts0.shape or idx.shape != idx0.shape or np.any(idx != idx0) or np.any(counts != counts0):
+                    raise FormatError(path, f"{obj.getFullName()}: topology at sample {k} differs from sample 0")
+            if frames and P.shape != frames[0].shape:
+                raise FormatError(path, f"sample {k}: {P.shape[0]} positions, expected {frames[0].shape[0]}")
+            if not local:
+                M = _world_matrix(obj, A, G, t)
+                if not np.array_equal(M, np.eye(4)):
+                    P = P @ M[:3, :3] + M[3, :3]
+            frames.append(P)
+        tst = ts.getTimeSamplingType()
+        if tst.isUniform():
+            file_fps = 1.0 / tst.getTimePerCycle()
+        elif len(times) >= 2 and times[-1] > times[0]:
+            file_fps = (len(times) - 1) / (times[-1] - times[0])
+        else:
+            file_fps = None
+        name = re.sub(r"Shape$", "", obj.getName()) or path.stem
+    except RuntimeError as e:
+        raise FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({str(e)[:100]})") from None
+    if file_fps is not None:
+        file_fps = float(f"{file_fps:.6g}")
+    F = fan_triangulate(counts0, _reverse_polygons(counts0, idx0), str(path))
+    return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=name)
+
+
+def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
+    a = _abc()
+    A, G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
+    import imath
+
+    arc = A.OArchive(str(tmp))
+    tsi = arc.addTimeSampling(C.TimeSampling(1.0 / seq.fps, 0.0))
+    name = re.sub(r"[^A-Za-z0-9_]", "_", seq.name or "mesh") or "mesh"
+    xf = G.OXform(arc.getTop(), name)
+    xf.getSchema().set(G.XformSample())
+    pm = G.OPolyMesh(xf, name + "Shape", tsi)
+    sch = pm.getSchema()
+    ind = imath.IntArrayFromBuffer(np.ascontiguousarray(seq.faces[:, ::-1].ravel(), dtype=np.int32))
+    cnt = imath.IntArrayFromBuffer(np.full(seq.n_faces, 3, np.int32))
+    for k in range(seq.n_frames):
+        P = imath.V3fArrayFromBuffer(np.ascontiguousarray(Vs[k]))
+        sch.set(G.OPolyMeshSchemaSample(P, ind, cnt) if k == 0 else G.OPolyMeshSchemaSample(P))
+    # the archive is written out when these objects are released, at the end of this function
+
+
+def save_abc(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
+    """Save as an Alembic (Ogawa) archive: one PolyMesh, uniform time sampling at fps."""
+    path = Path(path)
+    check_target(path, overwrite, inputs)
+    Vs = float32_frames(seq, path)
+    with atomic_path(path) as tmp:
+        _write(tmp, seq, Vs)
+    return [path]
