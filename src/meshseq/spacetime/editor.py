@@ -1,0 +1,593 @@
+"""The spacetime :class:`Editor` (paper §3, steps 1-5) and the one-call :func:`edit`.
+
+Pipeline of :meth:`Editor.propagate`:
+
+1. keyframe solves (:mod:`.keyframes`; rest shape = original frame ``k``);
+2. per-vertex rotations at keyframes expressed in each vertex's original local
+   frame, ``Q_i^k = F_i^k^T R_i^k F_i^k``;
+3. their quaternion logarithms interpolated to every frame (:mod:`.interpolation`)
+   and brought back with that frame's local frames, ``Δ_i^t = F_i^t Q_i^t F_i^t^T``;
+4. handle trajectories (:mod:`.trajectory`, eq. 5) in the root frame;
+5. reconstruction of every other frame (:mod:`.reconstruct`), chunk by chunk.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConstraintError, SpecError, UsageError
+from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
+from ..sequence import MeshSequence, connected_components
+from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
+from .interpolation import key_weights
+from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
+from .reconstruct import FrameSystem, batched_local_frames
+from .report import build_report
+from .rigid import from_root, root_frames, to_root
+from .spec import SPEC_VERSION, load_spec
+from .trajectory import edit_trajectories, local_translation_trajectories
+
+__all__ = ["Editor", "EditResult", "edit", "edit_with_report"]
+
+WEIGHTS = ("uniform", "cotan")
+METHODS = ("als", "subspace", "linear", "two_pass")
+OUTSIDE = ("hold", "linear", "none")
+PROPAGATION = ("rotations", "local_translation", "displacement")
+#: frames per chunk are also capped so a chunk's rotation arrays stay near this many entries
+CHUNK_ENTRIES = 4_000_000
+
+
+@dataclass
+class EditResult:
+    """Output of :meth:`Editor.propagate`: the edited sequence and the report dict."""
+
+    sequence: MeshSequence
+    report: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Keyframe:
+    targets: dict
+    influence: tuple | None = None
+
+
+@dataclass
+class _Solution:
+    signature: tuple
+    U: np.ndarray
+    R: np.ndarray
+    canonical: bool
+
+
+def _choice(name, value, allowed):
+    if value not in allowed:
+        raise UsageError(f"{name}: expected one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+class Editor:
+    """Edit a deforming mesh sequence at keyframes and propagate to every frame; keeps its precomputation.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    handles : dict of str to (k,) int
+        Named vertex sets (disjoint); a handle keeps its vertices in every frame.
+    weights : {"uniform", "cotan"}
+        Edge weights of eq. (1).  ``uniform``: one factorization serves every frame.
+    keyframe_method : {"als", "subspace", "linear", "two_pass"}
+    iterations : int
+        ALS iterations at keyframes.
+    refine_iterations : int
+        ALS iterations at the other frames after reconstruction.
+    outside : {"hold", "linear", "none"}
+        Frames before the first / after the last keyframe (see ``docs/edit-spec.md``).
+    propagation : {"rotations", "local_translation", "displacement"}
+        ``rotations`` is the paper's method; the others are the baselines of Figs. 4 and 3.
+    chunk_frames : int
+        Frames reconstructed together (one multi-column solve); bounds memory.
+    control_mesh : (Vc, Fc), optional
+        Control mesh of frame 0 for the subspace initial guess (automatic when absent).
+    backend : str
+        Sparse Cholesky backend.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from meshseq.spacetime.editor import Editor
+    >>> from meshseq.spacetime.handles import HandleTarget
+    >>> x, y = np.meshgrid(np.arange(6.0), np.arange(3.0))
+    >>> V = np.c_[x.ravel(), y.ravel(), np.zeros(18)]
+    >>> F = np.array([[r * 6 + c, r * 6 + c + 1, r * 6 + c + 7] for r in range(2) for c in range(5)]
+    ...              + [[r * 6 + c, r * 6 + c + 7, r * 6 + c + 6] for r in range(2) for c in range(5)])
+    >>> seq = MeshSequence(np.stack([V, V + [0, 0, 1.0], V + [0, 0, 2.0]]), F)
+    >>> ed = Editor(seq, {"left": [0, 6, 12], "right": [5, 11, 17]})
+    >>> ed.set_keyframe(1, {"right": HandleTarget(translate=[0, 0, 0.5])})
+    >>> out = ed.propagate().sequence
+    >>> out.vertices[1, [5, 11, 17]].mean(axis=0).round(6).tolist()  # the centroid reaches its target
+    [5.0, 1.0, 1.5]
+    """
+
+    def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
+                 iterations: int = 10, refine_iterations: int = 0, outside: str = "hold",
+                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto"):
+        if not isinstance(seq, MeshSequence):
+            raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
+        self.seq = seq
+        self.weights = _choice("weights", weights, WEIGHTS)
+        self.keyframe_method = _choice("keyframe_method", keyframe_method, METHODS)
+        self.outside = _choice("outside", outside, OUTSIDE)
+        self.propagation = _choice("propagation", propagation, PROPAGATION)
+        for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "chunk_frames" else 0):
+                raise UsageError(f"{name}: expected a {'positive' if name == 'chunk_frames' else 'non-negative'} integer, got {v!r}")
+        self.iterations = int(iterations)
+        self.refine_iterations = int(refine_iterations)
+        self.chunk_frames = int(chunk_frames)
+        self.backend = backend
+        self._control_mesh = control_mesh
+        self._transfer = None
+        self._handles: dict[str, np.ndarray] = {}
+        self._keyframes: dict[int, _Keyframe] = {}
+        self._solutions: dict[int, _Solution] = {}
+        self._system: FrameSystem | None = None
+        self._root = None
+        self._deformers: dict[int, object] = {}
+        self._components = None
+        self.init_fallback: str | None = None
+        lo, hi = seq.vertices[0].min(axis=0), seq.vertices[0].max(axis=0)
+        self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
+        for name, ids in dict(handles or {}).items():
+            self.add_handle(name, ids)
+
+    # ------------------------------------------------------------------ handles
+    @property
+    def handles(self) -> dict[str, np.ndarray]:
+        """Name -> sorted vertex ids (a copy)."""
+        return {k: v.copy() for k, v in self._handles.items()}
+
+    def add_handle(self, name: str, ids) -> None:
+        """Add (or replace) a handle; handles must be disjoint."""
+        name = str(name)
+        ids = check_handle_ids(name, ids, self.seq.n_vertices)
+        for other, oids in self._handles.items():
+            if other != name and np.intersect1d(ids, oids).size:
+                raise UsageError(f"handle {name!r}: shares vertices with handle {other!r} (expected disjoint handles)")
+        self._handles[name] = ids
+        self._invalidate_system()
+
+    def remove_handle(self, name: str) -> None:
+        """Remove a handle and its targets at every keyframe."""
+        if name not in self._handles:
+            raise UsageError(f"handle {name!r}: no such handle (have: {', '.join(sorted(self._handles)) or 'none'})")
+        del self._handles[name]
+        for kf in self._keyframes.values():
+            kf.targets.pop(name, None)
+        self._invalidate_system()
+
+    def _invalidate_system(self):
+        self._system = None
+        self._solutions.clear()
+        self._deformers.clear()
+
+    # ------------------------------------------------------------------ keyframes
+    @property
+    def keyframes(self) -> list[int]:
+        """Keyframe frames, ascending."""
+        return sorted(self._keyframes)
+
+    def keyframe(self, frame: int) -> tuple[dict, tuple | None]:
+        """``(targets, influence)`` of a keyframe."""
+        kf = self._keyframes[int(frame)]
+        return dict(kf.targets), kf.influence
+
+    def set_keyframe(self, frame: int, targets: dict, influence=None) -> None:
+        """Make ``frame`` a keyframe with ``{handle name: HandleTarget}`` (unlisted handles are held).
+
+        Parameters
+        ----------
+        frame : int
+        targets : dict of str to HandleTarget (or a dict with the same keys)
+        influence : (first, last), optional
+            Frames this keyframe reaches (inclusive; must contain ``frame``).
+        """
+        T = self.seq.n_frames
+        if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or not 0 <= frame < T:
+            raise UsageError(f"frame: expected a frame in 0..{T - 1}, got {frame!r}")
+        out = {}
+        for name, t in dict(targets or {}).items():
+            if name not in self._handles:
+                raise UsageError(f"keyframe {frame}: unknown handle {name!r} (have: {', '.join(sorted(self._handles)) or 'none'})")
+            if isinstance(t, dict):
+                t = HandleTarget(**t)
+            if not isinstance(t, HandleTarget):
+                raise UsageError(f"keyframe {frame}: handle {name!r}: expected a HandleTarget, got {type(t).__name__}")
+            out[name] = t
+        if influence is not None:
+            a, b = (int(x) for x in influence)
+            if not (0 <= a <= frame <= b):
+                raise UsageError(f"influence: expected [first, last] containing frame {frame}, got {list(influence)}")
+            influence = (a, min(b, T - 1))
+        self._keyframes[int(frame)] = _Keyframe(out, influence)
+
+    def remove_keyframe(self, frame: int) -> None:
+        if int(frame) not in self._keyframes:
+            raise UsageError(f"frame {frame} is not a keyframe (keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
+        del self._keyframes[int(frame)]
+        self._solutions.pop(int(frame), None)
+
+    # ------------------------------------------------------------------ precomputation
+    def _anchor_vertices(self) -> np.ndarray:
+        """One vertex of every connected component that holds no handle (else it floats), plus isolated ones."""
+        F, n = self.seq.faces, self.seq.n_vertices
+        if self._components is None:
+            self._components = connected_components(F, n)[1]
+        lab = self._components
+        used = np.zeros(n, bool)
+        used[F.ravel()] = True
+        hid = np.concatenate(list(self._handles.values())) if self._handles else np.zeros(0, np.int64)
+        covered = np.zeros(lab.max() + 1, bool)
+        covered[lab[hid]] = True
+        out = [np.flatnonzero(~used)]
+        for c in np.flatnonzero(~covered):
+            members = np.flatnonzero((lab == c) & used)
+            if members.size:
+                out.append(members[:1])
+        return np.unique(np.concatenate(out)).astype(np.int64)
+
+    @property
+    def system(self) -> FrameSystem:
+        """The factored system (built on first use; rebuilt when the handles change)."""
+        if self._system is None:
+            anchors = self._anchor_vertices()
+            hid = [v for v in self._handles.values()]
+            con = np.unique(np.concatenate(hid + [anchors])) if (hid or anchors.size) else anchors
+            if con.size == 0:
+                raise ConstraintError("no handles: define at least one handle to edit the sequence")
+            self._system = FrameSystem(self.seq.faces, self.seq.n_vertices, con, self.weights, backend=self.backend)
+            self._rows = {name: np.searchsorted(con, ids) for name, ids in self._handles.items()}
+        return self._system
+
+    def _root_frames(self):
+        if self._root is None:
+            n = self.seq.n_vertices
+            self._root = root_frames(self.seq.vertices, stride=max(1, n // 2000))
+        return self._root
+
+    # ------------------------------------------------------------------ keyframe solves
+    def _signature(self, frame: int) -> tuple:
+        kf = self._keyframes[frame]
+        items = []
+        for name in sorted(kf.targets):
+            t = kf.targets[name]
+            items.append((name, None if t.translate is None else t.translate.tobytes(),
+                          None if t.position is None else t.position.tobytes(),
+                          None if t.rotation is None else t.rotation.tobytes()))
+        return (tuple(items), self.keyframe_method, self.iterations)
+
+    def _constraints(self, frame: int) -> KeyframeConstraints:
+        sys_ = self.system
+        V = self.seq.vertices[frame]
+        con = sys_.constrained
+        Uc = V[con].copy()
+        anchors = []
+        moves = False
+        indptr, indices = sys_.rings
+        for name, t in self._keyframes[frame].targets.items():
+            rows = self._rows[name]
+            P = V[con[rows]]
+            Q = target_positions(t, P)
+            Uc[rows] = Q
+            if not np.array_equal(Q, P):
+                moves = True
+            if t.solves_rotation:
+                ids = con[rows]
+                nb = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
+                ring = np.setdiff1d(nb, ids)
+                anchors.append((rows, Q.mean(axis=0), P, ring))
+        return KeyframeConstraints(Uc, anchors, moves)
+
+    def _deformer(self, frame: int):
+        d = self._deformers.get(frame)
+        if d is None:
+            from ..deform import Deformer
+
+            cm = self._transferred_control_mesh(frame)
+            d = Deformer(self.seq.vertices[frame], self.seq.faces, self.system.constrained, self.weights,
+                         control_mesh=cm, backend=self.backend)
+            self._deformers[frame] = d
+        return d
+
+    def _transferred_control_mesh(self, frame: int):
+        """§3.2: the frame-0 control mesh carried to ``frame`` (None: let the deformer build its own)."""
+        if self._transfer is None:
+            from .transfer import ControlMeshTransfer
+
+            V0 = self.seq.vertices[0]
+            if self._control_mesh is None:
+                try:
+                    from ..geometry import control_mesh
+                except ImportError:
+                    return None
+                self._control_mesh = control_mesh(V0, self.seq.faces)
+            Vc, Fc = self._control_mesh
+            self._transfer = ControlMeshTransfer(V0, self.seq.faces, Vc, Fc)
+        if frame == 0:
+            return self._control_mesh
+        return (self._transfer.place(self.seq.vertices[frame]), self._transfer.Fc)
+
+    def _initial(self, frames, cons, method: str):
+        """One-shot solutions ``(U, R or None)`` per keyframe for a method (als uses subspace or linear)."""
+        sys_ = self.system
+        Vk = self.seq.vertices[frames]
+        if method == "linear" or (method == "als" and len(frames) > SUBSPACE_INIT_MAX_KEYFRAMES):
+            return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
+        U = np.empty_like(Vk)
+        R = np.empty(Vk.shape + (3,))
+        for b, f in enumerate(frames):
+            try:
+                d = self._deformer(f)
+                if method == "two_pass":
+                    U[b], R[b] = d.two_pass(cons[b].Uc)
+                else:
+                    U[b], R[b] = d.subspace(cons[b].Uc)
+            except (ImportError, RuntimeError, ValueError, ArithmeticError) as e:
+                # no subspace solver here, or no control mesh for this shape (e.g. a flat sheet): start
+                # from the linear solution instead (ALS converges from either)
+                self.init_fallback = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"[:200]
+                U[b] = sys_.solve(Vk[b : b + 1], None, cons[b].Uc[None])[0]
+                R[b] = sys_.rotations(Vk[b : b + 1], U[b : b + 1])[0]
+        return U, R
+
+    def _solve_keyframes(self, frames, iterations: int, init="method"):
+        """Solve keyframes in chunks; returns ``{frame: (U, R)}``."""
+        sys_ = self.system
+        out = {}
+        todo = []
+        for f in frames:
+            kc = self._constraints(f)
+            if not kc.moves:
+                V = self.seq.vertices[f]
+                out[f] = (V.copy(), np.broadcast_to(np.eye(3), V.shape + (3,)).copy())
+            else:
+                todo.append((f, kc))
+        step = self._chunk()
+        for s in range(0, len(todo), step):
+            part = todo[s : s + step]
+            fr = [f for f, _ in part]
+            cons = [kc for _, kc in part]
+            Vk = self.seq.vertices[fr]
+            if init == "warm":
+                U0 = np.stack([self._solutions[f].U if f in self._solutions else Vk[b] for b, f in enumerate(fr)])
+                missing = [b for b, f in enumerate(fr) if f not in self._solutions]
+                if missing:
+                    Ui, _ = self._initial([fr[b] for b in missing], [cons[b] for b in missing], self._init_method())
+                    U0[missing] = Ui
+            else:
+                U0, R0 = self._initial(fr, cons, self._init_method())
+                if self.keyframe_method != "als":
+                    R0 = sys_.rotations(Vk, U0) if R0 is None or self.keyframe_method == "linear" else R0
+                    for b, f in enumerate(fr):
+                        out[f] = (U0[b], R0[b])
+                    continue
+            U, R, _ = als_keyframes(sys_, Vk, cons, U0, iterations)
+            for b, f in enumerate(fr):
+                out[f] = (U[b], R[b])
+        return out
+
+    def _init_method(self) -> str:
+        return "subspace" if self.keyframe_method == "als" else self.keyframe_method
+
+    def _chunk(self) -> int:
+        return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
+
+    def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm") -> np.ndarray:
+        """Deform one keyframe (for interactive drags); returns its positions ``(n, 3)``.
+
+        Parameters
+        ----------
+        frame : int
+            A keyframe.
+        iterations : int, optional
+            ALS iterations (default: the editor's ``iterations``).
+        init : {"warm", "method"}
+            ``warm`` starts from this keyframe's previous solution (fast while dragging);
+            ``method`` from the keyframe method's initial guess (the result :meth:`propagate` uses).
+        """
+        if frame not in self._keyframes:
+            raise UsageError(f"frame {frame} is not a keyframe (keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
+        if init not in ("warm", "method"):
+            raise UsageError(f"init: expected 'warm' or 'method', got {init!r}")
+        its = self.iterations if iterations is None else int(iterations)
+        U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method")[frame]
+        canonical = init == "method" and its == self.iterations
+        self._solutions[frame] = _Solution(self._signature(frame), U, R, canonical)
+        return U.copy()
+
+    def _canonical_solutions(self, frames):
+        todo = [f for f in frames
+                if not (f in self._solutions and self._solutions[f].canonical and self._solutions[f].signature == self._signature(f))]
+        if todo:
+            for f, (U, R) in self._solve_keyframes(todo, self.iterations, init="method").items():
+                self._solutions[f] = _Solution(self._signature(f), U, R, True)
+        return [self._solutions[f] for f in frames]
+
+    # ------------------------------------------------------------------ propagation
+    def propagate(self, progress: Callable | None = None) -> EditResult:
+        """Edit every frame from the keyframes.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            ``progress(n_done_now, total=None)`` after each chunk of frames.
+
+        Returns
+        -------
+        EditResult
+            ``sequence`` (same faces, fps, groups) and ``report``.
+        """
+        t_all = time.perf_counter()
+        seq = self.seq
+        Vs = seq.vertices
+        T, n = Vs.shape[:2]
+        timings = {}
+        frames = self.keyframes
+        if not frames:
+            out = Vs.copy()
+            rep = build_report(self, Vs, out, np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
+                               {"total": time.perf_counter() - t_all}, 0)
+            return EditResult(seq.replace(vertices=out, name=seq.name), rep)
+
+        t0 = time.perf_counter()
+        sys_ = self.system
+        timings["factor"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sols = self._canonical_solutions(frames)
+        timings["keyframes"] = time.perf_counter() - t0
+        Uk = np.stack([s.U for s in sols])
+        Rk = np.stack([s.R for s in sols])
+
+        t0 = time.perf_counter()
+        C, reached = key_weights(T, [(f, self._keyframes[f].influence) for f in frames], self.outside)
+        kf_idx = np.asarray(frames, dtype=np.int64)
+        con = sys_.constrained
+        # 4. handle trajectories (root space)
+        A, b = self._root_frames()
+        Uc_all = Vs[:, con].copy()
+        names = list(self._handles)
+        moved = [nm for nm in names if not np.array_equal(Uk[:, con[self._rows[nm]]], Vs[kf_idx][:, con[self._rows[nm]]])]
+        if moved:
+            rows = [self._rows[nm] for nm in moved]
+            cat = np.concatenate(rows)
+            ids = con[cat]
+            sl, s0 = [], 0
+            for r in rows:
+                sl.append(slice(s0, s0 + r.size))
+                s0 += r.size
+            P = to_root(Vs[:, ids], A, b)
+            Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
+            if self.propagation == "local_translation":
+                Pn = local_translation_trajectories(P, kf_idx, Pk, C)
+                Pn[~reached] = P[~reached]
+            else:
+                Pn, _ = edit_trajectories(P, kf_idx, Pk, C, reached, sl)
+            W = from_root(Pn, A, b)
+            W[kf_idx] = Uk[:, ids]
+            W[~reached] = Vs[~reached][:, ids]
+            Uc_all[:, cat] = W
+        timings["trajectories"] = time.perf_counter() - t0
+
+        # 2-3. per-vertex rotations relative to the original local frames
+        t0 = time.perf_counter()
+        Frk = batched_local_frames(Vs[kf_idx], seq.faces, sys_.rings)
+        if self.propagation == "displacement":
+            keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vs[kf_idx])  # displacements in local frames
+        else:
+            Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
+            keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
+        K = len(frames)
+        keyvals = keyvals.reshape(K, -1)
+        del Frk
+        timings["rotations"] = time.perf_counter() - t0
+
+        # 5. reconstruction, chunk by chunk
+        t0 = time.perf_counter()
+        out = Vs.copy()
+        out[kf_idx] = Uk
+        is_key = np.zeros(T, bool)
+        is_key[kf_idx] = True
+        todo = np.flatnonzero(reached & ~is_key)
+        step = self._chunk()
+        if progress is not None:
+            progress(0, total=int(todo.size))
+        for s in range(0, todo.size, step):
+            ts = todo[s : s + step]
+            vals = (C[ts] @ keyvals).reshape(ts.size, n, 3)
+            Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
+            if self.propagation == "displacement":
+                out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
+            else:
+                D = Fr @ log_to_matrix(vals) @ np.swapaxes(Fr, -1, -2)
+                del Fr
+                U = sys_.solve(Vs[ts], D, Uc_all[ts])
+                if self.refine_iterations:
+                    U = sys_.refine(Vs[ts], U, self.refine_iterations)
+                out[ts] = U
+            if progress is not None:
+                progress(int(ts.size))
+        timings["reconstruction"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        timings["total"] = time.perf_counter() - t_all
+        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size))
+        rep["timings"]["report"] = time.perf_counter() - t0
+        return EditResult(seq.replace(vertices=out, name=seq.name), rep)
+
+    # ------------------------------------------------------------------ spec round trip
+    def to_spec(self) -> dict:
+        """The edit as a spec dict; ``edit(seq, editor.to_spec())`` reproduces :meth:`propagate` exactly."""
+        kfs = []
+        for f in self.keyframes:
+            kf = self._keyframes[f]
+            d = {"frame": int(f)}
+            if kf.influence is not None:
+                d["influence"] = [int(kf.influence[0]), int(kf.influence[1])]
+            d["handles"] = {name: t.to_dict() for name, t in kf.targets.items()}
+            kfs.append(d)
+        return {
+            "version": SPEC_VERSION,
+            "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method, "iterations": self.iterations,
+                       "refine_iterations": self.refine_iterations, "outside": self.outside,
+                       "propagation": self.propagation, "chunk_frames": self.chunk_frames},
+            "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
+            "keyframes": kfs,
+        }
+
+    @classmethod
+    def from_spec(cls, seq: MeshSequence, spec, **options) -> "Editor":
+        """An editor set up from a spec (path, dict, text or EditSpec); ``options`` override ``[solver]``."""
+        spec = load_spec(spec)
+        handles = select_handles(spec.handles, seq)
+        kw = spec.solver.model_dump()
+        kw.update(options)
+        ed = cls(seq, handles, **kw)
+        T = seq.n_frames
+        for i, kf in enumerate(spec.keyframes):
+            if kf.frame >= T:
+                raise SpecError(f"expected a frame in 0..{T - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
+            targets = {}
+            for name, t in kf.handles.items():
+                try:
+                    targets[name] = HandleTarget.from_spec(t)
+                except SpecError as e:
+                    raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].handles.{name}.rotate") from None
+            ed.set_keyframe(kf.frame, targets, None if kf.influence is None else tuple(kf.influence))
+        return ed
+
+
+def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, **options) -> tuple[MeshSequence, dict]:
+    """Edit a whole sequence from a spec; returns ``(sequence, report)``.
+
+    A spec with an advanced section (footprints, path, mixing, filter, morph) is handed
+    to :func:`meshseq.advanced.apply`, which lowers it to :class:`Editor` keyframes.
+    """
+    spec = load_spec(spec)
+    if spec.has_advanced():
+        from ..advanced import apply
+
+        res = apply(seq, spec, options)
+        if isinstance(res, EditResult):
+            return res.sequence, res.report
+        if isinstance(res, tuple):
+            return res[0], res[1]
+        return res, {}
+    res = Editor.from_spec(seq, spec, **options).propagate(progress)
+    return res.sequence, res.report
+
+
+def edit(seq: MeshSequence, spec, progress: Callable | None = None, **options) -> MeshSequence:
+    """Edit a whole sequence from an edit spec (path, dict, text or EditSpec); see :class:`Editor`."""
+    return edit_with_report(seq, spec, progress, **options)[0]

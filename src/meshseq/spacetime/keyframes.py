@@ -1,0 +1,105 @@
+"""Keyframe solves (paper §3, step 2): ALS from the subspace initial guess, batched over keyframes.
+
+Each keyframe ``k`` is a static deformation whose rest shape is the ORIGINAL
+frame ``k``; the handles listed at the keyframe get their targets, the others
+are held where the original has them.  All keyframes share the constrained
+set (the union of the handles), so with uniform weights every global step of
+every keyframe uses the one factorization of the :class:`FrameSystem`
+(multi-column solves).  A handle given a position without a rotation has its
+rotation solved: after every local step it takes the best rotation of the
+free vertices around it, and is placed rigidly about its target centroid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..rotations import fit_rotations
+from .reconstruct import FrameSystem
+
+__all__ = ["KeyframeConstraints", "als_keyframes", "SUBSPACE_INIT_MAX_KEYFRAMES"]
+
+#: keyframe solves of more keyframes than this start ALS from the linear solution instead of the
+#: subspace one (each subspace solve builds its own control-mesh system; ALS converges from either)
+SUBSPACE_INIT_MAX_KEYFRAMES = 16
+
+
+@dataclass
+class KeyframeConstraints:
+    """Constraints of one keyframe on the constrained set of a :class:`FrameSystem`.
+
+    Attributes
+    ----------
+    Uc : (k, 3) float64
+        Initial positions of the constrained vertices (rotation identity for solved-rotation handles).
+    anchors : list of (rows, centroid, P, ring)
+        Solved-rotation handles: rows into ``Uc``, target centroid (3,), original positions (h, 3),
+        vertex ids of the free ring around the handle.
+    moves : bool
+        False when every constrained vertex stays where the original has it (an identity keyframe).
+    """
+
+    Uc: np.ndarray
+    anchors: list = field(default_factory=list)
+    moves: bool = True
+
+
+def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, S: np.ndarray) -> None:
+    for rows, c, P, ring in kc.anchors:
+        if ring.size == 0:
+            continue
+        R = fit_rotations(S[ring].sum(axis=0)[None])[0]
+        Uc[rows] = c + (P - P.mean(axis=0)) @ R.T
+
+
+def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarray, iterations: int,
+                  tol: float = 0.0) -> tuple[np.ndarray, np.ndarray, list]:
+    """Alternating least squares for several keyframes at once.
+
+    Parameters
+    ----------
+    system : FrameSystem
+    Vk : (B, n, 3) float64
+        Original frames (rest shapes).
+    cons : list of KeyframeConstraints
+    U0 : (B, n, 3) float64
+        Initial guesses (their constrained rows are replaced).
+    iterations : int
+    tol : float
+        Stop early when the relative energy decrease of every keyframe falls below ``tol`` (0: never).
+
+    Returns
+    -------
+    U : (B, n, 3) float64
+    R : (B, n, 3, 3) float64
+        The rotations fitted to ``U`` (the last local step), the ones propagated.
+    energies : list of (B,) arrays
+    """
+    c = system.constrained
+    Uc = np.stack([kc.Uc for kc in cons])
+    U = U0.copy()
+    U[:, c] = Uc
+    energies = []
+    for _ in range(int(iterations)):
+        S = _covariances(system, Vk, U)
+        R = fit_rotations(S)
+        for b, kc in enumerate(cons):
+            if kc.anchors:
+                _place_anchors(kc, Uc[b], S[b])
+        U = system.solve(Vk, R, Uc)
+        e = system.distortion(Vk, U) if tol > 0 else None
+        if e is not None:
+            energies.append(e)
+            if len(energies) > 1 and np.all(energies[-2] - e <= tol * np.maximum(energies[-2], 1e-300)):
+                break
+    R = fit_rotations(_covariances(system, Vk, U))
+    return U, R, energies
+
+
+def _covariances(system: FrameSystem, Vk, U):
+    if system.weights == "uniform":
+        return system.covariances(system.matrices(Vk[0]), Vk, U)
+    return np.stack([system.covariances(system.matrices(Vk[b]), Vk[b : b + 1], U[b : b + 1])[0]
+                     for b in range(Vk.shape[0])])
