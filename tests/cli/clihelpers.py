@@ -1,0 +1,71 @@
+"""Helpers of the command-line tests: results, subprocess runs, small and corrupted files."""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from meshseq import MeshSequence
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class Result:
+    code: int
+    out: str
+    err: str
+
+    @property
+    def err_lines(self) -> list[str]:
+        return [line for line in self.err.splitlines() if line.strip()]
+
+
+def run_subprocess(*args, cwd=None) -> Result:
+    """``python -m meshseq ...`` in a child process (real exit status and stderr)."""
+    env = dict(os.environ)
+    env.pop("DISPLAY", None)
+    p = subprocess.run([sys.executable, "-m", "meshseq", *[str(a) for a in args]], capture_output=True,
+                       text=True, cwd=cwd, env=env, timeout=120)
+    return Result(p.returncode, p.stdout, p.stderr)
+
+
+def cube_sequence(frames: int = 4) -> MeshSequence:
+    """A unit cube (8 vertices, 12 triangles, closed) sliding along +x and squashing."""
+    V = np.array([[x, y, z] for x in (0.0, 1) for y in (0.0, 1) for z in (0.0, 1)])
+    F = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.int64)
+    Vs = np.stack([V * [1, 1 - 0.1 * t, 1] + [0.5 * t, 0, 0] for t in range(frames)])
+    return MeshSequence(Vs, F, fps=12, name="cube")
+
+
+def write_obj(path: Path, V, F) -> Path:
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(V, float)]
+    lines += ["f " + " ".join(str(int(i) + 1) for i in f) for f in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def write_pc2(path: Path, Vs) -> Path:
+    Vs = np.asarray(Vs, "<f4")
+    header = struct.pack("<12siiffi", b"POINTCACHE2\0", 1, Vs.shape[1], 0.0, 1.0, Vs.shape[0])
+    path.write_bytes(header + Vs.tobytes())
+    return path
+
+
+def write_mdd(path: Path, Vs, fps: float = 25.0) -> Path:
+    Vs = np.asarray(Vs, ">f4")
+    T, n = Vs.shape[:2]
+    times = (np.arange(T) / fps).astype(">f4")
+    path.write_bytes(struct.pack(">ii", T, n) + times.tobytes() + Vs.tobytes())
+    return path
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file below ``folder`` with its bytes (to check that nothing was written or changed)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}

@@ -1,0 +1,79 @@
+"""``meshseq convert``: formats, frame ranges, fps, --force and never writing the input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from clihelpers import cube_sequence, snapshot
+
+import meshseq
+
+
+@pytest.mark.parametrize("target", ["out.pc2", "out.mdd", "out.npz", "seq/frame_%03d.obj", "seqdir"])
+def test_convert_round_trip(cli, cube_npz, tmp_path, target):
+    out = tmp_path / target
+    res = cli("convert", cube_npz, out)
+    assert res.code == 0, res.err
+    back = meshseq.load(out if "%" not in target else str(out))
+    src = cube_sequence()
+    assert back.n_frames == src.n_frames and back.n_vertices == 8
+    np.testing.assert_array_equal(back.faces, src.faces)
+    np.testing.assert_allclose(back.vertices, src.vertices, atol=1e-6)
+
+
+def test_convert_single_obj_needs_one_frame(cli, cube_npz, tmp_path):
+    res = cli("convert", cube_npz, tmp_path / "one.obj")
+    assert res.code == 2 and len(res.err_lines) == 1 and "one.obj" in res.err
+    assert not (tmp_path / "one.obj").exists()
+    res = cli("convert", cube_npz, tmp_path / "one.obj", "--frames", "2")
+    assert res.code == 0, res.err
+    np.testing.assert_allclose(meshseq.load(tmp_path / "one.obj").vertices[0], cube_sequence().vertices[2])
+
+
+def test_convert_frames_and_fps(cli, cube_npz, tmp_path):
+    out = tmp_path / "part.npz"
+    res = cli("convert", cube_npz, out, "--frames", "1:3", "--fps", "48")
+    assert res.code == 0, res.err
+    back = meshseq.load(out)
+    assert back.n_frames == 2 and back.fps == 48
+    np.testing.assert_allclose(back.vertices, cube_sequence().vertices[1:3])
+
+
+def test_existing_output_needs_force(cli, cube_npz, tmp_path):
+    out = tmp_path / "o.npz"
+    out.write_bytes(b"precious")
+    res = cli("convert", cube_npz, out)
+    assert res.code == 2 and len(res.err_lines) == 1 and "--force" in res.err and "o.npz" in res.err
+    assert out.read_bytes() == b"precious"
+    res = cli("convert", cube_npz, out, "--force")
+    assert res.code == 0, res.err
+    assert meshseq.load(out).n_frames == 4
+
+
+def test_never_writes_the_input(cli, cube_npz):
+    before = snapshot(cube_npz.parent)
+    for extra in ([], ["--force"]):
+        res = cli("convert", cube_npz, cube_npz, *extra)
+        assert res.code == 2 and "input" in res.err and len(res.err_lines) == 1
+    assert snapshot(cube_npz.parent) == before
+
+
+def test_bad_fps_and_frames(cli, cube_npz, tmp_path):
+    res = cli("convert", cube_npz, tmp_path / "o.npz", "--fps", "0")
+    assert res.code == 2 and "--fps" in res.err
+    res = cli("convert", cube_npz, tmp_path / "o.npz", "--frames", "9:12")
+    assert res.code == 2 and "frames" in res.err
+    assert not (tmp_path / "o.npz").exists()
+
+
+def test_convert_pc2_to_npz_keeps_float32_exactly(cli, cube_npz, tmp_path):
+    assert cli("convert", cube_npz, tmp_path / "a.pc2").code == 0
+    assert cli("convert", tmp_path / "a.pc2", tmp_path / "b.mdd").code == 0
+    a = meshseq.load(tmp_path / "a.pc2")
+    b = meshseq.load(tmp_path / "b.mdd", faces=tmp_path / "a.obj")
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    sidecar = tmp_path / "a.pc2.json"
+    if sidecar.exists():
+        assert json.loads(sidecar.read_text())["fps"] == 12
