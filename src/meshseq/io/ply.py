@@ -147,7 +147,8 @@ def _read_ascii(data, offset, elements, path):
                 arr = np.array(tok, dtype=np.float64).reshape(count, len(props))
             except ValueError:
                 raise FormatError(path, f"element {name!r}: expected numbers") from None
-            out[name] = {p[0]: arr[:, j] for j, p in enumerate(props)}
+            # a float property printed with 9 digits comes back exactly when read as float32
+            out[name] = {p[0]: arr[:, j].astype(p[1]) if p[1].startswith("f") else arr[:, j] for j, p in enumerate(props)}
             continue
         lists = {p[0]: ([], []) for p in props if p[1] == "list"}
         for r, row in enumerate(rows):
@@ -214,6 +215,8 @@ def write_ply(path, V, F, ascii: bool = False, float32: bool = False) -> None:
         Store coordinates as float instead of double.
     """
     V = np.asarray(V, np.float64)
+    if float32:
+        V = V.astype(np.float32).astype(np.float64)
     F = np.asarray(F, np.int64)
     vt = "float" if float32 else "double"
     head = (
