@@ -159,17 +159,40 @@ def body_offsets(old: dict, new: dict, n_frames: int, sigma: float = 2.0) -> np.
     return gaussian_smooth(D, sigma) if sigma > 0 and T > 2 else D
 
 
-def footprint_targets(seq, handles: dict, footprints: dict) -> dict:
+def _interp_tracks(T: int, keys: list, vals: np.ndarray, rots: np.ndarray):
+    """Piecewise-linear offsets (T, 3) and log-linear relative rotations (T, 3, 3) through keyed frames."""
+    from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
+
+    f = np.arange(T, dtype=float)
+    keys = np.asarray(keys, float)
+    off = np.stack([np.interp(f, keys, vals[:, j]) for j in range(3)], 1)
+    L = quat_log(make_sign_continuous(matrix_to_quat_wxyz(rots), axis=0))
+    Lf = np.stack([np.interp(f, keys, L[:, j]) for j in range(3)], 1)
+    return off, log_to_matrix(Lf)
+
+
+def footprint_targets(seq, handles: dict, footprints: dict, dense: bool = True) -> dict:
     """Keyframe targets: at every frame of every footprint, the foot handle at its planted pose.
+
+    With ``dense`` every frame becomes a keyframe for every foot: between two
+    footprints a foot's correction (planted pose minus its pose in ``seq``)
+    is interpolated in time — offsets linearly, rotations through quaternion
+    logs — so a swinging foot moves smoothly from one footprint to the next
+    instead of snapping (and is not held where the input had it, which is what
+    the Editor does with handles a keyframe leaves out).
 
     Returns
     -------
     dict of int to dict of str to (position (3,), rotation (3, 3))
         The rotation is relative to the handle in ``seq`` at that frame.
     """
+    T = seq.n_frames
     targets: dict = {}
     for name, fps in footprints.items():
+        if not fps:
+            continue
         ids = np.asarray(handles[name], np.int64)
+        keys, offs, rots = [], [], []
         for fp in fps:
             for k in fp.frames:
                 H = seq.vertices[k, ids]
@@ -178,7 +201,42 @@ def footprint_targets(seq, handles: dict, footprints: dict) -> dict:
                 else:
                     R = np.eye(3)
                 targets.setdefault(k, {})[name] = (fp.position.copy(), R)
+                keys.append(k)
+                offs.append(fp.position - H.mean(0))
+                rots.append(R)
+        if dense:
+            off, Rr = _interp_tracks(T, keys, np.asarray(offs), np.asarray(rots))
+            c = seq.vertices[:, ids].mean(1)
+            planted = set(keys)
+            for k in range(T):
+                if k not in planted:
+                    targets.setdefault(k, {})[name] = (c[k] + off[k], Rr[k])
     return targets
+
+
+def keyed_targets(seq, handles: dict, keyed: dict) -> dict:
+    """Spread sparse per-handle keyframe targets to every frame (offsets linear, rotations log-linear).
+
+    ``keyed``: ``{frame: {name: (position, rotation or None)}}`` on ``seq``;
+    before the first / after the last key a handle's correction is held.
+    """
+    T = seq.n_frames
+    per: dict = {}
+    for f, d in keyed.items():
+        for name, (p, R) in d.items():
+            per.setdefault(name, []).append((int(f), np.asarray(p, float), np.eye(3) if R is None else R))
+    out: dict = {}
+    for name, items in per.items():
+        items.sort(key=lambda x: x[0])
+        ids = np.asarray(handles[name], np.int64)
+        c = seq.vertices[:, ids].mean(1)
+        keys = [f for f, _, _ in items]
+        offs = np.array([p - c[f] for f, p, _ in items])
+        rots = np.array([R for _, _, R in items])
+        off, Rr = _interp_tracks(T, keys, offs, rots)
+        for k in range(T):
+            out.setdefault(k, {})[name] = (c[k] + off[k], Rr[k])
+    return out
 
 
 def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None, progress=None):
@@ -193,7 +251,8 @@ def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None
     options : dict, optional
         Editor options.
     extra_targets : dict, optional
-        More keyframe targets, same layout as :func:`footprint_targets`
+        Sparse keyframe targets of other handles, same layout as
+        :func:`footprint_targets`; spread to every frame by :func:`keyed_targets`
         (footprints win on a clash).
 
     Returns
@@ -204,7 +263,7 @@ def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None
     from ._solve import solve_targets
 
     targets = {}
-    for f, d in (extra_targets or {}).items():
+    for f, d in keyed_targets(seq, handles, extra_targets or {}).items():
         targets.setdefault(f, {}).update(d)
     for f, d in footprint_targets(seq, handles, footprints).items():
         targets.setdefault(f, {}).update(d)
