@@ -43,11 +43,13 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
     """
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise FormatError(path, "expected an .npz archive, got a single .npy array")
+        with z:
             arrays = {k: z[k] for k in z.files}
-    except AttributeError:
-        # np.load gave a plain array (a .npy file), which has no context manager
-        raise FormatError(path, "expected an .npz archive, got a single .npy array") from None
+    except FormatError:
+        raise
     except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError,
             UnicodeDecodeError, RuntimeError, TypeError, IndexError, OverflowError, MemoryError) as e:  # fmt: skip
         raise FormatError(path, f"expected an .npz archive, could not read it ({type(e).__name__}: {str(e)[:80]})") from None
