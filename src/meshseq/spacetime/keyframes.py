@@ -74,7 +74,7 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     -------
     U : (B, n, 3) float64
     R : (B, n, 3, 3) float64
-        The rotations fitted to ``U`` (the last local step), the ones propagated.
+        The rotations of the last global step (those that reproduce ``U``), the ones propagated.
     energies : list of (B,) arrays
     """
     c = system.constrained
@@ -94,7 +94,10 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
             energies.append(e)
             if len(energies) > 1 and np.all(energies[-2] - e <= tol * np.maximum(energies[-2], 1e-300)):
                 break
-    R = fit_rotations(_covariances(system, Vk, U))
+    if iterations <= 0:
+        R = fit_rotations(_covariances(system, Vk, U))
+    # else: the rotations of the last global step, so that reconstructing the keyframe from them
+    # (as every other frame is) gives back exactly U: the edit propagates without a jump
     return U, R, energies
 
 

@@ -424,3 +424,18 @@ def spec_json_schema() -> dict:
     }
     out.update({k: v for k, v in schema.items() if k != "title"})
     return out
+
+
+SCHEMA_PATH = Path(__file__).resolve().parents[3] / "docs" / "schema" / "edit-spec.schema.json"
+
+
+def schema_text() -> str:
+    """The published schema file's exact text (``python -m meshseq.spacetime.spec`` rewrites it)."""
+    return json.dumps(spec_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+if __name__ == "__main__":  # regenerate docs/schema/edit-spec.schema.json
+    SCHEMA_PATH.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(SCHEMA_PATH) as _tmp:
+        Path(_tmp).write_text(schema_text(), encoding="utf-8")
+    print(f"wrote {SCHEMA_PATH}")
