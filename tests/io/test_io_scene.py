@@ -1,0 +1,320 @@
+"""Scene formats: USD, glTF/GLB (with a checker for the Khronos validator's key rules) and Alembic."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import shutil
+import struct
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from iohelpers import as_float32, grid_sequence
+
+from meshseq import FormatError, MeshSequence, UsageError
+from meshseq.io import load, save
+
+#: glTF rebuilds frame k as float32 base + float32 displacement: error below a few float32 ulps of the coordinates
+GLTF_ATOL = 4 * float(np.finfo(np.float32).eps)
+
+
+def _seq(T=6):
+    seq = as_float32(grid_sequence(T, fps=24))
+    return seq.replace(groups={"edge": [0, 1, 2, 3]})
+
+
+# -- USD -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ext", ["usda", "usdc", "usd"])
+def test_usd_round_trip_exact_for_float32(tmp_path, ext):
+    pytest.importorskip("pxr")
+    seq = _seq()
+    save(seq, tmp_path / f"s.{ext}")
+    back = load(tmp_path / f"s.{ext}")
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
+    np.testing.assert_array_equal(back.faces, seq.faces)
+    assert back.fps == 24 and back.name == "grid"
+    np.testing.assert_array_equal(back.groups["edge"], [0, 1, 2, 3])
+
+
+def test_usd_stage_metadata(tmp_path):
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom
+
+    seq = _seq(5)
+    save(seq, tmp_path / "m.usda")
+    stage = Usd.Stage.Open(str(tmp_path / "m.usda"))
+    assert stage.GetTimeCodesPerSecond() == 24 and stage.GetStartTimeCode() == 0 and stage.GetEndTimeCode() == 4
+    mesh = UsdGeom.Mesh(stage.GetDefaultPrim())
+    assert list(mesh.GetPointsAttr().GetTimeSamples()) == [0, 1, 2, 3, 4]
+    assert set(np.asarray(mesh.GetFaceVertexCountsAttr().Get())) == {3}
+    ext = np.asarray(mesh.GetExtentAttr().Get(2))
+    np.testing.assert_allclose(ext, [seq.vertices[2].min(0), seq.vertices[2].max(0)], rtol=1e-6)
+
+
+def test_usd_reads_polygons_transforms_prim_and_left_handed(tmp_path):
+    pytest.importorskip("pxr")
+    from pxr import Gf, Usd, UsdGeom, Vt
+
+    path = tmp_path / "hand.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetTimeCodesPerSecond(10)
+    xf = UsdGeom.Xform.Define(stage, "/root")
+    xf.AddTranslateOp().Set(Gf.Vec3d(0, 2, 0))
+    UsdGeom.Mesh.Define(stage, "/root/other")
+    m = UsdGeom.Mesh.Define(stage, "/root/quad")
+    m.CreateFaceVertexCountsAttr([4])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    m.CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+    pts = m.CreatePointsAttr()
+    P = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    for t in range(3):
+        pts.Set(Vt.Vec3fArray.FromNumpy(P + t), Usd.TimeCode(2 * t))  # every other time code
+    stage.GetRootLayer().Save()
+    with pytest.raises(FormatError, match="faceVertexCounts"):
+        load(path)  # the first mesh (/root/other) has no faces
+    with pytest.warns(Warning, match="fan-triangulated"):
+        seq = load(path, prim="/root/quad")
+    np.testing.assert_array_equal(seq.faces, [[3, 2, 1], [3, 1, 0]])
+    assert seq.n_frames == 3 and seq.fps == 5
+    np.testing.assert_allclose(seq.vertices[1], P + 1 + [0, 2, 0])
+    with pytest.warns(Warning):
+        local = load(path, prim="/root/quad", local=True)
+    np.testing.assert_allclose(local.vertices[1], P + 1)
+    with pytest.raises(FormatError, match="expected a Mesh prim"):
+        load(path, prim="/root")
+
+
+def test_usd_malformed(tmp_path):
+    pytest.importorskip("pxr")
+    (tmp_path / "bad.usda").write_text("#usda 1.0\n(((( nonsense\n")
+    with pytest.raises(FormatError, match=r"bad\.usda: could not open the USD stage"):
+        load(tmp_path / "bad.usda")
+    (tmp_path / "bad.usdc").write_bytes(b"PXR-USDC" + bytes(40))
+    with pytest.raises(FormatError, match="could not open"):
+        load(tmp_path / "bad.usdc")
+    (tmp_path / "empty.usda").write_text("#usda 1.0\n")
+    with pytest.raises(FormatError, match="Mesh prim, found none"):
+        load(tmp_path / "empty.usda")
+
+
+# -- glTF ----------------------------------------------------------------------
+
+
+def _gltf_json_and_bin(path: Path):
+    data = path.read_bytes()
+    if data[:4] == b"glTF":
+        magic, version, length = struct.unpack_from("<4sII", data)
+        assert version == 2 and length == len(data) and length % 4 == 0
+        jlen, jtype = struct.unpack_from("<II", data, 12)
+        assert jtype == 0x4E4F534A and jlen % 4 == 0
+        doc = json.loads(data[20 : 20 + jlen])
+        blen, btype = struct.unpack_from("<II", data, 20 + jlen)
+        assert btype == 0x004E4942 and blen % 4 == 0
+        return doc, data[28 + jlen : 28 + jlen + blen]
+    doc = json.loads(data)
+    uri = doc["buffers"][0]["uri"]
+    assert uri.startswith("data:application/octet-stream;base64,")
+    return doc, base64.b64decode(uri.split(",", 1)[1])
+
+
+def check_gltf_rules(path: Path) -> dict:
+    """The Khronos validator's rules that our writer must meet, checked on the file itself."""
+    doc, blob = _gltf_json_and_bin(path)
+    assert doc["asset"]["version"] == "2.0"
+    size = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+    ncomp = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
+    views, accs = doc["bufferViews"], doc["accessors"]
+    assert doc["buffers"][0]["byteLength"] <= len(blob)
+    users: dict[int, int] = {}
+    for v in views:
+        assert v.get("byteOffset", 0) % 4 == 0
+        assert v.get("byteOffset", 0) + v["byteLength"] <= doc["buffers"][0]["byteLength"]
+    for i, a in enumerate(accs):
+        v = views[a["bufferView"]]
+        users[a["bufferView"]] = users.get(a["bufferView"], 0) + 1
+        assert (v.get("byteOffset", 0) + a.get("byteOffset", 0)) % size[a["componentType"]] == 0
+        assert a.get("byteOffset", 0) + a["count"] * size[a["componentType"]] * ncomp[a["type"]] <= v["byteLength"]
+    mesh = doc["meshes"][0]
+    prim = mesh["primitives"][0]
+    pos_accessors = [prim["attributes"]["POSITION"]] + [t["POSITION"] for t in prim.get("targets", [])]
+    for i in pos_accessors:
+        a = accs[i]
+        assert a["type"] == "VEC3" and a["componentType"] == 5126 and len(a["min"]) == 3 and len(a["max"]) == 3
+        off = views[a["bufferView"]].get("byteOffset", 0) + a.get("byteOffset", 0)
+        vals = np.frombuffer(blob, "<f4", count=3 * a["count"], offset=off).reshape(-1, 3)
+        np.testing.assert_array_equal(vals.min(0), np.float32(a["min"]))
+        np.testing.assert_array_equal(vals.max(0), np.float32(a["max"]))
+        assert views[a["bufferView"]].get("target") == 34962
+        # vertex bufferViews used by two accessors need a byteStride
+        assert users[a["bufferView"]] == 1 or "byteStride" in views[a["bufferView"]]
+    assert views[accs[prim["indices"]]["bufferView"]].get("target") == 34963
+    targets = prim.get("targets", [])
+    if targets:
+        assert len(mesh["weights"]) == len(targets)
+        assert len(mesh["extras"]["targetNames"]) == len(targets)
+        (anim,) = doc["animations"]
+        smp = anim["samplers"][anim["channels"][0]["sampler"]]
+        assert anim["channels"][0]["target"]["path"] == "weights" and smp["interpolation"] == "STEP"
+        a_in = accs[smp["input"]]
+        assert "min" in a_in and "max" in a_in
+        off = views[a_in["bufferView"]].get("byteOffset", 0) + a_in.get("byteOffset", 0)
+        t = np.frombuffer(blob, "<f4", count=a_in["count"], offset=off)
+        assert np.all(np.diff(t) > 0) and t[0] == np.float32(a_in["min"][0]) and t[-1] == np.float32(a_in["max"][0])
+        assert accs[smp["output"]]["count"] == a_in["count"] * len(targets)
+        # frame k shows target k with weight 1
+        a_out = accs[smp["output"]]
+        off = views[a_out["bufferView"]].get("byteOffset", 0) + a_out.get("byteOffset", 0)
+        W = np.frombuffer(blob, "<f4", count=a_out["count"], offset=off).reshape(a_in["count"], len(targets))
+        np.testing.assert_array_equal(W, np.eye(len(targets)))
+    return doc
+
+
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_gltf_round_trip_and_rules(tmp_path, ext):
+    pytest.importorskip("pygltflib")
+    seq = _seq(7)
+    save(seq, tmp_path / f"a.{ext}")
+    check_gltf_rules(tmp_path / f"a.{ext}")
+    back = load(tmp_path / f"a.{ext}")
+    np.testing.assert_array_equal(back.faces, seq.faces)
+    np.testing.assert_array_equal(back.vertices[0], seq.vertices[0])
+    np.testing.assert_allclose(back.vertices, seq.vertices, rtol=0, atol=GLTF_ATOL)
+    assert back.fps == 24 and back.name == "grid"
+    np.testing.assert_array_equal(back.groups["edge"], [0, 1, 2, 3])
+
+
+def test_gltf_single_frame_has_no_targets(tmp_path):
+    pytest.importorskip("pygltflib")
+    seq = _seq(1)
+    save(seq, tmp_path / "one.glb")
+    doc = check_gltf_rules(tmp_path / "one.glb")
+    assert "targets" not in doc["meshes"][0]["primitives"][0] and not doc.get("animations")
+    np.testing.assert_array_equal(load(tmp_path / "one.glb").vertices, seq.vertices)
+
+
+def test_gltf_malformed(tmp_path):
+    pytest.importorskip("pygltflib")
+    seq = _seq(3)
+    save(seq, tmp_path / "ok.gltf")
+    doc = json.loads((tmp_path / "ok.gltf").read_text())
+    bad = json.loads(json.dumps(doc))
+    bad["accessors"][0]["count"] = 10**6
+    (tmp_path / "big.gltf").write_text(json.dumps(bad))
+    with pytest.raises(FormatError, match="accessor 0: needs bytes"):
+        load(tmp_path / "big.gltf")
+    bad = json.loads(json.dumps(doc))
+    bad["meshes"][0]["primitives"][0]["mode"] = 1
+    (tmp_path / "lines.gltf").write_text(json.dumps(bad))
+    with pytest.raises(FormatError, match="mode 4"):
+        load(tmp_path / "lines.gltf")
+    bad = json.loads(json.dumps(doc))
+    bad["meshes"] = []
+    (tmp_path / "nomesh.gltf").write_text(json.dumps(bad))
+    with pytest.raises(FormatError, match="at least one mesh"):
+        load(tmp_path / "nomesh.gltf")
+    (tmp_path / "junk.glb").write_bytes(b"glTF\x02\0\0\0" + bytes(8))
+    with pytest.raises(FormatError):
+        load(tmp_path / "junk.glb")
+    (tmp_path / "junk.gltf").write_text("{ not json")
+    with pytest.raises(FormatError, match="could not parse"):
+        load(tmp_path / "junk.gltf")
+
+
+def _validator_dir() -> Path:
+    """The npm gltf-validator package: installed once into a cache folder; skip without node/npm or network."""
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node/npm not available for the Khronos glTF validator")
+    root = Path(os.environ.get("MESHSEQ_GLTF_VALIDATOR_DIR", Path.home() / ".cache" / "meshseq-tests" / "gltf-validator"))
+    pkg = root / "node_modules" / "gltf-validator"
+    if not pkg.is_dir():
+        root.mkdir(parents=True, exist_ok=True)
+        try:
+            subprocess.run(
+                ["npm", "install", "--no-audit", "--no-fund", "--prefix", str(root), "gltf-validator@2.0.0-dev.3.10"],
+                check=True, capture_output=True, timeout=120,
+            )  # fmt: skip
+        except (subprocess.SubprocessError, OSError) as e:
+            pytest.skip(f"could not install gltf-validator from npm ({type(e).__name__})")
+    if not pkg.is_dir():
+        pytest.skip("gltf-validator package not available")
+    return pkg
+
+
+_VALIDATE_JS = """
+const fs = require('fs');
+const v = require(process.argv[2]);
+const f = process.argv[3];
+v.validateBytes(new Uint8Array(fs.readFileSync(f)), {uri: f, maxIssues: 100})
+  .then(r => { console.log(JSON.stringify(r.issues)); })
+  .catch(e => { console.error(String(e)); process.exit(3); });
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_khronos_validator_reports_nothing(tmp_path, ext):
+    pytest.importorskip("pygltflib")
+    pkg = _validator_dir()
+    save(_seq(5), tmp_path / f"v.{ext}")
+    (tmp_path / "validate.js").write_text(_VALIDATE_JS)
+    out = subprocess.run(
+        ["node", str(tmp_path / "validate.js"), str(pkg), str(tmp_path / f"v.{ext}")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    issues = json.loads(out.stdout)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+    assert issues["numInfos"] == 0 and issues["numHints"] == 0, issues["messages"][:5]
+
+
+# -- Alembic -------------------------------------------------------------------
+
+
+def test_abc_round_trip_exact_for_float32(tmp_path):
+    pytest.importorskip("alembic3d")
+    seq = _seq(9)
+    save(seq, tmp_path / "a.abc")
+    back = load(tmp_path / "a.abc")
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
+    np.testing.assert_array_equal(back.faces, seq.faces)
+    assert back.fps == 24 and back.name == "grid"
+    np.testing.assert_array_equal(load(tmp_path / "a.abc", local=True).vertices, seq.vertices)
+
+
+def test_abc_stores_clockwise_and_times_from_zero(tmp_path):
+    a = pytest.importorskip("alembic3d")
+    seq = _seq(3)
+    save(seq, tmp_path / "w.abc")
+    A, G = a.Abc, a.AbcGeom
+    arc = A.IArchive(str(tmp_path / "w.abc"))
+    obj = arc.getTop().getChild(0).getChild(0)
+    sch = G.IPolyMesh(obj, A.WrapExistingFlag.kWrapExisting).getSchema()
+    ts = sch.getTimeSampling()
+    assert [ts.getSampleTime(k) for k in range(3)] == pytest.approx([0, 1 / 24, 2 / 24])
+    idx = np.array(sch.getValue(A.ISampleSelector(ts.getSampleTime(0))).getFaceIndices())
+    np.testing.assert_array_equal(idx.reshape(-1, 3), seq.faces[:, ::-1])
+
+
+def test_abc_malformed(tmp_path):
+    pytest.importorskip("alembic3d")
+    (tmp_path / "bad.abc").write_bytes(b"Ogawa" + bytes(30))
+    with pytest.raises(FormatError, match=r"bad\.abc: expected an Alembic"):
+        load(tmp_path / "bad.abc")
+    save(_seq(2), tmp_path / "ok.abc")
+    with pytest.raises(FormatError, match="prim '/nope'"):
+        load(tmp_path / "ok.abc", prim="/nope")
+    data = (tmp_path / "ok.abc").read_bytes()
+    (tmp_path / "cut.abc").write_bytes(data[: len(data) // 2])
+    with pytest.raises(FormatError):
+        load(tmp_path / "cut.abc")
+
+
+def test_scene_formats_refuse_huge_coordinates(tmp_path):
+    seq = MeshSequence(np.array([[0, 0, 0], [1e300, 0, 0], [0, 1, 0]], float), [[0, 1, 2]])
+    with pytest.raises(UsageError, match="float32"):
+        save(seq, tmp_path / "h.pc2")
