@@ -10,9 +10,21 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 from meshseq import MeshSequence
+from meshseq.cli.app import main
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def data_path(*parts: str) -> Path:
+    """``tests/conftest.py::data_path`` (loaded by file: several folders have a ``conftest`` module)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_meshseq_tests_conftest", ROOT / "tests" / "conftest.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.data_path(*parts)
 
 
 @dataclass
@@ -69,3 +81,30 @@ def write_mdd(path: Path, Vs, fps: float = 25.0) -> Path:
 def snapshot(folder: Path) -> dict:
     """Every file below ``folder`` with its bytes (to check that nothing was written or changed)."""
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# -- fixtures (imported by the test modules) --------------------------------
+
+@pytest.fixture
+def cli(capsys):
+    """``cli("info", path)`` runs ``meshseq info path`` in-process and returns a :class:`Result`."""
+
+    def run(*args) -> Result:
+        capsys.readouterr()
+        code = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return Result(code, out, err)
+
+    return run
+
+
+@pytest.fixture
+def cube_npz(tmp_path) -> Path:
+    """A 4-frame cube sequence saved as ``cube.npz`` in its own folder."""
+    import meshseq
+
+    d = tmp_path / "in"
+    d.mkdir()
+    p = d / "cube.npz"
+    meshseq.save(cube_sequence(), p)
+    return p

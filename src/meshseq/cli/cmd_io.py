@@ -72,13 +72,16 @@ def _count_degenerate(Vs: np.ndarray, F: np.ndarray) -> tuple[int, int]:
     repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
     any_deg = repeated.copy()
     first = None
-    chunk = max(1, 2_000_000 // max(1, F.shape[0]))
+    chunk = max(1, 500_000 // max(1, F.shape[0]))
     for t0 in range(0, Vs.shape[0], chunk):
         V = Vs[t0:t0 + chunk]
-        e1 = V[:, F[:, 1]] - V[:, F[:, 0]]
-        e2 = V[:, F[:, 2]] - V[:, F[:, 0]]
-        c = np.cross(e1, e2)
-        area2 = np.einsum("tij,tij->ti", c, c)
+        P0 = V[:, F[:, 0]]
+        e1 = V[:, F[:, 1]] - P0
+        e2 = V[:, F[:, 2]] - P0
+        cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+        cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+        cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        area2 = cx * cx + cy * cy + cz * cz
         lo = V.min(axis=1)
         hi = V.max(axis=1)
         diag = np.linalg.norm(hi - lo, axis=1)
