@@ -454,6 +454,9 @@ class Editor:
         t0 = time.perf_counter()
         C, reached = key_weights(T, [(f, self._keyframes[f].influence) for f in frames], self.outside)
         kf_idx = np.asarray(frames, dtype=np.int64)
+        # frames that only identity keyframes reach (nothing moved there) come back exactly
+        moving = np.any(Uk != Vs[kf_idx], axis=(1, 2))
+        reached = reached & np.any(C[:, moving] != 0.0, axis=1)
         con = sys_.constrained
         # 4. handle trajectories (root space)
         A, b = self._root_frames()
