@@ -107,3 +107,12 @@ def test_render_refuses_to_write_its_input(cli, tmp_path):
     res = cli("render", p, "-o", p, "--force")
     assert res.code == 2 and "input" in res.err
     assert p.read_bytes() == b"not a mesh"
+
+
+def test_render_subprocess_quiet_stderr(cube_npz, tmp_path):
+    from clihelpers import run_subprocess
+
+    res = run_subprocess("render", cube_npz, "-o", tmp_path / "f.png", "--frame", "0", "--size", f"{W}x{H}")
+    assert res.code == 0, res.err
+    assert res.err_lines == [f"wrote {tmp_path / 'f.png'}: 1 frame(s)"]     # no VTK/X11 noise
+    assert iio.imread(tmp_path / "f.png").shape[:2] == (H, W)

@@ -19,6 +19,7 @@ import numpy as np
 import typer
 
 from ..errors import UsageError
+from ..io import format_for
 from ..sequence import MeshWarning
 from ..tolerances import DEGENERATE_AREA_RTOL
 from .common import ForceOption, output_path, progress, state
@@ -31,8 +32,6 @@ POINT_CACHE_EXTS = (".pc2", ".mdd")
 
 def format_name(path) -> str:
     """A human name of the format of ``path`` (from :func:`meshseq.io.format_for`)."""
-    from ..io import format_for
-
     fmt = format_for(path)
     return f"{fmt.name}: {fmt.description}"
 
@@ -241,6 +240,7 @@ def register(app: typer.Typer) -> None:
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
         target = output_path(out, force, inputs=[inp, faces])
+        format_for(out, writing=True)            # an unknown extension fails before any reading
         seq = _load(inp, faces, fps=fps)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
@@ -264,7 +264,8 @@ def register(app: typer.Typer) -> None:
         names = list(datasets.names())
         if list_:
             for n in names:
-                print(n)
+                defaults = datasets.params(n)
+                print(f"{n}  " + " ".join(f"{k}={v}" for k, v in defaults.items()))
             return
         if name is None:
             raise UsageError(f"example: expected a NAME (one of {', '.join(names)})")
@@ -278,6 +279,7 @@ def register(app: typer.Typer) -> None:
                 raise UsageError(f"--frames: expected a positive number of frames, got {frames}")
             params["frames"] = frames
         target = output_path(output, force)
+        format_for(output, writing=True)
         with progress(f"generating {name}", total=None):
             seq = datasets.load(name, **params)
         with progress(f"writing {target.name}", total=None):
