@@ -79,7 +79,7 @@ class Footprint:
         }
 
 
-def still_intervals(c, diagonal: float, speed_threshold: float = 0.004, min_frames: int = 3,
+def still_intervals(c, diagonal: float, speed_threshold: float = 0.001, min_frames: int = 3,
                     merge_gap: int = 1) -> list[tuple[int, int]]:
     """Inclusive intervals where a trajectory is still.
 
@@ -172,7 +172,7 @@ def _planted(H: np.ndarray, ref_shape: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return V.mean(axis=0), R, V
 
 
-def detect_footprints(seq, ids, handle: str = "handle", speed_threshold: float = 0.004, min_frames: int = 3,
+def detect_footprints(seq, ids, handle: str = "handle", speed_threshold: float = 0.001, min_frames: int = 3,
                       merge_gap: int = 1) -> list["Footprint"]:
     """Footprints of one handle of a sequence.
 

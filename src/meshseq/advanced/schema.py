@@ -52,7 +52,7 @@ class DetectSpec(_Section):
     dropped.
     """
 
-    speed_threshold: float = Field(0.004, gt=0, le=1)
+    speed_threshold: float = Field(0.001, gt=0, le=1)
     min_frames: int = Field(3, ge=1)
     merge_gap: int = Field(1, ge=0)
 
