@@ -227,19 +227,14 @@ class Studio:
         st = self.session.state
         self.g_progress.value = 0.0
         self.g_progress.animated = True
-        done = {"n": 0}
-        total = self.session.seq.n_frames
+        done = {"n": 0, "total": self.session.seq.n_frames}
 
-        def progress(*args, **kw):
-            # accepts advance(n), advance(n, total=...), progress(done, total) or a fraction
-            if len(args) >= 2:
-                frac = float(args[0]) / max(float(args[1]), 1.0)
-            elif args and isinstance(args[0], float) and args[0] <= 1.0:
-                frac = args[0]
-            else:
-                done["n"] += int(args[0]) if args else 1
-                frac = done["n"] / max(kw.get("total") or total, 1)
-            self.g_progress.value = float(np.clip(100.0 * frac, 0, 100))
+        def progress(n_now: int = 1, total: int | None = None):
+            # the library's progress protocol: progress(n_done_now, total=None)
+            if total is not None:
+                done["total"] = max(int(total), 1)
+            done["n"] += int(n_now)
+            self.g_progress.value = float(np.clip(100.0 * done["n"] / done["total"], 0, 100))
 
         st.status = "propagating …"
         self._refresh_text()

@@ -208,7 +208,8 @@ class EditSession:
 
     # -- the editor --------------------------------------------------------
     def _solver_kwargs(self) -> dict:
-        keys = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside")
+        keys = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside", "propagation",
+                "chunk_frames")
         return {k: self.solver[k] for k in keys if k in self.solver}
 
     def editor(self):
@@ -249,8 +250,9 @@ class EditSession:
         rotation : (3, 3) float, optional
             Rotation about the centroid (``None``: solved).
         final : bool
-            The drag's release: full ALS from the rest pose instead of a few
-            warm-started iterations.
+            The drag's release: the editor's full ALS iterations (warm-started)
+            instead of a few.  Propagation re-solves keyframes from the
+            keyframe method's own initial guess, as ``meshseq edit`` does.
 
         Returns
         -------
@@ -262,8 +264,8 @@ class EditSession:
         self.state.set_target(frame, name, translate, rotation)
         ed = self.editor()
         t0 = time.perf_counter()
-        if final:
-            V = ed.solve_keyframe(int(frame))
+        if final:  # full ALS, still warm: the subspace guess needs a control mesh (slow to build once)
+            V = ed.solve_keyframe(int(frame), init="warm")
         else:
             V = ed.solve_keyframe(int(frame), iterations=self.drag_iterations, init="warm")
         self.last_solve_seconds = time.perf_counter() - t0
@@ -436,7 +438,8 @@ class EditSession:
         st.pin_others = True
         st.selected = next(iter(st.handles), None)
         self.state = st
-        self.solver = sp.solver.model_dump(mode="json", exclude_unset=True)
+        defaults = type(sp.solver)().model_dump(mode="json")
+        self.solver = {k: v for k, v in sp.solver.model_dump(mode="json").items() if v != defaults.get(k)}
         self.extra_sections = {k: getattr(sp, k).model_dump(mode="json", exclude_unset=True)
                                for k in ("footprints", "path", "mixing", "filter", "morph")
                                if getattr(sp, k) is not None}
@@ -467,14 +470,20 @@ class EditSession:
 
     # -- whole sequence ------------------------------------------------------
     def propagate(self, progress: Callable | None = None) -> MeshSequence:
-        """Solve the whole sequence from :meth:`to_spec` (exactly what ``meshseq edit`` does).
+        """Solve the whole sequence, as ``meshseq edit`` does with :meth:`to_spec`.
+
+        Without advanced sections the session's editor propagates (it keeps its
+        factorizations and control mesh; keyframes are re-solved canonically,
+        so the result equals a fresh :meth:`Editor.from_spec` on the spec);
+        with footprints or a path the spec goes to
+        :func:`meshseq.spacetime.edit_with_report`.
 
         Parameters
         ----------
         progress : callable, optional
-            Passed to :meth:`meshseq.spacetime.Editor.propagate`.
+            ``progress(n_done_now, total=None)``, passed to :func:`meshseq.spacetime.edit_with_report`.
         """
-        from ..spacetime import Editor
+        from ..spacetime import edit_with_report
 
         if not self.state.handles:
             raise UsageError("propagate: no handles yet")
@@ -482,9 +491,12 @@ class EditSession:
             raise UsageError("propagate: no keyframes yet (drag a handle at some frame first)")
         version = self.state.version
         t0 = time.perf_counter()
-        result = Editor.from_spec(self.seq, self.to_spec()).propagate(progress=progress)
-        self.edited = result.sequence
-        self.report = result.report
+        spec = self.to_spec()
+        if any(k in spec for k in ("footprints", "path", "mixing", "filter", "morph")):
+            self.edited, self.report = edit_with_report(self.seq, spec, progress)
+        else:
+            res = self.editor().propagate(progress=progress)
+            self.edited, self.report = res.sequence, res.report
         self.state.result_version = version
         self.state.status = f"propagated {self.seq.n_frames} frames in {time.perf_counter() - t0:.1f} s"
         return self.edited

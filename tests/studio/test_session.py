@@ -1,0 +1,158 @@
+"""The studio's edit session: handles, spec round trips and library calls, without a browser."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshseq.errors import SpecError, UsageError
+from meshseq.spacetime.spec import load_spec
+from meshseq.studio.session import EditSession, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+
+#: the studio re-solves nothing itself, so a replay agrees to round-off
+REPLAY_ATOL = 1e-9
+
+
+
+
+
+@pytest.fixture
+def bar():
+    from meshseq.datasets.twist_bar import twist_bar
+
+    return twist_bar(frames=8, cross_divisions=4, length_divisions=8)
+
+
+def ends(seq):
+    y = seq.vertices[0, :, 1]
+    return int(np.flatnonzero(np.isclose(y, y.min()))[0]), int(np.flatnonzero(np.isclose(y, y.max()))[0])
+
+
+def test_quaternion_helpers_round_trip(rng):
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.random(5, random_state=1).as_matrix()
+    for Ri in R:
+        q = matrix_to_quat_wxyz(Ri)
+        assert q[0] >= 0
+        assert np.allclose(quat_wxyz_to_matrix(q), Ri)
+    assert np.allclose(quat_wxyz_to_matrix([1, 0, 0, 0]), np.eye(3))
+
+
+def test_create_handles_by_sphere_and_rings(bar):
+    s = EditSession(bar)
+    lo, hi = ends(bar)
+    h = s.create_handle(lo, mode="rings", rings=1, name="base")
+    assert lo in h.ids and h.ids.size > 1
+    # a ring grown over an existing handle stops at it; a seed inside a handle is refused
+    with pytest.raises(UsageError, match="already belongs"):
+        s.create_handle(lo, mode="rings", rings=0)
+    h2 = s.create_handle(hi, mode="sphere", radius=0.3, name="tip")
+    d = np.linalg.norm(bar.vertices[0, h2.ids] - bar.vertices[0, hi], axis=1)
+    assert d.max() <= 0.3 and not np.intersect1d(h.ids, h2.ids).size
+    assert list(s.state.handles) == ["base", "tip"] and s.state.selected == "tip"
+
+
+def test_spec_round_trip_through_toml_and_json(bar, tmp_path):
+    s = EditSession(bar)
+    lo, hi = ends(bar)
+    s.create_handle(lo, mode="rings", rings=1, name="base")
+    s.create_handle(hi, mode="rings", rings=1, name="tip")
+    R = quat_wxyz_to_matrix([np.cos(0.2), 0, np.sin(0.2), 0])
+    s.state.set_target(2, "tip", [0.1, 0.0, -0.05])
+    s.state.set_target(6, "tip", [0.0, 0.2, 0.0], rotation=R)
+    spec = s.to_spec()
+    assert load_spec(spec).keyframes[1].handles["tip"].rotate.matrix is not None
+    assert spec["keyframes"][0]["handles"]["base"] == {"translate": [0.0, 0.0, 0.0]}  # pinned
+    for name in ("edit.toml", "edit.json"):
+        path = s.save_spec(tmp_path / name)
+        t = EditSession(bar, spec=path)
+        assert t.to_spec() == spec
+        assert np.allclose(t.state.keyframes[6]["tip"].rotation, R)
+
+
+def test_load_spec_resolves_sphere_group_and_position(bar):
+    lo, hi = ends(bar)
+    seq = bar.replace(groups={"bottom": np.flatnonzero(bar.vertices[0, :, 1] == 0)})
+    c_hi = bar.vertices[4, hi]
+    spec = {
+        "version": 1,
+        "handles": {"b": {"group": "bottom"}, "t": {"sphere": {"frame": 4, "center": list(c_hi), "radius": 0.2}}},
+        "keyframes": [{"frame": 4, "handles": {"t": {"position": [0.0, 3.0, 0.0]},
+                                                "b": {"rotate": {"axis": [0, 1, 0], "degrees": 90}}}}],
+    }
+    s = EditSession(seq, spec=spec)
+    assert np.array_equal(s.state.handles["b"].ids, seq.groups["bottom"])
+    t_ids = s.state.handles["t"].ids
+    assert hi in t_ids
+    assert np.allclose(s.handle_centroid("t", 4), [0.0, 3.0, 0.0])
+    Rb = s.state.keyframes[4]["b"].rotation
+    assert np.allclose(Rb @ [1, 0, 0], [0, 0, -1], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "spec, key",
+    [
+        ({"version": 1, "handles": {"h": {"vertices": [10**6]}}}, "handles.h"),
+        ({"version": 1, "handles": {"h": {"group": "nope"}}}, "handles.h"),
+        ({"version": 1, "handles": {"h": {"vertices": [0]}}, "keyframes": [{"frame": 99, "handles": {}}]},
+         "keyframes[0].frame"),
+        ({"version": 1, "handles": {"h": {"vertices": [0]}},
+          "keyframes": [{"frame": 1, "influence": [0, 3], "handles": {"h": {"translate": [0, 0, 0]}}}]},
+         "keyframes[0].influence"),
+    ],
+)
+def test_load_spec_errors_name_the_key(bar, spec, key):
+    with pytest.raises(SpecError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        EditSession(bar, spec=spec)
+
+
+def test_remove_keyframe_and_display(bar):
+    s = EditSession(bar)
+    s.create_handle(0, mode="rings", rings=0)
+    s.state.set_target(3, "handle_1", [1.0, 0, 0])
+    s.previews[3] = bar.vertices[3] + 1.0
+    s.state.set_frame(3)
+    assert np.allclose(s.display_vertices(), bar.vertices[3] + 1.0)
+    assert np.allclose(s.display_vertices(which="original"), bar.vertices[3])
+    s.remove_keyframe(3)
+    assert s.state.keyframe_frames() == [] and np.allclose(s.display_vertices(), bar.vertices[3])
+    with pytest.raises(UsageError, match="propagate"):
+        s.propagate()
+    with pytest.raises(UsageError, match="export"):
+        s.export("x.npz")
+
+
+def test_pick_on_displayed_mesh(bar):
+    s = EditSession(bar)
+    lo, hi = ends(bar)
+    p = bar.vertices[0, hi]
+    v = s.pick(p + [0, 1.0, 0], [0, -1, 0])
+    assert v is not None and np.linalg.norm(bar.vertices[0, v] - p) < 0.5
+
+
+
+def test_drag_solves_keyframe_and_propagate_replays(bar, tmp_path):
+    from meshseq.spacetime import edit
+
+    s = EditSession(bar)
+    lo, hi = ends(bar)
+    s.create_handle(lo, mode="rings", rings=1, name="base")
+    s.create_handle(hi, mode="rings", rings=1, name="tip")
+    tip = s.state.handles["tip"].ids
+    for step in (0.05, 0.1, 0.15):  # a drag: a few previews, then the release
+        V = s.drag("tip", 3, [step, 0, 0])
+    V = s.drag("tip", 3, [0.15, 0, 0], final=True)
+    assert np.allclose(V[tip].mean(0), bar.vertices[3, tip].mean(0) + [0.15, 0, 0], atol=1e-3)
+    s.drag("tip", 6, [0, 0, 0.1], final=True)
+    out = s.propagate()
+    assert out.n_frames == bar.n_frames and not s.state.result_stale
+    path = s.save_spec(tmp_path / "e.toml")
+    replay = edit(bar, load_spec(path))
+    assert np.allclose(replay.vertices, out.vertices, atol=REPLAY_ATOL)
+    exp = s.export(tmp_path / "out.npz")
+    from meshseq import load
+
+    assert np.allclose(load(exp).vertices, out.vertices, atol=1e-6)
+    with pytest.raises(Exception, match="exists"):
+        s.export(tmp_path / "out.npz")
