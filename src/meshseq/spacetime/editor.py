@@ -326,6 +326,12 @@ class Editor:
         Vk = self.seq.vertices[frames]
         if method == "linear" or (method == "als" and len(frames) > SUBSPACE_INIT_MAX_KEYFRAMES):
             return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
+        if method == "subspace" or method == "als":
+            try:
+                import meshseq.deform.subspace  # noqa: F401
+            except ImportError as e:
+                self.init_fallback = f"ImportError: {e}"
+                return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
         U = np.empty_like(Vk)
         R = np.empty(Vk.shape + (3,))
         for b, f in enumerate(frames):
