@@ -132,8 +132,9 @@ def project_rotation(M) -> np.ndarray:
     """Nearest proper rotation(s) to ``M`` (..., 3, 3) in the Frobenius sense."""
     M = np.asarray(M, float)
     U, _, Vt = np.linalg.svd(M)
-    d = np.sign(np.linalg.det(U @ Vt))
+    d = np.atleast_1d(np.sign(np.linalg.det(U @ Vt)))
     d[d == 0] = 1.0
+    d = d.reshape(M.shape[:-2])
     U = U.copy()
     U[..., :, 2] *= d[..., None]
     return U @ Vt
