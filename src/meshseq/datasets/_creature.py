@@ -29,9 +29,9 @@ __all__ = ["LAYOUTS", "Creature", "Leg", "creature"]
 #: spine keys: x, y, vertical and lateral semi-axes of the cross-section
 _SPINE = np.array(
     [
-        [-1.80, 1.00, 0.012, 0.012],  # tail tip
-        [-1.52, 1.10, 0.035, 0.035],
-        [-1.20, 1.24, 0.065, 0.065],  # tail base
+        [-1.80, 1.00, 0.02, 0.02],  # tail tip
+        [-1.52, 1.10, 0.05, 0.05],
+        [-1.20, 1.24, 0.085, 0.085],  # tail base
         [-0.98, 1.31, 0.25, 0.22],  # rump
         [-0.60, 1.33, 0.37, 0.32],
         [0.00, 1.29, 0.40, 0.34],  # belly
@@ -208,7 +208,7 @@ def creature(legs: int, resolution: float) -> Creature:
     lay = LAYOUTS[legs]
     sp = _Spine()
     n_theta = max(12, 2 * int(round(20 * resolution)))
-    n_s = max(24, int(round(84 * resolution)))
+    n_s = max(24, int(round(90 * resolution)))
     L = sp.length
     s_ring = (np.arange(n_s) + 0.5) / n_s * L
     ds = L / n_s
@@ -314,13 +314,13 @@ def creature(legs: int, resolution: float) -> Creature:
         zf = P0[2] + side * 0.25 * r_t
         height = hip[1] - ankle_y
         ankle = np.array([hip[0], ankle_y, zf])
-        knee = np.array([hip[0] + 0.2 * height, ankle_y + 0.5 * height, zf])
+        knee = np.array([hip[0] + 0.16 * height, ankle_y + 0.5 * height, zf])
         d_pk = np.linalg.norm(knee - P0)
         tk = ankle - P0
         tk /= np.linalg.norm(tk)
         Pd, Td = _hermite(
             np.stack([P0, knee, ankle]),
-            np.stack([n0 * 0.7 * d_pk, tk * d_pk, np.array([0.0, -1.0, 0.0]) * np.linalg.norm(ankle - knee)]),
+            np.stack([n0 * 0.45 * d_pk, tk * d_pk, np.array([0.0, -1.0, 0.0]) * np.linalg.norm(ankle - knee)]),
             600,
         )
         ud = _arclength(Pd)

@@ -118,7 +118,7 @@ def walker_stance(
     >>> sorted(st)
     ['foot_fl', 'foot_fr', 'foot_hl', 'foot_hr']
     >>> st["foot_hl"][0]
-    (0, 24)
+    (0, 23)
     """
     frames, speed, stride, legs, fps, *_ = _check(frames, speed, stride, legs, fps, resolution, lift, bob)
     lay = LAYOUTS[legs]
@@ -180,7 +180,7 @@ def walker(
     Parameters
     ----------
     frames : int
-        Number of frames (default 160: 4.5 gait cycles at the default gait).
+        Number of frames (default 160: four gait cycles of 40 frames at the default gait).
     speed : float
         Forward speed of the body, in length units per second (the creature
         is about 3.6 long and 1.9 high; hips at about 0.95).
@@ -197,8 +197,8 @@ def walker(
         Frames per second.
     resolution : float in [0.5, 4]
         Mesh density; vertex and face counts grow as ``resolution**2``.
-        1.0 gives about 6.9k vertices / 13.8k triangles (4 legs);
-        1.5 gives about 15k vertices (the paper's horse scale, use it with
+        1.0 gives about 6.7k vertices / 13.4k triangles (4 legs);
+        1.5 gives about 14.6k vertices / 29.2k triangles (the paper's horse scale; use it with
         ``frames=420`` for benchmarks).  See docs/datasets.md for a table.
     lift : float
         Peak height of a foot above the ground in swing.
@@ -331,4 +331,4 @@ def walker(
         Vs[:, idx] += W[idx, b][None, :, None] * P
     del ident
     groups = {k: v.copy() for k, v in cr.groups.items()}
-    return MeshSequence(Vs, cr.F.copy(), fps=fps, name=f"walker{legs}", groups=groups)
+    return MeshSequence(Vs, cr.F.copy(), fps=fps, name="walker", groups=groups)
