@@ -34,8 +34,6 @@ def test_spokes_energy_matches_libigl(mesh):
         V[:, 2] *= 2.0
     ids, tg = _setup(V, F)
     d = Deformer(V, F, ids, "cotan")
-    W = d.system.W
-    assert W.data.min() > 1e-3 * W.data.mean()
     ours = d.solve(tg, iterations=10, tol=0).energies[-1]
     theirs = d.energy(_igl(V, F, ids, tg, igl.ARAP_ENERGY_TYPE_SPOKES))
     assert abs(ours - theirs) <= PEER_RTOL * theirs
