@@ -31,7 +31,7 @@ def leg_edges(seq, radius=0.35):
 
 def run(seq, propagation):
     h = {k: seq.groups[k] for k in ("foot_fl", "foot_fr", "foot_hl", "foot_hr", "body")}
-    ed = Editor(seq, h, propagation=propagation, iterations=6)
+    ed = Editor(seq, h, propagation=propagation, iterations=6, keyframe_init="linear")
     ed.set_keyframe(3, {"foot_fl": HandleTarget(translate=[0.0, 0.2, 0.0], rotation=rot(50, [0, 0, 1]))})
     ed.set_keyframe(11, {"foot_fl": HandleTarget(translate=[0.0, 0.2, 0.0], rotation=rot(-50, [0, 0, 1]))})
     return ed.propagate().sequence.vertices

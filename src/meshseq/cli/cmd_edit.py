@@ -1,5 +1,62 @@
-"""Commands of this group are registered here (work in progress)."""
+"""``meshseq edit IN SPEC -o OUT``: spacetime editing of a whole sequence from an edit spec.
+
+No algorithm here: :func:`meshseq.spacetime.edit_with_report` does the work.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..errors import UsageError
+from .common import ForceOption, output_path, progress
+
+__all__ = ["register", "load_input"]
+
+POINT_CACHE_EXTS = (".pc2", ".mdd")
+
+
+def load_input(path: str, faces: Optional[str]):
+    """Read a sequence with :func:`meshseq.load`; ``--faces`` only for point caches."""
+    from .. import load
+
+    is_cache = Path(path).suffix.lower() in POINT_CACHE_EXTS
+    if faces is not None and not is_cache:
+        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
+    with progress(f"reading {Path(path).name}", total=None):
+        return load(path, faces=faces if is_cache else None)
+
+
+def edit_command(
+    input: str = typer.Argument(..., help="Input sequence (any format meshseq reads)."),
+    spec: str = typer.Argument(..., help="Edit spec (.toml or .json, see docs/edit-spec.md)."),
+    output: str = typer.Option(..., "--output", "-o", help="Output sequence (format by extension)."),
+    report: Optional[str] = typer.Option(None, "--report", help="Write a JSON report (errors, distortion, smoothness, times)."),
+    faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
+    force: bool = ForceOption,
+):
+    """Edit a whole sequence at keyframes and propagate (paper §3)."""
+    from .. import save
+    from ..spacetime import edit_with_report, load_spec, write_report
+
+    inputs = [input, spec] + ([faces] if faces else [])
+    out = output_path(output, force, inputs=inputs)
+    rep_path = output_path(report, force, inputs=inputs + [output]) if report else None
+    if rep_path is not None and rep_path == out:
+        raise UsageError(f"--report: expected a file other than the output, got {report}")
+    parsed = load_spec(spec)  # spec errors before reading a large input
+    seq = load_input(input, faces)
+    with progress("editing", total=None) as advance:
+        result, rep = edit_with_report(seq, parsed, progress=advance)
+    with progress(f"writing {out.name}", total=None):
+        save(result, out)
+    if rep_path is not None:
+        rep = dict(rep, input=str(input), spec=str(spec), output=str(output))
+        write_report(rep, rep_path)
 
 
 def register(app) -> None:
-    """Add this module's commands to the typer app."""
+    """Add ``edit`` to the typer app."""
+    app.command("edit", help="Edit a whole sequence from an edit spec (keyframes, handles) and propagate.")(edit_command)

@@ -80,6 +80,9 @@ class Editor:
     weights : {"uniform", "cotan"}
         Edge weights of eq. (1).  ``uniform``: one factorization serves every frame.
     keyframe_method : {"als", "subspace", "linear", "two_pass"}
+    keyframe_init : {"subspace", "linear"}
+        Initial guess of the keyframe ALS (``als`` only): the subspace solution on the control mesh
+        transferred to the keyframe (§3.2, the paper), or the linear solution (no control mesh).
     iterations : int
         ALS iterations at keyframes.
     refine_iterations : int
@@ -113,13 +116,14 @@ class Editor:
     """
 
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
-                 iterations: int = 10, refine_iterations: int = 0, outside: str = "hold",
+                 iterations: int = 10, keyframe_init: str = "subspace", refine_iterations: int = 0, outside: str = "hold",
                  propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto"):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
         self.weights = _choice("weights", weights, WEIGHTS)
         self.keyframe_method = _choice("keyframe_method", keyframe_method, METHODS)
+        self.keyframe_init = _choice("keyframe_init", keyframe_init, ("subspace", "linear"))
         self.outside = _choice("outside", outside, OUTSIDE)
         self.propagation = _choice("propagation", propagation, PROPAGATION)
         for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
@@ -267,7 +271,7 @@ class Editor:
             items.append((name, None if t.translate is None else t.translate.tobytes(),
                           None if t.position is None else t.position.tobytes(),
                           None if t.rotation is None else t.rotation.tobytes()))
-        return (tuple(items), self.keyframe_method, self.iterations)
+        return (tuple(items), self.keyframe_method, self.keyframe_init, self.iterations)
 
     def _constraints(self, frame: int) -> KeyframeConstraints:
         sys_ = self.system
@@ -324,7 +328,8 @@ class Editor:
         """One-shot solutions ``(U, R or None)`` per keyframe for a method (als uses subspace or linear)."""
         sys_ = self.system
         Vk = self.seq.vertices[frames]
-        if method == "linear" or (method == "als" and len(frames) > SUBSPACE_INIT_MAX_KEYFRAMES):
+        if method == "linear" or (method == "subspace" and self.keyframe_method == "als"
+                                  and len(self._keyframes) > SUBSPACE_INIT_MAX_KEYFRAMES):
             return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
         if method == "subspace" or method == "als":
             try:
@@ -386,7 +391,7 @@ class Editor:
         return out
 
     def _init_method(self) -> str:
-        return "subspace" if self.keyframe_method == "als" else self.keyframe_method
+        return self.keyframe_init if self.keyframe_method == "als" else self.keyframe_method
 
     def _chunk(self) -> int:
         return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
@@ -548,7 +553,8 @@ class Editor:
             kfs.append(d)
         return {
             "version": SPEC_VERSION,
-            "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method, "iterations": self.iterations,
+            "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method,
+                       "keyframe_init": self.keyframe_init, "iterations": self.iterations,
                        "refine_iterations": self.refine_iterations, "outside": self.outside,
                        "propagation": self.propagation, "chunk_frames": self.chunk_frames},
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},

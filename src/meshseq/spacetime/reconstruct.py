@@ -186,6 +186,17 @@ class FrameSystem:
     def distortion(self, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
         """Eq. (2) energy of ``Us`` against rest ``Vs`` with optimal rotations, over the rest's
         ``sum w ||v_j - v_i||^2``; ``(B,)``, 0 for a rigid motion."""
+        if self._uniform is not None:
+            W, d, L, _, _ = self._uniform
+            S = self.covariances(self._uniform, Vs, Us)
+            R = fit_rotations(S)
+            B = Vs.shape[0]
+            LU = _from_cols(L @ _to_cols(Us), B, (3,))
+            LV = _from_cols(L @ _to_cols(Vs), B, (3,))
+            eu = 2.0 * np.einsum("bni,bni->b", Us, LU)
+            ev = 2.0 * np.einsum("bni,bni->b", Vs, LV)
+            e = eu + ev - 2.0 * np.einsum("bnij,bnij->b", R, S)
+            return np.where(ev > 0, np.maximum(e, 0.0) / np.where(ev > 0, ev, 1.0), 0.0)
         out = np.empty(Vs.shape[0])
         for t in range(Vs.shape[0]):
             mats = self.matrices(Vs[t])
