@@ -22,6 +22,9 @@ GROUND_COLOR = "#eeeeee"
 GRID_COLOR = "#c4c4c4"
 #: the ground plane reaches this far (relative to the diagonal) beyond the sequence's footprint
 GROUND_PAD = 0.15
+#: MSAA samples (smooth edges); in software (Mesa) rendering any MSAA about doubles the frame
+#: time against ``multi_samples=0`` (measured: 60 vs 30 ms CPU at 640x480, 13k triangles)
+MULTI_SAMPLES = 4
 #: and sits this far (relative to the diagonal) below the lowest point, so planted feet do not z-fight
 GROUND_DROP = 1e-3
 
@@ -73,6 +76,8 @@ class Renderer:
         Draw the ground grid.
     camera : CameraPose, optional
         Use this camera instead of the fitted one.
+    multi_samples : int
+        MSAA samples; ``0`` renders about twice as fast with jagged edges.
 
     Examples
     --------
@@ -81,7 +86,7 @@ class Renderer:
     """
 
     def __init__(self, seqs, size=DEFAULT_SIZE, labels: Sequence[str] | None = None, frame_numbers: bool = True,
-                 ground: bool = True, camera: CameraPose | None = None):
+                 ground: bool = True, camera: CameraPose | None = None, multi_samples: int = MULTI_SAMPLES):
         self.seqs = _as_list(seqs)
         counts = {s.n_frames for s in self.seqs}
         if len(counts) > 1:
@@ -105,6 +110,7 @@ class Renderer:
         pv = _import_pyvista()
         self._pv = pv
         p = pv.Plotter(off_screen=True, shape=(1, k), window_size=(w * k, h), border=False)
+        p.ren_win.SetMultiSamples(max(0, int(multi_samples)))   # before the first render creates the framebuffers
         self._plotter = p
         self._meshes = []
         self._frame_text = None
@@ -238,7 +244,7 @@ def render_frames(seqs, frames: Iterable[int] | None = None, size=DEFAULT_SIZE, 
     progress : callable, optional
         Called with ``1`` after each frame.
     **options
-        Passed to :class:`Renderer` (``frame_numbers``, ``ground``, ``camera``).
+        Passed to :class:`Renderer` (``frame_numbers``, ``ground``, ``camera``, ``multi_samples``).
 
     Returns
     -------
