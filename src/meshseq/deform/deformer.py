@@ -54,6 +54,8 @@ class DeformResult:
     converged : bool
         Stopped on the relative decrease tolerance.
     method : str
+    handle_rotations : dict of str -> (3, 3) float64
+        Solved rotation of every anchored handle (handle layer only).
     """
 
     vertices: np.ndarray
@@ -63,6 +65,7 @@ class DeformResult:
     timings: dict = field(default_factory=dict)
     converged: bool = False
     method: str = "als"
+    handle_rotations: dict = field(default_factory=dict)
 
 
 class Deformer:
