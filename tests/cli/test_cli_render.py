@@ -114,5 +114,5 @@ def test_render_subprocess_quiet_stderr(cube_npz, tmp_path):
 
     res = run_subprocess("render", cube_npz, "-o", tmp_path / "f.png", "--frame", "0", "--size", f"{W}x{H}")
     assert res.code == 0, res.err
-    assert res.err_lines == [f"wrote {tmp_path / 'f.png'}: 1 frame(s)"]     # no VTK/X11 noise
+    assert res.err_lines == [f"wrote {tmp_path / 'f.png'}: 1 frame"]     # no VTK/X11 noise
     assert iio.imread(tmp_path / "f.png").shape[:2] == (H, W)

@@ -36,6 +36,10 @@ def format_name(path) -> str:
     return f"{fmt.name}: {fmt.description}"
 
 
+def _frames(n: int) -> str:
+    return f"{n} frame" + ("" if n == 1 else "s")
+
+
 def _is_cache(path) -> bool:
     return Path(str(path)).suffix.lower() in POINT_CACHE_EXTS
 
@@ -246,7 +250,7 @@ def register(app: typer.Typer) -> None:
         with progress(f"writing {target.name}", total=None):
             save(seq, out, overwrite=force, inputs=[p for p in (inp, faces) if p is not None])
         if not state.quiet:
-            print(f"wrote {out}: {seq.n_frames} frames, {seq.n_vertices} vertices, {seq.n_faces} faces",
+            print(f"wrote {out}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
                   file=sys.stderr)
 
     @app.command("example")
@@ -285,7 +289,7 @@ def register(app: typer.Typer) -> None:
         with progress(f"writing {target.name}", total=None):
             save(seq, output, overwrite=force)
         if not state.quiet:
-            print(f"wrote {output}: {seq.n_frames} frames, {seq.n_vertices} vertices, {seq.n_faces} faces",
+            print(f"wrote {output}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
                   file=sys.stderr)
 
     @app.command("render")
@@ -349,4 +353,4 @@ def register(app: typer.Typer) -> None:
             render.render_to_file(seqs, target, frames=chosen, size=panel, labels=label_list, fps=fps,
                                   progress=advance)
         if not state.quiet:
-            print(f"wrote {output}: {len(chosen)} frame(s)", file=sys.stderr)
+            print(f"wrote {output}: {_frames(len(chosen))}", file=sys.stderr)
