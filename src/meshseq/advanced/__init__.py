@@ -25,16 +25,33 @@ __all__ = ["apply", "locomotion", "load_sequence_ref"]
 
 
 def load_sequence_ref(ref: str, base_dir=None, key: str = ""):
-    """A sequence named in a spec: a file path (relative to ``base_dir``) or ``dataset:NAME``."""
+    """A sequence named in a spec: a file path (relative to ``base_dir``) or ``dataset:NAME[?k=v&k=v]``.
+
+    >>> load_sequence_ref("dataset:twist_bar?frames=3").n_frames
+    3
+    """
+    from ..errors import UsageError
+
     if ref.startswith("dataset:"):
         from .. import datasets
 
-        name = ref.split(":", 1)[1]
+        name, _, query = ref.split(":", 1)[1].partition("?")
+        params = {}
+        for item in filter(None, query.split("&")):
+            k, eq, v = item.partition("=")
+            if not eq:
+                raise SpecError(f"expected key=value parameters after '?', got {item!r}", key=key)
+            try:
+                params[k] = int(v)
+            except ValueError:
+                try:
+                    params[k] = float(v)
+                except ValueError:
+                    params[k] = v
         try:
-            return datasets.load(name)
-        except KeyError:
-            raise SpecError(f"unknown built-in dataset {name!r} (expected one of: {', '.join(datasets.names())})",
-                            key=key) from None
+            return datasets.load(name, **params)
+        except UsageError as e:
+            raise SpecError(str(e), key=key) from None
     p = Path(ref)
     if base_dir is not None and not p.is_absolute():
         p = Path(base_dir) / p

@@ -172,10 +172,34 @@ class StairsTerrain(_Directional):
         return np.zeros(np.shape(a)), np.zeros(np.shape(a))
 
     def to_mesh(self, lo, hi, resolution: int = 64):
-        # sample densely enough that risers are near-vertical
-        span = float(np.linalg.norm(np.asarray(hi, float) - np.asarray(lo, float)))
-        res = max(resolution, int(min(600, 8 * span / self.step_depth)))
-        return super().to_mesh(lo, hi, res)
+        """Stairs with vertical risers over the ground box of ``lo``, ``hi`` (a grid along the stair direction)."""
+        lo = np.asarray(lo, float) - self.offset
+        hi = np.asarray(hi, float) - self.offset
+        d2 = self.d2
+        p2 = np.array([-d2[1], d2[0]])
+        corners = np.array([[a, b] for a in (lo @ self.e1, hi @ self.e1) for b in (lo @ self.e2, hi @ self.e2)])
+        s_rng = corners @ d2
+        w_rng = corners @ p2
+        s0, s1 = s_rng.min(), s_rng.max()
+        n_max = self.steps if self.steps is not None else int(np.ceil(max(s1 - self.start, 0) / self.step_depth)) + 1
+        risers = self.start + self.step_depth * np.arange(n_max)
+        risers = risers[(risers > s0) & (risers < s1)]
+        eps = 1e-6 * max(self.step_depth, 1e-12)
+        s = np.unique(np.concatenate([[s0, s1], risers - eps, risers]))
+        w = np.linspace(w_rng.min(), w_rng.max(), 2)
+        S, W = np.meshgrid(s, w, indexing="ij")
+        A = S * d2[0] + W * p2[0]
+        B = S * d2[1] + W * p2[1]
+        a, b = A.ravel(), B.ravel()
+        H = self.h0 + self.step_height * self._k(a, b)
+        V = a[:, None] * self.e1 + b[:, None] * self.e2 + H[:, None] * self.u + self.offset
+        ns, nw = S.shape
+        idx = np.arange(ns * nw).reshape(ns, nw)
+        q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+        F = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+        n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+        F[n @ self.u < 0] = F[n @ self.u < 0][:, ::-1]
+        return V, F.astype(np.int64)
 
 
 class SlopeTerrain(_Directional):
