@@ -274,14 +274,17 @@ class Deformer:
             R = sys_.fit(U)
         t_init = time.perf_counter() - t0
         energies: list[float] = []
-        prev = self._total(U, R, St)
+        e, b = sys_.energy_rhs(U, R)
+        prev = e + (sys_.soft_energy(U, St) if St is not None else 0.0)
         converged = False
         k = 0
         t1 = time.perf_counter()
         for k in range(1, iterations + 1):
-            U = sys_.solve(sys_.rhs(R), C, St)
+            U = sys_.solve(b, C, St)
             R = sys_.fit(U)
-            e = self._total(U, R, St)
+            e, b = sys_.energy_rhs(U, R)
+            if St is not None:
+                e += sys_.soft_energy(U, St)
             energies.append(e)
             if callback is not None:
                 callback(k, U, e)

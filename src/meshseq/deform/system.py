@@ -180,15 +180,22 @@ class ArapSystem:
         the identity by adding ``TIE_BREAK * |S|`` to the diagonal; the energy it costs is of second
         order in ``TIE_BREAK`` (about 1e-16 relative).
         """
-        return fit_rotations(tie_break(self.covariance(U, V_rest)))
+        S = _kernels.covariance(self.indptr, self.indices, self.w, np.ascontiguousarray(U, dtype=np.float64),
+                                self._edges(V_rest), TIE_BREAK)
+        return fit_rotations(S)
 
     def energy(self, U, R=None, V_rest=None) -> float:
         """Eq. (2) energy of U (n, 3) with rotations R (fitted when ``None``); soft terms not included."""
         U = np.ascontiguousarray(U, dtype=np.float64)
         E = self._edges(V_rest)
         if R is None:
-            R = fit_rotations(tie_break(_kernels.covariance(self.indptr, self.indices, self.w, U, E)))
+            R = fit_rotations(_kernels.covariance(self.indptr, self.indices, self.w, U, E, TIE_BREAK))
         return float(np.sum(_kernels.energy_terms(self.indptr, self.indices, self.w, U, np.ascontiguousarray(R), E)))
+
+    def energy_rhs(self, U, R) -> tuple[float, np.ndarray]:
+        """``(energy(U, R), rhs(R))`` in one pass (own rest positions); for the ALS loop."""
+        return _kernels.energy_rhs(self.indptr, self.indices, self.w, np.ascontiguousarray(U, dtype=np.float64),
+                                   np.ascontiguousarray(R, dtype=np.float64), self.rest_edges)
 
     def soft_energy(self, U, soft_targets) -> float:
         """``sum_k lambda_k ||u_k - t_k||^2`` of the soft constraints."""
@@ -248,7 +255,10 @@ class ArapSystem:
         U = np.empty((T, self.n, 3))
         U[:, self.constrained] = C
         if self.free.size:
-            rhs = B[:, self.free] - np.stack([self.L_fc @ C[t] for t in range(T)]) if self.constrained.size else B[:, self.free].copy()
+            if self.constrained.size:
+                rhs = B[:, self.free] - np.stack([self.L_fc @ C[t] for t in range(T)])
+            else:
+                rhs = B[:, self.free].copy()
             if self.soft.size:
                 St = np.asarray(soft_targets, dtype=np.float64)
                 St = np.broadcast_to(St if St.ndim == 3 else St[None], (T, self.soft.size, 3))
