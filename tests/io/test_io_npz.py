@@ -131,11 +131,19 @@ def test_atomic_write_leaves_target_untouched_on_error(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["keep.npz"]
 
 
-@pytest.mark.parametrize(
-    "ext, module", [(".usda", "pxr"), (".glb", "pygltflib"), (".abc", "alembic3d")]
-)
+@pytest.mark.parametrize("ext, module", [(".usda", "pxr"), (".abc", "alembic3d")])
 def test_missing_optional_dependency(tmp_path, monkeypatch, ext, module):
     monkeypatch.setitem(sys.modules, module, None)  # makes `import module` fail
     (tmp_path / f"x{ext}").write_bytes(b"whatever")
-    with pytest.raises(UsageError, match=r"needs .*pip install 'meshseq\[(usd|gltf|alembic)\]'"):
+    with pytest.raises(UsageError, match=r"needs .*pip install 'meshseq\[(usd|alembic)\]'"):
         load(tmp_path / f"x{ext}")
+    with pytest.raises(UsageError, match="needs"):
+        save(grid_sequence(2), tmp_path / f"y{ext}")
+
+
+def test_missing_pygltflib_only_blocks_writing(tmp_path, monkeypatch):
+    save(grid_sequence(3), tmp_path / "g.glb")
+    monkeypatch.setitem(sys.modules, "pygltflib", None)
+    assert load(tmp_path / "g.glb").n_frames == 3  # the reader needs no third-party package
+    with pytest.raises(UsageError, match=r"needs pygltflib: pip install 'meshseq\[gltf\]'"):
+        save(grid_sequence(2), tmp_path / "h.glb")

@@ -303,6 +303,9 @@ def test_abc_stores_clockwise_and_times_from_zero(tmp_path):
 def test_abc_malformed(tmp_path):
     pytest.importorskip("alembic3d")
     (tmp_path / "bad.abc").write_bytes(b"Ogawa" + bytes(30))
+    (tmp_path / "h5.abc").write_bytes(b"\x89HDF\r\n" + bytes(30))
+    with pytest.raises(FormatError, match="HDF5 archive"):
+        load(tmp_path / "h5.abc")
     with pytest.raises(FormatError, match=r"bad\.abc: expected an Alembic"):
         load(tmp_path / "bad.abc")
     save(_seq(2), tmp_path / "ok.abc")

@@ -18,6 +18,7 @@ __all__ = [
     "check_target",
     "require",
     "float32_frames",
+    "reverse_polygons",
 ]
 
 #: frames per second when a file does not say
@@ -88,6 +89,23 @@ def fan_triangulate(counts, indices, path, warn: bool = True) -> np.ndarray:
             stacklevel=3,
         )
     return F
+
+
+def reverse_polygons(counts, indices, path) -> np.ndarray:
+    """Flat polygon indices with each polygon's corners in reverse order (clockwise <-> counter-clockwise).
+
+    Raises
+    ------
+    FormatError
+        A polygon with fewer than 3 corners, or counts that do not add up to the indices.
+    """
+    counts = np.asarray(counts, np.int64).ravel()
+    idx = np.asarray(indices, np.int64).ravel()
+    if counts.size == 0 or counts.min() < 3 or int(counts.sum()) != idx.size:
+        raise FormatError(path, f"faces: {counts.size} polygon corner counts (sum {int(counts.sum())}) do not fit {idx.size} indices")
+    starts = np.repeat(np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+    within = np.arange(idx.size) - starts
+    return idx[starts + np.repeat(counts, counts) - 1 - within]
 
 
 def resolve_faces(faces, path, n_points: int, companion_exts=(".obj",)):

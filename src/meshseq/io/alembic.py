@@ -14,6 +14,12 @@ shape's own (local) space instead.
 Write: ``/<name>`` Xform (identity) with a ``<name>Shape`` PolyMesh whose
 positions are sampled uniformly at ``k / fps`` from time 0, triangles stored
 clockwise.  Positions are float32.  Groups are not stored.
+
+Only Ogawa archives are read (the HDF5 back end is not in the wheel).  The
+alembic3d C++ library trusts the archive's internal offsets: a corrupted
+(not merely truncated) archive can crash the interpreter inside it, which no
+Python code can catch; meshseq checks the magic and lets Alembic report what
+it detects.
 """
 
 from __future__ import annotations
@@ -26,19 +32,13 @@ import numpy as np
 from .._fileutil import atomic_path
 from ..errors import FormatError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish, float32_frames, require
+from ._common import check_target, fan_triangulate, finish, float32_frames, require, reverse_polygons
 
 __all__ = ["read_abc", "save_abc"]
 
 
 def _abc():
     return require("alembic3d", ".abc", "alembic", "alembic3d")
-
-
-def _reverse_polygons(counts: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    starts = np.repeat(np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
-    within = np.arange(idx.size) - starts
-    return idx[starts + np.repeat(counts, counts) - 1 - within]
 
 
 def _find_mesh(top, G, prim):
@@ -84,6 +84,11 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     a = _abc()
     A, G = a.Abc, a.AbcGeom
     path = Path(path)
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if head[:5] != b"Ogawa" or len(head) < 16:
+        what = "an HDF5 archive (not supported; re-export as Ogawa)" if head[:4] == b"\x89HDF" else repr(head[:5])
+        raise FormatError(path, f"expected an Alembic Ogawa archive (magic b'Ogawa'), got {what}")
     try:
         arc = A.IArchive(str(path))
         obj, kind = _find_mesh(arc.getTop(), G, prim)
@@ -124,11 +129,15 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
         else:
             file_fps = None
         name = re.sub(r"Shape$", "", obj.getName()) or path.stem
-    except RuntimeError as e:
-        raise FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({str(e)[:100]})") from None
+    except FormatError:
+        raise
+    except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
+        raise FormatError(
+            path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: {str(e)[:100]})"
+        ) from None
     if file_fps is not None:
         file_fps = float(f"{file_fps:.6g}")
-    F = fan_triangulate(counts0, _reverse_polygons(counts0, idx0), str(path))
+    F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
     return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=name)
 
 

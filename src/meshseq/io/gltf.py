@@ -10,7 +10,7 @@ whose ``STEP`` sampler sets the weights to the unit vector ``e_k`` at time
 vertex data and indices carry their ``target``.  Groups go to
 ``mesh.extras.meshseq_groups``.
 
-Read: the first mesh's first (triangle) primitive, frames rebuilt as
+Read (plain JSON, no pygltflib needed): the first mesh's first (triangle) primitive, frames rebuilt as
 ``base + sum_j w_kj * target_j`` at each key time of the weights animation
 (``fps = 1 / key spacing``); without such an animation, one frame with the
 default weights.  Node transforms are not applied.  Positions are float32,
@@ -21,7 +21,9 @@ plus a float32 displacement).
 from __future__ import annotations
 
 import base64
+import binascii
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -44,174 +46,263 @@ def _lib():
 
 
 # -- reading -----------------------------------------------------------------
+#
+# Reading works on the plain JSON document (no pygltflib), so that any
+# malformed structure becomes a FormatError naming what was wrong.
+
+_GLB_MAGIC = b"glTF"
+_CHUNK_JSON = 0x4E4F534A
+_CHUNK_BIN = 0x004E4942
 
 
-def _buffers(g, path: Path) -> list[bytes]:
+class _Bad(Exception):
+    """Internal: a structural problem, turned into FormatError with the path."""
+
+
+def _split_glb(data: bytes, path):
+    if len(data) < 20:
+        raise FormatError(path, f"GLB header needs 20 bytes, file has {len(data)}")
+    magic, version, length = struct.unpack_from("<4sII", data)
+    if version != 2:
+        raise FormatError(path, f"expected GLB version 2, got {version}")
+    if length > len(data):
+        raise FormatError(path, f"GLB header says {length} bytes, file has {len(data)} (truncated)")
+    jlen, jtype = struct.unpack_from("<II", data, 12)
+    if jtype != _CHUNK_JSON or 20 + jlen > length:
+        raise FormatError(path, "expected a JSON chunk first in the GLB")
+    doc = data[20 : 20 + jlen]
+    blob = None
+    off = 20 + jlen
+    off += -off % 4
+    if off + 8 <= length:
+        blen, btype = struct.unpack_from("<II", data, off)
+        if btype == _CHUNK_BIN:
+            if off + 8 + blen > length:
+                raise FormatError(path, f"GLB binary chunk says {blen} bytes, only {length - off - 8} left (truncated)")
+            blob = data[off + 8 : off + 8 + blen]
+    return doc, blob
+
+
+def _obj(x, what) -> dict:
+    if not isinstance(x, dict):
+        raise _Bad(f"{what}: expected an object")
+    return x
+
+
+def _int(d: dict, key: str, what: str, default=None, minimum: int = 0):
+    v = d.get(key, default)
+    if v is None and default is None and key not in d:
+        return None
+    if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
+        raise _Bad(f"{what}.{key}: expected an integer >= {minimum}, got {v!r}"[:120])
+    return v
+
+
+def _item(lst, i, what):
+    if not isinstance(lst, list) or not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(lst):
+        raise _Bad(f"{what} {i!r} does not exist")
+    return _obj(lst[i], f"{what} {i}")
+
+
+def _buffers(doc: dict, blob, path: Path) -> list[bytes]:
     out = []
-    for i, b in enumerate(g.buffers or []):
-        uri = b.uri
+    bufs = doc.get("buffers", [])
+    if not isinstance(bufs, list):
+        raise _Bad("buffers: expected a list")
+    for i, b in enumerate(bufs):
+        b = _obj(b, f"buffer {i}")
+        uri = b.get("uri")
         if uri is None:
-            blob = g.binary_blob()
             if blob is None:
-                raise FormatError(path, f"buffer {i}: no uri and no GLB binary chunk")
+                raise _Bad(f"buffer {i}: no uri and no GLB binary chunk")
             data = bytes(blob)
+        elif not isinstance(uri, str):
+            raise _Bad(f"buffer {i}: uri must be a string")
         elif uri.startswith("data:"):
+            if "," not in uri:
+                raise _Bad(f"buffer {i}: expected a base64 data URI")
             try:
-                data = base64.b64decode(uri.split(",", 1)[1], validate=False)
-            except (IndexError, ValueError):
-                raise FormatError(path, f"buffer {i}: expected a base64 data URI") from None
+                data = base64.b64decode(uri.split(",", 1)[1], validate=True)
+            except (ValueError, binascii.Error):
+                raise _Bad(f"buffer {i}: bad base64 in the data URI") from None
         else:
             f = path.parent / uri
             if not f.is_file():
-                raise FormatError(path, f"buffer {i}: external file {uri!r} not found")
+                raise _Bad(f"buffer {i}: external file {uri!r} not found")
             data = f.read_bytes()
-        if b.byteLength is not None and len(data) < b.byteLength:
-            raise FormatError(path, f"buffer {i}: byteLength {b.byteLength} but {len(data)} bytes came")
+        n = _int(b, "byteLength", f"buffer {i}", default=len(data))
+        if len(data) < n:
+            raise _Bad(f"buffer {i}: byteLength {n} but {len(data)} bytes came")
         out.append(data)
     return out
 
 
-def _accessor(g, bufs, i, path) -> np.ndarray:
-    try:
-        acc = g.accessors[i]
-    except (IndexError, TypeError):
-        raise FormatError(path, f"accessor {i} does not exist") from None
-    if acc.componentType not in _COMPONENT or acc.type not in _NCOMP or acc.count is None or acc.count < 0:
-        raise FormatError(path, f"accessor {i}: unsupported componentType {acc.componentType} / type {acc.type}")
-    dt = np.dtype(_COMPONENT[acc.componentType])
-    nc = _NCOMP[acc.type]
-    if acc.bufferView is None:
-        arr = np.zeros((acc.count, nc), dt)
+def _view_bytes(doc, bufs, vi, what):
+    bv = _item(doc.get("bufferViews"), vi, "bufferView")
+    bi = _int(bv, "buffer", what, default=0)
+    if bi >= len(bufs):
+        raise _Bad(f"{what}: buffer {bi} does not exist")
+    off = _int(bv, "byteOffset", what, default=0)
+    ln = _int(bv, "byteLength", what, default=-1, minimum=1)
+    if off + ln > len(bufs[bi]):
+        raise _Bad(f"{what}: bufferView {vi} ends at byte {off + ln}, its buffer has {len(bufs[bi])}")
+    stride = bv.get("byteStride")
+    if stride is not None and (not isinstance(stride, int) or isinstance(stride, bool) or stride < 1):
+        raise _Bad(f"{what}: bad byteStride {stride!r}")
+    return bufs[bi][off : off + ln], stride
+
+
+def _accessor(doc, bufs, i) -> np.ndarray:
+    what = f"accessor {i}"
+    acc = _item(doc.get("accessors"), i, "accessor")
+    ctype = acc.get("componentType")
+    typ = acc.get("type")
+    if ctype not in _COMPONENT or typ not in _NCOMP:
+        raise _Bad(f"{what}: unsupported componentType {ctype!r} / type {typ!r}"[:120])
+    count = _int(acc, "count", what, default=-1, minimum=1)
+    dt = np.dtype(_COMPONENT[ctype])
+    nc = _NCOMP[typ]
+    if "bufferView" not in acc:
+        arr = np.zeros((count, nc), dt)
     else:
-        try:
-            bv = g.bufferViews[acc.bufferView]
-            data = bufs[bv.buffer]
-        except (IndexError, TypeError):
-            raise FormatError(path, f"accessor {i}: bufferView {acc.bufferView} or its buffer does not exist") from None
-        start = (bv.byteOffset or 0) + (acc.byteOffset or 0)
-        stride = bv.byteStride or dt.itemsize * nc
-        end = start + (stride * (acc.count - 1) + dt.itemsize * nc if acc.count else 0)
-        if end > min(len(data), (bv.byteOffset or 0) + bv.byteLength):
-            raise FormatError(path, f"accessor {i}: needs bytes up to {end}, its bufferView/buffer is shorter")
-        arr = np.ndarray((acc.count, nc), dt, buffer=data, offset=start, strides=(stride, dt.itemsize)).copy()
-    if acc.sparse is not None:
-        sp = acc.sparse
-        ii = _raw(g, bufs, sp.indices.bufferView, sp.indices.byteOffset, _COMPONENT.get(sp.indices.componentType), sp.count, 1, path)
-        vv = _raw(g, bufs, sp.values.bufferView, sp.values.byteOffset, _COMPONENT[acc.componentType], sp.count, nc, path)
-        ii = ii.ravel().astype(np.int64)
-        if ii.size and (ii.min() < 0 or ii.max() >= acc.count):
-            raise FormatError(path, f"accessor {i}: sparse index out of range")
-        arr = arr.copy()
+        data, stride = _view_bytes(doc, bufs, acc["bufferView"], what)
+        start = _int(acc, "byteOffset", what, default=0)
+        stride = stride or dt.itemsize * nc
+        end = start + stride * (count - 1) + dt.itemsize * nc
+        if end > len(data):
+            raise _Bad(f"{what}: needs bytes up to {end}, its bufferView has {len(data)}")
+        arr = np.ndarray((count, nc), dt, buffer=data, offset=start, strides=(stride, dt.itemsize)).copy()
+    sp = acc.get("sparse")
+    if sp is not None:
+        sp = _obj(sp, f"{what}.sparse")
+        n = _int(sp, "count", f"{what}.sparse", default=-1, minimum=1)
+        ind = _obj(sp.get("indices"), f"{what}.sparse.indices")
+        val = _obj(sp.get("values"), f"{what}.sparse.values")
+        if ind.get("componentType") not in (5121, 5123, 5125):
+            raise _Bad(f"{what}.sparse.indices: bad componentType")
+        idt = np.dtype(_COMPONENT[ind["componentType"]])
+        idata, _ = _view_bytes(doc, bufs, ind.get("bufferView"), what)
+        vdata, _ = _view_bytes(doc, bufs, val.get("bufferView"), what)
+        io_, vo = _int(ind, "byteOffset", what, default=0), _int(val, "byteOffset", what, default=0)
+        if io_ + n * idt.itemsize > len(idata) or vo + n * nc * dt.itemsize > len(vdata):
+            raise _Bad(f"{what}.sparse: data past the end of its bufferView")
+        ii = np.frombuffer(idata, idt, count=n, offset=io_).astype(np.int64)
+        vv = np.frombuffer(vdata, dt, count=n * nc, offset=vo).reshape(n, nc)
+        if ii.max() >= count:
+            raise _Bad(f"{what}.sparse: index out of range")
         arr[ii] = vv
     return arr
 
 
-def _raw(g, bufs, view, offset, dtype, count, nc, path):
-    if dtype is None:
-        raise FormatError(path, "sparse accessor: bad index componentType")
-    dt = np.dtype(dtype)
-    try:
-        bv = g.bufferViews[view]
-        data = bufs[bv.buffer]
-    except (IndexError, TypeError):
-        raise FormatError(path, "sparse accessor: bufferView does not exist") from None
-    start = (bv.byteOffset or 0) + (offset or 0)
-    if start + dt.itemsize * nc * count > len(data):
-        raise FormatError(path, "sparse accessor: data past the end of its buffer")
-    return np.frombuffer(data, dt, count=count * nc, offset=start).reshape(count, nc)
-
-
-def read_gltf(path, faces=None, fps=None) -> MeshSequence:
-    """Read a glTF/GLB mesh (morph-target animation becomes frames).
-
-    Raises
-    ------
-    FormatError
-        Unreadable file, no mesh, a non-triangle primitive, accessors that
-        point outside their buffers, targets of another vertex count.
-    """
-    lib = _lib()
-    path = Path(path)
-    try:
-        g = lib.GLTF2().load(str(path))
-    except (ValueError, KeyError, TypeError, AttributeError, OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise FormatError(path, f"could not parse glTF ({type(e).__name__}: {str(e)[:80]})") from None
-    if g is None or not g.meshes:
-        raise FormatError(path, "expected at least one mesh, got none")
-    bufs = _buffers(g, path)
-    mesh_index = 0
-    mesh = g.meshes[mesh_index]
-    if not mesh.primitives:
-        raise FormatError(path, "mesh 0: expected a primitive, got none")
-    prim = mesh.primitives[0]
-    if prim.mode not in (None, 4):
-        raise FormatError(path, f"mesh 0 primitive 0: expected triangles (mode 4), got mode {prim.mode}")
-    if prim.attributes.POSITION is None:
-        raise FormatError(path, "mesh 0 primitive 0: expected a POSITION attribute")
-    base = _accessor(g, bufs, prim.attributes.POSITION, path).astype(np.float64)
+def _interpret(doc: dict, bufs):
+    meshes = doc.get("meshes")
+    if not isinstance(meshes, list) or not meshes:
+        raise _Bad("expected at least one mesh, got none")
+    mesh = _obj(meshes[0], "mesh 0")
+    prims = mesh.get("primitives")
+    if not isinstance(prims, list) or not prims:
+        raise _Bad("mesh 0: expected a primitive, got none")
+    prim = _obj(prims[0], "mesh 0 primitive 0")
+    if prim.get("mode", 4) != 4:
+        raise _Bad(f"mesh 0 primitive 0: expected triangles (mode 4), got mode {prim.get('mode')!r}")
+    attrs = _obj(prim.get("attributes"), "mesh 0 primitive 0 attributes")
+    if "POSITION" not in attrs:
+        raise _Bad("mesh 0 primitive 0: expected a POSITION attribute")
+    base = _accessor(doc, bufs, attrs["POSITION"]).astype(np.float64)
     if base.shape[1] != 3:
-        raise FormatError(path, "POSITION: expected VEC3")
+        raise _Bad("POSITION: expected VEC3")
     n = base.shape[0]
-    if prim.indices is not None:
-        F = _accessor(g, bufs, prim.indices, path).astype(np.int64).reshape(-1)
+    if "indices" in prim:
+        F = _accessor(doc, bufs, prim["indices"]).astype(np.int64).reshape(-1)
     else:
         F = np.arange(n, dtype=np.int64)
     if F.size % 3:
-        raise FormatError(path, f"indices: {F.size} is not a multiple of 3")
-    F = F.reshape(-1, 3)
-    targets = []
-    for j, t in enumerate(prim.targets or []):
-        pos = t.get("POSITION") if isinstance(t, dict) else getattr(t, "POSITION", None)
-        if pos is None:
-            targets.append(np.zeros_like(base))
-            continue
-        D = _accessor(g, bufs, pos, path).astype(np.float64)
-        if D.shape != base.shape:
-            raise FormatError(path, f"morph target {j}: {D.shape[0]} positions, expected {n}")
-        targets.append(D)
-    D = np.stack(targets) if targets else np.zeros((0, n, 3))
-    # the weights animation of a node showing this mesh
-    nodes = [k for k, nd in enumerate(g.nodes or []) if nd.mesh == mesh_index]
+        raise _Bad(f"indices: {F.size} is not a multiple of 3")
+    targets = prim.get("targets", [])
+    if not isinstance(targets, list):
+        raise _Bad("targets: expected a list")
+    D = np.zeros((len(targets), n, 3))
+    for j, t in enumerate(targets):
+        t = _obj(t, f"morph target {j}")
+        if "POSITION" in t:
+            d = _accessor(doc, bufs, t["POSITION"]).astype(np.float64)
+            if d.shape != base.shape:
+                raise _Bad(f"morph target {j}: {d.shape[0]} positions, expected {n}")
+            D[j] = d
+    nodes = doc.get("nodes", [])
+    showing = [k for k, nd in enumerate(nodes if isinstance(nodes, list) else []) if isinstance(nd, dict) and nd.get("mesh") == 0]
     times = W = None
-    for anim in g.animations or []:
-        for ch in anim.channels or []:
-            if ch.target is not None and ch.target.path == "weights" and (ch.target.node in nodes or not nodes):
-                try:
-                    smp = anim.samplers[ch.sampler]
-                except (IndexError, TypeError):
-                    raise FormatError(path, f"animation channel: sampler {ch.sampler} does not exist") from None
-                times = _accessor(g, bufs, smp.input, path).astype(np.float64).ravel()
-                W = _accessor(g, bufs, smp.output, path).astype(np.float64).ravel()
-                per = 3 if smp.interpolation == "CUBICSPLINE" else 1
-                if len(D) == 0 or W.size != times.size * len(D) * per:
-                    raise FormatError(
-                        path, f"weights animation: {W.size} values for {times.size} keys x {len(D)} targets"
-                    )
-                W = W.reshape(times.size, per, len(D))[:, per // 2]
-                break
+    anims = doc.get("animations", [])
+    for ai, anim in enumerate(anims if isinstance(anims, list) else []):
+        anim = _obj(anim, f"animation {ai}")
+        for ch in anim.get("channels", []) or []:
+            ch = _obj(ch, f"animation {ai} channel")
+            tgt = _obj(ch.get("target", {}), f"animation {ai} channel target")
+            if tgt.get("path") != "weights" or (showing and tgt.get("node") not in showing):
+                continue
+            smp = _item(anim.get("samplers"), ch.get("sampler"), f"animation {ai} sampler")
+            times = _accessor(doc, bufs, smp.get("input")).astype(np.float64).ravel()
+            W = _accessor(doc, bufs, smp.get("output")).astype(np.float64).ravel()
+            per = 3 if smp.get("interpolation") == "CUBICSPLINE" else 1
+            if len(D) == 0 or W.size != times.size * len(D) * per:
+                raise _Bad(f"weights animation: {W.size} values for {times.size} keys x {len(D)} targets")
+            W = W.reshape(times.size, per, len(D))[:, per // 2]
+            break
         if times is not None:
             break
+    file_fps = None
     if times is None:
-        w = np.asarray(mesh.weights or [0.0] * len(D), np.float64)
-        if len(D) and w.size != len(D):
-            raise FormatError(path, f"mesh.weights: {w.size} values for {len(D)} targets")
-        Vs = (base + np.tensordot(w, D, axes=1))[None] if len(D) else base[None]
-        file_fps = None
+        w = mesh.get("weights", [0.0] * len(D))
+        try:
+            w = np.asarray(w, np.float64).ravel()
+        except (TypeError, ValueError):
+            raise _Bad("mesh.weights: expected numbers") from None
+        if w.size != len(D):
+            raise _Bad(f"mesh.weights: {w.size} values for {len(D)} targets")
+        Vs = (base + np.tensordot(w, D, axes=1))[None]
     else:
         Vs = base[None] + np.tensordot(W, D, axes=1)
-        file_fps = None
         if times.size >= 2:
             dt = np.diff(times)
             if np.all(np.isfinite(dt)) and np.all(dt > 0):
                 file_fps = float(f"{1.0 / float(dt.mean()):.6g}")
     groups = None
-    extras = mesh.extras if isinstance(mesh.extras, dict) else {}
-    if isinstance(extras.get("meshseq_groups"), dict):
-        try:
-            groups = {str(k): np.asarray(v, np.int64) for k, v in extras["meshseq_groups"].items()}
-        except (TypeError, ValueError):
-            raise FormatError(path, "mesh.extras.meshseq_groups: expected lists of vertex ids") from None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=mesh.name or path.stem, groups=groups)
+    extras = mesh.get("extras")
+    if isinstance(extras, dict) and isinstance(extras.get("meshseq_groups"), dict):
+        groups = {}
+        for k, v in extras["meshseq_groups"].items():
+            if not isinstance(v, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+                raise _Bad(f"mesh.extras.meshseq_groups.{k}: expected a list of vertex ids")
+            groups[str(k)] = np.asarray(v, np.int64)
+    name = mesh.get("name") if isinstance(mesh.get("name"), str) else None
+    return Vs, F.reshape(-1, 3), file_fps, name, groups
+
+
+def read_gltf(path, faces=None, fps=None) -> MeshSequence:
+    """Read a glTF/GLB mesh (a morph-target weights animation becomes frames).
+
+    Raises
+    ------
+    FormatError
+        Not glTF JSON / GLB, no mesh, a non-triangle primitive, accessors that
+        point outside their buffers, targets of another vertex count.
+    """
+    path = Path(path)
+    data = path.read_bytes()
+    blob = None
+    if data[:4] == _GLB_MAGIC:
+        data, blob = _split_glb(data, path)
+    try:
+        doc = json.loads(data)
+    except (ValueError, UnicodeDecodeError) as e:
+        raise FormatError(path, f"could not parse glTF JSON ({str(e)[:80]})") from None
+    try:
+        doc = _obj(doc, "document")
+        bufs = _buffers(doc, blob, path)
+        Vs, F, file_fps, name, groups = _interpret(doc, bufs)
+    except _Bad as e:
+        raise FormatError(path, str(e)) from None
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups)
 
 
 # -- writing -----------------------------------------------------------------

@@ -24,7 +24,7 @@ import numpy as np
 from .._fileutil import atomic_path
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish, float32_frames, require
+from ._common import check_target, fan_triangulate, finish, float32_frames, require, reverse_polygons
 
 __all__ = ["read_usd", "save_usd"]
 
@@ -61,11 +61,27 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as e:
-        quoted = re.findall(r": '(.*?)'\s*$", str(e), flags=re.M)
+        try:
+            text = str(e)
+        except UnicodeDecodeError:  # pxr's message can quote undecodable bytes of the file
+            text = ""
+        quoted = re.findall(r": '(.*?)'\s*$", text, flags=re.M)
         reason = quoted[0] if quoted else "not a USD layer"
         raise FormatError(path, f"could not open the USD stage ({reason[:120]})") from None
     if stage is None:
         raise FormatError(path, "could not open the USD stage")
+    try:
+        Vs, F, file_fps, name, groups = _read_mesh(stage, path, prim, local)
+    except FormatError:
+        raise
+    except (Tf.ErrorException, TypeError, ValueError, UnicodeDecodeError) as e:
+        # crate/text data is read lazily: corrupt values surface here
+        raise FormatError(path, f"corrupt USD data ({type(e).__name__})") from None
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name, groups=groups or None)
+
+
+def _read_mesh(stage, path, prim, local):
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
     if prim is not None:
         p = stage.GetPrimAtPath(prim) if Sdf.Path.IsValidPathString(prim) else None
         if not p or not p.IsA(UsdGeom.Mesh):
@@ -80,10 +96,7 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     if counts.size == 0:
         raise FormatError(path, f"{p.GetPath()}: expected faceVertexCounts, got none")
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-        # reverse each polygon's corners
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        within = np.arange(idx.size) - np.repeat(starts, counts)
-        idx = idx[np.repeat(starts, counts) + np.repeat(counts, counts) - 1 - within]
+        idx = reverse_polygons(counts, idx, f"{path}:{p.GetPath()}")
     F = fan_triangulate(counts, idx, f"{path}:{p.GetPath()}")
     pts = mesh.GetPointsAttr()
     times = pts.GetTimeSamples()
@@ -117,7 +130,7 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
             v = attr.Get()
             if v is not None and len(v):
                 groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
-    return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=p.GetName(), groups=groups or None)
+    return np.stack(frames), F, file_fps, p.GetName(), groups
 
 
 def _prim_name(name: str | None) -> str:
