@@ -36,11 +36,12 @@ FEET = ["foot_fl", "foot_fr", "foot_hl", "foot_hr"]
 DEMO_SPEC = {
     "version": 1,
     "solver": {"iterations": 3},
-    "handles": {n: {"group": n} for n in FEET},
+    "handles": {n: {"group": n} for n in FEET + ["body"]},
     "path": {
         "points": [[0.0, 0.0], [0.6, 0.0], [1.1, 0.2], [1.45, 0.55], [1.6, 1.0]],
         "feet": FEET,
         "timing": "keep_speed",
+        "hold": ["body"],
     },
     "footprints": {
         "handles": FEET,

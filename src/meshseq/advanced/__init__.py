@@ -146,7 +146,19 @@ def locomotion(seq, handles: dict, footprints=None, path=None, options=None, bas
             D = body_offsets(fps, new, seq_w.n_frames)
             seq_w = seq_w.replace(vertices=seq_w.vertices + D[:, None])
             report["body_offset_max"] = float(np.linalg.norm(D, axis=1).max())
-    extra = extra_keyframes or {}
+    extra = dict(extra_keyframes or {})
+    hold = list(dict.fromkeys((path.hold if path else []) + (footprints.hold if footprints else [])))
+    if path:
+        _check_names(path.hold, handles, "path.hold")
+    if footprints:
+        _check_names(footprints.hold, handles, "footprints.hold")
+    for n in hold:
+        if n in feet:
+            raise SpecError(f"handle {n!r} is a foot; a held handle cannot also be planted",
+                            key="path.hold" if path and n in path.hold else "footprints.hold")
+        c = seq_w.vertices[:, handles[n]].mean(1)
+        for k in range(seq_w.n_frames):
+            extra.setdefault(k, {})[n] = (c[k], np.eye(3))
     if spec is not None and spec.keyframes:
         extra = {**extra, **_extra_targets(spec, seq_w, handles)}
     if not any(new.values()) and not extra:

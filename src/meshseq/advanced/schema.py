@@ -132,7 +132,8 @@ class FootprintsSpec(_Section):
     the surface.  ``body``: ``follow`` adds a ``_body`` handle (the vertices
     not in any handle) that rises and falls with the mean footprint height
     change, interpolated in time, so the creature climbs instead of stretching
-    its legs; ``free`` leaves the body to the solver.
+    its legs; ``free`` leaves the body to the solver.  ``hold`` names handles
+    (a torso) pinned to that body-following pose at every frame.
     """
 
     handles: list[str] = Field(..., min_length=1)
@@ -142,6 +143,8 @@ class FootprintsSpec(_Section):
     terrain_mode: Literal["project", "place"] = "project"
     align_normal: bool = True
     body: Literal["follow", "free"] = "follow"
+    hold: list[str] = Field(default_factory=list,
+                            description="handles kept at their (body-following) pose in every frame")
     up: UpAxis = "+Y"
 
 
@@ -156,7 +159,9 @@ class PathSpec(_Section):
     unchanged; the walk ends early on a longer path or runs on along the end
     tangent on a shorter one), ``scale`` stretches it to cover the new path
     exactly.  ``feet`` name foot handles whose footprints are kept as planted
-    constraints.
+    constraints; ``hold`` names handles (a torso) that stay exactly on their
+    rigidly transformed pose, so the body follows the path and only the legs
+    adapt to the averaged footprints.
     """
 
     points: Optional[list[list[float]]] = None
@@ -166,6 +171,8 @@ class PathSpec(_Section):
     new_smoothing: float = Field(0.0, ge=0, description="new-path spline smoothing, relative to its length")
     timing: Literal["keep_speed", "scale"] = "keep_speed"
     feet: list[str] = Field(default_factory=list)
+    hold: list[str] = Field(default_factory=list,
+                            description="handles kept at their path-transformed pose in every frame (e.g. the torso)")
     detect: DetectSpec = Field(default_factory=DetectSpec)
 
     @field_validator("points")
