@@ -77,3 +77,59 @@ def test_convert_pc2_to_npz_keeps_float32_exactly(cli, cube_npz, tmp_path):
     sidecar = tmp_path / "a.pc2.json"
     if sidecar.exists():
         assert json.loads(sidecar.read_text())["fps"] == 12
+
+
+@pytest.fixture
+def obj_folder(tmp_path):
+    from clihelpers import write_obj
+
+    d = tmp_path / "frames"
+    d.mkdir()
+    cube = cube_sequence(4)
+    for t in range(4):
+        write_obj(d / f"f_{t:04d}.obj", cube.vertices[t], cube.faces)
+    return d
+
+
+@pytest.mark.parametrize(
+    "inp,out",
+    [
+        ("frames", "frames"),                       # the folder itself
+        ("frames/*.obj", "frames"),                 # a glob's folder would be replaced
+        ("frames", "frames/f_%04d.obj"),            # the same file names
+        ("frames/f_%04d.obj", "frames/f_%04d.obj"),
+        ("frames", "frames/g_%04d.obj"),            # new files inside the folder being read
+    ],
+)
+def test_obj_sequence_output_never_touches_the_input(cli, obj_folder, tmp_path, monkeypatch, inp, out):
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    res = cli("convert", inp, out, "--force", "--frames", "0:2")
+    assert res.code == 2 and len(res.err_lines) == 1 and "input" in res.err, res.err
+    assert snapshot(tmp_path) == before
+
+
+def test_sequence_folder_output_holding_the_input(cli, cube_npz):
+    before = snapshot(cube_npz.parent)
+    res = cli("convert", cube_npz, cube_npz.parent, "--force")
+    assert res.code == 2 and "input" in res.err
+    assert snapshot(cube_npz.parent) == before
+
+
+def test_pattern_output_exists_says_force(cli, cube_npz, tmp_path):
+    out = tmp_path / "o" / "k_%02d.obj"
+    assert cli("convert", cube_npz, out).code == 0
+    before = snapshot(tmp_path / "o")
+    res = cli("convert", cube_npz, out)
+    assert res.code == 2 and "--force" in res.err and "overwrite=True" not in res.err
+    assert snapshot(tmp_path / "o") == before
+    assert cli("convert", cube_npz, out, "--force").code == 0
+
+
+def test_point_cache_output_never_writes_the_faces_input(cli, cube_npz, tmp_path):
+    # c.pc2 reads its faces from c.obj; writing c.mdd -> also c.obj beside it?  Not over an input.
+    assert cli("convert", cube_npz, tmp_path / "c.pc2").code == 0
+    before = snapshot(tmp_path)
+    res = cli("convert", tmp_path / "c.pc2", tmp_path / "c.obj", "--frames", "0", "--force")
+    assert res.code == 2 and "input" in res.err
+    assert snapshot(tmp_path) == before
