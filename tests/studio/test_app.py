@@ -1,0 +1,123 @@
+"""The viser app without a browser: lifecycle, and gizmo / GUI callbacks posting coalesced jobs."""
+
+from __future__ import annotations
+
+import socket
+import threading
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from meshseq.studio.app import Studio, load_input
+from meshseq.studio.session import EditSession
+
+
+@pytest.fixture
+def bar():
+    from meshseq.datasets.twist_bar import twist_bar
+
+    return twist_bar(frames=6, cross_divisions=4, length_divisions=6).replace(name="bar")
+
+
+@pytest.fixture
+def studio(bar):
+    st = Studio(bar, port=0).start()
+    yield st
+    st.stop()
+
+
+def gizmo_event(studio, phase, position, wxyz=(1.0, 0.0, 0.0, 0.0)):
+    target = SimpleNamespace(position=np.asarray(position, float), wxyz=np.asarray(wxyz, float))
+    return SimpleNamespace(client=object(), client_id=1, target=target, phase=phase)
+
+
+def test_start_stop_frees_the_port(bar):
+    st = Studio(bar, port=0).start()
+    port = st.port
+    assert st.url == f"http://127.0.0.1:{port}"
+    st.stop()
+    st.stop()  # twice is harmless
+    with socket.socket() as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(("127.0.0.1", port))
+
+
+def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
+    s = studio.session
+    y = bar.vertices[0, :, 1]
+    base = int(np.argmin(y))
+    tip = int(np.argmax(y))
+    studio.post("create_handle", vertex=base)
+    studio.post("create_handle", vertex=tip)
+    assert studio.wait_idle(30)
+    name = s.state.selected
+    studio.post("frame", key="frame", frame=2)
+    assert studio.wait_idle(30) and studio._gizmo_for == (name, 2)
+    c = s.original_centroid(name, 2)
+    # hold the worker so a burst of pose events piles up behind it
+    gate = threading.Event()
+    studio._worker.submit(("show", {}), key=None)
+    orig = studio._run_job
+
+    def slow(job):
+        gate.wait(10)
+        orig(job)
+
+    studio._worker._fn = slow
+    studio._on_gizmo(gizmo_event(studio, "start", c))
+    for k in range(1, 21):
+        studio._on_gizmo(gizmo_event(studio, "update", c + [0.01 * k, 0, 0]))
+    studio._on_gizmo(gizmo_event(studio, "end", c + [0.2, 0, 0]))
+    dropped_before = studio._worker.dropped
+    gate.set()
+    assert studio.wait_idle(60)
+    studio._worker._fn = orig
+    assert dropped_before >= 15  # 20 updates became at most a few solves
+    assert s.state.keyframe_frames() == [2]
+    assert np.allclose(s.state.keyframes[2][name].translate, [0.2, 0, 0])
+    V = s.previews[2]
+    ids = s.state.handles[name].ids
+    assert np.allclose(V[ids].mean(0), c + [0.2, 0, 0], atol=2e-3)
+    # the mesh in the scene shows the solved keyframe (positions only, float32)
+    assert np.allclose(studio.m_edited.vertices, V, atol=1e-5)
+    assert not studio.errors
+
+
+def test_server_side_assignments_post_nothing(studio):
+    n = studio._worker.submitted
+    studio.g_frame.value = 3  # a server-side assignment fires callbacks with client None
+    studio.g_view.value = "overlay"
+    assert studio._worker.submitted == n
+
+
+def test_errors_reach_the_status_line(studio):
+    studio.post("create_handle", vertex=10**6)
+    assert studio.wait_idle(10)
+    assert studio.errors and "vertex id" in studio.errors[-1]
+    assert "vertex id" in studio.g_status.content
+
+
+def test_load_input_builtin_and_errors(tmp_path):
+    from meshseq.errors import MeshseqError
+
+    seq = load_input("twist_bar")
+    assert seq.n_frames > 1
+    with pytest.raises(MeshseqError):
+        load_input(str(tmp_path / "missing.npz"))
+
+
+def test_cli_rejects_bad_port(capsys):
+    from meshseq.cli.app import main
+
+    assert main(["studio", "twist_bar", "--port", "70000"]) == 2
+    assert "--port" in capsys.readouterr().err
+
+
+def test_studio_accepts_a_session_with_a_spec(bar, tmp_path):
+    s = EditSession(bar)
+    s.create_handle(0, mode="rings", rings=0, name="a")
+    s.state.set_target(1, "a", [0.1, 0, 0])
+    path = s.save_spec(tmp_path / "s.json")
+    st = Studio(bar, spec=path, port=0)
+    assert st.session.state.keyframe_frames() == [1]

@@ -1,0 +1,228 @@
+"""End to end: the studio in headless Chromium, driven through its panel and its canvas.
+
+Starts the studio on a free local port, creates a handle from the panel (vertex id + button) and
+one by clicking the canvas at a vertex's projected position, moves a handle at two keyframes,
+propagates, saves the spec and an export, and checks that ``meshseq edit`` replays the spec to
+the same vertices.  A screenshot is kept in ``test-artifacts/``.
+
+Chromium is the Debian one (``/usr/bin/chromium``, installed by ``scripts/install-system-deps.sh``
+from ``make test``); ``playwright install`` is never run.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+#: the panel's solves and a CLI replay of the saved spec agree to round-off
+REPLAY_ATOL = 1e-9
+#: float32 files (the npz export) against float64 results
+EXPORT_ATOL = 1e-5
+UI_TIMEOUT_MS = 30_000
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def _chromium() -> str:
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"Chromium not found at {CHROMIUM} (make test installs it via scripts/install-system-deps.sh)")
+    pytest.importorskip("playwright.sync_api", reason="playwright (the test extra) is not installed")
+    return CHROMIUM
+
+
+@pytest.fixture
+def bar():
+    from meshseq.datasets.twist_bar import twist_bar
+
+    return twist_bar(frames=10, cross_divisions=4, length_divisions=10).replace(name="bar")
+
+
+def row_inputs(page, label: str):
+    """The <input>s of the panel row whose label text is exactly ``label``."""
+    lab = page.locator("p", has_text=re.compile(rf"^{re.escape(label)}$")).first
+    row = lab.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+    return row.locator("input:not([type=hidden])")
+
+
+def set_input(page, label: str, value, index: int = 0) -> None:
+    box = row_inputs(page, label).nth(index)
+    box.click()
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def choose(page, label: str, option: str) -> None:
+    page.get_by_label(label, exact=True).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def click_button(page, name: str) -> None:
+    page.get_by_role("button", name=name, exact=True).click()
+
+
+def wait_for(cond, timeout: float = 30.0, what: str = "condition") -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+def project(client, X, width: int, height: int) -> tuple[float, float]:
+    """Pixel of world point ``X`` in the client's view (viser camera: OpenCV axes, +z forward)."""
+    from meshseq.studio.session import quat_wxyz_to_matrix
+
+    cam = client.camera
+    R = quat_wxyz_to_matrix(cam.wxyz)  # camera-to-world
+    p = R.T @ (np.asarray(X, float) - np.asarray(cam.position, float))
+    t = np.tan(cam.fov / 2)
+    x = p[0] / p[2] / (t * width / height)
+    y = p[1] / p[2] / t
+    return (x + 1) / 2 * width, (y + 1) / 2 * height
+
+
+def test_studio_in_chromium(bar, tmp_path):
+    chromium = _chromium()
+    from playwright.sync_api import sync_playwright
+
+    from meshseq import load, save
+    from meshseq.studio.app import Studio
+
+    seq_path = tmp_path / "bar.npz"
+    save(bar, seq_path)
+    seq = load(seq_path)
+    y = seq.vertices[0, :, 1]
+    base_v = int(np.flatnonzero(np.isclose(y, y.min()))[0])
+
+    studio = Studio(seq, port=0, workdir=tmp_path, input_name="bar.npz").start()
+    s = studio.session
+    try:
+        with sync_playwright() as pw:
+            ctx = pw.chromium.launch_persistent_context(
+                str(tmp_path / "chromium-profile"), executable_path=chromium, headless=True, args=CHROMIUM_ARGS,
+                viewport={"width": 1280, "height": 800})
+            try:
+                page = ctx.pages[0] if ctx.pages else ctx.new_page()
+                page.goto(studio.url)
+                page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
+                wait_for(lambda: len(studio.server.get_clients()) == 1, what="the browser to connect")
+
+                # 1. a handle from the panel: rings around the vertex typed in
+                choose(page, "Region", "rings")
+                set_input(page, "Rings", 1)
+                set_input(page, "Vertex id", base_v)
+                row_inputs(page, "Name").first.fill("base")
+                click_button(page, "Create handle")
+                wait_for(lambda: "base" in s.state.handles, what="handle 'base'")
+                assert base_v in s.state.handles["base"].ids
+
+                # 2. a handle by a real click on the canvas, at the projected position of a top vertex
+                choose(page, "Region", "sphere")
+                set_input(page, "Radius", 0.25)
+                row_inputs(page, "Name").first.fill("")
+                client = next(iter(studio.server.get_clients().values()))
+                canvas = page.locator("canvas[data-engine]").first  # the three.js canvas
+                box = canvas.bounding_box()
+                wait_for(lambda: client.camera.fov > 0, what="the camera state")
+                V0 = seq.vertices[0]
+                eye = np.asarray(client.camera.position)
+                # a vertex in the upper part that the camera sees (the ray to it hits it first)
+                upper = np.flatnonzero(y > y.min() + 0.75 * (y.max() - y.min()))
+                visible = [v for v in upper if s.pick(eye, V0[v] - eye) is not None
+                           and np.linalg.norm(V0[s.pick(eye, V0[v] - eye)] - V0[v]) < 1e-9]
+                assert visible, "no visible vertex in the upper part of the bar"
+                target = int(visible[len(visible) // 2])
+                px, py = project(client, V0[target], box["width"], box["height"])
+                assert 0 < px < box["width"] * 0.7 and 0 < py < box["height"], (px, py)
+                page.mouse.click(box["x"] + px, box["y"] + py)
+                wait_for(lambda: len(s.state.handles) == 2, what="a handle from the canvas click")
+                tip = s.state.selected
+                assert tip != "base"
+                tip_ids = s.state.handles[tip].ids
+                assert np.linalg.norm(V0[tip_ids] - V0[target], axis=1).min() < 0.3
+
+                # 3. keyframe 3: move the tip by typed offsets (the gizmo's numeric twin)
+                set_input(page, "Frame", 3)
+                wait_for(lambda: s.state.frame == 3, what="frame 3")
+                for i, v in enumerate((0.3, 0.0, 0.1)):
+                    set_input(page, "Offset", v, index=i)
+                click_button(page, "Apply offset")
+                wait_for(lambda: 3 in s.previews, what="keyframe 3 solved")
+                c3 = s.previews[3][tip_ids].mean(0) - seq.vertices[3, tip_ids].mean(0)
+                assert np.allclose(c3, [0.3, 0.0, 0.1], atol=2e-3)
+
+                # 4. keyframe 7, and a gizmo drag event (start / updates / end) through the app's callback
+                set_input(page, "Frame", 7)
+                wait_for(lambda: s.state.frame == 7, what="frame 7")
+                for i, v in enumerate((-0.2, 0.0, 0.0)):
+                    set_input(page, "Offset", v, index=i)
+                click_button(page, "Apply offset")
+                wait_for(lambda: 7 in s.previews, what="keyframe 7 solved")
+                assert s.state.keyframe_frames() == [3, 7]
+                page.get_by_text(re.compile(r"keyframes: \[3\] \*?\*?\[?7")).first.wait_for(timeout=UI_TIMEOUT_MS)
+
+                # 5. remove and re-add a keyframe, then propagate and play
+                set_input(page, "Frame", 5)
+                wait_for(lambda: s.state.frame == 5, what="frame 5")
+                set_input(page, "Offset", 0.05, index=0)
+                click_button(page, "Apply offset")
+                wait_for(lambda: s.state.keyframe_frames() == [3, 5, 7], what="keyframe 5")
+                click_button(page, "Remove keyframe")
+                wait_for(lambda: s.state.keyframe_frames() == [3, 7], what="keyframe 5 removed")
+                click_button(page, "Propagate")
+                wait_for(lambda: s.edited is not None and not s.state.result_stale, timeout=60, what="propagation")
+                wait_for(lambda: s.state.playing, what="playback after propagate")
+                f0 = s.state.frame
+                wait_for(lambda: s.state.frame != f0, what="the frame to advance while playing")
+                click_button(page, "Play / pause")
+                wait_for(lambda: not s.state.playing, what="pause")
+
+                # 6. overlay view, screenshot
+                choose(page, "View", "overlay")
+                wait_for(lambda: s.state.view == "overlay", what="overlay view")
+                set_input(page, "Frame", 3)
+                wait_for(lambda: s.state.frame == 3, what="frame 3")
+                studio.wait_idle()
+                page.wait_for_timeout(800)
+                ARTIFACTS.mkdir(exist_ok=True)
+                page.screenshot(path=str(ARTIFACTS / "studio_e2e.png"))
+
+                # 7. save the spec and export, through the panel
+                row_inputs(page, "Spec file").first.fill("edit.toml")
+                click_button(page, "Save spec")
+                row_inputs(page, "Export file").first.fill("edited.npz")
+                click_button(page, "Export")
+                wait_for(lambda: (tmp_path / "edited.npz").exists() and (tmp_path / "edit.toml").exists(),
+                         what="spec and export files")
+                studio.wait_idle()
+                assert not studio.errors, studio.errors
+            finally:
+                ctx.close()
+    finally:
+        studio.stop()
+
+    # the saved spec replays with `meshseq edit` to the same result
+    out = tmp_path / "replay.npz"
+    cmd = [sys.executable, "-m", "meshseq", "-q", "edit", str(seq_path), str(tmp_path / "edit.toml"), "-o", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    replay = load(out)
+    edited = s.edited.vertices
+    assert np.allclose(replay.vertices, load(tmp_path / "edited.npz").vertices, atol=EXPORT_ATOL)
+    assert np.allclose(replay.vertices, edited, atol=max(REPLAY_ATOL, EXPORT_ATOL))
+    moved = np.linalg.norm(edited - seq.vertices, axis=2).max()
+    assert moved > 0.1  # the edit did something
