@@ -213,6 +213,14 @@ def test_empty_folder_and_pattern(tmp_path):
         load(str(tmp_path / "*.obj"))
 
 
+def test_patterns_must_name_obj_files(tmp_path):
+    save(grid_sequence(2), tmp_path / "x.pc2")
+    with pytest.raises(FormatError, match="must match .obj files only, it matches x.pc2"):
+        load(str(tmp_path / "x.*"))
+    with pytest.raises(UsageError, match="end in .obj"):
+        save(grid_sequence(2), tmp_path / "f_%03d.ply")
+
+
 def test_top_level_wrappers(tmp_path):
     seq = grid_sequence(3)
     meshseq.save(seq, tmp_path / "w")

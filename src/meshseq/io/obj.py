@@ -244,6 +244,10 @@ def sequence_files(spec) -> list[Path]:
         raise FormatError(s, "expected a folder of .obj files, a glob (frames/*.obj) or a pattern (frame_%04d.obj)")
     if what != "pattern":
         files.sort(key=lambda q: natural_key(q.name))
+    if what != "folder":
+        other = [q for q in files if q.suffix.lower() != ".obj"]
+        if other:
+            raise FormatError(s, f"a {what} sequence must match .obj files only, it matches {other[0].name}")
     if not files:
         raise FormatError(s, f"no .obj files found (an empty {what})")
     return files
@@ -325,6 +329,8 @@ def write_obj_sequence(
     s = os.fspath(path)
     p = Path(s)
     if _PRINTF.search(p.name):
+        if p.suffix.lower() != ".obj":
+            raise UsageError(f"{p}: a printf pattern writes OBJ files, expected it to end in .obj")
         folder = p.parent if str(p.parent) else Path(".")
         names = _frame_names(seq.n_frames, start, p.name, "")
         rx = _pattern_regex(p.name)
