@@ -76,7 +76,11 @@ def _input_files(inp: str, faces: Optional[str] = None) -> list[Path]:
     from ..io.obj import sequence_files
 
     out: list[Path] = []
-    if format_for(inp).name == "obj-sequence":
+    try:
+        is_sequence = format_for(inp).name == "obj-sequence"
+    except UsageError:
+        is_sequence = False            # an unknown extension: reading will say so
+    if is_sequence:
         try:
             files = sequence_files(inp)
         except MeshseqError:
