@@ -66,6 +66,13 @@ def test_polygons_fan_triangulated_with_warning(tmp_path):
     np.testing.assert_array_equal(seq.faces, [[0, 1, 2], [0, 2, 3], [0, 3, 4]])
 
 
+def test_indented_lines_and_crlf(tmp_path, tetra):
+    text = "\r\n".join("  " + ln if ln.startswith(("v", "f")) else ln for ln in TETRA.splitlines())
+    seq = load(_write(tmp_path / "i.obj", text))
+    np.testing.assert_array_equal(seq.vertices[0], tetra[0])
+    np.testing.assert_array_equal(seq.faces, tetra[1])
+
+
 def test_extra_vertex_values_are_ignored(tmp_path, tetra):
     text = TETRA.replace("v 0 0 1", "v 0 0 1 1.0").replace("v 1 0 0", "v 1 0 0 0.5 0.2 0.1")
     seq = load(_write(tmp_path / "c.obj", text))

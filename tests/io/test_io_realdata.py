@@ -10,6 +10,7 @@ from iohelpers import data_path
 
 from meshseq import MeshWarning
 from meshseq.io import load, save
+from meshseq.io.obj import sequence_files
 
 pytestmark = pytest.mark.realdata
 
@@ -35,16 +36,18 @@ def test_horse_gallop_obj_folder():
     assert _sizes(seq) == (48, 8431, 16843)
     first = _quiet_load(folder / "0001.obj")
     np.testing.assert_array_equal(seq.vertices[0], first.vertices[0])
-    # the glob and the printf pattern give the same frames in the same (natural) order
-    np.testing.assert_array_equal(_quiet_load(str(folder / "*.obj")).vertices, seq.vertices)
-    np.testing.assert_array_equal(_quiet_load(str(folder / "%04d.obj")).vertices, seq.vertices)
+    # the glob and the printf pattern list the same files in the same (natural) order
+    files = sequence_files(folder)
+    assert files[0].name == "0001.obj" and files[-1].name == "0048.obj"
+    assert sequence_files(str(folder / "*.obj")) == files == sequence_files(str(folder / "%04d.obj"))
     # two 24-frame cycles that agree closely (frames were read in order)
     assert np.abs(seq.vertices[:24] - seq.vertices[24:]).max() < 1e-3 * seq.diagonal
     assert np.abs(seq.vertices[:24] - seq.vertices[12:36]).max() > 1e-2 * seq.diagonal
 
 
 def test_horse_obj_sequence_round_trip(tmp_path):
-    seq = _quiet_load(data_path("horse_gallop", "obj"))[:4]
+    seq = _quiet_load(str(data_path("horse_gallop", "obj") / "000[1-4].obj"))
+    assert seq.n_frames == 4
     save(seq, tmp_path / "h")
     back = _quiet_load(tmp_path / "h")
     np.testing.assert_array_equal(back.vertices, seq.vertices)

@@ -65,6 +65,7 @@ def _line_of(lines, prefix, k) -> int:
 
 
 _V = ("v ", "v\t")
+_INDENTED = re.compile(r"^[ \t]+[vf][ \t]", re.M)
 _F = ("f ", "f\t")
 
 
@@ -156,6 +157,8 @@ def parse_obj(data: bytes | str, path="input", warn: bool = True, faces_like=Non
     """
     text = _decode(data) if isinstance(data, (bytes, bytearray, memoryview)) else data
     lines = text.splitlines()
+    if _INDENTED.search(text):
+        lines = [ln.lstrip() for ln in lines]
     vb = [ln[2:] for ln in lines if ln[:2] in _V]
     fb = [ln[2:] for ln in lines if ln[:2] in _F]
     V = _parse_vertices(vb, lines, path)
