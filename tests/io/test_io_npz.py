@@ -135,15 +135,16 @@ def test_atomic_write_leaves_target_untouched_on_error(tmp_path, monkeypatch):
 def test_missing_optional_dependency(tmp_path, monkeypatch, ext, module):
     monkeypatch.setitem(sys.modules, module, None)  # makes `import module` fail
     (tmp_path / f"x{ext}").write_bytes(b"whatever")
-    with pytest.raises(UsageError, match=r"needs .*pip install 'meshseq\[(usd|alembic)\]'"):
+    with pytest.raises(UsageError, match=rf"^reading \{ext[:4]} needs .*: pip install 'meshseq\[(usd|alembic)\]'$"):
         load(tmp_path / f"x{ext}")
-    with pytest.raises(UsageError, match="needs"):
+    with pytest.raises(UsageError, match="^writing .* needs"):
         save(grid_sequence(2), tmp_path / f"y{ext}")
+    assert not (tmp_path / f"y{ext}").exists()
 
 
 def test_missing_pygltflib_only_blocks_writing(tmp_path, monkeypatch):
     save(grid_sequence(3), tmp_path / "g.glb")
     monkeypatch.setitem(sys.modules, "pygltflib", None)
     assert load(tmp_path / "g.glb").n_frames == 3  # the reader needs no third-party package
-    with pytest.raises(UsageError, match=r"needs pygltflib: pip install 'meshseq\[gltf\]'"):
+    with pytest.raises(UsageError, match=r"writing \.gltf/\.glb needs pygltflib: pip install 'meshseq\[gltf\]'"):
         save(grid_sequence(2), tmp_path / "h.glb")

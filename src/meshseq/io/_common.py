@@ -176,14 +176,14 @@ def check_target(path, overwrite: bool = True, inputs=()) -> Path:
     return path
 
 
-def require(module: str, ext: str, extra: str, package: str):
+def require(module: str, ext: str, extra: str, package: str, verb: str = "reading"):
     """Import an optional dependency or raise UsageError with the install command."""
     import importlib
 
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise UsageError(f"reading/writing {ext} needs {package}: pip install 'meshseq[{extra}]'") from None
+        raise UsageError(f"{verb} {ext} needs {package}: pip install 'meshseq[{extra}]'") from None
 
 
 def float32_frames(seq: MeshSequence, path) -> np.ndarray:

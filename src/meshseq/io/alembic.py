@@ -37,8 +37,8 @@ from ._common import check_target, fan_triangulate, finish, float32_frames, requ
 __all__ = ["read_abc", "save_abc"]
 
 
-def _abc():
-    return require("alembic3d", ".abc", "alembic", "alembic3d")
+def _abc(verb: str = "reading"):
+    return require("alembic3d", ".abc", "alembic", "alembic3d", verb)
 
 
 def _find_mesh(top, G, prim):
@@ -142,7 +142,7 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
 
 
 def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
-    a = _abc()
+    a = _abc("writing")
     A, G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
     import imath
 
@@ -163,6 +163,7 @@ def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
 
 def save_abc(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
     """Save as an Alembic (Ogawa) archive: one PolyMesh, uniform time sampling at fps."""
+    _abc("writing")
     path = Path(path)
     check_target(path, overwrite, inputs)
     Vs = float32_frames(seq, path)

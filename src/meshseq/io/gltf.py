@@ -42,7 +42,7 @@ _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "M
 
 
 def _lib():
-    return require("pygltflib", ".gltf/.glb", "gltf", "pygltflib")
+    return require("pygltflib", ".gltf/.glb", "gltf", "pygltflib", "writing")
 
 
 # -- reading -----------------------------------------------------------------

@@ -31,8 +31,8 @@ __all__ = ["read_usd", "save_usd"]
 _GROUP_PREFIX = "meshseq:group:"
 
 
-def _pxr():
-    require("pxr", ".usd", "usd", "usd-core")
+def _pxr(verb: str = "reading"):
+    require("pxr", ".usd", "usd", "usd-core", verb)
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     return Gf, Sdf, Usd, UsdGeom, Vt
@@ -142,7 +142,7 @@ def _prim_name(name: str | None) -> str:
 
 def save_usd(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
     """Save as USD (format by extension: ``.usda`` text, ``.usdc``/``.usd`` crate binary)."""
-    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
     path = Path(path)
     check_target(path, overwrite, inputs)
     Vs = float32_frames(seq, path)
