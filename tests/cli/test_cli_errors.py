@@ -174,3 +174,28 @@ def test_typer_usage_errors_are_one_line(cli, cube_npz):
     _check_one_error(res, "--no-such-flag")
     res = cli("render", cube_npz)        # missing -o
     assert res.code == 2 and res.err_lines[0].startswith("error: ")
+
+
+def test_output_below_a_file_is_one_error_line(cli, cube_npz, tmp_path):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file, not a folder")
+    before = snapshot(tmp_path)
+    for args in (["convert", cube_npz, blocker / "o.npz"],
+                 ["render", cube_npz, "-o", blocker / "o.png", "--size", "32x24", "--frame", "0"]):
+        res = cli(*args)
+        assert res.code == 2 and len(res.err_lines) == 1 and res.err_lines[0].startswith("error: "), res.err
+        assert "blocker is a file" in res.err
+    assert snapshot(tmp_path) == before
+
+
+def test_os_errors_are_one_line(cli, cube_npz, tmp_path, monkeypatch):
+    import errno
+
+    import meshseq
+
+    def full_disk(seq, path, **kw):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(meshseq, "save", full_disk)
+    res = cli("convert", cube_npz, tmp_path / "o.npz")
+    assert res.code == 2 and res.err_lines == [f"error: {tmp_path / 'o.npz'}: No space left on device"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 from .._fileutil import check_output
-from ..errors import MeshseqError
+from ..errors import MeshseqError, UsageError
 
 __all__ = ["state", "fail", "output_path", "progress", "console_err", "ForceOption"]
 
@@ -37,7 +37,16 @@ def fail(message: str) -> "typer.Exit":
 
 
 def output_path(path, force: bool, inputs=()) -> Path:
-    """Check an output path (exists without --force, or equal to an input) before any work."""
+    """Check an output path (exists without --force, or equal to an input) before any work.
+
+    Also refuses an output below something that is a file (``notes.txt/out.npz``).
+    """
+    p = Path(path)
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{p}: cannot create it, {parent} is a file, not a folder")
+            break
     return check_output(path, force=force, inputs=inputs)
 
 
