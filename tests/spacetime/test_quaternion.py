@@ -102,3 +102,25 @@ def test_log_exp_property(v):
     l = quat_log(q)
     assert np.linalg.norm(l) <= np.pi + 1e-12
     assert np.allclose(quat_exp(l), q, atol=1e-9)
+
+
+def test_spacetime_kernels_match_numpy_paths(monkeypatch, rng):
+    from meshseq.datasets import twist_bar
+    from meshseq.geometry import edge_weights, local_frames, one_rings
+    from meshseq.spacetime import _kernels as K
+
+    seq = twist_bar(frames=4, angle=90, cross_divisions=3, length_divisions=6)
+    Vs, F = seq.vertices, seq.faces
+    rings = one_rings(F, seq.n_vertices)
+    W = edge_weights(Vs[0], F, "cotan")
+    Us = Vs + rng.normal(scale=0.01, size=Vs.shape)
+    logs = rng.normal(scale=0.3, size=Vs.shape)
+    res = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("MESHSEQ_NO_NUMBA", flag)
+        Fr = K.local_frames_batch(Vs, F, rings)
+        D = K.deltas_batch(Fr, logs)
+        res[flag] = [Fr, D, K.rhs_batch(W, Vs, D), K.covariance_batch(W, Vs, Us), *K.energy_batch(W, Vs, Us, D)]
+    for a, b in zip(res["0"], res["1"]):
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
+    assert np.allclose(res["0"][0][2], local_frames(Vs[2], F), atol=1e-14)

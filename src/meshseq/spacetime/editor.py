@@ -24,6 +24,7 @@ from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_t
 from ..sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
+from ._kernels import deltas_batch
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .reconstruct import FrameSystem, batched_local_frames
 from .report import build_report
@@ -428,13 +429,16 @@ class Editor:
         return [self._solutions[f] for f in frames]
 
     # ------------------------------------------------------------------ propagation
-    def propagate(self, progress: Callable | None = None) -> EditResult:
+    def propagate(self, progress: Callable | None = None, report: bool = True) -> EditResult:
         """Edit every frame from the keyframes.
 
         Parameters
         ----------
         progress : callable, optional
             ``progress(n_done_now, total=None)`` after each chunk of frames.
+        report : bool
+            Compute the full report (distortion and smoothness of every frame); ``False`` keeps only
+            constraint errors, counts and times (cheaper, for interactive use).
 
         Returns
         -------
@@ -450,7 +454,7 @@ class Editor:
         if not frames:
             out = Vs.copy()
             rep = build_report(self, Vs, out, np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
-                               {"total": time.perf_counter() - t_all}, 0)
+                               {"total": time.perf_counter() - t_all}, 0, full=report)
             return EditResult(seq.replace(vertices=out, name=seq.name), rep)
 
         t0 = time.perf_counter()
@@ -525,7 +529,7 @@ class Editor:
             if self.propagation == "displacement":
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                D = Fr @ log_to_matrix(vals) @ np.swapaxes(Fr, -1, -2)
+                D = deltas_batch(Fr, vals)
                 del Fr
                 U = sys_.solve(Vs[ts], D, Uc_all[ts])
                 if self.refine_iterations:
@@ -536,7 +540,7 @@ class Editor:
         timings["reconstruction"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         timings["total"] = time.perf_counter() - t_all
-        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size))
+        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size), full=report)
         rep["timings"]["report"] = time.perf_counter() - t0
         return EditResult(seq.replace(vertices=out, name=seq.name), rep)
 
@@ -583,7 +587,8 @@ class Editor:
         return ed
 
 
-def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, **options) -> tuple[MeshSequence, dict]:
+def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, report: bool = True,
+                     **options) -> tuple[MeshSequence, dict]:
     """Edit a whole sequence from a spec; returns ``(sequence, report)``.
 
     A spec with an advanced section (footprints, path, mixing, filter, morph) is handed
@@ -599,10 +604,10 @@ def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, 
         if isinstance(res, tuple):
             return res[0], res[1]
         return res, {}
-    res = Editor.from_spec(seq, spec, **options).propagate(progress)
+    res = Editor.from_spec(seq, spec, **options).propagate(progress, report=report)
     return res.sequence, res.report
 
 
 def edit(seq: MeshSequence, spec, progress: Callable | None = None, **options) -> MeshSequence:
     """Edit a whole sequence from an edit spec (path, dict, text or EditSpec); see :class:`Editor`."""
-    return edit_with_report(seq, spec, progress, **options)[0]
+    return edit_with_report(seq, spec, progress, report=False, **options)[0]

@@ -26,27 +26,14 @@ from ..geometry import edge_weights, one_rings
 from ..geometry import local_frames as _local_frames
 from ..linalg import CholeskyFactor
 from ..rotations import fit_rotations
+from ._kernels import covariance_batch, energy_batch, local_frames_batch, rhs_batch
 
 __all__ = ["FrameSystem", "batched_local_frames"]
 
 
 def batched_local_frames(Vs: np.ndarray, F: np.ndarray, rings) -> np.ndarray:
-    """:func:`meshseq.geometry.local_frames` of several frames at once, ``(B, n, 3) -> (B, n, 3, 3)``.
-
-    The frames are stacked as one mesh of ``B`` disjoint copies, so the geometry
-    module's function runs once per chunk.
-    """
-    B, n, _ = Vs.shape
-    if B == 1:
-        return _local_frames(Vs[0], F, rings)[None]
-    indptr, indices = rings
-    off = np.arange(B, dtype=np.int64)
-    Fb = (F[None] + (off * n)[:, None, None]).reshape(-1, 3)
-    nnz = indices.size
-    ip = (indptr[None, :-1] + (off * nnz)[:, None]).ravel()
-    ip = np.concatenate([ip, [B * nnz]])
-    ind = (indices[None] + (off * n)[:, None]).ravel()
-    return _local_frames(Vs.reshape(-1, 3), Fb, (ip, ind)).reshape(B, n, 3, 3)
+    """:func:`meshseq.geometry.local_frames` of several frames at once, ``(B, n, 3) -> (B, n, 3, 3)``."""
+    return local_frames_batch(Vs, F, rings)
 
 
 def _to_cols(X: np.ndarray) -> np.ndarray:
@@ -116,20 +103,12 @@ class FrameSystem:
     # -- building blocks ---------------------------------------------------
     @staticmethod
     def rhs(mats, Vs: np.ndarray, D: np.ndarray | None) -> np.ndarray:
-        """``b`` of the normal equations for frames ``Vs (B, n, 3)`` and rotations ``D (B, n, 3, 3)``.
-
-        ``D=None`` means identity rotations (then ``b = L v``).
-        """
+        """``b`` of the normal equations, laid out ``(n, B, 3)``, for frames ``Vs (B, n, 3)`` and rotations
+        ``D (B, n, 3, 3)`` (``None``: identity, then ``b = L v``)."""
         W, d, L, _, _ = mats
-        B = Vs.shape[0]
-        Vc = _to_cols(Vs)
-        LV = _from_cols(L @ Vc, B, (3,))
         if D is None:
-            return LV
-        WD = _from_cols(W @ _to_cols(D), B, (3, 3))
-        DV = np.einsum("bnij,bnj->bni", D, Vs)
-        WDV = _from_cols(W @ _to_cols(DV), B, (3,))
-        return 0.5 * (np.einsum("bnij,bnj->bni", D, LV) + np.einsum("bnij,bnj->bni", WD, Vs) - WDV)
+            return (L @ _to_cols(Vs)).reshape(Vs.shape[1], Vs.shape[0], 3)
+        return rhs_batch(W, Vs, D)
 
     def solve_with(self, mats, Vs: np.ndarray, D: np.ndarray | None, Uc: np.ndarray) -> np.ndarray:
         """Positions of frames sharing ``mats``: ``Vs (B, n, 3)``, ``D (B, n, 3, 3)``, ``Uc (B, k, 3)``."""
@@ -139,7 +118,7 @@ class FrameSystem:
         U = np.empty_like(Vs)
         U[:, self.constrained] = Uc
         if fac is not None:
-            rhs = _to_cols(b[:, self.free]) - Lfc @ _to_cols(Uc)
+            rhs = b.reshape(self.n, -1)[self.free] - Lfc @ _to_cols(Uc)
             U[:, self.free] = _from_cols(fac.solve(rhs), B, (3,))
         return U
 
@@ -156,18 +135,7 @@ class FrameSystem:
     @staticmethod
     def covariances(mats, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
         """``S_i = sum_j w_ij (u_j - u_i)(v_j - v_i)^T`` for ``B`` frames, ``(B, n, 3, 3)``."""
-        W, d, _, _, _ = mats
-        B = Vs.shape[0]
-        UV = np.einsum("bni,bnj->bnij", Us, Vs)
-        WUV = _from_cols(W @ _to_cols(UV), B, (3, 3))
-        WU = _from_cols(W @ _to_cols(Us), B, (3,))
-        WV = _from_cols(W @ _to_cols(Vs), B, (3,))
-        return (
-            WUV
-            - np.einsum("bni,bnj->bnij", WU, Vs)
-            - np.einsum("bni,bnj->bnij", Us, WV)
-            + d[None, :, None, None] * UV
-        )
+        return covariance_batch(mats[0], Vs, Us)
 
     def rotations(self, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
         """ALS local step: best rotation per vertex from rest ``Vs`` to ``Us``, ``(B, n, 3, 3)``."""
@@ -186,25 +154,14 @@ class FrameSystem:
     def distortion(self, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
         """Eq. (2) energy of ``Us`` against rest ``Vs`` with optimal rotations, over the rest's
         ``sum w ||v_j - v_i||^2``; ``(B,)``, 0 for a rigid motion."""
-        if self._uniform is not None:
-            W, d, L, _, _ = self._uniform
-            S = self.covariances(self._uniform, Vs, Us)
-            R = fit_rotations(S)
-            B = Vs.shape[0]
-            LU = _from_cols(L @ _to_cols(Us), B, (3,))
-            LV = _from_cols(L @ _to_cols(Vs), B, (3,))
-            eu = 2.0 * np.einsum("bni,bni->b", Us, LU)
-            ev = 2.0 * np.einsum("bni,bni->b", Vs, LV)
-            e = eu + ev - 2.0 * np.einsum("bnij,bnij->b", R, S)
-            return np.where(ev > 0, np.maximum(e, 0.0) / np.where(ev > 0, ev, 1.0), 0.0)
         out = np.empty(Vs.shape[0])
-        for t in range(Vs.shape[0]):
-            mats = self.matrices(Vs[t])
-            W, d, L, _, _ = mats
-            S = self.covariances(mats, Vs[t : t + 1], Us[t : t + 1])[0]
-            R = fit_rotations(S)
-            eu = 2.0 * float(np.einsum("ij,ij->", Us[t], L @ Us[t]))
-            ev = 2.0 * float(np.einsum("ij,ij->", Vs[t], L @ Vs[t]))
-            e = eu + ev - 2.0 * float(np.einsum("nij,nij->", R, S))
-            out[t] = max(e, 0.0) / ev if ev > 0 else 0.0
+        if self._uniform is not None:
+            groups = [(self._uniform, slice(None))]
+        else:
+            groups = [(self.matrices(Vs[t]), slice(t, t + 1)) for t in range(Vs.shape[0])]
+        for mats, sl in groups:
+            W = mats[0]
+            R = fit_rotations(covariance_batch(W, Vs[sl], Us[sl]))
+            e, r = energy_batch(W, Vs[sl], Us[sl], R)
+            out[sl] = np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
         return out

@@ -38,8 +38,12 @@ def _nan_to_none(a):
 
 
 def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, con: np.ndarray, keyframes,
-                 reached: np.ndarray, timings: dict, n_solved: int) -> dict:
-    """Report dict of one propagation (see ``docs/edit-spec.md``, "The report")."""
+                 reached: np.ndarray, timings: dict, n_solved: int, full: bool = True) -> dict:
+    """Report dict of one propagation (see ``docs/edit-spec.md``, "The report").
+
+    ``full=False`` leaves out the distortion and smoothness series (the costly part: a rotation fit
+    per vertex and frame) and keeps errors, counts and times.
+    """
     T, n = Vs.shape[:2]
     diag = editor.diagonal
     if con.size:
@@ -62,7 +66,7 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
                 e = max(e, float(np.linalg.norm(out[f, ids] - (goal + (P - c) @ R.T), axis=1).max()))
         kerr[str(int(f))] = e / diag
     sys_ = editor._system
-    if sys_ is not None and len(keyframes):
+    if full and sys_ is not None and len(keyframes):
         dist = np.zeros(T)
         changed = np.flatnonzero(np.any(out != Vs, axis=(1, 2)))
         step = 16
@@ -71,10 +75,10 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
             dist[ts] = sys_.distortion(Vs[ts], out[ts])
     else:
         dist = np.zeros(T)
-    s_in = second_difference(Vs)
-    s_out = second_difference(out)
+    s_in = second_difference(Vs) if full else np.full(T, np.nan)
+    s_out = second_difference(out) if full else np.full(T, np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = float(np.nanmean(s_out) / np.nanmean(s_in)) if T >= 3 and np.nanmean(s_in) > 0 else None
+        ratio = float(np.nanmean(s_out) / np.nanmean(s_in)) if full and T >= 3 and np.nanmean(s_in) > 0 else None
     return {
         "frames": int(T),
         "vertices": int(n),
@@ -91,11 +95,12 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
         "diagonal": diag,
         "constraint_error": {"per_frame": [float(x) for x in err], "max": float(err.max()) if T else 0.0,
                              "keyframe_targets": kerr},
+        "full": bool(full),
         "distortion": {"per_frame": [float(x) for x in dist], "max": float(dist.max()) if T else 0.0,
                        "mean": float(dist.mean()) if T else 0.0},
         "smoothness": {"input_per_frame": _nan_to_none(s_in), "output_per_frame": _nan_to_none(s_out),
-                       "input_mean": None if T < 3 else float(np.nanmean(s_in)),
-                       "output_mean": None if T < 3 else float(np.nanmean(s_out)), "ratio": ratio},
+                       "input_mean": None if T < 3 or not full else float(np.nanmean(s_in)),
+                       "output_mean": None if T < 3 or not full else float(np.nanmean(s_out)), "ratio": ratio},
         "timings": {k: float(v) for k, v in timings.items()},
     }
 

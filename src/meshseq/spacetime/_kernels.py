@@ -1,0 +1,243 @@
+"""Batched per-frame kernels of the spacetime reconstruction (numba, with numpy paths giving the same numbers).
+
+All work on many frames at once over the CSR one-ring structure ``indptr (n+1,)``,
+``indices (nnz,)``, ``w (nnz,)`` of the symmetric weight matrix:
+
+- :func:`local_frames_batch`: :func:`meshseq.geometry.local_frames` of every frame;
+- :func:`deltas_batch`: ``Δ_i^t = Fr_i^t exp(l_i^t) Fr_i^t^T`` from quaternion logarithms;
+- :func:`rhs_batch`: ``b_i = sum_j w_ij/2 (Δ_i + Δ_j)(v_i - v_j)``, laid out ``(n, B, 3)`` for the solver;
+- :func:`covariance_batch`: ``S_i = sum_j w_ij (u_j - u_i)(v_j - v_i)^T``;
+- :func:`energy_batch`: eq. (2) energy and its rest normalizer per frame.
+
+``MESHSEQ_NO_NUMBA=1`` forces the numpy paths.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..geometry import local_frames
+from ..rotations.fit import HAVE_NUMBA, use_numba
+from ..rotations.quaternion import log_to_matrix
+
+__all__ = ["local_frames_batch", "deltas_batch", "rhs_batch", "covariance_batch", "energy_batch"]
+
+if HAVE_NUMBA:
+    import numba as nb
+
+    @nb.njit(cache=True, parallel=True)
+    def _frames_nb(Vs, F, indptr, indices, out):
+        B, n = Vs.shape[0], Vs.shape[1]
+        m = F.shape[0]
+        for t in nb.prange(B):
+            V = Vs[t]
+            N = np.zeros((n, 3))
+            for f in range(m):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                e1x = V[b, 0] - V[a, 0]; e1y = V[b, 1] - V[a, 1]; e1z = V[b, 2] - V[a, 2]
+                e2x = V[c, 0] - V[a, 0]; e2y = V[c, 1] - V[a, 1]; e2z = V[c, 2] - V[a, 2]
+                nx = e1y * e2z - e1z * e2y
+                ny = e1z * e2x - e1x * e2z
+                nz = e1x * e2y - e1y * e2x
+                for v in (a, b, c):
+                    N[v, 0] += nx; N[v, 1] += ny; N[v, 2] += nz
+            for i in range(n):
+                nx, ny, nz = N[i, 0], N[i, 1], N[i, 2]
+                ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+                if ln > 0:
+                    nx /= ln; ny /= ln; nz /= ln
+                else:
+                    nx, ny, nz = 0.0, 0.0, 1.0
+                j = indices[indptr[i]] if indptr[i + 1] > indptr[i] else i
+                ex = V[j, 0] - V[i, 0]; ey = V[j, 1] - V[i, 1]; ez = V[j, 2] - V[i, 2]
+                d = ex * nx + ey * ny + ez * nz
+                tx = ex - d * nx; ty = ey - d * ny; tz = ez - d * nz
+                lt = np.sqrt(tx * tx + ty * ty + tz * tz)
+                el = np.sqrt(ex * ex + ey * ey + ez * ez)
+                if lt > 1e-8 * max(el, 1e-300):
+                    tx /= lt; ty /= lt; tz /= lt
+                else:
+                    ax = abs(nx); ay = abs(ny); az = abs(nz)
+                    px = py = pz = 0.0
+                    if ax <= ay and ax <= az:
+                        px = 1.0
+                    elif ay <= az:
+                        py = 1.0
+                    else:
+                        pz = 1.0
+                    d = px * nx + py * ny + pz * nz
+                    tx = px - d * nx; ty = py - d * ny; tz = pz - d * nz
+                    lt = np.sqrt(tx * tx + ty * ty + tz * tz)
+                    tx /= lt; ty /= lt; tz /= lt
+                bx = ny * tz - nz * ty
+                by = nz * tx - nx * tz
+                bz = nx * ty - ny * tx
+                out[t, i, 0, 0] = tx; out[t, i, 0, 1] = bx; out[t, i, 0, 2] = nx
+                out[t, i, 1, 0] = ty; out[t, i, 1, 1] = by; out[t, i, 1, 2] = ny
+                out[t, i, 2, 0] = tz; out[t, i, 2, 1] = bz; out[t, i, 2, 2] = nz
+
+    @nb.njit(cache=True, parallel=True)
+    def _deltas_nb(Fr, logs, out):
+        B, n = logs.shape[0], logs.shape[1]
+        for t in nb.prange(B):
+            for i in range(n):
+                lx = logs[t, i, 0]; ly = logs[t, i, 1]; lz = logs[t, i, 2]
+                a = np.sqrt(lx * lx + ly * ly + lz * lz)
+                if a > 1e-12:
+                    s = np.sin(a) / a
+                else:
+                    s = 1.0 - a * a / 6.0
+                w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
+                nrm = np.sqrt(w * w + x * x + y * y + z * z)
+                w /= nrm; x /= nrm; y /= nrm; z /= nrm
+                q00 = 1 - 2 * (y * y + z * z); q01 = 2 * (x * y - w * z); q02 = 2 * (x * z + w * y)
+                q10 = 2 * (x * y + w * z); q11 = 1 - 2 * (x * x + z * z); q12 = 2 * (y * z - w * x)
+                q20 = 2 * (x * z - w * y); q21 = 2 * (y * z + w * x); q22 = 1 - 2 * (x * x + y * y)
+                f00 = Fr[t, i, 0, 0]; f01 = Fr[t, i, 0, 1]; f02 = Fr[t, i, 0, 2]
+                f10 = Fr[t, i, 1, 0]; f11 = Fr[t, i, 1, 1]; f12 = Fr[t, i, 1, 2]
+                f20 = Fr[t, i, 2, 0]; f21 = Fr[t, i, 2, 1]; f22 = Fr[t, i, 2, 2]
+                # M = Fr Q
+                m00 = f00 * q00 + f01 * q10 + f02 * q20; m01 = f00 * q01 + f01 * q11 + f02 * q21; m02 = f00 * q02 + f01 * q12 + f02 * q22
+                m10 = f10 * q00 + f11 * q10 + f12 * q20; m11 = f10 * q01 + f11 * q11 + f12 * q21; m12 = f10 * q02 + f11 * q12 + f12 * q22
+                m20 = f20 * q00 + f21 * q10 + f22 * q20; m21 = f20 * q01 + f21 * q11 + f22 * q21; m22 = f20 * q02 + f21 * q12 + f22 * q22
+                # out = M Fr^T
+                out[t, i, 0, 0] = m00 * f00 + m01 * f01 + m02 * f02
+                out[t, i, 0, 1] = m00 * f10 + m01 * f11 + m02 * f12
+                out[t, i, 0, 2] = m00 * f20 + m01 * f21 + m02 * f22
+                out[t, i, 1, 0] = m10 * f00 + m11 * f01 + m12 * f02
+                out[t, i, 1, 1] = m10 * f10 + m11 * f11 + m12 * f12
+                out[t, i, 1, 2] = m10 * f20 + m11 * f21 + m12 * f22
+                out[t, i, 2, 0] = m20 * f00 + m21 * f01 + m22 * f02
+                out[t, i, 2, 1] = m20 * f10 + m21 * f11 + m22 * f12
+                out[t, i, 2, 2] = m20 * f20 + m21 * f21 + m22 * f22
+
+    @nb.njit(cache=True, parallel=True)
+    def _rhs_nb(indptr, indices, w, Vs, D, out):
+        B, n = Vs.shape[0], Vs.shape[1]
+        for t in nb.prange(B):
+            V = Vs[t]
+            Dt = D[t]
+            for i in range(n):
+                bx = by = bz = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    h = 0.5 * w[k]
+                    ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
+                    bx += h * ((Dt[i, 0, 0] + Dt[j, 0, 0]) * ex + (Dt[i, 0, 1] + Dt[j, 0, 1]) * ey + (Dt[i, 0, 2] + Dt[j, 0, 2]) * ez)
+                    by += h * ((Dt[i, 1, 0] + Dt[j, 1, 0]) * ex + (Dt[i, 1, 1] + Dt[j, 1, 1]) * ey + (Dt[i, 1, 2] + Dt[j, 1, 2]) * ez)
+                    bz += h * ((Dt[i, 2, 0] + Dt[j, 2, 0]) * ex + (Dt[i, 2, 1] + Dt[j, 2, 1]) * ey + (Dt[i, 2, 2] + Dt[j, 2, 2]) * ez)
+                out[i, t, 0] = bx; out[i, t, 1] = by; out[i, t, 2] = bz
+
+    @nb.njit(cache=True, parallel=True)
+    def _cov_nb(indptr, indices, w, Vs, Us, out):
+        B, n = Vs.shape[0], Vs.shape[1]
+        for t in nb.prange(B):
+            V = Vs[t]
+            U = Us[t]
+            for i in range(n):
+                s00 = s01 = s02 = s10 = s11 = s12 = s20 = s21 = s22 = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    wk = w[k]
+                    dx = wk * (U[j, 0] - U[i, 0]); dy = wk * (U[j, 1] - U[i, 1]); dz = wk * (U[j, 2] - U[i, 2])
+                    ex = V[j, 0] - V[i, 0]; ey = V[j, 1] - V[i, 1]; ez = V[j, 2] - V[i, 2]
+                    s00 += dx * ex; s01 += dx * ey; s02 += dx * ez
+                    s10 += dy * ex; s11 += dy * ey; s12 += dy * ez
+                    s20 += dz * ex; s21 += dz * ey; s22 += dz * ez
+                out[t, i, 0, 0] = s00; out[t, i, 0, 1] = s01; out[t, i, 0, 2] = s02
+                out[t, i, 1, 0] = s10; out[t, i, 1, 1] = s11; out[t, i, 1, 2] = s12
+                out[t, i, 2, 0] = s20; out[t, i, 2, 1] = s21; out[t, i, 2, 2] = s22
+
+    @nb.njit(cache=True, parallel=True)
+    def _energy_nb(indptr, indices, w, Vs, Us, R, out, rest):
+        B, n = Vs.shape[0], Vs.shape[1]
+        for t in nb.prange(B):
+            V = Vs[t]
+            U = Us[t]
+            acc = 0.0
+            racc = 0.0
+            for i in range(n):
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    ex = V[j, 0] - V[i, 0]; ey = V[j, 1] - V[i, 1]; ez = V[j, 2] - V[i, 2]
+                    rx = U[j, 0] - U[i, 0] - (R[t, i, 0, 0] * ex + R[t, i, 0, 1] * ey + R[t, i, 0, 2] * ez)
+                    ry = U[j, 1] - U[i, 1] - (R[t, i, 1, 0] * ex + R[t, i, 1, 1] * ey + R[t, i, 1, 2] * ez)
+                    rz = U[j, 2] - U[i, 2] - (R[t, i, 2, 0] * ex + R[t, i, 2, 1] * ey + R[t, i, 2, 2] * ez)
+                    acc += w[k] * (rx * rx + ry * ry + rz * rz)
+                    racc += w[k] * (ex * ex + ey * ey + ez * ez)
+            out[t] = acc
+            rest[t] = racc
+
+
+def local_frames_batch(Vs: np.ndarray, F: np.ndarray, rings) -> np.ndarray:
+    """``(B, n, 3) -> (B, n, 3, 3)``: :func:`meshseq.geometry.local_frames` of each frame."""
+    indptr, indices = rings
+    if use_numba():
+        out = np.empty(Vs.shape + (3,))
+        _frames_nb(np.ascontiguousarray(Vs), F, indptr, indices, out)
+        return out
+    return np.stack([local_frames(V, F, rings) for V in Vs])
+
+
+def deltas_batch(Fr: np.ndarray, logs: np.ndarray) -> np.ndarray:
+    """``Δ = Fr exp(logs) Fr^T``: frames ``(B, n, 3, 3)``, logs ``(B, n, 3)`` -> ``(B, n, 3, 3)``."""
+    if use_numba():
+        out = np.empty(Fr.shape)
+        _deltas_nb(np.ascontiguousarray(Fr), np.ascontiguousarray(logs), out)
+        return out
+    return Fr @ log_to_matrix(logs) @ np.swapaxes(Fr, -1, -2)
+
+
+def _csr(W):
+    return W.indptr.astype(np.int64), W.indices.astype(np.int64), np.ascontiguousarray(W.data, dtype=np.float64)
+
+
+def rhs_batch(W: sp.csr_matrix, Vs: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """``b_i = sum_j w_ij/2 (D_i + D_j)(v_i - v_j)`` for ``B`` frames, returned as ``(n, B, 3)``."""
+    B, n = Vs.shape[:2]
+    if use_numba():
+        out = np.empty((n, B, 3))
+        _rhs_nb(*_csr(W), np.ascontiguousarray(Vs), np.ascontiguousarray(D), out)
+        return out
+    d = np.asarray(W.sum(axis=1)).ravel()
+    L = sp.diags(d) - W
+    cols = lambda X: np.ascontiguousarray(np.moveaxis(X, 0, 1)).reshape(n, -1)
+    LV = np.moveaxis((L @ cols(Vs)).reshape(n, B, 3), 1, 0)
+    WD = np.moveaxis((W @ cols(D)).reshape(n, B, 3, 3), 1, 0)
+    DV = np.einsum("bnij,bnj->bni", D, Vs)
+    WDV = np.moveaxis((W @ cols(DV)).reshape(n, B, 3), 1, 0)
+    b = 0.5 * (np.einsum("bnij,bnj->bni", D, LV) + np.einsum("bnij,bnj->bni", WD, Vs) - WDV)
+    return np.ascontiguousarray(np.moveaxis(b, 0, 1))
+
+
+def covariance_batch(W: sp.csr_matrix, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
+    """``S_i = sum_j w_ij (u_j - u_i)(v_j - v_i)^T`` for ``B`` frames, ``(B, n, 3, 3)``."""
+    B, n = Vs.shape[:2]
+    if use_numba():
+        out = np.empty((B, n, 3, 3))
+        _cov_nb(*_csr(W), np.ascontiguousarray(Vs), np.ascontiguousarray(Us), out)
+        return out
+    d = np.asarray(W.sum(axis=1)).ravel()
+    cols = lambda X: np.ascontiguousarray(np.moveaxis(X, 0, 1)).reshape(n, -1)
+    back = lambda Y, tail: np.moveaxis(Y.reshape((n, B) + tail), 1, 0)
+    UV = np.einsum("bni,bnj->bnij", Us, Vs)
+    WUV = back(W @ cols(UV), (3, 3))
+    WU = back(W @ cols(Us), (3,))
+    WV = back(W @ cols(Vs), (3,))
+    return WUV - np.einsum("bni,bnj->bnij", WU, Vs) - np.einsum("bni,bnj->bnij", Us, WV) + d[None, :, None, None] * UV
+
+
+def energy_batch(W: sp.csr_matrix, Vs: np.ndarray, Us: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2) energy ``sum_i sum_j w_ij ||(u_j-u_i) - R_i(v_j-v_i)||^2`` and ``sum w ||v_j-v_i||^2`` per frame."""
+    B = Vs.shape[0]
+    if use_numba():
+        e = np.empty(B)
+        r = np.empty(B)
+        _energy_nb(*_csr(W), np.ascontiguousarray(Vs), np.ascontiguousarray(Us), np.ascontiguousarray(R), e, r)
+        return e, r
+    Wc = W.tocoo()
+    i, j, w = Wc.row, Wc.col, Wc.data
+    ev = Vs[:, j] - Vs[:, i]
+    res = (Us[:, j] - Us[:, i]) - np.einsum("tkac,tkc->tka", R[:, i], ev)
+    return np.einsum("k,tka,tka->t", w, res, res), np.einsum("k,tka,tka->t", w, ev, ev)
