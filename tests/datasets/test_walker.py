@@ -183,3 +183,19 @@ def test_stance_intervals_cover_the_duty_factor():
     for iv in st.values():
         inner = [b - a + 1 for a, b in iv[1:-1]]
         assert inner and all(abs(n - 0.7 * period) < 1.01 for n in inner)
+
+
+@pytest.mark.parametrize("legs", [2, 4, 6])
+def test_no_self_intersection(legs):
+    # a point just outside the surface along each face normal has winding number ~0; it is ~1 where
+    # a face lies inside another part of the creature (a leg through the torso, a tube folding)
+    igl = pytest.importorskip("igl")
+    seq = walker(legs=legs, frames=40, resolution=0.7)
+    F = seq.faces
+    for k in range(0, 40, 7):
+        V = seq.vertices[k]
+        C = V[F].mean(axis=1)
+        N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        w = igl.winding_number(V, F, C + 1e-4 * seq.diagonal * N)
+        assert np.count_nonzero(np.abs(w) > 0.5) == 0, (legs, k)

@@ -5,7 +5,7 @@ name       what                                           default size
 ========== ============================================== ===========================
 twist_bar  box bar twisting about its long axis (Fig. 3)  834 v / 1664 f, 20 frames
 cloth      flag on a pole, travelling waves, wrinkles     2601 v / 5000 f, 87 frames
-walker     skinned 2/4/6-legged creature, planted feet    6726 v / 13448 f, 160 frames
+walker     skinned 2/4/6-legged creature, planted feet    6774 v / 13544 f, 160 frames
 ========== ============================================== ===========================
 
 Examples

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from ._params import smoothstep
 
@@ -48,24 +48,32 @@ _SPINE = np.array(
 _TAIL_JOINTS_X = (-1.20, -1.45, -1.65)
 _NECK_X, _HEAD_X = 0.84, 1.20
 _TAIL_BLEND, _NECK_BLEND = 0.07, 0.09
+#: straight exit of a leg from the torso, in hole radii
+_EXIT = 1.5
+#: fillet radius of the leg path's corners, in ring radii
+_BEND = 2.0
 
-#: leg layouts: (name, hip x, side +1 = right (+z) / -1 = left, gait phase)
+#: leg layouts: (name, hip x, side +1 = right (+z) / -1 = left, gait phase, angle of the hip
+#: around the torso from straight down, radians; larger puts the leg farther out)
 LAYOUTS = {
     2: dict(
-        legs=(("l", -0.05, -1, 0.0), ("r", -0.05, 1, 0.5)),
-        radius=0.15, theta=0.85, duty=0.6,
+        legs=(("l", -0.05, -1, 0.0, 0.8), ("r", -0.05, 1, 0.5, 0.8)),
+        radius=0.13, duty=0.6,
     ),
     4: dict(
-        legs=(("fl", 0.55, -1, 0.25), ("fr", 0.55, 1, 0.75), ("hl", -0.62, -1, 0.0), ("hr", -0.62, 1, 0.5)),
-        radius=0.11, theta=0.62, duty=0.7,
+        legs=(
+            ("fl", 0.42, -1, 0.25, 0.62), ("fr", 0.42, 1, 0.75, 0.62),
+            ("hl", -0.58, -1, 0.0, 0.62), ("hr", -0.58, 1, 0.5, 0.62),
+        ),
+        radius=0.11, duty=0.7,
     ),
     6: dict(
         legs=(
-            ("l1", 0.60, -1, 0.0), ("r1", 0.60, 1, 0.5),
-            ("l2", 0.0, -1, 0.5), ("r2", 0.0, 1, 0.0),
-            ("l3", -0.64, -1, 0.0), ("r3", -0.64, 1, 0.5),
+            ("l1", 0.50, -1, 0.0, 0.55), ("r1", 0.50, 1, 0.5, 0.55),
+            ("l2", -0.05, -1, 0.5, 1.0), ("r2", -0.05, 1, 0.0, 1.0),
+            ("l3", -0.60, -1, 0.0, 0.55), ("r3", -0.60, 1, 0.5, 0.55),
         ),
-        radius=0.085, theta=0.62, duty=0.6,
+        radius=0.085, duty=0.6,
     ),
 }
 
@@ -96,14 +104,68 @@ class Creature:
     groups: dict = field(default_factory=dict)
 
 
-def _hermite(p, m, n):
-    """Dense samples ``(n * (len(p) - 1) + 1, 3)`` and unit tangents of a cubic Hermite path."""
-    s = np.arange(len(p), dtype=np.float64)
-    spl = CubicHermiteSpline(s, p, m, axis=0)
-    x = np.linspace(0, len(p) - 1, n * (len(p) - 1) + 1)
-    P = spl(x)
-    D = spl(x, 1)
-    return P, D / np.linalg.norm(D, axis=1, keepdims=True)
+def _fillet_path(Q, radii, step=0.004):
+    """Dense samples and unit tangents of polyline ``Q`` with its corners rounded by circular arcs.
+
+    Parameters
+    ----------
+    Q : (k, 3) float64
+        Corner points; the path starts at ``Q[0]`` and ends at ``Q[-1]``.
+    radii : sequence of float
+        Wanted fillet radius at each interior corner (reduced where a segment is too short).
+    step : float
+        Sample spacing.
+
+    Returns
+    -------
+    P, T : (p, 3) float64
+    u_corner : (k - 2,) float64
+        Arc length at the middle of each fillet.
+    """
+    d = np.diff(Q, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    d = d / seg[:, None]
+    pieces_P, pieces_T, u_corner = [], [], []
+    cur = Q[0]
+    u = 0.0
+
+    def line(a, b, dirn):
+        nonlocal u
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        x = np.linspace(0, 1, n, endpoint=False)[:, None]
+        pieces_P.append(a + x * (b - a))
+        pieces_T.append(np.repeat(dirn[None], n, 0))
+        u += float(np.linalg.norm(b - a))
+
+    for i in range(1, len(Q) - 1):
+        din, dout = d[i - 1], d[i]
+        phi = float(np.arccos(np.clip(din @ dout, -1.0, 1.0)))
+        if phi < 1e-6:
+            line(cur, Q[i], din)
+            cur = Q[i]
+            u_corner.append(u)
+            continue
+        t = min(radii[i - 1] * np.tan(phi / 2), 0.45 * seg[i - 1], 0.45 * seg[i])
+        R = t / np.tan(phi / 2)
+        a = Q[i] - t * din
+        line(cur, a, din)
+        axis = np.cross(din, dout)
+        axis /= np.linalg.norm(axis)
+        centre = a + R * np.cross(axis, din)
+        n = max(2, int(np.ceil(R * phi / step)))
+        ang = np.linspace(0, phi, n, endpoint=False)
+        r0 = a - centre
+        c, s_ = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        # Rodrigues rotation of r0 and din about axis (both perpendicular to it)
+        pieces_P.append(centre + c * r0 + s_ * np.cross(axis, r0))
+        pieces_T.append(c * din + s_ * np.cross(axis, din))
+        u_corner.append(u + R * phi / 2)
+        u += R * phi
+        cur = Q[i] + t * dout
+    line(cur, Q[-1], d[-1])
+    pieces_P.append(Q[-1][None])
+    pieces_T.append(d[-1][None])
+    return np.concatenate(pieces_P), np.concatenate(pieces_T), np.array(u_corner)
 
 
 def _arclength(P):
@@ -157,10 +219,13 @@ class _Spine:
         z = np.array([0.0, 0.0, 1.0])
         return c + (a * np.cos(theta))[:, None] * up + (b * np.sin(theta))[:, None] * z
 
-    def normal(self, s, theta):
-        _, _, up, a, b = self.eval(s)
-        z = np.array([0.0, 0.0, 1.0])
-        n = (np.cos(theta) / a)[:, None] * up + (np.sin(theta) / b)[:, None] * z
+    def normal(self, s, theta, h=1e-4):
+        """Outward unit normals ``(k, 3)`` of the torso (central differences of :meth:`surface`)."""
+        s = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
+        ds = self.surface(s + h, theta) - self.surface(s - h, theta)
+        dt = self.surface(s, theta + h) - self.surface(s, theta - h)
+        n = np.cross(dt, ds)  # e_theta x e_s points outward (e_theta turns from up towards +z)
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
@@ -232,10 +297,10 @@ def creature(legs: int, resolution: float) -> Creature:
     holes = []
     r_t = lay["radius"]
     r_hole = 1.3 * r_t
-    for name, hx, side, phase in lay["legs"]:
+    for name, hx, side, phase, th_off in lay["legs"]:
         sc = sp.s_of_x(hx)
         ic = int(np.argmin(np.abs(s_ring - sc)))
-        thc = np.pi - side * lay["theta"]
+        thc = np.pi - side * th_off
         _, _, _, a, b = sp.eval([sc])
         dth = 2 * np.pi / n_theta * 0.5 * (a[0] + b[0])  # arc length of one angular cell
         ks = max(2, int(round(2 * r_hole / ds)))
@@ -311,20 +376,21 @@ def creature(legs: int, resolution: float) -> Creature:
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(n0, e1)
         hip = P0 - 0.9 * r_t * n0
-        zf = P0[2] + side * 0.25 * r_t
+        # leave the torso straight along its normal before bending down, so the tilting
+        # rings of the bend cannot reach back into the body
+        P1 = P0 + _EXIT * r_hole * n0
+        zf = P1[2]
         height = hip[1] - ankle_y
         ankle = np.array([hip[0], ankle_y, zf])
         knee = np.array([hip[0] + 0.16 * height, ankle_y + 0.5 * height, zf])
-        d_pk = np.linalg.norm(knee - P0)
-        tk = ankle - P0
-        tk /= np.linalg.norm(tk)
-        Pd, Td = _hermite(
-            np.stack([P0, knee, ankle]),
-            np.stack([n0 * 0.45 * d_pk, tk * d_pk, np.array([0.0, -1.0, 0.0]) * np.linalg.norm(ankle - knee)]),
-            600,
+        above = ankle + np.array([0.0, 0.45 * (knee[1] - ankle_y), 0.0])
+        # polyline P0-P1-knee-above-ankle with circular fillets: the ring radius times the
+        # path curvature stays well below one, so the tube never folds over itself
+        Pd, Td, u_corner = _fillet_path(
+            np.stack([P0, P1, knee, above, ankle]), [_BEND * r_hole, _BEND * r_k, _BEND * r_a]
         )
         ud = _arclength(Pd)
-        u_knee = float(ud[600])
+        u_knee = float(u_corner[1])
         u_ankle = float(ud[-1])
         N = len(loop)
         h_ring = 1.25 * 2 * np.pi * r_t / N

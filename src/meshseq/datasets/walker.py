@@ -123,7 +123,7 @@ def walker_stance(
     frames, speed, stride, legs, fps, *_ = _check(frames, speed, stride, legs, fps, resolution, lift, bob)
     lay = LAYOUTS[legs]
     out = {}
-    for name, _, _, phase in lay["legs"]:
+    for name, _, _, phase, _ in lay["legs"]:
         stance, _, _ = _gait(frames, fps, speed, stride, lay["duty"], phase)
         out[f"foot_{name}"] = _runs(stance)
     return out
@@ -197,8 +197,8 @@ def walker(
         Frames per second.
     resolution : float in [0.5, 4]
         Mesh density; vertex and face counts grow as ``resolution**2``.
-        1.0 gives about 6.7k vertices / 13.4k triangles (4 legs);
-        1.5 gives about 14.6k vertices / 29.2k triangles (the paper's horse scale; use it with
+        1.0 gives about 6.8k vertices / 13.5k triangles (4 legs);
+        1.5 gives about 14.7k vertices / 29.4k triangles (the paper's horse scale; use it with
         ``frames=420`` for benchmarks).  See docs/datasets.md for a table.
     lift : float
         Peak height of a foot above the ground in swing.
