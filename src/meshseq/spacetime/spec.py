@@ -192,7 +192,7 @@ class HandleTargetSpec(_Model):
 
 
 class KeyframeSpec(_Model):
-    frame: int = Field(ge=0)
+    frame: int = Field(0, ge=0, description="the keyframe's frame (0 when omitted, e.g. for meshseq deform)")
     influence: FrameRange | None = Field(None, description="[first, last] frames this keyframe reaches")
     handles: dict[str, HandleTargetSpec] = Field(default_factory=dict)
 
