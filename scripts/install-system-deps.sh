@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Debian packages the test suite needs: Chromium (studio end-to-end test) and a threaded OpenBLAS.
+# Debian packages the test suite needs: Chromium (studio end-to-end test), a threaded OpenBLAS and Mesa EGL.
 # Installs only what is missing; does nothing (with a note) where apt-get or root is not available.
 set -u
 need=()
 [ -x /usr/bin/chromium ] || need+=(chromium)
 dpkg -s libopenblas0-pthread >/dev/null 2>&1 || need+=(libopenblas0-pthread)
+# offscreen rendering (meshseq render): VTK draws through Mesa's EGL software renderer without a display
+for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri; do dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg"); done
 [ ${#need[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then
   echo "note: cannot install ${need[*]} (needs root and apt-get); the tests that need them will skip" >&2

@@ -46,6 +46,11 @@ def test_info_horse_table(cli):
 def test_render_real_compare_filmstrip(cli, tmp_path):
     iio = pytest.importorskip("imageio.v3")
     pytest.importorskip("pyvista")
+    from meshseq.render import offscreen_available
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(f"offscreen OpenGL rendering unavailable here: {why}")
     cow = data_path("elastic_cow", "elastic_cow.mdd")
     small = tmp_path / "cow.npz"
     assert cli("convert", cow, small, "--frames", "0:40").code == 0

@@ -11,7 +11,11 @@ import meshseq
 iio = pytest.importorskip("imageio.v3")
 pytest.importorskip("pyvista")
 
+from meshseq.render import offscreen_available  # noqa: E402
 from meshseq.render.output import FILMSTRIP_FRAMES, FILMSTRIP_GAP  # noqa: E402
+
+_OK, _WHY = offscreen_available()
+pytestmark = pytest.mark.skipif(not _OK, reason=f"offscreen OpenGL rendering unavailable here: {_WHY}")
 
 W, H = 48, 32
 

@@ -121,3 +121,18 @@ def test_video_size_multiple_of_16():
         vw, vh = video_size((w, h))
         assert vw % 16 == 0 and vh % 16 == 0 and vw >= 16 and vh >= 16
         assert 0 <= vw - w < 16 and 0 <= vh - h < 16
+
+
+def test_offscreen_probe_reports_a_reason(monkeypatch):
+    import meshseq.render.scene as scene
+
+    class Done:
+        returncode = 1
+        stderr = "noise\nlibOSMesa not found\n"
+
+    monkeypatch.setattr(scene.subprocess, "run", lambda *a, **k: Done())
+    scene.offscreen_available.cache_clear()
+    try:
+        assert scene.offscreen_available() == (False, "libOSMesa not found")
+    finally:
+        scene.offscreen_available.cache_clear()

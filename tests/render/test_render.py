@@ -19,7 +19,11 @@ from meshseq.render import (  # noqa: E402
     save_image,
     save_video,
 )
+from meshseq.render import offscreen_available  # noqa: E402
 from meshseq.render.output import FILMSTRIP_GAP  # noqa: E402
+
+_OK, _WHY = offscreen_available()
+pytestmark = pytest.mark.skipif(not _OK, reason=f"offscreen OpenGL rendering unavailable here: {_WHY}")
 
 SIZE = (64, 48)
 BG = np.array([255, 255, 255])

@@ -11,11 +11,12 @@ per call and its points are moved in place frame after frame.
 
 from .camera import CameraPose, fit_camera, parse_size, pick_frames, video_size
 from .output import compare, filmstrip, render_to_file, save_filmstrip, save_image, save_video
-from .scene import DEFAULT_SIZE, Renderer, render_frames
+from .scene import DEFAULT_SIZE, Renderer, offscreen_available, render_frames
 
 __all__ = [
     "Renderer",
     "render_frames",
+    "offscreen_available",
     "save_image",
     "save_filmstrip",
     "save_video",

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import os
+import subprocess
+import sys
 from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
@@ -11,7 +14,7 @@ from ..errors import UsageError
 from ..sequence import MeshSequence
 from .camera import CameraPose, fit_camera, union_bbox, vertex_normals
 
-__all__ = ["Renderer", "render_frames", "DEFAULT_SIZE", "PANEL_COLORS"]
+__all__ = ["Renderer", "render_frames", "offscreen_available", "DEFAULT_SIZE", "PANEL_COLORS"]
 
 #: size of one panel, pixels (width, height); multiples of 16 so MP4 needs no rounding
 DEFAULT_SIZE = (640, 480)
@@ -258,3 +261,36 @@ def render_frames(seqs, frames: Iterable[int] | None = None, size=DEFAULT_SIZE, 
             if progress is not None:
                 progress(1)
         return out
+
+
+def _probe() -> None:
+    """Render one tiny frame (run in a child process by :func:`offscreen_available`)."""
+    seq = MeshSequence(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), [[0, 1, 2]])
+    with Renderer(seq, size=(16, 16), frame_numbers=False) as r:
+        img = r.render(0)
+    if img.shape != (16, 16, 3):
+        raise SystemExit(f"unexpected image shape {img.shape}")
+
+
+@functools.lru_cache(maxsize=1)
+def offscreen_available() -> tuple[bool, str]:
+    """Whether offscreen OpenGL rendering works on this machine, and if not why.
+
+    Probed once per process in a child process, because a broken OpenGL
+    stack can abort the process rather than raise.
+
+    Returns
+    -------
+    ok : bool
+    reason : str
+        The child's last line of error output when ``ok`` is false.
+    """
+    code = "from meshseq.render.scene import _probe; _probe()"
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return False, str(e)
+    if p.returncode == 0:
+        return True, ""
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    return False, lines[-1] if lines else f"exit status {p.returncode}"
