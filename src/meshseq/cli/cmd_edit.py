@@ -49,7 +49,8 @@ def edit_command(
     parsed = load_spec(spec)  # spec errors before reading a large input
     seq = load_input(input, faces)
     with progress("editing", total=None) as advance:
-        result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None)
+        extra = {"base_dir": str(Path(spec).resolve().parent)} if parsed.has_advanced() else {}
+        result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, **extra)
     with progress(f"writing {out.name}", total=None):
         save(result, out)
     if rep_path is not None:

@@ -598,7 +598,7 @@ def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, 
     if spec.has_advanced():
         from ..advanced import apply
 
-        res = apply(seq, spec, options)
+        res = apply(seq, spec, options, progress=progress)
         if isinstance(res, EditResult):
             return res.sequence, res.report
         if isinstance(res, tuple):
