@@ -231,3 +231,42 @@ def test_morph_different_connectivity_is_explained(biped):
     other = MeshSequence(np.stack([V, V]), [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     with pytest.raises(ConstraintError, match="remesh"):
         morph(seq, other, (0, 5), (0, 1))
+
+
+def test_mixing_hold_keeps_a_handle_where_the_target_has_it(tmp_path):
+    from meshseq.io import save
+
+    target, _ = make_biped(frames=30)
+    top = np.flatnonzero(target.vertices[0, :, 1] > 1.15)
+    target = target.replace(groups={**target.groups, "top": top})
+    source, _ = make_biped(frames=30, lift=0.2)
+    save(source, tmp_path / "src.npz")
+    spec = _spec(FEET2 + ["top"], mixing={"source": "src.npz", "hold": ["top"],
+                                          "pairs": [{"source": "foot_l", "target": "foot_l"}]})
+    out, _ = apply(target, spec, base_dir=tmp_path)
+    assert np.abs(out.vertices[:, top].mean(1) - target.vertices[:, top].mean(1)).max() < TARGET_RTOL * target.diagonal
+    with pytest.raises(SpecError, match=r"mixing.hold\[0\]"):
+        apply(target, _spec(FEET2, mixing={"source": "src.npz", "hold": ["foot_l"],
+                                           "pairs": [{"source": "foot_l", "target": "foot_l"}]}), base_dir=tmp_path)
+
+
+def test_spec_keyframes_combine_with_footprints(biped):
+    seq, _ = biped
+    top = np.flatnonzero(seq.vertices[0, :, 1] > 1.15)
+    seq2 = seq.replace(groups={**seq.groups, "top": top})
+    spec = _spec(FEET2 + ["top"], footprints={"handles": FEET2},
+                 keyframes=[{"frame": 20, "handles": {"top": {"translate": [0.0, 0.0, 0.1]}}}])
+    out, rep = apply(seq2, spec)
+    shift = out.vertices[:, top].mean(1) - seq.vertices[:, top].mean(1)
+    assert np.allclose(shift[20], [0, 0, 0.1], atol=TARGET_RTOL * seq.diagonal)
+    # spread over the other frames (held before / after the only key), feet still planted
+    assert np.allclose(shift[:, 2], 0.1, atol=1e-3)
+    for n in FEET2:
+        for f in rep["footprints"][n]:
+            assert _skate(out, seq.groups[n], f["start"], f["end"]) < SKATE_RTOL * seq.diagonal
+
+
+def test_advanced_sections_that_run_alone_refuse_company(biped):
+    seq, _ = biped
+    with pytest.raises(SpecError, match="cannot be combined"):
+        apply(seq, _spec(FEET2, filter={}, footprints={"handles": FEET2}))

@@ -261,7 +261,7 @@ def _apply_mixing(seq, spec, handles, opts, base_dir, progress):
         except SpecError as e:
             raise SpecError(str(e).split(": ", 1)[-1], key=f"mixing.pairs[{i}].source") from None
         pairs.append((name, p.target))
-    return mix(seq, handles, src, src_handles, pairs, m.align, m.rotations, opts, progress=progress)
+    return mix(seq, handles, src, src_handles, pairs, m.align, m.rotations, m.hold, opts, progress=progress)
 
 
 def _apply_morph(seq, spec, handles, base_dir):

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import SpecError
 from .footprints import detect_all, handle_trajectory
 from .signal import cartoon_filter, filter_rotations, gaussian_smooth
-from .transforms import project_rotation, similarity_fit
+from .transforms import project_rotation
 
 __all__ = ["root_trajectory", "hierarchy_order", "to_parent_frames", "to_world", "filter_trajectories",
            "filter_sequence"]

@@ -86,7 +86,7 @@ def mixing_targets(target_traj: dict, source_traj: dict, pairs, mode="similarity
 
 
 def mix(target, target_handles: dict, source, source_handles: dict, pairs, align: str = "similarity",
-        rotations: bool = True, options=None, progress=None):
+        rotations: bool = True, hold=(), options=None, progress=None):
     """Deformation mixing end to end.
 
     Parameters
@@ -101,6 +101,8 @@ def mix(target, target_handles: dict, source, source_handles: dict, pairs, align
     align : {"similarity", "rigid", "none"}
     rotations : bool
         Impose the source handles' rotations too (else solved).
+    hold : iterable of str
+        Target handles kept where the target has them at every frame.
     options : dict, optional
         Editor options.
 
@@ -123,6 +125,16 @@ def mix(target, target_handles: dict, source, source_handles: dict, pairs, align
              for sn, _ in pairs}
     targets, aligned, fits = mixing_targets(ttraj, straj, pairs, align, rotations)
     used = {tn: target_handles[tn] for _, tn in pairs}
+    for i, n in enumerate(hold):
+        if n not in target_handles:
+            raise SpecError(f"unknown handle {n!r} (expected one of: {', '.join(target_handles)})",
+                            key=f"mixing.hold[{i}]")
+        if n in used:
+            raise SpecError(f"handle {n!r} is already driven by a pair; it cannot also be held", key=f"mixing.hold[{i}]")
+        c = target.vertices[:, target_handles[n]].mean(1)
+        for k in range(T):
+            targets[k][n] = (c[k], np.eye(3))
+        used[n] = target_handles[n]
     out, report = solve_targets(target, used, targets, options, progress=progress)
     report["mixing"] = {"pairs": [list(p) for p in pairs], "align": align, "fits": fits,
                         "source_frames": source.n_frames, "target_frames": T}

@@ -187,7 +187,6 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
     report : dict
     """
     from .footprints import detect_all
-    from .planting import transform_footprint  # noqa: F401  (same rigid-pose convention)
 
     a_s, b_s = map(int, source_interval)
     a_t, b_t = map(int, target_interval)

@@ -234,6 +234,7 @@ class MixingSpec(_Section):
     align: Literal["similarity", "rigid", "none"] = "similarity"
     rotations: bool = True
     source_frames: Optional[str] = Field(None, description="'a:b' slice of the source")
+    hold: list[str] = Field(default_factory=list, description="target handles held where the target has them (a flag's pole)")
 
 
 class FilterSpec(_Section):
