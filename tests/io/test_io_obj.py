@@ -235,6 +235,41 @@ def test_top_level_wrappers(tmp_path):
     assert isinstance(back, MeshSequence) and back.n_frames == 3
 
 
+@pytest.mark.parametrize(
+    "text",
+    [
+        TETRA,
+        TETRA.replace("f 1 3 2", "f 1/4/2 3/1/1 2//7"),
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nf 1 2 3 4\nf 2 5 3\n",
+        "v 0 0 0\nv 1 0 0\tv\nv 0 1 0\nf\t1 2 3\n",
+        "# head\nv 1e-3 -2.5e+2 3\nv 1 0 0\nv 0 1 0\ng x\nf 1 2 3\n# tail\n",
+    ],
+)
+def test_fast_and_line_by_line_parsers_agree(text):
+    from meshseq.io.obj import _parse_fast, _parse_slow
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        fast = _parse_fast(text.encode(), "x", True, None)
+        slow = _parse_slow(text, "x", True, None)
+    if fast is None:
+        assert "\tv" in text  # a stray token: only the slow path may decide
+        return
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+    assert fast[2] == slow[2]
+
+
+def test_fast_parser_takes_the_usual_layout():
+    from meshseq.io.obj import _parse_fast
+
+    seq = grid_sequence(1)
+    from meshseq.io.obj import _format_obj
+
+    assert _parse_fast(_format_obj(seq.vertices[0], seq.faces, 17).encode(), "x", True, None) is not None
+    assert _parse_fast(TETRA.replace("f 2 3 4", "f -3 -2 -1").encode(), "x", True, None) is None
+
+
 def test_parse_obj_reuses_identical_faces():
     V, F, key = parse_obj(TETRA)
     V2, F2, _ = parse_obj(TETRA.replace("v 1 0 0", "v 2 0 0"), faces_like=(key, F))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import glob as _glob
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -155,18 +156,92 @@ def parse_obj(data: bytes | str, path="input", warn: bool = True, faces_like=Non
     key : str
         The raw face block (to compare files cheaply).
     """
-    text = _decode(data) if isinstance(data, (bytes, bytearray, memoryview)) else data
+    if isinstance(data, str):
+        data = data.encode("utf-8", errors="replace")
+    data = bytes(data)
+    fast = _parse_fast(data, path, warn, faces_like)
+    if fast is not None:
+        return fast
+    return _parse_slow(_decode(data), path, warn, faces_like)
+
+
+def _parse_slow(text: str, path, warn: bool, faces_like):
+    """Line by line (with numpy on the collected blocks): any layout, exact line numbers in errors."""
     lines = text.splitlines()
     if _INDENTED.search(text):
         lines = [ln.lstrip() for ln in lines]
     vb = [ln[2:] for ln in lines if ln[:2] in _V]
     fb = [ln[2:] for ln in lines if ln[:2] in _F]
     V = _parse_vertices(vb, lines, path)
-    key = "\n".join(fb)
+    key = "\n".join(ln for ln in lines if ln[:2] in _F)  # the same key as the fast path's
     if faces_like is not None and faces_like[0] == key and "-" not in key:
         return V, faces_like[1], key
     F = _parse_faces(fb, lines, V.shape[0], path, warn)
     return V, F, key
+
+
+_SLASH_PART = re.compile(rb"/\S*")
+
+
+def _block(data: bytes, starts, ends, rows):
+    """The bytes of consecutive lines ``rows`` (None when they are not one contiguous run)."""
+    if rows.size == 0 or rows[-1] - rows[0] + 1 != rows.size:
+        return None
+    return data[starts[rows[0]] : ends[rows[-1]]]
+
+
+def _parse_fast(data: bytes, path, warn: bool, faces_like):
+    """The usual layout (one block of ``v`` lines, one of ``f`` lines, ``\n`` endings, no relative
+    indices) parsed with numpy alone; returns None to fall back to :func:`_parse_slow`."""
+    if b"\r" in data or b"\n " in data or b"\n\t" in data or data[:1] in (b" ", b"\t") or not data:
+        return None
+    buf = np.frombuffer(data, np.uint8)
+    nl = np.flatnonzero(buf == 10)
+    starts = np.concatenate([[0], nl + 1])
+    ends = np.concatenate([nl, [buf.size]])
+    keep = starts < buf.size
+    starts, ends = starts[keep], ends[keep]
+    c0 = buf[starts]
+    c1 = buf[np.minimum(starts + 1, buf.size - 1)]
+    sep = (c1 == 32) | (c1 == 9)
+    vrows = np.flatnonzero((c0 == ord("v")) & sep)
+    frows = np.flatnonzero((c0 == ord("f")) & sep)
+    vblock = _block(data, starts, ends, vrows)
+    fblock = _block(data, starts, ends, frows)
+    if vblock is None or fblock is None:
+        return None
+    nv, nf = vrows.size, frows.size
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # fromstring stopping early is checked by size
+        try:
+            V = np.fromstring(vblock.replace(b"v", b" "), dtype=np.float64, sep=" ")
+        except ValueError:
+            return None
+    if V.size != 3 * nv:
+        return None  # extra values (w, colours) or a bad number: the slow path says which line
+    V = V.reshape(nv, 3)
+    key = fblock.decode("utf-8", errors="replace")
+    if faces_like is not None and faces_like[0] == key and "-" not in key:
+        return V, faces_like[1], key
+    if b"-" in fblock:
+        return None  # relative indices need the vertex count before each face line
+    body = _SLASH_PART.sub(b"", fblock) if b"/" in fblock else fblock
+    body = body.replace(b"f", b" ")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            idx = np.fromstring(body, dtype=np.int64, sep=" ")
+        except ValueError:
+            return None
+    # corners per line: token starts in each line, minus the leading "f"
+    fb = np.frombuffer(fblock if b"/" not in fblock else _SLASH_PART.sub(b"", fblock), np.uint8)
+    space = (fb == 32) | (fb == 9) | (fb == 10)
+    tok = np.flatnonzero(~space & np.concatenate([[True], space[:-1]]))
+    line_starts = np.concatenate([[0], np.flatnonzero(fb == 10) + 1])
+    counts = np.bincount(np.searchsorted(line_starts, tok, side="right") - 1, minlength=nf)[:nf] - 1
+    if idx.size != counts.sum() or np.any(counts < 3) or np.any(idx < 1):
+        return None  # a bad token, a short face or index 0: the slow path reports the line
+    return V, fan_triangulate(counts, idx - 1, str(path), warn=warn), key
 
 
 def read_obj(path, faces=None, fps=None) -> MeshSequence:
