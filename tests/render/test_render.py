@@ -122,7 +122,8 @@ def test_gif_frames_and_size(sliding, tmp_path):
 def test_mp4_frames_and_size(sliding, tmp_path):
     import imageio.v2 as iio2
 
-    out = save_video([sliding, sliding], tmp_path / "v.mp4", frames=[0, 1, 2, 3], size=(72, 40), fps=12)
+    with pytest.warns(UserWarning, match="rounded up to 80x48"):
+        out = save_video([sliding, sliding], tmp_path / "v.mp4", frames=[0, 1, 2, 3], size=(72, 40), fps=12)
     reader = iio2.get_reader(out, format="FFMPEG")
     try:
         n = reader.count_frames()

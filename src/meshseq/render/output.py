@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -144,7 +145,11 @@ def save_video(seqs, path, frames: Sequence[int] | None = None, size=DEFAULT_SIZ
     if not np.isfinite(fps) or fps <= 0:
         raise UsageError(f"--fps: expected a positive number, got {fps!r}")
     if ext == ".mp4":
-        size = video_size(size)
+        rounded = video_size(size)
+        if tuple(rounded) != (int(size[0]), int(size[1])):
+            warnings.warn(f"{path}: panel size {size[0]}x{size[1]} rounded up to {rounded[0]}x{rounded[1]} "
+                          "(MP4 frame sides must be multiples of 16)", stacklevel=2)
+        size = rounded
     frames = list(range(seqs[0].n_frames)) if frames is None else list(frames)
     if not frames:
         raise UsageError("video: expected at least one frame, got none")
