@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st_
+
+from meshseq import UsageError
 
 from meshseq.datasets import walker, walker_leg_names, walker_stance
 
@@ -15,8 +19,6 @@ PLANT_RTOL = 1e-4
 GROUND_ATOL = 1e-12
 #: a swinging foot is at least this far (fraction of the stride) from where it was planted mid-swing
 SWING_MIN = 0.25
-#: swing feet may dip below the ground by at most this fraction of the diagonal (toe/heel pitch)
-DIP_RTOL = 0.005
 
 
 def _feet(seq):
@@ -65,13 +67,13 @@ def check_invariants(seq, params):
             assert step[0] == pytest.approx(stride, rel=1e-9)
             assert abs(step[2]) < 1e-9
             assert Vs[b0 + 1 : a1, ids, 1].max() > 0.5 * params.get("lift", 0.1)
-        assert Vs[~planted][:, ids, 1].min() > -DIP_RTOL * diag
     # walks forward along +X in a straight line; the body bobs only a little
     c = Vs.mean(axis=1)
     assert np.all(np.diff(c[:, 0]) > 0)
     assert np.ptp(c[:, 2]) < 0.01 * diag
     assert np.ptp(c[:, 1]) < 0.03 * diag
-    assert seq.bbox[0][1] > -DIP_RTOL * diag
+    # nothing ever goes below the ground, not even a pitching toe in swing
+    assert Vs[..., 1].min() > -GROUND_ATOL
 
 
 def test_default_sizes(default):
@@ -199,3 +201,31 @@ def test_no_self_intersection(legs):
         N /= np.linalg.norm(N, axis=1, keepdims=True)
         w = igl.winding_number(V, F, C + 1e-4 * seq.diagonal * N)
         assert np.count_nonzero(np.abs(w) > 0.5) == 0, (legs, k)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    legs=st_.sampled_from([2, 4, 6]),
+    frames=st_.integers(1, 50),
+    speed=st_.floats(0.1, 2.0),
+    stride=st_.floats(0.2, 1.5),
+    fps=st_.sampled_from([12.0, 24.0, 30.0, 60.0]),
+    lift=st_.floats(0.0, 0.25),
+)
+def test_any_gait_plants_its_feet_or_is_refused(legs, frames, speed, stride, fps, lift):
+    params = dict(legs=legs, frames=frames, speed=speed, stride=stride, fps=fps, lift=lift, resolution=0.5)
+    try:
+        seq = walker(**params)
+    except UsageError as e:
+        assert "stride" in str(e)
+        return
+    stance = walker_stance(**params)
+    Vs = seq.vertices
+    assert Vs[..., 1].min() > -GROUND_ATOL
+    for name, intervals in stance.items():
+        ids = seq.groups[name]
+        for a, b in intervals:
+            assert np.abs(Vs[a : b + 1, ids] - Vs[a, ids]).max() <= PLANT_RTOL * seq.diagonal
+            assert np.abs(Vs[a : b + 1, ids, 1]).max() <= GROUND_ATOL
+    if frames > 1:
+        assert np.all(np.diff(Vs.mean(axis=1)[:, 0]) > 0)

@@ -89,7 +89,7 @@ class Leg:
     bend: np.ndarray  # (3,) unit, knee side of the hip-ankle line, at rest
     bones: tuple  # (thigh, shin, foot) bone indices
     sole: np.ndarray  # (k,) vertex ids of the flat sole
-    foot_length: float
+    reach: float  # farthest sole vertex from the ankle along x (toe or heel)
 
 
 @dataclass
@@ -465,13 +465,15 @@ def creature(legs: int, resolution: float) -> Creature:
         bones += [f"thigh_{name}", f"shin_{name}", f"foot_{name}"]
         W_rows.append((Wl, k0))
         sole = np.concatenate([ids[len(rings) - 3 :].ravel(), [centre_id]])
+        V_sole_x = np.concatenate([r[:, 0] for r in rings[-3:]])
         bend = knee - hip
         axis = (ankle - hip) / np.linalg.norm(ankle - hip)
         bend = bend - (bend @ axis) * axis
         bend /= np.linalg.norm(bend)
         leg_records.append(
             Leg(name=name, side=side, phase=h["phase"], hip=hip, knee=knee, ankle=ankle, bend=bend,
-                bones=(k0, k0 + 1, k0 + 2), sole=sole, foot_length=2 * foot_ax)
+                bones=(k0, k0 + 1, k0 + 2), sole=sole,
+                reach=float(np.abs(V_sole_x - ankle[0]).max()))
         )
         assert n_leg == n_tube * N + 1
 

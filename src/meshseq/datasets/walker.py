@@ -29,7 +29,7 @@ __all__ = ["walker", "walker_stance", "walker_leg_names"]
 _PHASE0 = 0.1
 #: IK keeps the hip-ankle distance below this fraction of the leg length
 _REACH = 0.97
-#: peak foot pitch in swing (radians)
+#: peak foot pitch in swing (radians), lowered for small lifts
 _PITCH = 0.35
 
 
@@ -244,7 +244,10 @@ def walker(
         A = np.tile(leg.ankle, (frames, 1))
         A[:, 0] = leg.ankle[0] + dx
         A[:, 1] = leg.ankle[1] + np.where(stance, 0.0, lift * np.sin(np.pi * s) ** 2)
-        pitch = np.where(stance, 0.0, -_PITCH * np.sin(2 * np.pi * s) * np.sin(np.pi * s))
+        # toe/heel pitch, small enough that the lifting foot never dips below the ground:
+        # near lift-off the rise is ~ pi^2 lift s^2 and the toe drops ~ 2 pi^2 pitch reach s^2
+        pitch_max = min(_PITCH, 0.9 * lift / (2 * leg.reach))
+        pitch = np.where(stance, 0.0, -pitch_max * np.sin(2 * np.pi * s) * np.sin(np.pi * s))
         gaits.append((stance, A, pitch))
 
     # -- root: forward motion, bob, pitch; crouch so that every leg can reach -----------
