@@ -19,10 +19,10 @@ def test_list(cli):
 
 def test_twist_bar_with_frames_and_param(cli, tmp_path):
     out = tmp_path / "bar.npz"
-    res = cli("example", "twist_bar", "-o", out, "--frames", "3", "--param", "angle=90")
+    res = cli("example", "twist_bar", "-o", out, "--frames", "3", "--param", "angle=90", "-p", "length=2")
     assert res.code == 0, res.err
     seq = meshseq.load(out)
-    ref = datasets.load("twist_bar", frames=3, angle=90)
+    ref = datasets.load("twist_bar", frames=3, angle=90, length=2)
     assert seq.n_frames == 3 and seq.n_vertices == ref.n_vertices
     assert abs(seq.vertices - ref.vertices).max() < 1e-12
 

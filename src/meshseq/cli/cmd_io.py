@@ -321,7 +321,8 @@ def register(app: typer.Typer) -> None:
         name: Optional[str] = typer.Argument(None, metavar="NAME", help="Built-in sequence (see --list)."),
         output: Optional[str] = typer.Option(None, "--output", "-o", help="Output file."),
         frames: Optional[int] = typer.Option(None, "--frames", help="Number of frames."),
-        param: list[str] = typer.Option([], "--param", "-p", help="A generator parameter key=value (repeatable)."),
+        param: Optional[list[str]] = typer.Option(None, "--param", "-p",
+                                                  help="A generator parameter key=value (repeatable)."),
         list_: bool = typer.Option(False, "--list", help="List the built-in sequences."),
         force: bool = ForceOption,
     ):
@@ -340,7 +341,7 @@ def register(app: typer.Typer) -> None:
             raise UsageError(f"example: unknown sequence {name!r} (expected one of {', '.join(names)})")
         if output is None:
             raise UsageError("example: expected an output file, -o OUT (e.g. -o walker.npz)")
-        params = dict(parse_param(p) for p in param)
+        params = dict(parse_param(p) for p in (param or ()))
         if frames is not None:
             if frames < 1:
                 raise UsageError(f"--frames: expected a positive number of frames, got {frames}")
