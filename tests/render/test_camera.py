@@ -136,3 +136,20 @@ def test_offscreen_probe_reports_a_reason(monkeypatch):
         assert scene.offscreen_available() == (False, "libOSMesa not found")
     finally:
         scene.offscreen_available.cache_clear()
+
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@given(n=st.integers(1, 500), count=st.integers(1, 40), a=st.integers(-600, 600), b=st.integers(-600, 600))
+def test_pick_frames_properties(n, count, a, b):
+    try:
+        out = pick_frames(n, count=count, frames=f"{a}:{b}")
+    except UsageError:
+        assert len(range(n)[a:b]) == 0          # only an empty range is refused
+        return
+    window = list(range(n)[a:b])
+    assert 1 <= len(out) <= count and len(out) == min(count, len(window))
+    assert out == sorted(set(out)) and set(out) <= set(window)
+    assert out[0] == window[0] and (len(out) == 1 or out[-1] == window[-1])
