@@ -63,6 +63,8 @@ def test_pc2_fps_default_sidecar_and_override(tmp_path):
     assert json.loads((tmp_path / "s.pc2.json").read_text()) == {"fps": 24.0}
     assert load(tmp_path / "s.pc2").fps == 24
     assert load(tmp_path / "s.pc2", fps=10).fps == 10
+    save(seq.replace(fps=12), tmp_path / "s.pc2", sidecar=False)
+    assert not (tmp_path / "s.pc2.json").exists() and load(tmp_path / "s.pc2").fps == 30
     (tmp_path / "s.pc2.json").write_text('{"fps": -1}')
     with pytest.raises(FormatError, match=r"s\.pc2\.json"):
         load(tmp_path / "s.pc2")

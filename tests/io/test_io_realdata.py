@@ -33,7 +33,7 @@ def _sizes(seq):
 def test_horse_gallop_obj_folder():
     folder = data_path("horse_gallop", "obj")
     seq = _quiet_load(folder)
-    assert _sizes(seq) == (48, 8431, 16843)
+    assert _sizes(seq) == (48, 8431, 16843) and seq.name == "horse_gallop"
     first = _quiet_load(folder / "0001.obj")
     np.testing.assert_array_equal(seq.vertices[0], first.vertices[0])
     # the glob and the printf pattern list the same files in the same (natural) order

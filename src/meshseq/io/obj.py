@@ -33,6 +33,7 @@ __all__ = [
     "natural_key",
 ]
 
+_GENERIC_FOLDERS = {"obj", "objs", "frames", "meshes", "mesh", "sequence", "seq"}
 _PRINTF = re.compile(r"%(0?)(\d*)d")
 _GLOB_CHARS = set("*?[")
 #: significant digits written by default: 17 round-trips every float64 exactly
@@ -361,7 +362,10 @@ def read_obj_sequence(spec, faces=None, fps=None) -> MeshSequence:
                 )
         Vs[t] = V
     p = Path(os.fspath(spec))
-    name = p.name if p.is_dir() else (p.parent.name or p.stem)
+    folder = p if p.is_dir() else p.parent
+    name = folder.resolve().name
+    if name.lower() in _GENERIC_FOLDERS:  # horse_gallop/obj -> "horse_gallop"
+        name = folder.resolve().parent.name or name
     return finish(Vs, F0, os.fspath(spec), fps=fps, name=name or None)
 
 

@@ -144,9 +144,12 @@ def write_pc2(path, Vs, sidecar_fps: float | None = None) -> None:
         with open(tmp, "wb") as f:
             f.write(_PC2_HEADER.pack(PC2_MAGIC, 1, n, 0.0, 1.0, T))
             f.write(Vs.tobytes())
+    side = _sidecar(Path(path))
     if sidecar_fps is not None:
-        with atomic_path(_sidecar(Path(path))) as tmp:
+        with atomic_path(side) as tmp:
             tmp.write_text(json.dumps({"fps": float(sidecar_fps)}) + "\n")
+    elif side.exists():
+        side.unlink()  # a sidecar of an earlier write would give the new cache a wrong fps
 
 
 def write_mdd(path, Vs, fps: float) -> None:
