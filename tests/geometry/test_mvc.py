@@ -63,3 +63,16 @@ def test_control_mesh_bunny():
     Vc, Fc = control_mesh(V, F, target_faces=300)
     assert len(Fc) <= 320
     assert np.all(winding_numbers(V, Vc, Fc) > 0.5)
+
+
+def test_numba_and_numpy_mvc_agree(rng, monkeypatch):
+    Vc, Fc = icosphere(1)
+    P = rng.uniform(-1.2, 1.2, size=(400, 3))
+    P = np.vstack([P, Vc[:2], Vc[Fc[:2]].mean(axis=1)])
+    W1 = mean_value_coordinates(P, Vc, Fc)
+    w1 = winding_numbers(P, Vc, Fc)
+    monkeypatch.setenv("MESHSEQ_NO_NUMBA", "1")
+    W2 = mean_value_coordinates(P, Vc, Fc)
+    w2 = winding_numbers(P, Vc, Fc)
+    assert np.abs(W1 - W2).max() <= 1e-10
+    assert np.abs(w1 - w2).max() <= 1e-12

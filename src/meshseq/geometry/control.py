@@ -80,7 +80,7 @@ def _convex_hull(V: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
     return c + (Vh - c) * (1.0 + pad), Fh
 
 
-def control_mesh(V, F, target_faces: int = 300, max_steps: int = 30, margin: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """A coarse closed control mesh that encloses every vertex of ``(V, F)``.
 
     Holes are filled (fan around each boundary loop's centroid), the surface is simplified with
@@ -131,13 +131,31 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 30, margin: flo
         Fc = Fc[:, ::-1].copy()
     N = vertex_normals(Vc, Fc)
     P = V[used]
+    from scipy.spatial import cKDTree
+
+    # per control vertex: the offset along its normal that clears the fine vertices near it
+    k = min(3, len(Vc))
+    _, nb = cKDTree(Vc).query(P, k=k)
+    nb = nb.reshape(len(P), k)
+    s = np.einsum("pki,pki->pk", P[:, None, :] - Vc[nb], N[nb])
+    off = np.zeros(len(Vc))
+    np.maximum.at(off, nb.ravel(), s.ravel())
+    off += margin * diag
+    for _ in range(max_steps):
+        Vi = Vc + off[:, None] * N
+        out = winding_numbers(P, Vi, Fc) <= INSIDE_WINDING
+        if not np.any(out):
+            return Vi, Fc
+        # push out only where fine vertices are still outside
+        grow = np.unique(nb[out].ravel())
+        off[grow] = off[grow] * 1.3 + margin * diag
+    # local offsets did not get there (typically a fold at a thin part): inflate uniformly
     off = margin * diag
     check = np.arange(len(P))
-    for _ in range(max_steps):
+    for _ in range(3 * max_steps):
         Vi = Vc + off * N
         out = check[winding_numbers(P[check], Vi, Fc) <= INSIDE_WINDING]
         if out.size == 0:
-            # points found inside earlier normally stay inside as the surface moves out: confirm
             out = np.flatnonzero(winding_numbers(P, Vi, Fc) <= INSIDE_WINDING)
             if out.size == 0:
                 return Vi, Fc
