@@ -20,9 +20,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ConstraintError
+from ..errors import ConstraintError, UsageError
 
-__all__ = ["CholeskyFactor", "factor_spd", "available_backends"]
+__all__ = ["CholeskyFactor", "factor_spd", "available_backends", "SINGULAR_CONDITION"]
+
+#: a factorization whose probe solve gives a condition estimate above this counts as singular
+SINGULAR_CONDITION = 1e13
 
 
 def available_backends() -> list[str]:
@@ -63,13 +66,13 @@ class CholeskyFactor:
     def __init__(self, A, backend: str = "auto"):
         A = sp.csc_matrix(A, dtype=np.float64)
         if A.shape[0] != A.shape[1]:
-            raise ValueError(f"expected a square matrix, got {A.shape}")
+            raise UsageError(f"A: expected a square matrix, got shape {A.shape}")
         self.n = A.shape[0]
         names = available_backends()
         if backend == "auto":
             backend = names[0]
         elif backend not in names:
-            raise ValueError(f"backend {backend!r} is not available here (have {names})")
+            raise UsageError(f"backend: {backend!r} is not available here (have {names})")
         self.backend = backend
         self._A = A
         if backend == "cholmod":
@@ -85,19 +88,18 @@ class CholeskyFactor:
             from cholespy import CholeskySolverD, MatrixType
 
             Acoo = A.tocoo()
-            self._f = CholeskySolverD(
-                self.n,
-                Acoo.row.astype(np.int32),
-                Acoo.col.astype(np.int32),
-                Acoo.data.astype(np.float64),
-                MatrixType.COO,
-            )
-            # cholespy does not report a failed factorization: probe one solve
-            probe = self._solve_cholespy(np.ones((self.n, 1)))
-            if not np.all(np.isfinite(probe)):
+            try:
+                self._f = CholeskySolverD(
+                    self.n,
+                    Acoo.row.astype(np.int32),
+                    Acoo.col.astype(np.int32),
+                    Acoo.data.astype(np.float64),
+                    MatrixType.COO,
+                )
+            except ValueError as e:  # "Matrix is not positive definite!"
                 raise ConstraintError(
                     "the system is singular: some part of the mesh has no constraint (add a handle on it)"
-                )
+                ) from e
         else:
             import scipy.sparse.linalg as spla
 
@@ -107,6 +109,22 @@ class CholeskyFactor:
                 raise ConstraintError(
                     "the system is singular: some part of the mesh has no constraint (add a handle on it)"
                 ) from e
+        self._probe()
+
+    def _probe(self) -> None:
+        """Detect a singular matrix that the backend factored anyway (round-off pivots): one solve with a
+        seeded random right-hand side; a huge or non-finite answer means a null space."""
+        if self.n == 0:
+            return
+        b = np.random.default_rng(12345).uniform(0.5, 1.5, size=(self.n, 1))
+        x = self.solve(b)
+        norm_a = float(abs(self._A).sum(axis=1).max()) or 1.0
+        est = float(np.abs(x).max()) * norm_a / float(np.abs(b).max())
+        if not np.isfinite(est) or est > SINGULAR_CONDITION:
+            raise ConstraintError(
+                f"the system is singular (condition estimate {est:.2g}): some part of the mesh has no constraint "
+                "(add a handle on it)"
+            )
 
     def _solve_cholespy(self, B: np.ndarray) -> np.ndarray:
         X = np.empty_like(B)
@@ -116,6 +134,8 @@ class CholeskyFactor:
     def solve(self, B) -> np.ndarray:
         """Solve ``A X = B`` for ``B`` of shape ``(n,)`` or ``(n, k)``; returns the same shape."""
         B = np.asarray(B, dtype=np.float64)
+        if B.shape[:1] != (self.n,):
+            raise UsageError(f"B: expected {self.n} rows, got shape {B.shape}")
         vec = B.ndim == 1
         B2 = np.ascontiguousarray(B.reshape(self.n, -1))
         if self.backend == "cholmod":
