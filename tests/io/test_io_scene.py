@@ -300,6 +300,38 @@ def test_abc_stores_clockwise_and_times_from_zero(tmp_path):
     np.testing.assert_array_equal(idx.reshape(-1, 3), seq.faces[:, ::-1])
 
 
+def _write_subd(path, translate):
+    a = pytest.importorskip("alembic3d")
+    import imath
+
+    A, G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
+    arc = A.OArchive(str(path))
+    tsi = arc.addTimeSampling(C.TimeSampling(0.5, 0.0))
+    xf = G.OXform(arc.getTop(), "q")
+    smp = G.XformSample()
+    smp.setTranslation(imath.V3d(*translate))
+    xf.getSchema().set(smp)
+    sch = G.OSubD(xf, "qShape", tsi).getSchema()
+    P = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    ind = imath.IntArrayFromBuffer(np.array([3, 2, 1, 0], np.int32))  # clockwise quad
+    cnt = imath.IntArrayFromBuffer(np.array([4], np.int32))
+    for k in range(3):
+        sch.set(G.OSubDSchemaSample(imath.V3fArrayFromBuffer(P + k), ind, cnt))
+    return P
+
+
+def test_abc_subd_under_a_translated_parent(tmp_path):
+    P = _write_subd(tmp_path / "q.abc", (1, 2, 3))
+    with pytest.warns(Warning, match="fan-triangulated"):
+        world = load(tmp_path / "q.abc")
+    with pytest.warns(Warning):
+        local = load(tmp_path / "q.abc", local=True)
+    assert world.n_frames == 3 and world.fps == 2 and world.name == "q"
+    np.testing.assert_array_equal(world.faces, [[0, 1, 2], [0, 2, 3]])  # counter-clockwise
+    np.testing.assert_array_equal(local.vertices[2], P + 2)
+    np.testing.assert_array_equal(world.vertices[2], P + 2 + [1, 2, 3])
+
+
 def test_abc_malformed(tmp_path):
     pytest.importorskip("alembic3d")
     (tmp_path / "bad.abc").write_bytes(b"Ogawa" + bytes(30))
