@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -18,20 +17,23 @@ from meshseq.io import load as io_load
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 
-_TMP = Path(tempfile.mkdtemp(prefix="meshseq-io-fuzz-"))
+@pytest.fixture(scope="module")
+def tmp(tmp_path_factory) -> Path:
+    """One folder for every example of this module (a function-scoped tmp_path would be shared anyway)."""
+    return tmp_path_factory.mktemp("fuzz")
 
 
-def _valid(ext: str) -> bytes:
+def _valid(tmp: Path, ext: str) -> bytes:
     """A small valid file of each format (written once, by our own writers)."""
-    target = _TMP / f"valid.{ext}"
+    target = tmp / f"valid.{ext}"
     if not target.exists():
         seq = as_float32(grid_sequence(3, nx=3, ny=2))
         save(seq if ext in ("pc2", "mdd", "npz") else seq[0], target)
     return target.read_bytes()
 
 
-def _check(ext: str, data: bytes, faces=None):
-    path = _TMP / f"case.{ext}"
+def _check(tmp: Path, ext: str, data: bytes, faces=None):
+    path = tmp / f"case.{ext}"
     path.write_bytes(data)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
@@ -68,16 +70,16 @@ _FACES = grid_sequence(1, nx=3, ny=2).faces
 @pytest.mark.parametrize("ext", ["pc2", "mdd", "npz", "obj", "off", "ply"])
 @FUZZ
 @given(data=st.binary(max_size=300))
-def test_random_bytes(ext, data):
-    _check(ext, data, faces=_FACES if ext in ("pc2", "mdd") else None)
+def test_random_bytes(tmp, ext, data):
+    _check(tmp, ext, data, faces=_FACES if ext in ("pc2", "mdd") else None)
 
 
 @pytest.mark.parametrize("ext", ["pc2", "mdd", "npz", "obj", "off", "ply"])
 @FUZZ
 @given(st.data())
-def test_mutated_valid_files(ext, data):
-    blob = data.draw(mutated(_valid(ext)))
-    _check(ext, blob, faces=_FACES if ext in ("pc2", "mdd") else None)
+def test_mutated_valid_files(tmp, ext, data):
+    blob = data.draw(mutated(_valid(tmp, ext)))
+    _check(tmp, ext, blob, faces=_FACES if ext in ("pc2", "mdd") else None)
 
 
 SCENE = settings(FUZZ, max_examples=25)
@@ -86,10 +88,10 @@ SCENE = settings(FUZZ, max_examples=25)
 @pytest.mark.parametrize("ext", ["glb", "gltf", "usda", "usdc"])
 @SCENE
 @given(st.data())
-def test_mutated_scene_files(ext, data):
+def test_mutated_scene_files(tmp, ext, data):
     """glTF and USD too (not Alembic: its C++ reader can crash on corrupted offsets, see docs/formats.md)."""
     pytest.importorskip("pxr" if ext.startswith("usd") else "pygltflib")
-    _check(ext, data.draw(mutated(_valid(ext))))
+    _check(tmp, ext, data.draw(mutated(_valid(tmp, ext))))
 
 
 _OBJ_LINE = st.one_of(
@@ -101,5 +103,5 @@ _OBJ_LINE = st.one_of(
 
 @FUZZ
 @given(st.lists(_OBJ_LINE, max_size=25))
-def test_obj_text(lines):
-    _check("obj", ("\n".join(lines)).encode())
+def test_obj_text(tmp, lines):
+    _check(tmp, "obj", ("\n".join(lines)).encode())
