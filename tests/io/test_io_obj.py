@@ -379,3 +379,34 @@ def test_malformed_ply(tmp_path, mutate, match):
         warnings.simplefilter("ignore", MeshWarning)
         with pytest.raises(FormatError, match=match):
             load(tmp_path / "bad.ply")
+
+
+# -- golden text -----------------------------------------------------------------
+
+
+def test_golden_obj_off_ply_text(tmp_path):
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0.1, 0.2, 1 / 3]])
+    F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    seq = MeshSequence(V, F)
+    save(seq, tmp_path / "g.obj")
+    assert (tmp_path / "g.obj").read_text() == (
+        "# written by meshseq\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0.10000000000000001 0.20000000000000001 0.33333333333333331\n"
+        "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+    )
+    save(seq, tmp_path / "g9.obj", precision=9)
+    assert "v 0.1 0.2 0.333333333\n" in (tmp_path / "g9.obj").read_text()
+    save(seq, tmp_path / "g.off")
+    assert (tmp_path / "g.off").read_text().startswith("OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0.10000000000000001 ")
+    assert (tmp_path / "g.off").read_text().endswith("3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
+    save(seq, tmp_path / "g.ply", ascii=True, float32=True)
+    assert (tmp_path / "g.ply").read_text() == (
+        "ply\nformat ascii 1.0\ncomment written by meshseq\nelement vertex 4\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n0 1 0\n0.100000001 0.200000003 0.333333343\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n"
+    )
+    binary = tmp_path / "b.ply"
+    save(seq, binary)
+    data = binary.read_bytes()
+    header_end = data.index(b"end_header\n") + len(b"end_header\n")
+    assert len(data) - header_end == 4 * 3 * 8 + 4 * (1 + 3 * 4)
+    np.testing.assert_array_equal(np.frombuffer(data, "<f8", count=12, offset=header_end).reshape(4, 3), V)

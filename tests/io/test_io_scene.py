@@ -225,6 +225,57 @@ def test_gltf_malformed(tmp_path):
         load(tmp_path / "junk.gltf")
 
 
+def _hand_made_gltf(path: Path, stride: bool = False):
+    """A triangle with one sparse morph target (vertex 2 moves by (0, 0, 1)), keys at 0 and 0.5 s."""
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4")
+    if stride:  # interleave a padding float after every position
+        pos = np.concatenate([base, np.full((3, 1), 7, "<f4")], axis=1).tobytes()
+    else:
+        pos = base.tobytes()
+    idx = np.array([0, 1, 2, 0], "<u2").tobytes()  # 3 indices + 2 bytes padding
+    sp_i = np.array([2, 0], "<u2").tobytes()
+    sp_v = np.array([0, 0, 1], "<f4").tobytes()
+    times = np.array([0, 0.5], "<f4").tobytes()
+    weights = np.array([0.0, 1.0], "<f4").tobytes()
+    parts = [pos, idx, sp_i, sp_v, times, weights]
+    offs = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).tolist()
+    blob = b"".join(parts)
+    views = [{"buffer": 0, "byteOffset": offs[k], "byteLength": len(parts[k])} for k in range(6)]
+    if stride:
+        views[0]["byteStride"] = 16
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        "bufferViews": views,
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"},
+            {"componentType": 5126, "count": 3, "type": "VEC3",
+             "sparse": {"count": 1, "indices": {"bufferView": 2, "componentType": 5123},
+                        "values": {"bufferView": 3}}},
+            {"bufferView": 4, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [0.5]},
+            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "SCALAR"},
+        ],
+        "meshes": [{"name": "tri", "primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "targets": [{"POSITION": 2}]}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "animations": [{"samplers": [{"input": 3, "output": 4, "interpolation": "LINEAR"}],
+                        "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}],
+    }  # fmt: skip
+    path.write_text(json.dumps(doc))
+    return base
+
+
+@pytest.mark.parametrize("stride", [False, True])
+def test_gltf_hand_made_sparse_target_and_stride(tmp_path, stride):
+    base = _hand_made_gltf(tmp_path / "h.gltf", stride=stride)
+    seq = load(tmp_path / "h.gltf")
+    assert seq.n_frames == 2 and seq.fps == 2 and seq.name == "tri"
+    np.testing.assert_array_equal(seq.faces, [[0, 1, 2]])
+    np.testing.assert_array_equal(seq.vertices[0], base)
+    np.testing.assert_array_equal(seq.vertices[1], base + [[0, 0, 0], [0, 0, 0], [0, 0, 1]])
+
+
 def _validator_dir() -> Path:
     """The npm gltf-validator package: installed once into a cache folder; skip without node/npm or network."""
     if shutil.which("node") is None or shutil.which("npm") is None:
