@@ -175,3 +175,18 @@ def test_overwrite_and_inputs(tmp_path):
     with pytest.raises(UsageError, match="input"):
         save(seq, tmp_path / "p.pc2", inputs=[tmp_path / "p.obj"])
     assert not (tmp_path / "p.pc2").exists()
+
+
+@pytest.mark.parametrize("ext", ["pc2", "mdd"])
+def test_companion_obj_with_the_same_faces_is_kept(tmp_path, ext):
+    seq = as_float32(grid_sequence(3))
+    save(seq[0], tmp_path / "rich.obj")
+    rich = "mtllib rich.mtl\nvt 0 0\n" + (tmp_path / "rich.obj").read_text()
+    (tmp_path / "rich.obj").write_text(rich)
+    written = save(seq, tmp_path / f"rich.{ext}")
+    assert tmp_path / "rich.obj" not in written
+    assert (tmp_path / "rich.obj").read_text() == rich  # UVs and materials survive
+    np.testing.assert_array_equal(load(tmp_path / f"rich.{ext}").vertices, seq.vertices)
+    other = as_float32(grid_sequence(3, nx=5))
+    assert tmp_path / "rich.obj" in save(other, tmp_path / f"rich.{ext}")  # other faces: rewritten
+    np.testing.assert_array_equal(load(tmp_path / f"rich.{ext}").faces, other.faces)

@@ -170,13 +170,30 @@ def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs):
     from .obj import write_obj as _write_obj
 
     obj = path.with_suffix(".obj")
+    if obj.is_file() and _same_topology(obj, seq):
+        return []  # keep it: it already gives these faces (and may carry UVs, normals, materials)
     check_target(obj, overwrite, inputs)
     _write_obj(obj, seq.vertices[0], seq.faces)
     return [obj]
 
 
+def _same_topology(obj: Path, seq) -> bool:
+    from ..errors import MeshseqError
+    from .obj import parse_obj
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MeshWarning)
+            V, F, _ = parse_obj(obj.read_bytes(), obj, warn=False)
+    except MeshseqError:
+        return False
+    return V.shape[0] == seq.n_vertices and F.shape == seq.faces.shape and bool(np.array_equal(F, seq.faces))
+
+
 def save_pc2(seq: MeshSequence, path, overwrite: bool = True, inputs=(), write_obj: bool = True, sidecar: bool = True):
     """Save as PC2 plus (``write_obj``) the OBJ of frame 0 beside it and (``sidecar``) ``<file>.json`` with fps.
+
+    An OBJ already beside the cache with exactly these faces is kept as it is.
 
     Returns
     -------
