@@ -159,6 +159,11 @@ def test_sequence_round_trip_folder_and_pattern(tmp_path):
     np.testing.assert_allclose(back.vertices, seq.vertices, rtol=1e-11, atol=1e-14)
 
 
+def test_trailing_slash_means_a_folder(tmp_path):
+    save(grid_sequence(2), str(tmp_path / "v1.0") + "/")
+    assert load(tmp_path / "v1.0").n_frames == 2
+
+
 def test_pattern_rewrite_removes_stale_frames(tmp_path):
     pat = tmp_path / "f_%04d.obj"
     save(grid_sequence(6), pat)

@@ -96,7 +96,8 @@ def format_for(path, writing: bool = False) -> Format:
     from .obj import is_pattern
 
     s = os.fspath(path)
-    if is_pattern(s) or Path(s).is_dir() or (writing and _ext(s) == ""):
+    folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir()
+    if is_pattern(s) or folder_like or (writing and _ext(s) == ""):
         return _OBJ_SEQUENCE
     ext = _ext(s)
     for f in FORMATS:
