@@ -159,6 +159,12 @@ def test_sequence_round_trip_folder_and_pattern(tmp_path):
     np.testing.assert_allclose(back.vertices, seq.vertices, rtol=1e-11, atol=1e-14)
 
 
+def test_existing_file_with_glob_characters(tmp_path):
+    save(grid_sequence(1), tmp_path / "take[1].obj")
+    assert (tmp_path / "take[1].obj").is_file()
+    assert load(tmp_path / "take[1].obj").n_frames == 1
+
+
 def test_trailing_slash_means_a_folder(tmp_path):
     save(grid_sequence(2), str(tmp_path / "v1.0") + "/")
     assert load(tmp_path / "v1.0").n_frames == 2

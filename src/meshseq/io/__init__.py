@@ -93,11 +93,15 @@ def format_for(path, writing: bool = False) -> Format:
     UsageError
         The extension is unknown.
     """
-    from .obj import is_pattern
+    from .obj import is_pattern, is_printf
 
     s = os.fspath(path)
     folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir()
-    if is_pattern(s) or folder_like or (writing and _ext(s) == ""):
+    if writing:
+        pattern = is_printf(s)  # writing knows printf patterns only: "take[1].obj" is one file
+    else:
+        pattern = is_pattern(s) and not Path(s).is_file()  # an existing "take[1].obj" is a file
+    if pattern or folder_like or (writing and _ext(s) == ""):
         return _OBJ_SEQUENCE
     ext = _ext(s)
     for f in FORMATS:

@@ -30,6 +30,7 @@ __all__ = [
     "write_obj_sequence",
     "sequence_files",
     "is_pattern",
+    "is_printf",
     "natural_key",
 ]
 
@@ -49,6 +50,11 @@ def is_pattern(path) -> bool:
     """Whether ``path`` is a glob (``*?[``) or printf (``%04d``) pattern rather than one file."""
     s = os.fspath(path)
     return bool(_PRINTF.search(Path(s).name)) or any(c in s for c in _GLOB_CHARS)
+
+
+def is_printf(path) -> bool:
+    """Whether the file name of ``path`` holds a printf field (``frame_%04d.obj``)."""
+    return bool(_PRINTF.search(Path(os.fspath(path)).name))
 
 
 def _decode(data: bytes) -> str:
@@ -450,7 +456,7 @@ def save_obj(
     seq: MeshSequence, path, overwrite: bool = True, inputs=(), precision: int = DEFAULT_PRECISION, start: int = 0
 ):
     """Save to ``.obj``: one frame to a file; several frames need a folder or printf pattern."""
-    if is_pattern(path):
+    if is_printf(path):
         return write_obj_sequence(seq, path, precision=precision, start=start, overwrite=overwrite, inputs=inputs)
     if seq.n_frames != 1:
         raise UsageError(
