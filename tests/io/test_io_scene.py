@@ -41,6 +41,14 @@ def test_usd_round_trip_exact_for_float32(tmp_path, ext):
     np.testing.assert_array_equal(back.groups["edge"], [0, 1, 2, 3])
 
 
+def test_usd_keeps_a_name_that_is_not_a_prim_name(tmp_path):
+    pytest.importorskip("pxr")
+    seq = _seq(2).replace(name="take 2: run")
+    save(seq, tmp_path / "n.usda")
+    assert load(tmp_path / "n.usda").name == "take 2: run"
+    assert 'def Mesh "take_2__run"' in (tmp_path / "n.usda").read_text()
+
+
 def test_usd_stage_metadata(tmp_path):
     pytest.importorskip("pxr")
     from pxr import Usd, UsdGeom

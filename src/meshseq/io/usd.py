@@ -4,7 +4,8 @@ Written: one ``UsdGeom.Mesh`` (default prim ``/<name>``) with ``points``
 time-sampled at time codes ``0 .. T-1``, ``timeCodesPerSecond`` and
 ``framesPerSecond`` equal to fps, start/end time codes, ``extent`` per time,
 ``faceVertexCounts``/``faceVertexIndices``, ``subdivisionScheme = none`` and
-each group as an int array attribute ``meshseq:group:<name>``.  USD points are
+each group as an int array attribute ``meshseq:group:<name>``; the sequence
+name (unsanitized) is kept in the prim's customData ``meshseq:name``.  USD points are
 float32, so coordinates are rounded to float32 (exact for float32 values).
 
 Read: the first Mesh prim (or ``prim="/path"``), polygons fan-triangulated,
@@ -130,7 +131,8 @@ def _read_mesh(stage, path, prim, local):
             v = attr.Get()
             if v is not None and len(v):
                 groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
-    return np.stack(frames), F, file_fps, p.GetName(), groups
+    name = p.GetCustomDataByKey("meshseq:name")
+    return np.stack(frames), F, file_fps, name if isinstance(name, str) and name else p.GetName(), groups
 
 
 def _prim_name(name: str | None) -> str:
@@ -158,6 +160,8 @@ def save_usd(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
         stage.SetEndTimeCode(seq.n_frames - 1)
         mesh = UsdGeom.Mesh.Define(stage, "/" + _prim_name(seq.name))
         stage.SetDefaultPrim(mesh.GetPrim())
+        if seq.name:
+            mesh.GetPrim().SetCustomDataByKey("meshseq:name", seq.name)  # the prim name is sanitized
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
