@@ -272,7 +272,7 @@ class Studio:
         ext = hi - lo
         ext_ground = ext * (1 - np.abs(up))
         side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
-        srv.initial_camera.position = tuple(centre + 1.4 * diag * side + 0.35 * diag * up)
+        srv.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
         srv.initial_camera.up = tuple(up)
         V0 = s.display_vertices()
         F = seq.faces

@@ -8,8 +8,9 @@ exports.  It holds no algorithm of its own.
 
 The spec it writes (:meth:`EditSession.to_spec`) lists every handle by its
 vertices and every keyframe target by its translation (and rotation when one
-was given), so ``meshseq edit IN --spec SPEC`` replays the studio's propagate
-exactly: propagation always runs from that spec (:meth:`EditSession.propagate`).
+was given), so ``meshseq edit IN SPEC -o OUT`` replays the studio's propagate
+(:meth:`EditSession.propagate` computes what :func:`meshseq.spacetime.edit_with_report`
+computes from that spec).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class EditSession:
             raise UsageError(f"up: expected one of {', '.join(UP_VECTORS)}, got {up!r}")
         self.seq = seq
         self.state = StudioState(seq.n_frames, seq.n_vertices, seq.fps)
-        self.state.radius = 0.05 * seq.diagonal
+        self.state.radius = 0.03 * seq.diagonal
         self.drag_iterations = int(drag_iterations)
         self.up = up
         self.solver: dict = {}
@@ -136,10 +137,17 @@ class EditSession:
         return self.seq.vertices[int(frame), h.ids].mean(axis=0)
 
     def handle_centroid(self, name: str, frame: int) -> np.ndarray:
-        """Where the handle's target is at ``frame``: the original centroid plus its edit there."""
-        c = self.original_centroid(name, frame)
+        """Where the gizmo of handle ``name`` sits at ``frame``, ``(3,)``.
+
+        At a keyframe that edits the handle: the original centroid plus the
+        edit's offset (the target).  Elsewhere: the centroid as displayed in
+        the edited view (the propagated result, once there is one).
+        """
         e = self.state.edit_at(frame, name)
-        return c + e.translate if e is not None else c
+        if e is not None:
+            return self.original_centroid(name, frame) + e.translate
+        ids = self.state.handles[name].ids
+        return self.display_vertices(frame, "edited")[ids].mean(axis=0)
 
     def display_vertices(self, frame: int | None = None, which: str = "edited") -> np.ndarray:
         """Positions to show at ``frame``: ``"original"`` or ``"edited"``, ``(n, 3)``.
