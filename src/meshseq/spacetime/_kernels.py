@@ -21,58 +21,96 @@ from ..geometry import local_frames
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
-__all__ = ["local_frames_batch", "deltas_batch", "rhs_batch", "covariance_batch", "energy_batch"]
+__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "rhs_batch", "covariance_batch", "energy_batch"]
 
 if HAVE_NUMBA:
     import numba as nb
 
+    @nb.njit(cache=True)
+    def _normals_into(V, F, N):
+        N[:] = 0.0
+        for f in range(F.shape[0]):
+            a, b, c = F[f, 0], F[f, 1], F[f, 2]
+            e1x = V[b, 0] - V[a, 0]; e1y = V[b, 1] - V[a, 1]; e1z = V[b, 2] - V[a, 2]
+            e2x = V[c, 0] - V[a, 0]; e2y = V[c, 1] - V[a, 1]; e2z = V[c, 2] - V[a, 2]
+            nx = e1y * e2z - e1z * e2y
+            ny = e1z * e2x - e1x * e2z
+            nz = e1x * e2y - e1y * e2x
+            N[a, 0] += nx; N[a, 1] += ny; N[a, 2] += nz
+            N[b, 0] += nx; N[b, 1] += ny; N[b, 2] += nz
+            N[c, 0] += nx; N[c, 1] += ny; N[c, 2] += nz
+
+    @nb.njit(cache=True, inline="always")
+    def _frame_of(V, N, indptr, indices, i):
+        """(b1, b2, N) of vertex i as 9 numbers, exactly as geometry.local_frames."""
+        nx, ny, nz = N[i, 0], N[i, 1], N[i, 2]
+        ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if ln > 0:
+            nx /= ln; ny /= ln; nz /= ln
+        else:
+            nx, ny, nz = 0.0, 0.0, 1.0
+        j = indices[indptr[i]] if indptr[i + 1] > indptr[i] else i
+        ex = V[j, 0] - V[i, 0]; ey = V[j, 1] - V[i, 1]; ez = V[j, 2] - V[i, 2]
+        d = ex * nx + ey * ny + ez * nz
+        tx = ex - d * nx; ty = ey - d * ny; tz = ez - d * nz
+        lt = np.sqrt(tx * tx + ty * ty + tz * tz)
+        el = np.sqrt(ex * ex + ey * ey + ez * ez)
+        if lt > 1e-8 * max(el, 1e-300):
+            tx /= lt; ty /= lt; tz /= lt
+        else:
+            ax = abs(nx); ay = abs(ny); az = abs(nz)
+            px = py = pz = 0.0
+            if ax <= ay and ax <= az:
+                px = 1.0
+            elif ay <= az:
+                py = 1.0
+            else:
+                pz = 1.0
+            d = px * nx + py * ny + pz * nz
+            tx = px - d * nx; ty = py - d * ny; tz = pz - d * nz
+            lt = np.sqrt(tx * tx + ty * ty + tz * tz)
+            tx /= lt; ty /= lt; tz /= lt
+        bx = ny * tz - nz * ty
+        by = nz * tx - nx * tz
+        bz = nx * ty - ny * tx
+        return tx, ty, tz, bx, by, bz, nx, ny, nz
+
+    @nb.njit(cache=True, inline="always")
+    def _delta_into(out, f00, f01, f02, f10, f11, f12, f20, f21, f22, lx, ly, lz):
+        """out = Fr exp(l) Fr^T (Fr rows f..), exp of a quaternion logarithm."""
+        a = np.sqrt(lx * lx + ly * ly + lz * lz)
+        if a > 1e-12:
+            s = np.sin(a) / a
+        else:
+            s = 1.0 - a * a / 6.0
+        w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
+        nrm = np.sqrt(w * w + x * x + y * y + z * z)
+        w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        q00 = 1 - 2 * (y * y + z * z); q01 = 2 * (x * y - w * z); q02 = 2 * (x * z + w * y)
+        q10 = 2 * (x * y + w * z); q11 = 1 - 2 * (x * x + z * z); q12 = 2 * (y * z - w * x)
+        q20 = 2 * (x * z - w * y); q21 = 2 * (y * z + w * x); q22 = 1 - 2 * (x * x + y * y)
+        m00 = f00 * q00 + f01 * q10 + f02 * q20; m01 = f00 * q01 + f01 * q11 + f02 * q21; m02 = f00 * q02 + f01 * q12 + f02 * q22
+        m10 = f10 * q00 + f11 * q10 + f12 * q20; m11 = f10 * q01 + f11 * q11 + f12 * q21; m12 = f10 * q02 + f11 * q12 + f12 * q22
+        m20 = f20 * q00 + f21 * q10 + f22 * q20; m21 = f20 * q01 + f21 * q11 + f22 * q21; m22 = f20 * q02 + f21 * q12 + f22 * q22
+        out[0, 0] = m00 * f00 + m01 * f01 + m02 * f02
+        out[0, 1] = m00 * f10 + m01 * f11 + m02 * f12
+        out[0, 2] = m00 * f20 + m01 * f21 + m02 * f22
+        out[1, 0] = m10 * f00 + m11 * f01 + m12 * f02
+        out[1, 1] = m10 * f10 + m11 * f11 + m12 * f12
+        out[1, 2] = m10 * f20 + m11 * f21 + m12 * f22
+        out[2, 0] = m20 * f00 + m21 * f01 + m22 * f02
+        out[2, 1] = m20 * f10 + m21 * f11 + m22 * f12
+        out[2, 2] = m20 * f20 + m21 * f21 + m22 * f22
+
     @nb.njit(cache=True, parallel=True)
     def _frames_nb(Vs, F, indptr, indices, out):
         B, n = Vs.shape[0], Vs.shape[1]
-        m = F.shape[0]
         for t in nb.prange(B):
             V = Vs[t]
-            N = np.zeros((n, 3))
-            for f in range(m):
-                a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                e1x = V[b, 0] - V[a, 0]; e1y = V[b, 1] - V[a, 1]; e1z = V[b, 2] - V[a, 2]
-                e2x = V[c, 0] - V[a, 0]; e2y = V[c, 1] - V[a, 1]; e2z = V[c, 2] - V[a, 2]
-                nx = e1y * e2z - e1z * e2y
-                ny = e1z * e2x - e1x * e2z
-                nz = e1x * e2y - e1y * e2x
-                for v in (a, b, c):
-                    N[v, 0] += nx; N[v, 1] += ny; N[v, 2] += nz
+            N = np.empty((n, 3))
+            _normals_into(V, F, N)
             for i in range(n):
-                nx, ny, nz = N[i, 0], N[i, 1], N[i, 2]
-                ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-                if ln > 0:
-                    nx /= ln; ny /= ln; nz /= ln
-                else:
-                    nx, ny, nz = 0.0, 0.0, 1.0
-                j = indices[indptr[i]] if indptr[i + 1] > indptr[i] else i
-                ex = V[j, 0] - V[i, 0]; ey = V[j, 1] - V[i, 1]; ez = V[j, 2] - V[i, 2]
-                d = ex * nx + ey * ny + ez * nz
-                tx = ex - d * nx; ty = ey - d * ny; tz = ez - d * nz
-                lt = np.sqrt(tx * tx + ty * ty + tz * tz)
-                el = np.sqrt(ex * ex + ey * ey + ez * ez)
-                if lt > 1e-8 * max(el, 1e-300):
-                    tx /= lt; ty /= lt; tz /= lt
-                else:
-                    ax = abs(nx); ay = abs(ny); az = abs(nz)
-                    px = py = pz = 0.0
-                    if ax <= ay and ax <= az:
-                        px = 1.0
-                    elif ay <= az:
-                        py = 1.0
-                    else:
-                        pz = 1.0
-                    d = px * nx + py * ny + pz * nz
-                    tx = px - d * nx; ty = py - d * ny; tz = pz - d * nz
-                    lt = np.sqrt(tx * tx + ty * ty + tz * tz)
-                    tx /= lt; ty /= lt; tz /= lt
-                bx = ny * tz - nz * ty
-                by = nz * tx - nx * tz
-                bz = nx * ty - ny * tx
+                tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
                 out[t, i, 0, 0] = tx; out[t, i, 0, 1] = bx; out[t, i, 0, 2] = nx
                 out[t, i, 1, 0] = ty; out[t, i, 1, 1] = by; out[t, i, 1, 2] = ny
                 out[t, i, 2, 0] = tz; out[t, i, 2, 1] = bz; out[t, i, 2, 2] = nz
@@ -82,35 +120,26 @@ if HAVE_NUMBA:
         B, n = logs.shape[0], logs.shape[1]
         for t in nb.prange(B):
             for i in range(n):
-                lx = logs[t, i, 0]; ly = logs[t, i, 1]; lz = logs[t, i, 2]
-                a = np.sqrt(lx * lx + ly * ly + lz * lz)
-                if a > 1e-12:
-                    s = np.sin(a) / a
-                else:
-                    s = 1.0 - a * a / 6.0
-                w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
-                nrm = np.sqrt(w * w + x * x + y * y + z * z)
-                w /= nrm; x /= nrm; y /= nrm; z /= nrm
-                q00 = 1 - 2 * (y * y + z * z); q01 = 2 * (x * y - w * z); q02 = 2 * (x * z + w * y)
-                q10 = 2 * (x * y + w * z); q11 = 1 - 2 * (x * x + z * z); q12 = 2 * (y * z - w * x)
-                q20 = 2 * (x * z - w * y); q21 = 2 * (y * z + w * x); q22 = 1 - 2 * (x * x + y * y)
-                f00 = Fr[t, i, 0, 0]; f01 = Fr[t, i, 0, 1]; f02 = Fr[t, i, 0, 2]
-                f10 = Fr[t, i, 1, 0]; f11 = Fr[t, i, 1, 1]; f12 = Fr[t, i, 1, 2]
-                f20 = Fr[t, i, 2, 0]; f21 = Fr[t, i, 2, 1]; f22 = Fr[t, i, 2, 2]
-                # M = Fr Q
-                m00 = f00 * q00 + f01 * q10 + f02 * q20; m01 = f00 * q01 + f01 * q11 + f02 * q21; m02 = f00 * q02 + f01 * q12 + f02 * q22
-                m10 = f10 * q00 + f11 * q10 + f12 * q20; m11 = f10 * q01 + f11 * q11 + f12 * q21; m12 = f10 * q02 + f11 * q12 + f12 * q22
-                m20 = f20 * q00 + f21 * q10 + f22 * q20; m21 = f20 * q01 + f21 * q11 + f22 * q21; m22 = f20 * q02 + f21 * q12 + f22 * q22
-                # out = M Fr^T
-                out[t, i, 0, 0] = m00 * f00 + m01 * f01 + m02 * f02
-                out[t, i, 0, 1] = m00 * f10 + m01 * f11 + m02 * f12
-                out[t, i, 0, 2] = m00 * f20 + m01 * f21 + m02 * f22
-                out[t, i, 1, 0] = m10 * f00 + m11 * f01 + m12 * f02
-                out[t, i, 1, 1] = m10 * f10 + m11 * f11 + m12 * f12
-                out[t, i, 1, 2] = m10 * f20 + m11 * f21 + m12 * f22
-                out[t, i, 2, 0] = m20 * f00 + m21 * f01 + m22 * f02
-                out[t, i, 2, 1] = m20 * f10 + m21 * f11 + m22 * f12
-                out[t, i, 2, 2] = m20 * f20 + m21 * f21 + m22 * f22
+                _delta_into(out[t, i], Fr[t, i, 0, 0], Fr[t, i, 0, 1], Fr[t, i, 0, 2], Fr[t, i, 1, 0], Fr[t, i, 1, 1],
+                            Fr[t, i, 1, 2], Fr[t, i, 2, 0], Fr[t, i, 2, 1], Fr[t, i, 2, 2],
+                            logs[t, i, 0], logs[t, i, 1], logs[t, i, 2])
+
+    @nb.njit(cache=True, parallel=True)
+    def _propagated_nb(Vs, F, indptr, indices, C, keyvals, out):
+        B, n = Vs.shape[0], Vs.shape[1]
+        K = C.shape[1]
+        for t in nb.prange(B):
+            V = Vs[t]
+            N = np.empty((n, 3))
+            _normals_into(V, F, N)
+            for i in range(n):
+                lx = ly = lz = 0.0
+                for k in range(K):
+                    c = C[t, k]
+                    if c != 0.0:
+                        lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
+                tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
+                _delta_into(out[t, i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
 
     @nb.njit(cache=True, parallel=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
@@ -187,6 +216,23 @@ def deltas_batch(Fr: np.ndarray, logs: np.ndarray) -> np.ndarray:
         _deltas_nb(np.ascontiguousarray(Fr), np.ascontiguousarray(logs), out)
         return out
     return Fr @ log_to_matrix(logs) @ np.swapaxes(Fr, -1, -2)
+
+
+def propagated_deltas(Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray, keyvals: np.ndarray) -> np.ndarray:
+    """``Δ_i^t = Fr_i^t exp(sum_k C[t, k] keyvals[k, i]) Fr_i^t^T`` for frames ``Vs (B, n, 3)``.
+
+    Fuses :func:`local_frames_batch`, the interpolation of the keyframe logarithms ``keyvals (K, n, 3)``
+    with coefficients ``C (B, K)`` and :func:`deltas_batch`.
+    """
+    B, n = Vs.shape[:2]
+    K = C.shape[1]
+    if use_numba():
+        out = np.empty((B, n, 3, 3))
+        _propagated_nb(np.ascontiguousarray(Vs), F, rings[0], rings[1], np.ascontiguousarray(C, dtype=np.float64),
+                       np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+        return out
+    vals = (C @ keyvals.reshape(K, -1)).reshape(B, n, 3)
+    return deltas_batch(local_frames_batch(Vs, F, rings), vals)
 
 
 def _csr(W):

@@ -24,7 +24,7 @@ from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_t
 from ..sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
-from ._kernels import deltas_batch
+from ._kernels import propagated_deltas
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .reconstruct import FrameSystem, batched_local_frames
 from .report import build_report
@@ -524,13 +524,12 @@ class Editor:
             progress(0, total=int(todo.size))
         for s in range(0, todo.size, step):
             ts = todo[s : s + step]
-            vals = (C[ts] @ keyvals).reshape(ts.size, n, 3)
-            Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
             if self.propagation == "displacement":
+                vals = (C[ts] @ keyvals).reshape(ts.size, n, 3)
+                Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                D = deltas_batch(Fr, vals)
-                del Fr
+                D = propagated_deltas(Vs[ts], seq.faces, sys_.rings, C[ts], keyvals)
                 U = sys_.solve(Vs[ts], D, Uc_all[ts])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
