@@ -156,3 +156,36 @@ def test_drag_solves_keyframe_and_propagate_replays(bar, tmp_path):
     assert np.allclose(load(exp).vertices, out.vertices, atol=1e-6)
     with pytest.raises(Exception, match="exists"):
         s.export(tmp_path / "out.npz")
+
+
+def test_footprints_and_path_become_spec_sections_that_replay(tmp_path):
+    from meshseq.datasets import walker
+    from meshseq.spacetime import edit
+
+    seq = walker(frames=40, resolution=0.5)
+    s = EditSession(seq)
+    h = s.create_handle(int(seq.groups["foot_fl"][0]), name="fl", radius=0.02 * seq.diagonal)
+    fps = s.detect_footprints(["fl"])["fl"]
+    assert len(fps) >= 2 and all(f.end >= f.start for f in fps)
+    with pytest.raises(UsageError, match="index"):
+        s.move_footprint("fl", len(fps), [0, 0.1, 0])
+    s.move_footprint("fl", 1, [0, 0.1, 0])
+    out = s.propagate()
+    f1 = fps[1]
+    lift = out.vertices[f1.start:f1.end + 1, h.ids].mean(1) - seq.vertices[f1.start:f1.end + 1, h.ids].mean(1)
+    assert np.allclose(lift, [0, 0.1, 0], atol=0.02)  # the planted foot went up by the edit
+    lo, hi = seq.bbox
+    with pytest.raises(UsageError, match="path"):
+        s.set_path([[0, 0, 0]])
+    s.set_path([[lo[0], 0, 0], [(lo[0] + hi[0]) / 2, 0, 0.5], [hi[0], 0, 1.5]])
+    spec = s.to_spec()
+    assert spec["footprints"]["edits"] == [{"handle": "fl", "index": 1, "translate": [0.0, 0.1, 0.0]}]
+    assert spec["path"]["feet"] == ["fl"] and len(spec["path"]["points"]) == 3
+    out2 = s.propagate()
+    assert abs(out2.vertices[-1].mean(0)[2] - seq.vertices[-1].mean(0)[2]) > 0.05  # it turned off the line
+    path = s.save_spec(tmp_path / "walk.toml")
+    assert np.allclose(edit(seq, load_spec(path)).vertices, out2.vertices, atol=REPLAY_ATOL)
+    # and the studio reads the sections back
+    t = EditSession(seq, spec=path)
+    assert t.foot_handles == ["fl"] and len(t.path) == 3
+    assert np.allclose(t.footprint_edits[("fl", 1)], [0, 0.1, 0])

@@ -106,6 +106,7 @@ class EditSession:
         self.foot_handles: list[str] = []
         self.footprints: dict[str, list] = {}
         self.footprint_edits: dict[tuple[str, int], np.ndarray] = {}
+        self.detect_params: dict = {}
         self.path: list[np.ndarray] | None = None
         self.previews: dict[int, np.ndarray] = {}
         self.edited: MeshSequence | None = None
@@ -357,7 +358,7 @@ class EditSession:
         spec["keyframes"] = kfs
         if self.foot_handles:
             fps = {"handles": list(self.foot_handles), "up": self.up}
-            if getattr(self, "detect_params", None):
+            if self.detect_params:
                 fps["detect"] = dict(self.detect_params)
             edits = [{"handle": h, "index": int(i), "translate": [float(x) for x in t]}
                      for (h, i), t in sorted(self.footprint_edits.items())]
