@@ -65,10 +65,14 @@ def box_mesh(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _convex_hull(V: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.spatial import ConvexHull
+    from scipy.spatial import ConvexHull, QhullError
 
     c = V.mean(0)
-    h = ConvexHull(V)
+    diag = float(np.linalg.norm(V.max(0) - V.min(0))) or 1.0
+    try:
+        h = ConvexHull(V)
+    except QhullError:  # flat or collinear points: a padded box
+        return box_mesh(V.min(0) - pad * diag, V.max(0) + pad * diag)
     Vh = V[h.vertices]
     remap = -np.ones(len(V), np.int64)
     remap[h.vertices] = np.arange(len(h.vertices))
@@ -89,7 +93,7 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: flo
     a further 1.5 at the control vertices nearest to fine vertices still outside) until the generalized winding
     number of every fine vertex exceeds 1/2.  Uniform inflation can fold concave regions of
     very thin parts; if enclosure is not reached in ``max_steps`` steps the padded convex hull is
-    returned instead (always enclosing, but a poorer subspace).
+    returned instead (always enclosing, but a poorer subspace); for flat input, a padded box.
 
     Parameters
     ----------
