@@ -102,10 +102,10 @@ if HAVE_NUMBA:
         out[2, 1] = m20 * f10 + m21 * f11 + m22 * f12
         out[2, 2] = m20 * f20 + m21 * f21 + m22 * f22
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _frames_nb(Vs, F, indptr, indices, out):
         B, n = Vs.shape[0], Vs.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             V = Vs[t]
             N = np.empty((n, 3))
             _normals_into(V, F, N)
@@ -115,20 +115,20 @@ if HAVE_NUMBA:
                 out[t, i, 1, 0] = ty; out[t, i, 1, 1] = by; out[t, i, 1, 2] = ny
                 out[t, i, 2, 0] = tz; out[t, i, 2, 1] = bz; out[t, i, 2, 2] = nz
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _deltas_nb(Fr, logs, out):
         B, n = logs.shape[0], logs.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             for i in range(n):
                 _delta_into(out[t, i], Fr[t, i, 0, 0], Fr[t, i, 0, 1], Fr[t, i, 0, 2], Fr[t, i, 1, 0], Fr[t, i, 1, 1],
                             Fr[t, i, 1, 2], Fr[t, i, 2, 0], Fr[t, i, 2, 1], Fr[t, i, 2, 2],
                             logs[t, i, 0], logs[t, i, 1], logs[t, i, 2])
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _propagated_nb(Vs, F, indptr, indices, C, keyvals, out):
         B, n = Vs.shape[0], Vs.shape[1]
         K = C.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             V = Vs[t]
             N = np.empty((n, 3))
             _normals_into(V, F, N)
@@ -141,10 +141,10 @@ if HAVE_NUMBA:
                 tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
                 _delta_into(out[t, i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
         B, n = Vs.shape[0], Vs.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             V = Vs[t]
             Dt = D[t]
             for i in range(n):
@@ -158,10 +158,10 @@ if HAVE_NUMBA:
                     bz += h * ((Dt[i, 2, 0] + Dt[j, 2, 0]) * ex + (Dt[i, 2, 1] + Dt[j, 2, 1]) * ey + (Dt[i, 2, 2] + Dt[j, 2, 2]) * ez)
                 out[i, t, 0] = bx; out[i, t, 1] = by; out[i, t, 2] = bz
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _cov_nb(indptr, indices, w, Vs, Us, out):
         B, n = Vs.shape[0], Vs.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             V = Vs[t]
             U = Us[t]
             for i in range(n):
@@ -178,10 +178,10 @@ if HAVE_NUMBA:
                 out[t, i, 1, 0] = s10; out[t, i, 1, 1] = s11; out[t, i, 1, 2] = s12
                 out[t, i, 2, 0] = s20; out[t, i, 2, 1] = s21; out[t, i, 2, 2] = s22
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _energy_nb(indptr, indices, w, Vs, Us, R, out, rest):
         B, n = Vs.shape[0], Vs.shape[1]
-        for t in nb.prange(B):
+        for t in range(B):
             V = Vs[t]
             U = Us[t]
             acc = 0.0
