@@ -83,7 +83,7 @@ def test_edit_spec_error_is_one_line(workdir, monkeypatch, capsys):
 def test_demo_writes_every_output(tmp_path):
     from meshseq.demo import run_demo
 
-    rep = run_demo(tmp_path, frames=30, resolution=0.5, size=(160, 120), video=True, log=lambda *a: None)
+    rep = run_demo(tmp_path, frames=30, resolution=0.5, size=(160, 128), video=True, log=lambda *a: None)
     for key in ("npz", "pc2", "obj", "report", "mp4", "png", "spec"):
         assert Path(rep["outputs"][key]).stat().st_size > 0, key
     f = rep["figures"]

@@ -53,7 +53,8 @@ def _check_planted_on(seq, out, report, terrain, feet, skate_tol, contact_tol):
 # --- footprints -----------------------------------------------------------------
 def test_biped_climbs_stairs_with_planted_feet(biped):
     seq, _ = biped
-    terr = {"kind": "stairs", "step_height": 0.1, "step_depth": 0.25, "start": 0.35}
+    # risers away from the box feet's vertex columns (a vertex exactly on a riser is a coin toss)
+    terr = {"kind": "stairs", "step_height": 0.1, "step_depth": 0.25, "start": 0.37}
     out, rep = apply(seq, _spec(FEET2, footprints={"handles": FEET2, "terrain": terr}))
     d = seq.diagonal
     _check_planted_on(seq, out, rep, make_terrain(terr), FEET2, SKATE_RTOL * d, CONTACT_RTOL * d)

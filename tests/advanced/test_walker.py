@@ -72,6 +72,10 @@ def test_walker_on_stairs_sits_on_the_steps_without_skating(walker):
                 assert abs((P[:, 1] - T.height(P)).min()) < CONTACT_RTOL * d
             climbed = max(climbed, int(T.step_index(np.array([f["position"]]))[0]))
     assert climbed >= 1  # the front feet reached the stairs
+    # the body climbs and leans into the climb: the head rises more than the tail
+    rise = lambda g: out.vertices[-1, walker.groups[g], 1].mean() - walker.vertices[-1, walker.groups[g], 1].mean()
+    assert rise("body") > 0.05 and rise("head") > rise("tail") + 0.05
+    assert rep["body_rotation_max_degrees"] > 2.0
 
 
 @pytest.mark.slow

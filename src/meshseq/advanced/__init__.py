@@ -115,7 +115,7 @@ def locomotion(seq, handles: dict, footprints=None, path=None, options=None, bas
     from .curves import read_points
     from .footprints import detect_all
     from .path import transform_along_path, transform_footprints
-    from .planting import body_offsets, edit_footprints, foot_skate, ground_height, place_on_terrain, plant
+    from .planting import body_motion, edit_footprints, foot_skate, ground_height, place_on_terrain, plant
     from .terrain import make_terrain
 
     feet_names = list(dict.fromkeys((path.feet if path else []) + (footprints.handles if footprints else [])))
@@ -143,9 +143,13 @@ def locomotion(seq, handles: dict, footprints=None, path=None, options=None, bas
                                    handles=footprints.handles)
             report["terrain"] = {"kind": footprints.terrain.kind, "original_ground": g}
         if footprints.body == "follow":
-            D = body_offsets(fps, new, seq_w.n_frames)
-            seq_w = seq_w.replace(vertices=seq_w.vertices + D[:, None])
-            report["body_offset_max"] = float(np.linalg.norm(D, axis=1).max())
+            Rb, tb = body_motion(seq_w, feet, fps, new, up=footprints.up)
+            c = seq_w.vertices.mean(1)
+            seq_w = seq_w.replace(vertices=np.einsum("kij,knj->kni", Rb, seq_w.vertices) + tb[:, None])
+            moved = np.einsum("kij,kj->ki", Rb, c) + tb - c
+            report["body_offset_max"] = float(np.linalg.norm(moved, axis=1).max())
+            report["body_rotation_max_degrees"] = float(np.degrees(np.arccos(np.clip(
+                (np.trace(Rb, axis1=1, axis2=2) - 1) / 2, -1, 1))).max())
     extra = dict(extra_keyframes or {})
     hold = list(dict.fromkeys((path.hold if path else []) + (footprints.hold if footprints else [])))
     if path:

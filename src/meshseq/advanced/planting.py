@@ -6,9 +6,10 @@ The steps, each a function:
 2. :func:`edit_footprints` moves / rotates single footprints or all of a handle's;
 3. :func:`place_on_terrain` projects (or places) them on a terrain, turning each
    so its up axis follows the terrain normal;
-4. :func:`body_offsets` — what the body does: it follows the mean change of the
-   footprints, interpolated in time (a creature walking up stairs climbs rather
-   than stretching its legs); the input frames are translated by it before solving;
+4. :func:`body_motion` — what the body does: it follows the change of the
+   footprints, interpolated in time (a creature walking up stairs climbs, and
+   leans into the climb, rather than stretching its legs); the input frames are
+   moved by it before solving;
 5. :func:`footprint_targets` turns every footprint frame into a keyframe target
    (the foot handle at its planted pose), and :func:`plant` runs the spacetime
    Editor on them.
@@ -32,7 +33,7 @@ from .footprints import Footprint, handle_trajectory
 from .signal import gaussian_smooth
 from .transforms import axis_angle_matrix, rotation_between, similarity_fit, up_basis
 
-__all__ = ["edit_footprints", "place_on_terrain", "body_offsets", "footprint_targets", "plant", "ground_height",
+__all__ = ["edit_footprints", "place_on_terrain", "body_offsets", "body_motion", "footprint_targets", "plant", "ground_height",
            "transform_footprint"]
 
 
@@ -157,6 +158,69 @@ def body_offsets(old: dict, new: dict, n_frames: int, sigma: float = 2.0) -> np.
         return np.zeros((T, 3))
     D = np.mean(tracks, axis=0)
     return gaussian_smooth(D, sigma) if sigma > 0 and T > 2 else D
+
+
+def body_motion(seq, feet: dict, old: dict, new: dict, sigma: float = 2.0, up: str = "+Y") -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame rigid body motion ``x' = R[k] x + t[k]`` that follows the footprint changes.
+
+    Each foot's displacement track is built as in :func:`body_offsets`; the
+    body moves by the mean displacement.  With three or more feet it also
+    pitches: about the horizontal axis across the feet's long (ground) axis,
+    through the body's centre, by the slope of the height changes along that
+    axis — so a creature on stairs leans into the climb when its front feet
+    stand higher than its hind feet.  It never rolls or yaws (the path, not the
+    footprints, turns it).  With fewer feet it only translates.  Translations
+    of the body centre and rotation logs are smoothed with a Gaussian of
+    ``sigma`` frames.
+
+    Returns
+    -------
+    R : (T, 3, 3) float64
+    t : (T, 3) float64
+    """
+    from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
+
+    T = seq.n_frames
+    names = [n for n in old if old[n]]
+    f = np.arange(T, dtype=float)
+    tracks = {}
+    for n in names:
+        times, vals = [], []
+        for a, b in zip(old[n], new[n]):
+            times += [a.start, a.end]
+            vals += [b.position - a.position] * 2
+        vals = np.asarray(vals)
+        tracks[n] = np.stack([np.interp(f, np.asarray(times, float), vals[:, j]) for j in range(3)], 1)
+    R = np.tile(np.eye(3), (T, 1, 1))
+    D = np.mean([tracks[n] for n in names], axis=0) if names else np.zeros((T, 3))
+    t = D.copy()
+    if len(names) >= 3:
+        u = up_basis(up)[0]
+        P = np.stack([seq.vertices[:, feet[n]].mean(1) for n in names], 1)  # (T, k, 3)
+        H = np.stack([tracks[n] for n in names], 1) @ u  # (T, k) height changes
+        c = seq.vertices.mean(1)
+        for k in range(T):
+            G = P[k] - (P[k] @ u)[:, None] * u
+            m = G.mean(0)
+            X = G - m
+            axis = np.linalg.svd(X, full_matrices=False)[2][0]  # the feet's long axis (the body's heading)
+            a = X @ axis
+            var = float(a @ a)
+            if var <= 1e-12 * max(float(np.abs(X).max()) ** 2, 1e-300):
+                continue
+            slope = float(a @ (H[k] - H[k].mean())) / var
+            Rk = axis_angle_matrix(np.cross(axis, u), np.degrees(np.arctan(slope)))  # lifts +axis for slope > 0
+            pivot = m + float(c[k] @ u) * u  # about the body's centre height: the torso stays, nose and tail tilt
+            R[k] = Rk
+            t[k] = pivot + D[k] - Rk @ pivot
+    if sigma > 0 and T > 2:
+        # smooth the motion of the body's centre, not the translation about the origin
+        c = seq.vertices.mean(1)
+        shift = np.einsum("kij,kj->ki", R, c) + t - c  # how far the body centre moves
+        L = quat_log(make_sign_continuous(matrix_to_quat_wxyz(R), axis=0))
+        R = log_to_matrix(gaussian_smooth(L, sigma))
+        t = c + gaussian_smooth(shift, sigma) - np.einsum("kij,kj->ki", R, c)
+    return R, t
 
 
 def _interp_tracks(T: int, keys: list, vals: np.ndarray, rots: np.ndarray):
