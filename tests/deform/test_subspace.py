@@ -67,3 +67,25 @@ def test_control_mesh_argument_checked():
     d = Deformer(V, F, [0, 1, 2], control_mesh=42)
     with pytest.raises(UsageError, match="control_mesh"):
         d.subspace(V[[0, 1, 2]])
+
+
+def test_control_mesh_from_obj_file(tmp_path):
+    V, F = cylinder(nu=16, nv=16)
+    ids, tg = _setup(V, F)
+    Vb, Fb = _poor_box(V)
+    p = tmp_path / "cage.obj"
+    p.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in Vb) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in Fb))
+    d_file = Deformer(V, F, ids, "cotan", control_mesh=str(p))
+    d_arr = Deformer(V, F, ids, "cotan", control_mesh=(Vb, Fb))
+    assert np.abs(d_file.subspace(tg)[0] - d_arr.subspace(tg)[0]).max() <= 1e-9
+
+
+def test_flat_sheet_subspace():
+    from deform.meshes import grid
+
+    V, F = grid(10, 6)
+    ids = np.flatnonzero((V[:, 0] < 0.05) | (V[:, 0] > 0.95))
+    tg = V[ids] + (V[ids, 0] > 0.5)[:, None] * [0.0, 0.0, 0.3]
+    d = Deformer(V, F, ids, "uniform")
+    r = d.solve(tg, init="subspace", iterations=5)
+    assert np.all(np.isfinite(r.vertices)) and np.array_equal(r.vertices[ids], tg)

@@ -43,3 +43,19 @@ def test_numba_and_numpy_paths_agree(rng, monkeypatch):
     monkeypatch.setenv("MESHSEQ_NO_NUMBA", "1")
     R2 = fit_rotations(S)
     assert np.abs(R1 - R2).max() <= 1e-8
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis.extra.numpy import arrays  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, (3, 3), elements=st.floats(-1e3, 1e3, allow_nan=False, width=64)))
+def test_fit_is_a_proper_rotation_and_optimal(S):
+    R = fit_rotations(S[None])[0]
+    assert np.abs(R.T @ R - np.eye(3)).max() <= 1e-9
+    assert abs(np.linalg.det(R) - 1) <= 1e-9
+    # no proper rotation does better: compare with the SVD optimum
+    U, sv, Vt = np.linalg.svd(S)
+    best = sv[0] + sv[1] + np.sign(np.linalg.det(U @ Vt)) * sv[2]
+    assert np.trace(R.T @ S) >= best - 1e-9 * max(1.0, np.abs(S).max())
