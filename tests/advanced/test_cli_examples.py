@@ -90,3 +90,10 @@ def test_demo_writes_every_output(tmp_path):
     assert f["max_sole_gap_rel"] < 1e-3 and f["max_foot_skate_rel"] < 1e-6
     assert f["max_centroid_distance_rel"] < 0.02
     assert load(tmp_path / "walker_fig1.pc2").n_frames == 30
+
+
+def test_footprints_command_takes_handles_from_a_spec(workdir, capsys, monkeypatch):
+    monkeypatch.chdir(workdir)
+    Path("h.toml").write_text('version = 1\n[handles]\nfront = { group = "foot_fl" }\n')
+    assert main(["footprints", "out/walker.npz", "--spec", "h.toml", "-H", "front"]) == 0
+    assert "front" in capsys.readouterr().out

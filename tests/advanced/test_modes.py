@@ -271,3 +271,26 @@ def test_advanced_sections_that_run_alone_refuse_company(biped):
     seq, _ = biped
     with pytest.raises(SpecError, match="cannot be combined"):
         apply(seq, _spec(FEET2, filter={}, footprints={"handles": FEET2}))
+
+
+def test_footprints_on_an_obj_terrain(biped, tmp_path):
+    from meshseq.advanced.terrain import BumpsTerrain
+
+    seq, _ = biped
+    V, F = BumpsTerrain(amplitude=0.05, wavelength=0.8).to_mesh([-0.5, 0, -0.5], [1.5, 0, 1.0], resolution=81)
+    with open(tmp_path / "ground.obj", "w") as fh:
+        fh.writelines(f"v {x:.9f} {y:.9f} {z:.9f}\n" for x, y, z in V)
+        fh.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F)
+    terr = {"kind": "obj", "file": "ground.obj"}
+    out, rep = apply(seq, _spec(FEET2, footprints={"handles": FEET2, "terrain": terr}), base_dir=tmp_path)
+    _check_planted_on(seq, out, rep, make_terrain(terr, base_dir=tmp_path), FEET2, SKATE_RTOL * seq.diagonal,
+                      CONTACT_RTOL * seq.diagonal)
+    # every footprint is turned to the terrain normal under it
+    from meshseq.advanced.terrain import MeshTerrain
+
+    T = MeshTerrain(V, F)
+    for n in FEET2:
+        for f in rep["footprints"][n]:
+            R = np.array(f["rotation"])
+            n0 = T.normal(np.array([f["position"]]))[0]
+            assert np.dot(R @ [0, 1, 0], n0) > 0.999
