@@ -271,6 +271,8 @@ def test_advanced_sections_that_run_alone_refuse_company(biped):
     seq, _ = biped
     with pytest.raises(SpecError, match="cannot be combined"):
         apply(seq, _spec(FEET2, filter={}, footprints={"handles": FEET2}))
+    with pytest.raises(SpecError, match="keyframes"):
+        apply(seq, _spec(FEET2, filter={}, keyframes=[{"frame": 1, "handles": {"foot_l": {}}}]))
 
 
 def test_footprints_on_an_obj_terrain(biped, tmp_path):

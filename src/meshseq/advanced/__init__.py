@@ -215,6 +215,9 @@ def apply(seq, spec, editor_options=None, base_dir=None, progress=None):
     if alone and len(present) > 1:
         raise SpecError(f"sections {', '.join(present)} cannot be combined: {alone[0]} runs alone "
                         "(only path and footprints combine)", key=alone[0])
+    if alone and spec.keyframes:
+        raise SpecError(f"[[keyframes]] cannot be combined with [{alone[0]}] (it sets every frame itself); "
+                        "only path and footprints take extra keyframes", key="keyframes")
     handles = select_handles(spec.handles, seq)
     mode = alone[0] if alone else "+".join(present)
     if spec.mixing is not None:
