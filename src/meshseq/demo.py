@@ -96,7 +96,7 @@ def _path_figures(out, spec) -> dict:
             "max_centroid_distance_rel": float(dist.max() / curve.length)}
 
 
-def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400, 300), video: bool = True,
+def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400, 304), video: bool = True,
              force: bool = True, log=print) -> dict:
     """Run the flagship demo and write its outputs.
 
