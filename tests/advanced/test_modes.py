@@ -296,3 +296,18 @@ def test_footprints_on_an_obj_terrain(biped, tmp_path):
             R = np.array(f["rotation"])
             n0 = T.normal(np.array([f["position"]]))[0]
             assert np.dot(R @ [0, 1, 0], n0) > 0.999
+
+
+def test_up_axis_z_gives_the_same_edit_rotated():
+    """The biped turned so +Z is up: path + stairs with up = '+Z' is the +Y edit, rotated."""
+    seq, _ = make_biped(frames=40)
+    Q = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # +Y -> +Z, +Z -> -Y
+    rot = seq.replace(vertices=seq.vertices @ Q.T)
+    pts_y = [[0.0, 0.0], [0.4, 0.05], [0.8, 0.2]]  # (x, z) ground coordinates for +Y up
+    pts_z = [[x, -z] for x, z in pts_y]  # (x, y) for +Z up: z maps to -y
+    terr = {"kind": "stairs", "step_height": 0.1, "step_depth": 0.25, "start": 0.37}
+    a, _ = apply(seq, _spec(FEET2, path={"points": pts_y, "feet": FEET2},
+                            footprints={"handles": FEET2, "terrain": terr}))
+    b, _ = apply(rot, _spec(FEET2, path={"points": pts_z, "feet": FEET2, "up": "+Z"},
+                            footprints={"handles": FEET2, "terrain": terr, "up": "+Z"}))
+    assert np.abs(b.vertices - a.vertices @ Q.T).max() < 1e-6 * seq.diagonal
