@@ -1,7 +1,8 @@
 """End to end: the studio in headless Chromium, driven through its panel and its canvas.
 
 Starts the studio on a free local port, creates a handle from the panel (vertex id + button) and
-one by clicking the canvas at a vertex's projected position, moves a handle at two keyframes,
+one by clicking the canvas at a vertex's projected position, moves a handle at two keyframes (by
+typed offsets, and by dragging the transform gizmo's arrow on the canvas),
 propagates, saves the spec and an export, and checks that ``meshseq edit`` replays the spec to
 the same vertices.  A screenshot is kept in ``test-artifacts/``.
 
@@ -80,6 +81,37 @@ def wait_for(cond, timeout: float = 30.0, what: str = "condition") -> None:
         if time.monotonic() - t0 > timeout:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.05)
+
+
+def screenshot_rgb(page) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+
+
+def find_up_arrow(page, studio) -> tuple[float, float]:
+    """A pixel on the cone of the gizmo's up (green) arrow.
+
+    The gizmo's pixels are those that change when it is hidden; the green ones
+    are the up arrow and its rotation arc, and the topmost is the arrow's tip.
+    """
+    page.wait_for_timeout(500)
+    shown = screenshot_rgb(page)
+    studio.gizmo.visible = False
+    page.wait_for_timeout(600)
+    hidden = screenshot_rgb(page)
+    studio.gizmo.visible = True
+    page.wait_for_timeout(600)
+    r, g, b = shown[..., 0], shown[..., 1], shown[..., 2]
+    changed = np.abs(shown - hidden).sum(axis=2) > 60
+    green = changed & (g > 170) & (g - r > 50) & (g - b > 35)
+    ys, xs = np.nonzero(green)
+    assert ys.size > 20, "the gizmo's up arrow is not on the screen"
+    tip_y = ys.min()
+    near_tip = ys < tip_y + 8
+    return float(np.median(xs[near_tip])), float(tip_y + 5)
 
 
 def project(client, X, width: int, height: int) -> tuple[float, float]:
@@ -165,13 +197,20 @@ def test_studio_in_chromium(bar, tmp_path):
                 c3 = s.previews[3][tip_ids].mean(0) - seq.vertices[3, tip_ids].mean(0)
                 assert np.allclose(c3, [0.3, 0.0, 0.1], atol=2e-3)
 
-                # 4. keyframe 7, and a gizmo drag event (start / updates / end) through the app's callback
+                # 4. keyframe 7: a real drag of the gizmo's up arrow on the canvas
                 set_input(page, "Frame", 7)
-                wait_for(lambda: s.state.frame == 7, what="frame 7")
-                for i, v in enumerate((-0.2, 0.0, 0.0)):
-                    set_input(page, "Offset", v, index=i)
-                click_button(page, "Apply offset")
-                wait_for(lambda: 7 in s.previews, what="keyframe 7 solved")
+                wait_for(lambda: s.state.frame == 7 and studio._gizmo_for == (tip, 7), what="frame 7")
+                studio.wait_idle()
+                gx, gy = find_up_arrow(page, studio)
+                page.mouse.move(gx, gy)
+                page.mouse.down()
+                for k in range(1, 16):
+                    page.mouse.move(gx, gy - 3 * k)
+                    page.wait_for_timeout(25)
+                page.mouse.up()
+                wait_for(lambda: 7 in s.previews and studio.wait_idle(), what="keyframe 7 from the gizmo drag")
+                t7 = s.state.keyframes[7][tip].translate
+                assert t7[1] > 0.05 and abs(t7[1]) > 3 * max(abs(t7[0]), abs(t7[2])), t7
                 assert s.state.keyframe_frames() == [3, 7]
                 page.get_by_text(re.compile(r"keyframes: \[3\] \*?\*?\[?7")).first.wait_for(timeout=UI_TIMEOUT_MS)
 
@@ -220,9 +259,12 @@ def test_studio_in_chromium(bar, tmp_path):
     cmd = [sys.executable, "-m", "meshseq", "-q", "edit", str(seq_path), str(tmp_path / "edit.toml"), "-o", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    replay = load(out)
+    replay = load(out).vertices
+    exported = load(tmp_path / "edited.npz").vertices
     edited = s.edited.vertices
-    assert np.allclose(replay.vertices, load(tmp_path / "edited.npz").vertices, atol=EXPORT_ATOL)
-    assert np.allclose(replay.vertices, edited, atol=max(REPLAY_ATOL, EXPORT_ATOL))
+    d_export = float(np.abs(exported - edited).max())
+    d_replay = float(np.abs(replay - edited).max())
+    assert d_export <= EXPORT_ATOL, f"export differs from the studio's result by {d_export:.3g}"
+    assert d_replay <= EXPORT_ATOL, f"meshseq edit replay differs from the studio's result by {d_replay:.3g}"
     moved = np.linalg.norm(edited - seq.vertices, axis=2).max()
     assert moved > 0.1  # the edit did something
