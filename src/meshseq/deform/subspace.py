@@ -74,8 +74,10 @@ class SubspaceSolver:
         tC = float(np.einsum("ij,ij->", Wc, Wc)) or 1.0
         self.lam = 2.0 * PENALTY * tA / tC
         M = A + 0.5 * self.lam * (Wc.T @ Wc)
-        M += 1e-12 * tA * np.eye(M.shape[0])
-        self._cho = sla.cho_factor(M)
+        try:
+            self._cho = sla.cho_factor(M)
+        except np.linalg.LinAlgError:  # control vertices no fine vertex depends on: a tiny ridge
+            self._cho = sla.cho_factor(M + 1e-10 * tA / M.shape[0] * np.eye(M.shape[0]))
 
     def solve(self, targets: np.ndarray, iterations: int = 8) -> tuple[np.ndarray, np.ndarray]:
         """Subspace ALS; returns ``(U (n, 3), R (n, 3, 3))`` with U's constrained rows = targets."""

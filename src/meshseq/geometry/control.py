@@ -12,6 +12,9 @@ __all__ = ["control_mesh", "close_holes", "box_mesh", "signed_volume"]
 
 #: a fine vertex counts as enclosed when its winding number exceeds this
 INSIDE_WINDING = 0.5
+#: offset cage: voxels along the longest side, and the offset in voxels
+OFFSET_RESOLUTION = 48
+OFFSET_CELLS = 2.5
 
 
 def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
@@ -84,16 +87,67 @@ def _convex_hull(V: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
     return c + (Vh - c) * (1.0 + pad), Fh
 
 
-def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def _surface_samples(V: np.ndarray, F: np.ndarray, spacing: float) -> np.ndarray:
+    """Vertices plus points on every face, no farther apart than about ``spacing``."""
+    e = np.stack([np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1), np.linalg.norm(V[F[:, 2]] - V[F[:, 1]], axis=1),
+                  np.linalg.norm(V[F[:, 0]] - V[F[:, 2]], axis=1)], 1).max(1)
+    k = np.maximum(1, np.ceil(e / spacing)).astype(np.int64)
+    out = [V[np.unique(F)], V[F].mean(axis=1)]
+    for kk in np.unique(k[k > 1]):
+        sel = F[k == kk]
+        ij = np.array([(i, j) for i in range(kk + 1) for j in range(kk + 1 - i)], float) / kk
+        bw = np.column_stack([1.0 - ij.sum(1), ij])  # (q, 3) barycentric
+        out.append(np.einsum("qk,fkd->fqd", bw, V[sel]).reshape(-1, 3))
+    return np.vstack(out)
+
+
+def _offset_cage(V: np.ndarray, F: np.ndarray, resolution: int, offset_cells: float):
+    """Closed surface about ``offset_cells`` voxels outside the (hole-filled) mesh: the outer boundary
+    of the voxels near the surface plus everything they enclose, contoured from a smoothed indicator."""
+    import pyvista as pv
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    lo, hi = V.min(0), V.max(0)
+    h = float((hi - lo).max()) / resolution
+    pad = int(np.ceil(offset_cells)) + 3
+    dims = np.ceil((hi - lo) / h).astype(int) + 1 + 2 * pad
+    origin = lo - pad * h
+    tree = cKDTree(_surface_samples(V, F, 0.5 * h))
+    axes = [origin[a] + h * np.arange(dims[a]) for a in range(3)]
+    G = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    dist, _ = tree.query(G, distance_upper_bound=(offset_cells + 1.0) * h)
+    near = (dist <= offset_cells * h).reshape(tuple(dims))
+    lab, _ = ndimage.label(~near)
+    border = np.unique(np.concatenate([lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(), lab[:, -1].ravel(),
+                                       lab[:, :, 0].ravel(), lab[:, :, -1].ravel()]))
+    solid = ~np.isin(lab, border[border > 0])
+    field = ndimage.gaussian_filter(solid.astype(np.float64), 0.7)
+    img = pv.ImageData(dimensions=tuple(int(d) for d in dims), spacing=(h, h, h), origin=tuple(origin))
+    img.point_data["f"] = field.ravel(order="F")
+    iso = img.contour([0.5], scalars="f").triangulate().clean()
+    faces = np.asarray(iso.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+    return np.asarray(iso.points, dtype=np.float64), faces
+
+
+def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: float = 0.01,
+                 method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """A coarse closed control mesh that encloses every vertex of ``(V, F)``.
 
-    Holes are filled (fan around each boundary loop's centroid), the surface is simplified with
-    ``fast-simplification`` to about ``target_faces`` triangles, and then inflated along its vertex
-    normals (starting at ``margin`` × bounding-box diagonal; the offset grows by 1.2 per step, and by
-    a further 1.5 at the control vertices nearest to fine vertices still outside) until the generalized winding
-    number of every fine vertex exceeds 1/2.  Uniform inflation can fold concave regions of
-    very thin parts; if enclosure is not reached in ``max_steps`` steps the padded convex hull is
-    returned instead (always enclosing, but a poorer subspace); for flat input, a padded box.
+    1. Holes are filled (a fan around each boundary loop's centroid).
+    2. ``method="offset"`` (the default ``"auto"`` when pyvista imports): an offset surface, the outer
+       boundary of the voxels (``OFFSET_RESOLUTION`` along the longest side) within ``OFFSET_CELLS``
+       voxels of the surface plus all they enclose, contoured from a lightly smoothed indicator. It
+       is closed, free of self-intersection and smooth, so the cage built from it keeps the mean value
+       coordinates well behaved (weights within about [-0.4, 0.7] on the data meshes, against
+       hundreds without this step). ``method="simplify"`` skips it.
+    3. The surface is simplified with ``fast-simplification`` to about ``target_faces`` triangles.
+    4. Inflation until the generalized winding number of every fine vertex exceeds 1/2: each control
+       vertex moves along its normal by its own offset (the largest height above it of the fine
+       vertices it is among the 3 nearest to, plus ``margin`` × bounding-box diagonal), grown
+       (× 1.3 + margin) near fine vertices still outside, for ``max_steps`` steps; failing that a
+       uniform inflation (× 1.35 per step, up to ``3 * max_steps`` steps); failing that the padded
+       convex hull (a padded box for flat input).
 
     Parameters
     ----------
@@ -102,6 +156,7 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: flo
     target_faces : int
     max_steps : int
     margin : float
+    method : {"auto", "offset", "simplify"}
 
     Returns
     -------
@@ -116,6 +171,14 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: flo
     used = np.unique(F)
     diag = float(np.linalg.norm(V[used].max(0) - V[used].min(0))) or 1.0
     Vw, Fw = close_holes(V, F)
+    if method not in ("auto", "offset", "simplify"):
+        raise UsageError(f"method: expected 'auto', 'offset' or 'simplify', got {method!r}")
+    if method in ("auto", "offset"):
+        try:
+            Vw, Fw = _offset_cage(Vw, Fw, OFFSET_RESOLUTION, OFFSET_CELLS)
+        except ImportError:
+            if method == "offset":
+                raise
     try:
         import fast_simplification
     except ImportError:
