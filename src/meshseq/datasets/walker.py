@@ -29,6 +29,8 @@ __all__ = ["walker", "walker_stance", "walker_leg_names"]
 _PHASE0 = 0.1
 #: IK keeps the hip-ankle distance below this fraction of the leg length
 _REACH = 0.97
+#: the body may crouch by at most this fraction of the hip height to reach a long stride
+_CROUCH = 0.45
 #: peak foot pitch in swing (radians), lowered for small lifts
 _PITCH = 0.35
 
@@ -161,6 +163,22 @@ def _apply(X, p):
     return np.einsum("tij,j->ti", R, p) + t
 
 
+def _too_long(stride, legs, cr, duty) -> str:
+    """The message for a stride the legs cannot reach, with a rough upper bound.
+
+    With the deepest crouch allowed (_CROUCH of the hip height) a planted foot may be
+    ``duty * stride / 2`` ahead of or behind the hip, within _REACH of the leg length.
+    """
+    leg = cr.legs[0]
+    reach = _REACH * (np.linalg.norm(leg.knee - leg.hip) + np.linalg.norm(leg.ankle - leg.knee))
+    h = (1 - _CROUCH) * (leg.hip[1] - leg.ankle[1])
+    bound = 2 * np.sqrt(max(reach**2 - h**2, 0.0)) / duty
+    return (
+        f"walker: stride: {stride:g} is too long for the legs of the {legs}-legged walker "
+        f"(expected a stride below about {0.9 * bound:.2g})"
+    )
+
+
 def _unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
@@ -235,7 +253,6 @@ def walker(
     period = stride / speed
     tau = np.arange(frames) / fps
     wt = 2 * np.pi * tau / period
-    ident = np.broadcast_to(np.eye(3), (frames, 3, 3))
 
     # -- gait of every leg -------------------------------------------------------------
     gaits = []
@@ -266,18 +283,12 @@ def walker(
         dxz2 = D[:, 0] ** 2 + D[:, 2] ** 2
         lim2 = (_REACH * (L1 + L2)) ** 2
         if np.any(dxz2 >= lim2):
-            raise UsageError(
-                f"walker: stride: {stride:g} is too long for the legs of the {legs}-legged walker "
-                f"(expected a stride below about {2 * _REACH * (L1 + L2) / (duty + 1e-9) * 0.8:.2g})"
-            )
+            raise UsageError(_too_long(stride, legs, cr, duty))
         need = np.max(H0[:, 1] - A[:, 1] - np.sqrt(lim2 - dxz2))
         crouch = max(crouch, float(need))
     leg_height = cr.legs[0].hip[1] - cr.legs[0].ankle[1]
-    if crouch > 0.45 * leg_height:
-        raise UsageError(
-            f"walker: stride: {stride:g} is too long for the legs of the {legs}-legged walker "
-            f"(the body would have to crouch by {crouch:.2g}; expected a shorter stride)"
-        )
+    if crouch > _CROUCH * leg_height:
+        raise UsageError(_too_long(stride, legs, cr, duty))
     t_root = t_fwd.copy()
     t_root[:, 1] -= crouch
     root = (R_root, c_root + t_root - np.einsum("tij,j->ti", R_root, c_root))
@@ -332,6 +343,5 @@ def walker(
         R, t = X[name]
         P = np.einsum("tij,kj->tki", R, V[idx]) + t[:, None, :]
         Vs[:, idx] += W[idx, b][None, :, None] * P
-    del ident
     groups = {k: v.copy() for k, v in cr.groups.items()}
     return MeshSequence(Vs, cr.F.copy(), fps=fps, name="walker", groups=groups)
