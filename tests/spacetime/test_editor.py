@@ -45,7 +45,7 @@ def test_the_solve_itself_reproduces_the_input_when_rotations_are_identity(bar):
     assert np.abs(U - Vs).max() <= IDENTITY_RTOL * diag(bar)
 
 
-@pytest.mark.parametrize("method", ["als", "linear", "two_pass"])
+@pytest.mark.parametrize("method", ["als", "subspace", "linear", "two_pass"])
 def test_handles_are_at_their_targets_at_keyframes(bar, method):
     ed = Editor(bar, bar_handles(bar), keyframe_method=method, iterations=4)
     Rz = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
