@@ -282,6 +282,7 @@ class Editor:
         anchors = []
         moves = False
         indptr, indices = sys_.rings
+        Wk = None
         for name, t in self._keyframes[frame].targets.items():
             rows = self._rows[name]
             P = V[con[rows]]
@@ -291,9 +292,22 @@ class Editor:
                 moves = True
             if t.solves_rotation:
                 ids = con[rows]
-                nb = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
-                ring = np.setdiff1d(nb, ids)
-                anchors.append((rows, Q.mean(axis=0), P, ring))
+                inside = np.zeros(V.shape[0], bool)
+                inside[ids] = True
+                cnt = indptr[ids + 1] - indptr[ids]
+                bi = np.repeat(ids, cnt)
+                bj = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
+                keep = ~inside[bj]
+                bi, bj = bi[keep], bj[keep]
+                if self.weights == "uniform":
+                    w = np.ones(bi.size)
+                else:
+                    if Wk is None:
+                        from ..geometry import edge_weights
+
+                        Wk = edge_weights(V, self.seq.faces, self.weights).tocsr()
+                    w = np.asarray(Wk[bi, bj]).ravel()
+                anchors.append((rows, ids, Q.mean(axis=0), P, bi, bj, w))
         return KeyframeConstraints(Uc, anchors, moves)
 
     def _deformer(self, frame: int):

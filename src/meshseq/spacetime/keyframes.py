@@ -6,8 +6,11 @@ are held where the original has them.  All keyframes share the constrained
 set (the union of the handles), so with uniform weights every global step of
 every keyframe uses the one factorization of the :class:`FrameSystem`
 (multi-column solves).  A handle given a position without a rotation has its
-rotation solved: after every local step it takes the best rotation of the
-free vertices around it, and is placed rigidly about its target centroid.
+rotation solved: its vertices move rigidly, ``u_k = c + R_h (v_k - ĉ)``, with
+``R_k = R_h`` inside it, and after every local step ``R_h`` gets the exact
+Procrustes update of the eq. (2) terms across the handle's boundary (the terms
+inside a rigid handle vanish), so every step of the ALS is a block-coordinate
+minimization.
 """
 
 from __future__ import annotations
@@ -34,9 +37,9 @@ class KeyframeConstraints:
     ----------
     Uc : (k, 3) float64
         Initial positions of the constrained vertices (rotation identity for solved-rotation handles).
-    anchors : list of (rows, centroid, P, ring)
-        Solved-rotation handles: rows into ``Uc``, target centroid (3,), original positions (h, 3),
-        vertex ids of the free ring around the handle.
+    anchors : list of (rows, ids, centroid, P, bi, bj, w)
+        Solved-rotation handles: rows into ``Uc``, vertex ids, target centroid (3,), original
+        positions (h, 3), the directed boundary edges ``bi -> bj`` (inside -> outside) and their weights.
     moves : bool
         False when every constrained vertex stays where the original has it (an identity keyframe).
     """
@@ -46,12 +49,22 @@ class KeyframeConstraints:
     moves: bool = True
 
 
-def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, S: np.ndarray) -> None:
-    for rows, c, P, ring in kc.anchors:
-        if ring.size == 0:
+def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, U: np.ndarray, V: np.ndarray, R: np.ndarray) -> None:
+    """Exact rotation update of every solved-rotation handle; writes ``Uc`` rows and ``R`` of its vertices."""
+    for rows, ids, c, P, bi, bj, w in kc.anchors:
+        if bi.size == 0:
             continue
-        R = fit_rotations(S[ring].sum(axis=0)[None])[0]
-        Uc[rows] = c + (P - P.mean(axis=0)) @ R.T
+        c0 = P.mean(axis=0)
+        # terms (i in h, j out): ||(u_j - c) - R_h (v_j - c0)||^2
+        a1 = U[bj] - c
+        b1 = V[bj] - c0
+        # terms (j out, i in h) seen from j: ||R_h (v_i - c0) - (u_j - c + R_j (v_i - v_j))||^2
+        a2 = U[bj] - c + np.einsum("kab,kb->ka", R[bj], V[bi] - V[bj])
+        b2 = V[bi] - c0
+        S = np.einsum("k,ka,kb->ab", w, a1, b1) + np.einsum("k,ka,kb->ab", w, a2, b2)
+        Rh = fit_rotations(S[None])[0]
+        Uc[rows] = c + (P - c0) @ Rh.T
+        R[ids] = Rh
 
 
 def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarray, iterations: int,
@@ -83,11 +96,10 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     U[:, c] = Uc
     energies = []
     for _ in range(int(iterations)):
-        S = _covariances(system, Vk, U)
-        R = fit_rotations(S)
+        R = fit_rotations(_covariances(system, Vk, U))
         for b, kc in enumerate(cons):
             if kc.anchors:
-                _place_anchors(kc, Uc[b], S[b])
+                _place_anchors(kc, Uc[b], U[b], Vk[b], R[b])
         U = system.solve(Vk, R, Uc)
         e = system.distortion(Vk, U) if tol > 0 else None
         if e is not None:
@@ -96,6 +108,9 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
                 break
     if iterations <= 0:
         R = fit_rotations(_covariances(system, Vk, U))
+        for b, kc in enumerate(cons):
+            for rows, ids, *_ in kc.anchors:
+                R[b, ids] = fit_rotations(_covariances(system, Vk[b:b + 1], U[b:b + 1])[0, ids].sum(axis=0)[None])[0]
     # else: the rotations of the last global step, so that reconstructing the keyframe from them
     # (as every other frame is) gives back exactly U: the edit propagates without a jump
     return U, R, energies
