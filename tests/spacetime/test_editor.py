@@ -232,3 +232,16 @@ def test_sphere_handles_and_report(bar):
     assert len(rep["distortion"]["per_frame"]) == bar.n_frames
     assert rep["counts"]["frames_solved"] == bar.n_frames - 1
     assert {"keyframes", "trajectories", "reconstruction", "total"} <= set(rep["timings"])
+
+
+def test_solved_rotation_handle_energy_decreases_with_iterations(bar):
+    d = []
+    for its in (1, 2, 4, 8, 16):
+        ed = Editor(bar, bar_handles(bar), iterations=its, keyframe_init="linear")
+        ed.set_keyframe(5, {"top": HandleTarget(translate=[0.8, -0.2, 0.0])})
+        U = ed.solve_keyframe(5, init="method")
+        d.append(ed.system.distortion(bar.vertices[5:6], U[None])[0])
+        top = bar.groups["top"]
+        assert np.linalg.norm(U[top].mean(0) - bar.vertices[5, top].mean(0) - [0.8, -0.2, 0]) < 1e-12
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(d, d[1:]))
+    assert d[-1] < 0.9 * d[0]
