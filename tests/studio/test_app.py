@@ -121,3 +121,34 @@ def test_studio_accepts_a_session_with_a_spec(bar, tmp_path):
     path = s.save_spec(tmp_path / "s.json")
     st = Studio(bar, spec=path, port=0)
     assert st.session.state.keyframe_frames() == [1]
+
+
+@pytest.mark.slow
+def test_cli_serves_prints_url_and_stops_on_ctrl_c():
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "meshseq", "studio", "twist_bar", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        t0 = time.monotonic()
+        while url is None and time.monotonic() - t0 < 60:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+            m = re.search(r"(http://127\.0\.0\.1:\d+)", line)
+            url = m.group(1) if m else None
+        assert url, f"no URL printed; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200 and b"<html" in r.read(2000).lower()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

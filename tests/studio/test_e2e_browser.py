@@ -59,11 +59,26 @@ def row_inputs(page, label: str):
     return row.locator("input:not([type=hidden])")
 
 
-def set_input(page, label: str, value, index: int = 0) -> None:
+def set_input(page, label: str, value, index: int = 0, handle=None) -> None:
+    """Type a number into (component ``index`` of) a panel input; with ``handle``, wait for the server."""
     box = row_inputs(page, label).nth(index)
     box.click()
     box.fill(str(value))
     box.press("Enter")
+    if handle is not None:
+        def arrived():
+            v = handle.value
+            v = v[index] if isinstance(v, tuple) else v
+            return abs(float(v) - float(value)) < 1e-12
+        wait_for(arrived, what=f"{label!r}[{index}] = {value} on the server")
+
+
+def fill_text(page, label: str, value: str, handle) -> None:
+    """Type into a text field and wait until the server has the value (text fields send on change)."""
+    box = row_inputs(page, label).first
+    box.fill(value)
+    box.press("Tab")
+    wait_for(lambda: handle.value == value, what=f"{label!r} = {value!r} on the server")
 
 
 def choose(page, label: str, option: str) -> None:
@@ -75,11 +90,17 @@ def click_button(page, name: str) -> None:
     page.get_by_role("button", name=name, exact=True).click()
 
 
+#: the studio under test, for failure messages
+CURRENT: dict = {}
+
+
 def wait_for(cond, timeout: float = 30.0, what: str = "condition") -> None:
     t0 = time.monotonic()
     while not cond():
         if time.monotonic() - t0 > timeout:
-            raise AssertionError(f"timed out waiting for {what}")
+            st = CURRENT.get("studio")
+            extra = f" (status: {st.session.state.status!r}; errors: {st.errors})" if st is not None else ""
+            raise AssertionError(f"timed out waiting for {what}{extra}")
         time.sleep(0.05)
 
 
@@ -142,6 +163,7 @@ def test_studio_in_chromium(bar, tmp_path):
 
     studio = Studio(seq, port=0, workdir=tmp_path, input_name="bar.npz").start()
     s = studio.session
+    CURRENT["studio"] = studio
     try:
         with sync_playwright() as pw:
             ctx = pw.chromium.launch_persistent_context(
@@ -155,17 +177,19 @@ def test_studio_in_chromium(bar, tmp_path):
 
                 # 1. a handle from the panel: rings around the vertex typed in
                 choose(page, "Region", "rings")
-                set_input(page, "Rings", 1)
-                set_input(page, "Vertex id", base_v)
-                row_inputs(page, "Name").first.fill("base")
+                wait_for(lambda: s.state.region_mode == "rings", what="rings mode")
+                set_input(page, "Rings", 1, handle=studio.g_rings)
+                set_input(page, "Vertex id", base_v, handle=studio.g_vertex)
+                fill_text(page, "Name", "base", studio.g_name)
                 click_button(page, "Create handle")
                 wait_for(lambda: "base" in s.state.handles, what="handle 'base'")
                 assert base_v in s.state.handles["base"].ids
 
                 # 2. a handle by a real click on the canvas, at the projected position of a top vertex
                 choose(page, "Region", "sphere")
-                set_input(page, "Radius", 0.25)
-                row_inputs(page, "Name").first.fill("")
+                wait_for(lambda: s.state.region_mode == "sphere", what="sphere mode")
+                set_input(page, "Radius", 0.25, handle=studio.g_radius)
+                fill_text(page, "Name", "", studio.g_name)
                 client = next(iter(studio.server.get_clients().values()))
                 canvas = page.locator("canvas[data-engine]").first  # the three.js canvas
                 box = canvas.bounding_box()
@@ -191,7 +215,7 @@ def test_studio_in_chromium(bar, tmp_path):
                 set_input(page, "Frame", 3)
                 wait_for(lambda: s.state.frame == 3, what="frame 3")
                 for i, v in enumerate((0.3, 0.0, 0.1)):
-                    set_input(page, "Offset", v, index=i)
+                    set_input(page, "Offset", v, index=i, handle=studio.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: 3 in s.previews, what="keyframe 3 solved")
                 c3 = s.previews[3][tip_ids].mean(0) - seq.vertices[3, tip_ids].mean(0)
@@ -217,7 +241,7 @@ def test_studio_in_chromium(bar, tmp_path):
                 # 5. remove and re-add a keyframe, then propagate and play
                 set_input(page, "Frame", 5)
                 wait_for(lambda: s.state.frame == 5, what="frame 5")
-                set_input(page, "Offset", 0.05, index=0)
+                set_input(page, "Offset", 0.05, index=0, handle=studio.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: s.state.keyframe_frames() == [3, 5, 7], what="keyframe 5")
                 click_button(page, "Remove keyframe")
@@ -241,13 +265,30 @@ def test_studio_in_chromium(bar, tmp_path):
                 page.screenshot(path=str(ARTIFACTS / "studio_e2e.png"))
 
                 # 7. save the spec and export, through the panel
-                row_inputs(page, "Spec file").first.fill("edit.toml")
+                fill_text(page, "Spec file", "edit.toml", studio.g_spec_path)
                 click_button(page, "Save spec")
-                row_inputs(page, "Export file").first.fill("edited.npz")
+                fill_text(page, "Export file", "edited.npz", studio.g_export_path)
                 click_button(page, "Export")
                 wait_for(lambda: (tmp_path / "edited.npz").exists() and (tmp_path / "edit.toml").exists(),
                          what="spec and export files")
                 studio.wait_idle()
+                edited = s.edited.vertices.copy()
+                spec_before = s.to_spec()
+
+                # 8. sketch two path points by clicking the ground (not applied), then load the spec back
+                page.get_by_text("Footprints & path", exact=True).click()
+                page.get_by_label("Sketch path (click the ground)").check()
+                wait_for(lambda: studio.g_sketch.value, what="sketch mode")
+                canvas = page.locator("canvas[data-engine]").first.bounding_box()
+                for fx, fy in ((0.15, 0.9), (0.3, 0.85)):
+                    page.mouse.click(canvas["x"] + fx * canvas["width"], canvas["y"] + fy * canvas["height"])
+                wait_for(lambda: len(s.state.path_points) == 2, what="two sketched path points")
+                ground = s.ground_height()
+                assert all(abs(p[1] - ground) < 1e-9 for p in s.state.path_points)
+                click_button(page, "Load spec")
+                wait_for(lambda: s.edited is None and s.state.keyframe_frames() == [3, 7], what="the spec loaded back")
+                studio.wait_idle()
+                assert s.to_spec() == spec_before
                 assert not studio.errors, studio.errors
             finally:
                 ctx.close()
@@ -261,7 +302,6 @@ def test_studio_in_chromium(bar, tmp_path):
     assert proc.returncode == 0, proc.stderr
     replay = load(out).vertices
     exported = load(tmp_path / "edited.npz").vertices
-    edited = s.edited.vertices
     d_export = float(np.abs(exported - edited).max())
     d_replay = float(np.abs(replay - edited).max())
     assert d_export <= EXPORT_ATOL, f"export differs from the studio's result by {d_export:.3g}"
