@@ -26,7 +26,7 @@ from _report import DATA, machine, write_section  # noqa: E402
 import meshseq  # noqa: E402
 from meshseq.datasets import walker  # noqa: E402
 from meshseq.spacetime import Editor, HandleTarget, load_spec  # noqa: E402
-from meshseq.spacetime._kernels import deltas_batch, rhs_batch  # noqa: E402
+from meshseq.spacetime._kernels import rhs_batch  # noqa: E402
 from meshseq.spacetime.reconstruct import batched_local_frames  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,6 @@ import pytest
 
 from meshseq.errors import SpecError, UsageError
 from meshseq.spacetime import Editor, HandleTarget, edit, edit_with_report
-from meshseq.spacetime.report import edge_length_change
 
 # named tolerances (relative to the bounding-box diagonal)
 IDENTITY_RTOL = 1e-8

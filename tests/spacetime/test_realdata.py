@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import meshseq
-from meshseq.spacetime import Editor, HandleTarget, edit_with_report, load_spec
+from meshseq.spacetime import Editor, edit_with_report, load_spec
 from meshseq.spacetime.rigid import root_frames
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -23,7 +23,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import edge_weights, one_rings
-from ..geometry import local_frames as _local_frames
 from ..linalg import CholeskyFactor
 from ..rotations import fit_rotations
 from ._kernels import covariance_batch, energy_batch, local_frames_batch, rhs_batch
