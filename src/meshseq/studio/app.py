@@ -191,9 +191,27 @@ class Studio:
             full = True
         elif action == "move_footprint":
             s.move_footprint(kw["handle"], kw["index"], kw["translate"])
-        elif action == "path_point":
-            st.add_path_point(kw["point"])
-            st.status = f"path: {len(st.path_points)} point(s) sketched"
+        elif action == "pick":
+            v = s.pick(kw["origin"], kw["direction"], which=kw.get("which", "edited"))
+            if v is None:
+                st.status = "the click missed the mesh"
+            elif kw.get("mode", "create handle") == "create handle":
+                s.create_handle(v, name=kw.get("name") or None)
+                full = True
+            else:
+                owner = next((h.name for h in st.handles.values() if v in h.ids), None)
+                if owner is not None:
+                    st.select(owner)
+                st.status = f"vertex {v}" + (f" (handle {owner!r})" if owner else " (in no handle)")
+        elif action == "ground_click":
+            from .regions import ray_plane
+
+            p = ray_plane(kw["origin"], kw["direction"], *self._ground)
+            if p is None:
+                st.status = "the click missed the ground"
+            else:
+                st.add_path_point(p)
+                st.status = f"path: {len(st.path_points)} point(s) sketched"
         elif action == "apply_path":
             s.set_path(st.path_points)
         elif action == "clear_path":
@@ -281,8 +299,8 @@ class Studio:
         self.m_original = srv.scene.add_mesh_simple(
             "/original", seq.vertices[0], F, color=ORIGINAL_COLOR, opacity=0.35, side="double",
             cast_shadow=False, receive_shadow=False, visible=False)
-        self.m_edited.on_click(self._on_mesh_click)
-        self.m_original.on_click(self._on_mesh_click)
+        self.m_edited.on_click(_in_order(self._on_mesh_click))
+        self.m_original.on_click(_in_order(self._on_mesh_click))
         # ground: a clickable quad at the lowest point, for sketching paths
         g = s.ground_height()
         a, b = [np.eye(3)[i] for i in range(3) if abs(up[i]) < 0.5]
@@ -293,17 +311,17 @@ class Studio:
         self.m_ground = srv.scene.add_mesh_simple(
             "/ground", quad, np.array([[0, 1, 2], [0, 2, 3]]), color=GROUND_COLOR, opacity=0.5, side="double",
             cast_shadow=False, receive_shadow=False)
-        self.m_ground.on_click(self._on_ground_click)
+        self.m_ground.on_click(_in_order(self._on_ground_click))
         self._ground = (c0, up)
         self.h_points = None
         self.gizmo = srv.scene.add_transform_controls(
             "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
-        self.gizmo.on_update(self._on_gizmo)
+        self.gizmo.on_update(_in_order(self._on_gizmo))
         self._gizmo_for: tuple[str, int] | None = None
         self.fp_points = None
         self.fp_gizmo = srv.scene.add_transform_controls(
             "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
-        self.fp_gizmo.on_update(self._on_footprint_gizmo)
+        self.fp_gizmo.on_update(_in_order(self._on_footprint_gizmo))
         self.path_line = None
 
     # -- GUI -----------------------------------------------------------------
@@ -362,9 +380,10 @@ class Studio:
             self.g_force = gui.add_checkbox("Replace existing", initial_value=False)
             self.g_export = gui.add_button("Export")
 
-        # Callbacks: only post jobs.  Server-side assignments (client None) are ignored.
+        # Callbacks: only post jobs.  Server-side assignments (client None) are ignored.  They are
+        # async (run on viser's event loop, in the order the browser sent them; posting never blocks).
         def user(fn):
-            def cb(event):
+            async def cb(event):
                 if event.client is None:
                     return
                 fn(event)
@@ -402,24 +421,12 @@ class Studio:
         if mode == "nothing":
             return
         which = "original" if event.target is self.m_original and self.session.state.view == "original" else "edited"
-        v = self.session.pick(event.ray_origin, event.ray_direction, which=which)
-        if v is None:
-            return
-        if mode == "create handle":
-            self.post("create_handle", vertex=v, name=self.g_name.value.strip())
-        else:
-            owner = next((h.name for h in self.session.state.handles.values() if v in h.ids), None)
-            if owner:
-                self.post("select", name=owner)
+        self.post("pick", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction), which=which,
+                  mode=mode, name=self.g_name.value.strip())
 
     def _on_ground_click(self, event) -> None:
-        if not self.g_sketch.value:
-            return
-        from .regions import ray_plane
-
-        p = ray_plane(event.ray_origin, event.ray_direction, *self._ground)
-        if p is not None:
-            self.post("path_point", point=p)
+        if self.g_sketch.value:
+            self.post("ground_click", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction))
 
     def _on_gizmo(self, event) -> None:
         if event.client is None or self._gizmo_for is None:
@@ -588,6 +595,16 @@ class Studio:
         elif self.path_line is not None:
             self.path_line.remove()
             self.path_line = None
+
+
+def _in_order(fn):
+    """An ``async`` wrapper: viser awaits it on its event loop, so events keep their order
+    (plain callbacks run in a thread pool, where a drag's release could overtake its last pose)."""
+
+    async def cb(event):
+        fn(event)
+
+    return cb
 
 
 def _free_port(host: str) -> int:
