@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..rotations import fit_rotations
+from ._kernels import covariance_batch
 from .reconstruct import FrameSystem
 
 __all__ = ["KeyframeConstraints", "als_keyframes", "SUBSPACE_INIT_MAX_KEYFRAMES"]
@@ -119,5 +120,5 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
 def _covariances(system: FrameSystem, Vk, U):
     if system.weights == "uniform":
         return system.covariances(system.matrices(Vk[0]), Vk, U)
-    return np.stack([system.covariances(system.matrices(Vk[b]), Vk[b : b + 1], U[b : b + 1])[0]
+    return np.stack([covariance_batch(system.weights_matrix(Vk[b]), Vk[b : b + 1], U[b : b + 1])[0]
                      for b in range(Vk.shape[0])])

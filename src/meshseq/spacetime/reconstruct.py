@@ -78,6 +78,7 @@ class FrameSystem:
         self.free = np.flatnonzero(mask)
         self.rings = one_rings(F, self.n)
         self.n_factorizations = 0
+        self._cache: dict = {}
         self._uniform = None
         if weights == "uniform":
             W = edge_weights(np.zeros((self.n, 3)), F, "uniform").tocsr().astype(np.float64)
@@ -94,10 +95,27 @@ class FrameSystem:
         return W, d, L, Lfc, fac
 
     def matrices(self, V: np.ndarray):
-        """``(W, degree, L, L_fc, factor)`` for a frame's positions ``V (n, 3)`` (cached for uniform)."""
+        """``(W, degree, L, L_fc, factor)`` for a frame's positions ``V (n, 3)``.
+
+        Uniform: the one factorization.  Cotan: built for ``V``; the last few are kept, so the ALS
+        iterations of one keyframe factor once.
+        """
         if self._uniform is not None:
             return self._uniform
-        return self._build(edge_weights(V, self.F, self.weights).tocsr())
+        key = hash(V.tobytes())
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = self._build(edge_weights(V, self.F, self.weights).tocsr())
+            self._cache[key] = hit
+            while len(self._cache) > 4:
+                self._cache.pop(next(iter(self._cache)))
+        return hit
+
+    def weights_matrix(self, V: np.ndarray) -> sp.csr_matrix:
+        """Edge weights ``W`` of a frame (no factorization)."""
+        if self._uniform is not None:
+            return self._uniform[0]
+        return edge_weights(V, self.F, self.weights).tocsr()
 
     # -- building blocks ---------------------------------------------------
     @staticmethod
@@ -140,7 +158,7 @@ class FrameSystem:
         """ALS local step: best rotation per vertex from rest ``Vs`` to ``Us``, ``(B, n, 3, 3)``."""
         if self._uniform is not None:
             return fit_rotations(self.covariances(self._uniform, Vs, Us))
-        return np.stack([fit_rotations(self.covariances(self.matrices(Vs[t]), Vs[t : t + 1], Us[t : t + 1]))[0]
+        return np.stack([fit_rotations(covariance_batch(self.weights_matrix(Vs[t]), Vs[t : t + 1], Us[t : t + 1]))[0]
                          for t in range(Vs.shape[0])])
 
     def refine(self, Vs: np.ndarray, Us: np.ndarray, iterations: int) -> np.ndarray:
@@ -157,7 +175,7 @@ class FrameSystem:
         if self._uniform is not None:
             groups = [(self._uniform, slice(None))]
         else:
-            groups = [(self.matrices(Vs[t]), slice(t, t + 1)) for t in range(Vs.shape[0])]
+            groups = [((self.weights_matrix(Vs[t]),), slice(t, t + 1)) for t in range(Vs.shape[0])]
         for mats, sl in groups:
             W = mats[0]
             R = fit_rotations(covariance_batch(W, Vs[sl], Us[sl]))
