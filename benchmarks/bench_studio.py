@@ -69,6 +69,9 @@ def main() -> None:
         t0 = time.perf_counter()
         studio._run_job(("drag", {"name": "top", "frame": frame, "translate": t + step}))
         job.append(time.perf_counter() - t0)
+    ids = s.state.handles["top"].ids
+    target = seq.vertices[frame, ids].mean(0) + np.array([EVENTS * step, 0.5 * EVENTS * step, 0.0]) + step
+    reach = float(np.linalg.norm(s.previews[frame][ids].mean(0) - target)) / seq.diagonal
     release = []
     for i in range(3):
         t0 = time.perf_counter()
@@ -92,6 +95,8 @@ two sphere handles ({s.state.handles['top'].ids.size} and {s.state.handles['bott
 | peer: release, full ALS ({s.editor().iterations} warm iterations) | {med(release):.1f} | {p90(release):.1f} |
 | first event (builds and factors the editor) | {1000 * first:.0f} | |
 | studio start + two handles | {1000 * setup:.0f} | |
+
+After the last drag event the handle centroid is {reach:.1e} diagonals from its target.
 
 Target: <= 50 ms per drag event at 10k vertices — {"met" if med(job) <= 50 else "NOT met"}
 (median {med(job):.1f} ms). Each update sends {bytes_per_update / 1024:.0f} KiB of float32 positions
