@@ -51,6 +51,39 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+def bench_cholesky(repeat: int) -> str:
+    """Factor + 1,200-column solve of the camelhead's constrained cotan Laplacian, every backend."""
+    from meshseq import io as mio
+    from meshseq.deform import ArapSystem
+    from meshseq.linalg import CholeskyFactor, available_backends
+
+    path = DATA / "static" / "camelhead.off"
+    if not path.exists():
+        return ""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = mio.load(path)
+    V, F = seq.vertices[0], seq.faces
+    ids, _ = constraints(V)
+    A = ArapSystem(V, F, ids, "cotan").L_ff
+    B = np.random.default_rng(0).normal(size=(A.shape[0], 1200))
+    rows = []
+    for name in available_backends():
+        tf = statistics.median(timed(lambda: CholeskyFactor(A, backend=name))[0] for _ in range(repeat))
+        f = CholeskyFactor(A, backend=name)
+        ts = statistics.median(timed(lambda: f.solve(B))[0] for _ in range(max(1, repeat // 2)))
+        t3 = statistics.median(timed(lambda: f.solve(B[:, :3]))[0] for _ in range(repeat))
+        rows.append(f"| {name} | {1e3 * tf:.0f} | {1e3 * t3:.2f} | {1e3 * ts:.0f} |")
+    return f"""
+Sparse Cholesky backends (`meshseq.linalg.CholeskyFactor`) on the camelhead's constrained cotan
+Laplacian `L_ff` ({A.shape[0]} rows), medians:
+
+| backend | factor ms | solve 3 columns ms | solve 1,200 columns ms |
+|---|---|---|---|
+{chr(10).join(rows)}
+"""
+
+
 def run(repeat: int) -> str:
     import igl
 
@@ -145,7 +178,7 @@ spokes-and-rims).  The first subspace call builds the control mesh and the MVC w
 | mesh | start | rest 5 it | rest 10 it | subspace alone | subspace + 5 it | subspace + 10 it | libigl SPOKES 10 it | libigl DEFAULT 10 it | control vertices | control mesh + MVC s | subspace solve ms |
 |---|---|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows_e)}
-"""
+""" + bench_cholesky(repeat)
     return md
 
 

@@ -55,3 +55,13 @@ def test_bad_arguments(rng):
         CholeskyFactor(sp.random(4, 5, density=0.5, random_state=1))
     with pytest.raises(UsageError, match="rows"):
         CholeskyFactor(A).solve(np.ones(3))
+
+
+def test_auto_backend_and_override(rng, monkeypatch):
+    names = available_backends()
+    A = _spd(rng)
+    assert CholeskyFactor(A).backend == names[0]
+    monkeypatch.setenv("MESHSEQ_CHOLESKY", names[-1])
+    assert CholeskyFactor(A).backend == names[-1]
+    monkeypatch.setenv("MESHSEQ_CHOLESKY", "not-a-backend")
+    assert CholeskyFactor(A).backend == names[0]

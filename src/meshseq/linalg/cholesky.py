@@ -1,10 +1,15 @@
 """Sparse Cholesky factorization with batched multi-column solves.
 
-One layer used by every solver in meshseq.  Backends, in order of preference:
+One layer used by every solver in meshseq.  Backends, in the order ``backend="auto"`` tries them:
 
-- ``cholmod``: scikit-sparse (CHOLMOD), when importable;
 - ``cholespy``: the cholespy wheel (default install);
+- ``cholmod``: scikit-sparse (CHOLMOD; 0.4.16 builds from source against libsuitesparse-dev);
 - ``scipy``: ``scipy.sparse.linalg.splu`` (always available, slowest).
+
+Measured here (benchmarks/bench_deform.py, docs/benchmarks.md) CHOLMOD factors 2-3x faster but
+cholespy solves about 2x faster, both for the 3 columns of an ALS step and for 1,200 columns of a
+sequence; since every solver here factors once and solves many times, cholespy comes first.
+``MESHSEQ_CHOLESKY=cholmod`` (or ``scipy``) changes what ``"auto"`` picks, when that backend imports.
 
 Examples
 --------
@@ -22,29 +27,38 @@ import scipy.sparse as sp
 
 from ..errors import ConstraintError, UsageError
 
-__all__ = ["CholeskyFactor", "factor_spd", "available_backends", "SINGULAR_CONDITION"]
+__all__ = ["CholeskyFactor", "factor_spd", "available_backends", "default_backend", "SINGULAR_CONDITION"]
 
 #: a factorization whose probe solve gives a condition estimate above this counts as singular
 SINGULAR_CONDITION = 1e13
 
 
 def available_backends() -> list[str]:
-    """Names of the backends that import here, best first."""
+    """Names of the backends that import here, in the order ``backend="auto"`` tries them."""
     out = []
-    try:
-        import sksparse.cholmod  # noqa: F401
-
-        out.append("cholmod")
-    except Exception:  # ImportError, or a broken shared library
-        pass
     try:
         import cholespy  # noqa: F401
 
         out.append("cholespy")
     except ImportError:
         pass
+    try:
+        import sksparse.cholmod  # noqa: F401
+
+        out.append("cholmod")
+    except Exception:  # ImportError, or a broken shared library
+        pass
     out.append("scipy")
     return out
+
+
+def default_backend() -> str:
+    """What ``backend="auto"`` uses: ``MESHSEQ_CHOLESKY`` when set and importable, else the first available."""
+    import os
+
+    names = available_backends()
+    want = os.environ.get("MESHSEQ_CHOLESKY", "")
+    return want if want in names else names[0]
 
 
 class CholeskyFactor:
@@ -70,7 +84,7 @@ class CholeskyFactor:
         self.n = A.shape[0]
         names = available_backends()
         if backend == "auto":
-            backend = names[0]
+            backend = default_backend()
         elif backend not in names:
             raise UsageError(f"backend: {backend!r} is not available here (have {names})")
         self.backend = backend
