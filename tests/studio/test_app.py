@@ -152,3 +152,45 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_footprint_gizmo_release_moves_the_footprint():
+    from meshseq.datasets import walker
+
+    seq = walker(frames=30, resolution=0.5)
+    st = Studio(seq, port=0).start()
+    try:
+        s = st.session
+        st.post("create_handle", vertex=int(seq.groups["foot_fl"][0]), name="fl")
+        st.post("detect")
+        assert st.wait_idle(30) and not st.errors
+        fps = s.footprints["fl"]
+        assert fps and st.g_footprint.options[0].startswith("fl#0")
+        st.g_footprint.value = st.g_footprint.options[0]
+        st.post("show")
+        assert st.wait_idle(10) and st.fp_gizmo.visible
+        p = fps[0].position
+        st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.3, 0, 0]))  # only the release counts
+        st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.2, 0, 0.1]))
+        assert st.wait_idle(10)
+        assert np.allclose(s.footprint_edits[("fl", 0)], [0.2, 0, 0.1])
+        assert np.allclose(st.fp_gizmo.position, p + [0.2, 0, 0.1])
+    finally:
+        st.stop()
+
+
+@pytest.mark.parametrize("ext", [".glb", "_%03d.obj", ".pc2"])
+def test_export_formats(bar, tmp_path, ext):
+    from meshseq import load
+
+    s = EditSession(bar)
+    s.create_handle(0, mode="rings", rings=1)
+    s.drag("handle_1", 2, [0.1, 0, 0], final=True)
+    out = s.propagate()
+    path = s.export(tmp_path / f"out{ext}")
+    if ext == ".pc2":
+        back = load(path, faces=bar.faces)
+    else:
+        back = load(path)
+    assert back.n_frames == out.n_frames
+    assert np.allclose(back.vertices, out.vertices, atol=1e-5)

@@ -376,7 +376,8 @@ class Studio:
             self.g_spec_path = gui.add_text("Spec file", initial_value=f"{stem}.edit.toml")
             self.g_save = gui.add_button("Save spec")
             self.g_load = gui.add_button("Load spec")
-            self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz")
+            self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz",
+                                              hint="format by extension: " + " ".join(_export_extensions()))
             self.g_force = gui.add_checkbox("Replace existing", initial_value=False)
             self.g_export = gui.add_button("Export")
 
@@ -595,6 +596,12 @@ class Studio:
         elif self.path_line is not None:
             self.path_line.remove()
             self.path_line = None
+
+
+def _export_extensions() -> list[str]:
+    from .. import io
+
+    return list(io.supported_extensions()) if hasattr(io, "supported_extensions") else [".npz"]
 
 
 def _in_order(fn):
