@@ -51,6 +51,40 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+def bench_fig2() -> str:
+    """Paper Fig. 2 on the real meshes: a crude box cage spoils the subspace result, ALS repairs it."""
+    from meshseq import io as mio
+    from meshseq.deform import Deformer
+    from meshseq.geometry import box_mesh
+
+    rows = []
+    for name in MESHES[:3]:
+        path = DATA / "static" / name
+        if not path.exists():
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            seq = mio.load(path)
+        V, F = seq.vertices[0], seq.faces
+        ids, tg = constraints(V)
+        diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+        good = Deformer(V, F, ids, "cotan")
+        box = Deformer(V, F, ids, "cotan", control_mesh=box_mesh(V.min(0) - 0.05 * diag, V.max(0) + 0.05 * diag))
+        e = [good.solve(tg, method="subspace").energies[0], box.solve(tg, method="subspace").energies[0],
+             good.solve(tg, init="subspace", iterations=10, tol=0).energies[-1],
+             box.solve(tg, init="subspace", iterations=10, tol=0).energies[-1],
+             good.solve(tg, init="rest", iterations=10, tol=0).energies[-1]]
+        rows.append(f"| {name} | {e[0]:.4g} | {e[1]:.4g} | {e[2]:.4g} | {e[3]:.4g} ({e[1] / e[3]:.0f}x lower) | {e[4]:.4g} |")
+    return f"""
+Paper Fig. 2: the subspace result with the automatic cage vs a crude box cage (bounding box + 5%),
+and 10 ALS iterations from each (energies as above):
+
+| mesh | subspace, auto cage | subspace, box cage | + 10 it (auto) | + 10 it (box) | rest + 10 it |
+|---|---|---|---|---|---|
+{chr(10).join(rows)}
+"""
+
+
 def bench_cholesky(repeat: int) -> str:
     """Factor + 1,200-column solve of the camelhead's constrained cotan Laplacian, every backend."""
     from meshseq import io as mio
@@ -178,7 +212,7 @@ spokes-and-rims).  The first subspace call builds the control mesh and the MVC w
 | mesh | start | rest 5 it | rest 10 it | subspace alone | subspace + 5 it | subspace + 10 it | libigl SPOKES 10 it | libigl DEFAULT 10 it | control vertices | control mesh + MVC s | subspace solve ms |
 |---|---|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows_e)}
-""" + bench_cholesky(repeat)
+""" + bench_fig2() + bench_cholesky(repeat)
     return md
 
 
