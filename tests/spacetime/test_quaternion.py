@@ -123,7 +123,7 @@ def test_spacetime_kernels_match_numpy_paths(monkeypatch, rng):
         C = rng.random((Vs.shape[0], 2)) if flag == "0" else C
         keys = rng.normal(scale=0.3, size=(2,) + Vs.shape[1:]) if flag == "0" else keys
         res[flag] = [Fr, D, K.rhs_batch(W, Vs, D), K.covariance_batch(W, Vs, Us), *K.energy_batch(W, Vs, Us, D),
-                     K.propagated_deltas(Vs, F, rings, C, keys)]
+                     K.propagated_deltas(Vs, F, rings, C, keys), K.propagated_rhs(W, Vs, F, rings, C, keys)]
     for a, b in zip(res["0"], res["1"]):
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
     assert np.allclose(res["0"][0][2], local_frames(Vs[2], F), atol=1e-14)

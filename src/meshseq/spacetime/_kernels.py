@@ -21,7 +21,7 @@ from ..geometry import local_frames
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
-__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "rhs_batch", "covariance_batch", "energy_batch"]
+__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "rhs_batch", "covariance_batch", "energy_batch"]
 
 if HAVE_NUMBA:
     import numba as nb
@@ -142,6 +142,35 @@ if HAVE_NUMBA:
                 _delta_into(out[t, i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
 
     @nb.njit(cache=True)
+    def _propagated_rhs_nb(Vs, F, indptr, indices, w, C, keyvals, out):
+        """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side."""
+        B, n = Vs.shape[0], Vs.shape[1]
+        K = C.shape[1]
+        N = np.empty((n, 3))
+        D = np.empty((n, 3, 3))
+        for t in range(B):
+            V = Vs[t]
+            _normals_into(V, F, N)
+            for i in range(n):
+                lx = ly = lz = 0.0
+                for k in range(K):
+                    c = C[t, k]
+                    if c != 0.0:
+                        lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
+                tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
+                _delta_into(D[i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+            for i in range(n):
+                sx = sy = sz = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    h = 0.5 * w[k]
+                    ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
+                    sx += h * ((D[i, 0, 0] + D[j, 0, 0]) * ex + (D[i, 0, 1] + D[j, 0, 1]) * ey + (D[i, 0, 2] + D[j, 0, 2]) * ez)
+                    sy += h * ((D[i, 1, 0] + D[j, 1, 0]) * ex + (D[i, 1, 1] + D[j, 1, 1]) * ey + (D[i, 1, 2] + D[j, 1, 2]) * ez)
+                    sz += h * ((D[i, 2, 0] + D[j, 2, 0]) * ex + (D[i, 2, 1] + D[j, 2, 1]) * ey + (D[i, 2, 2] + D[j, 2, 2]) * ez)
+                out[i, t, 0] = sx; out[i, t, 1] = sy; out[i, t, 2] = sz
+
+    @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
         B, n = Vs.shape[0], Vs.shape[1]
         for t in range(B):
@@ -233,6 +262,23 @@ def propagated_deltas(Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray, keyva
         return out
     vals = (C @ keyvals.reshape(K, -1)).reshape(B, n, 3)
     return deltas_batch(local_frames_batch(Vs, F, rings), vals)
+
+
+def propagated_rhs(W: sp.csr_matrix, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
+                   keyvals: np.ndarray) -> np.ndarray:
+    """``rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))`` without the ``(B, n, 3, 3)`` array.
+
+    ``W`` must have the one-ring pattern of ``rings``.  Returns ``(n, B, 3)``.
+    """
+    B, n = Vs.shape[:2]
+    K = C.shape[1]
+    if use_numba():
+        ip, ind, w = _csr(W)
+        out = np.empty((n, B, 3))
+        _propagated_rhs_nb(np.ascontiguousarray(Vs), F, ip, ind, w, np.ascontiguousarray(C, dtype=np.float64),
+                           np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+        return out
+    return rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
 
 
 def _csr(W):

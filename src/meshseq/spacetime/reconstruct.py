@@ -129,10 +129,13 @@ class FrameSystem:
 
     def solve_with(self, mats, Vs: np.ndarray, D: np.ndarray | None, Uc: np.ndarray) -> np.ndarray:
         """Positions of frames sharing ``mats``: ``Vs (B, n, 3)``, ``D (B, n, 3, 3)``, ``Uc (B, k, 3)``."""
+        return self.solve_rhs(mats, self.rhs(mats, Vs, D), Uc)
+
+    def solve_rhs(self, mats, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """Positions from a right-hand side ``b (n, B, 3)`` (see :meth:`rhs`) and handle positions ``Uc (B, k, 3)``."""
         _, _, _, Lfc, fac = mats
-        B = Vs.shape[0]
-        b = self.rhs(mats, Vs, D)
-        U = np.empty_like(Vs)
+        B = b.shape[1]
+        U = np.empty((B, self.n, 3))
         U[:, self.constrained] = Uc
         if fac is not None:
             rhs = b.reshape(self.n, -1)[self.free] - Lfc @ _to_cols(Uc)
