@@ -538,8 +538,10 @@ class Editor:
             progress(0, total=int(todo.size))
         for s in range(0, todo.size, step):
             ts = todo[s : s + step]
+            if ts[-1] - ts[0] + 1 == ts.size:  # a run of frames: views instead of gathered copies
+                ts = slice(int(ts[0]), int(ts[-1]) + 1)
             if self.propagation == "displacement":
-                vals = (C[ts] @ keyvals).reshape(ts.size, n, 3)
+                vals = (C[ts] @ keyvals).reshape(-1, n, 3)
                 Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
@@ -554,7 +556,7 @@ class Editor:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
                 out[ts] = U
             if progress is not None:
-                progress(int(ts.size))
+                progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
         timings["reconstruction"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         timings["total"] = time.perf_counter() - t_all
