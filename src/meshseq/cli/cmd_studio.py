@@ -50,7 +50,7 @@ def studio(
     if not 0 <= port <= 65535:
         raise UsageError(f"--port: expected 0..65535, got {port}")
     seq = load_input(input, faces=faces, fps=fps)
-    app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=Path(input).name)
+    app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=seq.name or Path(input).name)
     app.start()
     if host not in LOCAL_HOSTS:
         print(f"warning: serving on {host}: anyone who can reach this address can use the editor", file=sys.stderr)

@@ -438,6 +438,8 @@ class Studio:
         R = quat_wxyz_to_matrix(event.target.wxyz)
         final = event.phase == "end"
         if event.phase == "start":
+            if self.session.state.playing:
+                self.post("play", on=False)  # a drag edits the frame it started on
             return
         self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t, rotation=R,
                   final=final)
