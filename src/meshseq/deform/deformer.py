@@ -7,7 +7,7 @@ Examples
 >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
 >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
 >>> d = Deformer(V, F, constrained=[0, 1], weights="uniform")
->>> r = d.solve(V[[0, 1]] + [5.0, 0, 0], iterations=5)
+>>> r = d.solve(V[[0, 1]] + [5.0, 0, 0], iterations=5, init="linear")
 >>> bool(np.allclose(r.vertices, V + [5.0, 0, 0]))
 True
 """

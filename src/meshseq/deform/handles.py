@@ -104,7 +104,7 @@ class HandleDeformer:
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     >>> hd = HandleDeformer(V, F, {"base": [0, 1, 2]})
-    >>> r = hd.solve({"base": Rigid(translation=[0, 0, 2.0])})
+    >>> r = hd.solve({"base": Rigid(translation=[0, 0, 2.0])}, init="linear")
     >>> bool(np.allclose(r.vertices, V + [0, 0, 2.0]))
     True
     """

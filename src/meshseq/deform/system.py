@@ -43,7 +43,9 @@ def tie_break(S: np.ndarray) -> np.ndarray:
 
 def check_ids(ids, n: int, name: str = "constrained") -> np.ndarray:
     """Validate a list of vertex ids: 1-D integers in ``[0, n)``, no duplicates."""
-    a = np.asarray(ids if ids is not None else [], dtype=np.float64 if ids is None else None)
+    if ids is None:
+        return np.zeros(0, np.int64)
+    a = np.asarray(ids)
     if a.size == 0:
         return np.zeros(0, np.int64)
     if a.dtype.kind not in "iu":
