@@ -21,6 +21,49 @@ from ..geometry.mvc import mean_value_coordinates
 
 __all__ = ["SubspaceSolver", "PENALTY"]
 
+from ..rotations.fit import HAVE_NUMBA, use_numba
+
+if HAVE_NUMBA:
+    import numba as nb
+
+    @nb.njit(cache=True)
+    def _wt_b(W, b, out):
+        # out = W^T b for a skinny b (n, 3); single-threaded (threaded BLAS oversubscribes busy machines)
+        nc = W.shape[1]
+        for k in range(nc):
+            out[k, 0] = 0.0; out[k, 1] = 0.0; out[k, 2] = 0.0
+        for i in range(W.shape[0]):
+            b0 = b[i, 0]; b1 = b[i, 1]; b2 = b[i, 2]
+            for k in range(nc):
+                w = W[i, k]
+                out[k, 0] += w * b0; out[k, 1] += w * b1; out[k, 2] += w * b2
+
+    @nb.njit(cache=True)
+    def _w_x(W, X, out):
+        nc = W.shape[1]
+        for i in range(W.shape[0]):
+            a0 = 0.0; a1 = 0.0; a2 = 0.0
+            for k in range(nc):
+                w = W[i, k]
+                a0 += w * X[k, 0]; a1 += w * X[k, 1]; a2 += w * X[k, 2]
+            out[i, 0] = a0; out[i, 1] = a1; out[i, 2] = a2
+
+
+def _wt(W, b):
+    if use_numba():
+        out = np.empty((W.shape[1], 3))
+        _wt_b(W, np.ascontiguousarray(b), out)
+        return out
+    return W.T @ b
+
+
+def _w(W, X):
+    if use_numba():
+        out = np.empty((W.shape[0], 3))
+        _w_x(W, np.ascontiguousarray(X), out)
+        return out
+    return W @ X
+
 #: constraint penalty relative to the energy's scale: lambda/2 tr(Wc^T Wc) = PENALTY * tr(W^T L W)
 PENALTY = 100.0
 
@@ -88,8 +131,8 @@ class SubspaceSolver:
         U = d.V
         for _ in range(max(1, iterations)):
             b = sys_.rhs(R)
-            Vc = sla.cho_solve(self._cho, self.W.T @ b + ct)
-            U = self.W @ Vc
+            Vc = sla.cho_solve(self._cho, _wt(self.W, b) + ct)
+            U = _w(self.W, Vc)
             R = sys_.fit(U)
         U = U.copy()
         U[d.constrained] = targets
