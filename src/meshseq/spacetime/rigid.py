@@ -29,15 +29,15 @@ def rigid_fit(P, Q, weights=None) -> tuple[np.ndarray, np.ndarray]:
     if weights is None:
         cp = P.mean(axis=-2)
         cq = Q.mean(axis=-2)
-        S = np.einsum("...ki,...kj->...ij", Q - cq[..., None, :], P - cp[..., None, :])
+        S = np.swapaxes(Q - cq[..., None, :], -1, -2) @ (P - cp[..., None, :])
     else:
         w = np.asarray(weights, dtype=np.float64)
         w = w / w.sum()
         cp = np.einsum("k,...ki->...i", w, P)
         cq = np.einsum("k,...ki->...i", w, Q)
-        S = np.einsum("k,...ki,...kj->...ij", w, Q - cq[..., None, :], P - cp[..., None, :])
+        S = np.swapaxes((Q - cq[..., None, :]) * w[:, None], -1, -2) @ (P - cp[..., None, :])
     R = fit_rotations(S)
-    t = cq - np.einsum("...ij,...j->...i", R, cp)
+    t = cq - (R @ cp[..., None])[..., 0]
     return R, t
 
 
@@ -65,9 +65,9 @@ def root_frames(Vs, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 def to_root(X, A, b) -> np.ndarray:
     """World points ``X (T, k, 3)`` into root space: ``(X - b) @ A`` per frame."""
-    return np.einsum("tki,tij->tkj", X - b[:, None, :], A)
+    return (X - b[:, None, :]) @ A
 
 
 def from_root(X, A, b) -> np.ndarray:
     """Root-space points ``X (T, k, 3)`` back to world: ``X @ A.T + b`` per frame."""
-    return np.einsum("tij,tkj->tki", A, X) + b[:, None, :]
+    return X @ np.swapaxes(A, -1, -2) + b[:, None, :]
