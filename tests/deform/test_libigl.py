@@ -4,8 +4,7 @@ both results evaluated with meshseq's eq. (2) energy (cotan weights)."""
 import numpy as np
 import pytest
 
-from conftest import data_path
-from deform.meshes import cylinder, icosphere
+from deform.meshes import data_path, cylinder, icosphere
 from deform.test_als import _setup
 from meshseq.deform import Deformer
 

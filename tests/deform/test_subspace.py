@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import data_path
-from deform.meshes import cylinder
+from deform.meshes import data_path, cylinder
 from deform.test_als import _setup
 from meshseq.deform import Deformer
 from meshseq.errors import UsageError
