@@ -65,6 +65,7 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
         orig(job)
 
     studio._worker._fn = slow
+    studio._on_gizmo(gizmo_event(studio, "update", c + [0.5, 0, 0]))  # an echo outside a drag: ignored
     studio._on_gizmo(gizmo_event(studio, "start", c))
     for k in range(1, 21):
         studio._on_gizmo(gizmo_event(studio, "update", c + [0.01 * k, 0, 0]))
@@ -170,6 +171,8 @@ def test_footprint_gizmo_release_moves_the_footprint():
         st.post("show")
         assert st.wait_idle(10) and st.fp_gizmo.visible
         p = fps[0].position
+        st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.5, 0, 0]))  # no drag started: ignored
+        st._on_footprint_gizmo(gizmo_event(st, "start", p))
         st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.3, 0, 0]))  # only the release counts
         st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.2, 0, 0.1]))
         assert st.wait_idle(10)

@@ -272,6 +272,8 @@ def test_studio_in_chromium(bar, tmp_path):
                 wait_for(lambda: (tmp_path / "edited.npz").exists() and (tmp_path / "edit.toml").exists(),
                          what="spec and export files")
                 studio.wait_idle()
+                # playing moved the gizmo every frame: none of that may have edited anything
+                assert s.state.keyframe_frames() == [3, 7] and not s.state.result_stale
                 edited = s.edited.vertices.copy()
                 spec_before = s.to_spec()
 

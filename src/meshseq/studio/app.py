@@ -318,6 +318,7 @@ class Studio:
             "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
         self.gizmo.on_update(_in_order(self._on_gizmo))
         self._gizmo_for: tuple[str, int] | None = None
+        self._drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
         self.fp_points = None
         self.fp_gizmo = srv.scene.add_transform_controls(
             "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
@@ -430,17 +431,26 @@ class Studio:
             self.post("ground_click", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction))
 
     def _on_gizmo(self, event) -> None:
-        if event.client is None or self._gizmo_for is None:
+        # A drag is start -> updates -> end from one client; poses outside a drag (echoes of
+        # server-side moves) are ignored.  The handle and frame are those the drag started on.
+        if event.client is None:
             return
-        name, frame = self._gizmo_for
-        c = self.session.original_centroid(name, frame)
-        t = np.asarray(event.target.position, float) - c
-        R = quat_wxyz_to_matrix(event.target.wxyz)
-        final = event.phase == "end"
         if event.phase == "start":
+            if self._gizmo_for is None:
+                return
+            self._drag = self._gizmo_for
             if self.session.state.playing:
                 self.post("play", on=False)  # a drag edits the frame it started on
             return
+        if self._drag is None:
+            return
+        name, frame = self._drag
+        final = event.phase == "end"
+        if final:
+            self._drag = None
+        c = self.session.original_centroid(name, frame)
+        t = np.asarray(event.target.position, float) - c
+        R = quat_wxyz_to_matrix(event.target.wxyz)
         self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t, rotation=R,
                   final=final)
 
@@ -472,11 +482,14 @@ class Studio:
         self.post("move_footprint", handle=ch[0], index=ch[1], translate=np.asarray(self.g_fp_offset.value, float))
 
     def _on_footprint_gizmo(self, event) -> None:
-        if event.client is None or event.phase != "end":
+        if event.client is None:
             return
-        ch = self._footprint_choice()
-        if ch is None:
+        if event.phase == "start":
+            self._fp_drag = self._footprint_choice()
             return
+        if event.phase != "end" or getattr(self, "_fp_drag", None) is None:
+            return
+        ch, self._fp_drag = self._fp_drag, None
         fp = self.session.footprints[ch[0]][ch[1]]
         t = np.asarray(event.target.position, float) - fp.position
         self.post("move_footprint", handle=ch[0], index=ch[1], translate=t)
