@@ -30,7 +30,7 @@ from meshseq.spacetime._kernels import rhs_batch  # noqa: E402
 from meshseq.spacetime.reconstruct import batched_local_frames  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-REPEAT = 3
+REPEAT = 5
 BASELINE_FRAMES = 12
 
 
@@ -58,6 +58,7 @@ def spec_case(name, path, spec_file, faces=None):
 
 
 def run(make, **kw):
+    make(**kw).propagate(report=False)  # warm-up: numba caches, page faults
     ts, reps = [], []
     for _ in range(REPEAT):
         ed = make(**kw)
@@ -140,7 +141,7 @@ def section_for(name, seq, make, kw_list):
 def main():
     md = ["## Spacetime editing (issue 4)", "",
           f"{machine()}. Load from other jobs on this shared machine inflates absolute times; ratios are within one run.",
-          "Each total is the median of 3 `Editor.propagate(report=False)` runs with a fresh `Editor` "
+          "Each total is the median of 5 `Editor.propagate(report=False)` runs (after one warm-up) with a fresh `Editor` "
           "(factorization and keyframe solves included; reading the data excluded). Peak memory: tracemalloc "
           "peak during one propagate (numpy arrays; the Cholesky factor lives in C and is not traced), "
           "against the output array.", ""]
