@@ -136,3 +136,26 @@ def test_json_schema_is_published_and_up_to_date():
 def test_schema_validates_the_example_with_jsonschema():
     jsonschema = pytest.importorskip("jsonschema")
     jsonschema.validate(load_spec(ISSUE_EXAMPLE).to_dict(), spec_json_schema())
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 50) | st.floats(allow_nan=True) | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.sampled_from(
+        ["version", "solver", "handles", "keyframes", "frame", "translate", "position", "rotate", "vertices",
+         "sphere", "group", "weights", "influence", "axis", "degrees", "x"]), inner, max_size=4),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.dictionaries(st.sampled_from(["version", "solver", "handles", "keyframes", "colour"]), _json, max_size=4))
+def test_any_document_gives_a_spec_or_a_spec_error(doc):
+    try:
+        spec = load_spec(doc)
+    except SpecError as e:
+        assert "\n" not in str(e)
+    else:
+        assert load_spec(spec.to_dict()).to_dict() == spec.to_dict()
