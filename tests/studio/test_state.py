@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hst
 
 from meshseq.errors import UsageError
 from meshseq.studio.regions import grow_region, pick_vertex, ray_plane, ring_region, sphere_region, vertex_graph
@@ -258,3 +260,59 @@ def test_latest_only_survives_errors():
         w.close()
     w.submit("after close")  # ignored
     assert w.pending() == 0
+
+
+def _reference_coalesce(jobs):
+    """What LatestOnly must run for ``jobs`` [(payload, key)] submitted while the worker is busy."""
+    queue = []
+    for payload, key in jobs:
+        if key is not None:
+            for i in range(len(queue) - 1, -1, -1):
+                if queue[i][1] is None:
+                    break
+                if queue[i][1] == key:
+                    del queue[i]
+                    break
+        queue.append((payload, key))
+    return [p for p, _ in queue]
+
+
+@settings(max_examples=40, deadline=None)
+@given(hst.lists(hst.sampled_from([None, "drag", "frame", "show"]), max_size=30))
+def test_latest_only_matches_its_model(keys):
+    jobs = list(enumerate(keys))
+    seen = []
+    gate = threading.Event()
+
+    def job(x):
+        gate.wait(5)
+        seen.append(x)
+
+    w = LatestOnly(job)
+    try:
+        w.submit("busy")
+        while w.pending():  # wait until the worker holds "busy"
+            time.sleep(0.001)
+        for payload, key in jobs:
+            w.submit(payload, key=key)
+        gate.set()
+        assert w.wait_idle(5)
+    finally:
+        w.close()
+    expected = _reference_coalesce(jobs)
+    assert seen == ["busy"] + expected
+    # every barrier runs, in order; each key's last job before a barrier survives
+    assert [p for p, k in jobs if k is None] == [p for p in expected if keys[p] is None]
+    assert w.dropped == len(jobs) - len(expected)
+
+
+@settings(max_examples=25, deadline=None)
+@given(hst.integers(0, 35), hst.integers(0, 4), hst.floats(0, 4))
+def test_regions_grow_monotonically(seed, k, r):
+    V, F = grid()
+    A = vertex_graph(F, len(V))
+    a, b = ring_region(A, seed, k), ring_region(A, seed, k + 1)
+    assert seed in a and set(a) <= set(b)
+    s1, s2 = sphere_region(V, A, seed, r), sphere_region(V, A, seed, r + 0.5)
+    assert seed in s1 and set(s1) <= set(s2)
+    assert np.all(np.linalg.norm(V[s1] - V[seed], axis=1) <= r)
