@@ -189,3 +189,30 @@ def test_footprints_and_path_become_spec_sections_that_replay(tmp_path):
     t = EditSession(seq, spec=path)
     assert t.foot_handles == ["fl"] and len(t.path) == 3
     assert np.allclose(t.footprint_edits[("fl", 1)], [0, 0.1, 0])
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_horse_gallop_session_two_keyframes_replay(tmp_path):
+    from conftest import data_path
+
+    from meshseq import load
+    from meshseq.spacetime import edit
+
+    seq = load(data_path("horse_gallop", "obj"))[:24]
+    s = EditSession(seq)
+    V0 = seq.vertices[0]
+    hoof = int(np.argmin(V0[:, 1] + 0.01 * V0[:, 2]))  # a low vertex: a hoof
+    head = int(np.argmax(V0[:, 1]))  # the highest: the head
+    s.create_handle(hoof, name="hoof", radius=0.03 * seq.diagonal)
+    s.create_handle(head, name="head", radius=0.04 * seq.diagonal)
+    d = 0.03 * seq.diagonal
+    for k in range(1, 4):
+        s.drag("head", 6, [0, k * d / 3, 0])
+    s.drag("head", 6, [0, d, 0], final=True)
+    s.drag("head", 18, [0, 0, d], final=True)
+    out = s.propagate()
+    ids = s.state.handles["head"].ids
+    assert np.allclose(out.vertices[6, ids].mean(0) - seq.vertices[6, ids].mean(0), [0, d, 0], atol=0.05 * d)
+    spec = s.save_spec(tmp_path / "horse.toml")
+    assert np.allclose(edit(seq, load_spec(spec)).vertices, out.vertices, atol=REPLAY_ATOL)
