@@ -2,22 +2,10 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("MESHSEQ_DATA", ROOT.parent / "shared" / "data"))
-
-
-def data_path(*parts: str) -> Path:
-    """Path below ``../shared/data``; skips the test with a message where it is absent."""
-    p = DATA.joinpath(*parts)
-    if not p.exists():
-        pytest.skip(f"real data not found at {p} (tests read ../shared/data beside the project)")
-    return p
+from shared_data import DATA, ROOT, data_path  # noqa: F401  (re-exported for old imports)
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ from meshseq.advanced.morphing import morph
 from meshseq.advanced.terrain import make_terrain
 from meshseq.errors import ConstraintError
 
-from conftest import data_path
+from shared_data import data_path
 
 pytestmark = pytest.mark.realdata
 

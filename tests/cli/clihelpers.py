@@ -17,14 +17,7 @@ from meshseq.cli.app import main
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def data_path(*parts: str) -> Path:
-    """``tests/conftest.py::data_path`` (loaded by file: several folders have a ``conftest`` module)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("_meshseq_tests_conftest", ROOT / "tests" / "conftest.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.data_path(*parts)
+from shared_data import data_path  # noqa: E402,F401
 
 
 @dataclass

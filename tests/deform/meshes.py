@@ -2,22 +2,10 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
 import numpy as np
-import pytest
 
-_DATA = Path(os.environ.get("MESHSEQ_DATA", Path(__file__).resolve().parents[2].parent / "shared" / "data"))
-
-
-def data_path(*parts: str) -> Path:
-    """Same as ``tests/conftest.py::data_path`` (imported from here because other areas' conftest
-    modules can shadow the name ``conftest`` when the whole suite runs)."""
-    p = _DATA.joinpath(*parts)
-    if not p.exists():
-        pytest.skip(f"real data not found at {p} (tests read ../shared/data beside the project)")
-    return p
+from shared_data import data_path  # noqa: F401
 
 
 def grid(nx: int = 8, ny: int = 5, size=(1.0, 0.6)):

@@ -2,28 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 
 from meshseq import MeshSequence
 
 
-def _root_conftest():
-    name = "_meshseq_tests_root_conftest"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "conftest.py")
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        sys.modules[name] = mod
-    return sys.modules[name]
-
-
-def data_path(*parts: str) -> Path:
-    """``tests/conftest.py::data_path`` (skips where ../shared/data is absent)."""
-    return _root_conftest().data_path(*parts)
+from shared_data import data_path  # noqa: F401
 
 
 #: seed of every generator in these tests

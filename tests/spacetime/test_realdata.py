@@ -12,14 +12,7 @@ from meshseq.spacetime.rigid import root_frames
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def data_path(*parts):
-    """``tests/conftest.py::data_path`` (loaded by file: each test folder has its own ``conftest``)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("_meshseq_root_conftest", ROOT / "tests" / "conftest.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.data_path(*parts)
+from shared_data import data_path  # noqa: E402
 
 
 pytestmark = pytest.mark.realdata
