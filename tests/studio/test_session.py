@@ -194,7 +194,7 @@ def test_footprints_and_path_become_spec_sections_that_replay(tmp_path):
 @pytest.mark.realdata
 @pytest.mark.slow
 def test_horse_gallop_session_two_keyframes_replay(tmp_path):
-    from conftest import data_path
+    from shared_data import data_path
 
     from meshseq import load
     from meshseq.spacetime import edit
