@@ -14,6 +14,7 @@ $(VENV)/.created:
 venv: $(VENV)/.created
 
 $(VENV)/.demo: $(VENV)/.created pyproject.toml
+	bash scripts/install-system-deps.sh --render
 	$(PIP) install -e ".[demo]"
 	touch $@
 
@@ -23,9 +24,7 @@ $(VENV)/.test: $(VENV)/.created pyproject.toml
 	touch $@
 
 demo: $(VENV)/.demo
-	$(PY) -m meshseq example walker -o out/walker.npz --force
-	$(PY) -m meshseq render out/walker.npz -o out/walker.mp4 --force
-	@echo "demo outputs in out/"
+	$(PY) -m meshseq.demo --out out/
 
 test: $(VENV)/.test
 	$(PY) -m pytest

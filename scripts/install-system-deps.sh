@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Debian packages the test suite needs: Chromium (studio end-to-end test), a threaded OpenBLAS and Mesa EGL.
 # Installs only what is missing; does nothing (with a note) where apt-get or root is not available.
+# With --render (make demo) only what offscreen rendering needs.
 set -u
 need=()
-[ -x /usr/bin/chromium ] || need+=(chromium)
-dpkg -s libopenblas0-pthread >/dev/null 2>&1 || need+=(libopenblas0-pthread)
+if [ "${1:-}" != "--render" ]; then
+  [ -x /usr/bin/chromium ] || need+=(chromium)
+  dpkg -s libopenblas0-pthread >/dev/null 2>&1 || need+=(libopenblas0-pthread)
+fi
 # offscreen rendering (meshseq render): VTK draws through Mesa's EGL software renderer without a display
 for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri; do dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg"); done
 [ ${#need[@]} -eq 0 ] && exit 0

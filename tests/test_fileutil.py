@@ -1,0 +1,53 @@
+"""Atomic writes: the target appears whole or not at all, with the usual permissions."""
+
+import os
+import stat
+
+import pytest
+
+from meshseq._fileutil import atomic_dir, atomic_path, check_output
+from meshseq.errors import UsageError
+
+
+def test_atomic_path_renames_into_place_with_umask_permissions(tmp_path):
+    target = tmp_path / "out.txt"
+    with atomic_path(target) as tmp:
+        assert tmp.parent == tmp_path and tmp.suffix == ".txt"
+        tmp.write_text("hello")
+        assert not target.exists()
+    assert target.read_text() == "hello"
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~mask
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_atomic_path_leaves_target_untouched_on_error(tmp_path):
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("boom")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_atomic_dir_replaces_a_folder(tmp_path):
+    target = tmp_path / "frames"
+    target.mkdir()
+    (target / "old.obj").write_text("x")
+    with atomic_dir(target) as tmp:
+        (tmp / "new.obj").write_text("y")
+    assert sorted(p.name for p in target.iterdir()) == ["new.obj"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frames"]
+
+
+def test_check_output_refuses_existing_and_input(tmp_path):
+    p = tmp_path / "a.npz"
+    p.write_bytes(b"")
+    with pytest.raises(UsageError, match="--force"):
+        check_output(p)
+    with pytest.raises(UsageError, match="input"):
+        check_output(p, force=True, inputs=[p])
+    assert check_output(p, force=True) == p
