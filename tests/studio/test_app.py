@@ -85,6 +85,17 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
     assert not studio.errors
 
 
+def test_colour_of_the_selected_handle(studio):
+    studio.post("create_handle", vertex=0)
+    assert studio.wait_idle(10)
+    name = studio.session.state.selected
+    assert tuple(studio.g_color.value) == studio.session.state.handles[name].color
+    studio.post("color", name=name, color=(10, 20, 30))
+    assert studio.wait_idle(10)
+    assert studio.session.state.handles[name].color == (10, 20, 30)
+    assert np.all(studio.h_points.colors == [10, 20, 30])
+
+
 def test_server_side_assignments_post_nothing(studio):
     n = studio._worker.submitted
     studio.g_frame.value = 3  # a server-side assignment fires callbacks with client None

@@ -110,6 +110,10 @@ def test_handles_add_remove_rename_select():
         s.add_handle([36])
     with pytest.raises(UsageError, match="at least one vertex"):
         s.add_handle([])
+    s.set_color("foot", (1, 2, 3))
+    assert s.handles["foot"].color == (1, 2, 3)
+    with pytest.raises(UsageError, match="colour"):
+        s.set_color("foot", (1, 2, 300))
     s.rename_handle("foot", "left_foot")
     assert list(s.handles) == ["handle_1", "left_foot"] and s.selected == "left_foot"
     s.remove_handle("left_foot")

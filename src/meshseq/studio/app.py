@@ -178,6 +178,9 @@ class Studio:
             full = True
         elif action == "select":
             st.select(kw["name"])
+        elif action == "color":
+            st.set_color(kw["name"], kw["color"])
+            full = True
         elif action == "region":
             st.set_region(**kw)
         elif action == "drag":
@@ -352,6 +355,7 @@ class Studio:
             self.g_name = gui.add_text("Name", initial_value="")
             self.g_create = gui.add_button("Create handle")
             self.g_handle = gui.add_dropdown("Handle", ("(none)",), initial_value="(none)")
+            self.g_color = gui.add_rgb("Colour", initial_value=(230, 60, 60))
             self.g_rename = gui.add_button("Rename handle")
             self.g_delete = gui.add_button("Delete handle", color="red")
             self.g_handles = gui.add_markdown(st.handles_markdown())
@@ -403,6 +407,8 @@ class Studio:
         self.g_handle.on_update(user(lambda e: self.post(
             "select", name=None if self.g_handle.value == "(none)" else self.g_handle.value)))
         self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=st.selected, new=self.g_name.value)))
+        self.g_color.on_update(user(lambda e: st.selected and self.post(
+            "color", name=st.selected, color=tuple(int(c) for c in self.g_color.value))))
         self.g_delete.on_click(user(lambda e: st.selected and self.post("delete_handle", name=st.selected)))
         self.g_apply.on_click(user(self._on_apply_offset))
         self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=st.frame)))
@@ -564,6 +570,8 @@ class Studio:
             want = st.selected or "(none)"
             if self.g_handle.value != want:
                 self.g_handle.value = want
+            if st.selected is not None and tuple(self.g_color.value) != tuple(st.handles[st.selected].color):
+                self.g_color.value = tuple(st.handles[st.selected].color)
             self._refresh_text()
 
     def _refresh_footprints(self, full: bool) -> None:

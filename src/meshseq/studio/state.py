@@ -250,6 +250,14 @@ class StudioState:
             self.selected = new
         self.version += 1
 
+    def set_color(self, name: str, color) -> None:
+        """Give handle ``name`` an RGB colour (three integers 0-255)."""
+        h = self._need_handle(name)
+        c = tuple(int(x) for x in color)
+        if len(c) != 3 or not all(0 <= x <= 255 for x in c):
+            raise UsageError(f"colour: expected 3 integers 0..255, got {color!r}")
+        h.color = c  # type: ignore[assignment]
+
     def select(self, name: str | None) -> None:
         if name is not None:
             self._need_handle(name)
