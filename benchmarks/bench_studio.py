@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import DATA, machine, write_section  # noqa: E402
+from _report import DATA, machine, write_section
 
 EVENTS = 30
 FRAMES = 40
@@ -79,8 +79,8 @@ def main() -> None:
         release.append(time.perf_counter() - t0)
     studio.stop()
 
-    med = lambda xs: 1000 * statistics.median(xs)  # noqa: E731
-    p90 = lambda xs: 1000 * float(np.percentile(xs, 90))  # noqa: E731
+    med = lambda xs: 1000 * statistics.median(xs)
+    p90 = lambda xs: 1000 * float(np.percentile(xs, 90))
     bytes_per_update = seq.n_vertices * 3 * 4
     md = f"""## Studio: re-solve per drag event
 

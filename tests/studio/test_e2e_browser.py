@@ -13,7 +13,6 @@ from ``make test``); ``playwright install`` is never run.
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -300,7 +299,7 @@ def test_studio_in_chromium(bar, tmp_path):
     # the saved spec replays with `meshseq edit` to the same result
     out = tmp_path / "replay.npz"
     cmd = [sys.executable, "-m", "meshseq", "-q", "edit", str(seq_path), str(tmp_path / "edit.toml"), "-o", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr
     replay = load(out).vertices
     exported = load(tmp_path / "edited.npz").vertices

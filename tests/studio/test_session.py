@@ -72,7 +72,7 @@ def test_spec_round_trip_through_toml_and_json(bar, tmp_path):
 
 
 def test_load_spec_resolves_sphere_group_and_position(bar):
-    lo, hi = ends(bar)
+    _, hi = ends(bar)
     seq = bar.replace(groups={"bottom": np.flatnonzero(bar.vertices[0, :, 1] == 0)})
     c_hi = bar.vertices[4, hi]
     spec = {
@@ -125,7 +125,7 @@ def test_remove_keyframe_and_display(bar):
 
 def test_pick_on_displayed_mesh(bar):
     s = EditSession(bar)
-    lo, hi = ends(bar)
+    _, hi = ends(bar)
     p = bar.vertices[0, hi]
     v = s.pick(p + [0, 1.0, 0], [0, -1, 0])
     assert v is not None and np.linalg.norm(bar.vertices[0, v] - p) < 0.5

@@ -11,7 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as hst
 
 from meshseq.errors import UsageError
-from meshseq.studio.regions import grow_region, pick_vertex, ray_plane, ring_region, sphere_region, vertex_graph
+from meshseq.studio.regions import (
+    grow_region,
+    pick_vertex,
+    ray_plane,
+    ring_region,
+    sphere_region,
+    vertex_graph,
+)
 from meshseq.studio.state import StudioState
 from meshseq.studio.throttle import LatestOnly
 

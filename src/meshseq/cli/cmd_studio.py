@@ -5,7 +5,6 @@ from __future__ import annotations
 import ipaddress
 import sys
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -30,14 +29,14 @@ def _check_host(host: str) -> str:
 def studio(
     input: str = typer.Argument(..., metavar="IN",
                                 help="Sequence file, folder/glob of OBJ frames, or a built-in name (walker, twist_bar, cloth)."),
-    spec: Optional[Path] = typer.Option(None, "--spec", help="Edit spec (TOML/JSON) to start from."),
+    spec: Path | None = typer.Option(None, "--spec", help="Edit spec (TOML/JSON) to start from."),
     port: int = typer.Option(8080, "--port", help="TCP port (0: any free port)."),
     host: str = typer.Option("127.0.0.1", "--host",
                              help="Interface to bind. Default 127.0.0.1 (this machine only); "
                                   "another address makes the editor reachable from the network."),
-    faces: Optional[str] = typer.Option(None, "--faces", help="Triangles for a .pc2/.mdd point cache."),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second (overrides the file)."),
-    workdir: Optional[Path] = typer.Option(None, "--workdir",
+    faces: str | None = typer.Option(None, "--faces", help="Triangles for a .pc2/.mdd point cache."),
+    fps: float | None = typer.Option(None, "--fps", help="Frames per second (overrides the file)."),
+    workdir: Path | None = typer.Option(None, "--workdir",
                                            help="Folder for relative spec/export paths typed in the panel (default: here)."),
 ):
     """Edit a sequence in the browser: handles, keyframes, propagate, footprints, path; save the spec.

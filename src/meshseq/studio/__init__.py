@@ -12,7 +12,7 @@ The pieces, each testable on its own:
 from .session import EditSession
 from .state import Handle, HandleEdit, StudioState
 
-__all__ = ["Studio", "EditSession", "StudioState", "Handle", "HandleEdit"]
+__all__ = ["EditSession", "Handle", "HandleEdit", "Studio", "StudioState"]
 
 
 def __getattr__(name):

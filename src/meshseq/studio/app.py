@@ -83,7 +83,7 @@ class Studio:
             host = f"[{host}]"
         return f"http://{host}:{self.port}"
 
-    def start(self) -> "Studio":
+    def start(self) -> Studio:
         """Start serving (returns at once; the server runs on background threads)."""
         import viser
 
@@ -129,7 +129,7 @@ class Studio:
         finally:
             self.stop()
 
-    def __enter__(self) -> "Studio":
+    def __enter__(self) -> Studio:  # noqa: PYI034 -- start() returns self
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.csgraph import connected_components
 
 from ..errors import UsageError
 
 __all__ = [
-    "vertex_graph",
-    "sphere_region",
-    "ring_region",
     "grow_region",
     "pick_vertex",
     "ray_plane",
+    "ring_region",
+    "sphere_region",
+    "vertex_graph",
 ]
 
 
@@ -39,7 +39,9 @@ def vertex_graph(F: np.ndarray, n: int) -> sp.csr_matrix:
     A : (n, n) csr_matrix of int8
     """
     try:
-        from ..geometry import adjacency_matrix  # the geometry area's operator, once it exists
+        from ..geometry import (
+            adjacency_matrix,  # the geometry area's operator, once it exists
+        )
     except ImportError:
         adjacency_matrix = None
     if adjacency_matrix is not None:

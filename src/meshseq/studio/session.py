@@ -16,17 +16,17 @@ computes from that spec).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from ..errors import SpecError, UsageError
 from ..sequence import MeshSequence
 from .regions import grow_region, pick_vertex, vertex_graph
-from .state import HandleEdit, StudioState
+from .state import StudioState
 
-__all__ = ["EditSession", "quat_wxyz_to_matrix", "matrix_to_quat_wxyz", "UP_VECTORS"]
+__all__ = ["UP_VECTORS", "EditSession", "matrix_to_quat_wxyz", "quat_wxyz_to_matrix"]
 
 UP_VECTORS = {
     "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),

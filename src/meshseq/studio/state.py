@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import UsageError
 
-__all__ = ["Handle", "HandleEdit", "StudioState", "PALETTE", "ViewMode", "RegionMode"]
+__all__ = ["PALETTE", "Handle", "HandleEdit", "RegionMode", "StudioState", "ViewMode"]
 
 ViewMode = Literal["original", "edited", "overlay"]
 RegionMode = Literal["sphere", "rings"]
@@ -351,6 +351,6 @@ class StudioState:
         rows = []
         for h in self.handles.values():
             sel = " ◀" if h.name == self.selected else ""
-            hexc = "#%02x%02x%02x" % h.color
+            hexc = "#{:02x}{:02x}{:02x}".format(*h.color)
             rows.append(f"- <span style='color:{hexc}'>■</span> `{h.name}` ({h.ids.size} vertices){sel}")
         return "\n".join(rows)

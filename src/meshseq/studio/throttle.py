@@ -16,7 +16,8 @@ from __future__ import annotations
 import logging
 import threading
 from collections import deque
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["LatestOnly"]
 
@@ -116,7 +117,7 @@ class LatestOnly:
                 self._busy = True
             try:
                 self._fn(payload)
-            except Exception as e:  # a failed job must not kill the worker; reported through on_error
+            except Exception as e:  # noqa: BLE001 -- a failed job must not kill the worker; on_error reports it
                 try:
                     self._on_error(e)
                 except Exception:  # the error reporter itself failed: log and go on
