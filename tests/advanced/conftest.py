@@ -41,7 +41,6 @@ def make_biped(frames: int = 40, period: int = 20, stance: float = 0.6, speed: f
                 s = (r - st + 1) / (period - st + 1)
                 x[t] = base + stride * _smooth(s)
                 y[t] = lift * np.sin(np.pi * s)
-        still = np.r_[True, np.diff(x) == 0] & (y == 0)
         # ground truth: frames where the foot does not move (landing frame included)
         t = 0
         while t < T:
@@ -52,11 +51,10 @@ def make_biped(frames: int = 40, period: int = 20, stance: float = 0.6, speed: f
                 if t > a:
                     intervals.append((a, t))
             t += 1
-        return x - shift * 0, y, intervals
+        return x, y, intervals
 
     xl, yl, il = foot_track(0)
     xr, yr, ir = foot_track(period // 2)
-    xr = xr - (period // 2) * 0
     body = speed * np.arange(T) + stride / 2
     wf = 1 - _smooth(V[:, 1] / 0.45)
     side = _smooth((V[:, 2] - 0.1) / 0.2)  # 0 left, 1 right

@@ -115,13 +115,13 @@ def test_spacetime_kernels_match_numpy_paths(monkeypatch, rng):
     W = edge_weights(Vs[0], F, "cotan")
     Us = Vs + rng.normal(scale=0.01, size=Vs.shape)
     logs = rng.normal(scale=0.3, size=Vs.shape)
+    C = rng.random((Vs.shape[0], 2))  # two keyframes' coefficients per frame
+    keys = rng.normal(scale=0.3, size=(2,) + Vs.shape[1:])  # the two keyframes' logs
     res = {}
-    for flag in ("0", "1"):
+    for flag in ("0", "1"):  # "0": numba kernels, "1": numpy paths; same inputs for both
         monkeypatch.setenv("MESHSEQ_NO_NUMBA", flag)
         Fr = K.local_frames_batch(Vs, F, rings)
         D = K.deltas_batch(Fr, logs)
-        C = rng.random((Vs.shape[0], 2)) if flag == "0" else C
-        keys = rng.normal(scale=0.3, size=(2,) + Vs.shape[1:]) if flag == "0" else keys
         res[flag] = [Fr, D, K.rhs_batch(W, Vs, D), K.covariance_batch(W, Vs, Us), *K.energy_batch(W, Vs, Us, D),
                      K.propagated_deltas(Vs, F, rings, C, keys), K.propagated_rhs(W, Vs, F, rings, C, keys)]
     for a, b in zip(res["0"], res["1"]):

@@ -119,7 +119,6 @@ def laplacian(V: np.ndarray, F: np.ndarray, kind: WeightKind = "uniform", W: sp.
     """
     if W is None:
         W = edge_weights(V, F, kind)
-    n = W.shape[0]
     L = sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W
     L = sp.csr_matrix(L)
     L.sort_indices()

@@ -199,7 +199,6 @@ if HAVE_NUMBA:
             if onv >= 0:
                 out[p, onv] = 1.0
                 continue
-            onf = False
             for f in range(Fc.shape[0]):
                 for i in range(3):
                     a = Fc[f, (i + 1) % 3]; b = Fc[f, (i + 2) % 3]
@@ -215,7 +214,6 @@ if HAVE_NUMBA:
                     out[p, v0] = st[0] * d[v2] * d[v1]
                     out[p, v1] = st[1] * d[v0] * d[v2]
                     out[p, v2] = st[2] * d[v1] * d[v0]
-                    onf = True
                     break
                 det = (U[v0, 0] * (U[v1, 1] * U[v2, 2] - U[v1, 2] * U[v2, 1])
                        - U[v0, 1] * (U[v1, 0] * U[v2, 2] - U[v1, 2] * U[v2, 0])

@@ -107,7 +107,6 @@ def edit_trajectories(P: np.ndarray, key_frames, P_keys: np.ndarray, C: np.ndarr
     info : dict
         ``rotations`` (T, h, 3, 3) and ``centroids`` (T, h, 3) of each handle.
     """
-    T = P.shape[0]
     key_frames = np.asarray(key_frames, dtype=np.int64)
     h = len(handle_slices)
     c_hat = np.stack([P[:, s].mean(axis=1) for s in handle_slices], axis=1)  # (T, h, 3)
