@@ -46,3 +46,15 @@ def edit(seq: MeshSequence, spec, **options) -> MeshSequence:
     from .spacetime import edit as _edit
 
     return _edit(seq, spec, **options)
+
+
+_SUBPACKAGES = ("advanced", "datasets", "deform", "geometry", "io", "linalg", "render", "rotations", "spacetime", "studio")
+
+
+def __getattr__(name: str):
+    """Import subpackages on first use (``meshseq.datasets.load(...)`` without an explicit import)."""
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
