@@ -56,6 +56,9 @@ if HAVE_NUMBA:
                 acc += w[k] * (rx * rx + ry * ry + rz * rz)
             out[i] = acc
 
+    # _energy_rhs_nb repeats _energy_nb's loop on purpose: it is the fused ALS step (energy of the
+    # current iterate and the next right-hand side in one pass over the edges, R_i e_ij computed once
+    # for both).  Calling _energy_nb then _rhs_nb would read every edge twice.
     @nb.njit(cache=True)
     def _energy_rhs_nb(indptr, indices, w, U, R, E, b):
         n = indptr.shape[0] - 1

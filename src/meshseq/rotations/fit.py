@@ -60,6 +60,21 @@ def _fit_numpy(S: np.ndarray) -> np.ndarray:
 if HAVE_NUMBA:
 
     @_nb.njit(cache=True, fastmath=False, inline="always")
+    def _quat_to_matrix_into(w, x, y, z, out):
+        """out = the rotation of the quaternion (w, x, y, z), normalized here (any non-zero norm)."""
+        nrm = np.sqrt(w * w + x * x + y * y + z * z)
+        w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+        out[0, 1] = 2.0 * (x * y - w * z)
+        out[0, 2] = 2.0 * (x * z + w * y)
+        out[1, 0] = 2.0 * (x * y + w * z)
+        out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+        out[1, 2] = 2.0 * (y * z - w * x)
+        out[2, 0] = 2.0 * (x * z - w * y)
+        out[2, 1] = 2.0 * (y * z + w * x)
+        out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+    @_nb.njit(cache=True, fastmath=False, inline="always")
     def _horn_one(S, out, A, V):
         # Horn matrix for maximizing tr(R^T S), S = sum deformed x rest^T; M = S^T in Horn's notation
         sxx = S[0, 0]; sxy = S[1, 0]; sxz = S[2, 0]
@@ -124,18 +139,7 @@ if HAVE_NUMBA:
         for p in range(1, 4):
             if A[p, p] > A[best, best]:
                 best = p
-        w = V[0, best]; x = V[1, best]; y = V[2, best]; z = V[3, best]
-        nrm = np.sqrt(w * w + x * x + y * y + z * z)
-        w /= nrm; x /= nrm; y /= nrm; z /= nrm
-        out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-        out[0, 1] = 2.0 * (x * y - w * z)
-        out[0, 2] = 2.0 * (x * z + w * y)
-        out[1, 0] = 2.0 * (x * y + w * z)
-        out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-        out[1, 2] = 2.0 * (y * z - w * x)
-        out[2, 0] = 2.0 * (x * z - w * y)
-        out[2, 1] = 2.0 * (y * z + w * x)
-        out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+        _quat_to_matrix_into(V[0, best], V[1, best], V[2, best], V[3, best], out)
 
     @_nb.njit(cache=True, inline="always")
     def _det3(a, b, c, d, e, f, g, h, i):
@@ -211,17 +215,7 @@ if HAVE_NUMBA:
         if best <= (QCP_SEPARATION * f2 * np.sqrt(f2)) ** 2:
             _horn_one(S, out, A, V)
             return
-        nrm = np.sqrt(best)
-        w /= nrm; x /= nrm; y /= nrm; z /= nrm
-        out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-        out[0, 1] = 2.0 * (x * y - w * z)
-        out[0, 2] = 2.0 * (x * z + w * y)
-        out[1, 0] = 2.0 * (x * y + w * z)
-        out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-        out[1, 2] = 2.0 * (y * z - w * x)
-        out[2, 0] = 2.0 * (x * z - w * y)
-        out[2, 1] = 2.0 * (y * z + w * x)
-        out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+        _quat_to_matrix_into(w, x, y, z, out)  # best == w*w + x*x + y*y + z*z: the same norm as Horn's
 
     @_nb.njit(cache=True)
     def _fit_numba(S, R):

@@ -102,6 +102,30 @@ if HAVE_NUMBA:
         out[2, 1] = m20 * f10 + m21 * f11 + m22 * f12
         out[2, 2] = m20 * f20 + m21 * f21 + m22 * f22
 
+    @nb.njit(cache=True, inline="always")
+    def _propagated_delta_into(out, V, N, indptr, indices, C, keyvals, t, i):
+        """out = Δ_i of frame t: the keyframe logarithms interpolated with C[t], in vertex i's frame."""
+        lx = ly = lz = 0.0
+        for k in range(C.shape[1]):
+            c = C[t, k]
+            if c != 0.0:
+                lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
+        tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
+        _delta_into(out, tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+
+    @nb.njit(cache=True, inline="always")
+    def _rhs_row(indptr, indices, w, V, D, i):
+        """Row i of the right-hand side, ``sum_j w_ij/2 (D_i + D_j)(v_i - v_j)``, as three numbers."""
+        bx = by = bz = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            h = 0.5 * w[k]
+            ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
+            bx += h * ((D[i, 0, 0] + D[j, 0, 0]) * ex + (D[i, 0, 1] + D[j, 0, 1]) * ey + (D[i, 0, 2] + D[j, 0, 2]) * ez)
+            by += h * ((D[i, 1, 0] + D[j, 1, 0]) * ex + (D[i, 1, 1] + D[j, 1, 1]) * ey + (D[i, 1, 2] + D[j, 1, 2]) * ez)
+            bz += h * ((D[i, 2, 0] + D[j, 2, 0]) * ex + (D[i, 2, 1] + D[j, 2, 1]) * ey + (D[i, 2, 2] + D[j, 2, 2]) * ez)
+        return bx, by, bz
+
     @nb.njit(cache=True)
     def _frames_nb(Vs, F, indptr, indices, out):
         B, n = Vs.shape[0], Vs.shape[1]
@@ -127,48 +151,26 @@ if HAVE_NUMBA:
     @nb.njit(cache=True)
     def _propagated_nb(Vs, F, indptr, indices, C, keyvals, out):
         B, n = Vs.shape[0], Vs.shape[1]
-        K = C.shape[1]
         for t in range(B):
             V = Vs[t]
             N = np.empty((n, 3))
             _normals_into(V, F, N)
             for i in range(n):
-                lx = ly = lz = 0.0
-                for k in range(K):
-                    c = C[t, k]
-                    if c != 0.0:
-                        lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
-                tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
-                _delta_into(out[t, i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+                _propagated_delta_into(out[t, i], V, N, indptr, indices, C, keyvals, t, i)
 
     @nb.njit(cache=True)
     def _propagated_rhs_nb(Vs, F, indptr, indices, w, C, keyvals, out):
         """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side."""
         B, n = Vs.shape[0], Vs.shape[1]
-        K = C.shape[1]
         N = np.empty((n, 3))
         D = np.empty((n, 3, 3))
         for t in range(B):
             V = Vs[t]
             _normals_into(V, F, N)
             for i in range(n):
-                lx = ly = lz = 0.0
-                for k in range(K):
-                    c = C[t, k]
-                    if c != 0.0:
-                        lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
-                tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
-                _delta_into(D[i], tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+                _propagated_delta_into(D[i], V, N, indptr, indices, C, keyvals, t, i)
             for i in range(n):
-                sx = sy = sz = 0.0
-                for k in range(indptr[i], indptr[i + 1]):
-                    j = indices[k]
-                    h = 0.5 * w[k]
-                    ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
-                    sx += h * ((D[i, 0, 0] + D[j, 0, 0]) * ex + (D[i, 0, 1] + D[j, 0, 1]) * ey + (D[i, 0, 2] + D[j, 0, 2]) * ez)
-                    sy += h * ((D[i, 1, 0] + D[j, 1, 0]) * ex + (D[i, 1, 1] + D[j, 1, 1]) * ey + (D[i, 1, 2] + D[j, 1, 2]) * ez)
-                    sz += h * ((D[i, 2, 0] + D[j, 2, 0]) * ex + (D[i, 2, 1] + D[j, 2, 1]) * ey + (D[i, 2, 2] + D[j, 2, 2]) * ez)
-                out[i, t, 0] = sx; out[i, t, 1] = sy; out[i, t, 2] = sz
+                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
 
     @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
@@ -177,15 +179,7 @@ if HAVE_NUMBA:
             V = Vs[t]
             Dt = D[t]
             for i in range(n):
-                bx = by = bz = 0.0
-                for k in range(indptr[i], indptr[i + 1]):
-                    j = indices[k]
-                    h = 0.5 * w[k]
-                    ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
-                    bx += h * ((Dt[i, 0, 0] + Dt[j, 0, 0]) * ex + (Dt[i, 0, 1] + Dt[j, 0, 1]) * ey + (Dt[i, 0, 2] + Dt[j, 0, 2]) * ez)
-                    by += h * ((Dt[i, 1, 0] + Dt[j, 1, 0]) * ex + (Dt[i, 1, 1] + Dt[j, 1, 1]) * ey + (Dt[i, 1, 2] + Dt[j, 1, 2]) * ez)
-                    bz += h * ((Dt[i, 2, 0] + Dt[j, 2, 0]) * ex + (Dt[i, 2, 1] + Dt[j, 2, 1]) * ey + (Dt[i, 2, 2] + Dt[j, 2, 2]) * ez)
-                out[i, t, 0] = bx; out[i, t, 1] = by; out[i, t, 2] = bz
+                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, Dt, i)
 
     @nb.njit(cache=True)
     def _cov_nb(indptr, indices, w, Vs, Us, out):
