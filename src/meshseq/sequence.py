@@ -24,7 +24,12 @@ __all__ = [
     "validate_groups",
     "connected_components",
     "boundary_loops",
+    "degenerate_faces",
+    "isolated_vertices",
 ]
+
+#: face-corner positions gathered per chunk of frames in :func:`degenerate_faces` (bounds the temporaries)
+_DEGENERATE_CHUNK = 500_000
 
 
 class MeshWarning(UserWarning):
@@ -137,22 +142,66 @@ def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np
 
 
 def _warn_mesh(V: np.ndarray, F: np.ndarray, where: str) -> None:
-    e1 = V[F[:, 1]] - V[F[:, 0]]
-    e2 = V[F[:, 2]] - V[F[:, 0]]
-    area2 = np.einsum("ij,ij->i", *(np.cross(e1, e2),) * 2)
-    diag = float(np.linalg.norm(V.max(0) - V.min(0))) or 1.0
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
-    n_deg = int(np.count_nonzero(repeated | (area2 <= DEGENERATE_AREA_RTOL * diag**4)))
+    n_deg = int(np.count_nonzero(degenerate_faces(V, F)))
     if n_deg:
         warnings.warn(f"{where}: {n_deg} degenerate face(s) (zero area)", MeshWarning, stacklevel=3)
-    used = np.zeros(V.shape[0], bool)
-    used[F.ravel()] = True
-    n_iso = int(np.count_nonzero(~used))
+    n_iso = int(np.count_nonzero(isolated_vertices(F, V.shape[0])))
     if n_iso:
         warnings.warn(f"{where}: {n_iso} isolated vertex/vertices (in no face)", MeshWarning, stacklevel=3)
     n_comp = connected_components(F, V.shape[0], only_used=True)[0]
     if n_comp > 1:
         warnings.warn(f"{where}: {n_comp} connected components", MeshWarning, stacklevel=3)
+
+
+def degenerate_faces(Vs: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Which faces are degenerate: a repeated corner, or (near) zero area, in each frame.
+
+    A face is degenerate in a frame when ``|e1 x e2|^2 <= DEGENERATE_AREA_RTOL * d^4`` with
+    ``d`` that frame's bounding-box diagonal (1 for a frame that is a single point), i.e. its area
+    is tiny relative to the size of the mesh.  Frames are processed in chunks, so long sequences
+    need no ``(T, m, 3)`` temporaries.
+
+    Parameters
+    ----------
+    Vs : (T, n, 3) or (n, 3) float64
+        Positions of every frame (or of one mesh).
+    F : (m, 3) int64
+
+    Returns
+    -------
+    (T, m) bool, or (m,) bool for an ``(n, 3)`` input
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]])
+    >>> degenerate_faces(V, np.array([[0, 1, 2], [0, 1, 3], [0, 0, 2]])).tolist()
+    [False, True, True]
+    """
+    single = Vs.ndim == 2
+    Vs = Vs[None] if single else Vs
+    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
+    out = np.empty((Vs.shape[0], F.shape[0]), bool)
+    chunk = max(1, _DEGENERATE_CHUNK // max(1, F.shape[0]))
+    for t0 in range(0, Vs.shape[0], chunk):
+        V = Vs[t0 : t0 + chunk]
+        P0 = V[:, F[:, 0]]
+        e1 = V[:, F[:, 1]] - P0
+        e2 = V[:, F[:, 2]] - P0
+        cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+        cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+        cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        area2 = cx * cx + cy * cy + cz * cz
+        diag = np.linalg.norm(V.max(axis=1) - V.min(axis=1), axis=1)
+        diag[diag == 0] = 1.0
+        out[t0 : t0 + chunk] = repeated | (area2 <= DEGENERATE_AREA_RTOL * diag[:, None] ** 4)
+    return out[0] if single else out
+
+
+def isolated_vertices(F: np.ndarray, n_vertices: int) -> np.ndarray:
+    """``(n,) bool``: the vertices that are a corner of no face."""
+    used = np.zeros(n_vertices, bool)
+    used[F.ravel()] = True
+    return ~used
 
 
 def connected_components(F: np.ndarray, n_vertices: int, only_used: bool = False) -> tuple[int, np.ndarray]:
@@ -335,6 +384,46 @@ class MeshSequence:
     @cached_property
     def n_boundary_loops(self) -> int:
         return boundary_loops(self.faces)
+
+    def summary(self) -> dict:
+        """Facts about the sequence as a JSON-ready dict (what ``meshseq info`` reports).
+
+        Returns
+        -------
+        dict
+            ``name``, ``frames``, ``vertices``, ``faces``, ``fps``, ``duration_s``, ``bbox``
+            (``min``, ``max``: 3 floats each, ``diagonal``), ``components``, ``boundary_loops``,
+            ``closed``, ``degenerate_faces`` (in frame 0), ``degenerate_faces_any_frame``,
+            ``isolated_vertices``, ``connectivity`` (always ``"constant"``: one face array serves
+            every frame) and ``groups`` (name -> vertex count, sorted by name).
+
+        Examples
+        --------
+        >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]])
+        >>> s = MeshSequence(np.stack([V, V * [1, 0, 1]]), [[0, 1, 2]]).summary()
+        >>> s["frames"], s["boundary_loops"], s["degenerate_faces"], s["degenerate_faces_any_frame"]
+        (2, 1, 0, 1)
+        """
+        lo, hi = self.bbox
+        deg = degenerate_faces(self.vertices, self.faces)
+        return {
+            "name": self.name,
+            "frames": self.n_frames,
+            "vertices": self.n_vertices,
+            "faces": self.n_faces,
+            "fps": self.fps,
+            "duration_s": self.duration,
+            "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi], "diagonal": self.diagonal},
+            "components": self.n_components,
+            "boundary_loops": self.n_boundary_loops,
+            "closed": self.n_boundary_loops == 0,
+            "degenerate_faces": int(np.count_nonzero(deg[0])),
+            "degenerate_faces_any_frame": int(np.count_nonzero(deg.any(axis=0))),
+            "isolated_vertices": int(np.count_nonzero(isolated_vertices(self.faces, self.n_vertices))),
+            # readers of multi-file formats refuse files whose faces differ
+            "connectivity": "constant",
+            "groups": {k: int(v.size) for k, v in sorted(self.groups.items())},
+        }
 
     def __repr__(self) -> str:
         nm = f" {self.name!r}" if self.name else ""

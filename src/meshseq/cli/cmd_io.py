@@ -22,7 +22,6 @@ import typer
 from ..errors import MeshseqError, UsageError
 from ..io import format_for
 from ..sequence import MeshWarning
-from ..tolerances import DEGENERATE_AREA_RTOL
 from .common import ForceOption, output_path, progress, state
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
@@ -133,34 +132,8 @@ def _save(seq, out: str, force: bool, inputs: list[Path]) -> None:
         raise
 
 
-def _count_degenerate(Vs: np.ndarray, F: np.ndarray) -> tuple[int, int]:
-    """Degenerate faces (repeated corner or zero area, as the validator counts them) in frame 0 and in any frame."""
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
-    any_deg = repeated.copy()
-    first = None
-    chunk = max(1, 500_000 // max(1, F.shape[0]))
-    for t0 in range(0, Vs.shape[0], chunk):
-        V = Vs[t0:t0 + chunk]
-        P0 = V[:, F[:, 0]]
-        e1 = V[:, F[:, 1]] - P0
-        e2 = V[:, F[:, 2]] - P0
-        cx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
-        cy = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
-        cz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        area2 = cx * cx + cy * cy + cz * cz
-        lo = V.min(axis=1)
-        hi = V.max(axis=1)
-        diag = np.linalg.norm(hi - lo, axis=1)
-        diag[diag == 0] = 1.0
-        deg = area2 <= DEGENERATE_AREA_RTOL * diag[:, None] ** 4
-        if first is None:
-            first = int(np.count_nonzero(repeated | deg[0]))
-        any_deg |= deg.any(axis=0)
-    return int(first), int(np.count_nonzero(any_deg))
-
-
 def sequence_info(seq, path=None, warnings_seen=()) -> dict:
-    """Facts about a sequence, as a JSON-ready dict (what ``meshseq info`` prints).
+    """What ``meshseq info`` prints: :meth:`MeshSequence.summary` plus where it came from.
 
     Parameters
     ----------
@@ -170,32 +143,12 @@ def sequence_info(seq, path=None, warnings_seen=()) -> dict:
     warnings_seen : sequence of str
         Reader warnings to pass on.
     """
-    lo, hi = seq.bbox
-    used = np.zeros(seq.n_vertices, bool)
-    used[seq.faces.ravel()] = True
-    deg0, deg_any = _count_degenerate(seq.vertices, seq.faces)
-    info = {
+    return {
         "path": None if path is None else str(path),
         "format": None if path is None else format_name(path),
-        "name": seq.name,
-        "frames": seq.n_frames,
-        "vertices": seq.n_vertices,
-        "faces": seq.n_faces,
-        "fps": seq.fps,
-        "duration_s": seq.duration,
-        "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi], "diagonal": seq.diagonal},
-        "components": seq.n_components,
-        "boundary_loops": seq.n_boundary_loops,
-        "closed": seq.n_boundary_loops == 0,
-        "degenerate_faces": deg0,
-        "degenerate_faces_any_frame": deg_any,
-        "isolated_vertices": int(np.count_nonzero(~used)),
-        # one face array serves every frame; readers of multi-file formats refuse files that differ
-        "connectivity": "constant",
-        "groups": {k: int(v.size) for k, v in sorted(seq.groups.items())},
+        **seq.summary(),
         "warnings": list(warnings_seen),
     }
-    return info
 
 
 def _print_info(info: dict) -> None:
