@@ -165,10 +165,11 @@ def test_mixing_unknown_target_handle(biped):
 
 
 # --- filtering --------------------------------------------------------------------
-def test_filter_strength_zero_gives_the_input_back(biped):
+@pytest.mark.parametrize("kind", ["cartoon", "gaussian"])
+def test_filter_strength_zero_gives_the_input_back(biped, kind):
     seq, _ = biped
     seq2 = seq.replace(groups={**seq.groups, "top": np.flatnonzero(seq.vertices[0, :, 1] > 1.15)})
-    spec = _spec(FEET2 + ["top"], filter={"kind": "cartoon", "strength": 0.0, "feet": FEET2})
+    spec = _spec(FEET2 + ["top"], filter={"kind": kind, "strength": 0.0, "feet": FEET2})
     out, _ = apply(seq2, spec)
     assert np.abs(out.vertices - seq.vertices).max() < IDENTITY_RTOL * seq.diagonal
 

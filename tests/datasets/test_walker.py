@@ -13,8 +13,9 @@ from meshseq.datasets import walker, walker_leg_names, walker_stance
 
 from ._topology import closed_manifold_problems, signed_volumes
 
-#: planted feet stay within this fraction of the bounding-box diagonal (the brief's bound)
-PLANT_RTOL = 1e-4
+#: the brief only asks planted feet to stay within 1e-4 of the diagonal; the generator promises more
+#: (docs/datasets.md, walker_stance): the soles are bit-for-bit stationary in stance, so drift is exactly 0
+PLANT_DRIFT = 0.0
 #: in stance the soles lie on y = 0 to within this (absolute; they are exact by construction)
 GROUND_ATOL = 1e-12
 #: a swinging foot is at least this far (fraction of the stride) from where it was planted mid-swing
@@ -55,7 +56,7 @@ def check_invariants(seq, params):
         for a, b in intervals:
             planted[a : b + 1] = True
             drift = np.abs(Vs[a : b + 1, ids] - Vs[a, ids]).max()
-            assert drift <= PLANT_RTOL * diag, (name, a, b, drift)
+            assert drift <= PLANT_DRIFT, (name, a, b, drift)
             assert np.abs(Vs[a : b + 1, ids, 1]).max() <= GROUND_ATOL
         # each swing moves the foot forward by about one stride and lifts it
         for (a0, b0), (a1, b1) in zip(intervals[:-1], intervals[1:]):
@@ -167,7 +168,7 @@ def test_large_benchmark_variant():
     st = walker_stance(frames=420)
     ids = seq.groups["foot_fl"]
     for a, b in st["foot_fl"]:
-        assert np.abs(seq.vertices[a : b + 1, ids] - seq.vertices[a, ids]).max() <= PLANT_RTOL * seq.diagonal
+        assert np.abs(seq.vertices[a : b + 1, ids] - seq.vertices[a, ids]).max() <= PLANT_DRIFT
 
 
 def test_long_stride_crouches_instead_of_overreaching():
@@ -225,7 +226,7 @@ def test_any_gait_plants_its_feet_or_is_refused(legs, frames, speed, stride, fps
     for name, intervals in stance.items():
         ids = seq.groups[name]
         for a, b in intervals:
-            assert np.abs(Vs[a : b + 1, ids] - Vs[a, ids]).max() <= PLANT_RTOL * seq.diagonal
+            assert np.abs(Vs[a : b + 1, ids] - Vs[a, ids]).max() <= PLANT_DRIFT
             assert np.abs(Vs[a : b + 1, ids, 1]).max() <= GROUND_ATOL
     if frames > 1:
         assert np.all(np.diff(Vs.mean(axis=1)[:, 0]) > 0)

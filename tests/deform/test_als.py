@@ -61,14 +61,16 @@ def test_energy_non_increasing_and_constraints_exact(name, weights):
     assert np.abs(np.linalg.det(r.rotations) - 1).max() <= 1e-9
 
 
-def test_rigid_motion_commutes(rng):
-    V, F = cylinder()
+@pytest.mark.parametrize("name", sorted(CAT))
+@pytest.mark.parametrize("weights", ["uniform", "cotan"])
+def test_rigid_motion_commutes(name, weights, rng):
+    V, F = CAT[name]
     ids, tg = _setup(V, F)
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     Q *= np.sign(np.linalg.det(Q))
     t = rng.normal(size=3)
-    r1 = Deformer(V, F, ids, "cotan").solve(tg, iterations=8, tol=0)
-    r2 = Deformer(V @ Q.T + t, F, ids, "cotan").solve(tg @ Q.T + t, iterations=8, tol=0)
+    r1 = Deformer(V, F, ids, weights).solve(tg, iterations=8, tol=0)
+    r2 = Deformer(V @ Q.T + t, F, ids, weights).solve(tg @ Q.T + t, iterations=8, tol=0)
     assert np.abs(r2.vertices - (r1.vertices @ Q.T + t)).max() <= RIGID_TOL
     assert np.abs(r2.rotations - Q @ r1.rotations @ Q.T).max() <= 1e-6
 
@@ -214,3 +216,7 @@ def test_one_call():
     ids, tg = _setup(V, F)
     r = deform(V, F, ids, tg, weights="cotan", iterations=4)
     assert r.vertices.shape == V.shape and r.iterations <= 4
+    # the one-call function is the object's solve, not a variant of it
+    ref = Deformer(V, F, ids, "cotan").solve(tg, iterations=4)
+    assert np.array_equal(r.vertices, ref.vertices) and r.energies == ref.energies
+    assert np.array_equal(r.vertices[ids], tg)

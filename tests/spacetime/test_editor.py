@@ -9,7 +9,9 @@ from meshseq.spacetime import Editor, HandleTarget, edit, edit_with_report
 # named tolerances (relative to the bounding-box diagonal)
 IDENTITY_RTOL = 1e-8
 TARGET_RTOL = 1e-9
-RIGID_RTOL = 1e-3
+RIGID_RTOL = 1e-9  # measured ~1e-14: rotations propagated in the root frame commute with rigid motions
+#: the world-displacement foil misses the rigid answer by more than this (measured ~0.5)
+FOIL_RTOL = 0.1
 
 
 def diag(seq):
@@ -65,9 +67,10 @@ def test_handles_are_at_their_targets_at_keyframes(bar, method):
     assert max(res.report["constraint_error"]["keyframe_targets"].values()) <= TARGET_RTOL
 
 
-def test_rigid_motion_input_edited_at_frame_0(rigid_seq):
+@pytest.mark.parametrize("weights", ["uniform", "cotan"])
+def test_rigid_motion_input_edited_at_frame_0(rigid_seq, weights):
     seq, R, t = rigid_seq
-    ed = Editor(seq, bar_handles(seq), iterations=6)
+    ed = Editor(seq, bar_handles(seq), weights=weights, iterations=6)
     ed.set_keyframe(0, {"top": HandleTarget(translate=[0.8, -0.3, 0.2])})
     out = ed.propagate().sequence.vertices
     expect = np.einsum("tij,nj->tni", R, out[0]) + t[:, None, :]
@@ -85,21 +88,25 @@ def test_world_space_displacements_fail_the_rigid_test(rigid_seq):
     out0 = ed.propagate().sequence.vertices[0]
     naive = seq.vertices + (out0 - seq.vertices[0])
     expect = np.einsum("tij,nj->tni", R, out0) + t[:, None, :]
-    assert np.abs(naive - expect).max() / diag(seq) > 100 * RIGID_RTOL
+    assert np.abs(naive - expect).max() / diag(seq) > FOIL_RTOL
 
 
 def test_twist_bar_less_distortion_than_displacement_baseline(bar):
-    res = {}
+    res, outs = {}, {}
     for prop in ("rotations", "displacement"):
         ed = Editor(bar, bar_handles(bar), propagation=prop, iterations=6)
         ed.set_keyframe(0, {"top": HandleTarget(translate=[0.9, 0.0, 0.0])})
-        res[prop] = ed.propagate().report["distortion"]
+        r = ed.propagate()
+        res[prop], outs[prop] = r.report["distortion"], r.sequence.vertices
     late = slice(6, None)
     ours = np.mean(res["rotations"]["per_frame"][late])
     base = np.mean(res["displacement"]["per_frame"][late])
     assert ours < 0.5 * base
-    # the edit follows the twist: the bent top keeps bending in the late frames
-    assert ours > 0
+    # the lower distortion is not bought by dropping the edit: the top stays bent away by the full
+    # 0.9 in every late frame (an output that forgot the edit would have distortion 0)
+    top = bar.groups["top"]
+    shift = np.linalg.norm(outs["rotations"][:, top].mean(1) - bar.vertices[:, top].mean(1), axis=1)
+    assert np.all(shift[late] > 0.85)
 
 
 def test_no_added_jitter_away_from_keyframes():
@@ -244,3 +251,22 @@ def test_solved_rotation_handle_energy_decreases_with_iterations(bar):
         assert np.linalg.norm(U[top].mean(0) - bar.vertices[5, top].mean(0) - [0.8, -0.2, 0]) < 1e-12
     assert all(b <= a * (1 + 1e-9) for a, b in zip(d, d[1:]))
     assert d[-1] < 0.9 * d[0]
+
+
+def test_a_component_without_handles_is_anchored_and_comes_back(bar):
+    # the deformer refuses a component with no constrained vertex (ConstraintError); the Editor holds one
+    # vertex of such a component where the input has it, so an untouched second bar is left as it was.
+    # keyframe_init="linear": the subspace start's control mesh encloses both bars and couples them
+    # (the untouched bar then moves by ~1e-5 of the diagonal, which ALS repairs only slowly)
+    from meshseq.sequence import MeshSequence
+
+    n = bar.n_vertices
+    seq = MeshSequence(np.concatenate([bar.vertices, bar.vertices + [3.0, 0, 0]], axis=1),
+                       np.vstack([bar.faces, bar.faces + n]))
+    ed = Editor(seq, bar_handles(bar), iterations=4, keyframe_init="linear")
+    ed.set_keyframe(5, {"top": HandleTarget(translate=[0.4, 0.0, 0.0])})
+    out = ed.propagate().sequence.vertices
+    assert np.all(np.isfinite(out))
+    assert np.abs(out[:, n:] - seq.vertices[:, n:]).max() <= IDENTITY_RTOL * diag(seq)
+    top = bar.groups["top"]
+    assert np.allclose(out[5, top].mean(0) - seq.vertices[5, top].mean(0), [0.4, 0, 0], atol=TARGET_RTOL * diag(seq))
