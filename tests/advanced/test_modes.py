@@ -50,6 +50,27 @@ def _check_planted_on(seq, out, report, terrain, feet, skate_tol, contact_tol):
                 assert abs((P[:, 1] - terrain.height(P)).min()) < contact_tol
 
 
+# --- identity edits ---------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["footprints", "plane_terrain", "same_path", "mix_with_itself"])
+def test_edits_that_change_nothing_give_the_input_back(mode, tmp_path):
+    from meshseq.advanced.path import fit_original_path
+    from meshseq.io import save
+
+    seq, _ = make_biped(frames=40)
+    if mode == "footprints":
+        sections = {"footprints": {"handles": FEET2}}
+    elif mode == "plane_terrain":  # the feet already stand on y = 0
+        sections = {"footprints": {"handles": FEET2, "terrain": {"kind": "plane"}}}
+    elif mode == "same_path":  # the walk's own (smoothed) centroid path
+        g, _ = fit_original_path(seq)
+        sections = {"path": {"points": g.position(np.linspace(0, g.length, 30))[:, [0, 2]].tolist(), "feet": FEET2}}
+    else:
+        save(seq, tmp_path / "self.npz")
+        sections = {"mixing": {"source": "self.npz", "pairs": [{"source": n, "target": n} for n in FEET2]}}
+    out, _ = apply(seq, _spec(FEET2, **sections), base_dir=tmp_path)
+    assert np.abs(out.vertices - seq.vertices).max() < IDENTITY_RTOL * seq.diagonal
+
+
 # --- footprints -----------------------------------------------------------------
 def test_biped_climbs_stairs_with_planted_feet(biped):
     seq, _ = biped
