@@ -1,11 +1,11 @@
-"""Atomic writes: the target appears whole or not at all, with the usual permissions."""
+"""Atomic writes (the target appears whole or not at all, with the usual permissions) and the output check."""
 
 import os
 import stat
 
 import pytest
 
-from meshseq._fileutil import atomic_dir, atomic_path, check_output
+from meshseq._fileutil import FORCE_HINT, atomic_dir, atomic_path, check_output
 from meshseq.errors import UsageError
 
 
@@ -48,6 +48,18 @@ def test_check_output_refuses_existing_and_input(tmp_path):
     p.write_bytes(b"")
     with pytest.raises(UsageError, match="--force"):
         check_output(p)
-    with pytest.raises(UsageError, match="input"):
-        check_output(p, force=True, inputs=[p])
+    with pytest.raises(UsageError, match="input file"):
+        check_output(p, force=True, inputs=[None, tmp_path / "other", p])
+    with pytest.raises(UsageError, match="input folder"):
+        check_output(tmp_path, force=True, inputs=[tmp_path / "."])
     assert check_output(p, force=True) == p
+    assert check_output(tmp_path / "new.npz", inputs=[p]) == tmp_path / "new.npz"
+
+
+def test_check_output_hint_is_the_callers(tmp_path):
+    p = tmp_path / "a.npz"
+    p.write_bytes(b"")
+    with pytest.raises(UsageError, match=r"^.*a\.npz: output exists \(pass overwrite=True to replace it\)$"):
+        check_output(p, hint="pass overwrite=True")
+    with pytest.raises(UsageError, match=r"\(use --force to replace it\)$"):
+        check_output(p, hint=FORCE_HINT)

@@ -10,11 +10,34 @@ from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["atomic_path", "atomic_dir", "check_output"]
+__all__ = ["atomic_path", "atomic_dir", "check_output", "FORCE_HINT"]
 
 
-def check_output(path, force: bool = False, inputs=()) -> Path:
-    """Refuse to overwrite an input, or an existing output without ``force``.
+#: how to allow replacing an existing output, on the command line
+FORCE_HINT = "use --force"
+
+
+def check_output(path, force: bool = False, inputs=(), hint: str = FORCE_HINT) -> Path:
+    """Refuse to write over an input, or over an existing output without ``force``.
+
+    The one output check: the commands call it (through ``cli.common.output_path``) before
+    any work, every writer in :mod:`meshseq.io` calls it for each file it writes.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file (or folder) about to be written.
+    force : bool
+        Replace ``path`` if it exists (an input is refused all the same).
+    inputs : iterable of str or Path or None
+        Paths that are read and must not be written over (``None`` entries are skipped).
+    hint : str
+        How the caller allows replacing, for the message: ``"use --force"`` on the command line,
+        ``"pass overwrite=True"`` from the library.
+
+    Returns
+    -------
+    Path
 
     Raises
     ------
@@ -22,16 +45,18 @@ def check_output(path, force: bool = False, inputs=()) -> Path:
         ``path`` is one of ``inputs``, or exists and ``force`` is false.
     """
     path = Path(path)
-    for src in inputs:
+    for src in inputs or ():
         if src is None:
             continue
         try:
-            if Path(src).resolve() == path.resolve():
-                raise UsageError(f"{path}: refusing to write over the input file")
+            same = Path(src).resolve() == path.resolve()
         except OSError:
-            pass
+            same = False
+        if same:
+            what = "folder" if path.is_dir() else "file"
+            raise UsageError(f"{path}: refusing to write over the input {what}")
     if path.exists() and not force:
-        raise UsageError(f"{path}: output exists (use --force to replace it)")
+        raise UsageError(f"{path}: output exists ({hint} to replace it)")
     return path
 
 

@@ -3,14 +3,13 @@
 They hold no algorithms: reading and writing is :mod:`meshseq.io`, the
 built-in sequences are :mod:`meshseq.datasets`, pictures are
 :mod:`meshseq.render`.  Every output goes through a check (no overwrite
-without ``--force``, never an input) before any work, and is written
-atomically.
+without ``--force``, never an input: :func:`meshseq.io.files_read` lists what
+a read touches) before any work, and is written atomically.
 """
 
 from __future__ import annotations
 
 import json
-import re
 import sys
 import warnings
 from pathlib import Path
@@ -19,10 +18,10 @@ from typing import Optional
 import numpy as np
 import typer
 
-from ..errors import MeshseqError, UsageError
-from ..io import format_for
+from ..errors import UsageError
+from ..io import check_sequence_output, files_read, format_for
 from ..sequence import MeshWarning
-from .common import ForceOption, output_path, progress, state
+from .common import ForceOption, output_path, progress, save_output, state
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
 
@@ -68,68 +67,6 @@ def _load(path: str, faces: Optional[str] = None, fps: Optional[float] = None, c
             else:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return seq
-
-
-def _input_files(inp: str, faces: Optional[str] = None) -> list[Path]:
-    """Every file (and OBJ-sequence folder) a command reads, so that no output can be one of them."""
-    from ..io.obj import sequence_files
-
-    out: list[Path] = []
-    try:
-        is_sequence = format_for(inp).name == "obj-sequence"
-    except UsageError:
-        is_sequence = False            # an unknown extension: reading will say so
-    if is_sequence:
-        try:
-            files = sequence_files(inp)
-        except MeshseqError:
-            files = []                 # the read itself will report it
-        out += files
-        out += sorted({f.parent for f in files})
-        if Path(inp).is_dir():
-            out.append(Path(inp))
-    else:
-        out.append(Path(inp))
-        if _is_cache(inp) and faces is None:
-            out.append(Path(inp).with_suffix(".obj"))
-    if faces is not None:
-        out.append(Path(faces))
-    return out
-
-
-def _printf_regex(name: str) -> "re.Pattern":
-    parts = re.split(r"%0?\d*d", name)
-    return re.compile(r"\d+".join(re.escape(x) for x in parts) + r"\Z")
-
-
-def _guard_sequence_output(out: str, inputs: list[Path]) -> None:
-    """An OBJ-sequence output (folder or pattern) must not replace or delete files that are read."""
-    if format_for(out, writing=True).name != "obj-sequence":
-        return
-    p = Path(out)
-    if "%" in p.name:
-        folder, rx = (p.parent if str(p.parent) else Path(".")), _printf_regex(p.name)
-    else:
-        folder, rx = p, None
-    folder = folder.resolve()
-    for f in inputs:
-        f = f.resolve()
-        if f == folder or (f.parent == folder and (rx is None or rx.match(f.name))):
-            raise UsageError(f"{out}: refusing to write into or over the input ({f.name} is read by this command)")
-
-
-def _save(seq, out: str, force: bool, inputs: list[Path]) -> None:
-    """:func:`meshseq.save` with the command line's wording for an existing output."""
-    from .. import save
-
-    _guard_sequence_output(out, inputs)
-    try:
-        save(seq, out, overwrite=force, inputs=[str(p) for p in inputs])
-    except UsageError as e:
-        msg = str(e)
-        if "overwrite=True" in msg:
-            raise UsageError(msg.replace("pass overwrite=True", "use --force")) from None
-        raise
 
 
 def sequence_info(seq, path=None, warnings_seen=()) -> dict:
@@ -257,14 +194,13 @@ def register(app: typer.Typer) -> None:
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
-        reads = _input_files(inp, faces)
+        reads = files_read(inp, faces)
         target = output_path(out, force, inputs=reads)
-        format_for(out, writing=True)            # an unknown extension fails before any reading
-        _guard_sequence_output(out, reads)
+        check_sequence_output(out, reads)        # also: an unknown extension fails before any reading
         seq = _load(inp, faces, fps=fps)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
-            _save(seq, out, force, reads)
+            save_output(seq, out, force, reads)
         if not state.quiet:
             print(f"wrote {out}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
                   file=sys.stderr)
@@ -304,7 +240,7 @@ def register(app: typer.Typer) -> None:
         with progress(f"generating {name}", total=None):
             seq = datasets.load(name, **params)
         with progress(f"writing {target.name}", total=None):
-            _save(seq, output, force, [])
+            save_output(seq, output, force)
         if not state.quiet:
             print(f"wrote {output}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
                   file=sys.stderr)
@@ -338,7 +274,7 @@ def register(app: typer.Typer) -> None:
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
         panel = render.parse_size(size)
         at_list = _parse_at(at)
-        reads = _input_files(inp, faces) + (_input_files(compare, faces) if compare is not None else [])
+        reads = files_read(inp, faces) + (files_read(compare, faces) if compare is not None else [])
         target = output_path(output, force, inputs=reads)
         if faces is not None and not (_is_cache(inp) or (compare is not None and _is_cache(compare))):
             raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {inp} carries its own faces")

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import typer
 
-from .._fileutil import check_output
+from .._fileutil import FORCE_HINT, check_output
 from ..errors import MeshseqError, UsageError
 
-__all__ = ["state", "fail", "output_path", "progress", "console_err", "ForceOption"]
+__all__ = ["state", "fail", "output_path", "save_output", "progress", "console_err", "ForceOption"]
 
 
 class _State:
@@ -47,7 +47,19 @@ def output_path(path, force: bool, inputs=()) -> Path:
             if not parent.is_dir():
                 raise UsageError(f"{p}: cannot create it, {parent} is a file, not a folder")
             break
-    return check_output(path, force=force, inputs=inputs)
+    return check_output(path, force=force, inputs=inputs, hint=FORCE_HINT)
+
+
+def save_output(seq, path, force: bool, inputs=()) -> list[Path]:
+    """:func:`meshseq.save` for a command: ``--force`` wording, and never over what is read.
+
+    ``inputs`` should come from :func:`meshseq.io.files_read`, so that the writer also refuses
+    files it would write beside the target (the OBJ of a point cache) or delete (stale frames of
+    a pattern) when they are read, and asks for ``--force`` before replacing any of them.
+    """
+    from .. import save
+
+    return save(seq, path, overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
 
 
 @contextlib.contextmanager

@@ -36,7 +36,19 @@ import numpy as np
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
 
-__all__ = ["load", "save", "Format", "FORMATS", "supported_extensions", "format_for"]
+__all__ = [
+    "load",
+    "save",
+    "Format",
+    "FORMATS",
+    "supported_extensions",
+    "format_for",
+    "files_read",
+    "check_sequence_output",
+]
+
+#: formats whose faces come from elsewhere (``faces=`` or the OBJ of the same stem beside the file)
+_POINT_CACHES = ("pc2", "mdd")
 
 
 @dataclass(frozen=True)
@@ -113,6 +125,81 @@ def format_for(path, writing: bool = False) -> Format:
     )
 
 
+def files_read(path, faces=None) -> list[Path]:
+    """Every file and folder that ``load(path, faces=faces)`` reads, so that no output can be one of them.
+
+    An OBJ sequence gives its files, the folders holding them and the folder itself; a point
+    cache gives the cache, the OBJ beside it when ``faces`` is not given and the fps sidecar
+    of a PC2 (when there is one); a ``faces`` path is added.  Nothing is read or validated: a
+    path that does not resolve to files (an unknown extension, a pattern matching nothing)
+    just gives fewer entries, and :func:`load` reports the problem.
+
+    Parameters
+    ----------
+    path : str or Path
+        What :func:`load` is given.
+    faces : None, str, Path, (m, 3) array_like or MeshSequence
+        Only a path counts.
+
+    Returns
+    -------
+    list of Path
+
+    Examples
+    --------
+    >>> [str(p) for p in files_read("crane.pc2")]
+    ['crane.pc2', 'crane.obj']
+    >>> [str(p) for p in files_read("crane.mdd", faces="rest.obj")]
+    ['crane.mdd', 'rest.obj']
+    """
+    from .obj import sequence_files
+
+    s = os.fspath(path)
+    p = Path(s)
+    try:
+        fmt = format_for(s)
+    except UsageError:
+        fmt = None  # an unknown extension: reading will say so
+    out: list[Path] = []
+    if fmt is _OBJ_SEQUENCE:
+        try:
+            files = sequence_files(s)
+        except FormatError:
+            files = []  # the read itself reports it
+        out += files
+        out += sorted({f.parent for f in files})
+        if p.is_dir():
+            out.append(p)
+    else:
+        out.append(p)
+        if fmt is not None and fmt.name in _POINT_CACHES:
+            if faces is None:
+                out.append(p.with_suffix(".obj"))
+            side = p.with_name(p.name + ".json")
+            if fmt.name == "pc2" and side.is_file():
+                out.append(side)
+    if isinstance(faces, (str, os.PathLike)):
+        out.append(Path(faces))
+    return out
+
+
+def check_sequence_output(path, inputs=()) -> None:
+    """Refuse an OBJ-sequence output (folder or pattern) that would replace or delete one of ``inputs``.
+
+    A no-op for every other output.  :func:`save` does this check itself; a command calls it
+    before any reading to fail early.  Details: :func:`meshseq.io.obj.check_sequence_output`.
+
+    Raises
+    ------
+    UsageError
+        The output would write into or over an input; ``path`` has an unknown extension.
+    """
+    if format_for(path, writing=True) is _OBJ_SEQUENCE:
+        from .obj import check_sequence_output as _check
+
+        _check(path, inputs)
+
+
 def _check_options(func, options: dict, path, fixed: tuple[str, ...]) -> None:
     params = inspect.signature(func).parameters
     allowed = [p for p in params if p not in fixed and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
@@ -179,7 +266,11 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
         (``out/frame_%04d.obj``).
     **options
         ``overwrite=True`` (False: UsageError if a target exists),
-        ``inputs=()`` (paths never to write over), and per format:
+        ``inputs=()`` (paths never to write over; an OBJ-sequence output
+        never replaces or deletes them either, see :func:`files_read`),
+        ``overwrite_hint="pass overwrite=True"`` (how the caller allows
+        replacing, for that UsageError: the command line says ``use --force``),
+        and per format:
         ``precision`` (OBJ/OFF), ``start`` (OBJ sequence), ``ascii``/``float32``
         (PLY), ``write_obj`` (PC2/MDD), ``sidecar`` (PC2), ``compressed`` (NPZ),
         ``binary`` (glTF: .gltf with an embedded buffer or not).

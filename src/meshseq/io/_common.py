@@ -1,4 +1,8 @@
-"""Helpers shared by the format modules: finishing a read, faces from elsewhere, polygons, outputs."""
+"""Helpers shared by the format modules: finishing a read, faces from elsewhere, polygons, outputs.
+
+Outputs are checked with :func:`meshseq._fileutil.check_output` (the one check, shared with the
+command line); the writers pass ``overwrite_hint`` on so that a command can word it its way.
+"""
 
 from __future__ import annotations
 
@@ -15,7 +19,7 @@ __all__ = [
     "finish",
     "fan_triangulate",
     "resolve_faces",
-    "check_target",
+    "OVERWRITE_HINT",
     "require",
     "float32_frames",
     "reverse_polygons",
@@ -23,6 +27,8 @@ __all__ = [
 
 #: frames per second when a file does not say
 DEFAULT_FPS = 30.0
+#: how a library caller allows replacing an existing output (the writers' default ``overwrite_hint``)
+OVERWRITE_HINT = "pass overwrite=True"
 
 
 def finish(Vs, F, path, fps=None, name=None, groups=None, file_fps=None) -> MeshSequence:
@@ -157,23 +163,6 @@ def resolve_faces(faces, path, n_points: int, companion_exts=(".obj",)):
     if F.ndim != 2 or F.shape[1] != 3:
         raise UsageError(f"faces: expected an (m, 3) array, a mesh file path or a MeshSequence, got shape {F.shape}")
     return F, {}
-
-
-def check_target(path, overwrite: bool = True, inputs=()) -> Path:
-    """Refuse to write over one of ``inputs``, or over an existing file when ``overwrite`` is false."""
-    path = Path(path)
-    for src in inputs or ():
-        if src is None:
-            continue
-        try:
-            same = Path(src).resolve() == path.resolve()
-        except OSError:
-            same = False
-        if same:
-            raise UsageError(f"{path}: refusing to write over the input file")
-    if not overwrite and path.exists():
-        raise UsageError(f"{path}: output exists (pass overwrite=True to replace it)")
-    return path
 
 
 def require(module: str, ext: str, extra: str, package: str, verb: str = "reading"):

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 
 __all__ = ["read_abc", "save_abc"]
 
@@ -161,11 +161,18 @@ def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
     # the archive is written out when these objects are released, at the end of this function
 
 
-def save_abc(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
+def save_abc(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as an Alembic (Ogawa) archive: one PolyMesh, uniform time sampling at fps."""
     _abc("writing")
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
     with atomic_path(path) as tmp:
         _write(tmp, seq, Vs)

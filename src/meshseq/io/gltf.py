@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, finish, float32_frames, require
+from ._common import OVERWRITE_HINT, finish, float32_frames, require
 
 __all__ = ["read_gltf", "save_gltf"]
 
@@ -312,7 +312,15 @@ def _pad4(b: bytes) -> bytes:
     return b + b"\0" * (-len(b) % 4)
 
 
-def save_gltf(seq: MeshSequence, path, overwrite: bool = True, inputs=(), binary: bool | None = None):
+def save_gltf(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    binary: bool | None = None,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as glTF 2.0: ``.glb`` binary, ``.gltf`` JSON with an embedded base64 buffer.
 
     Parameters
@@ -322,7 +330,7 @@ def save_gltf(seq: MeshSequence, path, overwrite: bool = True, inputs=(), binary
     """
     lib = _lib()
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     if binary is None:
         binary = path.suffix.lower() == ".glb"
     Vs = float32_frames(seq, path)

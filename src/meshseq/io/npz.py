@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
 from ..sequence import MeshSequence
-from ._common import check_target, finish
+from ._common import OVERWRITE_HINT, finish
 
 __all__ = ["read_npz", "save_npz"]
 
@@ -94,10 +94,18 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
     return finish(Vs3, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups or None)
 
 
-def save_npz(seq: MeshSequence, path, overwrite: bool = True, inputs=(), compressed: bool = False):
+def save_npz(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    compressed: bool = False,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as ``.npz`` (float64 vertices, int64 faces, fps, name, groups); ``compressed`` uses zip deflate."""
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     arrays = {"vertices": seq.vertices, "faces": seq.faces, "fps": np.float64(seq.fps)}
     if seq.name:
         arrays["name"] = np.str_(seq.name)

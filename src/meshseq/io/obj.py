@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_dir, atomic_path
+from .._fileutil import atomic_dir, atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish
+from ._common import OVERWRITE_HINT, fan_triangulate, finish
 
 __all__ = [
     "read_obj",
@@ -29,6 +29,7 @@ __all__ = [
     "read_obj_sequence",
     "write_obj_sequence",
     "sequence_files",
+    "check_sequence_output",
     "is_pattern",
     "is_printf",
     "natural_key",
@@ -385,6 +386,44 @@ def _frame_names(n_frames: int, start: int, pattern: str | None, stem: str) -> l
     return [f"{stem}_{start + k:0{digits}d}.obj" for k in range(n_frames)]
 
 
+def _sequence_target(path) -> tuple[Path, "re.Pattern | None"]:
+    """The folder an OBJ-sequence output writes into and, for a printf pattern, the names it owns."""
+    p = Path(os.fspath(path))
+    if _PRINTF.search(p.name):
+        return (p.parent if str(p.parent) else Path(".")), _pattern_regex(p.name)
+    return p, None
+
+
+def check_sequence_output(path, inputs=()) -> None:
+    """Refuse an OBJ-sequence output that would replace or delete a file that is read.
+
+    A folder output replaces the whole folder; a pattern output writes its frames and deletes
+    older files matching the pattern.  So neither may be an input folder, and a folder output
+    may hold no input, a pattern output may match no input.
+
+    Parameters
+    ----------
+    path : str or Path
+        A folder or a printf pattern (``out/frame_%04d.obj``).
+    inputs : iterable of str or Path or None
+        Files and folders that are read (see :func:`meshseq.io.files_read`).
+
+    Raises
+    ------
+    UsageError
+        The output would write into or over one of ``inputs``.
+    """
+    folder, rx = _sequence_target(path)
+    folder = folder.resolve()
+    for src in inputs or ():
+        if src is None:
+            continue
+        f = Path(src).resolve()
+        inside = folder in f.parents and (rx is None or (f.parent == folder and rx.match(f.name)))
+        if f == folder or inside:
+            raise UsageError(f"{os.fspath(path)}: refusing to write into or over the input ({f.name} is read)")
+
+
 def write_obj_sequence(
     seq: MeshSequence,
     path,
@@ -392,6 +431,8 @@ def write_obj_sequence(
     start: int = 0,
     overwrite: bool = True,
     inputs=(),
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
 ) -> list[Path]:
     """Write one OBJ per frame, to a folder or to a printf pattern (``out/frame_%04d.obj``).
 
@@ -408,6 +449,11 @@ def write_obj_sequence(
         Replace existing outputs.  A folder that holds anything besides
         ``.obj`` files is never replaced; stale frames of a longer earlier
         write that match the pattern are removed.
+    inputs : iterable of str or Path
+        Files and folders that are read: never written over, deleted or replaced
+        (:func:`check_sequence_output`).
+    overwrite_hint : str
+        How the caller allows replacing, for the message of an existing output.
 
     Returns
     -------
@@ -416,18 +462,16 @@ def write_obj_sequence(
     """
     s = os.fspath(path)
     p = Path(s)
-    if _PRINTF.search(p.name):
+    folder, rx = _sequence_target(p)
+    if rx is not None:
         if p.suffix.lower() != ".obj":
             raise UsageError(f"{p}: a printf pattern writes OBJ files, expected it to end in .obj")
-        folder = p.parent if str(p.parent) else Path(".")
+        check_sequence_output(p, inputs)
         names = _frame_names(seq.n_frames, start, p.name, "")
-        rx = _pattern_regex(p.name)
         stale = [q for q in folder.iterdir() if rx.match(q.name) and q.name not in set(names)] if folder.is_dir() else []
         targets = [folder / n for n in names]
-        for q in targets:
-            check_target(q, overwrite, inputs)
-        if stale and not overwrite:
-            raise UsageError(f"{stale[0]}: output exists (pass overwrite=True to replace it)")
+        for q in targets + stale:
+            check_output(q, overwrite, inputs, overwrite_hint)
         folder.mkdir(parents=True, exist_ok=True)
         for k, q in enumerate(targets):
             write_obj(q, seq.vertices[k], seq.faces, precision)
@@ -436,15 +480,12 @@ def write_obj_sequence(
         return targets
     if p.exists() and not p.is_dir():
         raise UsageError(f"{p}: expected a folder or a pattern such as frame_%04d.obj for a sequence, got a file")
-    for src in inputs or ():
-        if src is not None and Path(src).resolve() == p.resolve():
-            raise UsageError(f"{p}: refusing to write over the input folder")
+    check_sequence_output(p, inputs)
     if p.is_dir() and any(p.iterdir()):
         others = [q for q in p.iterdir() if not (q.is_file() and q.suffix.lower() == ".obj")]
         if others:
             raise UsageError(f"{p}: folder holds other files ({others[0].name}); write to a new or empty folder")
-        if not overwrite:
-            raise UsageError(f"{p}: output folder exists (pass overwrite=True to replace it)")
+        check_output(p, overwrite, (), overwrite_hint)
     names = _frame_names(seq.n_frames, start, None, "frame")
     with atomic_dir(p) as tmp:
         for k, n in enumerate(names):
@@ -453,17 +494,25 @@ def write_obj_sequence(
 
 
 def save_obj(
-    seq: MeshSequence, path, overwrite: bool = True, inputs=(), precision: int = DEFAULT_PRECISION, start: int = 0
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    precision: int = DEFAULT_PRECISION,
+    start: int = 0,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
 ):
     """Save to ``.obj``: one frame to a file; several frames need a folder or printf pattern."""
     if is_printf(path):
-        return write_obj_sequence(seq, path, precision=precision, start=start, overwrite=overwrite, inputs=inputs)
+        return write_obj_sequence(
+            seq, path, precision=precision, start=start, overwrite=overwrite, inputs=inputs, overwrite_hint=overwrite_hint
+        )
     if seq.n_frames != 1:
         raise UsageError(
             f"{path}: a single .obj holds one frame but the sequence has {seq.n_frames}; "
             "give a folder or a pattern such as frames/frame_%04d.obj (or save seq[k])"
         )
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     write_obj(path, seq.vertices[0], seq.faces, precision)
     return [Path(path)]
-

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish
+from ._common import OVERWRITE_HINT, fan_triangulate, finish
 
 __all__ = ["read_off", "parse_off", "write_off", "save_off"]
 
@@ -118,12 +118,20 @@ def write_off(path, V, F, precision: int = 17) -> None:
         tmp.write_text(text, encoding="ascii")
 
 
-def save_off(seq: MeshSequence, path, overwrite: bool = True, inputs=(), precision: int = 17):
+def save_off(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    precision: int = 17,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save a one-frame sequence as OFF."""
     if seq.n_frames != 1:
         raise UsageError(f"{path}: an .off file holds one frame but the sequence has {seq.n_frames}; save seq[k]")
     if not 1 <= int(precision) <= 17:
         raise UsageError(f"precision: expected 1..17 significant digits, got {precision!r}")
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     write_off(path, seq.vertices[0], seq.faces, precision)
     return [Path(path)]

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish
+from ._common import OVERWRITE_HINT, fan_triangulate, finish
 
 __all__ = ["read_ply", "parse_ply", "write_ply", "save_ply"]
 
@@ -239,11 +239,20 @@ def write_ply(path, V, F, ascii: bool = False, float32: bool = False) -> None:
                 f.write(rows.tobytes())
 
 
-def save_ply(seq: MeshSequence, path, overwrite: bool = True, inputs=(), ascii: bool = False, float32: bool = False):
+def save_ply(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    ascii: bool = False,
+    float32: bool = False,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save a one-frame sequence as PLY."""
     if seq.n_frames != 1:
         raise UsageError(f"{path}: a .ply file holds one frame but the sequence has {seq.n_frames}; save seq[k]")
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     write_ply(path, seq.vertices[0], seq.faces, ascii=ascii, float32=float32)
     return [Path(path)]
 

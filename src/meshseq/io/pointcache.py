@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
 from ..sequence import MeshSequence, MeshWarning
-from ._common import check_target, finish, float32_frames, resolve_faces
+from ._common import OVERWRITE_HINT, finish, float32_frames, resolve_faces
 
 __all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC"]
 
@@ -164,7 +164,7 @@ def write_mdd(path, Vs, fps: float) -> None:
             f.write(Vs.tobytes())
 
 
-def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs):
+def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs, overwrite_hint: str):
     if not write_obj:
         return []
     from .obj import write_obj as _write_obj
@@ -172,7 +172,7 @@ def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs):
     obj = path.with_suffix(".obj")
     if obj.is_file() and _same_topology(obj, seq):
         return []  # keep it: it already gives these faces (and may carry UVs, normals, materials)
-    check_target(obj, overwrite, inputs)
+    check_output(obj, overwrite, inputs, overwrite_hint)
     _write_obj(obj, seq.vertices[0], seq.faces)
     return [obj]
 
@@ -190,7 +190,16 @@ def _same_topology(obj: Path, seq) -> bool:
     return V.shape[0] == seq.n_vertices and F.shape == seq.faces.shape and bool(np.array_equal(F, seq.faces))
 
 
-def save_pc2(seq: MeshSequence, path, overwrite: bool = True, inputs=(), write_obj: bool = True, sidecar: bool = True):
+def save_pc2(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    write_obj: bool = True,
+    sidecar: bool = True,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as PC2 plus (``write_obj``) the OBJ of frame 0 beside it and (``sidecar``) ``<file>.json`` with fps.
 
     An OBJ already beside the cache with exactly these faces is kept as it is.
@@ -201,19 +210,27 @@ def save_pc2(seq: MeshSequence, path, overwrite: bool = True, inputs=(), write_o
         The files written.
     """
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
-    out = _companion(seq, path, write_obj, overwrite, inputs)
+    out = _companion(seq, path, write_obj, overwrite, inputs, overwrite_hint)
     write_pc2(path, Vs, sidecar_fps=seq.fps if sidecar else None)
     return [path] + out + ([_sidecar(path)] if sidecar else [])
 
 
-def save_mdd(seq: MeshSequence, path, overwrite: bool = True, inputs=(), write_obj: bool = True):
+def save_mdd(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    write_obj: bool = True,
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as MDD (times ``k / fps``) plus (``write_obj``) the OBJ of frame 0 beside it."""
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
-    out = _companion(seq, path, write_obj, overwrite, inputs)
+    out = _companion(seq, path, write_obj, overwrite, inputs, overwrite_hint)
     write_mdd(path, Vs, seq.fps)
     return [path] + out
 

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
-from ._common import check_target, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 
 __all__ = ["read_usd", "save_usd"]
 
@@ -142,11 +142,18 @@ def _prim_name(name: str | None) -> str:
     return s
 
 
-def save_usd(seq: MeshSequence, path, overwrite: bool = True, inputs=()):
+def save_usd(
+    seq: MeshSequence,
+    path,
+    overwrite: bool = True,
+    inputs=(),
+    *,
+    overwrite_hint: str = OVERWRITE_HINT,
+):
     """Save as USD (format by extension: ``.usda`` text, ``.usdc``/``.usd`` crate binary)."""
     Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
     path = Path(path)
-    check_target(path, overwrite, inputs)
+    check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
     with atomic_path(path) as tmp:
         tmp.unlink()  # CreateNew refuses an existing file
