@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from clihelpers import cli, cube_npz, cube_sequence, snapshot  # noqa: F401  (cli, cube_npz are fixtures)
+from clihelpers import cube_sequence, snapshot
 
 import meshseq
 

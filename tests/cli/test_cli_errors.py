@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from clihelpers import cli, cube_npz, cube_sequence, run_subprocess, snapshot, write_mdd, write_obj, write_pc2  # noqa: F401  (cli, cube_npz are fixtures)
+from clihelpers import cube_sequence, run_subprocess, snapshot, write_mdd, write_obj, write_pc2
 
 
 def _cube_arrays():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-from clihelpers import cli  # noqa: F401  (fixture)
 
 import meshseq
 from meshseq import datasets

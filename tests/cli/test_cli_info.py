@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from clihelpers import cli, cube_npz, run_subprocess, write_obj  # noqa: F401  (cli, cube_npz are fixtures)
+from clihelpers import run_subprocess, write_obj
 
 import meshseq
 from meshseq import MeshSequence

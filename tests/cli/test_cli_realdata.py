@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import pytest
-from clihelpers import cli, data_path  # noqa: F401  (cli is a fixture)
+from clihelpers import data_path
 
 pytestmark = pytest.mark.realdata
 
