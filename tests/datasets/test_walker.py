@@ -180,6 +180,14 @@ def test_long_stride_crouches_instead_of_overreaching():
     check_invariants(long, {"frames": 40, "stride": 1.1, "speed": 0.8})
 
 
+def test_walker_stance_takes_exactly_the_walkers_arguments():
+    # the two signatures are written out twice (walker.py); they must not drift apart
+    import inspect
+
+    a, b = inspect.signature(walker).parameters, inspect.signature(walker_stance).parameters
+    assert [(p.name, p.default) for p in a.values()] == [(p.name, p.default) for p in b.values()]
+
+
 def test_stance_intervals_cover_the_duty_factor():
     st = walker_stance(frames=400, legs=4)
     period = 0.8 / 0.6 * 30
