@@ -142,11 +142,18 @@ def test_influence_interval(bar):
 
 
 def test_cotan_and_refinement_run(bar):
-    ed = Editor(bar, bar_handles(bar), weights="cotan", iterations=3, refine_iterations=2)
-    ed.set_keyframe(0, {"top": HandleTarget(translate=[0.4, 0, 0])})
-    res = ed.propagate()
-    assert res.report["counts"]["factorizations"] > 1
-    assert np.isfinite(res.sequence.vertices).all()
+    dist = {}
+    for refine in (0, 2):
+        ed = Editor(bar, bar_handles(bar), weights="cotan", iterations=3, refine_iterations=refine)
+        ed.set_keyframe(0, {"top": HandleTarget(translate=[0.4, 0, 0])})
+        res = ed.propagate()
+        assert np.isfinite(res.sequence.vertices).all()
+        assert res.report["constraint_error"]["max"] <= TARGET_RTOL  # refinement holds the handles
+        dist[refine] = np.array(res.report["distortion"]["per_frame"])
+    assert res.report["counts"]["factorizations"] > 1  # cotan weights refactor per frame
+    # the refinement is ALS against the original frame: it lowers the eq. (2) distortion of every frame
+    assert np.all(dist[2][1:] <= dist[0][1:] * (1 + 1e-9))
+    assert dist[2][1:].mean() < 0.99 * dist[0][1:].mean()
 
 
 def test_local_translation_baseline_differs(bar):
