@@ -277,3 +277,25 @@ def test_a_component_without_handles_is_anchored_and_comes_back(bar):
     assert np.abs(out[:, n:] - seq.vertices[:, n:]).max() <= IDENTITY_RTOL * diag(seq)
     top = bar.groups["top"]
     assert np.allclose(out[5, top].mean(0) - seq.vertices[5, top].mean(0), [0.4, 0, 0], atol=TARGET_RTOL * diag(seq))
+
+
+@pytest.mark.parametrize("weights", ["uniform", "cotan"])
+def test_degenerate_faces_stay_finite_through_propagation(weights):
+    # a zero-area face and a sliver (tests/deform/meshes.py) in a twisting tube: keyframe ALS, local frames,
+    # propagated rotations, reconstruction and refinement all stay finite and the handles land
+    from deform.meshes import cylinder, with_degenerate
+    from meshseq.sequence import MeshSequence
+
+    V, F = with_degenerate(*cylinder())
+    z = V[:, 2]
+    Vs = np.stack([np.c_[V[:, 0] * np.cos(a * z) - V[:, 1] * np.sin(a * z),
+                         V[:, 0] * np.sin(a * z) + V[:, 1] * np.cos(a * z), z] for a in np.linspace(0, 1, 6)])
+    seq = MeshSequence(Vs, F)
+    ed = Editor(seq, {"bottom": np.flatnonzero(z < 0.05), "top": np.flatnonzero(z > 0.95)}, weights=weights,
+                iterations=4, refine_iterations=1)
+    ed.set_keyframe(2, {"top": HandleTarget(translate=[0.3, 0, 0])})
+    res = ed.propagate()
+    assert np.all(np.isfinite(res.sequence.vertices))
+    assert np.all(np.isfinite(res.report["distortion"]["per_frame"]))
+    assert res.report["constraint_error"]["max"] <= TARGET_RTOL
+    assert max(res.report["constraint_error"]["keyframe_targets"].values()) <= TARGET_RTOL
