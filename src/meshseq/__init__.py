@@ -34,11 +34,14 @@ def load(path, faces=None, fps: float | None = None) -> MeshSequence:
     return _load(path, faces=faces, fps=fps)
 
 
-def save(seq: MeshSequence, path, **options) -> None:
-    """Write a sequence atomically; the format is chosen by the extension (see :mod:`meshseq.io`)."""
+def save(seq: MeshSequence, path, **options) -> list:
+    """Write a sequence atomically; the format is chosen by the extension (see :mod:`meshseq.io`).
+
+    Returns the list of files written (``list[Path]``), as :func:`meshseq.io.save` does.
+    """
     from .io import save as _save
 
-    _save(seq, path, **options)
+    return _save(seq, path, **options)
 
 
 def edit(seq: MeshSequence, spec, **options) -> MeshSequence:

@@ -68,15 +68,15 @@ def test_bad_fps_and_frames(cli, cube_npz, tmp_path):
     assert not (tmp_path / "o.npz").exists()
 
 
-def test_convert_pc2_to_npz_keeps_float32_exactly(cli, cube_npz, tmp_path):
+def test_convert_pc2_to_mdd_keeps_float32_and_fps_exactly(cli, cube_npz, tmp_path):
     assert cli("convert", cube_npz, tmp_path / "a.pc2").code == 0
+    assert json.loads((tmp_path / "a.pc2.json").read_text())["fps"] == 12    # PC2 keeps fps in a sidecar
     assert cli("convert", tmp_path / "a.pc2", tmp_path / "b.mdd").code == 0
     a = meshseq.load(tmp_path / "a.pc2")
     b = meshseq.load(tmp_path / "b.mdd", faces=tmp_path / "a.obj")
     np.testing.assert_array_equal(a.vertices, b.vertices)
-    sidecar = tmp_path / "a.pc2.json"
-    if sidecar.exists():
-        assert json.loads(sidecar.read_text())["fps"] == 12
+    np.testing.assert_array_equal(a.vertices, cube_sequence().vertices.astype(np.float32))
+    assert a.fps == b.fps == 12                                             # MDD keeps it in its frame times
 
 
 @pytest.fixture

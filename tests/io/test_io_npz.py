@@ -112,9 +112,12 @@ def test_missing_file_and_bad_arguments(tmp_path):
 
 def test_top_level_load_save(tmp_path):
     seq = _seq_with_groups()
-    meshseq.save(seq, tmp_path / "t.npz")
-    back = meshseq.load(tmp_path / "t.npz", fps=60)
-    assert isinstance(back, MeshSequence) and back.fps == 60
+    assert meshseq.save(seq, tmp_path / "t.npz") == [tmp_path / "t.npz"]
+    back = meshseq.load(tmp_path / "t.npz")
+    assert isinstance(back, MeshSequence) and back.fps == 12.5 and back.name == "wavy grid"
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
+    np.testing.assert_array_equal(back.groups["corner"], [11])
+    assert meshseq.load(tmp_path / "t.npz", fps=60).fps == 60     # fps= wins over the file's
 
 
 def test_atomic_write_leaves_target_untouched_on_error(tmp_path, monkeypatch):

@@ -241,9 +241,11 @@ def test_patterns_must_name_obj_files(tmp_path):
 
 def test_top_level_wrappers(tmp_path):
     seq = grid_sequence(3)
-    meshseq.save(seq, tmp_path / "w")
+    written = meshseq.save(seq, tmp_path / "w")
+    assert written == [tmp_path / "w" / f"frame_{k:04d}.obj" for k in range(3)]
     back = meshseq.load(tmp_path / "w")
-    assert isinstance(back, MeshSequence) and back.n_frames == 3
+    assert isinstance(back, MeshSequence) and back.name == "w"
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
 
 
 @pytest.mark.parametrize(
