@@ -109,6 +109,40 @@ def test_detect_footprints_rejects_bad_ids(biped):
         detect_footprints(seq, [10**6], "x")
 
 
+# --- mixing ---------------------------------------------------------------------
+def test_align_trajectory_recovers_a_similarity_and_degrades_gracefully(rng):
+    from meshseq.advanced.mixing import align_trajectory
+
+    src = np.cumsum(rng.normal(size=(25, 3)), axis=0)
+    R = _random_rotation(rng)
+    dst = 0.6 * src @ R.T + [1.0, -2.0, 0.5]
+    s, R2, t = align_trajectory(src, dst, "similarity")
+    assert abs(s - 0.6) < EXACT and np.allclose(R2, R, atol=EXACT) and np.allclose(t, [1.0, -2.0, 0.5], atol=EXACT)
+    s, R3, _ = align_trajectory(src, dst, "rigid")
+    assert s == 1.0 and np.allclose(R3.T @ R3, np.eye(3), atol=EXACT)
+    assert align_trajectory(src, dst, "none")[0] == 1.0
+    # a straight-line source fixes no rotation: translation only, centroids matched
+    line = np.outer(np.arange(10.0), [1.0, 0.0, 0.0])
+    s, R4, t4 = align_trajectory(line, line @ R.T + 3.0, "similarity")
+    assert s == 1.0 and np.array_equal(R4, np.eye(3))
+    assert np.allclose(line.mean(0) + t4, (line @ R.T + 3.0).mean(0), atol=EXACT)
+
+
+def test_resample_trajectory_keeps_ends_and_lines():
+    from meshseq.advanced.mixing import resample_trajectory
+
+    c = np.outer(np.arange(7.0), [0.5, 0.0, -1.0])  # uniform motion along a line
+    Rs = np.stack([axis_angle_matrix([0, 1, 0], 10.0 * k) for k in range(7)])
+    cn, Rn = resample_trajectory(c, Rs, 13)
+    assert np.allclose(cn, np.outer(np.linspace(0, 6, 13), [0.5, 0.0, -1.0]), atol=EXACT)
+    assert np.allclose(Rn[0], Rs[0], atol=EXACT) and np.allclose(Rn[-1], Rs[-1], atol=EXACT)
+    assert np.allclose(Rn[::2], Rs, atol=EXACT)  # every other frame is a source frame
+    assert np.allclose(Rn[1::2], [axis_angle_matrix([0, 1, 0], 10.0 * k + 5.0) for k in range(6)], atol=EXACT)
+    assert np.allclose(np.swapaxes(Rn, 1, 2) @ Rn, np.eye(3), atol=EXACT)
+    same_c, same_R = resample_trajectory(c, Rs, 7)
+    assert np.array_equal(same_c, c) and np.array_equal(same_R, Rs)
+
+
 # --- terrains -------------------------------------------------------------------
 def test_builtin_terrain_heights_and_normals():
     P = np.array([[-1.0, 5, 0], [0.1, 5, 0], [0.45, 5, 0], [2.0, 5, 0]])
