@@ -25,7 +25,7 @@ def frames(tmp_path):
 
 def test_files_read_obj_sequence(frames):
     files = [frames / f"f_{k:04d}.obj" for k in range(3)]
-    assert files_read(frames) == files + [frames, frames]          # the folder given, and the files' folder
+    assert files_read(frames) == files + [frames]                   # the files, then their folder
     assert files_read(str(frames / "f_%04d.obj")) == files + [frames]
     assert files_read(str(frames / "*.obj")) == files + [frames]
     assert files_read(str(frames / "none_%04d.obj")) == []          # nothing matches: load will say so

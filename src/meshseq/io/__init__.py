@@ -166,10 +166,8 @@ def files_read(path, faces=None) -> list[Path]:
             files = sequence_files(s)
         except FormatError:
             files = []  # the read itself reports it
-        out += files
-        out += sorted({f.parent for f in files})
-        if p.is_dir():
-            out.append(p)
+        folders = sorted({f.parent for f in files} | ({p} if p.is_dir() else set()))
+        out += files + folders
     else:
         out.append(p)
         if fmt is not None and fmt.name in _POINT_CACHES:
