@@ -90,13 +90,19 @@ def test_degenerate_faces_finite():
         assert np.all(np.isfinite(r.vertices)) and np.all(np.isfinite(r.energies))
 
 
-def test_unconstrained_component_is_an_error():
+@pytest.mark.parametrize("build", ["Deformer", "ArapSystem", "HandleDeformer"])
+def test_unconstrained_component_is_an_error(build):
+    from meshseq.deform import HandleDeformer
+
     V1, F1 = cylinder()
     V2, F2 = grid()
     V = np.vstack([V1, V2 + 5.0])
     F = np.vstack([F1, F2 + len(V1)])
-    with pytest.raises(ConstraintError, match=r"component 1 \(40 vertices, e\.g\. vertex 122\)"):
-        Deformer(V, F, [0, 1, 2])
+    make = {"Deformer": lambda: Deformer(V, F, [0, 1, 2]), "ArapSystem": lambda: ArapSystem(V, F, [0, 1, 2]),
+            "HandleDeformer": lambda: HandleDeformer(V, F, {"a": [0, 1, 2]})}[build]
+    with pytest.raises(ConstraintError, match=r"^constrained: connected component 1 \(40 vertices, e\.g\. vertex 122\)"
+                                              r" holds no constrained vertex"):
+        make()
 
 
 def test_isolated_vertex_is_anchored():
