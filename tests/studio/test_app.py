@@ -85,6 +85,71 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
     assert not studio.errors
 
 
+def held(studio):
+    """Hold the worker until the returned event is set (jobs posted meanwhile wait in its queue)."""
+    gate = threading.Event()
+    orig = studio._run_job
+
+    def slow(job):
+        gate.wait(10)
+        orig(job)
+
+    studio._worker._fn = slow
+    return gate
+
+
+def test_release_uses_the_last_pose_the_client_sent(studio, bar):
+    s = studio.session
+    studio.post("create_handle", vertex=int(np.argmin(bar.vertices[0, :, 1])))
+    studio.post("create_handle", vertex=int(np.argmax(bar.vertices[0, :, 1])))
+    studio.post("frame", key="frame", frame=2)
+    assert studio.wait_idle(30)
+    name = s.state.selected
+    c = s.original_centroid(name, 2)
+    studio._on_gizmo(gizmo_event(studio, "start", c))
+    studio._on_gizmo(gizmo_event(studio, "update", c + [0, 0.1, 0]))
+    assert studio.wait_idle(30) and 2 in s.previews
+    # the refresh after the drag's solve leaves the gizmo where the client has it
+    assert np.allclose(studio.gizmo.position, c)
+    # the handle's stored pose at "end" is not the client's last pose (a server-side
+    # assignment replaced it): the release still edits to the last pose sent
+    studio._on_gizmo(gizmo_event(studio, "end", c + [0, 0.03, 0]))
+    assert studio.wait_idle(30)
+    assert np.allclose(s.state.keyframes[2][name].translate, [0, 0.1, 0])
+    assert np.allclose(studio.gizmo.position, c + [0, 0.1, 0])  # after the drag the server places it
+    assert not studio.errors
+
+
+def test_buttons_act_on_the_frame_and_handle_when_their_job_runs(studio, bar):
+    s = studio.session
+    y = bar.vertices[0, :, 1]
+    studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
+    studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
+    assert studio.wait_idle(30) and s.state.selected == "tip" and s.state.frame == 0
+    studio.g_offset.value = (0.1, 0.0, 0.0)
+    gate = held(studio)
+    studio.post("show", key="show")
+    studio.post("frame", key="frame", frame=4)  # a scrub and a selection still waiting ...
+    studio.post("select", name="base")
+    studio._on_apply_offset(None)  # ... when the button is pressed
+    gate.set()
+    assert studio.wait_idle(60)
+    assert s.state.keyframe_frames() == [4]
+    assert np.allclose(s.state.keyframes[4]["base"].translate, [0.1, 0, 0])
+    studio.post("remove_keyframe", frame=None)
+    studio.post("delete_handle", name=None)
+    assert studio.wait_idle(30)
+    assert s.state.keyframe_frames() == [] and list(s.state.handles) == ["tip"]
+    studio.post("play", on=None)  # Play / pause toggles the state the job finds
+    assert studio.wait_idle(30) and s.state.playing
+    studio.post("play", on=None)
+    assert studio.wait_idle(30) and not s.state.playing
+    studio.post("select", name=None)
+    studio.post("drag", name=None, frame=None, translate=(0, 0, 0), final=True)
+    assert studio.wait_idle(30)
+    assert studio.errors and "apply offset: no handle selected" in studio.errors[-1]
+
+
 def test_colour_of_the_selected_handle(studio):
     studio.post("create_handle", vertex=0)
     assert studio.wait_idle(10)

@@ -5,7 +5,10 @@ Every GUI and scene callback here only posts a job to one worker
 :class:`~meshseq.studio.session.EditSession` and then refreshes the scene.
 Gizmo drags and frame scrubs are keyed jobs, so a burst of events costs one
 solve for the latest pose; a release, a propagate or a button press is a
-barrier job that always runs.  Mesh updates send new vertex positions only
+barrier job that always runs.  Jobs run in the order they were posted, and
+callbacks read no session state: "the current frame" and "the selected
+handle" of a button press are resolved when its job runs, after the scrubs and
+selections posted before it.  Mesh updates send new vertex positions only
 (the existing mesh handle's ``vertices``), never a new mesh.
 """
 
@@ -171,22 +174,26 @@ class Studio:
             s.create_handle(kw["vertex"], name=kw.get("name") or None)
             full = True
         elif action == "delete_handle":
-            s.delete_handle(kw["name"])
+            s.delete_handle(self._handle_name(kw.get("name"), "delete handle"))
             full = True
         elif action == "rename_handle":
-            s.rename_handle(kw["old"], kw["new"])
+            s.rename_handle(self._handle_name(kw.get("old"), "rename handle"), kw["new"])
             full = True
         elif action == "select":
             st.select(kw["name"])
         elif action == "color":
-            st.set_color(kw["name"], kw["color"])
-            full = True
+            name = kw.get("name") or st.selected
+            if name is not None:  # a colour picked with no handle selected changes nothing
+                st.set_color(name, kw["color"])
+                full = True
         elif action == "region":
             st.set_region(**kw)
         elif action == "drag":
-            s.drag(kw["name"], kw["frame"], kw["translate"], kw.get("rotation"), final=kw.get("final", False))
+            frame = st.frame if kw.get("frame") is None else kw["frame"]
+            s.drag(self._handle_name(kw.get("name"), "apply offset"), frame, kw["translate"], kw.get("rotation"),
+                   final=kw.get("final", False))
         elif action == "remove_keyframe":
-            s.remove_keyframe(kw["frame"])
+            s.remove_keyframe(st.frame if kw.get("frame") is None else kw["frame"])
         elif action == "propagate":
             self._propagate()
         elif action == "detect":
@@ -227,8 +234,9 @@ class Studio:
         elif action == "export":
             s.export(self._path(kw["path"]), force=kw.get("force", False))
         elif action == "play":
-            st.play(kw["on"])
-            if kw["on"] and kw.get("view"):
+            on = not st.playing if kw.get("on") is None else bool(kw["on"])
+            st.play(on)
+            if on and kw.get("view"):
                 st.set_view(kw["view"])
         elif action == "view":
             st.set_view(kw["view"])
@@ -237,6 +245,13 @@ class Studio:
         else:
             raise UsageError(f"studio: unknown action {action!r}")
         self._refresh(full=full)
+
+    def _handle_name(self, name: str | None, what: str) -> str:
+        """``name``, or the handle selected when the job runs."""
+        name = name or self.session.state.selected
+        if name is None:
+            raise UsageError(f"{what}: no handle selected (create or select a handle first)")
+        return name
 
     def _path(self, p) -> Path:
         p = Path(str(p).strip())
@@ -322,6 +337,7 @@ class Studio:
         self.gizmo.on_update(_in_order(self._on_gizmo))
         self._gizmo_for: tuple[str, int] | None = None
         self._drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
+        self._drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # its last client pose (position, wxyz)
         self.fp_points = None
         self.fp_gizmo = srv.scene.add_transform_controls(
             "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
@@ -396,7 +412,7 @@ class Studio:
             return cb
 
         self.g_frame.on_update(user(lambda e: self.post("frame", key="frame", frame=int(self.g_frame.value))))
-        self.g_play.on_click(user(lambda e: self.post("play", on=not st.playing)))
+        self.g_play.on_click(user(lambda e: self.post("play", on=None)))  # None: toggle when the job runs
         self.g_fps.on_update(user(lambda e: self.post("fps", fps=float(self.g_fps.value))))
         self.g_view.on_update(user(lambda e: self.post("view", view=self.g_view.value)))
         self.g_mode.on_update(user(lambda e: self.post("region", mode=self.g_mode.value)))
@@ -406,12 +422,12 @@ class Studio:
             "create_handle", vertex=int(self.g_vertex.value), name=self.g_name.value.strip())))
         self.g_handle.on_update(user(lambda e: self.post(
             "select", name=None if self.g_handle.value == "(none)" else self.g_handle.value)))
-        self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=st.selected, new=self.g_name.value)))
-        self.g_color.on_update(user(lambda e: st.selected and self.post(
-            "color", name=st.selected, color=tuple(int(c) for c in self.g_color.value))))
-        self.g_delete.on_click(user(lambda e: st.selected and self.post("delete_handle", name=st.selected)))
+        self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=None, new=self.g_name.value)))
+        self.g_color.on_update(user(lambda e: self.post(
+            "color", name=None, color=tuple(int(c) for c in self.g_color.value))))
+        self.g_delete.on_click(user(lambda e: self.post("delete_handle", name=None)))
         self.g_apply.on_click(user(self._on_apply_offset))
-        self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=st.frame)))
+        self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=None)))
         self.g_propagate.on_click(user(lambda e: self.post("propagate")))
         self.g_detect.on_click(user(lambda e: self.post("detect")))
         self.g_footprint.on_update(user(lambda e: self._select_footprint()))
@@ -437,14 +453,19 @@ class Studio:
             self.post("ground_click", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction))
 
     def _on_gizmo(self, event) -> None:
-        # A drag is start -> updates -> end from one client; poses outside a drag (echoes of
-        # server-side moves) are ignored.  The handle and frame are those the drag started on.
+        # A drag is start -> updates -> end from one client; poses outside a drag are ignored.
+        # The handle and frame are those the drag started on.  The release uses the last pose
+        # the client sent: viser's "end" event carries the handle's stored pose, which a
+        # server-side assignment could have replaced (the refresh leaves the gizmo alone
+        # during a drag, see _refresh, but a refresh already running when the drag starts may
+        # still assign it once).
         if event.client is None:
             return
         if event.phase == "start":
             if self._gizmo_for is None:
                 return
             self._drag = self._gizmo_for
+            self._drag_pose = None
             if self.session.state.playing:
                 self.post("play", on=False)  # a drag edits the frame it started on
             return
@@ -454,21 +475,24 @@ class Studio:
         final = event.phase == "end"
         if final:
             self._drag = None
+            position, wxyz = self._drag_pose or (event.target.position, event.target.wxyz)
+            self._drag_pose = None
+        else:
+            position = np.array(event.target.position, float)
+            wxyz = np.array(event.target.wxyz, float)
+            self._drag_pose = (position, wxyz)
         c = self.session.original_centroid(name, frame)
-        t = np.asarray(event.target.position, float) - c
-        R = quat_wxyz_to_matrix(event.target.wxyz)
+        t = np.asarray(position, float) - c
+        R = quat_wxyz_to_matrix(wxyz)
         self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t, rotation=R,
                   final=final)
 
     def _on_apply_offset(self, event) -> None:
-        st = self.session.state
-        if st.selected is None:
-            self.post("drag", name="", frame=st.frame, translate=(0, 0, 0))  # reports "no handle" in the status
-            return
         from scipy.spatial.transform import Rotation
 
         R = Rotation.from_euler("xyz", np.asarray(self.g_rotate.value, float), degrees=True).as_matrix()
-        self.post("drag", name=st.selected, frame=st.frame, translate=np.asarray(self.g_offset.value, float),
+        # the selected handle and the current frame when the job runs (after the jobs posted before)
+        self.post("drag", name=None, frame=None, translate=np.asarray(self.g_offset.value, float),
                   rotation=R, final=True)
 
     def _footprint_choice(self):
@@ -549,10 +573,11 @@ class Studio:
             # gizmo on the selected handle
             if st.selected is not None and st.selected in st.handles:
                 self._gizmo_for = (st.selected, k)
-                self.gizmo.position = tuple(s.handle_centroid(st.selected, k))
-                e = st.edit_at(k, st.selected)
-                self.gizmo.wxyz = tuple(matrix_to_quat_wxyz(e.rotation)) if e is not None and e.rotation is not None \
-                    else (1.0, 0.0, 0.0, 0.0)
+                if self._drag is None:  # during a drag the client owns the gizmo's pose
+                    self.gizmo.position = tuple(s.handle_centroid(st.selected, k))
+                    e = st.edit_at(k, st.selected)
+                    self.gizmo.wxyz = tuple(matrix_to_quat_wxyz(e.rotation)) \
+                        if e is not None and e.rotation is not None else (1.0, 0.0, 0.0, 0.0)
                 self.gizmo.visible = True
             else:
                 self._gizmo_for = None
