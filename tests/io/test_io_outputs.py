@@ -114,3 +114,17 @@ def test_overwrite_hint_reaches_every_target(tmp_path, target, existing):
     assert _snapshot(tmp_path) == before
     save(seq, os.fspath(tmp_path / target))
     np.testing.assert_array_equal(load(os.fspath(tmp_path / target)).vertices, seq.vertices)
+
+
+def test_inputs_given_as_sequence_specs_stand_for_their_files(frames, tmp_path):
+    before = _snapshot(tmp_path)
+    pattern = str(frames / "f_%04d.obj")
+    for spec in (pattern, str(frames / "*.obj"), frames):
+        with pytest.raises(UsageError, match="input"):
+            save(grid_sequence(1), frames / "f_0001.obj", inputs=[spec])     # one file of the sequence
+        with pytest.raises(UsageError, match="input"):
+            save(grid_sequence(2), pattern, inputs=[spec])
+        with pytest.raises(UsageError, match="input"):
+            check_sequence_output(frames / "g_%04d.obj", [spec])
+    assert _snapshot(tmp_path) == before
+    assert len(save(grid_sequence(2), tmp_path / "elsewhere", inputs=[pattern])) == 2

@@ -195,7 +195,25 @@ def check_sequence_output(path, inputs=()) -> None:
     if format_for(path, writing=True) is _OBJ_SEQUENCE:
         from .obj import check_sequence_output as _check
 
-        _check(path, inputs)
+        _check(path, _expand_inputs(inputs))
+
+
+def _expand_inputs(inputs) -> list:
+    """``inputs`` with every OBJ-sequence spec (folder, glob, pattern) replaced by what it reads."""
+    out = []
+    for src in inputs or ():
+        if src is None:
+            continue
+        if isinstance(src, (str, os.PathLike)):
+            try:
+                seq_spec = format_for(src) is _OBJ_SEQUENCE
+            except UsageError:
+                seq_spec = False
+            if seq_spec:
+                out += files_read(src) or [Path(os.fspath(src))]
+                continue
+        out.append(src)
+    return out
 
 
 def _check_options(func, options: dict, path, fixed: tuple[str, ...]) -> None:
@@ -265,7 +283,8 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
     **options
         ``overwrite=True`` (False: UsageError if a target exists),
         ``inputs=()`` (paths never to write over; an OBJ-sequence output
-        never replaces or deletes them either, see :func:`files_read`),
+        never replaces or deletes them either; a folder, glob or pattern
+        stands for the files it reads, see :func:`files_read`),
         ``overwrite_hint="pass overwrite=True"`` (how the caller allows
         replacing, for that UsageError: the command line says ``use --force``),
         and per format:
@@ -284,4 +303,6 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
     fmt = format_for(s, writing=True)
     func = fmt.write_func()
     _check_options(func, options, s, ("seq", "path"))
+    if options.get("inputs"):
+        options["inputs"] = _expand_inputs(options["inputs"])
     return func(seq, s, **options)
