@@ -10,6 +10,8 @@ from meshseq.spacetime import Editor, HandleTarget, edit, edit_with_report
 IDENTITY_RTOL = 1e-8
 TARGET_RTOL = 1e-9
 RIGID_RTOL = 1e-9  # measured ~1e-14: rotations propagated in the root frame commute with rigid motions
+#: output / input second difference per frame allowed by the no-jitter test
+JITTER_RATIO = 1.05
 #: the world-displacement foil misses the rigid answer by more than this (measured ~0.5)
 FOIL_RTOL = 0.1
 
@@ -110,17 +112,18 @@ def test_twist_bar_less_distortion_than_displacement_baseline(bar):
 
 
 def test_no_added_jitter_away_from_keyframes():
-    # one edit in the middle of a longer twist: frames away from it move as smoothly as the input
+    # one edit in the middle of a longer twist: every frame moves as smoothly as the input
     from meshseq.datasets.twist_bar import twist_bar
 
     bar = twist_bar(frames=24, angle=120.0, cross_divisions=4, length_divisions=11)
     ed = Editor(bar, bar_handles(bar), iterations=6)
     ed.set_keyframe(12, {"top": HandleTarget(translate=[0.5, 0.0, 0.3])})
     rep = ed.propagate().report
-    away = [t for t in range(1, 23) if abs(t - 12) > 2]
-    s_in = np.array(rep["smoothness"]["input_per_frame"], dtype=float)[away]
-    s_out = np.array(rep["smoothness"]["output_per_frame"], dtype=float)[away]
-    assert np.all(s_out <= 1.10 * s_in)
+    inner = range(1, 23)  # every frame with a second difference, the keyframe and its neighbours too
+    s_in = np.array(rep["smoothness"]["input_per_frame"], dtype=float)[inner]
+    s_out = np.array(rep["smoothness"]["output_per_frame"], dtype=float)[inner]
+    # measured 1.013-1.016 everywhere (the bent bar sweeps a little faster); a jitter would stand out
+    assert np.all(s_out <= JITTER_RATIO * s_in)
 
 
 def test_outside_none_leaves_frames_outside_the_keyframes_untouched(bar):
