@@ -133,3 +133,15 @@ def test_point_cache_output_never_writes_the_faces_input(cli, cube_npz, tmp_path
     res = cli("convert", tmp_path / "c.pc2", tmp_path / "c.obj", "--frames", "0", "--force")
     assert res.code == 2 and "input" in res.err
     assert snapshot(tmp_path) == before
+
+
+def test_point_cache_companion_obj_needs_force(cli, cube_npz, tmp_path):
+    # o.pc2 does not exist yet, but the o.obj it writes beside it does (with other faces)
+    (tmp_path / "o.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    before = snapshot(tmp_path)
+    res = cli("convert", cube_npz, tmp_path / "o.pc2")
+    assert res.code == 2 and len(res.err_lines) == 1 and "o.obj" in res.err, res.err
+    assert "--force" in res.err and "overwrite=True" not in res.err
+    assert snapshot(tmp_path) == before
+    assert cli("convert", cube_npz, tmp_path / "o.pc2", "--force").code == 0
+    assert meshseq.load(tmp_path / "o.pc2").n_faces == 12
