@@ -13,8 +13,6 @@ from ``make test``); ``playwright install`` is never run.
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -28,10 +26,9 @@ CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
-#: the panel's solves and a CLI replay of the saved spec agree to round-off
+#: the studio's propagated result, its export (.npz keeps float64) and a `meshseq edit` replay of
+#: the saved spec agree to round-off: propagation depends on the spec only
 REPLAY_ATOL = 1e-9
-#: float32 files (the npz export) against float64 results
-EXPORT_ATOL = 1e-5
 UI_TIMEOUT_MS = 30_000
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -147,11 +144,12 @@ def project(client, X, width: int, height: int) -> tuple[float, float]:
     return (x + 1) / 2 * width, (y + 1) / 2 * height
 
 
-def test_studio_in_chromium(bar, tmp_path):
+def test_studio_in_chromium(bar, tmp_path, capfd):
     chromium = _chromium()
     from playwright.sync_api import sync_playwright
 
     from meshseq import load, save
+    from meshseq.cli.app import main as cli_main
     from meshseq.studio.app import Studio
 
     seq_path = tmp_path / "bar.npz"
@@ -296,16 +294,17 @@ def test_studio_in_chromium(bar, tmp_path):
     finally:
         studio.stop()
 
-    # the saved spec replays with `meshseq edit` to the same result
+    # the saved spec replays with `meshseq edit` to the same result.  The command runs in this
+    # process, on the library the studio used: a child process would import the source files as
+    # they are at replay time, and a tree edited while the suite runs then replays with other code.
     out = tmp_path / "replay.npz"
-    cmd = [sys.executable, "-m", "meshseq", "-q", "edit", str(seq_path), str(tmp_path / "edit.toml"), "-o", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
-    assert proc.returncode == 0, proc.stderr
+    code = cli_main(["-q", "edit", str(seq_path), str(tmp_path / "edit.toml"), "-o", str(out)])
+    assert code == 0, capfd.readouterr().err
     replay = load(out).vertices
     exported = load(tmp_path / "edited.npz").vertices
     d_export = float(np.abs(exported - edited).max())
     d_replay = float(np.abs(replay - edited).max())
-    assert d_export <= EXPORT_ATOL, f"export differs from the studio's result by {d_export:.3g}"
-    assert d_replay <= EXPORT_ATOL, f"meshseq edit replay differs from the studio's result by {d_replay:.3g}"
+    assert d_export <= REPLAY_ATOL, f"export differs from the studio's result by {d_export:.3g}"
+    assert d_replay <= REPLAY_ATOL, f"meshseq edit replay differs from the studio's result by {d_replay:.3g}"
     moved = np.linalg.norm(edited - seq.vertices, axis=2).max()
     assert moved > 0.1  # the edit did something
