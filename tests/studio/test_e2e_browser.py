@@ -133,7 +133,7 @@ def find_up_arrow(page, studio) -> tuple[float, float]:
 
 def project(client, X, width: int, height: int) -> tuple[float, float]:
     """Pixel of world point ``X`` in the client's view (viser camera: OpenCV axes, +z forward)."""
-    from meshseq.studio.session import quat_wxyz_to_matrix
+    from meshseq.rotations.quaternion import quat_wxyz_to_matrix
 
     cam = client.camera
     R = quat_wxyz_to_matrix(cam.wxyz)  # camera-to-world

@@ -7,7 +7,8 @@ import pytest
 
 from meshseq.errors import SpecError, UsageError
 from meshseq.spacetime.spec import load_spec
-from meshseq.studio.session import EditSession, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from meshseq.rotations.quaternion import quat_wxyz_to_matrix
+from meshseq.studio.session import EditSession
 
 #: the studio re-solves nothing itself, so a replay agrees to round-off
 REPLAY_ATOL = 1e-9
@@ -26,17 +27,6 @@ def bar():
 def ends(seq):
     y = seq.vertices[0, :, 1]
     return int(np.flatnonzero(np.isclose(y, y.min()))[0]), int(np.flatnonzero(np.isclose(y, y.max()))[0])
-
-
-def test_quaternion_helpers_round_trip(rng):
-    from scipy.spatial.transform import Rotation
-
-    R = Rotation.random(5, random_state=1).as_matrix()
-    for Ri in R:
-        q = matrix_to_quat_wxyz(Ri)
-        assert q[0] >= 0
-        assert np.allclose(quat_wxyz_to_matrix(q), Ri)
-    assert np.allclose(quat_wxyz_to_matrix([1, 0, 0, 0]), np.eye(3))
 
 
 def test_create_handles_by_sphere_and_rings(bar):

@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import MeshseqError, UsageError
 from ..sequence import MeshSequence
-from .session import EditSession, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from .session import EditSession
 
 __all__ = ["Studio"]
 

@@ -25,7 +25,7 @@ __all__ = [
 
 
 def vertex_graph(F: np.ndarray, n: int) -> sp.csr_matrix:
-    """Symmetric 0/1 adjacency of the mesh's edges.
+    """Symmetric 0/1 adjacency of the mesh's edges (:func:`meshseq.geometry.adjacency_matrix`).
 
     Parameters
     ----------
@@ -36,21 +36,11 @@ def vertex_graph(F: np.ndarray, n: int) -> sp.csr_matrix:
 
     Returns
     -------
-    A : (n, n) csr_matrix of int8
+    A : (n, n) csr_matrix
     """
-    try:
-        from ..geometry import (
-            adjacency_matrix,  # the geometry area's operator, once it exists
-        )
-    except ImportError:
-        adjacency_matrix = None
-    if adjacency_matrix is not None:
-        return sp.csr_matrix(adjacency_matrix(F, n))
-    i = F[:, [0, 1, 2]].ravel()
-    j = F[:, [1, 2, 0]].ravel()
-    A = sp.coo_matrix((np.ones(i.size, np.int8), (i, j)), shape=(n, n)).tocsr()
-    A = ((A + A.T) > 0).astype(np.int8)
-    return A.tocsr()
+    from ..geometry import adjacency_matrix
+
+    return adjacency_matrix(F, n)
 
 
 def _check_seed(seed, n: int) -> int:

@@ -26,7 +26,7 @@ from ..sequence import MeshSequence
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import StudioState
 
-__all__ = ["UP_VECTORS", "EditSession", "matrix_to_quat_wxyz", "quat_wxyz_to_matrix"]
+__all__ = ["UP_VECTORS", "EditSession"]
 
 UP_VECTORS = {
     "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
@@ -38,24 +38,10 @@ UP_VECTORS = {
 ROTATION_EPS = 1e-6
 
 
-def quat_wxyz_to_matrix(q_wxyz) -> np.ndarray:
-    """Rotation matrix ``(3, 3)`` of a quaternion in ``wxyz`` order (normalised first)."""
-    from scipy.spatial.transform import Rotation
-
-    q = np.asarray(q_wxyz, float)
-    return Rotation.from_quat(q, scalar_first=True).as_matrix()
-
-
-def matrix_to_quat_wxyz(R) -> np.ndarray:
-    """Quaternion ``(4,)`` in ``wxyz`` order, ``w >= 0``, of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(np.asarray(R, float)).as_quat(scalar_first=True)
-    return q if q[0] >= 0 else -q
-
-
 def _rotate_spec_to_matrix(rot) -> np.ndarray:
     from scipy.spatial.transform import Rotation
+
+    from ..rotations.quaternion import quat_wxyz_to_matrix
 
     if rot.matrix is not None:
         return Rotation.from_matrix(np.asarray(rot.matrix, float)).as_matrix()
