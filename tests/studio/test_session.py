@@ -80,6 +80,30 @@ def test_load_spec_resolves_sphere_group_and_position(bar):
     assert np.allclose(Rb @ [1, 0, 0], [0, 0, -1], atol=1e-12)
 
 
+def test_a_loaded_spec_propagates_as_meshseq_edit_reads_it(bar):
+    from meshseq.spacetime import Editor, edit
+
+    lo, hi = ends(bar)
+    # a rotation matrix that is orthonormal only to 1e-8 (as a hand-edited or rounded file has it)
+    R6 = quat_wxyz_to_matrix([np.cos(0.3), 0.0, np.sin(0.3), 0.0]) + 1e-8 * np.eye(3)
+    spec = {
+        "version": 1,
+        "handles": {"base": {"sphere": {"frame": 0, "center": list(bar.vertices[0, lo]), "radius": 0.3}},
+                    "tip": {"vertices": [hi]}},
+        "keyframes": [
+            {"frame": 2, "handles": {"tip": {"translate": [0.1, 0.0, 0.0],
+                                             "rotate": {"axis": [0, 1, 0], "degrees": 30}}}},
+            {"frame": 6, "handles": {"tip": {"translate": [0.0, 0.2, 0.0], "rotate": {"matrix": R6.tolist()}}}},
+        ],
+    }
+    s = EditSession(bar, spec=spec)
+    ed = Editor.from_spec(bar, spec)
+    assert np.array_equal(s.state.handles["base"].ids, ed.handles["base"])
+    for k in (2, 6):
+        assert np.array_equal(s.state.keyframes[k]["tip"].rotation, ed.keyframe(k)[0]["tip"].rotation)
+    assert np.abs(s.propagate().vertices - edit(bar, spec).vertices).max() <= REPLAY_ATOL
+
+
 @pytest.mark.parametrize(
     "spec, key",
     [

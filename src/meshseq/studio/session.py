@@ -38,19 +38,6 @@ UP_VECTORS = {
 ROTATION_EPS = 1e-6
 
 
-def _rotate_spec_to_matrix(rot) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    from ..rotations.quaternion import quat_wxyz_to_matrix
-
-    if rot.matrix is not None:
-        return Rotation.from_matrix(np.asarray(rot.matrix, float)).as_matrix()
-    if rot.quat_wxyz is not None:
-        return quat_wxyz_to_matrix(rot.quat_wxyz)
-    axis = np.asarray(rot.axis, float)
-    return Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.deg2rad(rot.degrees)).as_matrix()
-
-
 class EditSession:
     """An interactive edit of one sequence.
 
@@ -383,6 +370,7 @@ class EditSession:
             An invalid spec, or one that does not fit this sequence (vertex or
             frame out of range, unknown group).
         """
+        from ..spacetime.handles import rotation_from_spec, select_handle
         from ..spacetime.spec import load_spec
 
         sp = load_spec(spec)
@@ -390,29 +378,13 @@ class EditSession:
         st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps)
         st.radius, st.rings, st.region_mode, st.view = (self.state.radius, self.state.rings,
                                                         self.state.region_mode, self.state.view)
+        # selectors and rotations are read by the functions `meshseq edit` reads them with
         for name, hs in sp.handles.items():
-            key = f"handles.{name}"
-            if hs.vertices is not None:
-                ids = np.asarray(hs.vertices, np.int64)
-                if ids.max() >= seq.n_vertices:
-                    raise SpecError(f"vertex {int(ids.max())} out of range for {seq.n_vertices} vertices", key=key)
-            elif hs.group is not None:
-                if hs.group not in seq.groups:
-                    have = ", ".join(seq.groups) or "none"
-                    raise SpecError(f"unknown group {hs.group!r} (sequence has: {have})", key=key)
-                ids = seq.groups[hs.group]
-            else:
-                s = hs.sphere
-                if s.frame >= seq.n_frames:
-                    raise SpecError(f"sphere.frame: expected 0..{seq.n_frames - 1}, got {s.frame}", key=key)
-                d = np.linalg.norm(seq.vertices[s.frame] - np.asarray(s.center), axis=1)
-                ids = np.flatnonzero(d <= s.radius)
-                if ids.size == 0:
-                    raise SpecError("sphere selects no vertex", key=key)
+            ids = select_handle(name, hs, seq)
             try:
                 st.add_handle(ids, name=name)
             except UsageError as e:
-                raise SpecError(str(e), key=key) from None
+                raise SpecError(str(e), key=f"handles.{name}") from None
         st.pin_others = False
         for i, kf in enumerate(sp.keyframes):
             if kf.frame >= seq.n_frames:
@@ -426,7 +398,7 @@ class EditSession:
                     tr = np.asarray(t.position) - c
                 else:
                     tr = np.asarray(t.translate if t.translate is not None else [0.0, 0.0, 0.0])
-                R = _rotate_spec_to_matrix(t.rotate) if t.rotate is not None else None
+                R = rotation_from_spec(t.rotate) if t.rotate is not None else None
                 st.set_target(kf.frame, name, tr, R)
             if not kf.handles:
                 st.keyframes[kf.frame] = {}
