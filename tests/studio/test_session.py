@@ -172,6 +172,27 @@ def test_drag_solves_keyframe_and_propagate_replays(bar, tmp_path):
         s.export(tmp_path / "out.npz")
 
 
+def test_a_second_propagate_depends_on_the_spec_only(bar):
+    """Keyframes solved warm, re-edited and removed between two propagates: the result is a fresh replay's."""
+    from meshseq.spacetime import edit
+
+    s = EditSession(bar)
+    lo, hi = ends(bar)
+    s.create_handle(lo, mode="rings", rings=1, name="base")
+    s.create_handle(hi, mode="rings", rings=1, name="tip")
+    s.drag("tip", 3, [0.15, 0, 0], final=True)
+    s.drag("tip", 6, [0, 0, 0.1], final=True)
+    first = s.propagate().vertices.copy()
+    for step in (0.12, 0.16):  # keyframe 6 dragged on from its warm solution; 3 keeps its solve
+        s.drag("tip", 6, [0, step, 0.1])
+    s.drag("tip", 6, [0, 0.2, 0.1], final=True)
+    s.drag("tip", 5, [0.05, 0, 0], final=True)
+    s.remove_keyframe(5)
+    out = s.propagate().vertices
+    assert np.abs(out - first).max() > 0.05
+    assert np.abs(out - edit(bar, s.to_spec()).vertices).max() <= REPLAY_ATOL
+
+
 def test_footprints_and_path_become_spec_sections_that_replay(tmp_path):
     from meshseq.datasets import walker
     from meshseq.spacetime import edit
