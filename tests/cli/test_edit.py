@@ -11,7 +11,7 @@ import pytest
 import meshseq
 from meshseq.datasets import twist_bar, walker
 
-from clihelpers import ROOT, cli, data_path  # noqa: F401  (cli is a fixture)
+from clihelpers import ROOT, data_path
 
 EXAMPLES = ROOT / "examples"
 
@@ -126,3 +126,27 @@ def test_edit_horse_gallop_example(cli, tmp_path):
     assert report["frames"] == 48 and report["keyframes"] == [6, 30]
     assert max(report["constraint_error"]["keyframe_targets"].values()) < 1e-9
     assert report["smoothness"]["ratio"] < 1.1
+
+
+def test_edit_to_a_point_cache_does_not_replace_the_obj_beside_it(cli, bar_npz, tmp_path):
+    # writing out.pc2 also writes out.obj: an existing out.obj needs --force like the output itself
+    out = tmp_path / "out.pc2"
+    beside = tmp_path / "out.obj"
+    beside.write_text("# someone else's mesh\n")
+    r = cli("edit", bar_npz, EXAMPLES / "twist_bar.toml", "-o", out)
+    assert r.code == 2
+    assert len(r.err_lines) == 1 and "out.obj" in r.err and "--force" in r.err
+    assert beside.read_text() == "# someone else's mesh\n"
+    assert not out.exists()
+    r = cli("edit", bar_npz, EXAMPLES / "twist_bar.toml", "-o", out, "--force")
+    assert r.code == 0, r.err
+    assert meshseq.load(out).n_frames == 10
+
+
+def test_edit_refuses_an_obj_pattern_output_over_its_input_frames(cli, tmp_path):
+    frames = tmp_path / "frames"
+    meshseq.save(twist_bar(frames=4, cross_divisions=4, length_divisions=11), frames / "f_%04d.obj")
+    before = sorted(p.name for p in frames.iterdir())
+    r = cli("edit", frames / "f_%04d.obj", EXAMPLES / "twist_bar.toml", "-o", frames / "f_%04d.obj", "--force")
+    assert r.code == 2 and len(r.err_lines) == 1 and r.err_lines[0].startswith("error:")
+    assert sorted(p.name for p in frames.iterdir()) == before

@@ -13,7 +13,7 @@ from typing import Optional
 import typer
 
 from ..errors import SpecError, UsageError
-from .common import ForceOption, output_path, progress
+from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output
 
 __all__ = ["register", "deform_mesh"]
 
@@ -103,19 +103,17 @@ def deform_command(
     force: bool = ForceOption,
 ):
     """Deform one mesh by handles (paper §2: ALS from the subspace initial guess)."""
-    from .. import load, save
     from ..spacetime import load_spec, write_report
 
     if Path(mesh).suffix.lower() not in MESH_EXTS:
         raise UsageError(f"MESH: expected a .obj, .off or .ply mesh, got {mesh}")
-    out = output_path(output, force, inputs=[mesh, spec])
-    rep_path = output_path(report, force, inputs=[mesh, spec, output]) if report else None
+    out, inputs = prepare_output(output, force, mesh, extra_inputs=[spec])
+    rep_path = output_path(report, force, inputs=inputs + [Path(output)]) if report else None
     parsed = load_spec(spec)
-    with progress(f"reading {Path(mesh).name}", total=None):
-        seq = load(mesh)
+    seq = load_input(mesh)
     with progress("deforming", total=None):
         result, rep = deform_mesh(seq, parsed)
-    save(result, out)
+    save_output(result, out, force, inputs)
     if rep_path is not None:
         write_report(dict(rep, input=str(mesh), spec=str(spec), output=str(output)), rep_path)
 

@@ -11,22 +11,9 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, output_path, progress
+from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output
 
-__all__ = ["register", "load_input"]
-
-POINT_CACHE_EXTS = (".pc2", ".mdd")
-
-
-def load_input(path: str, faces: Optional[str]):
-    """Read a sequence with :func:`meshseq.load`; ``--faces`` only for point caches."""
-    from .. import load
-
-    is_cache = Path(path).suffix.lower() in POINT_CACHE_EXTS
-    if faces is not None and not is_cache:
-        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
-    with progress(f"reading {Path(path).name}", total=None):
-        return load(path, faces=faces if is_cache else None)
+__all__ = ["register"]
 
 
 def edit_command(
@@ -38,12 +25,10 @@ def edit_command(
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
-    from .. import save
     from ..spacetime import edit_with_report, load_spec, write_report
 
-    inputs = [input, spec] + ([faces] if faces else [])
-    out = output_path(output, force, inputs=inputs)
-    rep_path = output_path(report, force, inputs=inputs + [output]) if report else None
+    out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec])
+    rep_path = output_path(report, force, inputs=inputs + [Path(output)]) if report else None
     if rep_path is not None and rep_path == out:
         raise UsageError(f"--report: expected a file other than the output, got {report}")
     parsed = load_spec(spec)  # spec errors before reading a large input
@@ -52,7 +37,7 @@ def edit_command(
         extra = {"base_dir": str(Path(spec).resolve().parent)} if parsed.has_advanced() else {}
         result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, **extra)
     with progress(f"writing {out.name}", total=None):
-        save(result, out)
+        save_output(result, out, force, inputs)
     if rep_path is not None:
         rep = dict(rep, input=str(input), spec=str(spec), output=str(output))
         write_report(rep, rep_path)

@@ -13,7 +13,7 @@ from typing import List, Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, output_path, progress, state
+from .common import ForceOption, load_input, output_path, progress, state
 
 __all__ = ["register", "footprints_report"]
 
@@ -71,7 +71,6 @@ def footprints_command(
     force: bool = ForceOption,
 ):
     """Detect footprints: intervals where a handle stays planted (paper §4.1)."""
-    from .cmd_edit import load_input
 
     if not threshold > 0:
         raise UsageError(f"--threshold: expected a positive number, got {threshold}")
@@ -79,7 +78,9 @@ def footprints_command(
         raise UsageError(f"--min-frames: expected at least 1, got {min_frames}")
     if merge_gap < 0:
         raise UsageError(f"--merge-gap: expected 0 or more, got {merge_gap}")
-    inputs = [input] + ([spec] if spec else []) + ([faces] if faces else [])
+    from ..io import files_read
+
+    inputs = list(files_read(input, faces)) + ([spec] if spec else [])
     out = output_path(json_out, force, inputs=inputs) if json_out else None
     seq = load_input(input, faces)
     names = [n.strip() for h in (handles or []) for n in h.split(",") if n.strip()]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import sys
-import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -19,15 +18,10 @@ import numpy as np
 import typer
 
 from ..errors import UsageError
-from ..io import check_sequence_output, files_read, format_for
-from ..sequence import MeshWarning
-from .common import ForceOption, output_path, progress, save_output, state
+from ..io import files_read, format_for
+from .common import ForceOption, is_point_cache, load_input, output_path, prepare_output, progress, save_output, state
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
-
-#: point caches take their faces from elsewhere (the OBJ beside them or --faces)
-POINT_CACHE_EXTS = (".pc2", ".mdd")
-
 
 def format_name(path) -> str:
     """A human name of the format of ``path`` (from :func:`meshseq.io.format_for`)."""
@@ -37,36 +31,6 @@ def format_name(path) -> str:
 
 def _frames(n: int) -> str:
     return f"{n} frame" + ("" if n == 1 else "s")
-
-
-def _is_cache(path) -> bool:
-    return Path(str(path)).suffix.lower() in POINT_CACHE_EXTS
-
-
-def _load(path: str, faces: Optional[str] = None, fps: Optional[float] = None, collect: Optional[list] = None,
-          strict: bool = True):
-    """Read a sequence; ``faces`` only goes to point caches (``strict``: refuse it for others).
-
-    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines.
-    """
-    from .. import load
-
-    p = Path(path)
-    face_arg = faces if _is_cache(path) else None
-    if strict and faces is not None and face_arg is None:
-        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
-    with progress(f"reading {p.name}", total=None):
-        if collect is None:
-            return load(path, faces=face_arg, fps=fps)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", MeshWarning)
-            seq = load(path, faces=face_arg, fps=fps)
-        for w in caught:
-            if issubclass(w.category, MeshWarning):
-                collect.append(str(w.message))
-            else:
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return seq
 
 
 def sequence_info(seq, path=None, warnings_seen=()) -> dict:
@@ -173,7 +137,7 @@ def register(app: typer.Typer) -> None:
     ):
         """Frames, vertices, faces, fps, bounding box, components, boundary loops, degenerate faces."""
         seen: list[str] = []
-        seq = _load(inp, faces, collect=seen)
+        seq = load_input(inp, faces, collect=seen)
         info = sequence_info(seq, inp, seen)
         if faces is not None:
             info["faces_from"] = faces
@@ -194,10 +158,8 @@ def register(app: typer.Typer) -> None:
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
-        reads = files_read(inp, faces)
-        target = output_path(out, force, inputs=reads)
-        check_sequence_output(out, reads)        # also: an unknown extension fails before any reading
-        seq = _load(inp, faces, fps=fps)
+        target, reads = prepare_output(out, force, inp, faces)
+        seq = load_input(inp, faces, fps=fps)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
             save_output(seq, out, force, reads)
@@ -276,11 +238,11 @@ def register(app: typer.Typer) -> None:
         at_list = _parse_at(at)
         reads = files_read(inp, faces) + (files_read(compare, faces) if compare is not None else [])
         target = output_path(output, force, inputs=reads)
-        if faces is not None and not (_is_cache(inp) or (compare is not None and _is_cache(compare))):
+        if faces is not None and not (is_point_cache(inp) or (compare is not None and is_point_cache(compare))):
             raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {inp} carries its own faces")
-        seqs = [_load(inp, faces, strict=False)]
+        seqs = [load_input(inp, faces, strict=False)]
         if compare is not None:
-            other = _load(compare, faces, strict=False)
+            other = load_input(compare, faces, strict=False)
             if other.n_frames != seqs[0].n_frames:
                 raise UsageError(
                     f"--compare: {compare} has {other.n_frames} frames but {inp} has {seqs[0].n_frames} "

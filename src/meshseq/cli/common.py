@@ -4,14 +4,31 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import warnings
 from pathlib import Path
+from typing import Optional
 
 import typer
 
 from .._fileutil import FORCE_HINT, check_output
 from ..errors import MeshseqError, UsageError
 
-__all__ = ["state", "fail", "output_path", "save_output", "progress", "console_err", "ForceOption"]
+__all__ = [
+    "state",
+    "fail",
+    "output_path",
+    "prepare_output",
+    "save_output",
+    "load_input",
+    "is_point_cache",
+    "progress",
+    "console_err",
+    "ForceOption",
+    "POINT_CACHE_EXTS",
+]
+
+#: point caches take their faces from elsewhere (the OBJ beside them or --faces)
+POINT_CACHE_EXTS = (".pc2", ".mdd")
 
 
 class _State:
@@ -48,6 +65,50 @@ def output_path(path, force: bool, inputs=()) -> Path:
                 raise UsageError(f"{p}: cannot create it, {parent} is a file, not a folder")
             break
     return check_output(path, force=force, inputs=inputs, hint=FORCE_HINT)
+
+
+def is_point_cache(path) -> bool:
+    return Path(str(path)).suffix.lower() in POINT_CACHE_EXTS
+
+
+def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = None,
+               collect: Optional[list] = None, strict: bool = True):
+    """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
+
+    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines.
+    """
+    from .. import load
+    from ..sequence import MeshWarning
+
+    face_arg = faces if is_point_cache(path) else None
+    if strict and faces is not None and face_arg is None:
+        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
+    with progress(f"reading {Path(path).name}", total=None):
+        if collect is None:
+            return load(path, faces=face_arg, fps=fps)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", MeshWarning)
+            seq = load(path, faces=face_arg, fps=fps)
+        for w in caught:
+            if issubclass(w.category, MeshWarning):
+                collect.append(str(w.message))
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return seq
+
+
+def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, extra_inputs=()) -> tuple[Path, list]:
+    """Check a sequence output before any work; returns ``(path, inputs)`` for :func:`save_output`.
+
+    ``inputs`` are every file the read of ``inp`` touches (:func:`meshseq.io.files_read`) plus
+    ``extra_inputs`` (a spec file ...), so the writer never replaces or deletes one of them.
+    """
+    from ..io import check_sequence_output, files_read
+
+    reads = list(files_read(inp, faces)) + [Path(p) for p in extra_inputs if p is not None]
+    target = output_path(output, force, inputs=reads)
+    check_sequence_output(output, reads)  # also: an unknown extension fails before any reading
+    return target, reads
 
 
 def save_output(seq, path, force: bool, inputs=()) -> list[Path]:
