@@ -135,7 +135,7 @@ def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400
                                                   ("report", "_report.json"), ("mp4", "_compare.mp4"),
                                                   ("png", "_filmstrip.png"), ("spec", "_spec.toml")]}
     for p in paths.values():
-        check_output(p, force=force)
+        check_output(p, force=force, hint="drop --no-force")
     t0 = time.perf_counter()
     seq = datasets.load("walker", frames=frames, resolution=resolution)
     log(f"walker: {seq.n_frames} frames, {seq.n_vertices} vertices, {seq.n_faces} triangles")
