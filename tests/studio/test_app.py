@@ -250,7 +250,12 @@ def test_footprint_gizmo_release_moves_the_footprint():
         st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.5, 0, 0]))  # no drag started: ignored
         st._on_footprint_gizmo(gizmo_event(st, "start", p))
         st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.3, 0, 0]))  # only the release counts
-        st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.2, 0, 0.1]))
+        assert st.wait_idle(10) and ("fl", 0) not in s.footprint_edits
+        st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.2, 0, 0.1]))
+        st.post("show")  # a refresh during the drag (playback) leaves the gizmo to the client
+        assert st.wait_idle(10) and np.allclose(st.fp_gizmo.position, p)
+        # the stored pose at "end" is the one a server-side assignment left: the last client pose counts
+        st._on_footprint_gizmo(gizmo_event(st, "end", p))
         assert st.wait_idle(10)
         assert np.allclose(s.footprint_edits[("fl", 0)], [0.2, 0, 0.1])
         assert np.allclose(st.fp_gizmo.position, p + [0.2, 0, 0.1])

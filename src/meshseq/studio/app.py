@@ -343,6 +343,8 @@ class Studio:
         self.fp_gizmo = srv.scene.add_transform_controls(
             "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
         self.fp_gizmo.on_update(_in_order(self._on_footprint_gizmo))
+        self._fp_drag: tuple[str, int] | None = None  # (handle, index) of the footprint drag in progress
+        self._fp_drag_position: np.ndarray | None = None  # its last client position
         self.path_line = None
 
     # -- GUI -----------------------------------------------------------------
@@ -513,16 +515,24 @@ class Studio:
         self.post("move_footprint", handle=ch[0], index=ch[1], translate=np.asarray(self.g_fp_offset.value, float))
 
     def _on_footprint_gizmo(self, event) -> None:
+        # Only the release moves the footprint, to the last pose the client sent (as for the
+        # handle gizmo: the stored pose of the "end" event may have been assigned server-side).
         if event.client is None:
             return
         if event.phase == "start":
             self._fp_drag = self._footprint_choice()
+            self._fp_drag_position = None
             return
-        if event.phase != "end" or getattr(self, "_fp_drag", None) is None:
+        if self._fp_drag is None:
+            return
+        if event.phase != "end":
+            self._fp_drag_position = np.array(event.target.position, float)
             return
         ch, self._fp_drag = self._fp_drag, None
+        position = self._fp_drag_position if self._fp_drag_position is not None else event.target.position
+        self._fp_drag_position = None
         fp = self.session.footprints[ch[0]][ch[1]]
-        t = np.asarray(event.target.position, float) - fp.position
+        t = np.asarray(position, float) - fp.position
         self.post("move_footprint", handle=ch[0], index=ch[1], translate=t)
 
     # -- refresh (runs on the worker) ------------------------------------------
@@ -627,7 +637,8 @@ class Studio:
             self.fp_points.points = P
             self.fp_points.colors = cols
         if ch is not None and ch[0] in s.footprints:
-            self.fp_gizmo.position = tuple(s.footprint_position(*ch))
+            if self._fp_drag is None:  # during a drag the client owns the gizmo's pose
+                self.fp_gizmo.position = tuple(s.footprint_position(*ch))
             self.fp_gizmo.visible = True
         else:
             self.fp_gizmo.visible = False
