@@ -188,7 +188,9 @@ def test_a_second_propagate_depends_on_the_spec_only(bar):
     s.drag("tip", 6, [0, 0.2, 0.1], final=True)
     s.drag("tip", 5, [0.05, 0, 0], final=True)
     s.remove_keyframe(5)
+    s.rename_handle("base", "root")  # the handle order changes too (the renamed one goes last)
     out = s.propagate().vertices
+    assert list(s.to_spec()["handles"]) == ["tip", "root"]
     assert np.abs(out - first).max() > 0.05
     assert np.abs(out - edit(bar, s.to_spec()).vertices).max() <= REPLAY_ATOL
 

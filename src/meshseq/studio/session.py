@@ -185,8 +185,10 @@ class EditSession:
         if old in self.footprints:
             self.footprints[new] = self.footprints.pop(old)
         self.footprint_edits = {((new if h == old else h), i): v for (h, i), v in self.footprint_edits.items()}
-        self._editor = None  # rebuilt with the new names on the next solve
-        self._pushed = {}
+        if self._editor is not None:  # the editor keeps its control mesh; keyframes are re-sent by editor()
+            self._editor.remove_handle(old)
+            self._editor.add_handle(new, self.state.handles[new].ids)
+            self._pushed = {}
 
     # -- the editor --------------------------------------------------------
     def _solver_kwargs(self) -> dict:
@@ -205,10 +207,10 @@ class EditSession:
             self._editor = Editor(self.seq, {n: h.ids for n, h in st.handles.items()}, **self._solver_kwargs())
             self._pushed = {}
         ed = self._editor
-        for k in list(self._pushed):
+        for k in ed.keyframes:  # the editor's own list: _pushed may have been reset since
             if k not in st.keyframes:
                 ed.remove_keyframe(k)
-                del self._pushed[k]
+                self._pushed.pop(k, None)
         for k, edits in st.keyframes.items():
             snap = {n: (tuple(e.translate), None if e.rotation is None else tuple(e.rotation.ravel()))
                     for n, e in edits.items()}
