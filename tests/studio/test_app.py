@@ -184,6 +184,29 @@ def test_load_input_builtin_and_errors(tmp_path):
         load_input(str(tmp_path / "missing.npz"))
 
 
+def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):
+    # a Save clicked just before Ctrl-C: it waits behind a running job when the studio stops
+    st = Studio(bar, port=0).start()
+    running, release = threading.Event(), threading.Event()
+    run_job = st._run_job
+
+    def slow_then_normal(job):
+        if job[0] == "__block__":
+            running.set()
+            release.wait(5)
+            return None
+        return run_job(job)
+
+    monkeypatch.setattr(st._worker, "_fn", slow_then_normal)
+    st.post("__block__")
+    assert running.wait(5), "the worker did not take the blocking job"
+    spec = tmp_path / "edit.toml"
+    st.post("save_spec", path=str(spec))
+    threading.Timer(0.3, release.set).start()  # the save is still queued when stop() begins
+    st.stop()
+    assert spec.exists() and "version" in spec.read_text()
+
+
 def test_cli_rejects_bad_port(capsys):
     from meshseq.cli.app import main
 

@@ -110,13 +110,15 @@ class Studio:
         self._play_thread.start()
         return self
 
-    def stop(self) -> None:
-        """Stop playback, the worker and the server."""
+    def stop(self, drain_timeout: float = 10.0) -> None:
+        """Stop playback, finish the jobs already posted (a Save clicked just before Ctrl-C is
+        not lost; at most ``drain_timeout`` seconds), then stop the worker and the server."""
         self._stop.set()
         if self._play_thread is not None:
             self._play_thread.join(2.0)
             self._play_thread = None
         if self._worker is not None:
+            self._worker.wait_idle(drain_timeout)
             self._worker.close()
             self._worker = None
         if self.server is not None:
