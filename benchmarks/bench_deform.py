@@ -45,6 +45,22 @@ def constraints(V):
     return ids, np.concatenate([V[lo], (V[hi] - c) @ R.T + c + off])
 
 
+def load_static(name: str):
+    """``(V, F, ids, targets)`` of ``../shared/data/static/<name>`` with the benchmark's constraints, or None."""
+    from meshseq import io as mio
+
+    path = DATA / "static" / name
+    if not path.exists():
+        print(f"skip {name}: not found at {path}")
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = mio.load(path)
+    V, F = seq.vertices[0], seq.faces
+    ids, tg = constraints(V)
+    return V, F, ids, tg
+
+
 def timed(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -53,20 +69,15 @@ def timed(fn):
 
 def bench_fig2() -> str:
     """Paper Fig. 2 on the real meshes: a crude box cage spoils the subspace result, ALS repairs it."""
-    from meshseq import io as mio
     from meshseq.deform import Deformer
     from meshseq.geometry import box_mesh
 
     rows = []
     for name in MESHES[:3]:
-        path = DATA / "static" / name
-        if not path.exists():
+        loaded = load_static(name)
+        if loaded is None:
             continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            seq = mio.load(path)
-        V, F = seq.vertices[0], seq.faces
-        ids, tg = constraints(V)
+        V, F, ids, tg = loaded
         diag = float(np.linalg.norm(V.max(0) - V.min(0)))
         good = Deformer(V, F, ids, "cotan")
         box = Deformer(V, F, ids, "cotan", control_mesh=box_mesh(V.min(0) - 0.05 * diag, V.max(0) + 0.05 * diag))
@@ -87,18 +98,13 @@ and 10 ALS iterations from each (energies as above):
 
 def bench_cholesky(repeat: int) -> str:
     """Factor + 1,200-column solve of the camelhead's constrained cotan Laplacian, every backend."""
-    from meshseq import io as mio
     from meshseq.deform import ArapSystem
     from meshseq.linalg import CholeskyFactor, available_backends
 
-    path = DATA / "static" / "camelhead.off"
-    if not path.exists():
+    loaded = load_static("camelhead.off")
+    if loaded is None:
         return ""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        seq = mio.load(path)
-    V, F = seq.vertices[0], seq.faces
-    ids, _ = constraints(V)
+    V, F, ids, _ = loaded
     A = ArapSystem(V, F, ids, "cotan").L_ff
     B = np.random.default_rng(0).normal(size=(A.shape[0], 1200))
     rows = []
@@ -121,21 +127,15 @@ Laplacian `L_ff` ({A.shape[0]} rows), medians:
 def run(repeat: int) -> str:
     import igl
 
-    from meshseq import io as mio
     from meshseq.deform import Deformer
     from meshseq.linalg import available_backends
 
     rows_t, rows_e = [], []
     for name in MESHES:
-        path = DATA / "static" / name
-        if not path.exists():
-            print(f"skip {name}: not found at {path}")
+        loaded = load_static(name)
+        if loaded is None:
             continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            seq = mio.load(path)
-        V, F = seq.vertices[0], seq.faces
-        ids, tg = constraints(V)
+        V, F, ids, tg = loaded
         U0 = V.copy()
         U0[ids] = tg
         d = Deformer(V, F, ids, "cotan")

@@ -44,7 +44,7 @@ def walker_case():
             ed.set_keyframe(k, {"head": HandleTarget(translate=tr)})
         return ed
 
-    return f"walker (built-in), resolution 1.55, 3 keyframes on the head, feet held", seq, make
+    return "walker (built-in), resolution 1.55, 3 keyframes on the head, feet held", seq, make
 
 
 def spec_case(name, path, spec_file, faces=None):
