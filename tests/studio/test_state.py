@@ -204,7 +204,11 @@ def test_result_staleness():
 
 # -- coalescing ------------------------------------------------------------
 
-def test_latest_only_coalesces_a_burst():
+def _held_worker(first, key=None):
+    """A LatestOnly whose worker holds job ``first`` until ``gate`` is set; returns (worker, gate, seen).
+
+    Waits until the worker has really taken ``first`` (no sleep-and-hope), so later submits queue.
+    """
     seen = []
     gate = threading.Event()
 
@@ -213,9 +217,17 @@ def test_latest_only_coalesces_a_burst():
         seen.append(x)
 
     w = LatestOnly(job)
+    w.submit(first, key=key)
+    deadline = time.monotonic() + 5
+    while w.pending() and time.monotonic() < deadline:
+        time.sleep(0.001)
+    assert not w.pending(), "the worker did not take the first job"
+    return w, gate, seen
+
+
+def test_latest_only_coalesces_a_burst():
+    w, gate, seen = _held_worker(0, key="drag")
     try:
-        w.submit(0, key="drag")
-        time.sleep(0.05)  # the worker has taken job 0 and waits at the gate
         for i in range(1, 101):
             w.submit(i, key="drag")
         assert w.pending() == 1
@@ -228,17 +240,8 @@ def test_latest_only_coalesces_a_burst():
 
 
 def test_latest_only_barriers_keep_order_and_keys_do_not_mix():
-    seen = []
-    gate = threading.Event()
-
-    def job(x):
-        gate.wait(5)
-        seen.append(x)
-
-    w = LatestOnly(job)
+    w, gate, seen = _held_worker("first", key="drag")
     try:
-        w.submit("first", key="drag")
-        time.sleep(0.05)
         w.submit("d1", key="drag")
         w.submit("s1", key="scrub")
         w.submit("d2", key="drag")  # replaces d1, not s1
@@ -292,18 +295,8 @@ def _reference_coalesce(jobs):
 @given(hst.lists(hst.sampled_from([None, "drag", "frame", "show"]), max_size=30))
 def test_latest_only_matches_its_model(keys):
     jobs = list(enumerate(keys))
-    seen = []
-    gate = threading.Event()
-
-    def job(x):
-        gate.wait(5)
-        seen.append(x)
-
-    w = LatestOnly(job)
+    w, gate, seen = _held_worker("busy")
     try:
-        w.submit("busy")
-        while w.pending():  # wait until the worker holds "busy"
-            time.sleep(0.001)
         for payload, key in jobs:
             w.submit(payload, key=key)
         gate.set()
