@@ -208,6 +208,8 @@ def apply(seq, spec, editor_options=None, base_dir=None, progress=None):
     editor_options = dict(editor_options or {})
     base_dir = editor_options.pop("base_dir", None) or base_dir
     opts = _editor_options(spec, editor_options)
+    if opts.get("control_mesh") is not None:
+        opts["control_mesh"] = _resolve(str(opts["control_mesh"]), base_dir)
     present = [k for k in ("footprints", "path", "mixing", "filter", "morph") if getattr(spec, k) is not None]
     if not present:
         raise SpecError("expected at least one advanced section (footprints, path, mixing, filter, morph)")

@@ -16,8 +16,8 @@ import numpy as np
 __all__ = ["solve_targets", "EDITOR_OPTIONS"]
 
 #: Editor keyword arguments an advanced mode passes through
-EDITOR_OPTIONS = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside", "propagation",
-                  "chunk_frames")
+EDITOR_OPTIONS = ("weights", "keyframe_method", "keyframe_init", "iterations", "refine_iterations", "outside",
+                  "propagation", "chunk_frames", "control_mesh")
 
 
 def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None):

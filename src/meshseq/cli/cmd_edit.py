@@ -22,6 +22,8 @@ def edit_command(
     output: str = typer.Option(..., "--output", "-o", help="Output sequence (format by extension)."),
     report: Optional[str] = typer.Option(None, "--report", help="Write a JSON report (errors, distortion, smoothness, times)."),
     faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
+    control_mesh: Optional[str] = typer.Option(
+        None, "--control-mesh", help="Closed control mesh of frame 0 for the subspace keyframe start (overrides [solver] control_mesh)."),
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
@@ -32,15 +34,44 @@ def edit_command(
     if rep_path is not None and rep_path == out:
         raise UsageError(f"--report: expected a file other than the output, got {report}")
     parsed = load_spec(spec)  # spec errors before reading a large input
+    if control_mesh is not None and not Path(control_mesh).exists():
+        raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
     seq = load_input(input, faces)
     with progress("editing", total=None) as advance:
-        extra = {"base_dir": str(Path(spec).resolve().parent)} if parsed.has_advanced() else {}
-        result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, **extra)
+        extra = {"base_dir": str(Path(spec).resolve().parent)}
+        if control_mesh is not None:
+            extra["control_mesh"] = control_mesh
+        result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, quality=True, **extra)
     with progress(f"writing {out.name}", total=None):
         save_output(result, out, force, inputs)
     if rep_path is not None:
         rep = dict(rep, input=str(input), spec=str(spec), output=str(output))
         write_report(rep, rep_path)
+    print_quality(rep)
+
+
+def print_quality(rep: dict) -> None:
+    """The short quality table and a ``warning:`` line per problem, on stderr (silent with ``-q``)."""
+    import sys
+
+    from ..spacetime.quality import summary_lines
+    from .common import state
+
+    q = rep.get("quality")
+    if not q or state.quiet:
+        return
+    for line in summary_lines(q):
+        print(line, file=sys.stderr)
+    fo = q["folded_faces"]
+    if fo["max"]:
+        worst = int(max(range(len(fo["per_frame"])), key=lambda t: fo["per_frame"][t]))
+        print(f"warning: the edit folds triangles (normal against the input's) on {len(fo['frames'])} frame(s), "
+              f"at most {fo['max']} (frame {worst}); more ALS iterations help: [solver] refine_iterations = 5 "
+              "(between keyframes) or iterations = 30 (at keyframes), see docs/edit-spec.md \"Folds\"", file=sys.stderr)
+    v = q["volume_ratio"]
+    if v["min"] < 0.97 or v["max"] > 1.03:
+        print(f"warning: the volume changes by more than 3 % (ratio {v['min']:.3f} .. {v['max']:.3f}, "
+              f"frame {v['worst_frame']})", file=sys.stderr)
 
 
 def register(app) -> None:

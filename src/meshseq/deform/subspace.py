@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import UsageError
-from ..geometry.control import control_mesh as auto_control_mesh
+from ..geometry.control import cached_control_mesh as auto_control_mesh
 from ..geometry.mvc import mean_value_coordinates
 
 __all__ = ["SubspaceSolver", "PENALTY"]

@@ -8,7 +8,7 @@ from ..errors import UsageError
 from .frames import vertex_normals
 from .mvc import winding_numbers
 
-__all__ = ["control_mesh", "close_holes", "box_mesh", "signed_volume"]
+__all__ = ["control_mesh", "cached_control_mesh", "close_holes", "box_mesh", "signed_volume"]
 
 #: a fine vertex counts as enclosed when its winding number exceeds this
 INSIDE_WINDING = 0.5
@@ -229,3 +229,68 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: flo
         check = out
         off *= 1.35
     return _convex_hull(P, 0.05)
+
+
+#: bump when control_mesh() changes what it returns (invalidates the disk cache)
+CACHE_VERSION = 1
+_MEMORY_CACHE: dict = {}
+
+
+def cache_dir():
+    """Folder of the on-disk control-mesh cache: ``$MESHSEQ_CACHE_DIR/control_mesh`` or
+    ``~/.cache/meshseq/control_mesh`` (``$XDG_CACHE_HOME`` respected); ``MESHSEQ_CACHE_DIR=off`` disables it."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get("MESHSEQ_CACHE_DIR")
+    if root == "off":
+        return None
+    if not root:
+        root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "meshseq"
+    return Path(root) / "control_mesh"
+
+
+def cached_control_mesh(V, F, **options) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`control_mesh`, remembered in memory and on disk under a hash of ``(V, F, options)``.
+
+    Building the cage (voxel offset surface, simplification, inflation) costs seconds on a 10k-vertex
+    mesh; editing the same sequence again reuses it.  A cache file that cannot be read or written is
+    ignored (the cage is then built).
+    """
+    import hashlib
+
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    h = hashlib.sha1()
+    h.update(f"v{CACHE_VERSION}{V.shape}{F.shape}{sorted(options.items())}".encode())
+    h.update(V.tobytes())
+    h.update(F.tobytes())
+    key = h.hexdigest()
+    hit = _MEMORY_CACHE.get(key)
+    if hit is not None:
+        return hit[0].copy(), hit[1].copy()
+    folder = cache_dir()
+    path = None if folder is None else folder / f"{key}.npz"
+    if path is not None and path.exists():
+        try:
+            with np.load(path) as z:
+                out = (np.asarray(z["Vc"], np.float64), np.asarray(z["Fc"], np.int64))
+            _MEMORY_CACHE[key] = out
+            return out[0].copy(), out[1].copy()
+        except (OSError, KeyError, ValueError):
+            pass
+    out = control_mesh(V, F, **options)
+    _MEMORY_CACHE[key] = out
+    while len(_MEMORY_CACHE) > 16:
+        _MEMORY_CACHE.pop(next(iter(_MEMORY_CACHE)))
+    if path is not None:
+        try:
+            from .._fileutil import atomic_path
+
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(path) as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, Vc=out[0], Fc=out[1])
+        except OSError:
+            pass
+    return out[0].copy(), out[1].copy()

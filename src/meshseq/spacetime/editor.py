@@ -27,6 +27,7 @@ from .interpolation import key_weights
 from ._kernels import propagated_deltas, propagated_rhs
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .reconstruct import FrameSystem, batched_local_frames
+from .quality import QualityAccumulator
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .spec import SPEC_VERSION, load_spec
@@ -38,6 +39,10 @@ WEIGHTS = ("uniform", "cotan")
 METHODS = ("als", "subspace", "linear", "two_pass")
 OUTSIDE = ("hold", "linear", "none")
 PROPAGATION = ("rotations", "local_translation", "displacement")
+#: fine vertices (at most, every k-th one) tested for enclosure in a transferred control mesh
+CAGE_CHECK_POINTS = 2000
+#: mean value coordinates beyond [-limit, 1 + limit] mean a broken cage: the keyframe starts linear
+MVC_WEIGHT_LIMIT = 4.0
 #: frames per chunk are also capped so a chunk's rotation arrays stay near this many entries
 CHUNK_ENTRIES = 4_000_000
 
@@ -81,9 +86,14 @@ class Editor:
     weights : {"uniform", "cotan"}
         Edge weights of eq. (1).  ``uniform``: one factorization serves every frame.
     keyframe_method : {"als", "subspace", "linear", "two_pass"}
-    keyframe_init : {"subspace", "linear"}
-        Initial guess of the keyframe ALS (``als`` only): the subspace solution on the control mesh
-        transferred to the keyframe (§3.2, the paper), or the linear solution (no control mesh).
+    keyframe_init : {"linear", "subspace"}, optional
+        Initial guess of the keyframe ALS (``als`` only): the linear solution (the default without a
+        ``control_mesh``: on the real sequences it gave the same shape quality as the subspace start at
+        a fraction of the time, see docs/benchmarks.md "quality"), or the subspace solution on the
+        control mesh transferred to the keyframe (§3.2, the paper; the default when ``control_mesh``
+        is given).  A transferred control mesh that no longer encloses the keyframe is replaced by one
+        fitted to the keyframe itself; mean value coordinates out of range fall back to the linear
+        start.  :attr:`keyframe_starts` (and the report) say which start every keyframe used.
     iterations : int
         ALS iterations at keyframes.
     refine_iterations : int
@@ -94,8 +104,9 @@ class Editor:
         ``rotations`` is the paper's method; the others are the baselines of Figs. 4 and 3.
     chunk_frames : int
         Frames reconstructed together (one multi-column solve); bounds memory.
-    control_mesh : (Vc, Fc), optional
-        Control mesh of frame 0 for the subspace initial guess (automatic when absent).
+    control_mesh : (Vc, Fc) or path, optional
+        Closed control mesh of frame 0 for the subspace initial guess (automatic when absent; cached
+        in memory and on disk, see :func:`meshseq.geometry.control.cached_control_mesh`).
     backend : str
         Sparse Cholesky backend.
 
@@ -117,14 +128,16 @@ class Editor:
     """
 
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
-                 iterations: int = 10, keyframe_init: str = "subspace", refine_iterations: int = 0, outside: str = "hold",
+                 iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
                  propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto"):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
         self.weights = _choice("weights", weights, WEIGHTS)
         self.keyframe_method = _choice("keyframe_method", keyframe_method, METHODS)
-        self.keyframe_init = _choice("keyframe_init", keyframe_init, ("subspace", "linear"))
+        if keyframe_init is None:
+            keyframe_init = "subspace" if control_mesh is not None else "linear"
+        self.keyframe_init = _choice("keyframe_init", keyframe_init, ("linear", "subspace"))
         self.outside = _choice("outside", outside, OUTSIDE)
         self.propagation = _choice("propagation", propagation, PROPAGATION)
         for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
@@ -134,8 +147,16 @@ class Editor:
         self.refine_iterations = int(refine_iterations)
         self.chunk_frames = int(chunk_frames)
         self.backend = backend
+        if control_mesh is not None:
+            from ..deform.subspace import _load_control
+
+            control_mesh = _load_control(control_mesh)
         self._control_mesh = control_mesh
         self._transfer = None
+        self._fitted_cages: dict[int, tuple] = {}
+        self._quality_static: dict = {}
+        #: keyframe (str) -> the ALS start it used ("linear", "subspace (transferred control mesh)", ...)
+        self.keyframe_starts: dict[str, str] = {}
         self._handles: dict[str, np.ndarray] = {}
         self._keyframes: dict[int, _Keyframe] = {}
         self._solutions: dict[int, _Solution] = {}
@@ -311,15 +332,38 @@ class Editor:
         return KeyframeConstraints(Uc, anchors, moves)
 
     def _deformer(self, frame: int):
+        """The subspace deformer of a keyframe and the start it stands for; checks the transferred cage."""
         d = self._deformers.get(frame)
         if d is None:
             from ..deform import Deformer
 
-            cm = self._transferred_control_mesh(frame)
+            cm, how = self._keyframe_cage(frame)
             d = Deformer(self.seq.vertices[frame], self.seq.faces, self.system.constrained, self.weights,
                          control_mesh=cm, backend=self.backend)
+            d.start = how
             self._deformers[frame] = d
         return d
+
+    def _keyframe_cage(self, frame: int):
+        """``(control mesh, label)`` for a keyframe: the transferred one when it still encloses the keyframe
+        (every sampled fine vertex has winding number > 1/2), else one fitted to the keyframe itself."""
+        from ..geometry.control import INSIDE_WINDING, cached_control_mesh
+        from ..geometry.mvc import winding_numbers
+
+        cm = self._transferred_control_mesh(frame)
+        V = self.seq.vertices[frame]
+        if cm is not None:
+            step = max(1, V.shape[0] // CAGE_CHECK_POINTS)
+            w = winding_numbers(V[::step], cm[0], cm[1])
+            outside = float(np.mean(w <= INSIDE_WINDING))
+            if outside == 0.0:
+                return cm, "subspace (transferred control mesh)" if frame else "subspace (control mesh)"
+        else:
+            outside = 1.0
+        if frame not in self._fitted_cages:
+            self._fitted_cages[frame] = cached_control_mesh(V, self.seq.faces)
+        return self._fitted_cages[frame], (f"subspace (control mesh fitted to the keyframe: {100 * outside:.1f} % of "
+                                           "the vertices were outside the transferred one)")
 
     def _transferred_control_mesh(self, frame: int):
         """§3.2: the frame-0 control mesh carried to ``frame`` (None: let the deformer build its own)."""
@@ -329,10 +373,10 @@ class Editor:
             V0 = self.seq.vertices[0]
             if self._control_mesh is None:
                 try:
-                    from ..geometry import control_mesh
+                    from ..geometry.control import cached_control_mesh
                 except ImportError:
                     return None
-                self._control_mesh = control_mesh(V0, self.seq.faces)
+                self._control_mesh = cached_control_mesh(V0, self.seq.faces)
             Vc, Fc = self._control_mesh
             self._transfer = ControlMeshTransfer(V0, self.seq.faces, Vc, Fc)
         if frame == 0:
@@ -343,14 +387,19 @@ class Editor:
         """One-shot solutions ``(U, R or None)`` per keyframe for a method (als uses subspace or linear)."""
         sys_ = self.system
         Vk = self.seq.vertices[frames]
-        if method == "linear" or (method == "subspace" and self.keyframe_method == "als"
-                                  and len(self._keyframes) > SUBSPACE_INIT_MAX_KEYFRAMES):
+        many = method == "subspace" and self.keyframe_method == "als" and len(self._keyframes) > SUBSPACE_INIT_MAX_KEYFRAMES
+        if method == "linear" or many:
+            for f in frames:
+                self.keyframe_starts[str(int(f))] = "linear" + (
+                    f" (more than {SUBSPACE_INIT_MAX_KEYFRAMES} keyframes)" if many else "")
             return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
         if method == "subspace" or method == "als":
             try:
                 import meshseq.deform.subspace  # noqa: F401
             except ImportError as e:
                 self.init_fallback = f"ImportError: {e}"
+                for f in frames:
+                    self.keyframe_starts[str(int(f))] = f"linear (fallback: {self.init_fallback})"
                 return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
         U = np.empty_like(Vk)
         R = np.empty(Vk.shape + (3,))
@@ -359,12 +408,19 @@ class Editor:
                 d = self._deformer(f)
                 if method == "two_pass":
                     U[b], R[b] = d.two_pass(cons[b].Uc)
-                else:
-                    U[b], R[b] = d.subspace(cons[b].Uc)
+                    self.keyframe_starts[str(int(f))] = "two_pass"
+                    continue
+                U[b], R[b] = d.subspace(cons[b].Uc)
+                lo, hi = float(d._subspace.W.min()), float(d._subspace.W.max())
+                if lo < -MVC_WEIGHT_LIMIT or hi > 1.0 + MVC_WEIGHT_LIMIT:
+                    raise ArithmeticError(f"mean value coordinates in [{lo:.3g}, {hi:.3g}], beyond "
+                                          f"[-{MVC_WEIGHT_LIMIT:g}, {1 + MVC_WEIGHT_LIMIT:g}]")
+                self.keyframe_starts[str(int(f))] = d.start
             except (ImportError, RuntimeError, ValueError, ArithmeticError) as e:
-                # no subspace solver here, or no control mesh for this shape (e.g. a flat sheet): start
-                # from the linear solution instead (ALS converges from either)
+                # no subspace solver here, no control mesh for this shape (e.g. a flat sheet) or a broken
+                # one: start from the linear solution instead (ALS converges from either)
                 self.init_fallback = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"[:200]
+                self.keyframe_starts[str(int(f))] = f"linear (fallback: {self.init_fallback})"
                 U[b] = sys_.solve(Vk[b : b + 1], None, cons[b].Uc[None])[0]
                 R[b] = sys_.rotations(Vk[b : b + 1], U[b : b + 1])[0]
         return U, R
@@ -443,7 +499,7 @@ class Editor:
         return [self._solutions[f] for f in frames]
 
     # ------------------------------------------------------------------ propagation
-    def propagate(self, progress: Callable | None = None, report: bool = True) -> EditResult:
+    def propagate(self, progress: Callable | None = None, report: bool = True, quality: bool | None = None) -> EditResult:
         """Edit every frame from the keyframes.
 
         Parameters
@@ -453,6 +509,10 @@ class Editor:
         report : bool
             Compute the full report (distortion and smoothness of every frame); ``False`` keeps only
             constraint errors, counts and times (cheaper, for interactive use).
+        quality : bool, optional
+            Measure the shape quality of every edited frame while it is reconstructed (the report's
+            ``quality`` section: volume ratio, folded triangles, edge stretch, distortion, jitter;
+            :mod:`meshseq.spacetime.quality`).  Default: ``report``.
 
         Returns
         -------
@@ -465,11 +525,15 @@ class Editor:
         T, n = Vs.shape[:2]
         timings = {}
         frames = self.keyframes
+        quality = report if quality is None else bool(quality)
         if not frames:
             out = Vs.copy()
+            acc = QualityAccumulator(Vs, seq.faces) if quality else None
             rep = build_report(self, Vs, out, np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
-                               {"total": time.perf_counter() - t_all}, 0, full=report)
+                               {"total": time.perf_counter() - t_all}, 0, full=report, quality=acc)
             return EditResult(seq.replace(vertices=out, name=seq.name), rep)
+        acc = None
+        t_quality = 0.0
 
         t0 = time.perf_counter()
         sys_ = self.system
@@ -530,6 +594,11 @@ class Editor:
         t0 = time.perf_counter()
         out = Vs.copy()
         out[kf_idx] = Uk
+        if quality:
+            tq = time.perf_counter()
+            acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
+            acc.add(kf_idx, Uk)
+            t_quality += time.perf_counter() - tq
         is_key = np.zeros(T, bool)
         is_key[kf_idx] = True
         todo = np.flatnonzero(reached & ~is_key)
@@ -555,13 +624,19 @@ class Editor:
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
                 out[ts] = U
+            if acc is not None:
+                tq = time.perf_counter()
+                acc.add(ts, out[ts])
+                t_quality += time.perf_counter() - tq
             if progress is not None:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-        timings["reconstruction"] = time.perf_counter() - t0
+        timings["reconstruction"] = time.perf_counter() - t0 - t_quality
         t0 = time.perf_counter()
         timings["total"] = time.perf_counter() - t_all
-        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size), full=report)
-        rep["timings"]["report"] = time.perf_counter() - t0
+        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size), full=report,
+                           quality=acc)
+        rep["timings"]["report"] = time.perf_counter() - t0 + t_quality
+        rep["timings"]["total"] = time.perf_counter() - t_all
         return EditResult(seq.replace(vertices=out, name=seq.name), rep)
 
     # ------------------------------------------------------------------ spec round trip
@@ -590,8 +665,18 @@ class Editor:
         """An editor set up from a spec (path, dict, text or EditSpec); ``options`` override ``[solver]``."""
         spec = load_spec(spec)
         handles = select_handles(spec.handles, seq)
+        base_dir = options.pop("base_dir", None)
         kw = spec.solver.model_dump()
-        kw.update(options)
+        if kw.get("control_mesh") is not None:
+            from pathlib import Path
+
+            cm = Path(kw["control_mesh"])
+            if not cm.is_absolute() and base_dir is not None:
+                cm = Path(base_dir) / cm
+            if not cm.exists():
+                raise SpecError(f"expected an existing mesh file, got {kw['control_mesh']!r}", key="solver.control_mesh")
+            kw["control_mesh"] = cm
+        kw.update({k: v for k, v in options.items() if not (k == "control_mesh" and v is None)})
         ed = cls(seq, handles, **kw)
         T = seq.n_frames
         for i, kf in enumerate(spec.keyframes):
@@ -608,8 +693,10 @@ class Editor:
 
 
 def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, report: bool = True,
-                     **options) -> tuple[MeshSequence, dict]:
+                     quality: bool | None = None, **options) -> tuple[MeshSequence, dict]:
     """Edit a whole sequence from a spec; returns ``(sequence, report)``.
+
+    ``quality`` (default: ``report``) adds the report's ``quality`` section (see :meth:`Editor.propagate`).
 
     A spec with an advanced section (footprints, path, mixing, filter, morph) is handed
     to :func:`meshseq.advanced.apply`, which lowers it to :class:`Editor` keyframes.
@@ -624,7 +711,7 @@ def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, 
         if isinstance(res, tuple):
             return res[0], res[1]
         return res, {}
-    res = Editor.from_spec(seq, spec, **options).propagate(progress, report=report)
+    res = Editor.from_spec(seq, spec, **options).propagate(progress, report=report, quality=quality)
     return res.sequence, res.report
 
 

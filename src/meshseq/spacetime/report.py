@@ -13,7 +13,7 @@ import numpy as np
 
 from .._fileutil import atomic_path
 
-__all__ = ["build_report", "second_difference", "write_report", "edge_length_change"]
+__all__ = ["build_report", "second_difference", "write_report", "edge_length_change", "strict_json"]
 
 
 def second_difference(Vs: np.ndarray) -> np.ndarray:
@@ -38,11 +38,13 @@ def _nan_to_none(a):
 
 
 def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, con: np.ndarray, keyframes,
-                 reached: np.ndarray, timings: dict, n_solved: int, full: bool = True) -> dict:
+                 reached: np.ndarray, timings: dict, n_solved: int, full: bool = True, quality=None) -> dict:
     """Report dict of one propagation (see ``docs/edit-spec.md``, "The report").
 
-    ``full=False`` leaves out the distortion and smoothness series (the costly part: a rotation fit
-    per vertex and frame) and keeps errors, counts and times.
+    ``quality``: the :class:`~meshseq.spacetime.quality.QualityAccumulator` the propagation fed chunk
+    by chunk; its distortion series is the report's (no second pass) and its summary the ``quality``
+    section.  ``full=False`` leaves out the smoothness series; without ``quality`` the distortion
+    series is zero.
     """
     T, n = Vs.shape[:2]
     diag = editor.diagonal
@@ -66,17 +68,17 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
                 e = max(e, float(np.linalg.norm(out[f, ids] - (goal + (P - c) @ R.T), axis=1).max()))
         kerr[str(int(f))] = e / diag
     sys_ = editor._system
-    if full and sys_ is not None and len(keyframes):
-        dist = np.zeros(T)
-        changed = np.flatnonzero(np.any(out != Vs, axis=(1, 2)))
-        step = 16
-        for s in range(0, changed.size, step):
-            ts = changed[s : s + step]
-            dist[ts] = sys_.distortion(Vs[ts], out[ts])
-    else:
-        dist = np.zeros(T)
-    s_in = second_difference(Vs) if full else np.full(T, np.nan)
-    s_out = second_difference(out) if full else np.full(T, np.nan)
+    dist = quality.distortion.copy() if quality is not None else np.zeros(T)
+    qsec = None
+    temp = None
+    if quality is not None or full:
+        from .quality import temporal
+
+        temp = temporal(Vs, out)
+    if quality is not None:
+        qsec = quality.summary(out, keyframes, temp)
+    s_in = temp["second"][:, 0] if full else np.full(T, np.nan)
+    s_out = temp["second"][:, 1] if full else np.full(T, np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = float(np.nanmean(s_out) / np.nanmean(s_in)) if full and T >= 3 and np.nanmean(s_in) > 0 else None
     return {
@@ -101,11 +103,28 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
         "smoothness": {"input_per_frame": _nan_to_none(s_in), "output_per_frame": _nan_to_none(s_out),
                        "input_mean": None if T < 3 or not full else float(np.nanmean(s_in)),
                        "output_mean": None if T < 3 or not full else float(np.nanmean(s_out)), "ratio": ratio},
+        "keyframe_starts": dict(getattr(editor, "keyframe_starts", {}) or {}),
         "timings": {k: float(v) for k, v in timings.items()},
+        **({"quality": qsec} if qsec is not None else {}),
     }
 
 
+def strict_json(obj):
+    """``obj`` with every non-finite float replaced by ``None`` (JSON has no Infinity / NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    return obj
+
+
 def write_report(report: dict, path) -> None:
-    """Write a report as JSON, atomically."""
+    """Write a report as strict JSON (non-finite numbers become ``null``), atomically."""
     with atomic_path(Path(path)) as tmp:
-        Path(tmp).write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+        Path(tmp).write_text(json.dumps(strict_json(report), indent=1, allow_nan=False) + "\n", encoding="utf-8")

@@ -117,8 +117,11 @@ class SolverSpec(_Model):
 
     weights: Weights = Field("uniform", description="edge weights of eq. (1): 'uniform' (one factorization for every frame) or 'cotan'")
     keyframe_method: KeyframeMethod = Field("als", description="how keyframes are deformed")
-    keyframe_init: Literal["subspace", "linear"] = Field(
-        "subspace", description="initial guess of the keyframe ALS: the control-mesh subspace solution (the paper) or the linear one")
+    keyframe_init: Literal["subspace", "linear"] | None = Field(
+        None, description="initial guess of the keyframe ALS: 'linear' (the default) or the control-mesh subspace "
+                          "solution of the paper (the default when control_mesh is given)")
+    control_mesh: str | None = Field(
+        None, description="closed control mesh of frame 0 for the subspace start (a mesh file, relative to the spec)")
     iterations: int = Field(10, ge=0, le=1000, description="ALS iterations at keyframes")
     refine_iterations: int = Field(0, ge=0, le=1000, description="ALS iterations at the other frames")
     outside: Outside = Field("hold", description="frames before the first / after the last keyframe")

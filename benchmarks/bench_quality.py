@@ -1,0 +1,107 @@
+"""Shape quality of default edits on the real sequences (issue 9), against the paper's baselines.
+
+Each case is a spec in ``examples/quality/`` holding only ``[handles]`` and ``[[keyframes]]``, so the
+solver runs its DEFAULT settings.  For each case and each row (the default, the former default
+``keyframe_init="subspace"`` start, the ``linear`` start, and the paper's comparison baselines
+``propagation="local_translation"`` (Fig. 4) and ``"displacement"`` (Fig. 3)) the table gives, from
+:func:`meshseq.spacetime.quality.measure` (computed afresh, independent of the editor's own report):
+the volume ratio range over every frame, folded triangles (normal against the input's), the largest
+per-frame 99th percentile of ``|log(l/l0)|``, in-between over keyframe distortion (max over frames),
+the jitter ratio (mean second difference, output over input, every vertex and the moved ones) and the
+edit's wall time (median of ``REPEAT`` runs; ratio against the ``linear`` row of the same run).
+
+Bars: volume within ±3 %, 0 folds, in-between/keyframe distortion ≤ 1.5, jitter ≤ 1.05, p99 stretch
+≤ 0.3, time ≤ the linear start's.
+
+Run: ``.venv/bin/python benchmarks/bench_quality.py [case ...]`` (writes its section of docs/benchmarks.md
+when every case ran).
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import DATA, machine, write_section  # noqa: E402
+
+import meshseq  # noqa: E402
+from meshseq.spacetime import edit_with_report, load_spec  # noqa: E402
+from meshseq.spacetime.quality import measure  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples" / "quality"
+REPEAT = 3
+
+#: name -> (input below ../shared/data, faces or None, spec)
+CASES = {
+    "crane": ("crane/crane.pc2", None, "crane_hand_raise.json"),
+    "horse": ("horse_gallop/obj", None, "horse_head_hoof.toml"),
+    "elephant": ("elephant_gallop/elephant_gallop.npz", None, "elephant_head.toml"),
+    "cow": ("elastic_cow/elastic_cow.mdd", "elastic_cow/elastic_cow.obj", "cow_head.toml"),
+}
+
+#: row label -> solver overrides
+ROWS = {
+    "default": {},
+    "subspace start": {"keyframe_init": "subspace"},
+    "linear start": {"keyframe_init": "linear"},
+    "local_translation (Fig. 4)": {"propagation": "local_translation"},
+    "displacement (Fig. 3)": {"propagation": "displacement"},
+}
+
+
+def load_case(name):
+    path, faces, spec = CASES[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = meshseq.load(DATA / path, faces=None if faces is None else DATA / faces)
+    return seq, load_spec(EXAMPLES / spec)
+
+
+def run(seq, spec, overrides, repeat=REPEAT):
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out, rep = edit_with_report(seq, spec, report=False, **overrides)
+        times.append(time.perf_counter() - t0)
+    frames = sorted(k.frame for k in spec.keyframes)
+    return measure(seq, out, frames), statistics.median(times), rep
+
+
+def fmt_row(case, label, q, t, t_lin):
+    v, d, j = q["volume_ratio"], q["distortion"], q["jitter"]
+    r = d["inbetween_over_keyframes"]
+    return (f"| {case} | {label} | {v['min']:.3f} – {v['max']:.3f} | {q['folded_faces']['max']} | "
+            f"{q['edge_stretch']['p99_max']:.3f} | {'–' if r is None else f'{r:.2f}'} | "
+            f"{j['ratio']:.3f} / {j['moved_ratio']:.3f} | {t:.1f} s ({t / t_lin:.2f}×) |")
+
+
+def main(names):
+    lines = ["| case | row | volume ratio min – max | folded (max/frame) | p99 stretch | in-between / key distortion |"
+             " jitter all / moved | edit time (vs linear) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        seq, spec = load_case(name)
+        res = {label: run(seq, spec, ov) for label, ov in ROWS.items()}
+        t_lin = res["linear start"][1]
+        for label, (q, t, _) in res.items():
+            row = fmt_row(name, label, q, t, t_lin)
+            print(row, flush=True)
+            lines.append(row)
+    return lines
+
+
+if __name__ == "__main__":
+    names = sys.argv[1:] or list(CASES)
+    lines = main(names)
+    if set(names) == set(CASES):
+        text = (f"Shape quality of default edits on the real sequences (`benchmarks/bench_quality.py`, issue 9). "
+                f"{machine()}; times are medians of {REPEAT} runs on a loaded shared machine (compare the ratios).\n"
+                "Specs: `examples/quality/` (handles and keyframes only).  Bars: volume within 0.97 – 1.03 on every "
+                "frame, 0 folded triangles, p99 |log(l/l0)| ≤ 0.3, in-between/keyframe distortion ≤ 1.5, jitter ≤ 1.05.\n\n"
+                + "\n".join(lines))
+        write_section("quality", text)

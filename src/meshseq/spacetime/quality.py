@@ -1,0 +1,482 @@
+"""Shape-quality measures of an edited sequence against its input, frame by frame.
+
+The same functions serve the edit report (fed chunk by chunk during propagation, no second pass),
+the real-data tests and ``benchmarks/bench_quality.py``:
+
+- :func:`volumes`: enclosed volume per frame (boundary loops closed by a fan around their centroid,
+  so an almost-closed mesh such as the horse with its slit hoof still has a volume);
+- :func:`folded_faces`: triangles whose normal turned by more than 90° against the same triangle of
+  the input frame (a fold-over the edit made, not one the input already had);
+- :func:`edge_stretch`: ``|log(l / l0)|`` of every edge against the input frame;
+- :func:`distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``;
+- :func:`jitter`: mean second difference of the positions (as the report's smoothness).
+
+:class:`QualityAccumulator` collects them for chunks of frames; :func:`measure` is the one-call form.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import one_rings
+from ..geometry.control import close_holes
+from ..rotations import fit_rotations
+from ..rotations.fit import HAVE_NUMBA, use_numba
+from ..tolerances import DEGENERATE_AREA_RTOL
+from ._kernels import covariance_batch, energy_batch
+
+__all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
+           "sampled_distortion", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+
+#: percentiles of ``|log(l / l0)|`` kept per frame
+STRETCH_PERCENTILES = (50, 95, 99)
+
+#: stretch histogram: bins of |log(l/l0)| over [0, STRETCH_HIST_MAX) (the last bin holds the rest)
+STRETCH_HIST_MAX = 2.0
+STRETCH_BINS = 800
+#: the report's distortion is estimated on at most this many vertices (every k-th one)
+DISTORTION_SAMPLE = 1500
+#: the report's stretch percentiles are taken over at most this many edges (every k-th one)
+STRETCH_SAMPLE = 12000
+
+if HAVE_NUMBA:
+    import numba as nb
+
+    @nb.njit(cache=True)
+    def _faces_nb(Vin, Vout, F, min_area2, vol_in, vol_out, folds):
+        B = Vin.shape[0]
+        for t in range(B):
+            cx = 0.0; cy = 0.0; cz = 0.0
+            ci = np.zeros(3); co = np.zeros(3)
+            n = Vin.shape[1]
+            for i in range(n):
+                for a in range(3):
+                    ci[a] += Vin[t, i, a]; co[a] += Vout[t, i, a]
+            ci /= n; co /= n
+            vi = 0.0; vo = 0.0; cnt = 0
+            for f in range(F.shape[0]):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                # input normal and volume term
+                ax = Vin[t, a, 0] - ci[0]; ay = Vin[t, a, 1] - ci[1]; az = Vin[t, a, 2] - ci[2]
+                bx = Vin[t, b, 0] - ci[0]; by = Vin[t, b, 1] - ci[1]; bz = Vin[t, b, 2] - ci[2]
+                cx = Vin[t, c, 0] - ci[0]; cy = Vin[t, c, 1] - ci[1]; cz = Vin[t, c, 2] - ci[2]
+                vi += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+                e1x = bx - ax; e1y = by - ay; e1z = bz - az
+                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
+                nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
+                ax = Vout[t, a, 0] - co[0]; ay = Vout[t, a, 1] - co[1]; az = Vout[t, a, 2] - co[2]
+                bx = Vout[t, b, 0] - co[0]; by = Vout[t, b, 1] - co[1]; bz = Vout[t, b, 2] - co[2]
+                cx = Vout[t, c, 0] - co[0]; cy = Vout[t, c, 1] - co[1]; cz = Vout[t, c, 2] - co[2]
+                vo += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+                e1x = bx - ax; e1y = by - ay; e1z = bz - az
+                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
+                mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
+                if nx * nx + ny * ny + nz * nz > min_area2 and nx * mx + ny * my + nz * mz < 0.0:
+                    cnt += 1
+            vol_in[t] = vi / 6.0
+            vol_out[t] = vo / 6.0
+            folds[t] = cnt
+
+    @nb.njit(cache=True)
+    def _stretch_nb(Vin, Vout, E, hmax, hist, smax):
+        nb_ = hist.shape[1]
+        for t in range(Vin.shape[0]):
+            m = 0.0
+            for k in range(E.shape[0]):
+                i, j = E[k, 0], E[k, 1]
+                dx = Vin[t, j, 0] - Vin[t, i, 0]; dy = Vin[t, j, 1] - Vin[t, i, 1]; dz = Vin[t, j, 2] - Vin[t, i, 2]
+                l0 = np.sqrt(dx * dx + dy * dy + dz * dz)
+                dx = Vout[t, j, 0] - Vout[t, i, 0]; dy = Vout[t, j, 1] - Vout[t, i, 1]; dz = Vout[t, j, 2] - Vout[t, i, 2]
+                l1 = np.sqrt(dx * dx + dy * dy + dz * dz)
+                s = abs(np.log(l1 / l0)) if l0 > 0.0 and l1 > 0.0 else 0.0
+                if s > m:
+                    m = s
+                b = int(s / hmax * nb_)
+                if b >= nb_:
+                    b = nb_ - 1
+                hist[t, b] += 1
+            smax[t] = m
+
+    @nb.njit(cache=True)
+    def _sampled_cov_nb(indptr, indices, Vs, Us, ids, out):
+        for t in range(Vs.shape[0]):
+            for r in range(ids.shape[0]):
+                i = ids[r]
+                for a in range(3):
+                    for b in range(3):
+                        out[t, r, a, b] = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    for a in range(3):
+                        d = Us[t, j, a] - Us[t, i, a]
+                        for b in range(3):
+                            out[t, r, a, b] += d * (Vs[t, j, b] - Vs[t, i, b])
+
+    @nb.njit(cache=True)
+    def _sampled_energy_nb(indptr, indices, Vs, Us, R, ids, e, rest):
+        for t in range(Vs.shape[0]):
+            acc = 0.0; racc = 0.0
+            for r in range(ids.shape[0]):
+                i = ids[r]
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    ex = Vs[t, j, 0] - Vs[t, i, 0]; ey = Vs[t, j, 1] - Vs[t, i, 1]; ez = Vs[t, j, 2] - Vs[t, i, 2]
+                    for a in range(3):
+                        ra = Us[t, j, a] - Us[t, i, a] - (R[t, r, a, 0] * ex + R[t, r, a, 1] * ey + R[t, r, a, 2] * ez)
+                        acc += ra * ra
+                    racc += ex * ex + ey * ey + ez * ez
+            e[t] = acc
+            rest[t] = racc
+
+    @nb.njit(cache=True)
+    def _moved_nb(Vs, out, moved, edited):
+        for t in range(Vs.shape[0]):
+            for i in range(Vs.shape[1]):
+                if Vs[t, i, 0] != out[t, i, 0] or Vs[t, i, 1] != out[t, i, 1] or Vs[t, i, 2] != out[t, i, 2]:
+                    moved[i] = True
+                    edited[t] = True
+
+    @nb.njit(cache=True)
+    def _second_diff_nb(Vs, out, moved, res):
+        # res[t] = (mean over all vertices of |2nd diff| of Vs, of out, then the same over moved vertices)
+        T, n = Vs.shape[0], Vs.shape[1]
+        for t in range(1, T - 1):
+            a = 0.0; b = 0.0; c = 0.0; d = 0.0; k = 0
+            for i in range(n):
+                x = Vs[t + 1, i, 0] - 2 * Vs[t, i, 0] + Vs[t - 1, i, 0]
+                y = Vs[t + 1, i, 1] - 2 * Vs[t, i, 1] + Vs[t - 1, i, 1]
+                z = Vs[t + 1, i, 2] - 2 * Vs[t, i, 2] + Vs[t - 1, i, 2]
+                si = np.sqrt(x * x + y * y + z * z)
+                x = out[t + 1, i, 0] - 2 * out[t, i, 0] + out[t - 1, i, 0]
+                y = out[t + 1, i, 1] - 2 * out[t, i, 1] + out[t - 1, i, 1]
+                z = out[t + 1, i, 2] - 2 * out[t, i, 2] + out[t - 1, i, 2]
+                so = np.sqrt(x * x + y * y + z * z)
+                a += si; b += so
+                if moved[i]:
+                    c += si; d += so; k += 1
+            res[t, 0] = a / n; res[t, 1] = b / n
+            res[t, 2] = c / k if k else 0.0
+            res[t, 3] = d / k if k else 0.0
+
+
+class _Closure:
+    """Faces that close the boundary loops of ``F`` (fan around each loop's centroid), once per connectivity."""
+
+    def __init__(self, F: np.ndarray, n: int):
+        probe = np.zeros((n, 3))
+        V2, F2 = close_holes(probe, F)
+        self.F = F2
+        self.n = n
+        self.extra = V2.shape[0] - n
+        self.n_fan = len(F2) - len(F)
+        if self.extra:
+            new = F2[len(F):]
+            # loop of extra vertex k: the other vertices of the fan faces around it
+            self.loops = []
+            self.fan_edges = []
+            for k in range(self.extra):
+                fan = new[np.any(new == n + k, axis=1)]
+                self.loops.append(np.unique(fan[fan < n]))
+                self.fan_edges.append((fan[:, 1].copy(), fan[:, 0].copy()))  # faces (b, a, centroid)
+
+    def close(self, Vs: np.ndarray) -> np.ndarray:
+        if not self.extra:
+            return Vs
+        C = np.stack([Vs[:, loop].mean(axis=1) for loop in self.loops], axis=1)
+        return np.concatenate([Vs, C], axis=1)
+
+
+def volumes(Vs: np.ndarray, F: np.ndarray, _closure: _Closure | None = None) -> np.ndarray:
+    """Enclosed (signed) volume of every frame ``Vs (B, n, 3)``, holes closed by fans; ``(B,)``."""
+    Vs = np.asarray(Vs, dtype=np.float64)
+    cl = _closure if _closure is not None else _Closure(np.asarray(F, np.int64), Vs.shape[1])
+    c = Vs.mean(axis=1, keepdims=True)  # about the centroid: less cancellation
+    X = cl.close(Vs) - c
+    Fc = cl.F
+    a, b, d = X[:, Fc[:, 0]], X[:, Fc[:, 1]], X[:, Fc[:, 2]]
+    return np.einsum("bfi,bfi->b", a, np.cross(b, d)) / 6.0
+
+
+def _fan_volumes(Vs: np.ndarray, cl: _Closure) -> np.ndarray:
+    """Volume terms of the closing fans only (about the vertex centroid), ``(B,)``."""
+    if not cl.extra:
+        return np.zeros(Vs.shape[0])
+    c = Vs.mean(axis=1)
+    out = np.zeros(Vs.shape[0])
+    for loop, (a, b) in zip(cl.loops, cl.fan_edges):
+        m = Vs[:, loop].mean(axis=1) - c
+        pa, pb = Vs[:, b] - c[:, None], Vs[:, a] - c[:, None]  # fan face (b, a, centroid)
+        out += np.einsum("bki,bki->b", pa, np.cross(pb, np.broadcast_to(m[:, None], pa.shape)))
+    return out / 6.0
+
+
+def _face_normals(Vs: np.ndarray, F: np.ndarray) -> np.ndarray:
+    return np.cross(Vs[:, F[:, 1]] - Vs[:, F[:, 0]], Vs[:, F[:, 2]] - Vs[:, F[:, 0]])
+
+
+def _min_area2(Vs: np.ndarray) -> float:
+    """Squared doubled area below which an input triangle counts as degenerate (not tested for folds)."""
+    diag = float(np.linalg.norm(Vs[0].max(axis=0) - Vs[0].min(axis=0))) or 1.0
+    return (2.0 * DEGENERATE_AREA_RTOL * diag * diag) ** 2
+
+
+def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: float | None = None) -> np.ndarray:
+    """Per frame, the number of triangles whose normal points against the input's (``n_in · n_out < 0``);
+    triangles degenerate in the input (``tolerances.DEGENERATE_AREA_RTOL``) are not counted.
+    ``Vin, Vout (B, n, 3) -> (B,) int``."""
+    Ni, No = _face_normals(Vin, F), _face_normals(Vout, F)
+    ai = np.einsum("bfi,bfi->bf", Ni, Ni)
+    ok = ai > (_min_area2(Vin) if min_area2 is None else min_area2)
+    return np.count_nonzero((np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok, axis=1)
+
+
+def mesh_edges(F: np.ndarray) -> np.ndarray:
+    """Unique undirected edges ``(k, 2)`` of a triangle list."""
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    return np.unique(E, axis=0)
+
+
+def edge_stretch(Vin: np.ndarray, Vout: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """``|log(l / l0)|`` of edges ``E (k, 2)`` for frames ``(B, n, 3)``; ``(B, k)`` (0 for zero-length edges)."""
+    l0 = np.linalg.norm(Vin[:, E[:, 1]] - Vin[:, E[:, 0]], axis=2)
+    l1 = np.linalg.norm(Vout[:, E[:, 1]] - Vout[:, E[:, 0]], axis=2)
+    ok = (l0 > 0) & (l1 > 0)
+    return np.where(ok, np.abs(np.log(np.where(ok, l1, 1.0) / np.where(ok, l0, 1.0))), 0.0)
+
+
+def stretch_histogram(Vin: np.ndarray, Vout: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Histogram ``(B, STRETCH_BINS)`` of :func:`edge_stretch` over ``[0, STRETCH_HIST_MAX)`` (the last bin
+    holds the rest) and its maximum ``(B,)``, without the ``(B, k)`` array when numba is there."""
+    B = Vin.shape[0]
+    hist = np.zeros((B, STRETCH_BINS), np.int64)
+    if use_numba():
+        smax = np.empty(B)
+        _stretch_nb(np.ascontiguousarray(Vin), np.ascontiguousarray(Vout), E, STRETCH_HIST_MAX, hist, smax)
+        return hist, smax
+    s = edge_stretch(Vin, Vout, E)
+    idx = np.minimum((s / STRETCH_HIST_MAX * STRETCH_BINS).astype(np.int64), STRETCH_BINS - 1)
+    for t in range(B):
+        hist[t] = np.bincount(idx[t], minlength=STRETCH_BINS)
+    return hist, s.max(axis=1)
+
+
+def histogram_percentiles(hist: np.ndarray, percentiles=STRETCH_PERCENTILES) -> np.ndarray:
+    """Upper edge of the bin holding each percentile, ``(B, len(percentiles))`` (conservative by at most one
+    bin, ``STRETCH_HIST_MAX / STRETCH_BINS``)."""
+    cum = np.cumsum(hist, axis=1)
+    tot = cum[:, -1:]
+    out = np.empty((hist.shape[0], len(percentiles)))
+    for k, p in enumerate(percentiles):
+        b = np.argmax(cum >= np.ceil(p / 100.0 * tot), axis=1)
+        out[:, k] = (b + 1) * (STRETCH_HIST_MAX / STRETCH_BINS)
+    return out
+
+
+def distortion(Vin: np.ndarray, Vout: np.ndarray, W) -> np.ndarray:
+    """Eq. (2) energy of ``Vout`` against rest ``Vin`` (optimal rotations) over ``sum w |v_j - v_i|^2``; ``(B,)``."""
+    R = fit_rotations(covariance_batch(W, Vin, Vout))
+    e, r = energy_batch(W, Vin, Vout, R)
+    return np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
+
+
+def sampled_distortion(Vin: np.ndarray, Vout: np.ndarray, rings, ids: np.ndarray) -> np.ndarray:
+    """:func:`distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
+    estimate at ``len(ids) / n`` of the cost; ``(B,)``."""
+    indptr, indices = rings
+    B, s = Vin.shape[0], ids.size
+    if use_numba():
+        Vin, Vout = np.ascontiguousarray(Vin), np.ascontiguousarray(Vout)
+        S = np.empty((B, s, 3, 3))
+        _sampled_cov_nb(indptr, indices, Vin, Vout, ids, S)
+        R = fit_rotations(S)
+        e, r = np.empty(B), np.empty(B)
+        _sampled_energy_nb(indptr, indices, Vin, Vout, R, ids, e, r)
+    else:
+        cnt = indptr[ids + 1] - indptr[ids]
+        row = np.repeat(np.arange(s), cnt)
+        i = np.repeat(ids, cnt)
+        j = np.concatenate([indices[indptr[a]:indptr[a + 1]] for a in ids]) if s else np.zeros(0, np.int64)
+        EV = Vin[:, j] - Vin[:, i]
+        EU = Vout[:, j] - Vout[:, i]
+        S = np.zeros((B, s, 3, 3))
+        np.add.at(S, (slice(None), row), EU[..., :, None] * EV[..., None, :])
+        R = fit_rotations(S)
+        res = EU - np.einsum("bkac,bkc->bka", R[:, row], EV)
+        e = np.einsum("bka,bka->b", res, res)
+        r = np.einsum("bka,bka->b", EV, EV)
+    return np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
+
+
+def jitter(Vs: np.ndarray, ids: np.ndarray | None = None) -> float:
+    """Mean over frames ``1..T-2`` and vertices (``ids``, default all) of ``|v^{t+1} - 2 v^t + v^{t-1}|``
+    (``nan`` for fewer than 3 frames)."""
+    if Vs.shape[0] < 3:
+        return float("nan")
+    X = Vs if ids is None else Vs[:, ids]
+    return float(np.linalg.norm(X[2:] - 2 * X[1:-1] + X[:-2], axis=2).mean())
+
+
+def temporal(Vs: np.ndarray, out: np.ndarray) -> dict:
+    """One pass over both sequences: ``moved`` (n,) bool (vertices the edit moved on some frame),
+    ``edited`` (T,) bool, and per frame the mean second difference of input and output over all
+    vertices and over the moved ones (``second (T, 4)``, ``nan`` at the two ends)."""
+    T, n = Vs.shape[:2]
+    if use_numba():
+        Vs, out = np.ascontiguousarray(Vs), np.ascontiguousarray(out)
+        moved, edited = np.zeros(n, bool), np.zeros(T, bool)
+        _moved_nb(Vs, out, moved, edited)
+        res = np.full((T, 4), np.nan)
+        if T >= 3:
+            _second_diff_nb(Vs, out, moved, res)
+        return {"moved": moved, "edited": edited, "second": res}
+    diff = out != Vs
+    moved, edited = diff.any(axis=(0, 2)), diff.any(axis=(1, 2))
+    res = np.full((T, 4), np.nan)
+    if T >= 3:
+        si = np.linalg.norm(Vs[2:] - 2 * Vs[1:-1] + Vs[:-2], axis=2)
+        so = np.linalg.norm(out[2:] - 2 * out[1:-1] + out[:-2], axis=2)
+        res[1:-1, 0], res[1:-1, 1] = si.mean(axis=1), so.mean(axis=1)
+        res[1:-1, 2] = si[:, moved].mean(axis=1) if moved.any() else 0.0
+        res[1:-1, 3] = so[:, moved].mean(axis=1) if moved.any() else 0.0
+    return {"moved": moved, "edited": edited, "second": res}
+
+
+def _finite(x):
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+class QualityAccumulator:
+    """Per-frame quality of an edit, fed chunk by chunk; frames never fed count as unchanged.
+
+    Parameters
+    ----------
+    Vs : (T, n, 3) float64
+        The input sequence.
+    F : (m, 3) int64
+    sample : int or None
+        Distortion on the one-rings of every k-th vertex, at most ``sample`` of them, and the edge
+        stretch over every k-th edge, at most ``STRETCH_SAMPLE`` (estimates within a few per cent at
+        a fraction of the cost; volumes and folds are always exact); ``None``: exact, everything.
+    """
+
+    def __init__(self, Vs: np.ndarray, F: np.ndarray, sample: int | None = DISTORTION_SAMPLE, rings=None,
+                 static: dict | None = None):
+        self.Vs = Vs
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        T, n = Vs.shape[:2]
+        # connectivity-only data; ``static`` (a dict the caller keeps) is filled once and reused
+        st = static if static is not None else {}
+        if "rings" not in st:
+            st["rings"] = rings if rings is not None else one_rings(self.F, n)
+            indptr, indices = st["rings"]
+            row = np.repeat(np.arange(n), np.diff(indptr))
+            keep = indices > row
+            st["edges"] = np.column_stack([row[keep], indices[keep]]).astype(np.int64)
+            st["closure"] = _Closure(self.F, n)
+        self.rings = st["rings"]
+        self.sample = sample
+        stride = 1 if sample is None else max(1, -(-n // int(sample)))
+        self.ids = np.arange(0, n, stride, dtype=np.int64)
+        self._closure = st["closure"]
+        E = st["edges"]
+        self._E = E if sample is None else E[:: max(1, -(-len(E) // STRETCH_SAMPLE))].copy()
+        self._min_area2 = _min_area2(Vs)
+        self.volume_ratio = np.ones(T)
+        self.folded = np.zeros(T, np.int64)
+        self.stretch = np.zeros((T, len(STRETCH_PERCENTILES) + 1))  # percentiles, then max
+        self.distortion = np.zeros(T)
+
+    def add(self, ts, Vout: np.ndarray) -> None:
+        """Measure frames ``ts`` (slice or ids) whose edited positions are ``Vout (B, n, 3)``."""
+        Vin = np.ascontiguousarray(self.Vs[ts])
+        Vout = np.ascontiguousarray(Vout)
+        B = Vin.shape[0]
+        if use_numba():
+            vi, vo, fo = np.empty(B), np.empty(B), np.empty(B, np.int64)
+            _faces_nb(Vin, Vout, self.F, self._min_area2, vi, vo, fo)
+            vi += _fan_volumes(Vin, self._closure)
+            vo += _fan_volumes(Vout, self._closure)
+        else:
+            vi, vo = volumes(Vin, self.F, self._closure), volumes(Vout, self.F, self._closure)
+            fo = folded_faces(Vin, Vout, self.F, self._min_area2)
+        self.volume_ratio[ts] = np.where(np.abs(vi) > 0, vo / np.where(np.abs(vi) > 0, vi, 1.0), 1.0)
+        self.folded[ts] = fo
+        hist, smax = stretch_histogram(Vin, Vout, self._E)
+        self.stretch[ts, :-1] = histogram_percentiles(hist)
+        self.stretch[ts, -1] = smax
+        self.distortion[ts] = sampled_distortion(Vin, Vout, self.rings, self.ids)
+
+    def summary(self, out: np.ndarray, keyframes, temp: dict | None = None) -> dict:
+        """The report's ``quality`` section.
+
+        Parameters
+        ----------
+        out : (T, n, 3) float64
+            The edited sequence (for the jitter).
+        keyframes : list of int
+        temp : dict, optional
+            :func:`temporal` of ``(input, out)`` when the caller has it.
+        """
+        temp = temporal(self.Vs, out) if temp is None else temp
+        edited = temp["edited"]
+        T = self.Vs.shape[0]
+        key = np.zeros(T, bool)
+        key[np.asarray(list(keyframes), np.int64)] = True
+        key &= edited
+        between = edited & ~key
+        d = self.distortion
+        dk = float(d[key].max()) if key.any() else 0.0
+        db = float(d[between].max()) if between.any() else 0.0
+        vr = self.volume_ratio
+        with np.errstate(invalid="ignore", divide="ignore"):
+            j_in, j_out, jm_in, jm_out = (float(np.nanmean(temp["second"][:, c])) if T >= 3 else float("nan")
+                                          for c in range(4))
+        moved = temp["moved"]
+        p99 = self.stretch[:, STRETCH_PERCENTILES.index(99)]
+        return {
+            "volume_ratio": {"per_frame": [float(x) for x in vr], "min": float(vr.min()), "max": float(vr.max()),
+                             "worst_frame": int(np.argmax(np.abs(vr - 1.0)))},
+            "folded_faces": {"per_frame": [int(x) for x in self.folded], "max": int(self.folded.max()),
+                             "total": int(self.folded.sum()), "frames": [int(t) for t in np.flatnonzero(self.folded)]},
+            "edge_stretch": {"percentiles": list(STRETCH_PERCENTILES),
+                             "per_frame": [[float(x) for x in row] for row in self.stretch],
+                             "p99_max": float(p99.max()), "max": float(self.stretch[:, -1].max()),
+                             "p99_max_keyframes": float(p99[key].max()) if key.any() else 0.0,
+                             "p99_max_inbetween": float(p99[between].max()) if between.any() else 0.0},
+            "distortion": {"keyframes_max": dk, "inbetween_max": db,
+                           "inbetween_over_keyframes": _finite(db / dk) if dk > 0 else None},
+            "jitter": {"input": _finite(j_in), "output": _finite(j_out),
+                       "ratio": _finite(j_out / j_in) if j_in > 0 else None,
+                       "moved_vertices": int(np.count_nonzero(moved)),
+                       "moved_ratio": _finite(jm_out / jm_in) if moved.any() and jm_in > 0 else None},
+        }
+
+
+def measure(seq_in, seq_out, keyframes, chunk: int = 16) -> dict:
+    """Quality section for an edited sequence computed afresh (benchmarks, tests); see :class:`QualityAccumulator`."""
+    Vs, out = seq_in.vertices, seq_out.vertices
+    acc = QualityAccumulator(Vs, seq_in.faces, sample=None)
+    temp = temporal(Vs, out)
+    for s in range(0, Vs.shape[0], chunk):
+        ts = slice(s, min(s + chunk, Vs.shape[0]))
+        if temp["edited"][ts].any():
+            acc.add(ts, out[ts])
+    return acc.summary(out, keyframes, temp)
+
+
+def summary_lines(q: dict) -> list[str]:
+    """A short table of a quality section (what ``meshseq edit`` prints)."""
+    v, fo, st, d, j = q["volume_ratio"], q["folded_faces"], q["edge_stretch"], q["distortion"], q["jitter"]
+    ratio = d["inbetween_over_keyframes"]
+    rows = [
+        ("volume / input", f"{v['min']:.3f} .. {v['max']:.3f} (worst frame {v['worst_frame']})"),
+        ("folded triangles", f"{fo['max']} max per frame, {len(fo['frames'])} frames"),
+        ("edge stretch p99", f"{st['p99_max']:.3f} (keyframes {st['p99_max_keyframes']:.3f}, in between {st['p99_max_inbetween']:.3f})"),
+        ("distortion", f"keyframes {d['keyframes_max']:.4f}, in between {d['inbetween_max']:.4f}"
+                       + (f" ({ratio:.2f}x)" if ratio is not None else "")),
+        ("jitter / input", "n/a" if j["ratio"] is None else f"{j['ratio']:.3f}"
+                           + ("" if j["moved_ratio"] is None else f" (moved vertices {j['moved_ratio']:.3f})")),
+    ]
+    w = max(len(a) for a, _ in rows)
+    return [f"{a:<{w}}  {b}" for a, b in rows]
