@@ -19,6 +19,7 @@ when every case ran).
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -34,7 +35,7 @@ from meshseq.spacetime.quality import measure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "quality"
-REPEAT = 3
+REPEAT = int(os.environ.get("BENCH_REPEAT", "3"))
 
 #: name -> (input below ../shared/data, faces or None, spec)
 CASES = {
