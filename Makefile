@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip -q --disable-pip-version-check
 
-.PHONY: demo test venv bench clean
+.PHONY: demo test venv bench mutation clean
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,15 @@ test: $(VENV)/.test
 
 bench: $(VENV)/.test
 	$(PY) benchmarks/run_all.py
+
+# mutation testing of the solver stages (issue 9); long: on demand, never in CI.
+# MUTATE=src/meshseq/spacetime/keyframes.py narrows it to one module.
+MUTATE ?= src/meshseq/spacetime/,src/meshseq/deform/,src/meshseq/advanced/
+mutation: $(VENV)/.test
+	$(PIP) install -e ".[test,mutation]"
+	$(VENV)/bin/mutmut run --paths-to-mutate "$(MUTATE)" \
+	  --runner "$(PY) -m pytest -x -q -p no:cacheprovider tests/spacetime tests/deform tests/advanced" || true
+	$(VENV)/bin/mutmut results
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache
