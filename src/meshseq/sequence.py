@@ -22,11 +22,16 @@ __all__ = [
     "validate_mesh",
     "validate_faces",
     "validate_groups",
+    "validate_attributes",
+    "UP_AXES",
     "connected_components",
     "boundary_loops",
     "degenerate_faces",
     "isolated_vertices",
 ]
+
+#: the up axes a sequence can declare (the ground is the plane normal to it)
+UP_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
 #: face-corner positions gathered per chunk of frames in :func:`degenerate_faces` (bounds the temporaries)
 _DEGENERATE_CHUNK = 500_000
@@ -91,6 +96,70 @@ def validate_groups(groups, n_vertices: int, source=None) -> dict:
             raise FormatError(where, f"group {name!r}: vertex index out of range for {n_vertices} vertices")
         out[str(name)] = a
     return out
+
+
+def validate_attributes(up, meters_per_unit, start_frame, uvs, normals, n_frames: int, n_faces: int, source=None):
+    """Check a sequence's scene attributes and optional face-corner arrays (the DCC round trip).
+
+    Parameters
+    ----------
+    up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}
+    meters_per_unit : float
+        Positive.
+    start_frame : float
+        Scene frame number of the first frame (finite).
+    uvs : None or (m, 3, 2) array_like of float
+        Texture coordinates of each face corner.
+    normals : None or (T, m, 3, 3) array_like of float
+        Normal of each face corner in each frame (an ``(m, 3, 3)`` array is given to one frame).
+
+    Returns
+    -------
+    up, meters_per_unit, start_frame, uvs, normals
+        ``uvs`` float64 ``(m, 3, 2)``, ``normals`` float64 ``(T, m, 3, 3)`` (or None).
+
+    Raises
+    ------
+    UsageError
+        ``up``, ``meters_per_unit`` or ``start_frame`` out of their range.
+    FormatError
+        ``uvs`` or ``normals`` of the wrong shape or not finite.
+    """
+    where = _where(source)
+    given = up
+    up = str(up).upper()
+    if up in ("X", "Y", "Z"):
+        up = "+" + up
+    if up not in UP_AXES:
+        raise UsageError(f"up: expected one of {' '.join(UP_AXES)}, got {given!r}")
+    try:
+        mpu = float(meters_per_unit)
+        start = float(start_frame)
+    except (TypeError, ValueError):
+        raise UsageError(f"meters_per_unit / start_frame: expected numbers, got {meters_per_unit!r} / {start_frame!r}") from None
+    if not np.isfinite(mpu) or mpu <= 0:
+        raise UsageError(f"meters_per_unit: expected a positive number, got {meters_per_unit!r}")
+    if not np.isfinite(start):
+        raise UsageError(f"start_frame: expected a finite number, got {start_frame!r}")
+    if uvs is not None:
+        uvs = np.asarray(uvs)
+        if uvs.shape != (n_faces, 3, 2) or uvs.dtype.kind not in "fiu":
+            raise FormatError(where, f"uvs: expected ({n_faces}, 3, 2) numbers (one per face corner), got shape {uvs.shape}")
+        uvs = np.ascontiguousarray(uvs, np.float64)
+        if not np.all(np.isfinite(uvs)):
+            raise FormatError(where, "uvs: expected finite values, got NaN or inf")
+    if normals is not None:
+        normals = np.asarray(normals)
+        if normals.ndim == 3 and n_frames == 1:
+            normals = normals[None]
+        if normals.shape != (n_frames, n_faces, 3, 3) or normals.dtype.kind not in "fiu":
+            raise FormatError(
+                where, f"normals: expected ({n_frames}, {n_faces}, 3, 3) numbers (per frame and face corner), got shape {normals.shape}"
+            )
+        normals = np.ascontiguousarray(normals, np.float64)
+        if not np.all(np.isfinite(normals)):
+            raise FormatError(where, "normals: expected finite values, got NaN or inf")
+    return up, mpu, start, uvs, normals
 
 
 def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -273,6 +342,18 @@ class MeshSequence:
         Named vertex sets carried with the sequence (for instance the feet of
         the built-in walker); an edit spec can use them as handles
         (``{ group = "foot_l" }``).  The native NPZ format stores them.
+    up : {"+Y", "+Z", "-Y", ...}
+        The scene's up axis (USD ``upAxis``; glTF and Alembic are ``+Y``; Blender data ``+Z``); the
+        §4 modes take their ground from it unless a spec section says ``up``.
+    meters_per_unit : float
+        Size of one coordinate unit in metres (USD ``metersPerUnit``); coordinates are never rescaled.
+    start_frame : float
+        Scene frame number of the first frame (PC2 start frame, USD start time code).
+    uvs : (m, 3, 2) float64, optional
+        Texture coordinates per face corner (the same in every frame).
+    normals : (T, m, 3, 3) float64, optional
+        Normals per frame and face corner, as read; dropped when the positions change
+        (:meth:`replace` with new ``vertices``), since they describe the old ones.
 
     Examples
     --------
@@ -290,12 +371,21 @@ class MeshSequence:
     fps: float = 30.0
     name: str | None = None
     groups: dict = field(default_factory=dict)
+    up: str = "+Y"
+    meters_per_unit: float = 1.0
+    start_frame: float = 0.0
+    uvs: np.ndarray | None = field(default=None, repr=False)
+    normals: np.ndarray | None = field(default=None, repr=False)
     _validated: bool = field(default=False, repr=False)
 
     def __post_init__(self):
         if not self._validated:
             self.vertices, self.faces = validate_mesh(self.vertices, self.faces, source=self.name, warn=False)
             self.groups = validate_groups(self.groups, self.vertices.shape[1], source=self.name)
+        self.up, self.meters_per_unit, self.start_frame, self.uvs, self.normals = validate_attributes(
+            self.up, self.meters_per_unit, self.start_frame, self.uvs, self.normals,
+            self.vertices.shape[0], self.faces.shape[0], source=self.name,
+        )
         fps = float(self.fps)
         if not np.isfinite(fps) or fps <= 0:
             raise UsageError(f"fps: expected a positive number, got {self.fps!r}")
@@ -333,7 +423,9 @@ class MeshSequence:
         Vs = self.vertices[key]
         if Vs.shape[0] == 0:
             raise UsageError(f"frames {key}: selects no frame of {self.n_frames}")
-        return self.replace(vertices=Vs)
+        first = int(np.arange(self.n_frames)[key][0])
+        normals = None if self.normals is None else self.normals[key]
+        return self.replace(vertices=Vs, normals=normals, start_frame=self.start_frame + first)
 
     def frames(self, spec: str | None) -> "MeshSequence":
         """Slice by a frame range ``"a:b"`` (Python slice syntax, ``b`` exclusive; ``"a:b:s"`` too)."""
@@ -351,15 +443,29 @@ class MeshSequence:
         return self[s]
 
     def replace(self, **changes) -> "MeshSequence":
-        """A copy with some fields replaced (validated again unless only ``name``/``fps`` change)."""
-        kw = dict(vertices=self.vertices, faces=self.faces, fps=self.fps, name=self.name, groups=self.groups)
+        """A copy with some fields replaced (validated again unless only ``name``/``fps`` change).
+
+        New ``vertices`` drop the normals (they describe the old positions) unless ``normals`` is
+        given too; new ``faces`` drop UVs and normals likewise.
+        """
+        kw = dict(vertices=self.vertices, faces=self.faces, fps=self.fps, name=self.name, groups=self.groups,
+                  up=self.up, meters_per_unit=self.meters_per_unit, start_frame=self.start_frame,
+                  uvs=self.uvs, normals=self.normals)
+        if "vertices" in changes or "faces" in changes:
+            kw["normals"] = None
+        if "faces" in changes:
+            kw["uvs"] = None
         kw.update(changes)
         revalidate = "vertices" in changes or "faces" in changes
         return MeshSequence(**kw, _validated=not revalidate)
 
     def copy(self) -> "MeshSequence":
         groups = {k: v.copy() for k, v in self.groups.items()}
-        return MeshSequence(self.vertices.copy(), self.faces.copy(), self.fps, self.name, groups, _validated=True)
+        return MeshSequence(
+            self.vertices.copy(), self.faces.copy(), self.fps, self.name, groups, self.up, self.meters_per_unit,
+            self.start_frame, None if self.uvs is None else self.uvs.copy(),
+            None if self.normals is None else self.normals.copy(), _validated=True,
+        )
 
     # -- derived -----------------------------------------------------------
     @property

@@ -60,7 +60,7 @@ def test_pc2_fps_default_sidecar_and_override(tmp_path):
     save(seq, tmp_path / "s.pc2", sidecar=False)
     assert load(tmp_path / "s.pc2").fps == 30
     save(seq, tmp_path / "s.pc2")
-    assert json.loads((tmp_path / "s.pc2.json").read_text()) == {"fps": 24.0}
+    assert json.loads((tmp_path / "s.pc2.json").read_text()) == {"fps": 24.0, "up": "+Y"}
     assert load(tmp_path / "s.pc2").fps == 24
     assert load(tmp_path / "s.pc2", fps=10).fps == 10
     save(seq.replace(fps=12), tmp_path / "s.pc2", sidecar=False)

@@ -92,6 +92,13 @@ def _extra_targets(spec, seq_work, handles) -> dict:
     return out
 
 
+def _with_up(section, seq):
+    """The section with ``up`` from the sequence (``seq.up``) unless the spec gave one: the one place it is defaulted."""
+    if section is None or "up" in section.model_fields_set:
+        return section
+    return section.model_copy(update={"up": getattr(seq, "up", "+Y")})
+
+
 def locomotion(seq, handles: dict, footprints=None, path=None, options=None, base_dir=None, extra_keyframes=None,
                spec=None, progress=None):
     """Path editing and/or footprint editing in one pipeline (Fig. 1 = path + terrain).
@@ -118,6 +125,7 @@ def locomotion(seq, handles: dict, footprints=None, path=None, options=None, bas
     from .planting import body_motion, edit_footprints, foot_skate, ground_height, place_on_terrain, plant
     from .terrain import make_terrain
 
+    path, footprints = (_with_up(sec, seq) for sec in (path, footprints))
     feet_names = list(dict.fromkeys((path.feet if path else []) + (footprints.handles if footprints else [])))
     if footprints:
         _check_names(footprints.handles, handles, "footprints.handles")

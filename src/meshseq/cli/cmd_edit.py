@@ -11,7 +11,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output
+from .common import ForceOption, UpOption, load_input, output_path, prepare_output, progress, save_output
 
 __all__ = ["register"]
 
@@ -24,6 +24,7 @@ def edit_command(
     faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
     control_mesh: Optional[str] = typer.Option(
         None, "--control-mesh", help="Closed control mesh of frame 0 for the subspace keyframe start (overrides [solver] control_mesh)."),
+    up: Optional[str] = UpOption,
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
@@ -36,7 +37,7 @@ def edit_command(
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
-    seq = load_input(input, faces)
+    seq = load_input(input, faces, up=up)
     with progress("editing", total=None) as advance:
         extra = {"base_dir": str(Path(spec).resolve().parent)}
         if control_mesh is not None:

@@ -13,7 +13,7 @@ from typing import List, Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, load_input, output_path, progress, state
+from .common import ForceOption, UpOption, load_input, output_path, progress, state
 
 __all__ = ["register", "footprints_report"]
 
@@ -68,6 +68,7 @@ def footprints_command(
     min_frames: int = typer.Option(3, "--min-frames", help="Shortest footprint kept."),
     merge_gap: int = typer.Option(1, "--merge-gap", help="Longest moving run bridged inside a footprint."),
     faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
+    up: Optional[str] = UpOption,
     force: bool = ForceOption,
 ):
     """Detect footprints: intervals where a handle stays planted (paper §4.1)."""
@@ -82,7 +83,7 @@ def footprints_command(
 
     inputs = list(files_read(input, faces)) + ([spec] if spec else [])
     out = output_path(json_out, force, inputs=inputs) if json_out else None
-    seq = load_input(input, faces)
+    seq = load_input(input, faces, up=up)
     names = [n.strip() for h in (handles or []) for n in h.split(",") if n.strip()]
     table = _handles(seq, names, spec)
     with progress("detecting footprints", total=None):

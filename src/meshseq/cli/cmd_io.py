@@ -19,7 +19,7 @@ import typer
 
 from ..errors import UsageError
 from ..io import files_read, format_for
-from .common import ForceOption, is_point_cache, load_input, output_path, prepare_output, progress, save_output, state
+from .common import ForceOption, UpOption, is_point_cache, load_input, output_path, prepare_output, progress, save_output, state
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
 
@@ -153,13 +153,14 @@ def register(app: typer.Typer) -> None:
         faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
         fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
         frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive), e.g. 0:24."),
+        up: Optional[str] = UpOption,
         force: bool = ForceOption,
     ):
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
         target, reads = prepare_output(out, force, inp, faces)
-        seq = load_input(inp, faces, fps=fps)
+        seq = load_input(inp, faces, fps=fps, up=up)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
             save_output(seq, out, force, reads)

@@ -24,6 +24,7 @@ __all__ = [
     "progress",
     "console_err",
     "ForceOption",
+    "UpOption",
     "POINT_CACHE_EXTS",
 ]
 
@@ -39,6 +40,7 @@ class _State:
 state = _State()
 
 ForceOption = typer.Option(False, "--force", help="Replace an existing output.")
+UpOption = typer.Option(None, "--up", help="Up axis of the input (+Y, +Z, ...; default: what the file says, else +Y).")
 
 
 def console_err():
@@ -72,11 +74,17 @@ def is_point_cache(path) -> bool:
 
 
 def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = None,
-               collect: Optional[list] = None, strict: bool = True):
+               collect: Optional[list] = None, strict: bool = True, up: Optional[str] = None):
     """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
 
-    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines.
+    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines; ``up`` (``--up``)
+    replaces the up axis the file gives.
     """
+    seq = _load_input(path, faces, fps, collect, strict)
+    return seq if up is None else seq.replace(up=up)
+
+
+def _load_input(path, faces, fps, collect, strict):
     from .. import load
     from ..sequence import MeshWarning
 

@@ -31,7 +31,7 @@ DEFAULT_FPS = 30.0
 OVERWRITE_HINT = "pass overwrite=True"
 
 
-def finish(Vs, F, path, fps=None, name=None, groups=None, file_fps=None) -> MeshSequence:
+def finish(Vs, F, path, fps=None, name=None, groups=None, file_fps=None, **attrs) -> MeshSequence:
     """Validate what a reader produced (with warnings) and build the sequence.
 
     Parameters
@@ -44,13 +44,16 @@ def finish(Vs, F, path, fps=None, name=None, groups=None, file_fps=None) -> Mesh
         The caller's ``fps=``; wins over ``file_fps``.
     file_fps : float, optional
         What the file says.
+    **attrs
+        Scene attributes and corner arrays the file gives (``up``, ``meters_per_unit``,
+        ``start_frame``, ``uvs``, ``normals``), checked by :class:`MeshSequence`.
     """
     Vs, F = validate_mesh(Vs, F, source=str(path), warn=True)
     rate = fps if fps is not None else (file_fps if file_fps is not None else DEFAULT_FPS)
     if name is None:
         name = Path(str(path)).stem or None
     groups = validate_groups(groups, Vs.shape[1], source=str(path)) if groups else {}
-    return MeshSequence(Vs, F, fps=rate, name=name, groups=groups, _validated=True)
+    return MeshSequence(Vs, F, fps=rate, name=name, groups=groups, _validated=True, **attrs)
 
 
 def fan_triangulate(counts, indices, path, warn: bool = True) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 Keys: ``vertices`` (T, n, 3) float (an (n, 3) array is one frame), ``faces``
 (m, 3) int, optional ``fps`` (scalar), ``name`` (0-d string) and one
-``group/<name>`` (k,) int array per entry of :attr:`MeshSequence.groups`.
+``group/<name>`` (k,) int array per entry of :attr:`MeshSequence.groups`;
+optional ``up`` (string), ``meters_per_unit``, ``start_frame`` (numbers), ``uvs``
+(m, 3, 2) and ``normals`` (T, m, 3, 3) face-corner arrays.
 float32 vertices and int32 faces (as in the shared real data) are accepted;
 what meshseq writes is float64 / int64, so the round trip is exact.
 """
@@ -17,7 +19,7 @@ import numpy as np
 
 from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
-from ..sequence import MeshSequence
+from ..sequence import UP_AXES, MeshSequence
 from ._common import OVERWRITE_HINT, finish
 
 __all__ = ["read_npz", "save_npz"]
@@ -91,7 +93,19 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
         for g, a in groups.items():
             if a.min() < 0 or a.max() >= n:
                 raise FormatError(path, f"key 'group/{g}': vertex index out of range for {n} vertices")
-    return finish(Vs3, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups or None)
+    attrs = {}
+    for k in ("up", "meters_per_unit", "start_frame"):
+        if k in arrays:
+            a = arrays[k]
+            if a.size != 1 or a.dtype.kind not in ("US" if k == "up" else "fiu"):
+                raise FormatError(path, f"key {k!r}: expected one {'string' if k == 'up' else 'number'}, got dtype {a.dtype} shape {a.shape}")
+            attrs[k] = str(a.ravel()[0]) if k == "up" else float(a.ravel()[0])
+    if attrs.get("up", "+Y") not in UP_AXES or not attrs.get("meters_per_unit", 1.0) > 0:
+        raise FormatError(path, f"key 'up' / 'meters_per_unit': expected one of {' '.join(UP_AXES)} / a positive number")
+    for k in ("uvs", "normals"):
+        if k in arrays:
+            attrs[k] = arrays[k]  # shapes checked with the sequence (validate_attributes)
+    return finish(Vs3, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups or None, **attrs)
 
 
 def save_npz(
@@ -111,6 +125,11 @@ def save_npz(
         arrays["name"] = np.str_(seq.name)
     for g, ids in seq.groups.items():
         arrays[_GROUP + g] = np.asarray(ids, np.int64)
+    arrays.update(up=np.str_(seq.up), meters_per_unit=np.float64(seq.meters_per_unit),
+                  start_frame=np.float64(seq.start_frame))
+    for k in ("uvs", "normals"):
+        if getattr(seq, k) is not None:
+            arrays[k] = getattr(seq, k)
     with atomic_path(path, suffix=".npz") as tmp:
         with open(tmp, "wb") as f:
             (np.savez_compressed if compressed else np.savez)(f, **arrays)

@@ -27,8 +27,8 @@ import numpy as np
 
 from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
-from ..sequence import MeshSequence, MeshWarning
-from ._common import OVERWRITE_HINT, finish, float32_frames, resolve_faces
+from ..sequence import UP_AXES, MeshSequence, MeshWarning
+from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
 
 __all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC"]
 
@@ -74,19 +74,28 @@ def read_pc2(path, faces=None, fps=None) -> MeshSequence:
         the header, no faces found, or faces for another vertex count.
     """
     path = Path(path)
-    Vs, _ = _pc2_arrays(path.read_bytes(), path)
+    Vs, head = _pc2_arrays(path.read_bytes(), path)
     F, groups = resolve_faces(faces, path, Vs.shape[1])
-    file_fps = None
+    start, rate = float(head["start"]), float(head["rate"])
+    if not (np.isfinite(start) and np.isfinite(rate) and rate > 0):
+        raise FormatError(path, f"expected a finite start frame and a positive sample rate, header says {start:g} and {rate:g}")
+    scene_fps, attrs = None, {}
     side = _sidecar(path)
     if side.exists():
         try:
             meta = json.loads(side.read_text())
-            file_fps = float(meta["fps"])
-            if not np.isfinite(file_fps) or file_fps <= 0:
+            scene_fps = float(meta["fps"])
+            if not np.isfinite(scene_fps) or scene_fps <= 0:
                 raise ValueError
+            if "up" in meta:
+                attrs["up"] = str(meta["up"])
+                if attrs["up"] not in UP_AXES:
+                    raise ValueError
         except (ValueError, KeyError, TypeError, UnicodeDecodeError):
-            raise FormatError(side, "expected JSON with a positive number 'fps'") from None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups)
+            raise FormatError(side, f"expected JSON with a positive number 'fps' (and 'up' one of {' '.join(UP_AXES)})") from None
+    # one sample every `rate` scene frames: the sequence runs at scene fps / rate
+    file_fps = (scene_fps if scene_fps is not None else DEFAULT_FPS) / rate if (scene_fps is not None or rate != 1) else None
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups, start_frame=start, **attrs)
 
 
 def _mdd_arrays(data: bytes, path):
@@ -133,30 +142,37 @@ def read_mdd(path, faces=None, fps=None) -> MeshSequence:
     Vs, times = _mdd_arrays(path.read_bytes(), path)
     F, groups = resolve_faces(faces, path, Vs.shape[1])
     file_fps = _fps_from_times(times, path) if fps is None else None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups)
+    rate = fps or file_fps or DEFAULT_FPS
+    start = float(np.round(times[0] * rate, 6)) if np.isfinite(times[0]) else 0.0
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups, start_frame=start)
 
 
-def write_pc2(path, Vs, sidecar_fps: float | None = None) -> None:
-    """Write frames ``Vs (T, n, 3)`` as PC2 (start 0, sampling 1), atomically."""
+def write_pc2(path, Vs, sidecar_fps: float | None = None, start: float = 0.0, up: str | None = None) -> None:
+    """Write frames ``Vs (T, n, 3)`` as PC2 (start frame ``start``, sampling 1), atomically.
+
+    ``sidecar_fps`` writes ``<file>.json`` with ``{"fps": ...}`` (and ``"up"`` when given);
+    None removes a sidecar left by an earlier write.
+    """
     Vs = np.ascontiguousarray(Vs, dtype="<f4")
     T, n = Vs.shape[:2]
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
-            f.write(_PC2_HEADER.pack(PC2_MAGIC, 1, n, 0.0, 1.0, T))
+            f.write(_PC2_HEADER.pack(PC2_MAGIC, 1, n, float(start), 1.0, T))
             f.write(Vs.tobytes())
     side = _sidecar(Path(path))
     if sidecar_fps is not None:
         with atomic_path(side) as tmp:
-            tmp.write_text(json.dumps({"fps": float(sidecar_fps)}) + "\n")
+            meta = {"fps": float(sidecar_fps)} | ({"up": up} if up is not None else {})
+            tmp.write_text(json.dumps(meta) + "\n")
     elif side.exists():
         side.unlink()  # a sidecar of an earlier write would give the new cache a wrong fps
 
 
-def write_mdd(path, Vs, fps: float) -> None:
-    """Write frames ``Vs (T, n, 3)`` as MDD with times ``k / fps``, atomically."""
+def write_mdd(path, Vs, fps: float, start: float = 0.0) -> None:
+    """Write frames ``Vs (T, n, 3)`` as MDD with times ``(start + k) / fps``, atomically."""
     Vs = np.ascontiguousarray(Vs, dtype=">f4")
     T, n = Vs.shape[:2]
-    times = (np.arange(T) / float(fps)).astype(">f4")
+    times = ((float(start) + np.arange(T)) / float(fps)).astype(">f4")
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(_MDD_HEADER.pack(T, n))
@@ -213,7 +229,7 @@ def save_pc2(
     check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
     out = _companion(seq, path, write_obj, overwrite, inputs, overwrite_hint)
-    write_pc2(path, Vs, sidecar_fps=seq.fps if sidecar else None)
+    write_pc2(path, Vs, sidecar_fps=seq.fps if sidecar else None, start=seq.start_frame, up=seq.up)
     return [path] + out + ([_sidecar(path)] if sidecar else [])
 
 
@@ -231,6 +247,6 @@ def save_mdd(
     check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
     out = _companion(seq, path, write_obj, overwrite, inputs, overwrite_hint)
-    write_mdd(path, Vs, seq.fps)
+    write_mdd(path, Vs, seq.fps, start=seq.start_frame)
     return [path] + out
 

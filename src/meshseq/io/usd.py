@@ -26,6 +26,7 @@ from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._corners import UP_OF_TOKEN, expand, triangle_corners
 
 __all__ = ["read_usd", "save_usd"]
 
@@ -72,13 +73,13 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     if stage is None:
         raise FormatError(path, "could not open the USD stage")
     try:
-        Vs, F, file_fps, name, groups = _read_mesh(stage, path, prim, local)
+        Vs, F, file_fps, name, groups, attrs = _read_mesh(stage, path, prim, local)
     except FormatError:
         raise
     except (Tf.ErrorException, TypeError, ValueError, UnicodeDecodeError) as e:
         # crate/text data is read lazily: corrupt values surface here
         raise FormatError(path, f"corrupt USD data ({type(e).__name__})") from None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name, groups=groups or None)
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name, groups=groups or None, **attrs)
 
 
 def _read_mesh(stage, path, prim, local):
@@ -96,9 +97,11 @@ def _read_mesh(stage, path, prim, local):
     idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], np.int64)
     if counts.size == 0:
         raise FormatError(path, f"{p.GetPath()}: expected faceVertexCounts, got none")
-    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+    left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+    if left:
         idx = reverse_polygons(counts, idx, f"{path}:{p.GetPath()}")
     F = fan_triangulate(counts, idx, f"{path}:{p.GetPath()}")
+    corners = triangle_corners(counts, f"{path}:{p.GetPath()}", reverse=left)
     pts = mesh.GetPointsAttr()
     times = pts.GetTimeSamples()
     codes = list(times) if times else [Usd.TimeCode.Default()]
@@ -132,7 +135,45 @@ def _read_mesh(stage, path, prim, local):
             if v is not None and len(v):
                 groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
     name = p.GetCustomDataByKey("meshseq:name")
-    return np.stack(frames), F, file_fps, name if isinstance(name, str) and name else p.GetName(), groups
+    up = p.GetCustomDataByKey("meshseq:up") or UP_OF_TOKEN.get(str(UsdGeom.GetStageUpAxis(stage)), "+Y")
+    dt = float(np.mean(np.diff(np.asarray(codes, float)))) if len(codes) >= 2 else 1.0
+    attrs = dict(up=up, meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+                 start_frame=float(codes[0]) / dt if times else 0.0)
+    attrs.update(_read_corner_arrays(UsdGeom, mesh, codes if times else None, corners, F, counts, len(frames)))
+    return np.stack(frames), F, file_fps, name if isinstance(name, str) and name else p.GetName(), groups, attrs
+
+
+def _read_corner_arrays(UsdGeom, mesh, codes, corners, F, counts, n_frames) -> dict:
+    """UVs (the ``st`` primvar, else the first texCoord2f one) and normals, one value per triangle corner."""
+    from pxr import Usd
+
+    out = {}
+    pv_api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+    pvs = [pv for pv in pv_api.GetPrimvars() if str(pv.GetTypeName()).startswith(("texCoord2", "float2"))]
+    pvs.sort(key=lambda pv: pv.GetPrimvarName() != "st")
+    if pvs:
+        uv = pvs[0].ComputeFlattened(Usd.TimeCode.Default()) or pvs[0].ComputeFlattened(Usd.TimeCode.EarliestTime())
+        if uv is not None and len(uv):
+            out["uvs"] = expand(np.asarray(uv), pvs[0].GetInterpolation(), corners, F, counts)
+    n_attr = mesh.GetNormalsAttr()
+    interp = mesh.GetNormalsInterpolation()
+    npv = pv_api.GetPrimvar("normals")
+    if npv and npv.HasAuthoredValue():
+        n_attr, interp = npv, npv.GetInterpolation()
+    if n_attr and n_attr.HasAuthoredValue():
+        times = codes if codes is not None else [Usd.TimeCode.Default()]
+        get = n_attr.ComputeFlattened if hasattr(n_attr, "ComputeFlattened") else n_attr.Get
+        per = []
+        for tc in times:
+            N = get(Usd.TimeCode(tc) if codes is not None else tc)
+            e = expand(np.asarray(N), interp, corners, F, counts) if N is not None and len(N) else None
+            if e is None:
+                per = []
+                break
+            per.append(e)
+        if len(per) == n_frames:
+            out["normals"] = np.stack(per)
+    return {k: v for k, v in out.items() if v is not None}
 
 
 def _prim_name(name: str | None) -> str:
@@ -160,15 +201,19 @@ def save_usd(
         stage = Usd.Stage.CreateNew(str(tmp))
         if stage is None:
             raise UsageError(f"{path}: usd-core could not create the stage")
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if seq.up == "+Z" else UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, seq.meters_per_unit)
+        t0 = seq.start_frame
         stage.SetTimeCodesPerSecond(seq.fps)
         stage.SetFramesPerSecond(seq.fps)
-        stage.SetStartTimeCode(0)
-        stage.SetEndTimeCode(seq.n_frames - 1)
+        stage.SetStartTimeCode(t0)
+        stage.SetEndTimeCode(t0 + seq.n_frames - 1)
         mesh = UsdGeom.Mesh.Define(stage, "/" + _prim_name(seq.name))
         stage.SetDefaultPrim(mesh.GetPrim())
         if seq.name:
             mesh.GetPrim().SetCustomDataByKey("meshseq:name", seq.name)  # the prim name is sanitized
+        if seq.up not in ("+Y", "+Z"):
+            mesh.GetPrim().SetCustomDataByKey("meshseq:up", seq.up)  # upAxis holds Y or Z only
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
@@ -176,9 +221,19 @@ def save_usd(
         pts = mesh.CreatePointsAttr()
         ext = mesh.CreateExtentAttr()
         for k in range(seq.n_frames):
-            pts.Set(Vt.Vec3fArray.FromNumpy(Vs[k]), Usd.TimeCode(k))
+            pts.Set(Vt.Vec3fArray.FromNumpy(Vs[k]), Usd.TimeCode(t0 + k))
             box = np.stack([Vs[k].min(0), Vs[k].max(0)])
-            ext.Set(Vt.Vec3fArray.FromNumpy(box), Usd.TimeCode(k))
+            ext.Set(Vt.Vec3fArray.FromNumpy(box), Usd.TimeCode(t0 + k))
+        if seq.uvs is not None:
+            st = UsdGeom.PrimvarsAPI(mesh.GetPrim()).CreatePrimvar(
+                "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+            st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(seq.uvs.reshape(-1, 2), np.float32)))
+        if seq.normals is not None:
+            nrm = mesh.CreateNormalsAttr()
+            mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
+            for k in range(seq.n_frames):
+                nrm.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(seq.normals[k].reshape(-1, 3), np.float32)),
+                        Usd.TimeCode(t0 + k))
         for g, ids in seq.groups.items():
             a = mesh.GetPrim().CreateAttribute(_GROUP_PREFIX + _prim_name(g), Sdf.ValueTypeNames.IntArray, custom=True)
             a.Set(Vt.IntArray.FromNumpy(np.asarray(ids, np.int32)))
