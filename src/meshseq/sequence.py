@@ -457,6 +457,8 @@ class MeshSequence:
             kw["uvs"] = None
         kw.update(changes)
         revalidate = "vertices" in changes or "faces" in changes
+        if "groups" in changes and not revalidate:
+            kw["groups"] = validate_groups(kw["groups"], self.n_vertices, source=self.name)
         return MeshSequence(**kw, _validated=not revalidate)
 
     def copy(self) -> "MeshSequence":

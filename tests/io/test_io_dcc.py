@@ -181,3 +181,67 @@ def test_convert_up_option(tmp_path, capsys):
     capsys.readouterr()
     assert main(["convert", str(tmp_path / "a.npz"), str(tmp_path / "c.npz"), "--up", "north"]) == 2
     assert "error: up: expected one of +X -X +Y -Y +Z -Z, got 'north'" in capsys.readouterr().err
+
+
+# --- OBJ: groups, UVs, normals ----------------------------------------------------------------
+BLENDER_LIKE_OBJ = """# Blender-style export: objects, groups, UVs, normals, a quad
+mtllib bar.mtl
+o Bar
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 2 0 0
+v 2 1 0
+vn 0 0 1
+vn 0 0 -1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vt 0.5 0.5
+s 0
+g tip
+usemtl red
+f 1/1/1 2/2/1 3/3/1 4/4/1
+g root tip
+f 2/5/2 5/1/2 6/2/2
+f -5/3/2 -1/4/2 -3/5/2
+"""
+
+
+def test_obj_groups_uvs_and_normals_per_triangle_corner(tmp_path):
+    path = tmp_path / "bar.obj"
+    path.write_text(BLENDER_LIKE_OBJ)
+    with pytest.warns(UserWarning, match="fan-triangulated"):
+        seq = load(path)
+    np.testing.assert_array_equal(seq.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 3]])
+    # "o Bar" covers no face by itself ("g tip" follows before any face)
+    assert sorted(seq.groups) == ["root", "tip"]
+    np.testing.assert_array_equal(seq.groups["tip"], [0, 1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(seq.groups["root"], [1, 3, 4, 5])
+    vt = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]])
+    np.testing.assert_array_equal(seq.uvs, vt[[[0, 1, 2], [0, 2, 3], [4, 0, 1], [2, 3, 4]]])
+    assert seq.normals.shape == (1, 4, 3, 3)
+    np.testing.assert_array_equal(seq.normals[0, :2], np.broadcast_to([0.0, 0, 1], (2, 3, 3)))
+    np.testing.assert_array_equal(seq.normals[0, 2:], np.broadcast_to([0.0, 0, -1], (2, 3, 3)))
+
+
+def test_obj_sequence_writes_groups_uvs_normals_back_exactly(tmp_path):
+    seq = dcc_sequence().replace(groups={"strip": [0, 1, 4, 5], "one": [7], "top": [8, 9, 10, 11]})
+    save(seq, tmp_path / "out")
+    text = (tmp_path / "out" / "frame_0000.obj").read_text()
+    assert "g strip\n" in text and "# meshseq:group one 7\n" in text  # a lone vertex is no face set
+    back = load(tmp_path / "out")
+    assert {k: v.tolist() for k, v in back.groups.items()} == {k: v.tolist() for k, v in seq.groups.items()}
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
+    np.testing.assert_array_equal(back.uvs, seq.uvs)
+    np.testing.assert_array_equal(back.normals, seq.normals)
+    assert back.start_frame == 0  # OBJ has no start frame
+
+
+def test_pc2_companion_obj_carries_the_groups(tmp_path):
+    seq = dcc_sequence().replace(normals=None, groups={"left": [0, 4, 8]})
+    save(seq, tmp_path / "s.pc2")
+    back = load(tmp_path / "s.pc2")
+    assert list(back.groups) == ["left"] and back.groups["left"].tolist() == [0, 4, 8]

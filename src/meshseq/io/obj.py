@@ -1,8 +1,10 @@
 """Wavefront OBJ: one file is one frame; a folder, glob or printf pattern of files is a sequence.
 
-Only ``v`` and ``f`` records matter; ``vt``/``vn`` and the ``/vt/vn`` parts of
-face corners are ignored, negative (relative) indices are resolved, and
-polygons are fan-triangulated with a :class:`~meshseq.MeshWarning`.  Parsing
+Positions and faces come from ``v`` and ``f`` records; ``vt``/``vn`` with the
+``/vt/vn`` parts of face corners give per-corner UVs and normals, ``g``/``o``
+names give :attr:`MeshSequence.groups` (the vertices of their faces); negative
+(relative) indices are resolved, and polygons are fan-triangulated with a
+:class:`~meshseq.MeshWarning`.  Parsing
 is done on whole blocks of lines with numpy, so a 48-file, 8k-vertex sequence
 loads in about a second.
 """
@@ -252,23 +254,160 @@ def _parse_fast(data: bytes, path, warn: bool, faces_like):
     return V, fan_triangulate(counts, idx - 1, str(path), warn=warn), key
 
 
+_EXTRA_RECORDS = re.compile(rb"(^|\n)[ \t]*(vt|vn|g|o)[ \t]|# meshseq:group ")
+_GROUP_COMMENT = "# meshseq:group "
+
+
+def has_extras(data: bytes) -> bool:
+    """Whether OBJ text holds UVs, normals, groups/objects or meshseq group comments."""
+    return _EXTRA_RECORDS.search(data) is not None
+
+
+def parse_extras(data: bytes | str, path, F: np.ndarray, normals_only: bool = False) -> dict:
+    """UVs, normals and groups of OBJ text whose faces ``F`` were parsed by :func:`parse_obj`.
+
+    Returns a dict with (when the file has them) ``uvs`` (m, 3, 2) and ``normals`` (m, 3, 3) per
+    triangle corner, and ``groups`` {name: vertex ids}: each ``g``/``o`` name gets the vertices of its
+    faces (``g a b`` puts the following faces in both), a ``# meshseq:group name i j ...`` comment
+    gives a vertex set that is not a union of faces.  Corners without ``vt`` (or ``vn``) give no
+    UVs (normals) for the file.
+    """
+    text = data.decode("utf-8", errors="replace") if isinstance(data, bytes) else data
+    vt, vn, counts, t_idx, n_idx = [], [], [], [], []
+    face_groups, current, comments = [], (), {}
+    missing_t = missing_n = False
+    for raw in text.splitlines():
+        line = raw.strip()
+        head, _, body = line.partition(" ")
+        if head == "vt" and not normals_only:
+            parts = body.split()
+            vt.append([float(x) for x in parts[:2]] if len(parts) >= 2 else [float(parts[0]), 0.0])
+        elif head == "vn":
+            vn.append([float(x) for x in body.split()[:3]])
+        elif head in ("g", "o") and not normals_only:
+            current = tuple(n for n in body.split() if n != "default")
+        elif head == "f":
+            corners = body.split()
+            counts.append(len(corners))
+            face_groups.append(current)
+            for c in corners:
+                parts = c.split("/")
+                t = int(parts[1]) if len(parts) > 1 and parts[1] else 0
+                n = int(parts[2]) if len(parts) > 2 and parts[2] else 0
+                missing_t |= t == 0
+                missing_n |= n == 0
+                t_idx.append(t - 1 if t > 0 else len(vt) + t)
+                n_idx.append(n - 1 if n > 0 else len(vn) + n)
+        elif line.startswith(_GROUP_COMMENT) and not normals_only:
+            parts = line[len(_GROUP_COMMENT):].split()
+            if parts:
+                comments[parts[0]] = np.array([int(i) for i in parts[1:]], np.int64)
+    out: dict = {}
+    if not counts:
+        return out
+    counts_a = np.asarray(counts, np.int64)
+    corners = fan_triangulate(counts_a, np.arange(int(counts_a.sum())), str(path), warn=False)
+    if corners.shape[0] != F.shape[0]:
+        return out  # a layout the face parser read differently: no corner data rather than wrong data
+    try:
+        if vt and not missing_t:
+            out["uvs"] = np.asarray(vt, np.float64)[np.asarray(t_idx)[corners]]
+        if vn and not missing_n:
+            out["normals"] = np.asarray(vn, np.float64)[np.asarray(n_idx)[corners]]
+    except IndexError:
+        raise FormatError(path, "face: a vt or vn index is out of range") from None
+    if not normals_only:
+        tri_groups = np.repeat(np.arange(len(counts)), counts_a - 2)
+        names = list(dict.fromkeys(n for g in face_groups for n in g))
+        groups = {}
+        for name in names:
+            polys = np.array([name in g for g in face_groups])
+            groups[name] = np.unique(F[polys[tri_groups]])
+        groups.update(comments)
+        if groups:
+            out["groups"] = groups
+    return out
+
+
 def read_obj(path, faces=None, fps=None) -> MeshSequence:
-    """Read one OBJ file as a one-frame sequence."""
+    """Read one OBJ file as a one-frame sequence (with its UVs, normals and groups)."""
     path = Path(path)
-    V, F, _ = parse_obj(path.read_bytes(), path)
-    return finish(V, F, path, fps=fps)
+    data = path.read_bytes()
+    V, F, _ = parse_obj(data, path)
+    extra = parse_extras(data, path, F) if has_extras(data) else {}
+    groups = extra.pop("groups", None)
+    return finish(V, F, path, fps=fps, groups=groups, **extra)
 
 
-def _format_obj(V: np.ndarray, F: np.ndarray, precision: int, comment: str | None = None) -> str:
+def _format_obj(V: np.ndarray, F: np.ndarray, precision: int, comment: str | None = None,
+                uvs=None, normals=None, groups=None) -> str:
     p = int(precision)
     head = f"# {comment}\n" if comment else ""
     vfmt = f"v %.{p}g %.{p}g %.{p}g\n"
     vs = (vfmt * V.shape[0]) % tuple(V.ravel().tolist())
-    fs = ("f %d %d %d\n" * F.shape[0]) % tuple((F + 1).ravel().tolist())
-    return head + vs + fs
+    if uvs is None and normals is None and not groups:
+        fs = ("f %d %d %d\n" * F.shape[0]) % tuple((F + 1).ravel().tolist())
+        return head + vs + fs
+    cols = [F + 1]
+    if uvs is not None:
+        table, inv = np.unique(uvs.reshape(-1, 2), axis=0, return_inverse=True)
+        vs += (f"vt %.{p}g %.{p}g\n" * table.shape[0]) % tuple(table.ravel().tolist())
+        cols.append(inv.reshape(-1, 3) + 1)
+    if normals is not None:  # one vn per corner, so every frame's face lines are the same text
+        vs += (f"vn %.{p}g %.{p}g %.{p}g\n" * normals.shape[0] * 3) % tuple(normals.ravel().tolist())
+        cols.append(np.arange(1, F.size + 1).reshape(-1, 3))
+    if uvs is not None and normals is not None:
+        corner = "%d/%d/%d"
+    elif uvs is not None:
+        corner = "%d/%d"
+    elif normals is not None:
+        corner = "%d//%d"
+    else:
+        corner = "%d"
+    per_face = np.stack(cols, axis=2).reshape(F.shape[0], -1)
+    lines = (("f " + " ".join([corner] * 3) + "\n") * F.shape[0]) % tuple(per_face.ravel().tolist())
+    lines = lines.splitlines(keepends=True)
+    face_sets, extra = _face_groups(F, V.shape[0], groups or {})
+    out, current = [], ()
+    for j, line in enumerate(lines):
+        if face_sets[j] != current:
+            current = face_sets[j]
+            out.append("g " + " ".join(current) + "\n" if current else "g default\n")
+        out.append(line)
+    cm = "".join(_GROUP_COMMENT + n + " " + " ".join(map(str, ids.tolist())) + "\n" for n, ids in extra.items())
+    return head + cm + vs + "".join(out)
 
 
-def write_obj(path, V, F, precision: int = DEFAULT_PRECISION, comment: str | None = "written by meshseq") -> None:
+def _obj_name(name: str) -> str:
+    return "_".join(str(name).split()) or "_"
+
+
+def _face_groups(F: np.ndarray, n_vertices: int, groups: dict) -> tuple[list, dict]:
+    """Per face the names of the groups holding all its corners, and the groups faces cannot express.
+
+    A group read from ``g`` lines is the vertex set of its faces, so it comes back exactly; any other
+    vertex set (a single handle vertex) is written as a ``# meshseq:group`` comment.
+    """
+    sets = [()] * F.shape[0]
+    member = {}
+    extra = {}
+    for name, ids in groups.items():
+        mask = np.zeros(n_vertices, bool)
+        mask[ids] = True
+        inside = mask[F].all(axis=1)
+        if np.array_equal(np.unique(F[inside]), np.unique(ids)):
+            member[_obj_name(name)] = inside
+        else:
+            extra[_obj_name(name)] = np.asarray(ids)
+    if member:
+        names = list(member)
+        M = np.stack([member[n] for n in names], axis=1)
+        sets = [tuple(n for n, on in zip(names, row) if on) for row in M]
+    return sets, extra
+
+
+def write_obj(path, V, F, precision: int = DEFAULT_PRECISION, comment: str | None = "written by meshseq",
+              uvs=None, normals=None, groups=None) -> None:
     """Write one mesh as OBJ, atomically.
 
     Parameters
@@ -277,10 +416,16 @@ def write_obj(path, V, F, precision: int = DEFAULT_PRECISION, comment: str | Non
     F : (m, 3) int64
     precision : int
         Significant digits per coordinate (17 = exact float64 round trip).
+    uvs : (m, 3, 2) float64, optional
+        Per-corner UVs (``vt``, deduplicated).
+    normals : (m, 3, 3) float64, optional
+        Per-corner normals (``vn``, one per corner).
+    groups : dict of str to (k,) int, optional
+        Written as ``g`` lines (a group that is not a union of faces: a ``# meshseq:group`` comment).
     """
     if not 1 <= int(precision) <= 17:
         raise UsageError(f"precision: expected 1..17 significant digits, got {precision!r}")
-    text = _format_obj(np.asarray(V, float), np.asarray(F, np.int64), precision, comment)
+    text = _format_obj(np.asarray(V, float), np.asarray(F, np.int64), precision, comment, uvs, normals, groups)
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="ascii")
 
@@ -349,11 +494,18 @@ def read_obj_sequence(spec, faces=None, fps=None) -> MeshSequence:
     """
     files = sequence_files(spec)
     first = files[0]
-    V0, F0, key0 = parse_obj(first.read_bytes(), first)
+    data0 = first.read_bytes()
+    V0, F0, key0 = parse_obj(data0, first)
+    extra = parse_extras(data0, first, F0) if has_extras(data0) else {}
+    normals = [extra["normals"]] if "normals" in extra else None
     Vs = np.empty((len(files),) + V0.shape)
     Vs[0] = V0
     for t, f in enumerate(files[1:], start=1):
-        V, F, key = parse_obj(f.read_bytes(), f, warn=False, faces_like=(key0, F0))
+        data = f.read_bytes()
+        V, F, key = parse_obj(data, f, warn=False, faces_like=(key0, F0))
+        if normals is not None:
+            n_t = parse_extras(data, f, F, normals_only=True).get("normals")
+            normals = normals + [n_t] if n_t is not None and n_t.shape == normals[0].shape else None
         if V.shape[0] != V0.shape[0]:
             raise FormatError(f, f"{V.shape[0]} vertices, expected {V0.shape[0]} as in the first file {first.name}")
         if F is not F0:
@@ -373,7 +525,16 @@ def read_obj_sequence(spec, faces=None, fps=None) -> MeshSequence:
     name = folder.resolve().name
     if name.lower() in _GENERIC_FOLDERS:  # horse_gallop/obj -> "horse_gallop"
         name = folder.resolve().parent.name or name
-    return finish(Vs, F0, os.fspath(spec), fps=fps, name=name or None)
+    extra.pop("normals", None)
+    if normals is not None:
+        extra["normals"] = np.stack(normals)
+    groups = extra.pop("groups", None)
+    return finish(Vs, F0, os.fspath(spec), fps=fps, name=name or None, groups=groups, **extra)
+
+
+def _frame_extras(seq: MeshSequence, k: int) -> dict:
+    """What frame ``k``'s OBJ carries besides positions and faces: UVs, that frame's normals, groups."""
+    return dict(uvs=seq.uvs, normals=None if seq.normals is None else seq.normals[k], groups=seq.groups)
 
 
 def _frame_names(n_frames: int, start: int, pattern: str | None, stem: str) -> list[str]:
@@ -474,7 +635,7 @@ def write_obj_sequence(
             check_output(q, overwrite, inputs, overwrite_hint)
         folder.mkdir(parents=True, exist_ok=True)
         for k, q in enumerate(targets):
-            write_obj(q, seq.vertices[k], seq.faces, precision)
+            write_obj(q, seq.vertices[k], seq.faces, precision, **_frame_extras(seq, k))
         for q in stale:
             q.unlink()
         return targets
@@ -489,7 +650,8 @@ def write_obj_sequence(
     names = _frame_names(seq.n_frames, start, None, "frame")
     with atomic_dir(p) as tmp:
         for k, n in enumerate(names):
-            (tmp / n).write_text(_format_obj(seq.vertices[k], seq.faces, precision, "written by meshseq"), encoding="ascii")
+            text = _format_obj(seq.vertices[k], seq.faces, precision, "written by meshseq", **_frame_extras(seq, k))
+            (tmp / n).write_text(text, encoding="ascii")
     return [p / n for n in names]
 
 
@@ -514,5 +676,5 @@ def save_obj(
             "give a folder or a pattern such as frames/frame_%04d.obj (or save seq[k])"
         )
     check_output(path, overwrite, inputs, overwrite_hint)
-    write_obj(path, seq.vertices[0], seq.faces, precision)
+    write_obj(path, seq.vertices[0], seq.faces, precision, **_frame_extras(seq, 0))
     return [Path(path)]

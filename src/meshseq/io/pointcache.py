@@ -189,7 +189,7 @@ def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs, overwr
     if obj.is_file() and _same_topology(obj, seq):
         return []  # keep it: it already gives these faces (and may carry UVs, normals, materials)
     check_output(obj, overwrite, inputs, overwrite_hint)
-    _write_obj(obj, seq.vertices[0], seq.faces)
+    _write_obj(obj, seq.vertices[0], seq.faces, uvs=seq.uvs, groups=seq.groups)  # groups come back as handles
     return [obj]
 
 
