@@ -4,7 +4,10 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip -q --disable-pip-version-check
 
-.PHONY: demo test venv bench mutation clean
+BLENDER_PYTHON ?= python3.11
+BLENDER_VENV   := .venv-blender
+
+.PHONY: demo test venv bench mutation clean blender-venv blender-addon blender-screenshot
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
@@ -26,7 +29,21 @@ $(VENV)/.test: $(VENV)/.created pyproject.toml
 demo: $(VENV)/.demo
 	$(PY) -m meshseq.demo --out out/
 
-test: $(VENV)/.test
+# bpy (Blender as a module, ~1 GB) for tests/blender; one line and skipped tests where it cannot install
+$(BLENDER_VENV)/.done: blender/requirements.txt
+	@bash scripts/install-blender-venv.sh $(BLENDER_PYTHON) $(BLENDER_VENV)
+
+blender-venv: $(BLENDER_VENV)/.done
+
+# the Blender extension zip (Edit > Preferences > Get Extensions > Install from Disk)
+blender-addon:
+	$(PYTHON) scripts/build_blender_addon.py dist
+
+# re-render docs/images/blender_edit.png with the add-on test's scene
+blender-screenshot: $(VENV)/.test blender-venv
+	MESHSEQ_SCREENSHOT=docs/images/blender_edit.png $(PY) -m pytest -q tests/blender/test_addon.py
+
+test: $(VENV)/.test blender-venv
 	$(PY) -m pytest
 
 bench: $(VENV)/.test

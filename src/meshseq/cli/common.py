@@ -133,7 +133,16 @@ def save_output(seq, path, force: bool, inputs=()) -> list[Path]:
 
 @contextlib.contextmanager
 def progress(description: str, total: int | None = None):
-    """A rich progress bar on stderr; yields ``advance(n=1)``.  Silent when stderr is not a terminal."""
+    """A rich progress bar on stderr; yields ``advance(n=1)``.  Silent when stderr is not a terminal.
+
+    With ``MESHSEQ_PROGRESS=lines`` in the environment it writes ``progress: <description> <done>/<total>``
+    lines instead (``?`` for an unknown total), for a caller that reads a pipe (the Blender add-on).
+    """
+    import os
+
+    if os.environ.get("MESHSEQ_PROGRESS") == "lines" and not state.quiet:
+        yield from _line_progress(description, total)
+        return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     disable = state.quiet or not sys.stderr.isatty()
@@ -154,6 +163,19 @@ def progress(description: str, total: int | None = None):
             p.advance(task, n)
 
         yield advance
+
+
+def _line_progress(description: str, total: int | None):
+    done = [0, total]
+
+    def advance(n: int = 1, total: int | None = None):
+        if total is not None:
+            done[1] = total
+        done[0] += n
+        print(f"progress: {description} {done[0]}/{done[1] if done[1] is not None else '?'}", file=sys.stderr, flush=True)
+
+    print(f"progress: {description} 0/{total if total is not None else '?'}", file=sys.stderr, flush=True)
+    yield advance
 
 
 def handle_errors(func, *args, **kwargs):
