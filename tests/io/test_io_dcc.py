@@ -245,3 +245,78 @@ def test_pc2_companion_obj_carries_the_groups(tmp_path):
     save(seq, tmp_path / "s.pc2")
     back = load(tmp_path / "s.pc2")
     assert list(back.groups) == ["left"] and back.groups["left"].tolist() == [0, 4, 8]
+
+
+# --- Y-up formats: glTF and Alembic -----------------------------------------------------------
+def smooth_sequence(T=4) -> MeshSequence:
+    """A float32-exact grid whose UVs and unit normals are one per vertex (what glTF can hold)."""
+    seq = as_float32(grid_sequence(n_frames=T))
+    rng = np.random.default_rng(SEED + 1)
+    uv = rng.random((seq.n_vertices, 2)).astype(np.float32).astype(np.float64)
+    N = rng.standard_normal((T, seq.n_vertices, 3))
+    N = (N / np.linalg.norm(N, axis=2, keepdims=True)).astype(np.float32).astype(np.float64)
+    return seq.replace(uvs=uv[seq.faces], normals=N[:, seq.faces], start_frame=3)
+
+
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_gltf_uvs_normals_start_frame(tmp_path, ext):
+    pytest.importorskip("pygltflib")
+    from test_io_scene import check_gltf_rules
+
+    seq = smooth_sequence()
+    save(seq, tmp_path / f"s.{ext}")
+    doc = check_gltf_rules(tmp_path / f"s.{ext}")
+    assert set(doc["meshes"][0]["primitives"][0]["attributes"]) == {"POSITION", "NORMAL", "TEXCOORD_0"}
+    back = load(tmp_path / f"s.{ext}")
+    assert (back.up, back.start_frame) == ("+Y", 3.0)
+    np.testing.assert_allclose(back.uvs, seq.uvs, atol=F32_ATOL)  # v is stored flipped, 1 - v
+    np.testing.assert_allclose(back.normals, seq.normals, atol=F32_ATOL)
+
+
+def test_gltf_leaves_out_what_it_cannot_hold_with_a_warning(tmp_path):
+    pytest.importorskip("pygltflib")
+    with pytest.warns(UserWarning, match="UVs not written: glTF holds one UV per vertex"):
+        save(dcc_sequence(), tmp_path / "s.glb")
+    assert load(tmp_path / "s.glb").uvs is None
+
+
+@pytest.mark.slow
+def test_khronos_validator_on_uvs_and_normals(tmp_path):
+    pytest.importorskip("pygltflib")
+    import subprocess
+
+    from test_io_scene import _VALIDATE_JS, _validator_dir
+
+    pkg = _validator_dir()
+    save(smooth_sequence(), tmp_path / "v.glb")
+    (tmp_path / "validate.js").write_text(_VALIDATE_JS)
+    out = subprocess.run(["node", str(tmp_path / "validate.js"), str(pkg), str(tmp_path / "v.glb")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    issues = json.loads(out.stdout)
+    assert issues["numErrors"] == issues["numWarnings"] == 0, issues["messages"][:5]
+    # the one info: no material samples a texture through TEXCOORD_0 (we write no materials)
+    assert [m["code"] for m in issues["messages"]] == ["UNUSED_OBJECT"]
+
+
+@pytest.mark.parametrize("ext", ["abc", "glb"])
+def test_a_z_up_sequence_is_written_y_up_exactly(tmp_path, ext):
+    pytest.importorskip("alembic3d" if ext == "abc" else "pygltflib")
+    seq = smooth_sequence().replace(up="+Z")
+    save(seq, tmp_path / f"s.{ext}")
+    back = load(tmp_path / f"s.{ext}")
+    assert back.up == "+Y"
+    x, y, z = np.moveaxis(seq.vertices, -1, 0)
+    atol = 0 if ext == "abc" else 1e-7  # glTF frames are base + displacement
+    np.testing.assert_allclose(back.vertices, np.stack([x, z, -y], axis=-1), rtol=0, atol=atol)
+
+
+def test_alembic_uvs_normals_start_frame(tmp_path):
+    pytest.importorskip("alembic3d")
+    seq = dcc_sequence(up="+Y")
+    save(seq, tmp_path / "s.abc")
+    back = load(tmp_path / "s.abc")
+    assert (back.up, back.start_frame, back.fps) == ("+Y", 12.0, 24.0)
+    np.testing.assert_array_equal(back.vertices, seq.vertices)
+    np.testing.assert_array_equal(back.uvs, seq.uvs)
+    np.testing.assert_array_equal(back.normals, seq.normals)

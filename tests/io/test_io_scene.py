@@ -135,7 +135,7 @@ def check_gltf_rules(path: Path) -> dict:
     doc, blob = _gltf_json_and_bin(path)
     assert doc["asset"]["version"] == "2.0"
     size = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
-    ncomp = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
+    ncomp = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
     views, accs = doc["bufferViews"], doc["accessors"]
     assert doc["buffers"][0]["byteLength"] <= len(blob)
     users: dict[int, int] = {}

@@ -58,3 +58,27 @@ def per_vertex(corner_values: np.ndarray, F: np.ndarray, n_vertices: int) -> np.
     if not np.array_equal(out[flat_f], flat_v):
         return None
     return out
+
+
+#: a proper rotation taking each up axis to +Y (integer entries: applying it is exact)
+_TO_Y_UP = {
+    "+Y": np.eye(3),
+    "+Z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),  # (x, y, z) -> (x, z, -y), as Blender's Y-up exports
+    "-Z": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    "-Y": np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]),
+    "+X": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
+    "-X": np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]),
+}
+
+
+def y_up(seq, Vs: np.ndarray):
+    """Positions (and normals) of ``seq`` turned so that its up axis is +Y, for the Y-up formats (glTF, Alembic).
+
+    Returns ``(Vs, normals)``; a ``+Y`` sequence comes back as it is.
+    """
+    R = _TO_Y_UP[seq.up]
+    if seq.up == "+Y":
+        return Vs, seq.normals
+    Vs = np.ascontiguousarray(Vs @ R.T.astype(Vs.dtype))
+    N = None if seq.normals is None else seq.normals @ R.T
+    return Vs, N

@@ -12,8 +12,11 @@ where ``inheritsXforms`` is false) are applied.  ``local=True`` returns the
 shape's own (local) space instead.
 
 Write: ``/<name>`` Xform (identity) with a ``<name>Shape`` PolyMesh whose
-positions are sampled uniformly at ``k / fps`` from time 0, triangles stored
-clockwise.  Positions are float32.  Groups are not stored.
+positions are sampled uniformly at ``(start_frame + k) / fps``, triangles stored
+clockwise, UVs and normals as face-varying parameters.  Positions are float32.
+A sequence whose ``up`` is not ``+Y`` is turned to Y up (exactly: the rotation
+only permutes and negates coordinates), as Alembic readers expect.  Groups are
+not stored.  Read: ``up`` is ``+Y``, the first sample time gives ``start_frame``.
 
 Only Ogawa archives are read (the HDF5 back end is not in the wheel).  The
 alembic3d C++ library trusts the archive's internal offsets: a corrupted
@@ -33,6 +36,7 @@ from .._fileutil import atomic_path, check_output
 from ..errors import FormatError
 from ..sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._corners import expand, triangle_corners, y_up
 
 __all__ = ["read_abc", "save_abc"]
 
@@ -116,6 +120,11 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
                     raise FormatError(path, f"{obj.getFullName()}: topology at sample {k} differs from sample 0")
             if frames and P.shape != frames[0].shape:
                 raise FormatError(path, f"sample {k}: {P.shape[0]} positions, expected {frames[0].shape[0]}")
+            if k == 0:
+                attrs = {"up": "+Y"}  # Alembic's convention (Blender's exporter turns Z up into Y up)
+                uv = _corner_param(sch.getUVsParam(), A, t)
+            nrm = _corner_param(sch.getNormalsParam(), A, t) if hasattr(sch, "getNormalsParam") else None  # SubD: none
+            normals = (normals + [nrm] if k and normals is not None and nrm is not None else None) if k else ([nrm] if nrm is not None else None)
             if not local:
                 M = _world_matrix(obj, A, G, t)
                 if not np.array_equal(M, np.eye(4)):
@@ -138,16 +147,39 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     if file_fps is not None:
         file_fps = float(f"{file_fps:.6g}")
     F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
-    return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=name)
+    corners = triangle_corners(counts0, str(path), reverse=True)
+    attrs["start_frame"] = float(np.round(times[0] * (fps or file_fps or 30.0), 6))
+    if uv is not None:
+        attrs["uvs"] = expand(uv[0], uv[1], corners, F, counts0)
+    if normals is not None and all(n[1] == normals[0][1] for n in normals):
+        per = [expand(n[0], n[1], corners, F, counts0) for n in normals]
+        if all(e is not None for e in per):
+            attrs["normals"] = np.stack(per)
+    attrs = {k: v for k, v in attrs.items() if v is not None}
+    return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=name, **attrs)
 
 
-def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
+_SCOPES = {"kVertexScope": "vertex", "kVaryingScope": "varying", "kFacevaryingScope": "faceVarying",
+           "kUniformScope": "uniform", "kConstantScope": "constant"}
+
+
+def _corner_param(param, A, t):
+    """(values, interpolation) of a UV or normal geometry parameter at time ``t``, or None."""
+    if param is None or not param.valid() or param.getNumSamples() == 0:
+        return None
+    v = param.getExpandedValue(A.ISampleSelector(float(t)))
+    vals = np.array(v.getVals(), np.float64)
+    scope = _SCOPES.get(str(v.getScope()).rsplit(".", 1)[-1])
+    return (vals, scope) if scope and vals.size else None
+
+
+def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray, normals) -> None:
     a = _abc("writing")
     A, G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
     import imath
 
     arc = A.OArchive(str(tmp))
-    tsi = arc.addTimeSampling(C.TimeSampling(1.0 / seq.fps, 0.0))
+    tsi = arc.addTimeSampling(C.TimeSampling(1.0 / seq.fps, seq.start_frame / seq.fps))
     name = re.sub(r"[^A-Za-z0-9_]", "_", seq.name or "mesh") or "mesh"
     xf = G.OXform(arc.getTop(), name)
     xf.getSchema().set(G.XformSample())
@@ -155,9 +187,21 @@ def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray) -> None:
     sch = pm.getSchema()
     ind = imath.IntArrayFromBuffer(np.ascontiguousarray(seq.faces[:, ::-1].ravel(), dtype=np.int32))
     cnt = imath.IntArrayFromBuffer(np.full(seq.n_faces, 3, np.int32))
+    fv = G.GeometryScope.kFacevaryingScope
+    uv = None
+    if seq.uvs is not None:  # per corner, in the stored (clockwise) corner order
+        uv = G.OV2fGeomParamSample(imath.V2fArrayFromBuffer(np.ascontiguousarray(seq.uvs[:, ::-1].reshape(-1, 2), np.float32)), fv)
     for k in range(seq.n_frames):
         P = imath.V3fArrayFromBuffer(np.ascontiguousarray(Vs[k]))
-        sch.set(G.OPolyMeshSchemaSample(P, ind, cnt) if k == 0 else G.OPolyMeshSchemaSample(P))
+        nrm = None
+        if normals is not None:
+            N = np.ascontiguousarray(normals[k][:, ::-1].reshape(-1, 3), np.float32)
+            nrm = G.ON3fGeomParamSample(imath.V3fArrayFromBuffer(N), fv)
+        if uv is not None or nrm is not None:  # repeated arrays are stored once by Alembic
+            extra = (uv if uv is not None else G.OV2fGeomParamSample(),) + ((nrm,) if nrm is not None else ())
+            sch.set(G.OPolyMeshSchemaSample(P, ind, cnt, *extra))
+        else:
+            sch.set(G.OPolyMeshSchemaSample(P, ind, cnt) if k == 0 else G.OPolyMeshSchemaSample(P))
     # the archive is written out when these objects are released, at the end of this function
 
 
@@ -173,7 +217,7 @@ def save_abc(
     _abc("writing")
     path = Path(path)
     check_output(path, overwrite, inputs, overwrite_hint)
-    Vs = float32_frames(seq, path)
+    Vs, normals = y_up(seq, float32_frames(seq, path))  # Alembic is Y up
     with atomic_path(path) as tmp:
-        _write(tmp, seq, Vs)
+        _write(tmp, seq, Vs, normals)
     return [path]

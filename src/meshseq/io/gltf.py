@@ -24,14 +24,16 @@ import base64
 import binascii
 import json
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .._fileutil import atomic_path, check_output
 from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence
+from ..sequence import MeshSequence, MeshWarning
 from ._common import OVERWRITE_HINT, finish, float32_frames, require
+from ._corners import per_vertex, y_up
 
 __all__ = ["read_gltf", "save_gltf"]
 
@@ -222,13 +224,24 @@ def _interpret(doc: dict, bufs):
     if not isinstance(targets, list):
         raise _Bad("targets: expected a list")
     D = np.zeros((len(targets), n, 3))
+    base_n = _accessor(doc, bufs, attrs["NORMAL"]).astype(np.float64) if "NORMAL" in attrs else None
+    if base_n is not None and base_n.shape != base.shape:
+        raise _Bad(f"NORMAL: {base_n.shape[0]} normals, expected {n} VEC3")
+    Dn = np.zeros((len(targets), n, 3)) if base_n is not None else None
     for j, t in enumerate(targets):
         t = _obj(t, f"morph target {j}")
-        if "POSITION" in t:
-            d = _accessor(doc, bufs, t["POSITION"]).astype(np.float64)
-            if d.shape != base.shape:
-                raise _Bad(f"morph target {j}: {d.shape[0]} positions, expected {n}")
-            D[j] = d
+        for key, into in (("POSITION", D), ("NORMAL", Dn)):
+            if key in t and into is not None:
+                d = _accessor(doc, bufs, t[key]).astype(np.float64)
+                if d.shape != base.shape:
+                    raise _Bad(f"morph target {j}: {d.shape[0]} {key} values, expected {n}")
+                into[j] = d
+    extra = {}
+    if "TEXCOORD_0" in attrs:
+        uv = _accessor(doc, bufs, attrs["TEXCOORD_0"]).astype(np.float64)
+        if uv.shape != (n, 2):
+            raise _Bad(f"TEXCOORD_0: expected {n} VEC2 values, got shape {uv.shape}")
+        extra["uv"] = uv * [1.0, -1.0] + [0.0, 1.0]  # glTF's v runs down from the top
     nodes = doc.get("nodes", [])
     showing = [k for k, nd in enumerate(nodes if isinstance(nodes, list) else []) if isinstance(nd, dict) and nd.get("mesh") == 0]
     times = W = None
@@ -260,8 +273,13 @@ def _interpret(doc: dict, bufs):
         if w.size != len(D):
             raise _Bad(f"mesh.weights: {w.size} values for {len(D)} targets")
         Vs = (base + np.tensordot(w, D, axes=1))[None]
+        if base_n is not None:
+            extra["normals"] = (base_n + np.tensordot(w, Dn, axes=1))[None]
     else:
         Vs = base[None] + np.tensordot(W, D, axes=1)
+        if base_n is not None:
+            extra["normals"] = base_n[None] + np.tensordot(W, Dn, axes=1)
+        extra["start"] = float(times[0])
         if times.size >= 2:
             dt = np.diff(times)
             if np.all(np.isfinite(dt)) and np.all(dt > 0):
@@ -275,7 +293,7 @@ def _interpret(doc: dict, bufs):
                 raise _Bad(f"mesh.extras.meshseq_groups.{k}: expected a list of vertex ids")
             groups[str(k)] = np.asarray(v, np.int64)
     name = mesh.get("name") if isinstance(mesh.get("name"), str) else None
-    return Vs, F.reshape(-1, 3), file_fps, name, groups
+    return Vs, F.reshape(-1, 3), file_fps, name, groups, extra
 
 
 def read_gltf(path, faces=None, fps=None) -> MeshSequence:
@@ -299,10 +317,18 @@ def read_gltf(path, faces=None, fps=None) -> MeshSequence:
     try:
         doc = _obj(doc, "document")
         bufs = _buffers(doc, blob, path)
-        Vs, F, file_fps, name, groups = _interpret(doc, bufs)
+        Vs, F, file_fps, name, groups, extra = _interpret(doc, bufs)
     except _Bad as e:
         raise FormatError(path, str(e)) from None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups)
+    attrs = {"up": "+Y"}  # glTF is Y up
+    if F.size and F.max() < Vs.shape[1]:
+        if "uv" in extra:
+            attrs["uvs"] = extra["uv"][F]
+        if "normals" in extra:
+            attrs["normals"] = extra["normals"][:, F]
+    if "start" in extra:
+        attrs["start_frame"] = float(np.round(extra["start"] * (fps or file_fps or 30.0), 4))
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups, **attrs)
 
 
 # -- writing -----------------------------------------------------------------
@@ -333,9 +359,19 @@ def save_gltf(
     check_output(path, overwrite, inputs, overwrite_hint)
     if binary is None:
         binary = path.suffix.lower() == ".glb"
-    Vs = float32_frames(seq, path)
+    Vs, normals = y_up(seq, float32_frames(seq, path))  # glTF is Y up
     T, n = Vs.shape[:2]
     base = Vs[0]
+    uv_v = per_vertex(seq.uvs, seq.faces, n) if seq.uvs is not None else None
+    if seq.uvs is not None and uv_v is None:
+        warnings.warn(f"{path}: UVs not written: glTF holds one UV per vertex and these have seams", MeshWarning, stacklevel=3)
+    nrm_v = None
+    if normals is not None:
+        per = [per_vertex(normals[k], seq.faces, n) for k in range(T)]
+        unit = all(p is not None and np.allclose(np.linalg.norm(p, axis=1), 1.0, atol=1e-3) for p in per)
+        nrm_v = np.stack(per).astype(np.float32) if unit else None
+        if nrm_v is None:
+            warnings.warn(f"{path}: normals not written: glTF needs one unit normal per vertex", MeshWarning, stacklevel=3)
     disp = (Vs.astype(np.float64) - base.astype(np.float64)).astype(np.float32)
     blob = bytearray()
     views = []
@@ -357,6 +393,12 @@ def save_gltf(
     idx_acc = accessor(idx_view, 5125, seq.n_faces * 3, "SCALAR")
     pos_view = view(base.astype("<f4").tobytes(), ARRAY_BUFFER)
     pos_acc = accessor(pos_view, 5126, n, "VEC3", base.min(0).tolist(), base.max(0).tolist())
+    base_attrs = {"POSITION": pos_acc}
+    if uv_v is not None:
+        uv_gl = (uv_v * [1.0, -1.0] + [0.0, 1.0]).astype("<f4")  # glTF's v runs down from the top
+        base_attrs["TEXCOORD_0"] = accessor(view(uv_gl.tobytes(), ARRAY_BUFFER), 5126, n, "VEC2")
+    if nrm_v is not None:
+        base_attrs["NORMAL"] = accessor(view(nrm_v[0].astype("<f4").tobytes(), ARRAY_BUFFER), 5126, n, "VEC3")
     targets = []
     weights = []
     anims = []
@@ -366,10 +408,14 @@ def save_gltf(
             # one bufferView per target: vertex views shared by accessors would need a byteStride
             tview = view(disp[k].astype("<f4").tobytes(), ARRAY_BUFFER)
             a = accessor(tview, 5126, n, "VEC3", disp[k].min(0).tolist(), disp[k].max(0).tolist())
-            targets.append(lib.Attributes(POSITION=a))
+            t_attrs = {"POSITION": a}
+            if nrm_v is not None:
+                dn = (nrm_v[k].astype(np.float64) - nrm_v[0]).astype("<f4")
+                t_attrs["NORMAL"] = accessor(view(dn.tobytes(), ARRAY_BUFFER), 5126, n, "VEC3")
+            targets.append(lib.Attributes(**t_attrs))
         weights = [0.0] * T
         extras["targetNames"] = [f"frame_{k:04d}" for k in range(T)]
-        times = (np.arange(T) / seq.fps).astype(np.float32)
+        times = ((max(seq.start_frame, 0.0) + np.arange(T)) / seq.fps).astype(np.float32)
         if np.any(np.diff(times) <= 0):
             raise UsageError(f"{path}: fps {seq.fps:g} too high for float32 key times over {T} frames")
         in_view = view(times.astype("<f4").tobytes())
@@ -385,7 +431,7 @@ def save_gltf(
         )
     if seq.groups:
         extras["meshseq_groups"] = {g: np.asarray(v).tolist() for g, v in seq.groups.items()}
-    prim = lib.Primitive(attributes=lib.Attributes(POSITION=pos_acc), indices=idx_acc, mode=4, targets=targets or None)
+    prim = lib.Primitive(attributes=lib.Attributes(**base_attrs), indices=idx_acc, mode=4, targets=targets or None)
     mesh = lib.Mesh(name=seq.name or "mesh", primitives=[prim], weights=weights or None, extras=extras or None)
     data = bytes(blob)
     buf = lib.Buffer(byteLength=len(data))
