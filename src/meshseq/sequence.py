@@ -189,6 +189,11 @@ def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np
         Non-finite values, wrong shapes, no frames or faces, indices out of range.
     """
     where = _where(source)
+    if _is_mesh_object(Vs):
+        raise UsageError(
+            f"vertices: got a {type(Vs).__name__ if not isinstance(Vs, (list, tuple)) else 'list of meshes'}; "
+            "build the sequence with MeshSequence.from_trimesh(mesh or [meshes])"
+        )
     Vs = np.asarray(Vs)
     if Vs.dtype.kind not in "fiu":
         raise FormatError(where, f"vertices: expected numbers, got dtype {Vs.dtype}")
@@ -208,6 +213,12 @@ def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np
     if warn:
         _warn_mesh(Vs[0], F, where)
     return Vs, F
+
+
+def _is_mesh_object(x) -> bool:
+    from .interop import looks_like_mesh
+
+    return looks_like_mesh(x) or (isinstance(x, (list, tuple)) and len(x) > 0 and looks_like_mesh(x[0]))
 
 
 def _warn_mesh(V: np.ndarray, F: np.ndarray, where: str) -> None:
@@ -391,6 +402,20 @@ class MeshSequence:
             raise UsageError(f"fps: expected a positive number, got {self.fps!r}")
         self.fps = fps
         self._validated = True
+
+    # -- interop -----------------------------------------------------------
+    @classmethod
+    def from_trimesh(cls, meshes, fps: float = 30.0, name: str | None = None, groups=None) -> "MeshSequence":
+        """A sequence from a ``trimesh.Trimesh`` or a list of them; see :func:`meshseq.interop.from_trimesh`."""
+        from .interop import from_trimesh
+
+        return from_trimesh(meshes, fps=fps, name=name, groups=groups)
+
+    def to_trimesh(self, frame: int = 0):
+        """Frame ``frame`` as a ``trimesh.Trimesh`` (needs the ``trimesh`` extra); see :func:`meshseq.interop.to_trimesh`."""
+        from .interop import to_trimesh
+
+        return to_trimesh(self, frame)
 
     # -- sizes -------------------------------------------------------------
     @property
