@@ -528,7 +528,8 @@ class MeshSequence:
             (``min``, ``max``: 3 floats each, ``diagonal``), ``components``, ``boundary_loops``,
             ``closed``, ``degenerate_faces`` (in frame 0), ``degenerate_faces_any_frame``,
             ``isolated_vertices``, ``connectivity`` (always ``"constant"``: one face array serves
-            every frame) and ``groups`` (name -> vertex count, sorted by name).
+            every frame), ``groups`` (name -> vertex count, sorted by name), ``up``,
+            ``meters_per_unit``, ``start_frame``, and ``uvs`` / ``normals`` (whether they are carried).
 
         Examples
         --------
@@ -556,6 +557,11 @@ class MeshSequence:
             # readers of multi-file formats refuse files whose faces differ
             "connectivity": "constant",
             "groups": {k: int(v.size) for k, v in sorted(self.groups.items())},
+            "up": self.up,
+            "meters_per_unit": self.meters_per_unit,
+            "start_frame": self.start_frame,
+            "uvs": self.uvs is not None,
+            "normals": self.normals is not None,
         }
 
     def __repr__(self) -> str:

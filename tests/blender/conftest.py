@@ -21,18 +21,31 @@ BLENDER_PY = ROOT / ".venv-blender" / "bin" / "python"
 BLENDER_TIMEOUT_S = 300
 
 
+def _unavailable() -> str | None:
+    """Why Blender's Python cannot run here (None when it can)."""
+    if not BLENDER_PY.exists():
+        return "bpy not installed: run `make blender-venv` (.venv-blender, Python 3.11, bpy 5.0.1, ~1 GB)"
+    p = subprocess.run([str(BLENDER_PY), "-c", "import bpy"], capture_output=True, text=True, timeout=120)
+    if p.returncode != 0:
+        return f"bpy does not import in .venv-blender: {(p.stderr.strip().splitlines() or ['?'])[-1][:120]}"
+    return None
+
+
+#: the modules that need bpy are not collected without it; the summary says so in one line
+UNAVAILABLE = _unavailable()
+collect_ignore = ["test_addon.py", "test_reference_readers.py"] if UNAVAILABLE else []
+
+
+def pytest_terminal_summary(terminalreporter):
+    if UNAVAILABLE:
+        terminalreporter.write_line(f"SKIPPED tests/blender (Blender tests): {UNAVAILABLE}")
+
+
 @pytest.fixture(scope="session")
 def blender_python() -> Path:
-    """Blender's Python, or a skip with one clear line."""
-    reason = None
-    if not BLENDER_PY.exists():
-        reason = "bpy not installed: run `make blender-venv` (.venv-blender, Python 3.11, bpy 5.0.1, ~1 GB)"
-    else:
-        p = subprocess.run([str(BLENDER_PY), "-c", "import bpy"], capture_output=True, text=True, timeout=120)
-        if p.returncode != 0:
-            reason = f"bpy does not import in .venv-blender: {(p.stderr.strip().splitlines() or ['?'])[-1][:120]}"
-    if reason:
-        pytest.skip(reason)
+    """Blender's Python (the modules using it are not collected when it cannot run)."""
+    if UNAVAILABLE:
+        pytest.skip(UNAVAILABLE)
     return BLENDER_PY
 
 

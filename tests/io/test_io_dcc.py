@@ -54,6 +54,8 @@ def test_new_positions_drop_normals_slices_keep_them_and_shift_the_start_frame()
     assert part.start_frame == seq.start_frame + 1
     np.testing.assert_array_equal(part.normals, seq.normals[1:3])
     assert seq.copy().up == "+Z" and seq.copy().uvs is not seq.uvs
+    info = seq.summary()
+    assert (info["up"], info["meters_per_unit"], info["start_frame"], info["uvs"], info["normals"]) == ("+Z", 0.01, 12.0, True, True)
 
 
 def test_npz_keeps_everything_exactly(tmp_path):
@@ -276,7 +278,7 @@ def test_gltf_uvs_normals_start_frame(tmp_path, ext):
 def test_gltf_leaves_out_what_it_cannot_hold_with_a_warning(tmp_path):
     pytest.importorskip("pygltflib")
     with pytest.warns(UserWarning, match="UVs not written: glTF holds one UV per vertex"):
-        save(dcc_sequence(), tmp_path / "s.glb")
+        save(dcc_sequence().replace(normals=None), tmp_path / "s.glb")
     assert load(tmp_path / "s.glb").uvs is None
 
 

@@ -254,13 +254,18 @@ def _parse_fast(data: bytes, path, warn: bool, faces_like):
     return V, fan_triangulate(counts, idx - 1, str(path), warn=warn), key
 
 
-_EXTRA_RECORDS = re.compile(rb"(^|\n)[ \t]*(vt|vn|g|o)[ \t]|# meshseq:group ")
+_EXTRA_HEADS = (b"vt", b"vn", b"g", b"o")
 _GROUP_COMMENT = "# meshseq:group "
 
 
 def has_extras(data: bytes) -> bool:
-    """Whether OBJ text holds UVs, normals, groups/objects or meshseq group comments."""
-    return _EXTRA_RECORDS.search(data) is not None
+    """Whether OBJ text holds UVs, normals, groups/objects or meshseq group comments (substring scans only)."""
+    if _GROUP_COMMENT.encode() in data:
+        return True
+    text = data
+    if b"\r" in text or b"\t" in text or b"\n " in text or text[:1] == b" ":
+        text = re.sub(rb"(?m)^[ \t]+", b"", text.replace(b"\r", b"\n").replace(b"\t", b" "))
+    return any(text.startswith(h + b" ") or b"\n" + h + b" " in text for h in _EXTRA_HEADS)
 
 
 def parse_extras(data: bytes | str, path, F: np.ndarray, normals_only: bool = False) -> dict:
