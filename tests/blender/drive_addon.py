@@ -1,7 +1,7 @@
 """Run inside Blender's Python (``.venv-blender/bin/python drive_addon.py ARGS.json``): drive the add-on headless.
 
 Installs the extension zip into a private user folder, builds each scene the arguments ask for (an
-armature-driven bar, the elastic cow as Mesh Cache), adds keyframe empties and moves them, runs the
+armature-driven bar, the elastic cow as Mesh Cache, the Dem Bones tube as an Alembic cache), adds keyframe empties and moves them, runs the
 *Edit with meshseq* operator, and writes what Blender evaluates (original and edited copy, per
 frame) to ``<out>/<scene>.npz`` for the pytest side to compare with ``meshseq edit`` run directly.
 """
@@ -137,6 +137,18 @@ def build_cow():
     return obj, {"handles": ["front", "back"], "key": ("front", 15, (0.0, 0.0, 0.08 * span)), "range": (0, 29)}
 
 
+# -- an Alembic cache (the Dem Bones tube), as Blender's importer sets it up -------------------------
+def build_abc():
+    bpy.ops.wm.alembic_import(filepath=ARGS["abc"], as_background_job=False)
+    obj = next(o for o in bpy.context.scene.objects if o.type == "MESH")
+    V = np.array([v.co[:] for v in obj.data.vertices])
+    y = V[:, 1]  # the tube runs along its local y
+    span = y.max() - y.min()
+    add_group(obj, "root", np.flatnonzero(y < y.min() + 0.1 * span))
+    add_group(obj, "tip", np.flatnonzero(y > y.max() - 0.1 * span))
+    return obj, {"handles": ["root", "tip"], "key": ("tip", 20, (0.05 * span, 0.0, 0.0)), "range": (1, 40)}
+
+
 def run_scene(name, build, fps):
     obj, plan = build()
     a, b = plan["range"]
@@ -210,4 +222,7 @@ if ARGS.get("screenshot"):
 if ARGS.get("cow_obj"):
     clear_scene()
     run_scene("cow", build_cow, 25)
+if ARGS.get("abc"):
+    clear_scene()
+    run_scene("abc", build_abc, 24)
 print("drive_addon: done")

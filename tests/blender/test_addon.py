@@ -1,8 +1,9 @@
 """The Blender add-on, driven headless in Blender itself: export, edit, re-import, compare with ``meshseq edit``.
 
-Two scenes built in Blender (``drive_addon.py``): a bar bent by a two-bone armature (object moved,
-rotated and scaled, quads, UVs, overlapping vertex groups) and the elastic cow animated by a Mesh
-Cache modifier reading the shared MDD.  In each, a keyframe empty is added for one handle and moved,
+Three scenes built in Blender (``drive_addon.py``): a bar bent by a two-bone armature (object moved,
+rotated and scaled, quads, UVs, overlapping vertex groups), the elastic cow animated by a Mesh
+Cache modifier reading the shared MDD, and the Dem Bones tube imported by Blender's Alembic importer
+(a Mesh Sequence Cache modifier under a parent).  In each, a keyframe empty is added for one handle and moved,
 and the add-on's *Edit* operator runs ``meshseq edit`` and adds the result on a copy.
 """
 
@@ -11,12 +12,14 @@ from __future__ import annotations
 import json
 import os
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import meshseq
+import meshseq.io
 from meshseq.spacetime import edit
 
 from .conftest import ROOT, run_blender
@@ -26,6 +29,7 @@ from shared_data import DATA, data_path  # noqa: E402
 
 #: Blender's copy vs `meshseq edit` run directly: the PC2 is float32 (positions of size ~2)
 ROUND_TRIP_ATOL = 1e-6
+SCENES = ["bar", "cow", "abc"]
 #: the edited handle's centroid reaches the moved empty (fraction of the bar's size)
 TARGET_RTOL = 1e-4
 
@@ -40,6 +44,9 @@ def scenes(blender_python, addon_zip, tmp_path_factory):
     cow = DATA / "elastic_cow" / "elastic_cow.obj"
     if cow.exists():
         args.update(cow_obj=str(cow), cow_mdd=str(cow.with_suffix(".mdd")))
+    abc = DATA / "dembones_bone" / "Bone_Anim.abc"
+    if abc.exists():
+        args["abc"] = str(abc)
     run_blender(blender_python, "drive_addon.py", args, out)
     return out
 
@@ -52,7 +59,7 @@ def _load(scenes: Path, name: str):
     return d, info, meshseq.load(info["input"])
 
 
-@pytest.mark.parametrize("name", ["bar", "cow"])
+@pytest.mark.parametrize("name", SCENES)
 def test_blender_copy_equals_meshseq_edit_run_directly(scenes, name):
     d, info, seq = _load(scenes, name)
     direct = edit(seq, info["spec"])
@@ -62,7 +69,7 @@ def test_blender_copy_equals_meshseq_edit_run_directly(scenes, name):
     assert np.abs(direct.vertices - seq.vertices).max() > 0.01 * seq.diagonal  # the edit did something
 
 
-@pytest.mark.parametrize("name", ["bar", "cow"])
+@pytest.mark.parametrize("name", SCENES)
 def test_the_original_is_untouched_and_the_copy_sits_where_it_does(scenes, name):
     d, info, _ = _load(scenes, name)
     np.testing.assert_array_equal(d["after"], d["before"])
@@ -71,13 +78,13 @@ def test_the_original_is_untouched_and_the_copy_sits_where_it_does(scenes, name)
     assert d["copy_modifiers"].tolist() == ["MESH_CACHE"]
 
 
-@pytest.mark.parametrize("name", ["bar", "cow"])
+@pytest.mark.parametrize("name", SCENES)
 def test_the_exported_sequence_is_what_blender_evaluates(scenes, name):
     d, info, seq = _load(scenes, name)
     np.testing.assert_array_equal(seq.vertices, d["before"])
     assert seq.up == "+Z"
     spec = json.loads(Path(info["spec"]).read_text())
-    assert list(spec["handles"]) == (["bottom", "top"] if name == "bar" else ["front", "back"])
+    assert list(spec["handles"]) == {"bar": ["bottom", "top"], "cow": ["front", "back"], "abc": ["root", "tip"]}[name]
     if name == "bar":
         assert seq.fps == 24 and seq.start_frame == 1
         assert sorted(seq.groups) == ["Bone0", "Bone1", "bottom", "top", "unused"]
@@ -86,12 +93,19 @@ def test_the_exported_sequence_is_what_blender_evaluates(scenes, name):
         # the UVs set per loop in the test: u = z / 2 of the corner's vertex (frame 1 = rest pose)
         rest_z = seq.vertices[0][seq.faces][..., 2]
         np.testing.assert_allclose(seq.uvs[..., 0], rest_z / 2.0, atol=1e-6)
-    else:
+    elif name == "cow":
         mdd = meshseq.load(data_path("elastic_cow", "elastic_cow.mdd"))
         np.testing.assert_array_equal(seq.vertices, mdd.vertices[: seq.n_frames])  # the Mesh Cache, exactly
+    else:  # Blender frames 1..40 are the Alembic samples at 1/24 .. 40/24 s, in the shape's own space,
+        # which Blender's importer turns from Alembic's Y up to its Z up: (x, y, z) -> (x, -z, y)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", meshseq.MeshWarning)  # its quads are triangulated
+            tube = meshseq.io.load(data_path("dembones_bone", "Bone_Anim.abc"), local=True)
+        x, y, z = np.moveaxis(tube.vertices[: seq.n_frames], -1, 0)
+        np.testing.assert_array_equal(seq.vertices, np.stack([x, -z, y], axis=-1))
 
 
-@pytest.mark.parametrize("name", ["bar", "cow"])
+@pytest.mark.parametrize("name", SCENES)
 def test_the_keyframe_handle_reaches_the_moved_empty(scenes, name):
     d, info, seq = _load(scenes, name)
     k = int(d["key"][0])
