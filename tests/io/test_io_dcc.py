@@ -322,3 +322,29 @@ def test_alembic_uvs_normals_start_frame(tmp_path):
     np.testing.assert_array_equal(back.vertices, seq.vertices)
     np.testing.assert_array_equal(back.uvs, seq.uvs)
     np.testing.assert_array_equal(back.normals, seq.normals)
+
+
+@pytest.mark.realdata
+def test_dem_bones_start_frame_and_fps_through_usd_and_pc2(tmp_path):
+    """The Dem Bones tube (Alembic, samples from 1/24 s) keeps start frame 1 and 24 fps through USD and PC2."""
+    pytest.importorskip("alembic3d")
+    pytest.importorskip("pxr")
+    import warnings as _w
+
+    from pxr import Usd, UsdGeom
+    from shared_data import data_path
+
+    with _w.catch_warnings():
+        _w.simplefilter("ignore", UserWarning)
+        tube = load(data_path("dembones_bone", "Bone_Anim.abc"), local=True)  # float32 as stored
+    assert (tube.start_frame, tube.fps, tube.up, tube.n_frames) == (1.0, 24.0, "+Y", 400)
+    save(tube, tmp_path / "t.usdc")
+    stage = Usd.Stage.Open(str(tmp_path / "t.usdc"))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode(), stage.GetTimeCodesPerSecond()) == (1, 400, 24)
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0 and UsdGeom.GetStageUpAxis(stage) == "Y"
+    P = np.asarray(UsdGeom.Mesh(stage.GetDefaultPrim()).GetPointsAttr().Get(400), np.float64)
+    np.testing.assert_array_equal(P, tube.vertices[-1])
+    save(tube, tmp_path / "t.pc2")
+    back = load(tmp_path / "t.pc2")
+    assert (back.start_frame, back.fps) == (1.0, 24.0)
+    np.testing.assert_array_equal(back.vertices, tube.vertices)
