@@ -92,6 +92,20 @@ def _active_mesh(context):
     return obj
 
 
+def export_active(context):
+    """Export the active mesh's frame range to ``<work folder>/input.npz``; returns ``(obj, first frame, info)``."""
+    obj = _active_mesh(context)
+    a, b = frame_range(context)
+    info = core.export_sequence(work_dir(context, obj) / "input.npz", obj, context.scene,
+                                context.evaluated_depsgraph_get, a, b)
+    return obj, a, info
+
+
+def meshseq_executable(context) -> str:
+    prefs = _prefs(context)
+    return core.find_meshseq(prefs.executable if prefs is not None else "")
+
+
 def sync_handles(context, obj):
     """The settings' handle list follows the object's vertex groups (keeping the choices)."""
     s = settings(context)
@@ -125,10 +139,7 @@ class MESHSEQ_OT_export(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            obj = _active_mesh(context)
-            a, b = frame_range(context)
-            info = core.export_sequence(work_dir(context, obj) / "input.npz", obj, context.scene,
-                                        context.evaluated_depsgraph_get, a, b)
+            info = export_active(context)[2]
         except core.MeshseqAddonError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -173,17 +184,12 @@ class MESHSEQ_OT_edit(bpy.types.Operator):
     _timer = None
 
     def _start(self, context):
-        obj = _active_mesh(context)
-        s = settings(context)
-        handles = [h.name for h in s.handles if h.use]
-        a, b = frame_range(context)
-        d = work_dir(context, obj)
-        info = core.export_sequence(d / "input.npz", obj, context.scene, context.evaluated_depsgraph_get, a, b)
+        exe = meshseq_executable(context)
+        obj, a, info = export_active(context)
+        handles = [h.name for h in settings(context).handles if h.use]
         spec = core.build_spec(obj, handles, context.scene, bpy.data, a, info["n_frames"])
-        prefs = _prefs(context)
-        exe = core.find_meshseq(prefs.executable if prefs is not None else "")
         self.obj_name, self.frame_start = obj.name, a
-        return core.EditJob(exe, info["path"], spec, d / "edited.pc2")
+        return core.EditJob(exe, info["path"], spec, Path(info["path"]).with_name("edited.pc2"))
 
     def _finish(self, context, job):
         obj = bpy.data.objects[self.obj_name]
@@ -236,12 +242,8 @@ class MESHSEQ_OT_studio(bpy.types.Operator):
         import subprocess
 
         try:
-            obj = _active_mesh(context)
-            a, b = frame_range(context)
-            info = core.export_sequence(work_dir(context, obj) / "input.npz", obj, context.scene,
-                                        context.evaluated_depsgraph_get, a, b)
-            prefs = _prefs(context)
-            exe = core.find_meshseq(prefs.executable if prefs is not None else "")
+            exe = meshseq_executable(context)
+            info = export_active(context)[2]
         except core.MeshseqAddonError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import bpy
 import numpy as np
-from mathutils import Euler, Matrix, Vector
+from _bpy_scene import evaluated_local, read_obj
+from mathutils import Euler, Vector
 
 ARGS = json.loads(Path(sys.argv[-1]).read_text())
 OUT = Path(ARGS["out"])
@@ -51,16 +52,7 @@ def add_group(obj, name, ids, weights=None):
 
 
 def local_frames(obj, start, end):
-    sc, out = bpy.context.scene, []
-    for f in range(start, end + 1):
-        sc.frame_set(f)
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        me = ev.to_mesh()
-        co = np.empty(3 * len(me.vertices), np.float32)
-        me.vertices.foreach_get("co", co)
-        ev.to_mesh_clear()
-        out.append(co.reshape(-1, 3).astype(np.float64))
-    return np.stack(out)
+    return np.stack([evaluated_local(obj, f) for f in range(start, end + 1)])
 
 
 def world_matrices(obj, start, end):
@@ -113,16 +105,6 @@ def build_bar():
 
 
 # -- the elastic cow through a Mesh Cache modifier -------------------------------------------------
-def read_obj(path):
-    V, F = [], []
-    for line in Path(path).read_text().splitlines():
-        if line.startswith("v "):
-            V.append([float(x) for x in line.split()[1:4]])
-        elif line.startswith("f "):
-            F.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
-    return np.array(V), F
-
-
 def build_cow():
     V, F = read_obj(ARGS["cow_obj"])
     obj = mesh_object("Cow", V, F)

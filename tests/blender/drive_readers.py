@@ -12,19 +12,10 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+from _bpy_scene import evaluated_local, read_obj
 
 ARGS = json.loads(Path(sys.argv[-1]).read_text())
 OUT = Path(ARGS["out"])
-
-
-def read_obj(path):
-    V, F = [], []
-    for line in Path(path).read_text().splitlines():
-        if line.startswith("v "):
-            V.append([float(x) for x in line.split()[1:4]])
-        elif line.startswith("f "):
-            F.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
-    return V, F
 
 
 def import_file(f):
@@ -36,7 +27,7 @@ def import_file(f):
     else:
         V, F = read_obj(f["obj"])
         me = bpy.data.meshes.new("cache")
-        me.from_pydata(V, [], F)
+        me.from_pydata(V.tolist(), [], F)
         obj = bpy.data.objects.new("cache", me)
         bpy.context.scene.collection.objects.link(obj)
         mod = obj.modifiers.new("cache", "MESH_CACHE")
@@ -66,13 +57,7 @@ for f in ARGS["files"]:
     obj = import_file(f)
     world, local, mats = [], [], []
     for fr in f["frames"]:
-        sc.frame_set(fr)
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        me = ev.to_mesh()
-        co = np.empty(3 * len(me.vertices), np.float32)
-        me.vertices.foreach_get("co", co)
-        ev.to_mesh_clear()
-        P = co.reshape(-1, 3).astype(np.float64)
+        P = evaluated_local(obj, fr)
         M = np.array(obj.matrix_world)
         local.append(P)
         world.append(P @ M[:3, :3].T + M[:3, 3])
