@@ -131,6 +131,45 @@ def build_abc():
     return obj, {"handles": ["root", "tip"], "key": ("tip", 20, (0.05 * span, 0.0, 0.0)), "range": (1, 40)}
 
 
+# -- a grid animated by a shape key -----------------------------------------------------------------
+def build_keys():
+    n = 9
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    V = np.c_[x.ravel(), y.ravel(), np.zeros(n * n)]
+    polys = [[j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i] for j in range(n - 1) for i in range(n - 1)]
+    obj = mesh_object("Sheet", V, polys)
+    obj.shape_key_add(name="Basis")
+    bump = obj.shape_key_add(name="Bump")
+    for k, p in enumerate(bump.data):
+        p.co.z = 0.3 * np.sin(np.pi * V[k, 0]) * np.sin(np.pi * V[k, 1])
+    for f, val in ((1, 0.0), (16, 1.0)):
+        bump.value = val
+        bump.keyframe_insert("value", frame=f)
+    add_group(obj, "left", np.flatnonzero(V[:, 0] < 0.01))
+    add_group(obj, "right", np.flatnonzero(V[:, 0] > 0.99))
+    return obj, {"handles": ["left", "right"], "key": ("right", 8, (0.0, 0.0, 0.2)), "range": (1, 16)}
+
+
+def refusals():
+    """What the operators refuse, with the message they report."""
+    out = {}
+    obj, _ = build_keys()
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.meshseq.refresh_handles()
+    for it in bpy.context.scene.meshseq.handles:
+        it.use = True
+    try:
+        out["no_keyframe"] = sorted(bpy.ops.meshseq.edit())
+    except RuntimeError as e:  # an operator's ERROR report raises in background mode
+        out["no_keyframe"] = str(e)
+    obj.modifiers.new("Subdivide", "SUBSURF")
+    try:
+        out["subdivided"] = sorted(bpy.ops.meshseq.export())
+    except RuntimeError as e:
+        out["subdivided"] = str(e)
+    (OUT / "refusals.json").write_text(json.dumps(out))
+
+
 def run_scene(name, build, fps):
     obj, plan = build()
     a, b = plan["range"]
@@ -207,4 +246,8 @@ if ARGS.get("cow_obj"):
 if ARGS.get("abc"):
     clear_scene()
     run_scene("abc", build_abc, 24)
+clear_scene()
+run_scene("keys", build_keys, 24)
+clear_scene()
+refusals()
 print("drive_addon: done")

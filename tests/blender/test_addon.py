@@ -1,9 +1,9 @@
 """The Blender add-on, driven headless in Blender itself: export, edit, re-import, compare with ``meshseq edit``.
 
-Three scenes built in Blender (``drive_addon.py``): a bar bent by a two-bone armature (object moved,
+Four scenes built in Blender (``drive_addon.py``): a bar bent by a two-bone armature (object moved,
 rotated and scaled, quads, UVs, overlapping vertex groups), the elastic cow animated by a Mesh
 Cache modifier reading the shared MDD, and the Dem Bones tube imported by Blender's Alembic importer
-(a Mesh Sequence Cache modifier under a parent).  In each, a keyframe empty is added for one handle and moved,
+(a Mesh Sequence Cache modifier under a parent), and a grid animated by a shape key.  In each, a keyframe empty is added for one handle and moved,
 and the add-on's *Edit* operator runs ``meshseq edit`` and adds the result on a copy.
 """
 
@@ -29,7 +29,7 @@ from shared_data import DATA, data_path  # noqa: E402
 
 #: Blender's copy vs `meshseq edit` run directly: the PC2 is float32 (positions of size ~2)
 ROUND_TRIP_ATOL = 1e-6
-SCENES = ["bar", "cow", "abc"]
+SCENES = ["bar", "cow", "abc", "keys"]
 #: the edited handle's centroid reaches the moved empty (fraction of the bar's size)
 TARGET_RTOL = 1e-4
 
@@ -84,7 +84,8 @@ def test_the_exported_sequence_is_what_blender_evaluates(scenes, name):
     np.testing.assert_array_equal(seq.vertices, d["before"])
     assert seq.up == "+Z"
     spec = json.loads(Path(info["spec"]).read_text())
-    assert list(spec["handles"]) == {"bar": ["bottom", "top"], "cow": ["front", "back"], "abc": ["root", "tip"]}[name]
+    assert list(spec["handles"]) == {"bar": ["bottom", "top"], "cow": ["front", "back"], "abc": ["root", "tip"],
+                                     "keys": ["left", "right"]}[name]
     if name == "bar":
         assert seq.fps == 24 and seq.start_frame == 1
         assert sorted(seq.groups) == ["Bone0", "Bone1", "bottom", "top", "unused"]
@@ -96,6 +97,9 @@ def test_the_exported_sequence_is_what_blender_evaluates(scenes, name):
     elif name == "cow":
         mdd = meshseq.load(data_path("elastic_cow", "elastic_cow.mdd"))
         np.testing.assert_array_equal(seq.vertices, mdd.vertices[: seq.n_frames])  # the Mesh Cache, exactly
+    elif name == "keys":  # the shape key's value goes 0 -> 1 over frames 1..16 (Bezier): the bump grows
+        bump = seq.vertices[:, :, 2].max(axis=1)
+        assert bump[0] == 0 and abs(bump[-1] - 0.3) < 1e-6 and np.all(np.diff(bump) >= 0)
     else:  # Blender frames 1..40 are the Alembic samples at 1/24 .. 40/24 s, in the shape's own space,
         # which Blender's importer turns from Alembic's Y up to its Z up: (x, y, z) -> (x, -z, y)
         with warnings.catch_warnings():
@@ -113,6 +117,12 @@ def test_the_keyframe_handle_reaches_the_moved_empty(scenes, name):
     c = d["edited"][k][seq.groups[info["handle"]]].mean(0)
     world = M[:3, :3] @ c + M[:3, 3]
     assert np.linalg.norm(world - d["target_world"]) < TARGET_RTOL * seq.diagonal * np.abs(M[:3, :3]).max()
+
+
+def test_the_operators_refuse_with_a_message(scenes):
+    got = json.loads((scenes / "refusals.json").read_text())
+    assert "no keyframe: add one" in got["no_keyframe"]
+    assert "evaluates to 289 vertices, the mesh has 81" in got["subdivided"] and "subdivision" in got["subdivided"]
 
 
 def test_screenshot_rendered_by_blender(scenes):
