@@ -348,3 +348,18 @@ def test_dem_bones_start_frame_and_fps_through_usd_and_pc2(tmp_path):
     back = load(tmp_path / "t.pc2")
     assert (back.start_frame, back.fps) == (1.0, 24.0)
     np.testing.assert_array_equal(back.vertices, tube.vertices)
+
+
+def test_an_edit_keeps_uvs_groups_and_scene_attributes_and_drops_stale_normals():
+    import meshseq
+
+    bar = meshseq.datasets.load("twist_bar", frames=6)
+    rng = np.random.default_rng(SEED)
+    bar = bar.replace(uvs=rng.random((bar.n_faces, 3, 2)), normals=rng.random((6, bar.n_faces, 3, 3)),
+                      up="+Z", start_frame=10, meters_per_unit=0.01)
+    spec = {"version": 1, "handles": {"b": {"group": "bottom"}, "t": {"group": "top"}},
+            "keyframes": [{"frame": 3, "handles": {"t": {"translate": [0.1, 0, 0]}}}]}
+    out = meshseq.edit(bar, spec)
+    np.testing.assert_array_equal(out.uvs, bar.uvs)
+    assert out.normals is None and list(out.groups) == list(bar.groups)
+    assert (out.up, out.start_frame, out.meters_per_unit) == ("+Z", 10.0, 0.01)
