@@ -265,7 +265,7 @@ class EditJob:
         while True:
             try:
                 line = self.proc.stderr.readline()
-            except (BlockingIOError, OSError):
+            except (BlockingIOError, OSError, TypeError):  # nothing to read yet
                 break
             if not line:
                 break
