@@ -22,6 +22,8 @@ def import_file(f):
     kind = f["kind"]
     if kind == "usd":
         bpy.ops.wm.usd_import(filepath=f["path"])
+    elif kind == "glb":
+        bpy.ops.import_scene.gltf(filepath=f["path"])
     elif kind == "abc":
         bpy.ops.wm.alembic_import(filepath=f["path"], as_background_job=False)
     else:

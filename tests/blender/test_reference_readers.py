@@ -1,4 +1,4 @@
-"""Files meshseq writes, read by Blender's own readers (USD and Alembic importers, Mesh Cache for PC2/MDD).
+"""Files meshseq writes, read by Blender's own readers (USD, Alembic and glTF importers, Mesh Cache for PC2/MDD).
 
 One Blender process (``drive_readers.py``) imports every file; the checks compare what Blender
 evaluates at each frame with the sequence that was written: positions in world space (units and up
@@ -38,6 +38,7 @@ CASES = {  # name: (extension, sequence changes, world positions Blender should 
     "usd_y_metres": (".usdc", {"up": "+Y"}, lambda V: V @ Y_TO_Z.T),
     "usd_z_centimetres": (".usda", {"up": "+Z", "meters_per_unit": 0.01}, lambda V: V * 0.01),
     "abc_z_up": (".abc", {"up": "+Z"}, lambda V: V),
+    "glb_z_up": (".glb", {"up": "+Z", "uvs": None}, lambda V: V),  # per-corner UVs do not fit glTF
     "pc2": (".pc2", {}, lambda V: V),
     "mdd": (".mdd", {}, lambda V: V),
 }
@@ -55,7 +56,7 @@ def read_back(blender_python, tmp_path_factory):
         seqs[name] = seq
         kind = ext.lstrip(".")[:3]
         files.append({"name": name, "path": str(path), "kind": kind, "obj": str(path.with_suffix(".obj")),
-                      "fps": FPS, "frames": list(range(START, START + FRAMES)) if kind in ("usd", "abc") else list(range(FRAMES))})
+                      "fps": FPS, "frames": list(range(START, START + FRAMES)) if kind in ("usd", "abc", "glb") else list(range(FRAMES))})
     run_blender(blender_python, "drive_readers.py", {"out": str(out), "files": files}, out)
     return {n: dict(np.load(out / f"{n}.npz")) for n in CASES}, seqs
 
