@@ -10,7 +10,7 @@ import scipy.sparse as sp
 from ..errors import UsageError
 from .adjacency import adjacency_matrix
 
-__all__ = ["edge_weights", "cotan_weights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]
+__all__ = ["edge_weights", "cotan_weights", "CotanWeights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]
 
 #: a single cotangent is clamped to [-COT_CLAMP, COT_CLAMP] (an angle of ~0.06 degrees)
 COT_CLAMP = 1e3
@@ -140,3 +140,122 @@ def differential_coordinates(V: np.ndarray, F: np.ndarray, kind: WeightKind = "u
         ``delta_i = sum_j w_ij (v_i - v_j)``.
     """
     return laplacian(V, F, kind) @ np.asarray(V, dtype=np.float64)
+
+
+class CotanWeights:
+    """:func:`cotan_weights` (clamped) of many frames of one connectivity, without rebuilding the sparse matrix.
+
+    The CSR pattern and, for every face corner, the two entries its cotangent goes to are found once;
+    each call then scatters the cotangents into a new data array (numba, or a numpy ``bincount``;
+    ``MESHSEQ_NO_NUMBA=1``).  The result equals ``cotan_weights(V, F)`` to round-off (the sums are
+    added in another order).
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+    n : int
+        Number of vertices.
+
+    Attributes
+    ----------
+    indptr, indices : CSR pattern of the weight matrix (sorted indices; the adjacency of ``F``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.2]])
+    >>> F = np.array([[0, 1, 2], [1, 3, 2]])
+    >>> cw = CotanWeights(F, 4)
+    >>> bool(abs(cw(V) - cotan_weights(V, F)).max() < 1e-15)
+    True
+    """
+
+    def __init__(self, F: np.ndarray, n: int):
+        F = np.asarray(F, dtype=np.int64)
+        self.F = np.ascontiguousarray(F)
+        self.n = int(n)
+        # entry order exactly as cotan_weights builds it: for corner k, (i, j) then (j, i)
+        r = np.stack([F[:, [(k + 1) % 3, (k + 2) % 3]] for k in range(3)], axis=1)  # (m, 3, 2): i, j
+        rows = np.stack([r[..., 0], r[..., 1]], axis=-1)
+        cols = np.stack([r[..., 1], r[..., 0]], axis=-1)
+        keep = rows != cols
+        key = rows * self.n + cols
+        uk = np.unique(key[keep])
+        self.indptr = np.searchsorted(uk // self.n, np.arange(self.n + 1)).astype(np.int64)
+        self.indices = (uk % self.n).astype(np.int64)
+        pos = np.searchsorted(uk, key)
+        #: (m, 3, 2) position in the data array of each corner's two entries (-1: a self-edge, dropped)
+        self.pos = np.where(keep, pos, -1).astype(np.int64)
+        self.nnz = int(uk.size)
+
+    def data(self, V: np.ndarray) -> np.ndarray:
+        """The CSR data array of the weights of ``V (n, 3)`` on :attr:`indptr` / :attr:`indices`."""
+        V = np.ascontiguousarray(V, dtype=np.float64)
+        from ..rotations.fit import use_numba
+
+        if use_numba():
+            w = np.zeros(self.nnz)
+            _cotan_scatter_nb(V, self.F, self.pos, w, COT_CLAMP)
+        else:
+            F = self.F
+            cots = []
+            for k in range(3):
+                i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
+                a = V[i] - V[o]
+                b = V[j] - V[o]
+                dot = np.einsum("ij,ij->i", a, b)
+                cr = np.linalg.norm(np.cross(a, b), axis=1)
+                scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+                lim = COT_CLAMP * cr
+                cot = np.where(np.abs(dot) <= lim, dot / np.where(cr > 0, cr, 1.0), np.sign(dot) * COT_CLAMP)
+                cots.append(np.where(scale > 0, cot, 0.0))
+            vals = np.repeat(0.5 * np.stack(cots, axis=1)[..., None], 2, axis=2)  # (m, 3, 2)
+            keep = self.pos >= 0
+            w = np.bincount(self.pos[keep], weights=vals[keep], minlength=self.nnz)
+        if w.size:
+            mean = float(np.mean(np.abs(w))) or 1.0
+            np.maximum(w, WEIGHT_FLOOR * mean, out=w)
+        return w
+
+    def __call__(self, V: np.ndarray) -> sp.csr_matrix:
+        """The weight matrix of ``V (n, 3)``, as :func:`cotan_weights` ``(V, F)``."""
+        return sp.csr_matrix((self.data(V), self.indices, self.indptr), shape=(self.n, self.n))
+
+
+_SCATTER = None
+
+
+def _cotan_scatter_nb(V, F, pos, w, clamp):
+    """numba kernel of :meth:`CotanWeights.data` (compiled on first use: importing numba is slow)."""
+    global _SCATTER
+    if _SCATTER is None:
+        import numba as nb
+
+        _SCATTER = nb.njit(cache=True)(_cotan_scatter_py)
+    _SCATTER(V, F, pos, w, clamp)
+
+
+def _cotan_scatter_py(V, F, pos, w, clamp):
+    """Scatter every corner's clamped half-cotangent into the CSR data ``w`` (plain Python; numba compiles it)."""
+    for f in range(F.shape[0]):
+        for k in range(3):
+            i = F[f, (k + 1) % 3]
+            j = F[f, (k + 2) % 3]
+            o = F[f, k]
+            ax = V[i, 0] - V[o, 0]; ay = V[i, 1] - V[o, 1]; az = V[i, 2] - V[o, 2]
+            bx = V[j, 0] - V[o, 0]; by = V[j, 1] - V[o, 1]; bz = V[j, 2] - V[o, 2]
+            dot = ax * bx + ay * by + az * bz
+            cx = ay * bz - az * by; cy = az * bx - ax * bz; cz = ax * by - ay * bx
+            cr = np.sqrt(cx * cx + cy * cy + cz * cz)
+            scale = np.sqrt(ax * ax + ay * ay + az * az) * np.sqrt(bx * bx + by * by + bz * bz)
+            if scale > 0:
+                if abs(dot) <= clamp * cr:
+                    cot = dot / (cr if cr > 0 else 1.0)
+                else:
+                    cot = np.sign(dot) * clamp
+            else:
+                cot = 0.0
+            p = pos[f, k, 0]
+            if p >= 0:
+                w[p] += 0.5 * cot
+                w[pos[f, k, 1]] += 0.5 * cot

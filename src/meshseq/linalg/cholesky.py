@@ -69,6 +69,9 @@ class CholeskyFactor:
     A : (n, n) sparse matrix
         Symmetric positive definite.
     backend : {"auto", "cholmod", "cholespy", "scipy"}
+    cholmod_mode : {"auto", "simplicial", "supernodal"}
+        CHOLMOD's factorization kind (ignored by the other backends).  ``simplicial`` refactors
+        faster at the sizes of meshes here (see :meth:`refactor`).
 
     Attributes
     ----------
@@ -77,7 +80,7 @@ class CholeskyFactor:
         The backend actually used.
     """
 
-    def __init__(self, A, backend: str = "auto"):
+    def __init__(self, A, backend: str = "auto", cholmod_mode: str = "auto"):
         A = sp.csc_matrix(A, dtype=np.float64)
         if A.shape[0] != A.shape[1]:
             raise UsageError(f"A: expected a square matrix, got shape {A.shape}")
@@ -88,12 +91,13 @@ class CholeskyFactor:
         elif backend not in names:
             raise UsageError(f"backend: {backend!r} is not available here (have {names})")
         self.backend = backend
+        self.cholmod_mode = cholmod_mode
         self._A = A
         if backend == "cholmod":
             from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
 
             try:
-                self._f = cholesky(A)
+                self._f = cholesky(A, mode=cholmod_mode)
             except CholmodNotPositiveDefiniteError as e:
                 raise ConstraintError(
                     "the system is singular: some part of the mesh has no constraint (add a handle on it)"
@@ -139,6 +143,52 @@ class CholeskyFactor:
                 f"the system is singular (condition estimate {est:.2g}): some part of the mesh has no constraint "
                 "(add a handle on it)"
             )
+
+    def refactor(self, A, copy: bool = False) -> "CholeskyFactor":
+        """Factor a new matrix ``A`` with the sparsity pattern of the first one (a numeric refactorization).
+
+        CHOLMOD reuses its symbolic analysis (fill-reducing ordering, elimination tree, pattern of the
+        factor) and only recomputes the numbers; the other backends factor ``A`` from scratch.  No
+        probe solve: a matrix of the same pattern whose factorization breaks down raises
+        :class:`~meshseq.errors.ConstraintError`.
+
+        Parameters
+        ----------
+        A : (n, n) sparse matrix
+            Symmetric positive definite, the same pattern as the matrix this factor was built from.
+        copy : bool
+            Return a new factor and keep this one (CHOLMOD copies its symbolic part); else refactor in place.
+
+        Returns
+        -------
+        CholeskyFactor
+            ``self``, or the new factor when ``copy``.
+        """
+        A = sp.csc_matrix(A, dtype=np.float64)
+        if A.shape != (self.n, self.n):
+            raise UsageError(f"A: expected shape {(self.n, self.n)}, got {A.shape}")
+        if self.backend != "cholmod":
+            if copy:
+                return CholeskyFactor(A, backend=self.backend, cholmod_mode=self.cholmod_mode)
+            self.__init__(A, backend=self.backend, cholmod_mode=self.cholmod_mode)
+            return self
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError
+
+        out = self
+        if copy:
+            out = object.__new__(CholeskyFactor)
+            out.__dict__.update(self.__dict__)
+        try:
+            if copy:
+                out._f = self._f.cholesky(A)
+            else:
+                out._f.cholesky_inplace(A)
+        except CholmodNotPositiveDefiniteError as e:
+            raise ConstraintError(
+                "the system is singular: some part of the mesh has no constraint (add a handle on it)"
+            ) from e
+        out._A = A
+        return out
 
     def _solve_cholespy(self, B: np.ndarray) -> np.ndarray:
         X = np.empty_like(B)

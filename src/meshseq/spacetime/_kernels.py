@@ -21,7 +21,7 @@ from ..geometry import local_frames
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
-__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "rhs_batch", "covariance_batch", "energy_batch"]
+__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "covariance_batch", "energy_batch"]
 
 if HAVE_NUMBA:
     import numba as nb
@@ -173,6 +173,21 @@ if HAVE_NUMBA:
                 out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
 
     @nb.njit(cache=True)
+    def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, out):
+        """:func:`_propagated_rhs_nb` with weights per frame, ``ws (B, nnz)``."""
+        B, n = Vs.shape[0], Vs.shape[1]
+        N = np.empty((n, 3))
+        D = np.empty((n, 3, 3))
+        for t in range(B):
+            V = Vs[t]
+            w = ws[t]
+            _normals_into(V, F, N)
+            for i in range(n):
+                _propagated_delta_into(D[i], V, N, indptr, indices, C, keyvals, t, i)
+            for i in range(n):
+                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
+
+    @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
         B, n = Vs.shape[0], Vs.shape[1]
         for t in range(B):
@@ -273,6 +288,26 @@ def propagated_rhs(W: sp.csr_matrix, Vs: np.ndarray, F: np.ndarray, rings, C: np
                            np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
         return out
     return rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
+
+
+def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
+                          keyvals: np.ndarray) -> np.ndarray:
+    """:func:`propagated_rhs` with each frame's own weights: ``ws (B, nnz)`` are CSR data arrays on the
+    one-ring pattern ``rings`` (cotan weights of every frame).  Returns ``(n, B, 3)``."""
+    B, n = Vs.shape[:2]
+    K = C.shape[1]
+    indptr, indices = rings
+    if use_numba():
+        out = np.empty((n, B, 3))
+        _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, indptr, indices, np.ascontiguousarray(ws, dtype=np.float64),
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+        return out
+    D = propagated_deltas(Vs, F, rings, C, keyvals)
+    out = np.empty((n, B, 3))
+    for t in range(B):
+        W = sp.csr_matrix((ws[t], indices, indptr), shape=(n, n))
+        out[:, t] = rhs_batch(W, Vs[t : t + 1], D[t : t + 1])[:, 0]
+    return out
 
 
 def _csr(W):

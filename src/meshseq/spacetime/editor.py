@@ -24,7 +24,6 @@ from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, qu
 from ..sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
-from ._kernels import propagated_deltas, propagated_rhs
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator
@@ -601,7 +600,7 @@ class Editor:
             t_quality += time.perf_counter() - tq
         is_key = np.zeros(T, bool)
         is_key[kf_idx] = True
-        todo = np.flatnonzero(reached & ~is_key)
+        todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
         step = self._chunk()
         if progress is not None:
             progress(0, total=int(todo.size))
@@ -614,13 +613,7 @@ class Editor:
                 Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                if self.weights == "uniform":
-                    mats = sys_.matrices(Vs[0])
-                    b = propagated_rhs(mats[0], Vs[ts], seq.faces, sys_.rings, C[ts], keyvals)
-                    U = sys_.solve_rhs(mats, b, Uc_all[ts])
-                else:
-                    D = propagated_deltas(Vs[ts], seq.faces, sys_.rings, C[ts], keyvals)
-                    U = sys_.solve(Vs[ts], D, Uc_all[ts])
+                U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
                 out[ts] = U

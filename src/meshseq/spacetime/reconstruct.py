@@ -14,7 +14,12 @@ products only (no per-edge Python loop)::
 With ``uniform`` weights ``L`` is the same for every frame and the constrained
 set (the union of all handles) too, so ``L_ff`` is factored once and every
 frame of a chunk is solved in one multi-column solve.  ``cotan`` weights
-refactor per frame.
+change per frame, but not the pattern of ``L_ff``: the weights are scattered
+into a fixed CSR pattern (:class:`meshseq.geometry.laplacian.CotanWeights`),
+the blocks ``L_ff`` / ``L_fc`` are filled through precomputed index maps, and
+with CHOLMOD the symbolic analysis of the first frame serves every frame
+(a numeric refactorization per frame, several times cheaper than a full one;
+without CHOLMOD each frame is factored from scratch by the chosen backend).
 """
 
 from __future__ import annotations
@@ -22,12 +27,58 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..geometry import edge_weights, one_rings
-from ..linalg import CholeskyFactor
-from ..rotations import fit_rotations
-from ._kernels import covariance_batch, energy_batch, local_frames_batch, rhs_batch
+import os
 
-__all__ = ["FrameSystem", "batched_local_frames"]
+from ..geometry import edge_weights, one_rings
+from ..geometry.laplacian import CotanWeights
+from ..linalg import CholeskyFactor, available_backends
+from ..rotations import fit_rotations
+from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_deltas, propagated_rhs,
+                       propagated_rhs_frames, rhs_batch)
+
+__all__ = ["FrameSystem", "batched_local_frames", "cotan_backend"]
+
+#: per-frame (cotan) systems kept by :meth:`FrameSystem.matrices` (the ALS iterations of a few keyframes)
+MATRIX_CACHE = 4
+#: a streamed frame whose cotan weights differ from those of the frame factored last by at most this
+#: (max norm, relative to the largest weight) reuses that factor, refined against its own matrix
+REUSE_TOLERANCE = 1e-9
+#: iterative-refinement steps allowed to a reused factor before the frame is refactored after all
+REFINE_STEPS = 3
+#: a refinement has converged when its last correction is below this, relative to the solution (the
+#: round-off floor of a correction is about cond(L) * 1e-16, ~1e-11 here; the error left is far smaller)
+REFINE_TOL = 1e-10
+
+
+class _Refined:
+    """A factor of a nearby matrix used for ``A`` by iterative refinement; ``fallback()`` gives an exact
+    factor of ``A`` when the refinement does not converge in :data:`REFINE_STEPS` steps."""
+
+    def __init__(self, factor, A, fallback):
+        self.factor, self.A, self.fallback = factor, A, fallback
+
+    def solve(self, B):
+        X = self.factor.solve(B)
+        scale = float(np.abs(X).max()) or 1.0
+        for _ in range(REFINE_STEPS):
+            dX = self.factor.solve(B - self.A @ X)
+            X += dX
+            if float(np.abs(dX).max()) <= REFINE_TOL * scale:
+                return X
+        return self.fallback().solve(B)
+
+
+def cotan_backend(backend: str = "auto") -> str:
+    """The backend of per-frame (cotan) factorizations: for ``"auto"``, CHOLMOD when it imports and
+    ``MESHSEQ_CHOLESKY`` does not name another backend (its numeric refactorization reuses one symbolic
+    analysis: measured 6-10x cheaper than cholespy's full factorization, docs/benchmarks.md)."""
+    if backend != "auto":
+        return backend
+    want = os.environ.get("MESHSEQ_CHOLESKY", "")
+    names = available_backends()
+    if want in names:
+        return want
+    return "cholmod" if "cholmod" in names else "auto"
 
 
 def batched_local_frames(Vs: np.ndarray, F: np.ndarray, rings) -> np.ndarray:
@@ -80,9 +131,106 @@ class FrameSystem:
         self.n_factorizations = 0
         self._cache: dict = {}
         self._uniform = None
+        self._template = self._stream = None  # cotan: the first factor, and the one refactored in place
+        self._stream_w = None  # the weights the streamed factor was made from
+        #: see :data:`REUSE_TOLERANCE` (0: refactor every streamed frame)
+        self.reuse_tolerance = REUSE_TOLERANCE
+        #: streamed frames that reused the previous factor
+        self.n_reused = 0
         if weights == "uniform":
             W = edge_weights(np.zeros((self.n, 3)), F, "uniform").tocsr().astype(np.float64)
             self._uniform = self._build(W)
+        else:
+            self._init_cotan()
+
+    def _init_cotan(self):
+        """Patterns of ``W``, ``L_ff`` (CSC) and ``L_fc`` (CSR) and the maps that fill them from ``W``'s data."""
+        cw = self._cw = CotanWeights(self.F, self.n)
+        n, free, con = self.n, self.free, self.constrained
+        self._wrow = np.repeat(np.arange(n), np.diff(cw.indptr))
+        # entry numbers 1..nnz of W (0 would be dropped as a structural zero); the diagonal marked negative
+        M = sp.csr_matrix((np.arange(1, cw.nnz + 1, dtype=np.float64), cw.indices, cw.indptr), shape=(n, n))
+        Mf = M[free]
+        P = (Mf[:, free] + sp.diags(-np.arange(1, free.size + 1, dtype=np.float64))).tocsc()
+        P.sort_indices()
+        off = P.data > 0
+        self._ff = (P.indptr, P.indices, np.flatnonzero(off), P.data[off].astype(np.int64) - 1,
+                    np.flatnonzero(~off), free[(-P.data[~off]).astype(np.int64) - 1])
+        Q = Mf[:, con].tocsr()
+        Q.sort_indices()
+        self._fc = (Q.indptr, Q.indices, Q.data.astype(np.int64) - 1)
+        self._cotan_backend = cotan_backend(self.backend)
+
+    def _cotan(self, V: np.ndarray, stream: bool = False, w: np.ndarray | None = None):
+        """``(W, degree, None, L_fc, factor)`` of one frame (cotan; ``w``: its weights' data when known);
+        ``stream``: refactor the shared factor in place."""
+        cw = self._cw
+        if w is None:
+            w = cw.data(V)
+        W = sp.csr_matrix((w, cw.indices, cw.indptr), shape=(self.n, self.n))
+        d = np.bincount(self._wrow, weights=w, minlength=self.n)
+        fac = None
+        Lfc = None
+        if self.free.size:
+            ip, ind, dst, src, ddst, drow = self._ff
+            data = np.empty(ind.size)
+            data[dst] = -w[src]
+            data[ddst] = d[drow]
+            nf = self.free.size
+            Lff = sp.csc_matrix((data, ind, ip), shape=(nf, nf))
+            fip, find, fsrc = self._fc
+            Lfc = sp.csr_matrix((-w[fsrc], find, fip), shape=(nf, self.constrained.size))
+            # the template gives its symbolic analysis to copies and is never refactored in place
+            # unless it is the streamed factor itself
+            sw = self._stream_w
+            if (stream and sw is not None and self.reuse_tolerance > 0
+                    and float(np.abs(w - sw).max()) <= self.reuse_tolerance * float(np.abs(sw).max())):
+                self.n_reused += 1
+                return W, d, None, Lfc, _Refined(self._stream, Lff, lambda: self._factor(Lff, w, True))
+            fac = self._factor(Lff, w, stream)
+        return W, d, None, Lfc, fac
+
+    def _factor(self, Lff, w, stream: bool):
+        # the template gives its symbolic analysis to copies and is never refactored in place
+        # unless it is the streamed factor itself
+        if self._template is None:
+            fac = self._template = CholeskyFactor(Lff, backend=self._cotan_backend, cholmod_mode="simplicial")
+            if stream:
+                self._stream = fac
+        elif stream:
+            if self._stream is None:
+                fac = self._stream = self._template.refactor(Lff, copy=True)
+            else:
+                fac = self._stream.refactor(Lff)
+        else:
+            fac = self._template.refactor(Lff, copy=True)
+        if stream:
+            self._stream_w = w
+        self.n_factorizations += 1
+        return fac
+
+    def order_frames(self, Vs: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``frames`` reordered so that frames with the same cotan weights (a repeated cycle, a hold, a
+        rigid motion) come one after another and share a factorization (see :data:`REUSE_TOLERANCE`);
+        unchanged for uniform weights.  Groups keep the order of their first frame, frames in a group
+        stay ascending.  Only the order changes, not the result: each frame is still solved with its own
+        matrix."""
+        frames = np.asarray(frames)
+        if self._uniform is not None or frames.size < 3 or self.reuse_tolerance <= 0:
+            return frames
+        # fingerprint: the cotangents of a few hundred corners (a reused factor is checked on all weights later)
+        F = self.F
+        rng = np.random.default_rng(7)
+        sub = F[rng.choice(F.shape[0], size=min(256, F.shape[0]), replace=False)]
+        P = Vs[frames][:, sub]  # (T, s, 3, 3)
+        a, b = P[:, :, 1] - P[:, :, 0], P[:, :, 2] - P[:, :, 0]
+        dot = np.einsum("tsi,tsi->ts", a, b)
+        cr = np.linalg.norm(np.cross(a, b), axis=-1)
+        cot = dot / np.maximum(cr, 1e-300)
+        key = np.round(np.arctan(cot) * 1e7).astype(np.int64)  # angle at one corner, to 1e-7 radians
+        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rank = np.argsort(np.argsort(first))  # group number in order of first appearance
+        return frames[np.argsort(rank[inv.ravel()], kind="stable")]
 
     # -- matrices ------------------------------------------------------------
     def _build(self, W):
@@ -94,37 +242,41 @@ class FrameSystem:
         self.n_factorizations += 1
         return W, d, L, Lfc, fac
 
-    def matrices(self, V: np.ndarray):
+    def matrices(self, V: np.ndarray, stream: bool = False):
         """``(W, degree, L, L_fc, factor)`` for a frame's positions ``V (n, 3)``.
 
-        Uniform: the one factorization.  Cotan: built for ``V``; the last few are kept, so the ALS
-        iterations of one keyframe factor once.
+        Uniform: the one factorization.  Cotan: built for ``V`` (``L`` is None: use ``W`` and
+        ``degree``); the last :data:`MATRIX_CACHE` are kept, so the ALS iterations of a few keyframes
+        factor once.  ``stream=True`` (many frames, each used once) refactors one shared factor in
+        place and caches nothing: the result is valid until the next streamed call.
         """
         if self._uniform is not None:
             return self._uniform
         key = hash(V.tobytes())
         hit = self._cache.get(key)
         if hit is None:
-            hit = self._build(edge_weights(V, self.F, self.weights).tocsr())
-            self._cache[key] = hit
-            while len(self._cache) > 4:
-                self._cache.pop(next(iter(self._cache)))
+            hit = self._cotan(V, stream=stream)
+            if not stream:
+                self._cache[key] = hit
+                while len(self._cache) > MATRIX_CACHE:
+                    self._cache.pop(next(iter(self._cache)))
         return hit
 
     def weights_matrix(self, V: np.ndarray) -> sp.csr_matrix:
         """Edge weights ``W`` of a frame (no factorization)."""
         if self._uniform is not None:
             return self._uniform[0]
-        return edge_weights(V, self.F, self.weights).tocsr()
+        return self._cw(V)
 
     # -- building blocks ---------------------------------------------------
     @staticmethod
     def rhs(mats, Vs: np.ndarray, D: np.ndarray | None) -> np.ndarray:
         """``b`` of the normal equations, laid out ``(n, B, 3)``, for frames ``Vs (B, n, 3)`` and rotations
         ``D (B, n, 3, 3)`` (``None``: identity, then ``b = L v``)."""
-        W, d, L, _, _ = mats
+        W, d, _, _, _ = mats
         if D is None:
-            return (L @ _to_cols(Vs)).reshape(Vs.shape[1], Vs.shape[0], 3)
+            X = _to_cols(Vs)
+            return (d[:, None] * X - W @ X).reshape(Vs.shape[1], Vs.shape[0], 3)
         return rhs_batch(W, Vs, D)
 
     def solve_with(self, mats, Vs: np.ndarray, D: np.ndarray | None, Uc: np.ndarray) -> np.ndarray:
@@ -147,9 +299,30 @@ class FrameSystem:
         if self._uniform is not None:
             return self.solve_with(self._uniform, Vs, D, Uc)
         out = np.empty_like(Vs)
-        for t in range(Vs.shape[0]):
-            mats = self.matrices(Vs[t])
+        stream = Vs.shape[0] > MATRIX_CACHE
+        for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
+            mats = self.matrices(Vs[t], stream=stream)
             out[t] = self.solve_with(mats, Vs[t : t + 1], None if D is None else D[t : t + 1], Uc[t : t + 1])[0]
+        return out
+
+    def solve_propagated(self, Vs: np.ndarray, C: np.ndarray, keyvals: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """Reconstruct frames ``Vs (B, n, 3)`` whose rotations are the keyframe logarithms ``keyvals (K, n*3)``
+        interpolated with coefficients ``C (B, K)`` (:func:`._kernels.propagated_deltas`), without
+        forming the ``(B, n, 3, 3)`` rotations; handle positions ``Uc (B, k, 3)``."""
+        rings = self.rings
+        if self._uniform is not None:
+            mats = self._uniform
+            return self.solve_rhs(mats, propagated_rhs(mats[0], Vs, self.F, rings, C, keyvals), Uc)
+        cw = self._cw
+        if not (np.array_equal(cw.indptr, rings[0]) and np.array_equal(cw.indices, rings[1])):
+            return self.solve(Vs, propagated_deltas(Vs, self.F, rings, C, keyvals), Uc)
+        ws = np.stack([cw.data(V) for V in Vs])
+        b = propagated_rhs_frames(ws, Vs, self.F, rings, C, keyvals)
+        out = np.empty_like(Vs)
+        for t in self.order_frames(Vs, np.arange(Vs.shape[0])):
+            hit = self._cache.get(hash(Vs[t].tobytes()))
+            mats = hit if hit is not None else self._cotan(Vs[t], stream=True, w=ws[t])
+            out[t] = self.solve_rhs(mats, b[:, t : t + 1], Uc[t : t + 1])[0]
         return out
 
     @staticmethod

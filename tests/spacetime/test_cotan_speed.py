@@ -1,0 +1,218 @@
+"""The fast cotan path (issue 15) against independent computations.
+
+- ``CotanWeights`` (fixed pattern, scatter) against ``geometry.cotan_weights`` (sparse assembly);
+- ``FrameSystem`` cotan solves (block maps, CHOLMOD numeric refactorization, factor reuse with
+  iterative refinement) against scipy ``spsolve`` of each frame's system built from scratch;
+- a whole cotan ``Editor.propagate`` against the same edit whose per-frame solves are replaced by
+  that scipy reference (the code path before issue 15).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+import meshseq
+from meshseq.datasets import walker
+from meshseq.geometry import cotan_weights
+from meshseq.geometry.laplacian import CotanWeights
+from meshseq.linalg import available_backends
+from meshseq.spacetime import Editor, HandleTarget
+from meshseq.spacetime import reconstruct as rc
+from meshseq.spacetime._kernels import propagated_deltas, rhs_batch
+from meshseq.spacetime.reconstruct import FrameSystem
+from shared_data import data_path
+
+TOL = 1e-8  # of the bounding-box diagonal
+
+
+def reference_solve(F, con, Vs, D, Uc):
+    """Each frame: cotan weights, L = D - W, blocks sliced, spsolve (no shared state)."""
+    n = Vs.shape[1]
+    free = np.setdiff1d(np.arange(n), con)
+    out = np.empty_like(Vs)
+    for t in range(Vs.shape[0]):
+        W = cotan_weights(Vs[t], F)
+        L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+        b = rhs_batch(W, Vs[t : t + 1], D[t : t + 1])[:, 0]
+        out[t, con] = Uc[t]
+        out[t, free] = spla.spsolve(L[free][:, free].tocsc(), b[free] - L[free][:, con] @ Uc[t])
+    return out
+
+
+def random_rotations(rng, B, n, scale=0.3):
+    from meshseq.rotations.quaternion import log_to_matrix
+
+    return log_to_matrix(rng.normal(scale=scale, size=(B, n, 3)))
+
+
+def rigid(V, angle=0.7, shift=(0.3, -0.2, 1.1)):
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    return V @ R.T + np.asarray(shift)
+
+
+def diag(V):
+    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+
+
+@pytest.fixture(scope="module")
+def small_walker():
+    return walker(frames=40, resolution=0.6)
+
+
+@pytest.fixture(scope="module")
+def elephant():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # 72 zero-area faces: wanted here (clamped cotangents)
+        return meshseq.load(data_path("elephant_gallop", "elephant_gallop.npz"))
+
+
+@pytest.mark.parametrize("numba", [True, False])
+def test_cotan_weights_scatter_equals_assembly(small_walker, monkeypatch, numba):
+    if not numba:
+        monkeypatch.setenv("MESHSEQ_NO_NUMBA", "1")
+    seq = small_walker
+    cw = CotanWeights(seq.faces, seq.n_vertices)
+    for V in seq.vertices[[0, 17]]:
+        A, B = cotan_weights(V, seq.faces), cw(V)
+        assert np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices)
+        assert np.abs(A.data - B.data).max() <= 1e-13 * np.abs(A.data).max()
+
+
+@pytest.mark.realdata
+def test_cotan_weights_on_degenerate_real_faces(elephant):
+    """The elephant has zero-area faces: clamped cotangents and the weight floor must agree too."""
+    cw = CotanWeights(elephant.faces, elephant.n_vertices)
+    V = elephant.vertices[11]
+    A, B = cotan_weights(V, elephant.faces), cw(V)
+    assert np.array_equal(A.indices, B.indices)
+    assert np.abs(A.data - B.data).max() <= 1e-12 * np.abs(A.data).max()
+
+
+def _frames_with_repeats(seq, ids):
+    """Frames ``ids`` plus a rigidly moved copy of the first and of the third (equal cotan weights)."""
+    Vs = seq.vertices[ids]
+    return np.concatenate([Vs[:2], rigid(Vs[:1]), Vs[2:3], rigid(Vs[2:3], 2.0), Vs[3:]])
+
+
+@pytest.mark.parametrize("backend", ["auto", "cholespy", "scipy"])
+def test_frame_system_cotan_matches_spsolve_built_in(small_walker, rng, backend):
+    seq = small_walker
+    con = np.unique(np.concatenate([seq.groups[k] for k in ("foot_fl", "foot_hr", "head")]))
+    Vs = _frames_with_repeats(seq, [0, 5, 9, 13, 21, 30])
+    B, n = Vs.shape[:2]
+    D = random_rotations(rng, B, n)
+    Uc = Vs[:, con] + rng.normal(scale=0.02, size=(B, con.size, 3))
+    ref = reference_solve(seq.faces, con, Vs, D, Uc)
+    fs = FrameSystem(seq.faces, n, con, "cotan", backend=backend)
+    got = fs.solve(Vs, D, Uc)  # B > MATRIX_CACHE: streamed, one factor refactored in place
+    assert np.abs(got - ref).max() <= TOL * diag(Vs[0])
+    assert fs.n_reused >= 2  # the rigid copies reused the factor of their original
+    few = np.concatenate([fs.solve(Vs[i : i + 3], D[i : i + 3], Uc[i : i + 3]) for i in range(0, 6, 3)])  # cached
+    assert np.abs(few - ref[:6]).max() <= TOL * diag(Vs[0])
+
+
+def test_reused_factor_that_does_not_converge_falls_back(small_walker, rng, monkeypatch):
+    """A tolerance so loose that very different frames reuse a factor: refinement fails, the frame is refactored."""
+    seq = small_walker
+    con = seq.groups["foot_fl"]
+    Vs = seq.vertices[[0, 10, 20, 30, 35, 39]]
+    B, n = Vs.shape[:2]
+    D = random_rotations(rng, B, n)
+    Uc = Vs[:, con]
+    monkeypatch.setattr(rc, "REFINE_STEPS", 1)
+    fs = FrameSystem(seq.faces, n, con, "cotan")
+    fs.reuse_tolerance = 10.0
+    got = fs.solve(Vs, D, Uc)
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])
+    assert fs.n_reused == B - 1 and fs.n_factorizations > 1
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_frame_system_cotan_matches_spsolve_real(elephant, rng):
+    seq = elephant
+    V0 = seq.vertices[0]
+    con = np.flatnonzero((V0[:, 1] < 0.05) | (V0[:, 1] > 1.15))
+    Vs = _frames_with_repeats(seq, [0, 7, 19, 33])
+    B, n = Vs.shape[:2]
+    D = random_rotations(rng, B, n, 0.2)
+    Uc = Vs[:, con]
+    fs = FrameSystem(seq.faces, n, con, "cotan")
+    got = fs.solve(Vs, D, Uc)
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(V0)
+    assert fs.n_reused >= 2
+
+
+def _old_path(monkeypatch):
+    """Replace the cotan solves of FrameSystem by the reference (what every frame did before issue 15)."""
+
+    def solve(self, Vs, D, Uc):
+        if self.weights == "uniform":
+            raise AssertionError("reference only for cotan")
+        if D is None:
+            D = np.broadcast_to(np.eye(3), Vs.shape + (3,))
+        return reference_solve(self.F, self.constrained, Vs, D, Uc)
+
+    def solve_propagated(self, Vs, C, keyvals, Uc):
+        return solve(self, Vs, propagated_deltas(Vs, self.F, self.rings, C, keyvals), Uc)
+
+    monkeypatch.setattr(FrameSystem, "solve", solve)
+    monkeypatch.setattr(FrameSystem, "solve_propagated", solve_propagated)
+
+
+def _edit(seq, handles, keys, **kw):
+    ed = Editor(seq, handles, weights="cotan", keyframe_init="linear", iterations=3, **kw)
+    for f, name, tr in keys:
+        ed.set_keyframe(f, {name: HandleTarget(translate=tr)})
+    return ed.propagate(report=False).sequence.vertices
+
+
+def test_editor_cotan_equals_old_path_built_in(small_walker, monkeypatch):
+    seq = small_walker
+    handles = {k: seq.groups[k] for k in ("foot_fl", "foot_fr", "foot_hl", "foot_hr", "head")}
+    keys = [(8, "head", [0.0, 0.1, 0.0]), (30, "head", [0.05, 0.1, 0.0])]
+    fast = _edit(seq, handles, keys)
+    with monkeypatch.context() as m:
+        _old_path(m)
+        old = _edit(seq, handles, keys)
+    assert np.abs(fast - old).max() <= TOL * diag(seq.vertices[0])
+    assert np.abs(fast - seq.vertices).max() > 1e-3  # it did edit
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_editor_cotan_equals_old_path_horse(monkeypatch):
+    seq = meshseq.load(data_path("horse_gallop", "obj"))
+    seq = seq.replace(vertices=seq.vertices[:30])
+    V0 = seq.vertices[0]
+    head = np.flatnonzero(np.linalg.norm(V0 - [0.073, 1.30, 0.568], axis=1) < 0.12)
+    feet = np.flatnonzero(V0[:, 1] < 0.06)
+    keys = [(6, "head", [0.0, 0.15, 0.05]), (24, "head", [0.0, 0.1, -0.05])]
+    fast = _edit(seq, {"head": head, "feet": feet}, keys)
+    with monkeypatch.context() as m:
+        _old_path(m)
+        old = _edit(seq, {"head": head, "feet": feet}, keys)
+    assert np.abs(fast - old).max() <= TOL * diag(V0)
+
+
+@pytest.mark.skipif("cholmod" not in available_backends(), reason="CHOLMOD (scikit-sparse) not installed")
+def test_cholmod_refactor_is_the_factor_of_the_new_matrix(rng):
+    from meshseq.linalg import CholeskyFactor
+
+    A0 = sp.random(60, 60, density=0.08, random_state=3)
+    A0 = (A0 + A0.T + 60 * sp.eye(60)).tocsc()
+    A1 = A0.copy()
+    A1.data = A1.data * rng.uniform(0.5, 1.5, A1.nnz)
+    A1 = ((A1 + A1.T) / 2).tocsc()
+    f = CholeskyFactor(A0, backend="cholmod", cholmod_mode="simplicial")
+    g = f.refactor(A1, copy=True)
+    b = rng.normal(size=(60, 3))
+    assert np.allclose(A0 @ f.solve(b), b) and np.allclose(A1 @ g.solve(b), b)
+    f.refactor(A1)
+    assert np.allclose(A1 @ f.solve(b), b)
