@@ -6,8 +6,12 @@ Mesh Sequences", ACM SIGGRAPH 2007.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .errors import ConstraintError, FormatError, MeshseqError, SpecError, UsageError
-from .sequence import MeshSequence, MeshWarning, validate_mesh
+
+if TYPE_CHECKING:  # imported on first use (numpy is slow to import; ``meshseq --version`` needs none of it)
+    from .sequence import MeshSequence, MeshWarning, validate_mesh
 
 __version__ = "0.1.0"
 
@@ -54,8 +58,18 @@ def edit(seq: MeshSequence, spec, **options) -> MeshSequence:
 _SUBPACKAGES = ("advanced", "datasets", "deform", "geometry", "io", "linalg", "render", "rotations", "spacetime", "studio")
 
 
+_FROM_SEQUENCE = ("MeshSequence", "MeshWarning", "validate_mesh")
+
+
 def __getattr__(name: str):
-    """Import subpackages on first use (``meshseq.datasets.load(...)`` without an explicit import)."""
+    """Import subpackages on first use (``meshseq.datasets.load(...)`` without an explicit import),
+    and the names of :mod:`meshseq.sequence`."""
+    if name in _FROM_SEQUENCE:
+        from . import sequence
+
+        value = getattr(sequence, name)
+        globals()[name] = value
+        return value
     if name in _SUBPACKAGES:
         import importlib
 

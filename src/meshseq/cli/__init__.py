@@ -1,1 +1,19 @@
 """The ``meshseq`` command line.  It holds no algorithm: every command calls the library."""
+
+from __future__ import annotations
+
+import sys
+
+
+def main(argv=None) -> int:
+    """Console entry point: ``meshseq --version`` answers without importing typer, numpy or the
+    commands (cold start well under 0.5 s); everything else runs :func:`meshseq.cli.app.main`."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args == ["--version"]:
+        from .. import __version__
+
+        print(f"meshseq {__version__}")
+        return 0
+    from .app import main as app_main
+
+    return app_main(argv)

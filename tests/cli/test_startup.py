@@ -1,0 +1,36 @@
+"""Start-up cost of the command line (issue 15): ``meshseq --version`` imports neither typer nor numpy."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+
+def _run(code: str) -> str:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+
+
+def test_version_fast_path_prints_what_the_app_prints(capsys):
+    from meshseq.cli import main as entry
+    from meshseq.cli.app import main as app_main
+
+    assert entry(["--version"]) == 0
+    fast = capsys.readouterr().out
+    assert app_main(["--version"]) == 0
+    assert capsys.readouterr().out == fast == f"meshseq {__import__('meshseq').__version__}\n"
+
+
+def test_version_and_package_import_stay_light():
+    out = _run("import sys; from meshseq.cli import main; main(['--version']); "
+               "print(sorted(m for m in ('numpy', 'typer', 'scipy') if m in sys.modules))")
+    assert out.splitlines()[-1] == "[]"
+    # the names of meshseq.sequence still resolve from the package, on first use
+    assert _run("import meshseq; print(meshseq.MeshSequence.__name__, meshseq.validate_mesh.__name__)") == \
+        "MeshSequence validate_mesh"
+
+
+def test_other_arguments_go_to_the_app(capsys):
+    from meshseq.cli import main as entry
+
+    assert entry(["--debug", "--version"]) == 0  # not the fast path: typer's eager --version callback
+    assert capsys.readouterr().out.startswith("meshseq ")
