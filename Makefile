@@ -19,11 +19,13 @@ venv: $(VENV)/.created
 $(VENV)/.demo: $(VENV)/.created pyproject.toml
 	bash scripts/install-system-deps.sh --render
 	$(PIP) install -e ".[demo]"
+	$(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2
 	touch $@
 
 $(VENV)/.test: $(VENV)/.created pyproject.toml
 	bash scripts/install-system-deps.sh
 	$(PIP) install -e ".[test]"
+	$(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2
 	touch $@
 
 demo: $(VENV)/.demo
