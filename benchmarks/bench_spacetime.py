@@ -1,19 +1,34 @@
-"""Spacetime editing benchmark (issue 4): a ~15k-vertex x 420-frame edit, the horse gallop and the crane.
+"""Spacetime editing benchmark (issues 4 and 15): what a user runs, against fair peers in the same run.
 
-For each case: time per stage and in total (median of repeated runs, each with a fresh Editor so the
-factorization and keyframe solves are included), peak traced memory against the output array, and a
-plain per-frame peer measured in the same run: every frame's eq. (1) system assembled and solved with
-``scipy.sparse.linalg.spsolve`` (same right-hand sides), on a subset of frames and extrapolated.
+Cases: the built-in walker at 15,274 vertices x 420 frames, the horse gallop (examples/horse_gallop.toml)
+and the elephant gallop (handles and keyframes defined here), each with
+
+- the DEFAULT settings (a spec holding only handles and keyframes: uniform weights, ALS from the
+  subspace start) and every option (uniform / cotan weights, linear / subspace start), timed as the
+  whole ``Editor.propagate(report=True)`` with a fresh Editor (factorization, keyframe solves and
+  report included; reading the data excluded), broken down into keyframes / propagation / report;
+- peers for the reconstruction stage, given the same rotations (fitted to the default edit's output,
+  outside the timing) and the same handle positions: the FAIR peer, what one would write first —
+  ``scipy.sparse.linalg.splu`` of the uniform ``L_ff`` factored once, then for every frame its
+  right-hand side (meshseq's own numba kernel) and one solve; the same factored once with cholespy;
+  and the WEAK peer, every frame's system assembled and ``spsolve``-d (uniform, and cotan for the cotan rows).
+  Per-frame peers are timed on a subset of frames and extrapolated to the frames the edit solves.
+
+Also: triangular-solve throughput (GFlop/s against this machine's measured matrix-multiply peak),
+chunk sizes, and the command line (``meshseq --version`` cold, ``meshseq edit`` on the horse
+gallop tiled to 420 frames against the library call).
 
 Run: ``.venv/bin/python benchmarks/bench_spacetime.py`` (writes its section of docs/benchmarks.md).
 """
 
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
-import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -24,142 +39,350 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import DATA, machine, write_section  # noqa: E402
 
 import meshseq  # noqa: E402
-from meshseq.datasets import walker  # noqa: E402
-from meshseq.spacetime import Editor, HandleTarget, load_spec  # noqa: E402
+from meshseq.geometry import edge_weights  # noqa: E402
+from meshseq.linalg import CholeskyFactor, available_backends  # noqa: E402
+from meshseq.spacetime import Editor, edit_with_report, load_spec  # noqa: E402
 from meshseq.spacetime._kernels import rhs_batch  # noqa: E402
-from meshseq.spacetime.reconstruct import batched_local_frames  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-REPEAT = 5
-BASELINE_FRAMES = 12
+REPEAT = int(os.environ.get("BENCH_REPEAT", 3))
+PEER_FRAMES = 48  # fair peers: frames timed (evenly spaced), extrapolated
+WEAK_FRAMES = 10  # weak peers: frames timed
+VENV_BIN = Path(sys.executable).parent
+
+VARIANTS = [
+    ("**default** (uniform, subspace start)", {}),
+    ("uniform, linear start", {"keyframe_init": "linear"}),
+    ("cotan, subspace start", {"weights": "cotan"}),
+    ("cotan, linear start", {"weights": "cotan", "keyframe_init": "linear"}),
+]
+NO_REUSE = ("cotan, linear start, no factor reuse (every frame refactored)", {"weights": "cotan", "keyframe_init": "linear"})
+
+
+def spec_without_solver(path: Path) -> dict:
+    """The example's handles and keyframes only: the settings a user gets by default."""
+    d = load_spec(path).to_dict()
+    d.pop("solver", None)
+    return d
 
 
 def walker_case():
-    seq = walker(frames=420, resolution=1.55)
-    h = {k: seq.groups[k] for k in ("foot_fl", "foot_fr", "foot_hl", "foot_hr", "head")}
-
-    def make(**kw):
-        ed = Editor(seq, h, iterations=6, **kw)
-        for k, tr in ((60, [0.0, 0.15, 0.0]), (200, [0.05, 0.2, 0.0]), (350, [0.0, 0.1, 0.05])):
-            ed.set_keyframe(k, {"head": HandleTarget(translate=tr)})
-        return ed
-
-    return "walker (built-in), resolution 1.55, 3 keyframes on the head, feet held", seq, make
+    seq = meshseq.datasets.load("walker", frames=420, resolution=1.55)
+    spec = {"version": 1,
+            "handles": {k: {"group": k} for k in ("foot_fl", "foot_fr", "foot_hl", "foot_hr", "head")},
+            "keyframes": [{"frame": f, "handles": {"head": {"translate": tr}}}
+                          for f, tr in ((60, [0.0, 0.15, 0.0]), (200, [0.05, 0.2, 0.0]), (350, [0.0, 0.1, 0.05]))]}
+    return "walker (built-in, `resolution=1.55`), 3 keyframes on the head, feet held", seq, spec
 
 
-def spec_case(name, path, spec_file, faces=None):
-    seq = meshseq.load(path)
-    spec = load_spec(ROOT / "examples" / spec_file)
-
-    def make(**kw):
-        return Editor.from_spec(seq, spec, **kw)
-
-    return name, seq, make
+def horse_case():
+    path = DATA / "horse_gallop" / "obj"
+    if not path.exists():
+        return None
+    return ("horse gallop (Sumner & Popovic 2004), handles and keyframes of examples/horse_gallop.toml",
+            meshseq.load(path), spec_without_solver(ROOT / "examples" / "horse_gallop.toml"))
 
 
-def run(make, **kw):
-    make(**kw).propagate(report=False)  # warm-up: numba caches, page faults
-    ts, reps = [], []
-    for _ in range(REPEAT):
-        ed = make(**kw)
+def elephant_case():
+    path = DATA / "elephant_gallop" / "elephant_gallop.npz"
+    if not path.exists():
+        return None
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # 72 zero-area faces
+        seq = meshseq.load(path)
+    V = seq.vertices[0]
+    front = np.flatnonzero(V[:, 2] > 0.6)
+    top = V[front[np.argmax(V[front, 1])]]
+    head = np.flatnonzero(np.linalg.norm(V - top, axis=1) < 0.15)
+    low = V[:, 1] < 0.05
+    spec = {"version": 1,
+            "handles": {"head": {"vertices": head.tolist()},
+                        "front_feet": {"vertices": np.flatnonzero(low & (V[:, 2] > 0)).tolist()},
+                        "hind_feet": {"vertices": np.flatnonzero(low & (V[:, 2] <= 0)).tolist()}},
+            "keyframes": [{"frame": 6, "handles": {"head": {"translate": [0.0, 0.12, 0.05]}}},
+                          {"frame": 30, "handles": {"head": {"translate": [0.0, 0.1, -0.05]}}}]}
+    return "elephant gallop (Sumner & Popovic 2004), head sphere lifted at 2 keyframes, feet held", seq, spec
+
+
+def timed_edit(seq, spec, kw, reuse=True):
+    ed = Editor.from_spec(seq, spec, **kw)
+    if not reuse:
+        ed.system.reuse_tolerance = 0.0
+    t0 = time.perf_counter()
+    res = ed.propagate(report=True)
+    total = time.perf_counter() - t0
+    tm = res.report["timings"]
+    return {"total": total, "keyframes": tm.get("keyframes", 0.0), "report": tm.get("report", 0.0),
+            "reconstruction": tm.get("reconstruction", 0.0), "factorizations": ed.system.n_factorizations,
+            "reused": getattr(ed.system, "n_reused", 0), "solved": res.report["counts"]["frames_solved"]}, ed, res
+
+
+def med(runs, key):
+    return statistics.median(r[key] for r in runs)
+
+
+def _numpy_rhs(W, d, V, D):
+    """``b_i = sum_j w_ij/2 (D_i + D_j)(v_i - v_j)`` with sparse products (what one writes first)."""
+    LV = d[:, None] * V - W @ V
+    WD = (W @ D.reshape(-1, 9)).reshape(-1, 3, 3)
+    DV = np.einsum("nij,nj->ni", D, V)
+    return 0.5 * (np.einsum("nij,nj->ni", D, LV) + np.einsum("nij,nj->ni", WD, V) - W @ DV)
+
+
+def peers(ed, res, frames_solved):
+    """Reconstruction peers on the default edit's rotations; ``{name: (seconds for frames_solved, per frame)}``.
+
+    Fair peers: factor the uniform ``L_ff`` once; per frame, what the paper's step 5 needs, in plain
+    vectorized numpy: the frame's local frames, its rotations ``Δ = Fr exp(l) Fr^T`` from per-vertex
+    logarithms, the right-hand side by sparse products, one solve.  (The logarithms are those of the
+    rotations fitted to our output, prepared untimed; the keyframe interpolation they stand for is
+    K multiply-adds per vertex.)  "solve only": rotations given, meshseq's numba right-hand side and
+    one solve per frame: the bare cost of per-frame solves.
+    """
+    from meshseq.geometry import local_frames
+    from meshseq.rotations.quaternion import log_to_matrix, matrix_to_quat_wxyz, quat_log
+
+    seq, sys_ = ed.seq, ed.system
+    Vs, out = seq.vertices, res.sequence.vertices
+    con, free = sys_.constrained, sys_.free
+    todo = [t for t in range(seq.n_frames) if t not in ed.keyframes]
+    pick = todo[:: max(1, len(todo) // PEER_FRAMES)][:PEER_FRAMES]
+    W = edge_weights(Vs[0], seq.faces, "uniform").tocsr().astype(np.float64)
+    d = np.asarray(W.sum(axis=1)).ravel()
+    L = (sp.diags(d) - W).tocsr()
+    Lff, Lfc = L[free][:, free].tocsc(), L[free][:, con].tocsr()
+    D, logs = {}, {}
+    for t in pick:  # untimed: the same rotations as the edit, and their logarithms in the local frames
+        D[t] = sys_.rotations(Vs[t : t + 1], out[t : t + 1])
+        Fr = local_frames(Vs[t], seq.faces, sys_.rings)
+        logs[t] = quat_log(matrix_to_quat_wxyz(np.swapaxes(Fr, -1, -2) @ D[t][0] @ Fr))
+    result = {}
+    facs = [("splu", lambda: spla.splu(Lff))]
+    if "cholespy" in available_backends():
+        facs.append(("cholespy", lambda: CholeskyFactor(Lff, backend="cholespy")))
+    for name, make in facs:
         t0 = time.perf_counter()
-        res = ed.propagate(report=False)
-        ts.append(time.perf_counter() - t0)
-        reps.append(res.report["timings"])
-    i = int(np.argsort(ts)[len(ts) // 2])
-    return statistics.median(ts), reps[i], res
+        f = make()
+        t_fac = time.perf_counter() - t0
+        per, bare = [], []
+        for t in pick:
+            t0 = time.perf_counter()
+            Fr = local_frames(Vs[t], seq.faces, sys_.rings)
+            Dt = Fr @ log_to_matrix(logs[t]) @ np.swapaxes(Fr, -1, -2)
+            b = _numpy_rhs(W, d, Vs[t], Dt)
+            f.solve(np.ascontiguousarray(b[free] - Lfc @ out[t, con]))
+            per.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            b = rhs_batch(W, Vs[t : t + 1], D[t])[:, 0, :]
+            f.solve(np.ascontiguousarray(b[free] - Lfc @ out[t, con]))
+            bare.append(time.perf_counter() - t0)
+        result[name] = (t_fac + statistics.median(per) * frames_solved, statistics.median(per))
+        result[f"{name} solve only"] = (t_fac + statistics.median(bare) * frames_solved, statistics.median(bare))
+    for kind in ("uniform", "cotan"):
+        per = []
+        for t in pick[:: max(1, len(pick) // WEAK_FRAMES)][:WEAK_FRAMES]:
+            t0 = time.perf_counter()
+            Wt = edge_weights(Vs[t], seq.faces, kind)
+            Lt = (sp.diags(np.asarray(Wt.sum(axis=1)).ravel()) - Wt).tocsr()
+            b = rhs_batch(Wt, Vs[t : t + 1], D[t])[:, 0, :]
+            spla.spsolve(Lt[free][:, free].tocsc(), b[free] - Lt[free][:, con] @ out[t, con])
+            per.append(time.perf_counter() - t0)
+        result[f"spsolve {kind}"] = (statistics.median(per) * frames_solved, statistics.median(per))
+    return result
 
 
-def peak_memory(make, **kw):
-    ed = make(**kw)
-    ed.system  # the factorization is built outside the traced region? no: include it
-    ed._system = None
-    tracemalloc.start()
-    tracemalloc.reset_peak()
-    res = ed.propagate(report=False)
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return peak, res.sequence.vertices.nbytes
-
-
-def spsolve_baseline(ed, res):
-    """Per-frame peer: assemble L_ff of each frame and spsolve it (rhs from the same rotations)."""
-    seq = ed.seq
-    Vs = seq.vertices
-    sys_ = ed.system
-    con = sys_.constrained
-    free = sys_.free
-    frames = [t for t in range(seq.n_frames) if t not in ed.keyframes][:: max(1, seq.n_frames // BASELINE_FRAMES)]
-    frames = frames[:BASELINE_FRAMES]
-    out = res.sequence.vertices
-    D = None
-    times = []
-    from meshseq.geometry import edge_weights
-
-    for t in frames:
-        Fr = batched_local_frames(Vs[t : t + 1], seq.faces, sys_.rings)
-        # the same rotations as the edit: recover them from the edited frame (best fit)
-        D = sys_.rotations(Vs[t : t + 1], out[t : t + 1])
-        t0 = time.perf_counter()
-        W = edge_weights(Vs[t], seq.faces, ed.weights)
-        L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
-        b = rhs_batch(W, Vs[t : t + 1], D)[:, 0, :]
-        Lff = L[free][:, free].tocsc()
-        rhs = b[free] - L[free][:, con] @ out[t, con]
-        x = spla.spsolve(Lff, rhs)
-        times.append(time.perf_counter() - t0)
-        del Fr, x
-    return statistics.median(times), len(frames)
-
-
-def section_for(name, seq, make, kw_list):
-    lines = [f"### {name}", "", f"{seq.n_vertices} vertices, {seq.n_faces} faces, {seq.n_frames} frames.", ""]
-    lines.append("| variant | total s | factor | keyframes | trajectories | rotations | reconstruction | "
-                 "per frame ms | peak traced MB (x output) |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
-    first = None
-    for label, kw in kw_list:
-        tot, tm, res = run(make, **kw)
-        peak, outb = peak_memory(make, **kw)
-        first = first or (tot, res, make(**kw))
-        solved = max(1, res.report["counts"]["frames_solved"])
-        lines.append(
-            f"| {label} | {tot:.2f} | {tm.get('factor', 0):.2f} | {tm.get('keyframes', 0):.2f} | "
-            f"{tm.get('trajectories', 0):.2f} | {tm.get('rotations', 0):.2f} | {tm.get('reconstruction', 0):.2f} | "
-            f"{1000 * tm.get('reconstruction', 0) / solved:.1f} | {peak / 2**20:.0f} ({peak / outb:.2f}x) |")
-    tot, res, ed = first
-    per, k = spsolve_baseline(ed, res)
+def case_section(name, seq, spec, extra_variants=()):
+    variants = list(VARIANTS) + list(extra_variants)
+    timed_edit(seq, spec, {})  # warm-up (numba caches, page faults)
+    runs = {label: [] for label, _ in variants}
+    keep = {}
+    for _ in range(REPEAT):  # interleaved, so load drifts hit every variant alike
+        for label, kw in variants:
+            r, ed, res = timed_edit(seq, spec, kw, reuse=label != NO_REUSE[0])
+            runs[label].append(r)
+            keep.setdefault(label, (ed, res))
+    ed, res = keep[VARIANTS[0][0]]
     solved = res.report["counts"]["frames_solved"]
-    base_total = per * solved
-    lines += ["", f"Per-frame peer (scipy `spsolve` of each frame's assembled system, median of {k} frames, "
-              f"extrapolated to the {solved} reconstructed frames): {1000 * per:.1f} ms/frame, "
-              f"{base_total:.1f} s — the batched reconstruction is **{base_total / max(res.report['timings']['reconstruction'], 1e-9):.0f}x** "
-              f"faster on that stage, the whole first-row edit {base_total / tot:.1f}x.", ""]
-    return lines, tot, base_total
+    pr = peers(ed, res, solved)
+    fair = min(v[0] for k, v in pr.items() if k in ("splu", "cholespy"))
+    lines = [f"### {name}", "", f"{seq.n_vertices} vertices, {seq.n_faces} faces, {seq.n_frames} frames "
+             f"({solved} reconstructed).", "",
+             "| variant | whole edit s | keyframes | propagation | report | reconstruction | factorizations (reused) "
+             "| x fair peer's reconstruction | x default |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    d_total = med(runs[VARIANTS[0][0]], "total")
+    out = {"default": d_total, "fair": fair}
+    for label, _ in variants:
+        rr = runs[label]
+        tot, kf, rep = med(rr, "total"), med(rr, "keyframes"), med(rr, "report")
+        lines.append(f"| {label} | {tot:.2f} | {kf:.2f} | {tot - kf - rep:.2f} | {rep:.2f} | {med(rr, 'reconstruction'):.2f} | "
+                     f"{rr[0]['factorizations']} ({rr[0]['reused']}) | **{fair / tot:.1f}x** | {tot / d_total:.2f} |")
+        out[label] = tot
+    lines += ["", "Reconstruction peers (same rotations and handle positions, "
+              f"{PEER_FRAMES} / {WEAK_FRAMES} frames timed, extrapolated to {solved}):", "",
+              "| peer | reconstruction s | per frame ms |", "|---|---|---|"]
+    labels = {"splu": "**fair**: scipy `splu` of uniform L_ff once; per frame local frames, rotations, rhs (numpy), solve",
+              "cholespy": "**fair**: cholespy factor once; per frame as above",
+              "splu solve only": "splu once; per frame only rhs (meshseq's numba kernel) and solve, rotations given",
+              "cholespy solve only": "cholespy once; per frame only rhs (numba) and solve, rotations given",
+              "spsolve uniform": "weak: per frame assemble uniform L + `spsolve`",
+              "spsolve cotan": "weak, cotan: per frame cotan weights + assemble + `spsolve`"}
+    for k, (tot, per) in pr.items():
+        lines.append(f"| {labels[k]} | {tot:.2f} | {1000 * per:.1f} |")
+    rec_d = med(runs[VARIANTS[0][0]], "reconstruction")
+    rec_c = med(runs[VARIANTS[3][0]], "reconstruction")
+    lines += ["", f"Our reconstruction stage: uniform {rec_d:.2f} s ({pr['splu'][0] / max(rec_d, 1e-9):.1f}x faster than "
+              f"the splu peer), cotan {rec_c:.2f} s ({pr['spsolve cotan'][0] / max(rec_c, 1e-9):.1f}x faster than the "
+              "per-frame cotan spsolve).", ""]
+    return lines, out, (ed, res)
+
+
+def throughput_section(ed):
+    """GFlop/s of the multi-column triangular solves on the walker's uniform L_ff, against the dgemm peak."""
+    n = 2048
+    A = np.random.default_rng(0).normal(size=(n, n))
+    A @ A
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        A @ A
+        ts.append(time.perf_counter() - t0)
+    peak = 2 * n**3 / min(ts) / 1e9
+    sys_ = ed.system
+    W = edge_weights(ed.seq.vertices[0], ed.seq.faces, "uniform").tocsr().astype(np.float64)
+    L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+    Lff = L[sys_.free][:, sys_.free].tocsc()
+    backs = []
+    if "cholespy" in available_backends():
+        backs.append(("cholespy", CholeskyFactor(Lff, backend="cholespy")))
+    nnz = None
+    if "cholmod" in available_backends():
+        for mode in ("simplicial", "supernodal"):
+            f = CholeskyFactor(Lff, backend="cholmod", cholmod_mode=mode)
+            backs.append((f"CHOLMOD {mode}", f))
+            if mode == "simplicial":
+                nnz = f._f.L().nnz
+    if nnz is None:
+        nnz = int(3.0 * Lff.nnz)  # rough, without CHOLMOD to count the factor
+    cols = [3, 87, 348, 1260]
+    rows = [f"Triangular solves on the walker's uniform `L_ff` ({Lff.shape[0]} rows; nnz(L) = {nnz:,} with CHOLMOD's "
+            f"ordering, the flop basis for every backend: 4 nnz(L) flops per column). Peak: numpy/OpenBLAS dgemm "
+            f"{n}x{n} on both cores, {peak:.1f} GFlop/s.", "",
+            "| backend | " + " | ".join(f"{k} columns ms (GFlop/s, % peak)" for k in cols) + " |",
+            "|---|" + "---|" * len(cols)]
+    rng = np.random.default_rng(1)
+    for name, f in backs:
+        cells = []
+        for k in cols:
+            B = rng.normal(size=(Lff.shape[0], k))
+            f.solve(B)
+            tt = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                f.solve(B)
+                tt.append(time.perf_counter() - t0)
+            t = statistics.median(tt)
+            g = 4 * nnz * k / t / 1e9
+            cells.append(f"{1000 * t:.1f} ({g:.2f}, {100 * g / peak:.0f}%)")
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    # chunk sizes: frames per multi-column solve in the propagation (capped by editor.CHUNK_ENTRIES)
+    from meshseq.spacetime.editor import CHUNK_ENTRIES
+
+    cap = CHUNK_ENTRIES // (9 * ed.seq.n_vertices)
+    spec = ed.to_spec()
+    res_c = []
+    for chunk in (4, 8, 16, 32):
+        kw = {"keyframe_init": "linear", "chunk_frames": chunk, "weights": "uniform"}
+        tt = [timed_edit(ed.seq, spec, kw)[0]["reconstruction"] for _ in range(2)]
+        res_c.append(f"{min(chunk, cap)} frames: {min(tt):.2f} s")
+    rows += ["", "Walker reconstruction stage (uniform, best of 2) by frames per chunk (chunk_frames, capped at "
+             f"{cap} by the memory bound): " + "; ".join(res_c) + ".", ""]
+    return rows
+
+
+def cli_section(horse):
+    """`meshseq --version` cold and `meshseq edit` on the horse gallop tiled to 420 frames vs the library call."""
+    exe = str(VENV_BIN / "meshseq")
+    ts = []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        subprocess.run([exe, "--version"], check=True, capture_output=True)
+        ts.append(time.perf_counter() - t0)
+    lines = [f"`meshseq --version` in a new process: median {statistics.median(ts):.3f} s, max {max(ts):.3f} s (10 runs).", ""]
+    if horse is None:
+        return lines
+    seq = horse
+    T = 420
+    tiled = seq.replace(vertices=np.concatenate([seq.vertices] * (T // seq.n_frames + 1))[:T], name="horse420")
+    spec_path = ROOT / "examples" / "horse_gallop.toml"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        src = tmp / "horse420.npz"
+        meshseq.save(tiled, src)
+        cli, lib, cli_nr, lib_nr = [], [], [], []
+        for _ in range(2):
+            for with_report in (True, False):
+                args = [exe, "--quiet", "edit", str(src), str(spec_path), "-o", str(tmp / "cli.npz"), "--force"]
+                if with_report:
+                    args += ["--report", str(tmp / "rep.json")]
+                t0 = time.perf_counter()
+                subprocess.run(args, check=True, capture_output=True)
+                (cli if with_report else cli_nr).append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                s = meshseq.load(src)
+                o, _ = edit_with_report(s, load_spec(spec_path), report=with_report)
+                meshseq.save(o, tmp / "lib.npz")
+                (lib if with_report else lib_nr).append(time.perf_counter() - t0)
+        a, b = min(cli), min(lib)
+        c, d = min(cli_nr), min(lib_nr)
+        same = np.abs(meshseq.load(tmp / "cli.npz").vertices - meshseq.load(tmp / "lib.npz").vertices).max()
+    lines += [f"`meshseq edit` on the horse gallop tiled to {T} frames (8431 vertices, examples/horse_gallop.toml, "
+              "npz in and out, warm numba cache), whole process vs the library call in a warm process "
+              "(`meshseq.load` + `edit_with_report` + `meshseq.save`), best of 2:", "",
+              "| | CLI (whole process) s | library s | ratio |", "|---|---|---|---|",
+              f"| with `--report` | {a:.2f} | {b:.2f} | **{a / b:.2f}** |",
+              f"| without a report | {c:.2f} | {d:.2f} | **{c / d:.2f}** |", "",
+              f"CLI and library outputs differ by at most {same:.1e}.", ""]
+    return lines
 
 
 def main():
-    md = ["## Spacetime editing (issue 4)", "",
-          f"{machine()}. Load from other jobs on this shared machine inflates absolute times; ratios are within one run.",
-          "Each total is the median of 5 `Editor.propagate(report=False)` runs (after one warm-up) with a fresh `Editor` "
-          "(factorization and keyframe solves included; reading the data excluded). Peak memory: tracemalloc "
-          "peak during one propagate (numpy arrays; the Cholesky factor lives in C and is not traced), "
-          "against the output array.", ""]
-    name, seq, make = walker_case()
-    lines, tot, base = section_for(name, seq, make, [("uniform, linear keyframe start", {"keyframe_init": "linear"}),
-                                                     ("uniform, subspace keyframe start (paper)", {"keyframe_init": "subspace"})])
-    md += lines
-    goal = [f"Goal (15k x 420, uniform, a few keyframes): <= 2 s — {'met' if tot <= 2 else 'NOT met'} ({tot:.2f} s); "
-            f">= 20x the per-frame peer — {'met' if base / tot >= 20 else 'NOT met'} ({base / tot:.1f}x).", ""]
-    md += goal
-    horse = DATA / "horse_gallop" / "obj"
-    if horse.exists():
-        n, s, mk = spec_case("horse gallop (Sumner & Popovic 2004), examples/horse_gallop.toml", horse, "horse_gallop.toml")
-        md += section_for(n, s, mk, [("as the example (subspace start)", {}), ("linear keyframe start", {"keyframe_init": "linear"})])[0]
-    crane = DATA / "crane" / "crane.pc2"
-    if crane.exists():
-        n, s, mk = spec_case("crane (Vlasic et al. 2008), examples/crane.json", crane, "crane.json")
-        md += section_for(n, s, mk, [("as the example (subspace start)", {}), ("linear keyframe start", {"keyframe_init": "linear"})])[0]
+    md = ["## Spacetime editing (issues 4 and 15)", "",
+          f"{machine()}; Cholesky backends {available_backends()}. The machine was shared with other "
+          f"engineers' jobs (load average {os.getloadavg()[0]:.1f} at the start on {os.cpu_count()} cores): absolute "
+          "times are inflated and noisy, ratios are within one run; every edit figure is the median of "
+          f"{REPEAT} interleaved runs after a warm-up, each with a fresh `Editor` (`propagate(report=True)`: "
+          "keyframe solves, propagation, report; reading the data excluded). \"propagation\" = factorization, "
+          "trajectories, rotations and reconstruction. \"x fair peer\" = the fastest fair peer's reconstruction "
+          "alone (factor once + every frame's solve) over our whole edit.", ""]
+    summary = []
+    default_walker = None
+    horse_seq = None
+    for case, extra in ((walker_case, [NO_REUSE]), (horse_case, []), (elephant_case, [])):
+        c = case()
+        if c is None:
+            md += [f"({case.__name__}: data not found, skipped)", ""]
+            continue
+        name, seq, spec = c
+        lines, out, keep = case_section(name, seq, spec, extra)
+        md += lines
+        if case is walker_case:
+            default_walker = keep[0]
+        if case is horse_case:
+            horse_seq = seq
+        summary.append((name.split(" (")[0], out))
+        print("\n".join(lines), flush=True)
+    md += ["### Bars (issue 15)", "", "| case | default whole edit s | fair peer's reconstruction s | ratio (bar >= 3) "
+           "| cotan / uniform, subspace start (bar <= 2) | cotan / uniform, linear start |", "|---|---|---|---|---|---|"]
+    for nm, o in summary:
+        md.append(f"| {nm} | {o['default']:.2f} | {o['fair']:.2f} | **{o['fair'] / o['default']:.2f}** | "
+                  f"**{o[VARIANTS[2][0]] / o[VARIANTS[0][0]]:.2f}** | {o[VARIANTS[3][0]] / o[VARIANTS[1][0]]:.2f} |")
+    md.append("")
+    if default_walker is not None:
+        md += ["### Reconstruction throughput", ""] + throughput_section(default_walker)
+    md += ["### Command line", ""] + cli_section(horse_seq)
     md += ["The paper needed ~50 min of precomputation and 30 min of solving at the horse's 15k x 420 scale."]
     text = "\n".join(md)
     write_section("spacetime", text)
