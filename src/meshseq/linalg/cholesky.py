@@ -9,6 +9,10 @@ One layer used by every solver in meshseq.  Backends, in the order ``backend="au
 Measured here (benchmarks/bench_deform.py, docs/benchmarks.md) CHOLMOD factors 2-3x faster but
 cholespy solves about 2x faster, both for the 3 columns of an ALS step and for 1,200 columns of a
 sequence; since every solver here factors once and solves many times, cholespy comes first.
+Where a matrix of one pattern is factored again and again (cotan weights: one system per frame),
+:meth:`CholeskyFactor.refactor` with CHOLMOD reuses the symbolic analysis (ordering, elimination
+tree, pattern of the factor) and recomputes only the numbers, several times cheaper than a full
+factorization (``spacetime.reconstruct.cotan_backend`` picks CHOLMOD there when it is installed).
 ``MESHSEQ_CHOLESKY=cholmod`` (or ``scipy``) changes what ``"auto"`` picks, when that backend imports.
 
 Examples
