@@ -21,6 +21,22 @@ WEIGHT_FLOOR = 1e-4
 WeightKind = Literal["uniform", "cotan"]
 
 
+def _corner_cotangents(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``(m, 3)``: the cotangent of every face's angle at corner ``k`` (opposite the edge ``(k+1, k+2)``),
+    ``dot / |cross|`` limited to ``±COT_CLAMP`` without dividing by zero; 0 at a corner with a zero-length edge."""
+    out = np.empty((F.shape[0], 3))
+    for k in range(3):
+        i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
+        a = V[i] - V[o]
+        b = V[j] - V[o]
+        dot = np.einsum("ij,ij->i", a, b)
+        cr = np.linalg.norm(np.cross(a, b), axis=1)
+        scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+        cot = np.where(np.abs(dot) <= COT_CLAMP * cr, dot / np.where(cr > 0, cr, 1.0), np.sign(dot) * COT_CLAMP)
+        out[:, k] = np.where(scale > 0, cot, 0.0)
+    return out
+
+
 def cotan_weights(V: np.ndarray, F: np.ndarray, clamp: bool = True) -> sp.csr_matrix:
     """Cotangent edge weights ``w_ij = (cot a_ij + cot b_ij) / 2``.
 
@@ -42,21 +58,13 @@ def cotan_weights(V: np.ndarray, F: np.ndarray, clamp: bool = True) -> sp.csr_ma
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     n = V.shape[0]
+    cots = _corner_cotangents(V, F)
     rows, cols, vals = [], [], []
     for k in range(3):
-        i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
-        a = V[i] - V[o]
-        b = V[j] - V[o]
-        dot = np.einsum("ij,ij->i", a, b)
-        cr = np.linalg.norm(np.cross(a, b), axis=1)
-        scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-        # cot = dot / |cross|, limited to ±COT_CLAMP without dividing by zero
-        lim = COT_CLAMP * cr
-        cot = np.where(np.abs(dot) <= lim, dot / np.where(cr > 0, cr, 1.0), np.sign(dot) * COT_CLAMP)
-        cot = np.where(scale > 0, cot, 0.0)
+        i, j = F[:, (k + 1) % 3], F[:, (k + 2) % 3]
         rows += [i, j]
         cols += [j, i]
-        vals += [0.5 * cot, 0.5 * cot]
+        vals += [0.5 * cots[:, k], 0.5 * cots[:, k]]
     r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
     keep = r != c  # a face with a repeated vertex has no self-edge
     # coo -> csr sums duplicates and keeps explicit zeros: the pattern is exactly the adjacency
@@ -197,19 +205,7 @@ class CotanWeights:
             w = np.zeros(self.nnz)
             _cotan_scatter_nb(V, self.F, self.pos, w, COT_CLAMP)
         else:
-            F = self.F
-            cots = []
-            for k in range(3):
-                i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
-                a = V[i] - V[o]
-                b = V[j] - V[o]
-                dot = np.einsum("ij,ij->i", a, b)
-                cr = np.linalg.norm(np.cross(a, b), axis=1)
-                scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-                lim = COT_CLAMP * cr
-                cot = np.where(np.abs(dot) <= lim, dot / np.where(cr > 0, cr, 1.0), np.sign(dot) * COT_CLAMP)
-                cots.append(np.where(scale > 0, cot, 0.0))
-            vals = np.repeat(0.5 * np.stack(cots, axis=1)[..., None], 2, axis=2)  # (m, 3, 2)
+            vals = np.repeat(0.5 * _corner_cotangents(V, self.F)[..., None], 2, axis=2)  # (m, 3, 2)
             keep = self.pos >= 0
             w = np.bincount(self.pos[keep], weights=vals[keep], minlength=self.nnz)
         if w.size:

@@ -159,22 +159,9 @@ if HAVE_NUMBA:
                 _propagated_delta_into(out[t, i], V, N, indptr, indices, C, keyvals, t, i)
 
     @nb.njit(cache=True)
-    def _propagated_rhs_nb(Vs, F, indptr, indices, w, C, keyvals, out):
-        """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side."""
-        B, n = Vs.shape[0], Vs.shape[1]
-        N = np.empty((n, 3))
-        D = np.empty((n, 3, 3))
-        for t in range(B):
-            V = Vs[t]
-            _normals_into(V, F, N)
-            for i in range(n):
-                _propagated_delta_into(D[i], V, N, indptr, indices, C, keyvals, t, i)
-            for i in range(n):
-                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
-
-    @nb.njit(cache=True)
     def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, out):
-        """:func:`_propagated_rhs_nb` with weights per frame, ``ws (B, nnz)``."""
+        """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side with that
+        frame's weights ``ws[t]`` (``ws (B, nnz)``; a broadcast row when all frames share them)."""
         B, n = Vs.shape[0], Vs.shape[1]
         N = np.empty((n, 3))
         D = np.empty((n, 3, 3))
@@ -284,8 +271,8 @@ def propagated_rhs(W: sp.csr_matrix, Vs: np.ndarray, F: np.ndarray, rings, C: np
     if use_numba():
         ip, ind, w = _csr(W)
         out = np.empty((n, B, 3))
-        _propagated_rhs_nb(np.ascontiguousarray(Vs), F, ip, ind, w, np.ascontiguousarray(C, dtype=np.float64),
-                           np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+        _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, ip, ind, np.broadcast_to(w, (B, w.size)),
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
         return out
     return rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
 
