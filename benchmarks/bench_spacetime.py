@@ -123,6 +123,11 @@ def med(runs, key):
     return statistics.median(r[key] for r in runs)
 
 
+def median_run(runs):
+    """The run whose total is the median (lower median for an even count)."""
+    return sorted(runs, key=lambda r: r["total"])[(len(runs) - 1) // 2]
+
+
 def _numpy_rhs(W, d, V, D):
     """``b_i = sum_j w_ij/2 (D_i + D_j)(v_i - v_j)`` with sparse products (what one writes first)."""
     LV = d[:, None] * V - W @ V
@@ -202,7 +207,9 @@ def case_section(name, seq, spec, extra_variants=()):
         for label, kw in variants:
             r, ed, res = timed_edit(seq, spec, kw, reuse=label != NO_REUSE[0])
             runs[label].append(r)
-            keep.setdefault(label, (ed, res))
+            if label == VARIANTS[0][0]:
+                keep.setdefault(label, (ed, res))  # the default edit, for the peers (the others are dropped)
+            del ed, res
     ed, res = keep[VARIANTS[0][0]]
     solved = res.report["counts"]["frames_solved"]
     pr = peers(ed, res, solved)
@@ -212,14 +219,16 @@ def case_section(name, seq, spec, extra_variants=()):
              "| variant | whole edit s | keyframes | propagation | report | reconstruction | factorizations (reused) "
              "| x fair peer's reconstruction | x default |",
              "|---|---|---|---|---|---|---|---|---|"]
-    d_total = med(runs[VARIANTS[0][0]], "total")
+    d_total = median_run(runs[VARIANTS[0][0]])["total"]
     out = {"default": d_total, "fair": fair}
     for label, _ in variants:
         rr = runs[label]
-        tot, kf, rep = med(rr, "total"), med(rr, "keyframes"), med(rr, "report")
-        lines.append(f"| {label} | {tot:.2f} | {kf:.2f} | {tot - kf - rep:.2f} | {rep:.2f} | {med(rr, 'reconstruction'):.2f} | "
-                     f"{rr[0]['factorizations']} ({rr[0]['reused']}) | **{fair / tot:.1f}x** | {tot / d_total:.2f} |")
+        m = median_run(rr)  # the breakdown of the run with the median total (stages of one run add up)
+        tot, kf, rep = m["total"], m["keyframes"], m["report"]
+        lines.append(f"| {label} | {tot:.2f} | {kf:.2f} | {tot - kf - rep:.2f} | {rep:.2f} | {m['reconstruction']:.2f} | "
+                     f"{m['factorizations']} ({m['reused']}) | **{fair / tot:.1f}x** | {tot / d_total:.2f} |")
         out[label] = tot
+    out["runs"] = runs
     lines += ["", "Reconstruction peers (same rotations and handle positions, "
               f"{PEER_FRAMES} / {WEAK_FRAMES} frames timed, extrapolated to {solved}):", "",
               "| peer | reconstruction s | per frame ms |", "|---|---|---|"]
@@ -231,8 +240,8 @@ def case_section(name, seq, spec, extra_variants=()):
               "spsolve cotan": "weak, cotan: per frame cotan weights + assemble + `spsolve`"}
     for k, (tot, per) in pr.items():
         lines.append(f"| {labels[k]} | {tot:.2f} | {1000 * per:.1f} |")
-    rec_d = med(runs[VARIANTS[0][0]], "reconstruction")
-    rec_c = med(runs[VARIANTS[3][0]], "reconstruction")
+    rec_d = median_run(runs[VARIANTS[0][0]])["reconstruction"]
+    rec_c = median_run(runs[VARIANTS[3][0]])["reconstruction"]
     lines += ["", f"Our reconstruction stage: uniform {rec_d:.2f} s ({pr['splu'][0] / max(rec_d, 1e-9):.1f}x faster than "
               f"the splu peer), cotan {rec_c:.2f} s ({pr['spsolve cotan'][0] / max(rec_c, 1e-9):.1f}x faster than the "
               "per-frame cotan spsolve).", ""]
