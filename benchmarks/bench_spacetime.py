@@ -50,13 +50,13 @@ PEER_FRAMES = 48  # fair peers: frames timed (evenly spaced), extrapolated
 WEAK_FRAMES = 10  # weak peers: frames timed
 VENV_BIN = Path(sys.executable).parent
 
-VARIANTS = [
-    ("**default** (uniform, subspace start)", {}),
-    ("uniform, linear start", {"keyframe_init": "linear"}),
-    ("cotan, subspace start", {"weights": "cotan"}),
-    ("cotan, linear start", {"weights": "cotan", "keyframe_init": "linear"}),
+VARIANTS = [  # [0] the default, [1] its cotan twin, [2] the other start, [3] its cotan twin
+    ("**default** (uniform, linear start)", {}),
+    ("cotan, linear start", {"weights": "cotan"}),
+    ("uniform, subspace start", {"keyframe_init": "subspace"}),
+    ("cotan, subspace start", {"weights": "cotan", "keyframe_init": "subspace"}),
 ]
-NO_REUSE = ("cotan, linear start, no factor reuse (every frame refactored)", {"weights": "cotan", "keyframe_init": "linear"})
+NO_REUSE = ("cotan, linear start, no factor reuse (every frame refactored)", {"weights": "cotan"})
 
 
 def spec_without_solver(path: Path) -> dict:
@@ -241,7 +241,7 @@ def case_section(name, seq, spec, extra_variants=()):
     for k, (tot, per) in pr.items():
         lines.append(f"| {labels[k]} | {tot:.2f} | {1000 * per:.1f} |")
     rec_d = median_run(runs[VARIANTS[0][0]])["reconstruction"]
-    rec_c = median_run(runs[VARIANTS[3][0]])["reconstruction"]
+    rec_c = median_run(runs[VARIANTS[1][0]])["reconstruction"]
     lines += ["", f"Our reconstruction stage: uniform {rec_d:.2f} s ({pr['splu'][0] / max(rec_d, 1e-9):.1f}x faster than "
               f"the splu peer), cotan {rec_c:.2f} s ({pr['spsolve cotan'][0] / max(rec_c, 1e-9):.1f}x faster than the "
               "per-frame cotan spsolve).", ""]
@@ -303,7 +303,7 @@ def throughput_section(ed):
     spec = ed.to_spec()
     res_c = []
     for chunk in (4, 8, 16, 32):
-        kw = {"keyframe_init": "linear", "chunk_frames": chunk, "weights": "uniform"}
+        kw = {"chunk_frames": chunk, "weights": "uniform"}
         tt = [timed_edit(ed.seq, spec, kw)[0]["reconstruction"] for _ in range(2)]
         res_c.append(f"{min(chunk, cap)} frames: {min(tt):.2f} s")
     rows += ["", "Walker reconstruction stage (uniform, best of 2) by frames per chunk (chunk_frames, capped at "
@@ -384,10 +384,12 @@ def main():
         summary.append((name.split(" (")[0], out))
         print("\n".join(lines), flush=True)
     md += ["### Bars (issue 15)", "", "| case | default whole edit s | fair peer's reconstruction s | ratio (bar >= 3) "
-           "| cotan / uniform, subspace start (bar <= 2) | cotan / uniform, linear start |", "|---|---|---|---|---|---|"]
+           "| cotan / uniform, default start (bar <= 2) | cotan / uniform, subspace start | cotan without factor reuse / uniform |",
+           "|---|---|---|---|---|---|---|"]
     for nm, o in summary:
+        nr = f"{o[NO_REUSE[0]] / o[VARIANTS[0][0]]:.2f}" if NO_REUSE[0] in o else "-"
         md.append(f"| {nm} | {o['default']:.2f} | {o['fair']:.2f} | **{o['fair'] / o['default']:.2f}** | "
-                  f"**{o[VARIANTS[2][0]] / o[VARIANTS[0][0]]:.2f}** | {o[VARIANTS[3][0]] / o[VARIANTS[1][0]]:.2f} |")
+                  f"**{o[VARIANTS[1][0]] / o[VARIANTS[0][0]]:.2f}** | {o[VARIANTS[3][0]] / o[VARIANTS[2][0]]:.2f} | {nr} |")
     md.append("")
     if default_walker is not None:
         md += ["### Reconstruction throughput", ""] + throughput_section(default_walker)
