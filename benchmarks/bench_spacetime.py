@@ -18,7 +18,8 @@ Also: triangular-solve throughput (GFlop/s against this machine's measured matri
 chunk sizes, and the command line (``meshseq --version`` cold, ``meshseq edit`` on the horse
 gallop tiled to 420 frames against the library call).
 
-Run: ``.venv/bin/python benchmarks/bench_spacetime.py`` (writes its section of docs/benchmarks.md).
+Run: ``.venv/bin/python benchmarks/bench_spacetime.py`` (writes its sections of docs/benchmarks.md);
+``... bench_spacetime.py cli`` reruns only the command-line part.
 """
 
 from __future__ import annotations
@@ -341,7 +342,9 @@ def cli_section(horse):
                 (cli if with_report else cli_nr).append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 s = meshseq.load(src)
-                o, _ = edit_with_report(s, load_spec(spec_path), report=with_report)
+                # what `meshseq edit` asks for: the quality section always, the full report with --report
+                o, _ = edit_with_report(s, load_spec(spec_path), report=with_report, quality=True,
+                                        base_dir=str(spec_path.parent))
                 meshseq.save(o, tmp / "lib.npz")
                 (lib if with_report else lib_nr).append(time.perf_counter() - t0)
         a, b = min(cli), min(lib)
@@ -349,7 +352,8 @@ def cli_section(horse):
         same = np.abs(meshseq.load(tmp / "cli.npz").vertices - meshseq.load(tmp / "lib.npz").vertices).max()
     lines += [f"`meshseq edit` on the horse gallop tiled to {T} frames (8431 vertices, examples/horse_gallop.toml, "
               "npz in and out, warm numba cache), whole process vs the library call in a warm process "
-              "(`meshseq.load` + `edit_with_report` + `meshseq.save`), best of 2:", "",
+              "(`meshseq.load` + `edit_with_report(..., quality=True)` as the command calls it + `meshseq.save`), "
+              "best of 2:", "",
               "| | CLI (whole process) s | library s | ratio |", "|---|---|---|---|",
               f"| with `--report` | {a:.2f} | {b:.2f} | **{a / b:.2f}** |",
               f"| without a report | {c:.2f} | {d:.2f} | **{c / d:.2f}** |", "",
@@ -393,12 +397,24 @@ def main():
     md.append("")
     if default_walker is not None:
         md += ["### Reconstruction throughput", ""] + throughput_section(default_walker)
-    md += ["### Command line", ""] + cli_section(horse_seq)
     md += ["The paper needed ~50 min of precomputation and 30 min of solving at the horse's 15k x 420 scale."]
     text = "\n".join(md)
     write_section("spacetime", text)
     print(text)
+    cli_main(horse_seq)
+
+
+def cli_main(horse_seq=None):
+    """The command-line part alone (``bench_spacetime.py cli``): its own section of docs/benchmarks.md."""
+    if horse_seq is None:
+        c = horse_case()
+        horse_seq = None if c is None else c[1]
+    text = "\n".join(["## Spacetime editing through the command line (issue 15)", "",
+                      f"{machine()}; load average {os.getloadavg()[0]:.1f} at the start on {os.cpu_count()} cores.", ""]
+                     + cli_section(horse_seq))
+    write_section("spacetime-cli", text)
+    print(text)
 
 
 if __name__ == "__main__":
-    main()
+    cli_main() if sys.argv[1:] == ["cli"] else main()
