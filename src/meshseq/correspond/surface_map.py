@@ -1,0 +1,182 @@
+"""A map from a source mesh onto a target surface, and the compatible remeshing it gives.
+
+Every source vertex gets a point on the target surface: a target triangle and barycentric coordinates.
+Applied to any frame of the target sequence (same connectivity as the frame the map was made on), it
+gives the target's shape on the source's connectivity: the compatible remeshing that spacetime
+morphing needs (paper §4.5).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConstraintError, FormatError
+
+__all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "MAP_FORMAT"]
+
+#: written into every map file; a file with another value is refused
+MAP_FORMAT = "meshseq.surface_map/1"
+
+
+@dataclass
+class SurfaceMap:
+    """Per source vertex, a point on the target surface.
+
+    Attributes
+    ----------
+    triangles : (n, 3) int64
+        Target vertex ids of the triangle each source vertex lies on.
+    bary : (n, 3) float64
+        Barycentric coordinates in that triangle (non-negative, summing to 1).
+    source_faces : (m, 3) int64
+        The source connectivity (the faces of a resampled target).
+    n_target : int
+        Vertex count of the target the map was made for.
+    report : dict
+        What :func:`correspond` measured (JSON-ready).
+    """
+
+    triangles: np.ndarray
+    bary: np.ndarray
+    source_faces: np.ndarray
+    n_target: int
+    report: dict = field(default_factory=dict)
+
+    @property
+    def n_source(self) -> int:
+        return len(self.triangles)
+
+    def apply(self, Vt: np.ndarray) -> np.ndarray:
+        """Mapped points ``(..., n, 3)`` for target positions ``Vt`` ``(..., n_target, 3)`` (one frame or many)."""
+        Vt = np.asarray(Vt, float)
+        if Vt.shape[-2] != self.n_target:
+            raise ConstraintError(f"surface map: made for a target of {self.n_target} vertices, "
+                                  f"got {Vt.shape[-2]}")
+        return np.einsum("nk,...nkd->...nd", self.bary, Vt[..., self.triangles, :])
+
+    def save(self, path) -> None:
+        """Write an ``.npz`` (atomically)."""
+        import json
+
+        from .._fileutil import atomic_path
+
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, format=np.array(MAP_FORMAT), triangles=self.triangles, bary=self.bary,
+                         source_faces=self.source_faces, n_target=np.array(self.n_target),
+                         report=np.array(json.dumps(self.report)))
+
+    @classmethod
+    def load(cls, path) -> "SurfaceMap":
+        """Read a map written by :meth:`save` (``meshseq correspond``)."""
+        import json
+
+        p = Path(path)
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                fmt = str(z["format"]) if "format" in z else None
+                if fmt != MAP_FORMAT:
+                    raise FormatError(p, f"expected a surface map ({MAP_FORMAT!r}, written by meshseq correspond), "
+                                         f"got {fmt!r}")
+                m = cls(z["triangles"].astype(np.int64), z["bary"].astype(float),
+                        z["source_faces"].astype(np.int64), int(z["n_target"]), json.loads(str(z["report"])))
+        except FileNotFoundError:
+            raise FormatError(p, "surface map not found") from None
+        except (OSError, ValueError, KeyError) as e:
+            if isinstance(e, FormatError):
+                raise
+            raise FormatError(p, f"not a readable surface map .npz ({e})") from None
+        n = len(m.triangles)
+        if m.bary.shape != (n, 3) or m.triangles.shape != (n, 3) or m.source_faces.ndim != 2 \
+                or (n and (m.triangles.min() < 0 or m.triangles.max() >= m.n_target)):
+            raise FormatError(p, "inconsistent surface map (array shapes or vertex ids)")
+        return m
+
+
+def resample(target, smap: SurfaceMap, name: str | None = None):
+    """The target sequence on the source connectivity: every frame through ``smap``.  Returns a MeshSequence."""
+    return target.replace(vertices=smap.apply(target.vertices), faces=smap.source_faces,
+                          name=name or ((target.name or "target") + "_remeshed"), groups={})
+
+
+def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
+    """Triangles of the remeshed surface ``(V_mapped, F)`` facing against the target surface under them.
+
+    A triangle is folded when its normal makes an obtuse angle with the mean normal of the target
+    triangles its three vertices lie on.  Degenerate remeshed triangles count as folded.
+    """
+    from ..geometry import face_normals
+
+    n_src = face_normals(V_mapped, F, unit=False)
+    n_tgt = face_normals(Vt, Ft)[face_of_vertex[F]].sum(1)
+    return int(np.sum(np.einsum("ij,ij->i", n_src, n_tgt) <= 0))
+
+
+def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
+               stages=None) -> SurfaceMap:
+    """Register the source onto the target surface and map every source vertex onto it.
+
+    Parameters
+    ----------
+    source, target : MeshSequence
+        Different connectivity allowed.
+    markers : Markers
+        Vertex pairs (see :mod:`meshseq.correspond.markers`).
+    frame, target_frame : int
+        The frames registered (``target_frame`` defaults to ``frame``).
+    motion : bool or int
+        When both sequences have the same number of frames (their frames corresponding in time), use
+        the motion: a closest point must also turn like the source vertex (see
+        :class:`~meshseq.correspond.register.Registration`).  An int is the number of frames sampled
+        (default 8).
+    stages : sequence of (weight, iterations), optional
+
+    Returns
+    -------
+    SurfaceMap
+        With ``report``: registration residual per stage, final projection distance, marker errors,
+        folds, seconds (all distances relative to the target frame's bounding-box diagonal).
+    """
+    from .closest import SurfaceLocator
+    from .register import DEFAULT_STAGES, Registration
+
+    t0 = time.perf_counter()
+    tf = frame if target_frame is None else target_frame
+    for nm, seq, k in (("frame", source, frame), ("target_frame", target, tf)):
+        if not 0 <= k < seq.n_frames:
+            raise ConstraintError(f"correspond: {nm} {k} is outside 0..{seq.n_frames - 1}")
+    markers.check(source.n_vertices, target.n_vertices)
+    if len(markers.names) < 4:
+        raise ConstraintError(f"correspond: expected at least 4 markers, got {len(markers.names)}")
+    Vs, Fs = source.vertices[frame], source.faces
+    Vt, Ft = target.vertices[tf], target.faces
+    mot = None
+    if motion and source.n_frames == target.n_frames and source.n_frames >= 2 and frame == tf:
+        k = 8 if motion is True else int(motion)
+        order = np.r_[frame, np.delete(np.arange(source.n_frames), frame)]
+        pick = order[np.unique(np.linspace(0, source.n_frames - 1, max(k, 2)).round().astype(int))]
+        pick = np.r_[frame, pick[pick != frame]]
+        mot = (source.vertices[pick], target.vertices[pick])
+    reg = Registration(Vs, Fs, Vt, Ft, motion=mot)
+    res = reg.solve(markers.source, Vt[markers.target], stages or DEFAULT_STAGES)
+    loc = SurfaceLocator(Vt, Ft)
+    face, bary, pts, dist = loc.query(res.V)
+    diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
+    tri = Ft[face]
+    marker_err = np.linalg.norm(pts[markers.source] - Vt[markers.target], axis=1) / diag
+    folds = count_folds(pts, Fs, Vt, Ft, face)
+    report = {
+        "source_vertices": int(len(Vs)), "target_vertices": int(len(Vt)), "frame": int(frame), "target_frame": int(tf),
+        "markers": len(markers.names), "motion_frames": 0 if mot is None else int(len(mot[0])),
+        "registration": res.residual,
+        "projection": {"mean": float(dist.mean() / diag), "max": float(dist.max() / diag)},
+        "marker_error": {"mean": float(marker_err.mean()), "max": float(marker_err.max()),
+                         "worst": markers.names[int(np.argmax(marker_err))]},
+        "folds": folds,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+    return SurfaceMap(tri.astype(np.int64), bary, np.asarray(Fs, np.int64), int(len(Vt)), report)
