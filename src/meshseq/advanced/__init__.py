@@ -287,6 +287,13 @@ def _apply_morph(seq, spec, handles, base_dir):
     m = spec.morph
     tgt = load_sequence_ref(m.target, base_dir, key="morph.target")
     corr = read_correspondence(_resolve(m.correspondence, base_dir), seq.n_vertices) if m.correspondence else None
+    if m.surface_map and m.correspondence:
+        raise SpecError("expected surface_map or correspondence, not both", key="morph.surface_map")
+    smap = None
+    if m.surface_map:
+        from ..correspond import SurfaceMap
+
+        smap = SurfaceMap.load(_resolve(m.surface_map, base_dir))
     _check_names(m.feet, handles, "morph.feet")
     cons = []
     for i, c in enumerate(m.constraints):
@@ -295,4 +302,5 @@ def _apply_morph(seq, spec, handles, base_dir):
         cons.append((handles[c.handle], c.frames))
     align = m.align if isinstance(m.align, str) else np.asarray(m.align, float)
     return morph(seq, tgt, m.source_interval, m.target_interval, m.frames, align, corr,
-                 {n: handles[n] for n in m.feet}, m.detect.model_dump(), cons, m.laplacian)
+                 {n: handles[n] for n in m.feet}, m.detect.model_dump(), cons, m.laplacian,
+                 surface_map=smap, time_pairs=m.time_pairs, blend=m.blend)

@@ -1,16 +1,23 @@
 """Spacetime morphing (paper §4.5): blend a source sequence into a target in shape and motion.
 
-Both sequences must share connectivity (or come with a vertex
-correspondence).  The target is aligned rigidly (best rigid transform of its
+Both sequences must share connectivity, come with a vertex correspondence, or
+come with a surface map (:mod:`meshseq.correspond`, ``meshseq correspond``) by
+which the target is resampled on the source connectivity first (the paper's
+compatible remeshing).  The target is aligned rigidly (best rigid transform of its
 frame ``a_t`` onto the source's frame ``a_s``, or a given 4×4 matrix), then the
-two morph intervals — of any lengths — are sampled at ``N`` blended frames with
-``t = i / (N − 1)``.  Per blended frame and vertex, the local frames of the two
+two morph intervals — of any lengths — are sampled at ``N`` blended frames: the
+source uniformly, the target through a time warp (uniform, or piecewise linear
+through matched frame pairs), with the blend parameter ``t`` from the schedule
+(``i / (N − 1)``, or its smoothstep).  Per blended frame and vertex, the local frames of the two
 samples (:func:`meshseq.geometry.local_frames`) are interpolated through the
 quaternion log of their relative rotation, the Laplacian coordinates expressed
 in those frames are interpolated linearly, and the mesh is reconstructed from
 ``δ(t) = R(t) δ_local(t)`` by one sparse least-squares solve (uniform
 Laplacian: one factorization serves every frame).  A faint pull towards the
-linearly blended positions fixes the translation; at ``t = 0`` and ``t = 1`` the
+linearly blended positions fixes the translation and the lowest frequencies
+(blended δ are not exactly integrable, and without it the shape drifts by ~12 %
+of the diagonal, differently in every frame: the horse→elephant morph jittered
+2× its inputs at 1e-8, 0.97× at 1e-5); at ``t = 0`` and ``t = 1`` the
 reconstruction returns the source and target frames exactly.  Constraints
 (planted footprints) are kept at their frames by strong soft constraints.
 
@@ -26,10 +33,12 @@ import scipy.sparse as sp
 from ..errors import ConstraintError, FormatError
 from .transforms import similarity_fit
 
-__all__ = ["check_compatible", "read_correspondence", "sample_frames", "blend_frame", "MorphSolver", "morph"]
+__all__ = ["check_compatible", "read_correspondence", "time_warp", "blend_weights", "sample_frames", "sample_at",
+           "blend_frame", "MorphSolver", "morph"]
 
-#: weight (relative to the mean diagonal of LᵀL) pulling towards the linear blend
-ANCHOR_WEIGHT = 1e-8
+#: weight (relative to the mean diagonal of LᵀL) pulling towards the linear blend (ties the lowest
+#: frequencies, which inconsistent blended δ leave free to drift from frame to frame)
+ANCHOR_WEIGHT = 1e-5
 #: weight (relative to the mean diagonal of LᵀL) of kept constraints
 CONSTRAINT_WEIGHT = 1e4
 
@@ -80,13 +89,58 @@ def check_compatible(source, target, correspondence=None) -> np.ndarray:
     return perm
 
 
-def sample_frames(Vs, a: int, b: int, n: int) -> np.ndarray:
-    """``n`` frames sampled uniformly over ``[a, b]`` (linear between neighbouring frames) → (n, nv, 3)."""
-    x = np.linspace(a, b, n)
-    i0 = np.floor(x).astype(int)
-    i1 = np.minimum(i0 + 1, b)
+def time_warp(source_interval, target_interval, n: int, pairs=()) -> tuple[np.ndarray, np.ndarray]:
+    """Source and target times ``(n,)`` of the ``n`` blended frames.
+
+    The source interval is sampled uniformly.  The target time follows the source time through the
+    piecewise-linear map through ``(a_s, a_t)``, the matched ``pairs`` ``(source frame, target frame)``
+    and ``(b_s, b_t)``: with no pairs, a uniform warp (the target interval sampled uniformly too); with
+    pairs, a target that runs faster or slower in places (a stride that takes 10 frames in one
+    sequence and 14 in the other).
+
+    Examples
+    --------
+    >>> s, t = time_warp((0, 10), (0, 20), 3)
+    >>> s.tolist(), t.tolist()
+    ([0.0, 5.0, 10.0], [0.0, 10.0, 20.0])
+    >>> time_warp((0, 10), (0, 20), 3, pairs=[(5, 15)])[1].tolist()
+    [0.0, 15.0, 20.0]
+    """
+    (a_s, b_s), (a_t, b_t) = source_interval, target_interval
+    P = np.array([(a_s, a_t)] + [tuple(p) for p in pairs] + [(b_s, b_t)], float)
+    if np.any(np.diff(P[:, 0]) <= 0) or np.any(np.diff(P[:, 1]) <= 0):
+        raise ConstraintError(f"morph.time_pairs: expected pairs strictly increasing in both frames and inside "
+                              f"the intervals ({a_s}..{b_s} and {a_t}..{b_t}), got {[list(map(int, p)) for p in pairs]}")
+    s = np.linspace(a_s, b_s, n)
+    return s, np.interp(s, P[:, 0], P[:, 1])
+
+
+def blend_weights(n: int, schedule: str = "linear") -> np.ndarray:
+    """Blend parameter ``t`` (0 → source, 1 → target) of the ``n`` blended frames.
+
+    ``"linear"``: ``t = i / (n − 1)``; ``"smoothstep"``: ``3t² − 2t³`` of that (the change of shape starts
+    and ends gently).
+    """
+    t = np.linspace(0.0, 1.0, n)
+    if schedule == "linear":
+        return t
+    if schedule == "smoothstep":
+        return t * t * (3 - 2 * t)
+    raise ConstraintError(f"morph.blend: expected 'linear' or 'smoothstep', got {schedule!r}")
+
+
+def sample_at(Vs, times) -> np.ndarray:
+    """Frames at fractional ``times`` (linear between neighbouring frames) → (len(times), nv, 3)."""
+    x = np.asarray(times, float)
+    i0 = np.clip(np.floor(x).astype(int), 0, len(Vs) - 1)
+    i1 = np.minimum(i0 + 1, len(Vs) - 1)
     w = (x - i0)[:, None, None]
     return (1 - w) * Vs[i0] + w * Vs[i1]
+
+
+def sample_frames(Vs, a: int, b: int, n: int) -> np.ndarray:
+    """``n`` frames sampled uniformly over ``[a, b]`` (linear between neighbouring frames) → (n, nv, 3)."""
+    return sample_at(Vs[: b + 1], np.linspace(a, b, n))
 
 
 def blend_frame(L, F, rings, Vs_, Vt_, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +214,8 @@ def _align_matrix(source, target, a_s, a_t, align):
 
 
 def morph(source, target, source_interval, target_interval, frames: int | None = None, align="rigid",
-          correspondence=None, feet: dict | None = None, detect=None, constraints=(), laplacian: str = "uniform"):
+          correspondence=None, feet: dict | None = None, detect=None, constraints=(), laplacian: str = "uniform",
+          surface_map=None, time_pairs=(), blend: str = "linear"):
     """Spacetime morphing end to end.
 
     Parameters
@@ -173,6 +228,13 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
     align : "rigid", "none" or (4, 4)
     correspondence : (n,) int, optional
         Target vertex per source vertex.
+    surface_map : SurfaceMap, optional
+        A map of the source onto a target of other connectivity (``meshseq correspond``): the target
+        is resampled on the source connectivity, every frame, before anything else.
+    time_pairs : sequence of (source frame, target frame)
+        Matched frames inside the intervals (see :func:`time_warp`); none: a uniform warp.
+    blend : {"linear", "smoothstep"}
+        The blend schedule (:func:`blend_weights`).
     feet : dict of str to (k,) int, optional
         Handles whose footprints (detected in the blended frames) are kept planted.
     detect : dict, optional
@@ -193,6 +255,16 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
     for name, (a, b), seq in (("source_interval", (a_s, b_s), source), ("target_interval", (a_t, b_t), target)):
         if not 0 <= a < b < seq.n_frames:
             raise ConstraintError(f"morph.{name}: expected 0 <= a < b < {seq.n_frames}, got [{a}, {b}]")
+    if surface_map is not None:
+        from ..correspond import resample
+
+        if surface_map.n_source != source.n_vertices or not np.array_equal(surface_map.source_faces, source.faces):
+            raise ConstraintError(f"morph.surface_map: made for a source of {surface_map.n_source} vertices / "
+                                  f"{len(surface_map.source_faces)} faces, the source has {source.n_vertices} / "
+                                  f"{source.n_faces} (or other faces)")
+        if correspondence is not None:
+            raise ConstraintError("morph: give surface_map or correspondence, not both")
+        target = resample(target, surface_map)
     perm = check_compatible(source, target, correspondence)
     Vt_all = target.vertices[:, perm]
     tseq = target.replace(vertices=Vt_all, faces=source.faces)
@@ -200,10 +272,11 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
     Vt_all = Vt_all @ R.T + tr
     N = int(frames) if frames else int(round(((b_s - a_s + 1) + (b_t - a_t + 1)) / 2))
     N = max(N, 2)
-    S = sample_frames(source.vertices, a_s, b_s, N)
-    Tg = sample_frames(Vt_all, a_t, b_t, N)
+    s_times, t_times = time_warp((a_s, b_s), (a_t, b_t), N, time_pairs)
+    S = sample_at(source.vertices, s_times)
+    Tg = sample_at(Vt_all, t_times)
     solver = MorphSolver(source.vertices[a_s], source.faces, laplacian)
-    ts = np.linspace(0.0, 1.0, N)
+    ts = blend_weights(N, blend)
     deltas, anchors, out = [], [], np.empty_like(S)
     for i, t in enumerate(ts):
         d, anc = blend_frame(solver.L, source.faces, solver.rings, S[i], Tg[i], float(t))
@@ -245,6 +318,8 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
             "source_interval": [a_s, b_s], "target_interval": [a_t, b_t], "blended_frames": N,
             "output_frames": int(len(Vs)), "blend_start": off,
             "alignment": {"rotation": R.tolist(), "translation": tr.tolist()},
+            "time_warp": {"pairs": [list(map(int, p)) for p in time_pairs], "target_times": t_times.round(6).tolist()},
+            "blend": blend, "remeshed_target": surface_map is not None,
             "constrained_frames": sorted(int(i + off) for i in per_frame),
             "footprints": kept_fp,
         }

@@ -293,6 +293,9 @@ class MorphSpec(_Section):
     (.npy or text) with, per source vertex, the target vertex index.
     ``feet``: handles whose detected footprints in the blend stay planted;
     ``constraints``: explicit planted handle intervals in output frames.
+    ``surface_map``: a map file from ``meshseq correspond`` (a target of other connectivity is
+    resampled on the source's); ``time_pairs``: matched [source frame, target frame] pairs inside the
+    intervals (default: a uniform time warp); ``blend``: the blend schedule, ``linear`` or ``smoothstep``.
     """
 
     target: str
@@ -305,6 +308,9 @@ class MorphSpec(_Section):
     detect: DetectSpec = Field(default_factory=DetectSpec)
     constraints: list[MorphConstraint] = Field(default_factory=list)
     laplacian: Literal["uniform", "cotan"] = "uniform"
+    surface_map: Optional[str] = None
+    time_pairs: list[tuple[int, int]] = Field(default_factory=list)
+    blend: Literal["linear", "smoothstep"] = "linear"
 
     @field_validator("source_interval", "target_interval")
     @classmethod

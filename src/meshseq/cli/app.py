@@ -17,7 +17,7 @@ from .. import __version__
 from ..errors import MeshseqError
 from .common import state
 
-COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio"]
+COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio", "cmd_correspond"]
 
 app = typer.Typer(
     name="meshseq",

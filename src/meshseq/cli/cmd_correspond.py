@@ -1,0 +1,69 @@
+"""``meshseq correspond SRC TGT --markers M -o map.npz``: a surface map from a source mesh onto a target.
+
+No algorithm here: :func:`meshseq.correspond.correspond` registers the source onto the target (markers
+plus closest points) and maps every source vertex to a target triangle and barycentric coordinates.
+``--remeshed`` also writes the target sequence resampled on the source connectivity (every frame).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..errors import UsageError
+from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output, state
+
+__all__ = ["register", "correspond_command"]
+
+
+def correspond_command(
+    source: str = typer.Argument(..., help="Source sequence or mesh (its connectivity is kept)."),
+    target: str = typer.Argument(..., help="Target sequence or mesh (any connectivity)."),
+    markers: str = typer.Option(..., "--markers", "-m", help="Marker file (.toml or .json): name = [source vertex, target vertex]."),
+    output: str = typer.Option(..., "--output", "-o", help="The surface map (.npz)."),
+    remeshed: Optional[str] = typer.Option(None, "--remeshed", help="Also write the target resampled on the source connectivity (every frame)."),
+    frame: int = typer.Option(0, "--frame", help="Register this source frame ..."),
+    target_frame: Optional[int] = typer.Option(None, "--target-frame", help="... onto this target frame (default: --frame)."),
+    no_motion: bool = typer.Option(False, "--no-motion", help="Do not use the motion of sequences of equal length (frames corresponding in time)."),
+    report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
+    force: bool = ForceOption,
+):
+    """Correspondence between meshes of different connectivity (paper §4.5's compatible remeshing)."""
+    from ..correspond import correspond, read_markers, resample
+    from ..io import files_read
+
+    if not output.lower().endswith(".npz"):
+        raise UsageError(f"--output: expected a .npz file for the surface map, got {output}")
+    reads = list(files_read(source)) + list(files_read(target)) + [Path(markers)]
+    out = output_path(output, force, inputs=reads)
+    rem = prepare_output(remeshed, force, target, extra_inputs=[source, markers, output])[0] if remeshed else None
+    rep_path = output_path(report, force, inputs=reads) if report else None
+    m = read_markers(markers)
+    src = load_input(source)
+    tgt = load_input(target)
+    with progress("registering", total=None):
+        smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion)
+    smap.save(out)
+    if rem is not None:
+        save_output(resample(tgt, smap), rem, force, inputs=reads)
+    r = smap.report
+    if not state.quiet:
+        reg = r["registration"][-1]
+        print(f"{out}: {r['source_vertices']} source vertices on a {r['target_vertices']}-vertex target, "
+              f"{r['markers']} markers, {r['seconds']:.1f} s")
+        print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
+              f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
+    if rep_path is not None:
+        from .._fileutil import atomic_path
+
+        with atomic_path(rep_path) as tmp:
+            Path(tmp).write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+
+
+def register(app) -> None:
+    """Add ``correspond`` to the typer app."""
+    app.command("correspond", help="Map a source mesh onto a target of other connectivity (markers + registration); "
+                                   "optionally resample the target sequence.")(correspond_command)
