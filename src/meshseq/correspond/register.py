@@ -34,7 +34,7 @@ SMOOTH_WEIGHT = 1.0
 #: weight of the identity term
 IDENTITY_WEIGHT = 1e-3
 #: nearest target vertices tried for a normal-compatible closest point
-CLOSEST_K = 16
+CLOSEST_K = 32
 #: largest mean angle between the frame-to-frame rotations of matched vertices (with ``motion``)
 MOTION_DEGREES = 30.0
 
