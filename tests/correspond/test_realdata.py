@@ -33,8 +33,8 @@ SURFACE_MEAN_BAR = 0.005
 MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
-#: NOT the issue's bars (2 % and no fold): guards on today's figures (measured 5.1 % and 1,902 folds, 11 %)
-SURFACE_MAX_GUARD = 0.06
+#: NOT the issue's bars (2 % and no fold): guards on today's figures (measured 3.2 % and 1,902 folds, 11 %)
+SURFACE_MAX_GUARD = 0.05
 FOLD_FRACTION_GUARD = 0.12
 
 
