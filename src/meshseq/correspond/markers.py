@@ -31,14 +31,18 @@ class Markers:
     names : list of str
     source : (k,) int64
     target : (k,) int64
+    path : str
+        The file they came from (named in errors).
     """
 
     names: list
     source: np.ndarray
     target: np.ndarray
+    path: str = "markers"
 
-    def check(self, n_source: int, n_target: int, where: str = "markers") -> None:
+    def check(self, n_source: int, n_target: int, where: str | None = None) -> None:
         """Raise :class:`FormatError` when an id is outside the meshes or a source vertex repeats."""
+        where = where or self.path
         for name, s, t in zip(self.names, self.source, self.target):
             if not 0 <= s < n_source:
                 raise FormatError(where, f"markers.{name}: source vertex {s} is outside 0..{n_source - 1}")
@@ -79,7 +83,7 @@ def read_markers(path) -> Markers:
         names.append(str(name))
         src.append(pair[0])
         tgt.append(pair[1])
-    m = Markers(names, np.array(src, np.int64), np.array(tgt, np.int64))
+    m = Markers(names, np.array(src, np.int64), np.array(tgt, np.int64), str(p))
     u, c = np.unique(m.source, return_counts=True)
     if np.any(c > 1):
         m.check(np.iinfo(np.int64).max, np.iinfo(np.int64).max, str(p))
