@@ -1,0 +1,117 @@
+"""Correspondence and morph, horse_gallop -> elephant_gallop (../shared/data; skipped without it).
+
+Ours: ``correspond`` (marker-guided registration, then projection) with the example marker file, and
+the 48-frame spacetime morph through the map.  Peers, measured in the same run, are what one writes
+first: for the map, a similarity fit on the markers (Umeyama) and then each horse vertex's closest
+point on the elephant (libigl AABB); for the morph, the linear blend of positions.  Quality is
+measured the same way for both (libigl distances; folds against the target normals; mean second
+difference over the inputs').  One run each: the machine is shared and loaded, so the wall times
+are inflated; CPU time is this process's.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import DATA, ROOT, machine, write_section  # noqa: E402
+
+
+def _timed(fn):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
+def _quality(P, F, E, Ft, frames):
+    import igl
+
+    from meshseq.correspond import count_folds
+
+    worst_mean, worst_max = 0.0, 0.0
+    for k in frames:
+        Vt = E.vertices[k]
+        Q = np.concatenate([P[k], P[k][F].mean(1)])
+        d = np.sqrt(igl.point_mesh_squared_distance(Q, Vt, Ft)[0]) / float(np.linalg.norm(np.ptp(Vt, 0)))
+        worst_mean, worst_max = max(worst_mean, d.mean()), max(worst_max, d.max())
+    _, face, _ = igl.point_mesh_squared_distance(P[0], E.vertices[0], Ft)
+    folds = count_folds(P[0], F, E.vertices[0], Ft, np.asarray(face).ravel())
+    return worst_mean, worst_max, folds
+
+
+def _jitter(Vs):
+    return float(np.linalg.norm(Vs[2:] - 2 * Vs[1:-1] + Vs[:-2], axis=2).mean())
+
+
+def main() -> None:
+    import igl
+
+    from meshseq import load
+    from meshseq.advanced.morphing import blend_weights, morph
+    from meshseq.advanced.transforms import similarity_fit
+    from meshseq.correspond import SurfaceMap, correspond, read_markers, resample
+
+    h_path, e_path = DATA / "horse_gallop" / "obj", DATA / "elephant_gallop" / "elephant_gallop.npz"
+    if not (h_path.exists() and e_path.exists()):
+        print(f"skipped: {h_path} or {e_path} not found")
+        return
+    H, E = load(h_path), load(e_path)
+    markers = read_markers(ROOT / "examples" / "morph" / "horse_elephant_markers.toml")
+    load_avg = os.getloadavg()[0]
+    smap, wall, cpu = _timed(lambda: correspond(H, E, markers))
+
+    def naive():
+        s, R, t = similarity_fit(H.vertices[0][markers.source], E.vertices[0][markers.target])
+        _, f, _ = igl.point_mesh_squared_distance(s * H.vertices[0] @ R.T + t, E.vertices[0], E.faces)
+        from meshseq.correspond.closest import point_triangle
+
+        X = s * H.vertices[0] @ R.T + t
+        f = np.asarray(f).ravel()
+        _, W = point_triangle(X, *(E.vertices[0][E.faces[f, i]] for i in range(3)))
+        return SurfaceMap(E.faces[f], W, H.faces, E.n_vertices)
+
+    peer, p_wall, p_cpu = _timed(naive)
+    frames = range(0, 48, 6)
+    rows = []
+    for label, m, w, c in (("ours: registration + projection", smap, wall, cpu),
+                           ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)):
+        P = m.apply(E.vertices)
+        mean, mx, folds = _quality(P, H.faces, E, E.faces, frames)
+        err = np.linalg.norm(P[0][markers.source] - E.vertices[0][markers.target], axis=1).max() / E.diagonal
+        rows.append(f"| {label} | {w:.1f} s | {c:.1f} s | {100 * mean:.3f} % | {100 * mx:.1f} % | {folds} | {100 * err:.2g} % |")
+        print(rows[-1], flush=True)
+    R = resample(E, smap)
+    (out, _), m_wall, m_cpu = _timed(lambda: morph(H, E, (0, 47), (0, 47), frames=48, align="none", surface_map=smap))
+    t = blend_weights(48)[:, None, None]
+    lin, l_wall, l_cpu = _timed(lambda: (1 - t) * H.vertices + t * R.vertices)
+    ref = 0.5 * (_jitter(H.vertices) + _jitter(R.vertices))
+    mrows = [f"| ours: local frames + Laplacian coordinates | {m_wall:.2f} s | {m_cpu:.2f} s | {_jitter(out.vertices) / ref:.2f} |",
+             f"| peer: linear blend of positions | {l_wall:.3f} s | {l_cpu:.3f} s | {_jitter(lin) / ref:.2f} |"]
+    print(*mrows, sep="\n")
+    md = "\n".join([
+        "## correspond: horse_gallop → elephant_gallop (8,431 onto 42,321 vertices)",
+        "",
+        f"{machine()}; load average {load_avg:.1f} at the start (a shared machine: wall times inflated).",
+        "45 markers (examples/morph/horse_elephant_markers.toml). Distances: the remeshed surface (vertices and",
+        "triangle centres) to the true elephant, worst of 8 frames, relative to the diagonal; folds at frame 0.",
+        "",
+        "| map | wall | CPU | surface distance, mean | max | folds (of 16,843) | marker error |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "48-frame morph through the map (jitter: mean second difference over the mean of the two inputs'):",
+        "",
+        "| morph | wall | CPU | jitter ratio |",
+        "|---|---|---|---|",
+        *mrows,
+    ])
+    write_section("correspond", md)
+
+
+if __name__ == "__main__":
+    main()
