@@ -148,3 +148,11 @@ def test_too_few_markers_is_explained(sphere_to_ellipsoid):
     src, tgt, m, _ = sphere_to_ellipsoid
     with pytest.raises(ConstraintError, match="at least 4 markers"):
         correspond(src, tgt, Markers(m.names[:2], m.source[:2], m.target[:2]))
+
+
+def test_a_stiffer_identity_stage_resists_the_stretch(sphere_to_ellipsoid):
+    src, tgt, m, _ = sphere_to_ellipsoid
+    soft = correspond(src, tgt, m, stages=[(1.0, 2, 1e-3)]).report["registration"]
+    stiff = correspond(src, tgt, m, stages=[(1.0, 2, 10.0)]).report["registration"]
+    assert len(soft) == len(stiff) == 2  # the markers-only solve, then the one stage
+    assert stiff[-1]["mean"] > 2 * soft[-1]["mean"]

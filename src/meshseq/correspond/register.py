@@ -27,11 +27,13 @@ from ..errors import ConstraintError
 
 __all__ = ["RegistrationResult", "Registration", "register", "DEFAULT_STAGES"]
 
-#: (closest-point weight, iterations) per stage, after a first solve with the markers alone
+#: (closest-point weight, iterations[, identity weight]) per stage, after a first solve with the
+#: markers alone.  On horse -> elephant a stiffer identity (0.1 in every stage) leaves fewer folds
+#: (1,616 against 1,902) but holds a sphere 5 % of the diagonal off an ellipsoid it should stretch onto.
 DEFAULT_STAGES = ((0.1, 4), (1.0, 4), (10.0, 4), (100.0, 4))
 #: weight of the smoothness term
 SMOOTH_WEIGHT = 1.0
-#: weight of the identity term
+#: weight of the identity term (in a stage that does not give one)
 IDENTITY_WEIGHT = 1e-3
 #: nearest target vertices tried for a normal-compatible closest point
 CLOSEST_K = 32
@@ -190,7 +192,7 @@ class Registration:
             Marker vertices of the source.
         target_points : (k, 3) float64
             Where they go (the target marker vertices).
-        stages : sequence of (weight, iterations)
+        stages : sequence of (weight, iterations[, identity weight])
 
         Returns
         -------
@@ -209,11 +211,16 @@ class Registration:
         fi = np.where(free)[0]
         X = np.empty((N, 3))
         X[ids] = P
-        base = (SMOOTH_WEIGHT * self.StS + IDENTITY_WEIGHT * self.GtG).tocsr()
-        rhs0 = IDENTITY_WEIGHT * self.Gt_ident
+        cur = {}
+
+        def weights(w_i):
+            if cur.get("w_i") != w_i:
+                cur.update(w_i=w_i, base=(SMOOTH_WEIGHT * self.StS + w_i * self.GtG).tocsr(), rhs0=w_i * self.Gt_ident)
+            return cur["base"], cur["rhs0"]
         residual = []
 
-        def solve(wc, target):
+        def solve(wc, target, w_i):
+            base, rhs0 = weights(w_i)
             A = (base + sp.diags(wc)).tocsc()
             rhs = rhs0 + wc[:, None] * target - A[:, ids] @ P
             X[fi] = factor_spd(A[fi][:, fi], backend=backend).solve(rhs[fi])
@@ -226,14 +233,15 @@ class Registration:
 
         wc = np.zeros(N)
         target = np.zeros((N, 3))
-        solve(wc, target)  # the markers alone
+        stages = [tuple(st) + (IDENTITY_WEIGHT,) * (3 - len(st)) for st in stages]
+        solve(wc, target, stages[0][2])  # the markers alone
         record(0.0)
-        for weight, iters in stages:
+        for weight, iters, w_i in stages:
             for _ in range(int(iters)):
                 c, valid, _ = self._closest(X[: self.n])
                 wc[: self.n] = weight * valid
                 target[: self.n] = c
-                solve(wc, target)
+                solve(wc, target, w_i)
             record(weight)
         return RegistrationResult(X[: self.n] * self.unit, residual, time.perf_counter() - t0)
 
