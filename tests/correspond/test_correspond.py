@@ -133,9 +133,11 @@ def test_map_file_round_trip_and_resample(tmp_path, sphere_to_ellipsoid):
     assert back.report["folds"] == smap.report["folds"]
     # resampling a moving target: each frame through the same barycentric coordinates
     Vt = tgt.vertices[0]
-    moving = tgt.replace(vertices=np.stack([Vt, Vt * 2 + 1]))
+    uvs = np.zeros((tgt.n_faces, 3, 2))  # per face corner of the target: meaningless on the source faces
+    moving = tgt.replace(vertices=np.stack([Vt, Vt * 2 + 1]), uvs=uvs, groups={"cap": np.arange(5)})
     out = resample(moving, back)
     assert out.n_vertices == src.n_vertices and np.array_equal(out.faces, src.faces)
+    assert out.uvs is None and out.normals is None and out.groups == {}
     assert np.abs(out.vertices[1] - (out.vertices[0] * 2 + 1)).max() < 1e-12
     with pytest.raises(ConstraintError, match="made for a target of"):
         back.apply(np.zeros((5, 3)))

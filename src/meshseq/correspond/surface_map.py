@@ -99,8 +99,9 @@ class SurfaceMap:
 
 def resample(target, smap: SurfaceMap, name: str | None = None):
     """The target sequence on the source connectivity: every frame through ``smap``.  Returns a MeshSequence."""
+    # the target's groups, UVs and normals belong to its own vertices: they do not carry over
     return target.replace(vertices=smap.apply(target.vertices), faces=smap.source_faces,
-                          name=name or ((target.name or "target") + "_remeshed"), groups={})
+                          name=name or ((target.name or "target") + "_remeshed"), groups={}, uvs=None, normals=None)
 
 
 def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
