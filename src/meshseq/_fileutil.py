@@ -1,16 +1,40 @@
-"""Atomic writes: outputs go to a temporary file beside the target and are renamed into place."""
+"""Atomic writes: outputs go to a temporary file beside the target and are renamed into place.
+
+A command writes all its outputs inside one :func:`transaction`: every temporary is staged and
+the renames happen together at the end, so a command that fails half-way (an error, a full
+disk, Ctrl-C or SIGTERM) leaves nothing it created behind — not the first of two outputs, not
+a folder it made, not a temporary.  Outside a transaction each write commits on its own.
+
+Interrupts: :func:`install_interrupt_handlers` turns SIGINT, SIGTERM and SIGHUP into
+:class:`~meshseq.errors.Interrupted` (a ``KeyboardInterrupt``), so every ``with`` unwinds
+and cleans up.  The short sections that must not be cut (creating a temporary and recording
+it, the renames of a commit) run under :func:`deferred_interrupts`: a signal that arrives there
+is raised when the section ends.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from pathlib import Path
 
-from .errors import UsageError
+from .errors import Interrupted, UsageError
 
-__all__ = ["atomic_path", "atomic_dir", "check_output", "FORCE_HINT"]
+__all__ = [
+    "atomic_path",
+    "atomic_dir",
+    "check_output",
+    "make_dirs",
+    "remove_on_commit",
+    "transaction",
+    "deferred_interrupts",
+    "install_interrupt_handlers",
+    "FORCE_HINT",
+]
 
 
 #: how to allow replacing an existing output, on the command line
@@ -66,48 +90,248 @@ def _umask() -> int:
     return mask
 
 
+# -- interrupts ---------------------------------------------------------------
+
+class _Guard(threading.local):
+    depth = 0
+    pending: int | None = None
+    received: int | None = None
+
+
+_guard = _Guard()
+
+
+@contextlib.contextmanager
+def deferred_interrupts():
+    """A section a signal handler installed by :func:`install_interrupt_handlers` does not cut.
+
+    A signal that arrives inside is raised as :class:`Interrupted` when the outermost section ends.
+    """
+    _guard.depth += 1
+    try:
+        yield
+    finally:
+        _guard.depth -= 1
+        if _guard.depth == 0 and _guard.pending is not None:
+            signum, _guard.pending = _guard.pending, None
+            raise Interrupted(signum)
+
+
+def _on_signal(signum, frame):
+    if _guard.received is not None:
+        return  # already unwinding: let the clean-up finish
+    _guard.received = signum
+    if _guard.depth:
+        _guard.pending = signum
+        return
+    raise Interrupted(signum)
+
+
+def install_interrupt_handlers(signals=("SIGINT", "SIGTERM", "SIGHUP")):
+    """Make SIGINT / SIGTERM / SIGHUP raise :class:`Interrupted`; returns ``restore()``.
+
+    A no-op (``restore`` does nothing) outside the main thread, where Python cannot set handlers.
+    ``received()`` tells which signal came (or ``None``).
+    """
+    old = {}
+    _guard.received = None
+    _guard.pending = None
+    if threading.current_thread() is threading.main_thread():
+        for name in signals:
+            num = getattr(signal, name, None)
+            if num is not None and signal.getsignal(num) is not signal.SIG_IGN:  # nohup, `cmd &` in a script
+                old[num] = signal.signal(num, _on_signal)
+
+    def restore():
+        for num, handler in old.items():
+            signal.signal(num, handler)
+
+    return restore
+
+
+def received_signal() -> int | None:
+    """The signal number that interrupted the current command (``None`` when none came)."""
+    return _guard.received
+
+
+# -- transactions -------------------------------------------------------------
+
+class _Transaction:
+    """Staged outputs: ``(kind, tmp, target)`` with kind ``file``, ``dir`` or ``delete``."""
+
+    def __init__(self):
+        self.staged: list[tuple[str, Path | None, Path]] = []
+        self.made_dirs: list[Path] = []
+
+    def commit(self) -> None:
+        with deferred_interrupts():
+            for kind, _, target in self.staged:  # the renames that would fail, before any is done
+                if kind == "file" and target.is_dir():
+                    raise UsageError(f"{target}: expected a file name, got an existing folder")
+                if kind == "dir" and target.exists() and not target.is_dir():
+                    raise UsageError(f"{target}: expected a folder, got an existing file")
+            while self.staged:
+                kind, tmp, target = self.staged[0]
+                if kind == "file":
+                    os.replace(tmp, target)
+                elif kind == "dir":
+                    _replace_dir(tmp, target)
+                else:
+                    with contextlib.suppress(FileNotFoundError):
+                        target.unlink()
+                self.staged.pop(0)
+            self.made_dirs.clear()
+
+    def discard(self, item) -> None:
+        kind, tmp, _ = item
+        if item in self.staged:
+            self.staged.remove(item)
+        if tmp is not None:
+            if kind == "dir":
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+
+    def rollback(self) -> None:
+        with deferred_interrupts():
+            for item in list(self.staged):
+                self.discard(item)
+            for d in sorted(self.made_dirs, key=lambda p: len(p.parts), reverse=True):
+                with contextlib.suppress(OSError):
+                    d.rmdir()  # only when empty: never something the user put there
+            self.made_dirs.clear()
+
+
+class _Stack(threading.local):
+    def __init__(self):
+        self.items: list[_Transaction] = []
+
+
+_stack = _Stack()  # per thread: the studio saves from worker threads
+
+
+@contextlib.contextmanager
+def transaction():
+    """Stage every atomic write inside; commit them together on success, remove them all on failure.
+
+    Nested transactions join the outermost one.  A failure (any exception, ``KeyboardInterrupt``
+    included) removes the temporaries and the folders the writes created.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> try:
+    ...     with transaction():
+    ...         with atomic_path(d / "a.txt") as tmp:
+    ...             _ = tmp.write_text("a")
+    ...         raise RuntimeError("the second output failed")
+    ... except RuntimeError:
+    ...     pass
+    >>> sorted(p.name for p in d.iterdir())
+    []
+    """
+    current = _stack.items
+    if current:
+        yield current[0]
+        return
+    tx = _Transaction()
+    current.append(tx)
+    try:
+        yield tx
+        tx.commit()
+    except BaseException:
+        tx.rollback()
+        raise
+    finally:
+        current.remove(tx)
+
+
+@contextlib.contextmanager
+def _staged():
+    """The active transaction, or one of its own for a single write."""
+    with transaction() as tx:
+        yield tx
+
+
+def make_dirs(path) -> Path:
+    """``mkdir -p`` that records the folders it creates, so a failed transaction removes them."""
+    path = Path(path)
+    missing = []
+    p = path
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    path.mkdir(parents=True, exist_ok=True)
+    if _stack.items:
+        _stack.items[0].made_dirs.extend(missing)
+    return path
+
+
+def remove_on_commit(path) -> None:
+    """Delete ``path`` when the transaction commits (at once outside a transaction)."""
+    with _staged() as tx:
+        tx.staged.append(("delete", None, Path(path)))
+
+
+def _parent(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None):
     """Yield a temporary path in the target's folder; on success rename it onto ``path``.
 
     The temporary keeps the target's extension (or ``suffix``) so libraries that
     choose a format by extension still work.  On error the temporary is removed
-    and the target is left untouched.
+    and the target is left untouched.  Inside a :func:`transaction` the rename
+    waits for the transaction's commit.
     """
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    ext = suffix if suffix is not None else "".join(path.suffixes[-1:])
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{ext}", dir=parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; an output gets the usual permissions
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+    with _staged() as tx:
+        with deferred_interrupts():
+            parent = make_dirs(_parent(path))
+            ext = suffix if suffix is not None else "".join(path.suffixes[-1:])
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{ext}", dir=parent)
+            os.close(fd)
+            tmp = Path(tmp)
+            item = ("file", tmp, path)
+            tx.staged.append(item)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; an output gets the usual permissions
+        try:
+            yield tmp
+        except BaseException:
+            with deferred_interrupts():
+                tx.discard(item)
+            raise
 
 
 @contextlib.contextmanager
 def atomic_dir(path):
     """Yield a temporary folder beside ``path``; on success it replaces ``path``."""
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
-    os.chmod(tmp, 0o777 & ~_umask())
-    try:
-        yield tmp
-        if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
-            os.replace(path, old / path.name)
-            os.replace(tmp, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with _staged() as tx:
+        with deferred_interrupts():
+            parent = make_dirs(_parent(path))
+            tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+            item = ("dir", tmp, path)
+            tx.staged.append(item)
+        os.chmod(tmp, 0o777 & ~_umask())
+        try:
+            yield tmp
+        except BaseException:
+            with deferred_interrupts():
+                tx.discard(item)
+            raise
+
+
+def _replace_dir(tmp: Path, path: Path) -> None:
+    parent = _parent(path)
+    if path.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
+        os.replace(path, old / path.name)
+        os.replace(tmp, path)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, path)

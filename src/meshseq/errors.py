@@ -14,6 +14,7 @@ __all__ = [
     "SpecError",
     "ConstraintError",
     "UsageError",
+    "Interrupted",
 ]
 
 
@@ -61,3 +62,21 @@ class ConstraintError(MeshseqError, ValueError):
 
 class UsageError(MeshseqError, ValueError):
     """A bad argument to a public function or command."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A signal (SIGINT, SIGTERM, SIGHUP) stopped the command; ``signum`` says which.
+
+    A ``KeyboardInterrupt``, so that code which stops cleanly on Ctrl-C stops cleanly on
+    SIGTERM too; the command line exits with ``128 + signum`` (130, 143, 129).
+    """
+
+    def __init__(self, signum: int):
+        import signal
+
+        self.signum = int(signum)
+        try:
+            self.name = signal.Signals(self.signum).name
+        except ValueError:
+            self.name = f"signal {self.signum}"
+        super().__init__(self.name)

@@ -453,18 +453,40 @@ class MeshSequence:
         return self.replace(vertices=Vs, normals=normals, start_frame=self.start_frame + first)
 
     def frames(self, spec: str | None) -> "MeshSequence":
-        """Slice by a frame range ``"a:b"`` (Python slice syntax, ``b`` exclusive; ``"a:b:s"`` too)."""
+        """Slice by a frame range ``"a:b"`` (Python slice syntax, ``b`` exclusive; ``"a:b:s"`` too).
+
+        Examples
+        --------
+        >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]])
+        >>> seq = MeshSequence(np.stack([V + t for t in range(10)]), [[0, 1, 2]])
+        >>> seq.frames("2:8:3").n_frames, seq.frames("-1").n_frames
+        (2, 1)
+        >>> seq.frames("12")
+        Traceback (most recent call last):
+        ...
+        meshseq.errors.UsageError: --frames: frame 12 out of range for 10 frames (expected 0..9)
+        """
         if spec is None or spec == "":
             return self
-        parts = str(spec).split(":")
+        text = str(spec).strip()
+        parts = text.split(":")
+        T = self.n_frames
         try:
-            if len(parts) == 1:
-                return self[int(parts[0])]
             if len(parts) > 3:
                 raise ValueError
-            s = slice(*[int(p) if p.strip() else None for p in parts])
+            nums = [int(p) if p.strip() else None for p in parts]
         except ValueError:
-            raise UsageError(f"--frames: expected 'a:b' (e.g. 0:24), got {spec!r}") from None
+            raise UsageError(f"--frames: expected k, a:b or a:b:step (integers, e.g. 0:24), got {spec!r}") from None
+        if len(nums) == 1:
+            k = nums[0]
+            if k is None or not -T <= k < T:
+                raise UsageError(f"--frames: frame {k} out of range for {T} frames (expected 0..{T - 1})")
+            return self[k]
+        if len(nums) == 3 and nums[2] is not None and nums[2] == 0:
+            raise UsageError(f"--frames: expected a non-zero step, got {spec!r}")
+        s = slice(*nums)
+        if len(range(*s.indices(T))) == 0:
+            raise UsageError(f"--frames: {text} selects no frame of {T} (expected a range inside 0..{T - 1})")
         return self[s]
 
     def replace(self, **changes) -> "MeshSequence":

@@ -8,6 +8,7 @@ function; this module only assembles them and turns user errors into one
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 import warnings
 
@@ -15,7 +16,7 @@ import typer
 
 from .. import __version__
 from ..errors import MeshseqError
-from .common import state
+from .common import native_stderr_hidden, state
 
 COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio", "cmd_correspond"]
 
@@ -55,10 +56,53 @@ def _format_warning(message, category, filename, lineno, line=None):
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    The command runs inside one output transaction (:func:`meshseq._fileutil.transaction`):
+    its outputs appear together when it succeeds and none of them (no temporary either) when it
+    fails or is stopped by SIGINT / SIGTERM / SIGHUP (exit status ``128 + signal``).
+    """
+    from .._fileutil import install_interrupt_handlers
+
     warnings.formatwarning = _format_warning
+    args = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    restore = install_interrupt_handlers()
     try:
-        app(args=argv, prog_name="meshseq", standalone_mode=False)
+        with native_stderr_hidden(enabled="--debug" not in args):
+            return _run(args)
+    finally:
+        restore()
+
+
+class _Failed(Exception):
+    """The command ended with a non-zero status: roll its outputs back."""
+
+    def __init__(self, code: int):
+        self.code = code
+
+
+def _interrupted(signum=None) -> int:
+    from .._fileutil import received_signal
+
+    signum = received_signal() or signum or signal.SIGINT
+    name = signal.Signals(signum).name
+    print(f"error: {'interrupted' if signum == signal.SIGINT else 'stopped'} by {name}", file=sys.stderr)
+    return 128 + int(signum)
+
+
+def _run(argv) -> int:
+    from .._fileutil import received_signal, transaction
+
+    try:
+        with transaction():
+            rv = app(args=argv, prog_name="meshseq", standalone_mode=False)
+            code = rv if isinstance(rv, int) else 0
+            if code == 130 and received_signal() is not None:
+                raise KeyboardInterrupt  # typer turned the interrupt into Exit(130)
+            if code != 0:
+                raise _Failed(code)
+    except _Failed as e:
+        return e.code
     except typer.Exit as e:
         return e.exit_code
     except SystemExit as e:
@@ -74,9 +118,8 @@ def main(argv=None) -> int:
         where = f"{e.filename}: " if e.filename is not None else ""
         print(f"error: {where}{e.strerror}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        return _interrupted(getattr(e, "signum", None))
     except Exception as e:  # click (vendored by typer) usage errors arrive here in standalone_mode=False
         kind = type(e).__name__
         if kind in ("UsageError", "BadParameter", "MissingParameter", "NoSuchOption", "BadOptionUsage",

@@ -149,7 +149,9 @@ def register(app: typer.Typer) -> None:
     @app.command("convert")
     def convert_cmd(
         inp: str = typer.Argument(..., metavar="IN", help="Input sequence."),
-        out: str = typer.Argument(..., metavar="OUT", help="Output; the format is chosen by the extension."),
+        out_pos: Optional[Path] = typer.Argument(None, metavar="[OUT]", help="Output (or -o OUT)."),
+        output: Optional[Path] = typer.Option(None, "--output", "-o",
+                                              help="Output; the format is chosen by the extension (or --format)."),
         faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
         fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
         frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive), e.g. 0:24."),
@@ -157,6 +159,10 @@ def register(app: typer.Typer) -> None:
         force: bool = ForceOption,
     ):
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
+        if (out_pos is None) == (output is None):
+            raise UsageError("convert: expected one output, -o OUT (or a second argument)"
+                             + (f", got both {out_pos} and {output}" if out_pos is not None else ""))
+        out = str(output if output is not None else out_pos)
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
         target, reads = prepare_output(out, force, inp, faces)

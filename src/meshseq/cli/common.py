@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -26,6 +28,7 @@ __all__ = [
     "ForceOption",
     "UpOption",
     "POINT_CACHE_EXTS",
+    "native_stderr_hidden",
 ]
 
 #: point caches take their faces from elsewhere (the OBJ beside them or --faces)
@@ -190,3 +193,37 @@ def handle_errors(func, *args, **kwargs):
         if state.debug:
             raise
         raise fail(f"{e.filename}: {e.strerror}") from None
+
+
+@contextlib.contextmanager
+def native_stderr_hidden(enabled: bool = True):
+    """Send what native code writes on file descriptor 2 (CHOLMOD, Alembic's C++) to a scratch file.
+
+    Python's ``sys.stderr`` (our ``error:`` and ``warning:`` lines, progress bars) keeps writing to
+    the terminal through a copy of the descriptor.  Not with ``--debug`` (the raw output may help),
+    and not when ``sys.stderr`` is not the process's own (under pytest's capture).
+    """
+    try:
+        own = sys.stderr is sys.__stderr__ and sys.stderr.fileno() == 2
+    except (AttributeError, OSError, ValueError):
+        own = False
+    if not (own and enabled):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    original = sys.stderr
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        err = os.fdopen(os.dup(saved), "w", buffering=1, encoding=original.encoding, errors="backslashreplace")
+        sys.stderr = err
+        try:
+            yield
+        finally:
+            with contextlib.suppress(OSError, ValueError):
+                err.flush()
+            sys.stderr = original
+            os.dup2(saved, 2)
+            os.close(saved)
+            with contextlib.suppress(OSError, ValueError):
+                err.close()

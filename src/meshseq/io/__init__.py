@@ -25,6 +25,7 @@ every writer goes through :func:`meshseq._fileutil.atomic_path` /
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
 import os
@@ -33,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._fileutil import transaction
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
 
@@ -268,7 +270,8 @@ def load(path, faces=None, fps: float | None = None, **options) -> MeshSequence:
         raise FormatError(s, "no such file" if not Path(s).exists() else "expected a file, got a folder")
     func = fmt.read_func()
     _check_options(func, options, s, ("path", "spec", "faces", "fps"))
-    return func(s, faces=faces, fps=fps, **options)
+    with _native_errors(s, "reading"):
+        return func(s, faces=faces, fps=fps, **options)
 
 
 def save(seq: MeshSequence, path, **options) -> list[Path]:
@@ -305,4 +308,26 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
     _check_options(func, options, s, ("seq", "path"))
     if options.get("inputs"):
         options["inputs"] = _expand_inputs(options["inputs"])
-    return func(seq, s, **options)
+    bad = ~np.isfinite(seq.vertices)
+    if bad.any():  # the arrays were validated at construction, but they can be changed in place
+        t, i, _ = np.argwhere(bad)[0]
+        raise UsageError(f"{s}: refusing to write NaN or inf (frame {t}, vertex {i} of {seq.name or 'the sequence'})")
+    with transaction(), _native_errors(s, "writing"):  # a .pc2 and its .obj: both or neither
+        return func(seq, s, **options)
+
+
+@contextlib.contextmanager
+def _native_errors(path: str, verb: str):
+    """A C++ library's exception (USD's ``Tf.ErrorException``, Alembic's) as one FormatError line."""
+    try:
+        yield
+    except RuntimeError as e:
+        if type(e).__module__.split(".")[0] in ("meshseq", "builtins"):
+            raise
+        text = " ".join(str(e).split())
+        for known in ("File too large", "No space left on device", "Permission denied", "Read-only file system"):
+            if known in text:
+                text = known
+                break
+        raise FormatError(path, f"{verb} failed in {type(e).__module__.split('.')[0]}: "
+                                f"{text[:160] or type(e).__name__}") from None

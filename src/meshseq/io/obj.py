@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_dir, atomic_path, check_output
+from .._fileutil import atomic_dir, atomic_path, check_output, make_dirs, remove_on_commit
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish
@@ -638,11 +638,11 @@ def write_obj_sequence(
         targets = [folder / n for n in names]
         for q in targets + stale:
             check_output(q, overwrite, inputs, overwrite_hint)
-        folder.mkdir(parents=True, exist_ok=True)
+        make_dirs(folder)
         for k, q in enumerate(targets):
             write_obj(q, seq.vertices[k], seq.faces, precision, **_frame_extras(seq, k))
         for q in stale:
-            q.unlink()
+            remove_on_commit(q)
         return targets
     if p.exists() and not p.is_dir():
         raise UsageError(f"{p}: expected a folder or a pattern such as frame_%04d.obj for a sequence, got a file")

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path, check_output
+from .._fileutil import atomic_path, check_output, remove_on_commit
 from ..errors import FormatError
 from ..sequence import UP_AXES, MeshSequence, MeshWarning
 from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
@@ -165,7 +165,7 @@ def write_pc2(path, Vs, sidecar_fps: float | None = None, start: float = 0.0, up
             meta = {"fps": float(sidecar_fps)} | ({"up": up} if up is not None else {})
             tmp.write_text(json.dumps(meta) + "\n")
     elif side.exists():
-        side.unlink()  # a sidecar of an earlier write would give the new cache a wrong fps
+        remove_on_commit(side)  # a sidecar of an earlier write would give the new cache a wrong fps
 
 
 def write_mdd(path, Vs, fps: float, start: float = 0.0) -> None:
