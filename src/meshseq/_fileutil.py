@@ -33,6 +33,9 @@ __all__ = [
     "transaction",
     "deferred_interrupts",
     "install_interrupt_handlers",
+    "json_ready",
+    "dumps_json",
+    "write_json",
     "FORCE_HINT",
 ]
 
@@ -212,10 +215,10 @@ _stack = _Stack()  # per thread: the studio saves from worker threads
 
 
 @contextlib.contextmanager
-def transaction():
+def transaction(own: bool = False):
     """Stage every atomic write inside; commit them together on success, remove them all on failure.
 
-    Nested transactions join the outermost one.  A failure (any exception, ``KeyboardInterrupt``
+    Nested transactions join the outermost one (``own=True``: a separate one, committed at its end).  A failure (any exception, ``KeyboardInterrupt``
     included) removes the temporaries and the folders the writes created.
 
     Examples
@@ -233,8 +236,8 @@ def transaction():
     []
     """
     current = _stack.items
-    if current:
-        yield current[0]
+    if current and not own:
+        yield current[-1]
         return
     tx = _Transaction()
     current.append(tx)
@@ -251,6 +254,10 @@ def transaction():
 @contextlib.contextmanager
 def _staged():
     """The active transaction, or one of its own for a single write."""
+    current = _stack.items
+    if current:
+        yield current[-1]
+        return
     with transaction() as tx:
         yield tx
 
@@ -265,7 +272,7 @@ def make_dirs(path) -> Path:
         p = p.parent
     path.mkdir(parents=True, exist_ok=True)
     if _stack.items:
-        _stack.items[0].made_dirs.extend(missing)
+        _stack.items[-1].made_dirs.extend(missing)
     return path
 
 
@@ -335,3 +342,49 @@ def _replace_dir(tmp: Path, path: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.replace(tmp, path)
+
+
+# -- strict JSON ----------------------------------------------------------------
+
+def json_ready(obj):
+    """``obj`` with numpy scalars and arrays as plain numbers and lists, NaN and ±inf as ``None``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> json_ready({"a": np.float32(1.5), "b": [float("nan"), np.inf], "c": np.arange(2)})
+    {'a': 1.5, 'b': [None, None], 'c': [0, 1]}
+    """
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(float(obj)) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return obj
+
+
+def dumps_json(obj, indent: int | None = 2) -> str:
+    """Strict JSON text (no ``NaN`` / ``Infinity`` tokens, which strict parsers reject) of :func:`json_ready` ``(obj)``."""
+    import json
+
+    return json.dumps(json_ready(obj), indent=indent, allow_nan=False)
+
+
+def write_json(obj, path, indent: int | None = 2) -> None:
+    """Write :func:`dumps_json` ``(obj)`` and a newline to ``path``, atomically."""
+    text = dumps_json(obj, indent) + "\n"
+    with atomic_path(Path(path)) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")

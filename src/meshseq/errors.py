@@ -43,11 +43,22 @@ class FormatError(MeshseqError, ValueError):
 
 
 class SpecError(MeshseqError, ValueError):
-    """An edit spec is invalid.  ``key`` is the dotted key path (``keyframes[2].handles.nose``)."""
+    """An edit spec is invalid.  ``key`` is the dotted key path (``keyframes[2].handles.nose``).
+
+    ``source`` is the spec's file; :meth:`with_source` adds it to an error raised where only the
+    parsed spec was known (a frame out of range for the sequence, an unknown group).
+    """
+
+    def with_source(self, source) -> "SpecError":
+        """This error naming ``source`` (itself when it already names a file)."""
+        if self.source or source is None:
+            return self
+        return SpecError(self.message, key=self.key, source=str(source))
 
     def __init__(self, message: str, key: str | None = None, source: str | None = None):
         self.key = key
         self.source = source
+        self.message = message
         prefix = ""
         if source:
             prefix += f"{source}: "

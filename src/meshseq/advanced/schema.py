@@ -12,9 +12,10 @@ and ``docs/advanced.md``.
 
 from __future__ import annotations
 
-from typing import Literal, Optional, Union
+import math
+from typing import Annotated, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, field_validator, model_validator
 
 __all__ = [
     "FootprintsSpec",
@@ -34,8 +35,27 @@ __all__ = [
 
 UP_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 UpAxis = Literal["+X", "-X", "+Y", "-Y", "+Z", "-Z"]
-Vec3 = tuple[float, float, float]
-Vec2 = tuple[float, float]
+#: largest absolute value of a number (the same bound as the core spec's, meshseq.spacetime.spec.MAX_ABS)
+MAX_ABS = 1e9
+
+
+def _finite(x):
+    """No bool, no string, nothing infinite or absurdly large: what a number in a spec may be."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
+        raise ValueError(f"expected a finite number, got {x!r}")
+    if abs(float(x)) > MAX_ABS:
+        raise ValueError(f"expected a number within ±{MAX_ABS:g}, got {float(x):g}")
+    return float(x)
+
+
+#: a finite number: an int or a float, not a bool or a string
+Num = Annotated[float, BeforeValidator(_finite)]
+#: an integer (not a bool, a float or a string)
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Str = Annotated[str, Strict()]
+Vec3 = tuple[Num, Num, Num]
+Vec2 = tuple[Num, Num]
 
 
 class _Section(BaseModel):
@@ -52,16 +72,16 @@ class DetectSpec(_Section):
     dropped.
     """
 
-    speed_threshold: float = Field(0.001, gt=0, le=1)
-    min_frames: int = Field(3, ge=1)
-    merge_gap: int = Field(1, ge=0)
+    speed_threshold: Num = Field(0.001, gt=0, le=1)
+    min_frames: Int = Field(3, ge=1, le=1_000_000)
+    merge_gap: Int = Field(1, ge=0, le=1_000_000)
 
 
 class Rotate(_Section):
     """A rotation by ``degrees`` about ``axis`` (world axis, through the footprint centre)."""
 
     axis: Vec3 = (0.0, 1.0, 0.0)
-    degrees: float = 0.0
+    degrees: Num = Field(0.0, ge=-3600, le=3600)
 
     @field_validator("axis")
     @classmethod
@@ -74,8 +94,8 @@ class Rotate(_Section):
 class FootprintEdit(_Section):
     """Move / rotate one footprint (``index``) or all (``index`` omitted) of a handle."""
 
-    handle: str
-    index: Optional[int] = Field(None, ge=0, description="footprint number (0-based, in time order); all when omitted")
+    handle: Str
+    index: Optional[Int] = Field(None, ge=0, description="footprint number (0-based, in time order); all when omitted")
     translate: Optional[Vec3] = None
     position: Optional[Vec3] = Field(None, description="absolute new footprint centre (only with index)")
     rotate: Optional[Rotate] = None
@@ -101,16 +121,16 @@ class TerrainSpec(_Section):
     """
 
     kind: Literal["plane", "stairs", "slope", "bumps", "obj"] = "plane"
-    height: float = 0.0
-    step_height: float = Field(0.1, gt=0)
-    step_depth: float = Field(0.4, gt=0)
-    steps: Optional[int] = Field(None, ge=1)
+    height: Num = 0.0
+    step_height: Num = Field(0.1, gt=0)
+    step_depth: Num = Field(0.4, gt=0)
+    steps: Optional[Int] = Field(None, ge=1, le=100_000)
     direction: Vec3 = (1.0, 0.0, 0.0)
-    start: float = 0.0
-    angle_degrees: float = Field(10.0, gt=-80, lt=80)
-    amplitude: float = 0.05
-    wavelength: float = Field(1.0, gt=0)
-    file: Optional[str] = None
+    start: Num = 0.0
+    angle_degrees: Num = Field(10.0, gt=-80, lt=80)
+    amplitude: Num = 0.05
+    wavelength: Num = Field(1.0, gt=0)
+    file: Optional[Str] = None
     offset: Vec3 = (0.0, 0.0, 0.0)
 
     @model_validator(mode="after")
@@ -136,14 +156,14 @@ class FootprintsSpec(_Section):
     (a torso) pinned to that body-following pose at every frame.
     """
 
-    handles: list[str] = Field(..., min_length=1)
+    handles: list[Str] = Field(..., min_length=1)
     detect: DetectSpec = Field(default_factory=DetectSpec)
     edits: list[FootprintEdit] = Field(default_factory=list)
     terrain: Optional[TerrainSpec] = None
     terrain_mode: Literal["project", "place"] = "project"
-    align_normal: bool = True
+    align_normal: Bool = True
     body: Literal["follow", "free"] = "follow"
-    hold: list[str] = Field(default_factory=list,
+    hold: list[Str] = Field(default_factory=list,
                             description="handles kept at their (body-following) pose in every frame")
     up: UpAxis = "+Y"
 
@@ -164,14 +184,14 @@ class PathSpec(_Section):
     adapt to the averaged footprints.
     """
 
-    points: Optional[list[list[float]]] = None
-    file: Optional[str] = None
+    points: Optional[list[list[Num]]] = None
+    file: Optional[Str] = None
     up: UpAxis = "+Y"
-    smoothing: float = Field(0.02, ge=0, description="original-path spline smoothing, relative to the diagonal")
-    new_smoothing: float = Field(0.0, ge=0, description="new-path spline smoothing, relative to its length")
+    smoothing: Num = Field(0.02, ge=0, le=10, description="original-path spline smoothing, relative to the diagonal")
+    new_smoothing: Num = Field(0.0, ge=0, le=10, description="new-path spline smoothing, relative to its length")
     timing: Literal["keep_speed", "scale"] = "keep_speed"
-    feet: list[str] = Field(default_factory=list)
-    hold: list[str] = Field(default_factory=list,
+    feet: list[Str] = Field(default_factory=list)
+    hold: list[Str] = Field(default_factory=list,
                             description="handles kept at their path-transformed pose in every frame (e.g. the torso)")
     detect: DetectSpec = Field(default_factory=DetectSpec)
 
@@ -197,8 +217,8 @@ class PathSpec(_Section):
 class SourceHandle(_Section):
     """A handle on the mixing source sequence: ``vertices``, ``group`` or ``sphere``."""
 
-    vertices: Optional[list[int]] = None
-    group: Optional[str] = None
+    vertices: Optional[list[Annotated[Int, Field(ge=0)]]] = None
+    group: Optional[Str] = None
     sphere: Optional[dict] = Field(None, description="{frame, center, radius}")
 
     @model_validator(mode="after")
@@ -210,14 +230,23 @@ class SourceHandle(_Section):
             keys = set(self.sphere)
             if not {"center", "radius"} <= keys or not keys <= {"frame", "center", "radius"}:
                 raise ValueError(f"sphere: expected keys frame, center, radius, got {sorted(keys)}")
+            c, r, f = self.sphere["center"], self.sphere["radius"], self.sphere.get("frame", 0)
+            if not isinstance(c, (list, tuple)) or len(c) != 3:
+                raise ValueError(f"sphere.center: expected 3 numbers, got {c!r}")
+            for x in c:
+                _finite(x)
+            if _finite(r) <= 0:
+                raise ValueError(f"sphere.radius: expected a positive number, got {r!r}")
+            if isinstance(f, bool) or not isinstance(f, int) or f < 0:
+                raise ValueError(f"sphere.frame: expected a non-negative integer, got {f!r}")
         return self
 
 
 class MixPair(_Section):
     """One pair of corresponding handles: ``source`` (on the source sequence) drives ``target`` (a spec handle)."""
 
-    source: Union[str, SourceHandle]
-    target: str
+    source: Union[Str, SourceHandle]
+    target: Str
 
 
 class MixingSpec(_Section):
@@ -229,12 +258,12 @@ class MixingSpec(_Section):
     of different lengths are resampled in time to the target's frames.
     """
 
-    source: str
+    source: Str
     pairs: list[MixPair] = Field(..., min_length=1)
     align: Literal["similarity", "rigid", "none"] = "similarity"
-    rotations: bool = True
-    source_frames: Optional[str] = Field(None, description="'a:b' slice of the source")
-    hold: list[str] = Field(default_factory=list, description="target handles held where the target has them (a flag's pole)")
+    rotations: Bool = True
+    source_frames: Optional[Str] = Field(None, description="'a:b' slice of the source")
+    hold: list[Str] = Field(default_factory=list, description="target handles held where the target has them (a flag's pole)")
 
 
 class FilterSpec(_Section):
@@ -249,15 +278,15 @@ class FilterSpec(_Section):
     """
 
     kind: Literal["cartoon", "gaussian"] = "cartoon"
-    sigma: float = Field(3.0, gt=0)
-    strength: float = Field(1.0, ge=0)
-    handles: Optional[list[str]] = None
-    parents: dict[str, str] = Field(default_factory=dict)
-    filter_root: bool = True
-    filter_rotations: bool = True
-    feet: list[str] = Field(default_factory=list)
+    sigma: Num = Field(3.0, gt=0, le=100_000)
+    strength: Num = Field(1.0, ge=0, le=100)
+    handles: Optional[list[Str]] = None
+    parents: dict[str, Str] = Field(default_factory=dict)
+    filter_root: Bool = True
+    filter_rotations: Bool = True
+    feet: list[Str] = Field(default_factory=list)
     detect: DetectSpec = Field(default_factory=DetectSpec)
-    blend_frames: int = Field(3, ge=0)
+    blend_frames: Int = Field(3, ge=0, le=1_000_000)
 
     @model_validator(mode="after")
     def _no_self_parent(self):
@@ -270,8 +299,8 @@ class FilterSpec(_Section):
 class MorphConstraint(_Section):
     """Keep ``handle`` planted (at its mean blended position) over output frames ``frames`` = [a, b] inclusive."""
 
-    handle: str
-    frames: tuple[int, int]
+    handle: Str
+    frames: tuple[Int, Int]
 
     @field_validator("frames")
     @classmethod
@@ -298,13 +327,13 @@ class MorphSpec(_Section):
     intervals (default: a uniform time warp); ``blend``: the blend schedule, ``linear`` or ``smoothstep``.
     """
 
-    target: str
-    source_interval: tuple[int, int]
-    target_interval: tuple[int, int]
-    frames: Optional[int] = Field(None, ge=2)
-    align: Union[Literal["rigid", "none"], list[list[float]]] = "rigid"
-    correspondence: Optional[str] = None
-    feet: list[str] = Field(default_factory=list)
+    target: Str
+    source_interval: tuple[Int, Int]
+    target_interval: tuple[Int, Int]
+    frames: Optional[Int] = Field(None, ge=2, le=10_000_000)
+    align: Union[Literal["rigid", "none"], list[list[Num]]] = "rigid"
+    correspondence: Optional[Str] = None
+    feet: list[Str] = Field(default_factory=list)
     detect: DetectSpec = Field(default_factory=DetectSpec)
     constraints: list[MorphConstraint] = Field(default_factory=list)
     laplacian: Literal["uniform", "cotan"] = "uniform"

@@ -7,13 +7,14 @@ keyframe at frame 0: handles, their targets and the ``[solver]`` options
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Optional
 
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output
+from .common import ForceOption, done, load_input, output_path, prepare_output, progress, resolve_output, save_output, spec_file
 
 __all__ = ["register"]
 
@@ -21,26 +22,34 @@ MESH_EXTS = (".obj", ".off", ".ply")
 
 
 def deform_command(
-    mesh: str = typer.Argument(..., help="Input mesh (.obj, .off, .ply)."),
-    spec: str = typer.Argument(..., help="Edit spec with one keyframe (frame 0)."),
-    output: str = typer.Option(..., "--output", "-o", help="Output mesh."),
-    report: Optional[str] = typer.Option(None, "--report", help="Write a JSON report."),
+    mesh: Path = typer.Argument(..., help="Input mesh (.obj, .off, .ply)."),
+    spec: Path = typer.Argument(..., help="Edit spec with one keyframe (frame 0)."),
+    output: str = typer.Option(..., "--output", "-o", metavar="OUT", help="Output mesh."),
+    report: Optional[Path] = typer.Option(None, "--report", help="Write a JSON report."),
     force: bool = ForceOption,
 ):
     """Deform one mesh by handles (paper §2: ALS from the subspace initial guess)."""
     from ..spacetime import deform_mesh, load_spec, write_report
+    from ..spacetime.spec import check_spec_scale
 
-    if Path(mesh).suffix.lower() not in MESH_EXTS:
+    t0 = time.perf_counter()
+    if mesh.suffix.lower() not in MESH_EXTS:
         raise UsageError(f"MESH: expected a .obj, .off or .ply mesh, got {mesh}")
-    out, inputs = prepare_output(output, force, mesh, extra_inputs=[spec])
-    rep_path = output_path(report, force, inputs=inputs + [Path(output)]) if report else None
+    output = resolve_output(output)
+    out, inputs = prepare_output(output, force, str(mesh), extra_inputs=[spec])
+    if report is not None and Path(report).resolve() == Path(output).resolve():
+        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
+    rep_path = output_path(report, force, inputs=inputs) if report else None
     parsed = load_spec(spec)
-    seq = load_input(mesh)
-    with progress("deforming", total=None):
-        result, rep = deform_mesh(seq, parsed)
+    seq = load_input(str(mesh))
+    with spec_file(spec):
+        check_spec_scale(parsed, seq, str(spec))
+        with progress("deforming", total=None):
+            result, rep = deform_mesh(seq, parsed)
     save_output(result, out, force, inputs)
     if rep_path is not None:
         write_report(dict(rep, input=str(mesh), spec=str(spec), output=str(output)), rep_path)
+    done(output, result, t0, f" (report {rep_path})" if rep_path is not None else "")
 
 
 def register(app) -> None:

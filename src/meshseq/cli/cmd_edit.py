@@ -5,50 +5,62 @@ No algorithm here: :func:`meshseq.spacetime.edit_with_report` does the work.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Optional
 
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, UpOption, load_input, output_path, prepare_output, progress, save_output
+from .common import (ForceOption, FormatOption, done, load_input, output_path, prepare_output, progress,
+                     resolve_output, save_output, spec_file)
 
 __all__ = ["register"]
 
 
 def edit_command(
-    input: str = typer.Argument(..., help="Input sequence (any format meshseq reads)."),
-    spec: str = typer.Argument(..., help="Edit spec (.toml or .json, see docs/edit-spec.md)."),
-    output: str = typer.Option(..., "--output", "-o", help="Output sequence (format by extension)."),
-    report: Optional[str] = typer.Option(None, "--report", help="Write a JSON report (errors, distortion, smoothness, times)."),
-    faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
-    control_mesh: Optional[str] = typer.Option(
+    input: str = typer.Argument(..., metavar="IN", help="Input sequence (any format meshseq reads; - for stdin)."),
+    spec: Path = typer.Argument(..., help="Edit spec (.toml or .json, see docs/edit-spec.md)."),
+    output: str = typer.Option(..., "--output", "-o", metavar="OUT",
+                               help="Output sequence (format by extension; - for stdout with --format)."),
+    report: Optional[Path] = typer.Option(None, "--report", help="Write a JSON report (errors, distortion, smoothness, times)."),
+    faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
+    fmt: Optional[str] = FormatOption,
+    control_mesh: Optional[Path] = typer.Option(
         None, "--control-mesh", help="Closed control mesh of frame 0 for the subspace keyframe start (overrides [solver] control_mesh)."),
     up: Optional[str] = UpOption,
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
     from ..spacetime import edit_with_report, load_spec, write_report
+    from ..spacetime.spec import check_spec_scale
 
+    t0 = time.perf_counter()
+    output = resolve_output(output, fmt)
+    faces = None if faces is None else str(faces)
     out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec])
-    rep_path = output_path(report, force, inputs=inputs + [Path(output)]) if report else None
-    if rep_path is not None and rep_path == out:
-        raise UsageError(f"--report: expected a file other than the output, got {report}")
+    if report is not None and output != "-" and Path(report).resolve() == Path(output).resolve():
+        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
+    rep_path = output_path(report, force, inputs=inputs) if report else None
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
-    seq = load_input(input, faces, up=up)
-    with progress("editing", total=None) as advance:
-        extra = {"base_dir": str(Path(spec).resolve().parent)}
-        if control_mesh is not None:
-            extra["control_mesh"] = control_mesh
-        result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, quality=True, **extra)
+    seq = load_input(input, faces)
+    with spec_file(spec):
+        check_spec_scale(parsed, seq, str(spec))
+        with progress("editing", total=None) as advance:
+            extra = {"base_dir": str(Path(spec).resolve().parent)}
+            if control_mesh is not None:
+                extra["control_mesh"] = str(control_mesh)
+            result, rep = edit_with_report(seq, parsed, progress=advance, report=rep_path is not None, quality=True,
+                                           **extra)
     with progress(f"writing {out.name}", total=None):
-        save_output(result, out, force, inputs)
+        save_output(result, output, force, inputs, fmt)
     if rep_path is not None:
         rep = dict(rep, input=str(input), spec=str(spec), output=str(output))
         write_report(rep, rep_path)
     print_quality(rep)
+    done(output, result, t0, f" (report {rep_path})" if rep_path is not None else "")
 
 
 def print_quality(rep: dict) -> None:

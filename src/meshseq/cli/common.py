@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import tempfile
+import time
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -76,12 +78,53 @@ def is_point_cache(path) -> bool:
     return Path(str(path)).suffix.lower() in POINT_CACHE_EXTS
 
 
+#: formats that can go through a pipe (``-`` for stdin / stdout): one self-contained file
+STREAM_FORMATS = ("npz", "pc2", "mdd")
+#: ``--format`` values: a file format by its name, or ``folder`` for a folder of OBJ frames
+FORMAT_CHOICES = ("npz", "pc2", "mdd", "obj", "off", "ply", "usd", "usda", "usdc", "gltf", "glb", "abc", "folder")
+
+FormatOption = typer.Option(None, "--format", metavar="FORMAT",
+                            help="Output format when OUT does not say: npz, pc2 or mdd for '-' (stdout); "
+                                 "folder for a folder of OBJ frames; else it must agree with OUT's extension.")
+
+
+def _sniff(data: bytes) -> str:
+    """The format of a stream read from stdin: NPZ (a zip), PC2 (its magic) or else MDD."""
+    if data[:4] == b"PK\x03\x04":
+        return "npz"
+    if data[:12] == b"POINTCACHE2\0":
+        return "pc2"
+    return "mdd"
+
+
+def _read_stdin(faces, fps):
+    """A sequence piped in on stdin (NPZ, PC2 or MDD, told apart by their first bytes)."""
+    from .. import load
+
+    if sys.stdin is None or sys.stdin.isatty():
+        raise UsageError("-: expected a sequence piped in on stdin (NPZ, PC2 or MDD), got a terminal")
+    data = sys.stdin.buffer.read()
+    if not data:
+        raise UsageError("-: expected a sequence on stdin (NPZ, PC2 or MDD), got nothing")
+    fmt = _sniff(data)
+    if fmt != "npz" and faces is None:
+        raise UsageError(f"-: a {fmt.upper()} point cache on stdin needs --faces MESH (the triangles)")
+    with tempfile.TemporaryDirectory(prefix="meshseq-stdin-") as d:
+        tmp = Path(d) / f"stdin.{fmt}"
+        tmp.write_bytes(data)
+        try:
+            seq = load(tmp, faces=faces if fmt != "npz" else None, fps=fps)
+        except MeshseqError as e:
+            raise UsageError(f"-: {fmt} on stdin: {str(e).split(': ', 1)[-1]}") from None
+    return seq.replace(name="stdin") if seq.name == "stdin" else seq
+
+
 def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = None,
                collect: Optional[list] = None, strict: bool = True, up: Optional[str] = None):
     """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
 
-    MeshWarnings go to ``collect`` if given, else to the usual ``warning:`` lines; ``up`` (``--up``)
-    replaces the up axis the file gives.
+    ``-`` reads NPZ, PC2 or MDD from stdin.  MeshWarnings go to ``collect`` if given, else to the
+    usual ``warning:`` lines.
     """
     seq = _load_input(path, faces, fps, collect, strict)
     return seq if up is None else seq.replace(up=up)
@@ -91,6 +134,9 @@ def _load_input(path, faces, fps, collect, strict):
     from .. import load
     from ..sequence import MeshWarning
 
+    path = str(path)
+    if path == "-":
+        return _read_stdin(faces, fps)
     face_arg = faces if is_point_cache(path) else None
     if strict and faces is not None and face_arg is None:
         raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
@@ -108,6 +154,43 @@ def _load_input(path, faces, fps, collect, strict):
         return seq
 
 
+def resolve_output(output, fmt: Optional[str] = None) -> str:
+    """The output path a command writes, after ``--format``; refuses a path that does not say its format.
+
+    ``-`` (stdout) needs ``--format npz|pc2|mdd``; ``--format folder`` makes OUT a folder of OBJ
+    frames; a path with no known extension that is not a folder (``out/``, an existing folder) or
+    a ``%04d`` pattern is refused instead of silently becoming a folder.
+    """
+    from ..io import format_for
+    from ..io.obj import is_printf
+
+    s = str(output)
+    if fmt is not None and fmt not in FORMAT_CHOICES:
+        raise UsageError(f"--format: expected one of {', '.join(FORMAT_CHOICES)}, got {fmt!r}")
+    if s == "-":
+        if fmt not in STREAM_FORMATS:
+            raise UsageError(f"-: writing to stdout needs --format {'|'.join(STREAM_FORMATS)}"
+                             + (f" (a {fmt} output needs a file name)" if fmt else ""))
+        if sys.stdout.isatty():
+            raise UsageError(f"-: refusing to write binary {fmt} to a terminal; redirect stdout (> out.{fmt})")
+        return s
+    if fmt == "folder":
+        if Path(s).suffix and not Path(s).is_dir():
+            raise UsageError(f"--format folder: expected a folder name, got {s} (it ends in {Path(s).suffix})")
+        return s.rstrip("/") + "/"
+    folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir() or is_printf(s)
+    if not folder_like and not Path(s).suffix:
+        raise UsageError(f"{s}: no extension to choose a format by; expected a file such as {s}.npz, "
+                         f"a folder {s}/ (or --format folder) for OBJ frames")
+    got = format_for(s, writing=True)  # an unknown extension fails here
+    if fmt is not None:
+        ext = Path(s).suffix.lower().lstrip(".")
+        same = got.name == "obj-sequence" if fmt == "folder" else (ext == fmt or got.name == fmt)
+        if not same:
+            raise UsageError(f"--format {fmt}: expected an output that is {fmt}, got {s} ({got.name})")
+    return s
+
+
 def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, extra_inputs=()) -> tuple[Path, list]:
     """Check a sequence output before any work; returns ``(path, inputs)`` for :func:`save_output`.
 
@@ -116,22 +199,63 @@ def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, e
     """
     from ..io import check_sequence_output, files_read
 
-    reads = list(files_read(inp, faces)) + [Path(p) for p in extra_inputs if p is not None]
+    reads = (list(files_read(str(inp), faces)) if str(inp) != "-" else []) + \
+        [Path(p) for p in extra_inputs if p is not None]
+    if str(output) == "-":
+        return Path("-"), reads
     target = output_path(output, force, inputs=reads)
-    check_sequence_output(output, reads)  # also: an unknown extension fails before any reading
+    check_sequence_output(str(output), reads)  # also: an unknown extension fails before any reading
     return target, reads
 
 
-def save_output(seq, path, force: bool, inputs=()) -> list[Path]:
+def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) -> list[Path]:
     """:func:`meshseq.save` for a command: ``--force`` wording, and never over what is read.
 
     ``inputs`` should come from :func:`meshseq.io.files_read`, so that the writer also refuses
     files it would write beside the target (the OBJ of a point cache) or delete (stale frames of
     a pattern) when they are read, and asks for ``--force`` before replacing any of them.
+    ``-`` writes ``fmt`` (npz, pc2, mdd) to stdout.
     """
     from .. import save
+    from .._fileutil import transaction
 
-    return save(seq, path, overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
+    if str(path) == "-":
+        extra = {"npz": {}, "pc2": {"write_obj": False, "sidecar": False}, "mdd": {"write_obj": False}}[fmt]
+        with tempfile.TemporaryDirectory(prefix="meshseq-stdout-") as d:
+            tmp = Path(d) / f"stdout.{fmt}"
+            with transaction(own=True):
+                save(seq, tmp, **extra)
+            out = sys.stdout.buffer
+            with open(tmp, "rb") as f:
+                shutil.copyfileobj(f, out, 1 << 20)
+            out.flush()
+        return []
+    return save(seq, str(path), overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
+
+
+def done(what: str, seq=None, t0: Optional[float] = None, extra: str = "") -> None:
+    """The one-line success summary on stderr (silenced by ``--quiet``): what was written, frames, time."""
+    if state.quiet:
+        return
+    parts = [what]
+    if seq is not None:
+        parts.append(f"{seq.n_frames} frame{'s' if seq.n_frames != 1 else ''}, {seq.n_vertices} vertices, "
+                     f"{seq.n_faces} faces")
+    line = f"wrote {parts[0]}" + (f": {parts[1]}" if len(parts) > 1 else "") + extra
+    if t0 is not None:
+        line += f" in {time.perf_counter() - t0:.1f} s"
+    print(line, file=sys.stderr)
+
+
+@contextlib.contextmanager
+def spec_file(path):
+    """Name the spec file in a SpecError raised where only the parsed spec was known (a frame out of range)."""
+    from ..errors import SpecError
+
+    try:
+        yield
+    except SpecError as e:
+        raise e.with_source(path) from None
 
 
 @contextlib.contextmanager

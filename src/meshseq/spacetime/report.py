@@ -6,12 +6,9 @@ All distances are relative to the bounding-box diagonal of frame 0.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 
-from .._fileutil import atomic_path
+from .._fileutil import json_ready, write_json
 
 __all__ = ["build_report", "second_difference", "write_report", "edge_length_change", "strict_json"]
 
@@ -109,22 +106,10 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
     }
 
 
-def strict_json(obj):
-    """``obj`` with every non-finite float replaced by ``None`` (JSON has no Infinity / NaN)."""
-    if isinstance(obj, dict):
-        return {str(k): strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [strict_json(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return strict_json(obj.tolist())
-    return obj
+#: ``obj`` with every non-finite float replaced by ``None`` (JSON has no Infinity / NaN), numpy types as plain ones
+strict_json = json_ready
 
 
 def write_report(report: dict, path) -> None:
-    """Write a report as strict JSON (non-finite numbers become ``null``), atomically."""
-    with atomic_path(Path(path)) as tmp:
-        Path(tmp).write_text(json.dumps(strict_json(report), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    """Write a report as strict JSON (non-finite values as ``null``), atomically."""
+    write_json(report, path, indent=1)

@@ -27,7 +27,8 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError, model_validator
 
 from .._fileutil import atomic_path
 from ..advanced.schema import FilterSpec, FootprintsSpec, MixingSpec, MorphSpec, PathSpec
@@ -44,6 +45,7 @@ __all__ = [
     "load_spec",
     "save_spec",
     "spec_json_schema",
+    "check_spec_scale",
     "SPEC_VERSION",
 ]
 
@@ -55,8 +57,28 @@ Outside = Literal["hold", "linear", "none"]
 Propagation = Literal["rotations", "local_translation", "displacement"]
 
 
+#: largest absolute value of any number in a spec: a coordinate, an offset, a radius (sizes relative to
+#: the mesh are checked against the mesh by :func:`check_spec_scale`)
+MAX_ABS = 1e9
+#: largest rotation angle in degrees (ten turns)
+MAX_DEGREES = 3600.0
+#: largest frame number
+MAX_FRAME = 10_000_000
+#: offsets, positions, sphere centres and radii must lie within this many bounding-box diagonals of the mesh
+SCALE_LIMIT = 100.0
+
+
 def _is_number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(float(x))
+
+
+def finite_number(x, bound: float = MAX_ABS) -> float:
+    """``x`` as a float when it is an int or float (not a bool, not a string), finite and ``|x| <= bound``."""
+    if not _is_number(x):
+        raise ValueError(f"expected a finite number, got {_describe(x)}")
+    if abs(float(x)) > bound:
+        raise ValueError(f"expected a number within ±{bound:g}, got {float(x):g}")
+    return float(x)
 
 
 def _vector(k: int):
@@ -68,6 +90,8 @@ def _vector(k: int):
         for x in v:
             if not _is_number(x):
                 raise ValueError(f"expected {k} finite numbers, got {x!r}")
+            if abs(float(x)) > MAX_ABS:
+                raise ValueError(f"expected {k} numbers within ±{MAX_ABS:g}, got {float(x):g}")
         return [float(x) for x in v]
 
     return check
@@ -76,7 +100,14 @@ def _vector(k: int):
 def _matrix3(v):
     if not isinstance(v, (list, tuple)) or len(v) != 3:
         raise ValueError(f"expected a 3x3 matrix (3 rows of 3 numbers), got {v!r}")
-    return [_vector(3)(row) for row in v]
+    rows = [_vector(3)(row) for row in v]
+    gram = [[sum(rows[i][k] * rows[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
+    if any(abs(gram[i][j] - (i == j)) > 1e-6 for i in range(3) for j in range(3)):
+        raise ValueError("expected a rotation matrix (orthonormal rows), got a matrix that is not orthonormal")
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
+        raise ValueError("expected a rotation matrix (det +1), got a reflection (det -1)")
+    return rows
 
 
 def _index_list(v):
@@ -94,11 +125,15 @@ def _frame_range(v):
     if not isinstance(v, (list, tuple)) or len(v) != 2:
         raise ValueError(f"expected [first, last] frames, got {v!r}")
     for x in v:
-        if isinstance(x, bool) or not isinstance(x, int) or x < 0:
-            raise ValueError(f"expected non-negative integer frames, got {x!r}")
+        if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x <= MAX_FRAME:
+            raise ValueError(f"expected integer frames in 0..{MAX_FRAME}, got {x!r}")
     if v[0] > v[1]:
         raise ValueError(f"expected first <= last, got {list(v)}")
     return [int(v[0]), int(v[1])]
+
+
+def _number(bound: float = MAX_ABS):
+    return BeforeValidator(lambda x: finite_number(x, bound))
 
 
 Vec3 = Annotated[list[float], BeforeValidator(_vector(3))]
@@ -106,6 +141,12 @@ Vec4 = Annotated[list[float], BeforeValidator(_vector(4))]
 Mat3 = Annotated[list[list[float]], BeforeValidator(_matrix3)]
 IndexList = Annotated[list[int], BeforeValidator(_index_list)]
 FrameRange = Annotated[list[int], BeforeValidator(_frame_range)]
+#: a finite number (an int is fine, a bool or a string is not) within ±MAX_ABS
+Number = Annotated[float, _number()]
+#: an integer that is not a bool, a float or a string
+Int = Annotated[int, Strict()]
+Frame = Annotated[int, Strict(), Field(ge=0, le=MAX_FRAME)]
+Degrees = Annotated[float, _number(MAX_DEGREES)]
 
 
 class _Model(BaseModel):
@@ -120,21 +161,21 @@ class SolverSpec(_Model):
     keyframe_init: Literal["subspace", "linear"] | None = Field(
         None, description="initial guess of the keyframe ALS: 'linear' (the default) or the control-mesh subspace "
                           "solution of the paper (the default when control_mesh is given)")
-    control_mesh: str | None = Field(
+    control_mesh: Annotated[str, Strict()] | None = Field(
         None, description="closed control mesh of frame 0 for the subspace start (a mesh file, relative to the spec)")
-    iterations: int = Field(10, ge=0, le=1000, description="ALS iterations at keyframes")
-    refine_iterations: int = Field(0, ge=0, le=1000, description="ALS iterations at the other frames")
+    iterations: Int = Field(10, ge=0, le=1000, description="ALS iterations at keyframes")
+    refine_iterations: Int = Field(0, ge=0, le=1000, description="ALS iterations at the other frames")
     outside: Outside = Field("hold", description="frames before the first / after the last keyframe")
     propagation: Propagation = Field(
         "rotations", description="'rotations' (the paper) or a baseline: 'local_translation', 'displacement'"
     )
-    chunk_frames: int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
+    chunk_frames: Int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
 
 
 class SphereSpec(_Model):
-    frame: int = Field(0, ge=0, description="frame whose positions select the vertices")
+    frame: Frame = Field(0, description="frame whose positions select the vertices")
     center: Vec3
-    radius: float = Field(gt=0)
+    radius: Number = Field(gt=0)
 
 
 class HandleSpec(_Model):
@@ -142,7 +183,7 @@ class HandleSpec(_Model):
 
     vertices: IndexList | None = None
     sphere: SphereSpec | None = None
-    group: str | None = None
+    group: Annotated[str, Strict()] | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -156,7 +197,7 @@ class RotateSpec(_Model):
     """A rotation: ``axis`` + ``degrees``, or a ``matrix``, or ``quat_wxyz``."""
 
     axis: Vec3 | None = None
-    degrees: float | None = None
+    degrees: Degrees | None = None
     matrix: Mat3 | None = None
     quat_wxyz: Vec4 | None = None
 
@@ -195,7 +236,7 @@ class HandleTargetSpec(_Model):
 
 
 class KeyframeSpec(_Model):
-    frame: int = Field(0, ge=0, description="the keyframe's frame (0 when omitted, e.g. for meshseq deform)")
+    frame: Frame = Field(0, description="the keyframe's frame (0 when omitted, e.g. for meshseq deform)")
     influence: FrameRange | None = Field(None, description="[first, last] frames this keyframe reaches")
     handles: dict[str, HandleTargetSpec] = Field(default_factory=dict)
 
@@ -286,6 +327,10 @@ def _error_message(err: dict) -> tuple[str, str]:
     msg = err["msg"]
     msg = msg[0].lower() + msg[1:] if msg else msg
     msg = msg.replace("input should be", "expected")
+    for said, meant in (("a valid integer", "an integer"), ("a valid string", "a string"),
+                        ("a valid boolean", "true or false"), ("a valid list", "a list"),
+                        ("a valid dictionary", "a table"), ("a valid tuple", "a list")):
+        msg = msg.replace(said, meant)
     return loc, f"{msg}, got {_describe(err.get('input'))}"
 
 
@@ -353,6 +398,61 @@ def load_spec(spec, source: str | None = None) -> EditSpec:
     except ValidationError as e:
         key, msg = _error_message(e.errors(include_url=False)[0])
         raise SpecError(msg, key=key or None, source=source) from None
+
+
+def check_spec_scale(spec: "EditSpec", seq, source: str | None = None) -> None:
+    """Refuse lengths and points that make no sense for this mesh: beyond ``SCALE_LIMIT`` diagonals.
+
+    Checks sphere centres and radii, keyframe ``translate`` offsets and ``position`` targets, and
+    footprint edits' ``translate`` / ``position`` against the bounding box of ``seq`` (all frames).
+
+    Raises
+    ------
+    SpecError
+        Naming ``source``, the key path, the limit and what came.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from meshseq import MeshSequence
+    >>> seq = MeshSequence(np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]), [[0, 1, 2]])
+    >>> spec = load_spec({"version": 1, "handles": {"a": {"vertices": [0]}},
+    ...                   "keyframes": [{"frame": 0, "handles": {"a": {"translate": [500, 0, 0]}}}]})
+    >>> check_spec_scale(spec, seq, "s.toml")
+    Traceback (most recent call last):
+    ...
+    meshseq.errors.SpecError: s.toml: keyframes[0].handles.a.translate: expected a length within 100 bounding-box diagonals (141.4) of the mesh, got 500
+    """
+    lo, hi = (np.asarray(x, dtype=float) for x in seq.bbox)
+    diag = float(np.linalg.norm(hi - lo)) or 1.0
+    limit = SCALE_LIMIT * diag
+    mid = (lo + hi) / 2
+
+    def check(value, key: str, point: bool) -> None:
+        v = np.asarray(value, dtype=float)
+        size = float(np.linalg.norm(v - mid) if point else np.linalg.norm(v))
+        if size > limit:
+            what = "a point within" if point else "a length within"
+            got = f"{list(map(float, value))} ({size:.4g} from the centre)" if point else f"{size:.4g}"
+            raise SpecError(f"expected {what} {SCALE_LIMIT:g} bounding-box diagonals ({limit:.4g}) of the mesh, "
+                            f"got {got}", key=key, source=source)
+
+    for name, h in spec.handles.items():
+        if h.sphere is not None:
+            check(h.sphere.center, f"handles.{name}.sphere.center", True)
+            check([h.sphere.radius], f"handles.{name}.sphere.radius", False)
+    for i, kf in enumerate(spec.keyframes):
+        for name, t in kf.handles.items():
+            if t.translate is not None:
+                check(t.translate, f"keyframes[{i}].handles.{name}.translate", False)
+            if t.position is not None:
+                check(t.position, f"keyframes[{i}].handles.{name}.position", True)
+    if spec.footprints is not None:
+        for i, e in enumerate(spec.footprints.edits):
+            if e.translate is not None:
+                check(e.translate, f"footprints.edits[{i}].translate", False)
+            if e.position is not None:
+                check(e.position, f"footprints.edits[{i}].position", True)
 
 
 def save_spec(spec, path) -> None:
