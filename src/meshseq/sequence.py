@@ -28,6 +28,9 @@ __all__ = [
     "boundary_loops",
     "degenerate_faces",
     "isolated_vertices",
+    "duplicate_faces",
+    "non_manifold_edges",
+    "edge_face_counts",
 ]
 
 #: the up axes a sequence can declare (the ground is the plane normal to it)
@@ -228,6 +231,13 @@ def _warn_mesh(V: np.ndarray, F: np.ndarray, where: str) -> None:
     n_iso = int(np.count_nonzero(isolated_vertices(F, V.shape[0])))
     if n_iso:
         warnings.warn(f"{where}: {n_iso} isolated vertex/vertices (in no face)", MeshWarning, stacklevel=3)
+    n_dup = int(np.count_nonzero(duplicate_faces(F)))
+    if n_dup:
+        warnings.warn(f"{where}: {n_dup} duplicate face(s) (the same three vertices as another face)",
+                      MeshWarning, stacklevel=3)
+    n_nm = non_manifold_edges(F)
+    if n_nm:
+        warnings.warn(f"{where}: {n_nm} non-manifold edge(s) (shared by more than two faces)", MeshWarning, stacklevel=3)
     n_comp = connected_components(F, V.shape[0], only_used=True)[0]
     if n_comp > 1:
         warnings.warn(f"{where}: {n_comp} connected components", MeshWarning, stacklevel=3)
@@ -320,10 +330,42 @@ def connected_components(F: np.ndarray, n_vertices: int, only_used: bool = False
     return int(n), labels
 
 
-def boundary_loops(F: np.ndarray) -> int:
-    """Number of boundary loops (closed chains of edges used by one face only)."""
-    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+def duplicate_faces(F: np.ndarray) -> np.ndarray:
+    """``(m,) bool``: faces whose three vertices (in any order) are those of an earlier face.
+
+    >>> duplicate_faces(np.array([[0, 1, 2], [2, 1, 0], [1, 2, 3], [0, 1, 2]])).tolist()
+    [False, True, False, True]
+    """
+    key = np.sort(F, axis=1)
+    _, first = np.unique(key, axis=0, return_index=True)
+    dup = np.ones(F.shape[0], bool)
+    dup[first] = False
+    return dup
+
+
+def edge_face_counts(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Undirected edges ``(e, 2)`` (sorted pairs) and how many distinct faces use each ``(e,)``.
+
+    Duplicate faces count once, so a doubled triangle does not hide its boundary; a face with a
+    repeated corner contributes its non-degenerate edge(s) only.
+    """
+    U = F[~duplicate_faces(F)]
+    E = np.sort(np.concatenate([U[:, [0, 1]], U[:, [1, 2]], U[:, [2, 0]]]), axis=1)
+    E = E[E[:, 0] != E[:, 1]]
+    if E.size == 0:
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
     uniq, counts = np.unique(E, axis=0, return_counts=True)
+    return uniq, counts
+
+
+def non_manifold_edges(F: np.ndarray) -> int:
+    """Number of edges shared by more than two distinct faces."""
+    return int(np.count_nonzero(edge_face_counts(F)[1] > 2))
+
+
+def boundary_loops(F: np.ndarray) -> int:
+    """Number of boundary loops (connected chains of edges used by one distinct face only)."""
+    uniq, counts = edge_face_counts(F)
     b = uniq[counts == 1]
     if b.size == 0:
         return 0
@@ -548,7 +590,8 @@ class MeshSequence:
         dict
             ``name``, ``frames``, ``vertices``, ``faces``, ``fps``, ``duration_s``, ``bbox``
             (``min``, ``max``: 3 floats each, ``diagonal``), ``components``, ``boundary_loops``,
-            ``closed``, ``degenerate_faces`` (in frame 0), ``degenerate_faces_any_frame``,
+            ``boundary_edges``, ``non_manifold_edges`` (shared by more than two faces), ``duplicate_faces``,
+            ``closed`` (every edge has exactly two faces), ``degenerate_faces`` (in frame 0), ``degenerate_faces_any_frame``,
             ``isolated_vertices``, ``connectivity`` (always ``"constant"``: one face array serves
             every frame), ``groups`` (name -> vertex count, sorted by name), ``up``,
             ``meters_per_unit``, ``start_frame``, and ``uvs`` / ``normals`` (whether they are carried).
@@ -562,6 +605,7 @@ class MeshSequence:
         """
         lo, hi = self.bbox
         deg = degenerate_faces(self.vertices, self.faces)
+        _, counts = edge_face_counts(self.faces)
         return {
             "name": self.name,
             "frames": self.n_frames,
@@ -572,7 +616,11 @@ class MeshSequence:
             "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi], "diagonal": self.diagonal},
             "components": self.n_components,
             "boundary_loops": self.n_boundary_loops,
-            "closed": self.n_boundary_loops == 0,
+            "boundary_edges": int(np.count_nonzero(counts == 1)),
+            "non_manifold_edges": int(np.count_nonzero(counts > 2)),
+            "duplicate_faces": int(np.count_nonzero(duplicate_faces(self.faces))),
+            # closed: every edge has exactly two faces (no boundary, nothing non-manifold)
+            "closed": bool(counts.size) and bool(np.all(counts == 2)),
             "degenerate_faces": int(np.count_nonzero(deg[0])),
             "degenerate_faces_any_frame": int(np.count_nonzero(deg.any(axis=0))),
             "isolated_vertices": int(np.count_nonzero(isolated_vertices(self.faces, self.n_vertices))),
@@ -585,6 +633,28 @@ class MeshSequence:
             "uvs": self.uvs is not None,
             "normals": self.normals is not None,
         }
+
+    def group_summary(self, frame: int = 0) -> dict:
+        """Per named group at ``frame``: ``vertices`` (count), ``centroid``, ``bbox`` (``min``, ``max``), ``radius``.
+
+        ``radius`` is the largest distance of a member from the centroid, so the sphere
+        ``{center = centroid, radius = radius}`` holds the group (and maybe more) at that frame.
+
+        Examples
+        --------
+        >>> V = np.array([[0., 0, 0], [2, 0, 0], [0, 2, 0]])
+        >>> MeshSequence(V, [[0, 1, 2]], groups={"a": [0, 1]}).group_summary()["a"]["centroid"]
+        [1.0, 0.0, 0.0]
+        """
+        V = self.frame(frame)
+        out = {}
+        for name, ids in sorted(self.groups.items()):
+            P = V[ids]
+            c = P.mean(axis=0)
+            out[name] = {"vertices": int(ids.size), "centroid": [float(x) for x in c],
+                         "bbox": {"min": [float(x) for x in P.min(axis=0)], "max": [float(x) for x in P.max(axis=0)]},
+                         "radius": float(np.linalg.norm(P - c, axis=1).max())}
+        return out
 
     def __repr__(self) -> str:
         nm = f" {self.name!r}" if self.name else ""

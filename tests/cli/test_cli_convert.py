@@ -11,10 +11,12 @@ from clihelpers import cube_sequence, snapshot
 import meshseq
 
 
-@pytest.mark.parametrize("target", ["out.pc2", "out.mdd", "out.npz", "seq/frame_%03d.obj", "seqdir"])
-def test_convert_round_trip(cli, cube_npz, tmp_path, target):
+@pytest.mark.parametrize("target, opts", [("out.pc2", []), ("out.mdd", []), ("out.npz", ["-o"]),
+                                          ("seq/frame_%03d.obj", []), ("seqdir/", []), ("seqdir/", ["-o"]),
+                                          ("seqdir", ["--format", "folder", "-o"])])
+def test_convert_round_trip(cli, cube_npz, tmp_path, target, opts):
     out = tmp_path / target
-    res = cli("convert", cube_npz, out)
+    res = cli("convert", cube_npz, *opts, str(out) + ("/" if target.endswith("/") else ""))
     assert res.code == 0, res.err
     back = meshseq.load(out if "%" not in target else str(out))
     src = cube_sequence()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from clihelpers import cube_sequence, snapshot
@@ -118,5 +120,6 @@ def test_render_subprocess_quiet_stderr(cube_npz, tmp_path):
 
     res = run_subprocess("render", cube_npz, "-o", tmp_path / "f.png", "--frame", "0", "--size", f"{W}x{H}")
     assert res.code == 0, res.err
-    assert res.err_lines == [f"wrote {tmp_path / 'f.png'}: 1 frame"]     # no VTK/X11 noise
+    assert len(res.err_lines) == 1 and re.fullmatch(rf"wrote {re.escape(str(tmp_path / 'f.png'))}: 1 frame in [0-9.]+ s",
+                                                    res.err_lines[0]), res.err   # no VTK/X11 noise
     assert iio.imread(tmp_path / "f.png").shape[:2] == (H, W)

@@ -66,7 +66,7 @@ def test_the_issue_error_message():
         (lambda d: d["handles"].update(bad={}), r"^handles\.bad: expected exactly one of vertices, sphere, group"),
         (lambda d: d["handles"].update(bad={"vertices": [1, -2]}), r"^handles\.bad\.vertices: expected non-negative integer"),
         (lambda d: d["handles"].update(bad={"sphere": {"center": [0, 0, 0], "radius": -1}}), r"^handles\.bad\.sphere\.radius: expected greater than 0"),
-        (lambda d: d["keyframes"][1].update(frame="x"), r"^keyframes\[1\]\.frame: expected a valid integer"),
+        (lambda d: d["keyframes"][1].update(frame="x"), r"^keyframes\[1\]\.frame: expected an integer, got .x."),
         (lambda d: d["keyframes"][1].update(influence=[7, 9]), r"^keyframes\[1\]: influence: expected an interval containing frame 5"),
         (lambda d: d["keyframes"][1].update(frame=9), r"^keyframes\[2\]\.frame: frame 9 is already keyframes\[1\]"),
         (lambda d: d["keyframes"][2]["handles"].update(ear={"translate": [0, 0, 0]}), r"^keyframes\[2\]\.handles\.ear: unknown handle \(expected one of: nose, tail\)"),

@@ -16,7 +16,7 @@ import typer
 
 from .. import __version__
 from ..errors import MeshseqError
-from .common import native_stderr_hidden, state
+from .common import native_output_hidden, state
 
 COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio", "cmd_correspond"]
 
@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else [str(a) for a in argv]
     restore = install_interrupt_handlers()
     try:
-        with native_stderr_hidden(enabled="--debug" not in args):
+        with native_output_hidden(enabled="--debug" not in args):
             return _run(args)
     finally:
         restore()

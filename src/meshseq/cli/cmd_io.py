@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -19,7 +20,9 @@ import typer
 
 from ..errors import UsageError
 from ..io import files_read, format_for
-from .common import ForceOption, UpOption, is_point_cache, load_input, output_path, prepare_output, progress, save_output, state
+from .._fileutil import dumps_json, write_json
+from .common import (ForceOption, FormatOption, done, is_point_cache, load_input, output_path, prepare_output,
+                     progress, resolve_output, save_output, state)
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
 
@@ -46,7 +49,7 @@ def sequence_info(seq, path=None, warnings_seen=()) -> dict:
     """
     return {
         "path": None if path is None else str(path),
-        "format": None if path is None else format_name(path),
+        "format": None if path is None else ("stdin" if str(path) == "-" else format_name(path)),
         **seq.summary(),
         "warnings": list(warnings_seen),
     }
@@ -75,14 +78,14 @@ def _print_info(info: dict) -> None:
         ("bbox diagonal", f"{info['bbox']['diagonal']:.6g}"),
         ("components", str(info["components"])),
         ("boundary loops", f"{info['boundary_loops']}" + ("  (closed)" if info["closed"] else "")),
+        ("non-manifold edges", str(info["non_manifold_edges"])),
+        ("duplicate faces", str(info["duplicate_faces"])),
         ("degenerate faces", f"{info['degenerate_faces']} in frame 0, {info['degenerate_faces_any_frame']} in any frame"),
         ("isolated vertices", str(info["isolated_vertices"])),
         ("connectivity", info["connectivity"]),
     ]
     if info["groups"]:
         rows.append(("groups", ", ".join(f"{k} ({n})" for k, n in info["groups"].items())))
-    for w in info["warnings"]:
-        rows.append(("note", w))
     for k, v in rows:
         t.add_row(k, v)
     Console(file=sys.stdout, highlight=False, soft_wrap=True).print(t)
@@ -131,61 +134,78 @@ def register(app: typer.Typer) -> None:
 
     @app.command("info")
     def info_cmd(
-        inp: str = typer.Argument(..., metavar="IN", help="Sequence: a file, an OBJ folder, glob or %04d pattern."),
-        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd cache."),
-        as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+        inp: str = typer.Argument(..., metavar="IN",
+                                  help="Sequence: a file, an OBJ folder, glob or %04d pattern; - for stdin."),
+        faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd cache."),
+        as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table (with groups' bounding boxes)."),
+        output: Optional[Path] = typer.Option(None, "--output", "-o", help="Write the JSON to this file instead."),
+        force: bool = ForceOption,
     ):
         """Frames, vertices, faces, fps, bounding box, components, boundary loops, degenerate faces."""
+        faces_s = None if faces is None else str(faces)
+        target = output_path(output, force, inputs=files_read(inp, faces_s) if inp != "-" else []) if output else None
         seen: list[str] = []
-        seq = load_input(inp, faces, collect=seen)
+        seq = load_input(inp, faces_s, collect=seen)
         info = sequence_info(seq, inp, seen)
         if faces is not None:
-            info["faces_from"] = faces
-        if as_json:
-            print(json.dumps(info, indent=2))
+            info["faces_from"] = str(faces)
+        if as_json or target is not None:
+            info["group_info"] = seq.group_summary()  # per group at frame 0: vertices, centroid, bbox, radius
+            if target is not None:
+                write_json(info, target)
+                done(str(target))
+            else:
+                print(dumps_json(info))
         else:
             _print_info(info)
+            if not state.quiet:
+                for w in seen:
+                    print(f"warning: {w}", file=sys.stderr)
 
     @app.command("convert")
     def convert_cmd(
-        inp: str = typer.Argument(..., metavar="IN", help="Input sequence."),
-        out_pos: Optional[Path] = typer.Argument(None, metavar="[OUT]", help="Output (or -o OUT)."),
-        output: Optional[Path] = typer.Option(None, "--output", "-o",
-                                              help="Output; the format is chosen by the extension (or --format)."),
-        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
+        inp: str = typer.Argument(..., metavar="IN", help="Input sequence (- for NPZ/PC2/MDD on stdin)."),
+        out_pos: Optional[str] = typer.Argument(None, metavar="[OUT]", help="Output (or -o OUT)."),
+        output: Optional[str] = typer.Option(None, "--output", "-o", metavar="OUT",
+                                             help="Output; the format is chosen by the extension (or --format)."),
+        faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
         fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
-        frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive), e.g. 0:24."),
-        up: Optional[str] = UpOption,
+        frames: Optional[str] = typer.Option(None, "--frames", help="Frames: a:b (b exclusive), a:b:step or k."),
+        fmt: Optional[str] = FormatOption,
         force: bool = ForceOption,
     ):
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
+        t0 = time.perf_counter()
         if (out_pos is None) == (output is None):
             raise UsageError("convert: expected one output, -o OUT (or a second argument)"
                              + (f", got both {out_pos} and {output}" if out_pos is not None else ""))
-        out = str(output if output is not None else out_pos)
+        out = resolve_output(output if output is not None else out_pos, fmt)
         if fps is not None and not (np.isfinite(fps) and fps > 0):
             raise UsageError(f"--fps: expected a positive number, got {fps:g}")
-        target, reads = prepare_output(out, force, inp, faces)
-        seq = load_input(inp, faces, fps=fps, up=up)
+        faces_s = None if faces is None else str(faces)
+        target, reads = prepare_output(out, force, inp, faces_s)
+        seq = load_input(inp, faces_s, fps=fps)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
-            save_output(seq, out, force, reads)
-        if not state.quiet:
-            print(f"wrote {out}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
-                  file=sys.stderr)
+            save_output(seq, out, force, reads, fmt)
+        done(out if out != "-" else f"- ({fmt})", seq, t0)
 
     @app.command("example")
     def example_cmd(
         name: Optional[str] = typer.Argument(None, metavar="NAME", help="Built-in sequence (see --list)."),
-        output: Optional[str] = typer.Option(None, "--output", "-o", help="Output file."),
+        output: Optional[str] = typer.Option(None, "--output", "-o", metavar="OUT",
+                                             help="Output file (format by extension; - for stdout with --format)."),
         frames: Optional[int] = typer.Option(None, "--frames", help="Number of frames."),
         param: Optional[list[str]] = typer.Option(None, "--param", "-p",
                                                   help="A generator parameter key=value (repeatable)."),
         list_: bool = typer.Option(False, "--list", help="List the built-in sequences."),
+        fmt: Optional[str] = FormatOption,
         force: bool = ForceOption,
     ):
         """Write a built-in procedural sequence (twist_bar, cloth, walker)."""
         from .. import datasets
+
+        t0 = time.perf_counter()
 
         names = list(datasets.names())
         if list_:
@@ -204,22 +224,20 @@ def register(app: typer.Typer) -> None:
             if frames < 1:
                 raise UsageError(f"--frames: expected a positive number of frames, got {frames}")
             params["frames"] = frames
-        target = output_path(output, force)
-        format_for(output, writing=True)
+        output = resolve_output(output, fmt)
+        target = output_path(output, force) if output != "-" else Path("-")
         with progress(f"generating {name}", total=None):
             seq = datasets.load(name, **params)
         with progress(f"writing {target.name}", total=None):
-            save_output(seq, output, force)
-        if not state.quiet:
-            print(f"wrote {output}: {_frames(seq.n_frames)}, {seq.n_vertices} vertices, {seq.n_faces} faces",
-                  file=sys.stderr)
+            save_output(seq, output, force, fmt=fmt)
+        done(output if output != "-" else f"- ({fmt})", seq, t0)
 
     @app.command("render")
     def render_cmd(
         inp: str = typer.Argument(..., metavar="IN", help="Sequence to render."),
-        output: str = typer.Option(..., "--output", "-o", help="OUT.png (frame or filmstrip), OUT.gif or OUT.mp4."),
+        output: Path = typer.Option(..., "--output", "-o", help="OUT.png (frame or filmstrip), OUT.gif or OUT.mp4."),
         compare: Optional[str] = typer.Option(None, "--compare", help="A second sequence shown side by side."),
-        faces: Optional[str] = typer.Option(None, "--faces", help="Mesh giving the faces of .pc2/.mdd inputs."),
+        faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of .pc2/.mdd inputs."),
         frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive)."),
         frame: Optional[int] = typer.Option(None, "--frame", help="PNG of this one frame."),
         filmstrip: Optional[int] = typer.Option(None, "--filmstrip", help="PNG filmstrip of N evenly spaced frames."),
@@ -231,6 +249,9 @@ def register(app: typer.Typer) -> None:
     ):
         """Render offscreen to a PNG (one frame or a filmstrip), a GIF or an MP4."""
         from .. import render
+
+        t0 = time.perf_counter()
+        faces = None if faces is None else str(faces)
 
         ext = Path(output).suffix.lower()
         if ext not in (".png", ".gif", ".mp4"):
@@ -275,5 +296,4 @@ def register(app: typer.Typer) -> None:
         with progress(f"rendering {target.name}", total=len(chosen)) as advance:
             render.render_to_file(seqs, target, frames=chosen, size=panel, labels=label_list, fps=fps,
                                   progress=advance)
-        if not state.quiet:
-            print(f"wrote {output}: {_frames(len(chosen))}", file=sys.stderr)
+        done(f"{output}: {_frames(len(chosen))}", t0=t0)

@@ -30,7 +30,7 @@ __all__ = [
     "ForceOption",
     "UpOption",
     "POINT_CACHE_EXTS",
-    "native_stderr_hidden",
+    "native_output_hidden",
 ]
 
 #: point caches take their faces from elsewhere (the OBJ beside them or --faces)
@@ -180,8 +180,9 @@ def resolve_output(output, fmt: Optional[str] = None) -> str:
         return s.rstrip("/") + "/"
     folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir() or is_printf(s)
     if not folder_like and not Path(s).suffix:
-        raise UsageError(f"{s}: no extension to choose a format by; expected a file such as {s}.npz, "
-                         f"a folder {s}/ (or --format folder) for OBJ frames")
+        name = Path(s).name
+        raise UsageError(f"{s}: no extension to choose a format by; expected e.g. {name}.npz, "
+                         f"or {name}/ (or --format folder) for a folder of OBJ frames")
     got = format_for(s, writing=True)  # an unknown extension fails here
     if fmt is not None:
         ext = Path(s).suffix.lower().lstrip(".")
@@ -320,34 +321,45 @@ def handle_errors(func, *args, **kwargs):
 
 
 @contextlib.contextmanager
-def native_stderr_hidden(enabled: bool = True):
-    """Send what native code writes on file descriptor 2 (CHOLMOD, Alembic's C++) to a scratch file.
+def native_output_hidden(enabled: bool = True):
+    """Send what native code prints on file descriptors 1 and 2 (CHOLMOD's ``printf`` warnings,
+    Alembic's C++ ``ERROR:`` lines) to a scratch file, not the terminal.
 
-    Python's ``sys.stderr`` (our ``error:`` and ``warning:`` lines, progress bars) keeps writing to
-    the terminal through a copy of the descriptor.  Not with ``--debug`` (the raw output may help),
-    and not when ``sys.stderr`` is not the process's own (under pytest's capture).
+    Python's ``sys.stdout`` / ``sys.stderr`` (results, ``error:`` and ``warning:`` lines, progress
+    bars, ``-`` outputs) keep writing where they did, through copies of the descriptors.  Not with
+    ``--debug`` (the raw output may help), and not for a stream that is not the process's own
+    (under pytest's capture).
     """
-    try:
-        own = sys.stderr is sys.__stderr__ and sys.stderr.fileno() == 2
-    except (AttributeError, OSError, ValueError):
-        own = False
-    if not (own and enabled):
+    streams = []
+    for name, fd in (("stdout", 1), ("stderr", 2)):
+        stream = getattr(sys, name)
+        try:
+            own = stream is getattr(sys, f"__{name}__") and stream.fileno() == fd
+        except (AttributeError, OSError, ValueError):
+            own = False
+        if own and enabled:
+            streams.append((name, fd, stream))
+    if not streams:
         yield
         return
-    sys.stderr.flush()
-    saved = os.dup(2)
-    original = sys.stderr
+    saved = []
     with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 2)
-        err = os.fdopen(os.dup(saved), "w", buffering=1, encoding=original.encoding, errors="backslashreplace")
-        sys.stderr = err
         try:
+            for name, fd, stream in streams:
+                stream.flush()
+                keep = os.dup(fd)
+                os.dup2(sink.fileno(), fd)
+                copy = os.fdopen(os.dup(keep), "w", buffering=1 if stream.line_buffering else -1,
+                                 encoding=stream.encoding, errors=stream.errors)
+                setattr(sys, name, copy)
+                saved.append((name, fd, stream, keep, copy))
             yield
         finally:
-            with contextlib.suppress(OSError, ValueError):
-                err.flush()
-            sys.stderr = original
-            os.dup2(saved, 2)
-            os.close(saved)
-            with contextlib.suppress(OSError, ValueError):
-                err.close()
+            for name, fd, stream, keep, copy in reversed(saved):
+                with contextlib.suppress(OSError, ValueError):
+                    copy.flush()
+                setattr(sys, name, stream)
+                os.dup2(keep, fd)
+                os.close(keep)
+                with contextlib.suppress(OSError, ValueError):
+                    copy.close()

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..deform import Anchor, HandleDeformer, Rigid
 from ..errors import SpecError, UsageError
-from ..sequence import MeshSequence
+from ..sequence import MeshSequence, isolated_vertices
 from .handles import HandleTarget, select_handles
 from .reconstruct import FrameSystem
 from .spec import load_spec
@@ -75,7 +75,8 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
             R = np.eye(3) if tg.rotation is None else np.asarray(tg.rotation)
             goal = (V[ids] - tg.center) @ R.T + tg.center + tg.translation
             err = max(err, float(np.abs(U[ids] - goal).max()))
-    con = np.concatenate(list(handles.values()))
+    # a vertex in no face is held, as HandleDeformer holds it (else the uniform system is singular)
+    con = np.union1d(np.concatenate(list(handles.values())), np.flatnonzero(isolated_vertices(seq.faces, seq.n_vertices)))
     dist = float(FrameSystem(seq.faces, seq.n_vertices, con, sol.weights).distortion(V[None], U[None])[0])
     report = {
         "vertices": int(seq.n_vertices), "faces": int(seq.n_faces),
