@@ -18,7 +18,7 @@ from .. import __version__
 from ..errors import MeshseqError
 from .common import native_output_hidden, state
 
-COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_studio", "cmd_correspond"]
+COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_pick", "cmd_studio", "cmd_correspond"]
 
 app = typer.Typer(
     name="meshseq",
