@@ -6,14 +6,14 @@ Prints a table (handle, footprint, frames, length, position) and optionally writ
 
 from __future__ import annotations
 
-import json
+import time
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, UpOption, load_input, output_path, progress, state
+from .common import ForceOption, done, load_input, output_path, progress, spec_file, state
 
 __all__ = ["register", "footprints_report"]
 
@@ -59,16 +59,15 @@ def footprints_report(seq, handles: dict, speed_threshold: float, min_frames: in
 
 
 def footprints_command(
-    input: str = typer.Argument(..., help="Input sequence (any format meshseq reads)."),
+    input: str = typer.Argument(..., metavar="IN", help="Input sequence (any format meshseq reads; - for stdin)."),
     handles: Optional[List[str]] = typer.Option(None, "--handles", "-H",
                                                 help="Foot handles (group names, or names in --spec); comma-separated or repeated. Default: the foot_* groups."),
-    spec: Optional[str] = typer.Option(None, "--spec", help="Take handle definitions from this edit spec."),
-    json_out: Optional[str] = typer.Option(None, "--json", help="Also write the footprints as JSON."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Take handle definitions from this edit spec."),
+    json_out: Optional[Path] = typer.Option(None, "--json", "--output", "-o", help="Also write the footprints as JSON."),
     threshold: float = typer.Option(0.001, "--threshold", help="Speed threshold per frame, relative to the bounding-box diagonal."),
     min_frames: int = typer.Option(3, "--min-frames", help="Shortest footprint kept."),
     merge_gap: int = typer.Option(1, "--merge-gap", help="Longest moving run bridged inside a footprint."),
-    faces: Optional[str] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
-    up: Optional[str] = UpOption,
+    faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
     force: bool = ForceOption,
 ):
     """Detect footprints: intervals where a handle stays planted (paper §4.1)."""
@@ -81,20 +80,24 @@ def footprints_command(
         raise UsageError(f"--merge-gap: expected 0 or more, got {merge_gap}")
     from ..io import files_read
 
-    inputs = list(files_read(input, faces)) + ([spec] if spec else [])
+    t0 = time.perf_counter()
+    faces = None if faces is None else str(faces)
+    inputs = (list(files_read(input, faces)) if input != "-" else []) + ([spec] if spec else [])
     out = output_path(json_out, force, inputs=inputs) if json_out else None
     seq = load_input(input, faces, up=up)
     names = [n.strip() for h in (handles or []) for n in h.split(",") if n.strip()]
-    table = _handles(seq, names, spec)
+    with spec_file(spec):
+        table = _handles(seq, names, spec)
     with progress("detecting footprints", total=None):
         rep = footprints_report(seq, table, threshold, min_frames, merge_gap)
     if not state.quiet:
         _print_table(rep)
     if out is not None:
-        from .._fileutil import atomic_path
+        from .._fileutil import write_json
 
-        with atomic_path(out) as tmp:
-            Path(tmp).write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
+        write_json(rep, out)
+        n = sum(len(v) for v in rep["footprints"].values())
+        done(f"{out}: {n} footprint{'s' if n != 1 else ''} of {len(rep['footprints'])} handle(s)", t0=t0)
 
 
 def _print_table(rep: dict) -> None:
