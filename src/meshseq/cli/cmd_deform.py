@@ -30,7 +30,8 @@ def deform_command(
 ):
     """Deform one mesh by handles (paper §2: ALS from the subspace initial guess)."""
     from ..spacetime import deform_mesh, load_spec, write_report
-    from ..spacetime.spec import check_spec_scale
+    from ..spacetime.single import check_single
+    from ..spacetime.spec import check_spec_against
 
     t0 = time.perf_counter()
     if mesh.suffix.lower() not in MESH_EXTS:
@@ -43,7 +44,8 @@ def deform_command(
     parsed = load_spec(spec)
     seq = load_input(str(mesh))
     with spec_file(spec):
-        check_spec_scale(parsed, seq, str(spec))
+        check_single(parsed, seq)
+        check_spec_against(parsed, seq, str(spec))
         with progress("deforming", total=None):
             result, rep = deform_mesh(seq, parsed)
     save_output(result, out, force, inputs)

@@ -33,7 +33,7 @@ def edit_command(
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
     from ..spacetime import edit_with_report, load_spec, write_report
-    from ..spacetime.spec import check_spec_scale
+    from ..spacetime.spec import check_spec_against
 
     t0 = time.perf_counter()
     output = resolve_output(output, fmt)
@@ -47,7 +47,7 @@ def edit_command(
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
     seq = load_input(input, faces)
     with spec_file(spec):
-        check_spec_scale(parsed, seq, str(spec))
+        check_spec_against(parsed, seq, str(spec))
         with progress("editing", total=None) as advance:
             extra = {"base_dir": str(Path(spec).resolve().parent)}
             if control_mesh is not None:

@@ -178,6 +178,10 @@ def resolve_output(output, fmt: Optional[str] = None) -> str:
         if Path(s).suffix and not Path(s).is_dir():
             raise UsageError(f"--format folder: expected a folder name, got {s} (it ends in {Path(s).suffix})")
         return s.rstrip("/") + "/"
+    if any(c in Path(s).name for c in "*?") and not Path(s).exists():
+        folder = Path(s).parent
+        raise UsageError(f"{s}: a glob names files to read, not an output; expected a folder ({folder}/) "
+                         f"or a pattern such as {folder / 'frame_%04d.obj'}")
     folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir() or is_printf(s)
     if not folder_like and not Path(s).suffix:
         name = Path(s).name

@@ -17,7 +17,10 @@ from .handles import HandleTarget, select_handles
 from .reconstruct import FrameSystem
 from .spec import load_spec
 
-__all__ = ["deform_mesh"]
+__all__ = ["deform_mesh", "check_single"]
+
+#: the hidden handle holding the vertices that are in no face (not a name a spec can use: TOML keys are text)
+_ISOLATED = "\x00isolated"
 
 
 def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
@@ -30,17 +33,8 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
     the centroid.  Unlisted handles stay.  Returns ``(MeshSequence, report)``.
     """
     spec = load_spec(spec)
-    if seq.n_frames != 1:
-        raise UsageError(f"MESH: expected a single mesh (one frame), got {seq.n_frames} frames")
-    if len(spec.keyframes) != 1:
-        raise SpecError(f"expected exactly one keyframe for deform, got {len(spec.keyframes)}", key="keyframes")
+    check_single(spec, seq)
     kf = spec.keyframes[0]
-    if kf.frame != 0:
-        raise SpecError(f"expected frame 0 (a single mesh), got {kf.frame}", key="keyframes[0].frame")
-    if spec.has_advanced():
-        raise SpecError("advanced sections need a sequence: use meshseq edit", key="keyframes")
-    if not spec.handles:
-        raise SpecError("expected at least one handle", key="handles")
     V = seq.vertices[0]
     handles = select_handles(spec.handles, seq)
     targets = {}
@@ -55,9 +49,11 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
             targets[name] = Anchor(position=goal)
         else:
             targets[name] = Rigid(rotation=ht.rotation, translation=goal - c, center=c)
+    iso = np.flatnonzero(isolated_vertices(seq.faces, seq.n_vertices))
+    held = dict(handles, **{_ISOLATED: iso}) if iso.size else handles  # held where they are, as meshseq edit does
     sol = spec.solver
     t0 = time.perf_counter()
-    hd = HandleDeformer(V, seq.faces, handles, sol.weights)
+    hd = HandleDeformer(V, seq.faces, held, sol.weights)
     t1 = time.perf_counter()
     if sol.keyframe_method == "als":
         r = hd.solve(targets, iterations=sol.iterations, init=sol.keyframe_init)
@@ -75,8 +71,7 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
             R = np.eye(3) if tg.rotation is None else np.asarray(tg.rotation)
             goal = (V[ids] - tg.center) @ R.T + tg.center + tg.translation
             err = max(err, float(np.abs(U[ids] - goal).max()))
-    # a vertex in no face is held, as HandleDeformer holds it (else the uniform system is singular)
-    con = np.union1d(np.concatenate(list(handles.values())), np.flatnonzero(isolated_vertices(seq.faces, seq.n_vertices)))
+    con = np.concatenate(list(held.values()))
     dist = float(FrameSystem(seq.faces, seq.n_vertices, con, sol.weights).distortion(V[None], U[None])[0])
     report = {
         "vertices": int(seq.n_vertices), "faces": int(seq.n_faces),
@@ -87,3 +82,23 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
         "timings": {"factor": t1 - t0, "solve": t2 - t1, "total": t2 - t0},
     }
     return seq.replace(vertices=U[None]), report
+
+
+def check_single(spec, seq) -> None:
+    """The shape of a spec for :func:`deform_mesh`: one mesh, one keyframe at frame 0, handles, no advanced section.
+
+    Raises
+    ------
+    SpecError, UsageError
+    """
+    if seq.n_frames != 1:
+        raise UsageError(f"MESH: expected a single mesh (one frame), got {seq.n_frames} frames")
+    if len(spec.keyframes) != 1:
+        raise SpecError(f"expected exactly one keyframe for deform, got {len(spec.keyframes)}", key="keyframes")
+    kf = spec.keyframes[0]
+    if kf.frame != 0:
+        raise SpecError(f"expected frame 0 (a single mesh), got {kf.frame}", key="keyframes[0].frame")
+    if spec.has_advanced():
+        raise SpecError("advanced sections need a sequence: use meshseq edit", key="keyframes")
+    if not spec.handles:
+        raise SpecError("expected at least one handle", key="handles")

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -45,7 +47,7 @@ __all__ = [
     "load_spec",
     "save_spec",
     "spec_json_schema",
-    "check_spec_scale",
+    "check_spec_against",
     "SPEC_VERSION",
 ]
 
@@ -58,7 +60,7 @@ Propagation = Literal["rotations", "local_translation", "displacement"]
 
 
 #: largest absolute value of any number in a spec: a coordinate, an offset, a radius (sizes relative to
-#: the mesh are checked against the mesh by :func:`check_spec_scale`)
+#: the mesh are checked against the mesh by :func:`check_spec_against`)
 MAX_ABS = 1e9
 #: largest rotation angle in degrees (ten turns)
 MAX_DEGREES = 3600.0
@@ -286,6 +288,30 @@ class EditSpec(_Model):
 ADVANCED_SECTIONS = ("footprints", "path", "mixing", "filter", "morph")
 
 
+def _models_in(annotation):
+    """The pydantic models inside a field's annotation (``dict[str, HandleSpec] | None`` -> HandleSpec)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        yield annotation
+    for arg in typing.get_args(annotation):
+        yield from _models_in(arg)
+
+
+def _field_names() -> frozenset:
+    """Every key name of the spec, any depth (to tell ``"influence: ..."`` in a message from other text)."""
+    names, seen, todo = set(), set(), [EditSpec]
+    while todo:
+        model = todo.pop()
+        if model not in seen:
+            seen.add(model)
+            for name, f in model.model_fields.items():
+                names.add(name)
+                todo.extend(_models_in(f.annotation))
+    return frozenset(names)
+
+
+_FIELD_NAMES = _field_names()
+
+
 class _KeyedError(ValueError):
     def __init__(self, key: str, message: str):
         self.key = key
@@ -317,7 +343,11 @@ def _error_message(err: dict) -> tuple[str, str]:
         exc = ctx.get("error")
         if isinstance(exc, _KeyedError):
             return exc.key, str(exc)
-        return loc, str(exc) if exc is not None else err["msg"]
+        msg = str(exc) if exc is not None else err["msg"]
+        head = re.match(r"([a-z_]+): (.*)", msg)  # "influence: expected ..." from a model check: part of the key
+        if head and head.group(1) in _FIELD_NAMES:
+            return (f"{loc}.{head.group(1)}" if loc else head.group(1)), head.group(2)
+        return loc, msg
     if kind == "missing":
         return loc, "required key is missing"
     if kind == "extra_forbidden":
@@ -400,11 +430,15 @@ def load_spec(spec, source: str | None = None) -> EditSpec:
         raise SpecError(msg, key=key or None, source=source) from None
 
 
-def check_spec_scale(spec: "EditSpec", seq, source: str | None = None) -> None:
-    """Refuse lengths and points that make no sense for this mesh: beyond ``SCALE_LIMIT`` diagonals.
+def check_spec_against(spec: "EditSpec", seq, source: str | None = None) -> None:
+    """Check a spec against the sequence it edits, before any solving.
 
-    Checks sphere centres and radii, keyframe ``translate`` offsets and ``position`` targets, and
-    footprint edits' ``translate`` / ``position`` against the bounding box of ``seq`` (all frames).
+    Keyframe frames must be frames of ``seq``; the handles must select vertices of ``seq`` and be
+    disjoint (:func:`meshseq.spacetime.handles.select_handles`: groups that exist, indices in range,
+    spheres that hold a vertex) — whether or not a keyframe moves them; and lengths and points must
+    make sense for this mesh: sphere centres and radii, keyframe ``translate`` offsets and
+    ``position`` targets, footprint edits' ``translate`` / ``position`` within ``SCALE_LIMIT``
+    bounding-box diagonals of the bounding box of ``seq`` (all frames).
 
     Raises
     ------
@@ -418,7 +452,7 @@ def check_spec_scale(spec: "EditSpec", seq, source: str | None = None) -> None:
     >>> seq = MeshSequence(np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]), [[0, 1, 2]])
     >>> spec = load_spec({"version": 1, "handles": {"a": {"vertices": [0]}},
     ...                   "keyframes": [{"frame": 0, "handles": {"a": {"translate": [500, 0, 0]}}}]})
-    >>> check_spec_scale(spec, seq, "s.toml")
+    >>> check_spec_against(spec, seq, "s.toml")
     Traceback (most recent call last):
     ...
     meshseq.errors.SpecError: s.toml: keyframes[0].handles.a.translate: expected a length within 100 bounding-box diagonals (141.4) of the mesh, got 500
@@ -437,6 +471,12 @@ def check_spec_scale(spec: "EditSpec", seq, source: str | None = None) -> None:
             raise SpecError(f"expected {what} {SCALE_LIMIT:g} bounding-box diagonals ({limit:.4g}) of the mesh, "
                             f"got {got}", key=key, source=source)
 
+    from .handles import select_handles
+
+    for i, kf in enumerate(spec.keyframes):
+        if kf.frame >= seq.n_frames:
+            want = "frame 0 (a single mesh)" if seq.n_frames == 1 else f"a frame in 0..{seq.n_frames - 1}"
+            raise SpecError(f"expected {want}, got {kf.frame}", key=f"keyframes[{i}].frame", source=source)
     for name, h in spec.handles.items():
         if h.sphere is not None:
             check(h.sphere.center, f"handles.{name}.sphere.center", True)
@@ -447,6 +487,10 @@ def check_spec_scale(spec: "EditSpec", seq, source: str | None = None) -> None:
                 check(t.translate, f"keyframes[{i}].handles.{name}.translate", False)
             if t.position is not None:
                 check(t.position, f"keyframes[{i}].handles.{name}.position", True)
+    try:
+        select_handles(spec.handles, seq)
+    except SpecError as e:
+        raise e.with_source(source) from None
     if spec.footprints is not None:
         for i, e in enumerate(spec.footprints.edits):
             if e.translate is not None:
