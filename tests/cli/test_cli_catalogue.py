@@ -368,3 +368,18 @@ def test_native_output_stays_off_the_terminal(tmp_path):
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["vertices"] == 8 and "CHOLMOD" not in p.stdout and "EXCEPTION" not in p.stderr
+
+
+def test_success_is_one_summary_line_and_quiet_silences_it(cli, work):
+    import re
+
+    spec = work / "in" / "edit.toml"
+    spec.write_text(GOOD_SPEC)
+    out = work / "out" / "e.npz"
+    res = cli("edit", work / "in" / "bar.npz", spec, "-o", out, "--report", work / "out" / "r.json")
+    assert res.code == 0 and res.out == ""
+    assert len(res.err_lines) == 1 and re.fullmatch(
+        rf"wrote {re.escape(str(out))}: 5 frames, 834 vertices, 1664 faces \(report .*r\.json\) in [0-9.]+ s",
+        res.err_lines[0]), res.err
+    res = cli("-q", "convert", out, "-o", work / "out" / "e.pc2")
+    assert res.code == 0 and res.err == "" and (work / "out" / "e.obj").exists()

@@ -14,7 +14,8 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, done, load_input, output_path, prepare_output, progress, resolve_output, save_output, spec_file
+from .common import (ForceOption, done, load_input, output_path, prepare_output, progress, resolve_output,
+                     save_output, seq_path, spec_file)
 
 __all__ = ["register"]
 
@@ -24,7 +25,7 @@ MESH_EXTS = (".obj", ".off", ".ply")
 def deform_command(
     mesh: Path = typer.Argument(..., help="Input mesh (.obj, .off, .ply)."),
     spec: Path = typer.Argument(..., help="Edit spec with one keyframe (frame 0)."),
-    output: str = typer.Option(..., "--output", "-o", metavar="OUT", help="Output mesh."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="OUT", parser=seq_path, help="Output mesh."),
     report: Optional[Path] = typer.Option(None, "--report", help="Write a JSON report."),
     force: bool = ForceOption,
 ):

@@ -13,15 +13,15 @@ import typer
 
 from ..errors import UsageError
 from .common import (ForceOption, FormatOption, done, load_input, output_path, prepare_output, progress,
-                     resolve_output, save_output, spec_file)
+                     resolve_output, save_output, seq_path, spec_file)
 
 __all__ = ["register"]
 
 
 def edit_command(
-    input: str = typer.Argument(..., metavar="IN", help="Input sequence (any format meshseq reads; - for stdin)."),
+    input: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Input sequence (any format meshseq reads; - for stdin)."),
     spec: Path = typer.Argument(..., help="Edit spec (.toml or .json, see docs/edit-spec.md)."),
-    output: str = typer.Option(..., "--output", "-o", metavar="OUT",
+    output: Path = typer.Option(..., "--output", "-o", metavar="OUT", parser=seq_path,
                                help="Output sequence (format by extension; - for stdout with --format)."),
     report: Optional[Path] = typer.Option(None, "--report", help="Write a JSON report (errors, distortion, smoothness, times)."),
     faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),

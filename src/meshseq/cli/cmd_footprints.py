@@ -13,7 +13,7 @@ from typing import List, Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, done, load_input, output_path, progress, spec_file, state
+from .common import ForceOption, done, load_input, output_path, progress, seq_path, spec_file, state
 
 __all__ = ["register", "footprints_report"]
 
@@ -59,7 +59,7 @@ def footprints_report(seq, handles: dict, speed_threshold: float, min_frames: in
 
 
 def footprints_command(
-    input: str = typer.Argument(..., metavar="IN", help="Input sequence (any format meshseq reads; - for stdin)."),
+    input: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Input sequence (any format meshseq reads; - for stdin)."),
     handles: Optional[List[str]] = typer.Option(None, "--handles", "-H",
                                                 help="Foot handles (group names, or names in --spec); comma-separated or repeated. Default: the foot_* groups."),
     spec: Optional[Path] = typer.Option(None, "--spec", help="Take handle definitions from this edit spec."),

@@ -21,8 +21,8 @@ import typer
 from ..errors import UsageError
 from ..io import files_read, format_for
 from .._fileutil import dumps_json, write_json
-from .common import (ForceOption, FormatOption, done, is_point_cache, load_input, output_path, prepare_output,
-                     progress, resolve_output, save_output, state)
+from .common import (ForceOption, FormatOption, done, is_point_cache, load_input, output_path,
+                     prepare_output, progress, resolve_output, save_output, seq_path, state)
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
 
@@ -134,7 +134,7 @@ def register(app: typer.Typer) -> None:
 
     @app.command("info")
     def info_cmd(
-        inp: str = typer.Argument(..., metavar="IN",
+        inp: Path = typer.Argument(..., metavar="IN", parser=seq_path,
                                   help="Sequence: a file, an OBJ folder, glob or %04d pattern; - for stdin."),
         faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd cache."),
         as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table (with groups' bounding boxes)."),
@@ -164,13 +164,13 @@ def register(app: typer.Typer) -> None:
 
     @app.command("convert")
     def convert_cmd(
-        inp: str = typer.Argument(..., metavar="IN", help="Input sequence (- for NPZ/PC2/MDD on stdin)."),
-        out_pos: Optional[str] = typer.Argument(None, metavar="[OUT]", help="Output (or -o OUT)."),
-        output: Optional[str] = typer.Option(None, "--output", "-o", metavar="OUT",
+        inp: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Input sequence (- for NPZ/PC2/MDD on stdin)."),
+        out_pos: Optional[Path] = typer.Argument(None, metavar="[OUT]", parser=seq_path, help="Output (or -o OUT)."),
+        output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="OUT", parser=seq_path,
                                              help="Output; the format is chosen by the extension (or --format)."),
         faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd input."),
         fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
-        frames: Optional[str] = typer.Option(None, "--frames", help="Frames: a:b (b exclusive), a:b:step or k."),
+        frames: Optional[str] = typer.Option(None, "--frames", metavar="A:B", help="Frames start:stop (stop excluded), start:stop[:step] or one frame k."),
         fmt: Optional[str] = FormatOption,
         force: bool = ForceOption,
     ):
@@ -193,7 +193,7 @@ def register(app: typer.Typer) -> None:
     @app.command("example")
     def example_cmd(
         name: Optional[str] = typer.Argument(None, metavar="NAME", help="Built-in sequence (see --list)."),
-        output: Optional[str] = typer.Option(None, "--output", "-o", metavar="OUT",
+        output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="OUT", parser=seq_path,
                                              help="Output file (format by extension; - for stdout with --format)."),
         frames: Optional[int] = typer.Option(None, "--frames", help="Number of frames."),
         param: Optional[list[str]] = typer.Option(None, "--param", "-p",
@@ -234,11 +234,12 @@ def register(app: typer.Typer) -> None:
 
     @app.command("render")
     def render_cmd(
-        inp: str = typer.Argument(..., metavar="IN", help="Sequence to render."),
+        inp: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Sequence to render."),
         output: Path = typer.Option(..., "--output", "-o", help="OUT.png (frame or filmstrip), OUT.gif or OUT.mp4."),
-        compare: Optional[str] = typer.Option(None, "--compare", help="A second sequence shown side by side."),
+        compare: Optional[Path] = typer.Option(None, "--compare", metavar="OTHER", parser=seq_path,
+                                               help="A second sequence shown side by side."),
         faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of .pc2/.mdd inputs."),
-        frames: Optional[str] = typer.Option(None, "--frames", help="Frame range a:b (b exclusive)."),
+        frames: Optional[str] = typer.Option(None, "--frames", metavar="A:B", help="Frame range start:stop (stop excluded)."),
         frame: Optional[int] = typer.Option(None, "--frame", help="PNG of this one frame."),
         filmstrip: Optional[int] = typer.Option(None, "--filmstrip", help="PNG filmstrip of N evenly spaced frames."),
         at: Optional[str] = typer.Option(None, "--at", help="PNG filmstrip of these frames, e.g. 0,10,20."),

@@ -18,7 +18,7 @@ import numpy as np
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, done, load_input, output_path
+from .common import ForceOption, done, load_input, output_path, seq_path
 
 __all__ = ["register", "parse_point", "pick_report", "groups_report"]
 
@@ -142,7 +142,7 @@ def _emit(rep: dict, output: Optional[Path], force: bool, as_json: bool, inputs)
 
 
 def pick_command(
-    input: str = typer.Argument(..., metavar="SEQ", help="Sequence or mesh (any format meshseq reads)."),
+    input: Path = typer.Argument(..., metavar="SEQ", parser=seq_path, help="Sequence or mesh (any format meshseq reads)."),
     near: str = typer.Option(..., "--near", metavar="X,Y,Z", help="A point, in world coordinates of --frame."),
     radius: Optional[float] = typer.Option(None, "--radius", "-r",
                                            help="Sphere radius; without it, the nearest vertex alone."),
@@ -181,7 +181,7 @@ def pick_command(
 
 
 def groups_command(
-    input: str = typer.Argument(..., metavar="SEQ", help="Sequence (any format meshseq reads)."),
+    input: Path = typer.Argument(..., metavar="SEQ", parser=seq_path, help="Sequence (any format meshseq reads)."),
     frame: int = typer.Option(0, "--frame", help="Frame of the centroids and boxes."),
     faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh giving the faces of a .pc2/.mdd cache."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),

@@ -31,6 +31,7 @@ __all__ = [
     "UpOption",
     "POINT_CACHE_EXTS",
     "native_output_hidden",
+    "seq_path",
 ]
 
 #: point caches take their faces from elsewhere (the OBJ beside them or --faces)
@@ -72,6 +73,11 @@ def output_path(path, force: bool, inputs=()) -> Path:
                 raise UsageError(f"{p}: cannot create it, {parent} is a file, not a folder")
             break
     return check_output(path, force=force, inputs=inputs, hint=FORCE_HINT)
+
+
+def seq_path(text: str) -> str:
+    """A sequence path as typed (``parser=`` of a ``Path`` option): a trailing ``/`` names a folder, which pathlib drops."""
+    return text
 
 
 def is_point_cache(path) -> bool:
