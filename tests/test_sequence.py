@@ -91,3 +91,32 @@ def test_summary_of_a_closed_moving_mesh(tetra):
     assert s["degenerate_faces"] == 0 and s["degenerate_faces_any_frame"] == 2
     assert s["bbox"]["min"] == [0.0, 0.0, 0.0] and s["bbox"]["max"] == [3.0, 3.0, 3.0]
     assert s["name"] is None and s["groups"] == {} and s["duration_s"] == pytest.approx(3 / 24)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.lists(st.tuples(st.integers(0, 7), st.integers(0, 7), st.integers(0, 7)), min_size=1, max_size=30))
+def test_mesh_checks_match_a_brute_force_count(faces):
+    """Duplicates, edge use and boundary edges against dict/set counting of the same faces."""
+    from meshseq.sequence import duplicate_faces, edge_face_counts, non_manifold_edges
+
+    F = np.array(faces, dtype=np.int64)
+    seen, dup = set(), []
+    for f in faces:
+        key = frozenset(f) if len(set(f)) == 3 else tuple(sorted(f))
+        dup.append(key in seen)
+        seen.add(key)
+    assert duplicate_faces(F).tolist() == dup
+    use: dict = {}
+    for f, d in zip(faces, dup):
+        if d:
+            continue
+        for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
+            if a != b:
+                use[(min(a, b), max(a, b))] = use.get((min(a, b), max(a, b)), 0) + 1
+    E, counts = edge_face_counts(F)
+    assert dict(zip(map(tuple, E.tolist()), counts.tolist())) == use
+    assert non_manifold_edges(F) == sum(c > 2 for c in use.values())

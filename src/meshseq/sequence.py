@@ -330,14 +330,25 @@ def connected_components(F: np.ndarray, n_vertices: int, only_used: bool = False
     return int(n), labels
 
 
+def _row_keys(A: np.ndarray) -> np.ndarray:
+    """One int64 per row of a small non-negative int array, equal exactly when the rows are (1-D sorts are fast)."""
+    top = int(A.max()) + 1 if A.size else 1
+    if top ** A.shape[1] < 2**62:
+        key = np.zeros(A.shape[0], np.int64)
+        for j in range(A.shape[1]):
+            key = key * top + A[:, j]
+        return key
+    _, inv = np.unique(A, axis=0, return_inverse=True)  # huge meshes: slower but exact
+    return inv.ravel().astype(np.int64)
+
+
 def duplicate_faces(F: np.ndarray) -> np.ndarray:
     """``(m,) bool``: faces whose three vertices (in any order) are those of an earlier face.
 
     >>> duplicate_faces(np.array([[0, 1, 2], [2, 1, 0], [1, 2, 3], [0, 1, 2]])).tolist()
     [False, True, False, True]
     """
-    key = np.sort(F, axis=1)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = np.unique(_row_keys(np.sort(F, axis=1)), return_index=True)
     dup = np.ones(F.shape[0], bool)
     dup[first] = False
     return dup
@@ -354,8 +365,8 @@ def edge_face_counts(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     E = E[E[:, 0] != E[:, 1]]
     if E.size == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
-    uniq, counts = np.unique(E, axis=0, return_counts=True)
-    return uniq, counts
+    _, first, counts = np.unique(_row_keys(E), return_index=True, return_counts=True)
+    return E[first], counts
 
 
 def non_manifold_edges(F: np.ndarray) -> int:
