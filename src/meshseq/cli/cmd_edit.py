@@ -19,7 +19,8 @@ __all__ = ["register"]
 
 
 def edit_command(
-    input: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Input sequence (any format meshseq reads; - for stdin)."),
+    input: Path = typer.Argument(..., metavar="IN", parser=seq_path,
+                                 help="Input sequence (any format meshseq reads; - for stdin)."),
     spec: Path = typer.Argument(..., help="Edit spec (.toml or .json, see docs/edit-spec.md)."),
     output: Path = typer.Option(..., "--output", "-o", metavar="OUT", parser=seq_path,
                                help="Output sequence (format by extension; - for stdout with --format)."),
@@ -38,7 +39,7 @@ def edit_command(
     t0 = time.perf_counter()
     output = resolve_output(output, fmt)
     faces = None if faces is None else str(faces)
-    out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec])
+    out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec, control_mesh])
     if report is not None and output != "-" and Path(report).resolve() == Path(output).resolve():
         raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
     rep_path = output_path(report, force, inputs=inputs) if report else None

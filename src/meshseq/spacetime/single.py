@@ -56,7 +56,8 @@ def deform_mesh(seq: MeshSequence, spec) -> tuple[MeshSequence, dict]:
     hd = HandleDeformer(V, seq.faces, held, sol.weights)
     t1 = time.perf_counter()
     if sol.keyframe_method == "als":
-        r = hd.solve(targets, iterations=sol.iterations, init=sol.keyframe_init)
+        # keyframe_init unset: the editor's default without a control mesh (None is not a start HandleDeformer knows)
+        r = hd.solve(targets, iterations=sol.iterations, init=sol.keyframe_init or "linear")
     else:
         r = hd.solve(targets, iterations=0, init=sol.keyframe_method)
     t2 = time.perf_counter()
