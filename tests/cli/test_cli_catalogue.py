@@ -384,3 +384,41 @@ def test_success_is_one_summary_line_and_quiet_silences_it(cli, work):
     assert not any(line.startswith("error") for line in res.err_lines)
     res = cli("-q", "convert", out, "-o", work / "out" / "e.pc2")
     assert res.code == 0 and res.err == "" and (work / "out" / "e.obj").exists()
+
+
+def _bomb(kind: str, d):
+    """Files whose headers promise far more data than they hold (a reader must not allocate it first)."""
+    import struct
+    import zipfile
+
+    if kind in ("pc2", "mdd"):
+        head = (struct.pack("<12siiffi", b"POINTCACHE2\0", 1, 2**30, 0.0, 1.0, 2**30) if kind == "pc2"
+                else struct.pack(">ii", 2**30, 2**30))
+        (d / f"b.{kind}").write_bytes(head + bytes(100))
+        return d / f"b.{kind}", ["--faces", d / "cube.obj"]
+    if kind.startswith("npz"):
+        buf = io.BytesIO()
+        shape = (10**9, 1000, 3) if kind == "npz" else (2 * 10**8, 3)
+        np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": shape})
+        with zipfile.ZipFile(d / "b.npz", "w", compression=zipfile.ZIP_DEFLATED) as z:
+            z.writestr("vertices.npy", buf.getvalue() + bytes(64 if kind == "npz" else 10**6))
+            f = io.BytesIO()
+            np.save(f, np.array([[0, 1, 2]]))
+            z.writestr("faces.npy", f.getvalue())
+        return d / "b.npz", []
+    text = {"ply": "ply\nformat ascii 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\n"
+                   "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n",
+            "off": "OFF\n4000000000 1 0\n0 0 0\n",
+            "obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n"}[kind]
+    (d / f"b.{kind}").write_text(text)
+    return d / f"b.{kind}", []
+
+
+@pytest.mark.parametrize("kind, says", [("pc2", "header says 1073741824 samples"), ("mdd", "header says 1073741824 frames"),
+                                        ("npz", "header says shape (1000000000, 1000, 3)"),
+                                        ("npz_deflated", "header says shape (200000000, 3)"),
+                                        ("ply", "header says 4000000000 rows"), ("off", "header says 4000000000 vertices"),
+                                        ("obj", "out of range for 3 vertices")])
+def test_header_bombs_are_refused_before_allocating(cli, work, kind, says):
+    path, extra = _bomb(kind, work / "in")
+    _one_error(cli("info", path, *extra), says)

@@ -130,6 +130,27 @@ def test_mutated_spec_is_refused_with_its_key_or_accepted_with_the_right_type(pa
     assert load_spec(json.loads(text)).to_dict() == dumped
 
 
+def test_every_leaf_with_every_odd_value():
+    """The whole sweep (68 leaves x 20 values): each result is a SpecError with a key, or a type-correct spec."""
+    refused = accepted = 0
+    for path in LEAVES:
+        for value in ODD:
+            doc = copy.deepcopy(BASE)
+            old = doc
+            for k in path:
+                old = old[k]
+            _set(doc, path, value)
+            try:
+                load_spec(doc)
+            except SpecError as e:
+                assert e.key and "\n" not in str(e)
+                refused += 1
+                continue
+            assert _compatible(old, value), (path, value)
+            accepted += 1
+    assert refused + accepted == len(LEAVES) * len(ODD) and refused > 5 * accepted
+
+
 # -- through the command line --------------------------------------------------
 
 CUBE_SPEC = {"version": 1, "solver": {"iterations": 2, "weights": "uniform"},

@@ -44,6 +44,7 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
         Not an npz archive, a missing key, or a key with the wrong shape or type.
     """
     path = Path(path)
+    _check_sizes(path)
     try:
         z = np.load(path, allow_pickle=False)
         if not isinstance(z, np.lib.npyio.NpzFile):
@@ -106,6 +107,32 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
         if k in arrays:
             attrs[k] = arrays[k]  # shapes checked with the sequence (validate_attributes)
     return finish(Vs3, F, path, fps=fps, file_fps=file_fps, name=name or path.stem, groups=groups or None, **attrs)
+
+
+def _check_sizes(path: Path) -> None:
+    """Refuse an array whose header promises more bytes than its archive member holds, before allocating it."""
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError):
+        return  # np.load says what is wrong
+    with zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            try:
+                with zf.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    read = {(1, 0): np.lib.format.read_array_header_1_0,
+                            (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+                    if read is None:
+                        continue
+                    shape, _, dtype = read(f)
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, SyntaxError, TypeError):
+                continue  # an unreadable header: np.load reports it below
+            need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if need > info.file_size:
+                raise FormatError(path, f"key {info.filename[:-4]!r}: header says shape {tuple(shape)} "
+                                        f"({need} bytes) but the archive holds {info.file_size} (truncated or forged)")
 
 
 def save_npz(
