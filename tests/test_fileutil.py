@@ -63,3 +63,46 @@ def test_check_output_hint_is_the_callers(tmp_path):
         check_output(p, hint="pass overwrite=True")
     with pytest.raises(UsageError, match=r"\(use --force to replace it\)$"):
         check_output(p, hint=FORCE_HINT)
+
+
+def test_transaction_commits_all_outputs_together_or_none(tmp_path):
+    from meshseq._fileutil import make_dirs, remove_on_commit, transaction
+
+    stale = tmp_path / "stale.txt"
+    stale.write_text("old")
+    with pytest.raises(RuntimeError):
+        with transaction():
+            with atomic_path(tmp_path / "new" / "a.txt") as tmp:
+                tmp.write_text("a")
+            make_dirs(tmp_path / "made" / "deep")
+            remove_on_commit(stale)
+            assert not (tmp_path / "new" / "a.txt").exists()   # staged, not yet in place
+            raise RuntimeError("the second output failed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stale.txt"]   # no output, temporary or folder made
+    with transaction():
+        with atomic_path(tmp_path / "new" / "a.txt") as tmp:
+            tmp.write_text("a")
+        with atomic_dir(tmp_path / "frames") as tmp:
+            (tmp / "f.obj").write_text("f")
+        remove_on_commit(stale)
+    assert (tmp_path / "new" / "a.txt").read_text() == "a" and (tmp_path / "frames" / "f.obj").exists()
+    assert not stale.exists() and not any(".tmp" in p.name for p in tmp_path.rglob("*"))
+
+
+def test_a_signal_inside_a_critical_section_is_raised_at_its_end():
+    import signal
+
+    from meshseq._fileutil import deferred_interrupts, install_interrupt_handlers, received_signal
+    from meshseq.errors import Interrupted
+
+    restore = install_interrupt_handlers()
+    try:
+        done = []
+        with pytest.raises(Interrupted) as e:
+            with deferred_interrupts():
+                signal.raise_signal(signal.SIGTERM)
+                done.append("the section finished")
+        assert done and e.value.signum == signal.SIGTERM and received_signal() == signal.SIGTERM
+        assert isinstance(e.value, KeyboardInterrupt)
+    finally:
+        restore()

@@ -101,7 +101,7 @@ def _run_limited(args, cwd, limit):
     return proc.returncode, [ln for ln in err.splitlines() if ln.strip()]
 
 
-@pytest.mark.parametrize("out", ["c.npz", "c.obj", "frames/", "c.ply", "c.usda", "c.glb", "c.mdd"])
+@pytest.mark.parametrize("out", ["c.npz", "c.obj", "frames/", "c.usda", "c.glb", "new/deeper/c.npz", "new/frame_%03d.obj"])
 def test_full_disk_gives_one_error_and_leaves_nothing(tmp_path, cube_npz, out):
     from meshseq import datasets
 
