@@ -287,6 +287,31 @@ def _parent(path: Path) -> Path:
 
 
 @contextlib.contextmanager
+def _staged_temporary(kind: str, path: Path, create, mode: int):
+    """Create a temporary with ``create(parent)`` beside ``path``, stage it, yield it; discard it on error."""
+    with _staged() as tx:
+        with deferred_interrupts():  # created and recorded, or neither
+            tmp = Path(create(make_dirs(_parent(path))))
+            item = (kind, tmp, path)
+            tx.staged.append(item)
+        os.chmod(tmp, mode & ~_umask())  # mkstemp / mkdtemp make 0600 / 0700; an output gets the usual permissions
+        try:
+            yield tmp
+        except BaseException:
+            with deferred_interrupts():
+                tx.discard(item)
+            raise
+
+
+def _mkstemp(prefix: str, suffix: str):
+    def create(parent):
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=parent)
+        os.close(fd)
+        return tmp
+
+    return create
+
+
 def atomic_path(path, suffix: str | None = None):
     """Yield a temporary path in the target's folder; on success rename it onto ``path``.
 
@@ -296,41 +321,15 @@ def atomic_path(path, suffix: str | None = None):
     waits for the transaction's commit.
     """
     path = Path(path)
-    with _staged() as tx:
-        with deferred_interrupts():
-            parent = make_dirs(_parent(path))
-            ext = suffix if suffix is not None else "".join(path.suffixes[-1:])
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{ext}", dir=parent)
-            os.close(fd)
-            tmp = Path(tmp)
-            item = ("file", tmp, path)
-            tx.staged.append(item)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; an output gets the usual permissions
-        try:
-            yield tmp
-        except BaseException:
-            with deferred_interrupts():
-                tx.discard(item)
-            raise
+    ext = suffix if suffix is not None else "".join(path.suffixes[-1:])
+    return _staged_temporary("file", path, _mkstemp(f".{path.stem}.", f".tmp{ext}"), 0o666)
 
 
-@contextlib.contextmanager
 def atomic_dir(path):
     """Yield a temporary folder beside ``path``; on success it replaces ``path``."""
     path = Path(path)
-    with _staged() as tx:
-        with deferred_interrupts():
-            parent = make_dirs(_parent(path))
-            tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
-            item = ("dir", tmp, path)
-            tx.staged.append(item)
-        os.chmod(tmp, 0o777 & ~_umask())
-        try:
-            yield tmp
-        except BaseException:
-            with deferred_interrupts():
-                tx.discard(item)
-            raise
+    return _staged_temporary("dir", path, lambda parent: tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp",
+                                                                           dir=parent), 0o777)
 
 
 def _replace_dir(tmp: Path, path: Path) -> None:

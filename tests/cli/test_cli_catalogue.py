@@ -46,6 +46,15 @@ def work(tmp_path):
     return tmp_path
 
 
+def _fails_cleanly(cli, work, args, needle):
+    """Run ``meshseq args``: one error line holding ``needle``, and not a byte changed below ``work``."""
+    before = snapshot(work)
+    res = cli(*args)
+    _one_error(res, needle)
+    assert snapshot(work) == before
+    return res
+
+
 def _one_error(res, needle):
     assert res.code == 2, (res.code, res.out, res.err)
     assert len(res.err_lines) == 1 and res.err_lines[0].startswith("error: "), res.err
@@ -130,10 +139,7 @@ def test_bad_option(cli, work, args, needle):
     spec.write_text(GOOD_SPEC)
     (work / "in" / "overlap.toml").write_text("version = 1\n[handles]\na = { vertices = [0, 1] }\nb = { vertices = [1] }\n"
                                               "[[keyframes]]\n[keyframes.handles]\na = {}\n")
-    before = snapshot(work)
-    res = cli(*_fill(args, work, spec))
-    _one_error(res, needle)
-    assert snapshot(work) == before
+    _fails_cleanly(cli, work, _fill(args, work, spec), needle)
 
 
 # (spec text, the key path and message the one line must hold); the bar has 5 frames, diagonal ~3.4
@@ -211,11 +217,9 @@ SPECS = [
 def test_bad_spec_names_the_file_and_key(cli, work, text, needle):
     spec = work / "in" / "edit.toml"
     spec.write_text(text)
-    before = snapshot(work)
-    res = cli("edit", work / "in" / "bar.npz", spec, "-o", work / "out" / "o.npz", "--report", work / "out" / "r.json")
-    _one_error(res, needle)
+    res = _fails_cleanly(cli, work, ["edit", work / "in" / "bar.npz", spec, "-o", work / "out" / "o.npz",
+                                     "--report", work / "out" / "r.json"], needle)
     assert res.err_lines[0].startswith(f"error: {spec}: "), res.err_lines[0]
-    assert snapshot(work) == before
 
 
 def test_bad_json_spec_names_the_line(cli, work):
@@ -238,12 +242,10 @@ def _stdin(monkeypatch, data: bytes):
 @pytest.mark.parametrize("data, needle", [(b"", "-: expected a sequence on stdin (NPZ, PC2 or MDD), got nothing"),
                                           (b"PK\x03\x04garbage", "-: npz on stdin:"),
                                           (b"POINTCACHE2\x00" + bytes(20), "-: a PC2 point cache on stdin needs --faces"),
-                                          (os.urandom(64), "-: a MDD point cache on stdin needs --faces")])
+                                          (bytes(range(64)), "-: a MDD point cache on stdin needs --faces")])
 def test_bad_stdin(cli, work, monkeypatch, data, needle):
     _stdin(monkeypatch, data)
-    before = snapshot(work)
-    _one_error(cli("convert", "-", "-o", work / "out" / "o.npz"), needle)
-    assert snapshot(work) == before
+    _fails_cleanly(cli, work, ["convert", "-", "-o", work / "out" / "o.npz"], needle)
 
 
 def test_pipes_round_trip(work):

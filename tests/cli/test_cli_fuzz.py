@@ -77,6 +77,16 @@ def _set(doc, path, value):
     d[path[-1]] = value
 
 
+def _mutated(base, path, value):
+    """``(doc, old)``: a copy of ``base`` with ``value`` at ``path``, and what was there."""
+    doc = copy.deepcopy(base)
+    old = doc
+    for k in path:
+        old = old[k]
+    _set(doc, path, value)
+    return doc, old
+
+
 def _compatible(old, new) -> bool:
     """May a strict model accept ``new`` where the valid spec has ``old``?"""
     if new is None:
@@ -110,11 +120,7 @@ def test_the_base_spec_is_valid():
 @FUZZ
 @given(path=st.sampled_from(LEAVES), value=st.sampled_from(ODD) | st.floats() | st.integers(-10**15, 10**15) | st.text(max_size=4))
 def test_mutated_spec_is_refused_with_its_key_or_accepted_with_the_right_type(path, value):
-    doc = copy.deepcopy(BASE)
-    old = doc
-    for k in path:
-        old = old[k]
-    _set(doc, path, value)
+    doc, old = _mutated(BASE, path, value)
     try:
         spec = load_spec(doc, source="fuzz.toml")
     except SpecError as e:
@@ -135,11 +141,7 @@ def test_every_leaf_with_every_odd_value():
     refused = accepted = 0
     for path in LEAVES:
         for value in ODD:
-            doc = copy.deepcopy(BASE)
-            old = doc
-            for k in path:
-                old = old[k]
-            _set(doc, path, value)
+            doc, old = _mutated(BASE, path, value)
             try:
                 load_spec(doc)
             except SpecError as e:
@@ -172,8 +174,7 @@ def cube_dir(tmp_path_factory):
 @CLI_FUZZ
 @given(path=st.sampled_from(CUBE_LEAVES), value=st.sampled_from(ODD + [0.5, 5.0, 1e5, -3, 7, 99]))
 def test_edit_with_a_mutated_spec_writes_strict_json_or_one_error_naming_the_spec(cli, cube_dir, path, value):
-    doc = copy.deepcopy(CUBE_SPEC)
-    _set(doc, path, value)
+    doc, _ = _mutated(CUBE_SPEC, path, value)
     spec = cube_dir / "s.json"
     spec.write_text(json.dumps(doc))  # allow_nan: JSON specs may spell NaN, the model must refuse it
     out, rep = cube_dir / "out" / "o.npz", cube_dir / "out" / "r.json"
