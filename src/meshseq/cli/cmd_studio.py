@@ -50,11 +50,15 @@ def studio(
         raise UsageError(f"--port: expected 0..65535, got {port}")
     seq = load_input(input, faces=faces, fps=fps)
     app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=seq.name or Path(input).name)
-    app.start()
-    if host not in LOCAL_HOSTS:
-        print(f"warning: serving on {host}: anyone who can reach this address can use the editor", file=sys.stderr)
-    print(f"meshseq studio: {app.url}  ({seq.n_frames} frames, {seq.n_vertices} vertices; Ctrl-C stops)", flush=True)
-    app.serve_forever()
+    try:
+        app.start()
+        if host not in LOCAL_HOSTS:
+            print(f"warning: serving on {host}: anyone who can reach this address can use the editor", file=sys.stderr)
+        print(f"meshseq studio: {app.url}  ({seq.n_frames} frames, {seq.n_vertices} vertices; Ctrl-C stops)", flush=True)
+    except KeyboardInterrupt:  # Ctrl-C (or SIGTERM) while starting stops it like Ctrl-C while serving
+        app.stop()
+    else:
+        app.serve_forever()
     print("meshseq studio: stopped", file=sys.stderr)
 
 
