@@ -73,6 +73,8 @@ OPTIONS = [
     (["convert", "IN/bar.npz", "OUT/o.npz", "--fps", "nan"], "--fps: expected a positive number"),
     (["convert", "IN/bar.npz", "OUT/o.npz", "--fps", "inf"], "--fps: expected a positive number"),
     (["convert", "IN/bar.npz", "OUT/o.npz", "--fps", "x"], "--fps"),
+    (["convert", "IN/bar.npz", "OUT/o.npz", "--fps", "1e308"], "--fps: expected a positive number up to 10000"),
+    (["example", "twist_bar", "-o", "OUT/o.npz", "--frames", "100000000"], "--frames: expected a positive number of frames up to"),
     (["convert", "IN/bar.npz"], "convert: expected one output, -o OUT"),
     (["convert", "IN/bar.npz", "OUT/a.npz", "-o", "OUT/b.npz"], "got both"),
     (["convert", "IN/bar.npz", "-o", "OUT/noext"], "no extension to choose a format by"),
@@ -424,3 +426,11 @@ def _bomb(kind: str, d):
 def test_header_bombs_are_refused_before_allocating(cli, work, kind, says):
     path, extra = _bomb(kind, work / "in")
     _one_error(cli("info", path, *extra), says)
+
+
+def test_out_of_memory_is_one_line(cli, work, monkeypatch):
+    def too_big(*a, **k):
+        raise MemoryError("Unable to allocate 621. GiB for an array with shape (100000000, 834)")
+
+    monkeypatch.setattr(meshseq.datasets, "load", too_big)
+    _fails_cleanly(cli, work, ["example", "twist_bar", "-o", work / "out" / "o.npz"], "error: out of memory (Unable to allocate 621.")

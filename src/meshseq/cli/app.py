@@ -120,6 +120,12 @@ def _run(argv) -> int:
         return 2
     except KeyboardInterrupt as e:
         return _interrupted(getattr(e, "signum", None))
+    except MemoryError as e:  # an input or a request too large for this machine: say so, no traceback
+        if state.debug:
+            raise
+        print(f"error: out of memory ({str(e)[:120] or 'MemoryError'}); expected a smaller input or request",
+              file=sys.stderr)
+        return 2
     except Exception as e:  # click (vendored by typer) usage errors arrive here in standalone_mode=False
         kind = type(e).__name__
         if kind in ("UsageError", "BadParameter", "MissingParameter", "NoSuchOption", "BadOptionUsage",

@@ -15,16 +15,19 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
+from .._fileutil import dumps_json, write_json
 from ..errors import UsageError
 from ..io import files_read, format_for
-from .._fileutil import dumps_json, write_json
-from .common import (ForceOption, FormatOption, done, is_point_cache, load_input, output_path,
+from .common import (ForceOption, FormatOption, check_fps, done, is_point_cache, load_input, output_path,
                      prepare_output, progress, resolve_output, save_output, seq_path, state)
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
+
+#: the longest built-in sequence ``example --frames`` makes (the 6774-vertex walker: ~0.16 GB per 1000 frames)
+MAX_EXAMPLE_FRAMES = 100_000
+
 
 def format_name(path) -> str:
     """A human name of the format of ``path`` (from :func:`meshseq.io.format_for`)."""
@@ -180,8 +183,7 @@ def register(app: typer.Typer) -> None:
             raise UsageError("convert: expected one output, -o OUT (or a second argument)"
                              + (f", got both {out_pos} and {output}" if out_pos is not None else ""))
         out = resolve_output(output if output is not None else out_pos, fmt)
-        if fps is not None and not (np.isfinite(fps) and fps > 0):
-            raise UsageError(f"--fps: expected a positive number, got {fps:g}")
+        check_fps(fps)
         faces_s = None if faces is None else str(faces)
         target, reads = prepare_output(out, force, inp, faces_s)
         seq = load_input(inp, faces_s, fps=fps)
@@ -221,8 +223,8 @@ def register(app: typer.Typer) -> None:
             raise UsageError("example: expected an output file, -o OUT (e.g. -o walker.npz)")
         params = dict(parse_param(p) for p in (param or ()))
         if frames is not None:
-            if frames < 1:
-                raise UsageError(f"--frames: expected a positive number of frames, got {frames}")
+            if not 1 <= frames <= MAX_EXAMPLE_FRAMES:
+                raise UsageError(f"--frames: expected a positive number of frames up to {MAX_EXAMPLE_FRAMES}, got {frames}")
             params["frames"] = frames
         output = resolve_output(output, fmt)
         target = output_path(output, force) if output != "-" else Path("-")
@@ -261,8 +263,7 @@ def register(app: typer.Typer) -> None:
             for flag, val in (("--frame", frame), ("--filmstrip", filmstrip), ("--at", at)):
                 if val is not None:
                     raise UsageError(f"{flag}: only for a .png output, got {output}")
-        if fps is not None and not (np.isfinite(fps) and fps > 0):
-            raise UsageError(f"--fps: expected a positive number, got {fps:g}")
+        check_fps(fps)
         panel = render.parse_size(size)
         at_list = _parse_at(at)
         reads = files_read(inp, faces) + (files_read(compare, faces) if compare is not None else [])

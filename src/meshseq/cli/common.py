@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from .._fileutil import FORCE_HINT, check_output
@@ -242,6 +243,17 @@ def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) ->
             out.flush()
         return []
     return save(seq, str(path), overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
+
+
+#: the largest frame rate an option accepts
+MAX_FPS = 10_000.0
+
+
+def check_fps(fps: Optional[float]) -> Optional[float]:
+    """``--fps``: a finite positive number up to :data:`MAX_FPS` (or None)."""
+    if fps is not None and not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise UsageError(f"--fps: expected a positive number up to {MAX_FPS:g}, got {fps:g}")
+    return fps
 
 
 def done(what: str, seq=None, t0: Optional[float] = None, extra: str = "") -> None:
