@@ -12,7 +12,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import (ForceOption, FormatOption, done, load_input, output_path, prepare_output, progress,
+from .common import (ForceOption, FormatOption, UpOption, done, load_input, output_path, prepare_output, progress,
                      resolve_output, save_output, seq_path, spec_file)
 
 __all__ = ["register"]
@@ -46,7 +46,7 @@ def edit_command(
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
-    seq = load_input(input, faces)
+    seq = load_input(input, faces, up=up)
     with spec_file(spec):
         check_spec_against(parsed, seq, str(spec))
         with progress("editing", total=None) as advance:

@@ -13,7 +13,7 @@ from typing import List, Optional
 import typer
 
 from ..errors import UsageError
-from .common import ForceOption, done, load_input, output_path, progress, seq_path, spec_file, state
+from .common import ForceOption, UpOption, done, load_input, output_path, progress, seq_path, spec_file, state
 
 __all__ = ["register", "footprints_report"]
 
@@ -68,6 +68,7 @@ def footprints_command(
     min_frames: int = typer.Option(3, "--min-frames", help="Shortest footprint kept."),
     merge_gap: int = typer.Option(1, "--merge-gap", help="Longest moving run bridged inside a footprint."),
     faces: Optional[Path] = typer.Option(None, "--faces", help="Mesh with the faces of a .pc2/.mdd point cache."),
+    up: Optional[str] = UpOption,
     force: bool = ForceOption,
 ):
     """Detect footprints: intervals where a handle stays planted (paper §4.1)."""

@@ -20,7 +20,7 @@ import typer
 from .._fileutil import dumps_json, write_json
 from ..errors import UsageError
 from ..io import files_read, format_for
-from .common import (ForceOption, FormatOption, check_fps, done, is_point_cache, load_input, output_path,
+from .common import (ForceOption, FormatOption, UpOption, check_fps, done, is_point_cache, load_input, output_path,
                      prepare_output, progress, resolve_output, save_output, seq_path, state)
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
@@ -175,6 +175,7 @@ def register(app: typer.Typer) -> None:
         fps: Optional[float] = typer.Option(None, "--fps", help="Frames per second of the output."),
         frames: Optional[str] = typer.Option(None, "--frames", metavar="A:B", help="Frames start:stop (stop excluded), start:stop[:step] or one frame k."),
         fmt: Optional[str] = FormatOption,
+        up: Optional[str] = UpOption,
         force: bool = ForceOption,
     ):
         """Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."""
@@ -186,7 +187,7 @@ def register(app: typer.Typer) -> None:
         check_fps(fps)
         faces_s = None if faces is None else str(faces)
         target, reads = prepare_output(out, force, inp, faces_s)
-        seq = load_input(inp, faces_s, fps=fps)
+        seq = load_input(inp, faces_s, fps=fps, up=up)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
             save_output(seq, out, force, reads, fmt)

@@ -131,7 +131,7 @@ def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = No
     """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
 
     ``-`` reads NPZ, PC2 or MDD from stdin.  MeshWarnings go to ``collect`` if given, else to the
-    usual ``warning:`` lines.
+    usual ``warning:`` lines; ``up`` (``--up``) replaces the up axis the file gives.
     """
     seq = _load_input(path, faces, fps, collect, strict)
     return seq if up is None else seq.replace(up=up)
