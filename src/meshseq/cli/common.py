@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import sys
@@ -12,7 +13,6 @@ import warnings
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
 from .._fileutil import FORCE_HINT, check_output
@@ -251,7 +251,7 @@ MAX_FPS = 10_000.0
 
 def check_fps(fps: Optional[float]) -> Optional[float]:
     """``--fps``: a finite positive number up to :data:`MAX_FPS` (or None)."""
-    if fps is not None and not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
+    if fps is not None and not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
         raise UsageError(f"--fps: expected a positive number up to {MAX_FPS:g}, got {fps:g}")
     return fps
 
