@@ -35,7 +35,7 @@ def gizmo_event(studio, phase, position, wxyz=(1.0, 0.0, 0.0, 0.0)):
 def test_start_stop_frees_the_port(bar):
     st = Studio(bar, port=0).start()
     port = st.port
-    assert st.url == f"http://127.0.0.1:{port}"
+    assert st.url == f"http://127.0.0.1:{port}/?token={st.token}" and len(st.token) >= 32
     st.stop()
     st.stop()  # twice is harmless
     with socket.socket() as sock:
@@ -186,7 +186,7 @@ def test_load_input_builtin_and_errors(tmp_path):
 
 def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):
     # a Save clicked just before Ctrl-C: it waits behind a running job when the studio stops
-    st = Studio(bar, port=0).start()
+    st = Studio(bar, port=0, workdir=tmp_path).start()
     running, release = threading.Event(), threading.Event()
     run_job = st._run_job
 
@@ -201,7 +201,7 @@ def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):
     st.post("__block__")
     assert running.wait(5), "the worker did not take the blocking job"
     spec = tmp_path / "edit.toml"
-    st.post("save_spec", path=str(spec))
+    st.post("save_spec", path="edit.toml")
     threading.Timer(0.3, release.set).start()  # the save is still queued when stop() begins
     st.stop()
     assert spec.exists() and "version" in spec.read_text()
@@ -230,6 +230,7 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
     import subprocess
     import sys
     import time
+    import urllib.error
     import urllib.request
 
     proc = subprocess.Popen([sys.executable, "-m", "meshseq", "studio", "twist_bar", "--port", "0"],
@@ -241,11 +242,14 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
             line = proc.stdout.readline()
             if not line and proc.poll() is not None:
                 break
-            m = re.search(r"(http://127\.0\.0\.1:\d+)", line)
-            url = m.group(1) if m else None
+            m = re.search(r"(http://127\.0\.0\.1:\d+/)\?token=([A-Za-z0-9_-]{32,})", line)
+            url = m.group(0) if m else None
         assert url, f"no URL printed; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200 and b"<html" in r.read(2000).lower()
+        with pytest.raises(urllib.error.HTTPError) as e:  # the page without the token: refused
+            urllib.request.urlopen(m.group(1), timeout=10)
+        assert e.value.code == 403
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
     finally:

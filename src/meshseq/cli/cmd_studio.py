@@ -12,11 +12,10 @@ from ..errors import UsageError
 
 __all__ = ["register"]
 
-LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
-
-
 def _check_host(host: str) -> str:
-    if host in LOCAL_HOSTS:
+    from ..studio.guard import is_loopback
+
+    if is_loopback(host):
         return host
     try:
         ipaddress.ip_address(host)
@@ -37,22 +36,29 @@ def studio(
     faces: str | None = typer.Option(None, "--faces", help="Triangles for a .pc2/.mdd point cache."),
     fps: float | None = typer.Option(None, "--fps", help="Frames per second (overrides the file)."),
     workdir: Path | None = typer.Option(None, "--workdir",
-                                           help="Folder for relative spec/export paths typed in the panel (default: here)."),
+                                           help="Work folder: spec/export paths typed in the panel stay inside it (default: here)."),
+    no_token: bool = typer.Option(False, "--no-token",
+                                  help="Serve without the access token (loopback --host only; Host and Origin are still checked)."),
 ):
     """Edit a sequence in the browser: handles, keyframes, propagate, footprints, path; save the spec.
 
-    Prints the URL and serves until Ctrl-C; opens no browser.
+    Prints the URL (with its access token) and serves until Ctrl-C; opens no browser.
     """
     from ..studio.app import Studio, load_input
+    from ..studio.guard import is_loopback
 
     host = _check_host(host)
     if not 0 <= port <= 65535:
         raise UsageError(f"--port: expected 0..65535, got {port}")
+    if no_token and not is_loopback(host):
+        raise UsageError(f"--no-token: serving on {host} (beyond this machine) requires the access token")
     seq = load_input(input, faces=faces, fps=fps)
-    app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=seq.name or Path(input).name)
+    app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=seq.name or Path(input).name,
+                 token=False if no_token else None)
     app.start()
-    if host not in LOCAL_HOSTS:
-        print(f"warning: serving on {host}: anyone who can reach this address can use the editor", file=sys.stderr)
+    if not is_loopback(host):
+        print(f"warning: serving on {host}: anyone who has the URL below (with its token) can use the editor "
+              f"and write files in {app.workdir}", file=sys.stderr)
     print(f"meshseq studio: {app.url}  ({seq.n_frames} frames, {seq.n_vertices} vertices; Ctrl-C stops)", flush=True)
     app.serve_forever()
     print("meshseq studio: stopped", file=sys.stderr)

@@ -14,6 +14,8 @@ selections posted before it.  Mesh updates send new vertex positions only
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import threading
 import time
@@ -24,6 +26,8 @@ import numpy as np
 from ..errors import MeshseqError, UsageError
 from ..sequence import MeshSequence
 from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from .guard import Guard, guarded, is_loopback, new_token
+from .safety import md_escape, resolve_in
 from .session import EditSession
 
 __all__ = ["Studio"]
@@ -51,8 +55,12 @@ class Studio:
     port : int
         TCP port; 0 picks a free one.
     workdir : path-like, optional
-        Base folder for relative spec / export paths typed in the panel
-        (default: the current directory).
+        The work folder: paths typed in the panel (spec, export) are resolved inside it and may
+        not lead out (default: the current directory).
+    token : str, None or False
+        The access token the page and its websocket must present (``?token=`` in :attr:`url`);
+        ``None`` makes an unguessable one, ``False`` switches it off (loopback hosts only).
+        Host and Origin are checked in every case (:mod:`meshseq.studio.guard`).
 
     Examples
     --------
@@ -62,15 +70,27 @@ class Studio:
     """
 
     def __init__(self, seq, spec=None, host: str = "127.0.0.1", port: int = 8080, workdir=None,
-                 input_name: str | None = None):
+                 input_name: str | None = None, token: str | None | bool = None):
         self.session = seq if isinstance(seq, EditSession) else EditSession(seq, spec=spec)
         if isinstance(seq, EditSession) and spec is not None:
             self.session.load_spec(spec)
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise UsageError(f"--port: expected 0..65535, got {port!r}")
+        if token is False:
+            if not is_loopback(host):
+                raise UsageError(f"--host {host}: serving beyond this machine requires the access token")
+            token = None
+        elif token is None or token is True:
+            token = new_token()
+        elif not isinstance(token, str) or len(token) < 16 or not token.isascii() or not token.isprintable() \
+                or any(c in token for c in " ;&#%?/"):
+            raise UsageError("token: expected at least 16 URL-safe characters")
+        self.token: str | None = token
         self.host = host
         self.port = port
-        self.workdir = Path(workdir) if workdir is not None else Path.cwd()
+        self.workdir = (Path(workdir) if workdir is not None else Path.cwd()).resolve()
+        if not self.workdir.is_dir():
+            raise UsageError(f"--workdir: {self.workdir} is not a folder")
         self.input_name = input_name or (self.session.seq.name or "sequence")
         self.server = None
         self._worker = None
@@ -85,7 +105,8 @@ class Studio:
         host = self.host if self.host not in ("0.0.0.0", "::", "") else "127.0.0.1"
         if ":" in host:
             host = f"[{host}]"
-        return f"http://{host}:{self.port}"
+        base = f"http://{host}:{self.port}/"
+        return base + (f"?token={self.token}" if self.token else "")
 
     def start(self) -> Studio:
         """Start serving (returns at once; the server runs on background threads)."""
@@ -95,8 +116,11 @@ class Studio:
 
         if self.port == 0:
             self.port = _free_port(self.host)
+        self.guard = Guard(self.token, self.host)
         try:
-            self.server = viser.ViserServer(host=self.host, port=self.port, label="meshseq studio", verbose=False)
+            # viser prints its own banner with a URL that lacks the token: not shown (the CLI prints ours)
+            with guarded(self.guard), contextlib.redirect_stdout(io.StringIO()):
+                self.server = viser.ViserServer(host=self.host, port=self.port, label="meshseq studio", verbose=False)
         except OSError as e:
             raise UsageError(f"--port: cannot serve on {self.host}:{self.port} ({e.strerror or e})") from None
         self.port = self.server.get_port()
@@ -122,7 +146,8 @@ class Studio:
             self._worker.close()
             self._worker = None
         if self.server is not None:
-            self.server.stop()
+            with contextlib.redirect_stdout(io.StringIO()):  # viser's "Server stopped"
+                self.server.stop()
             self.server = None
 
     def serve_forever(self) -> None:
@@ -230,12 +255,22 @@ class Studio:
         elif action == "clear_path":
             s.clear_path()
         elif action == "save_spec":
-            s.save_spec(self._path(kw["path"]))
+            p = self._writable(kw, "spec file", "Save spec")
+            s.save_spec(p, force=True)
+            st.status = f"saved spec {self._shown(p)}"
+            self._replaced(kw)
         elif action == "load_spec":
-            s.load_spec(self._path(kw["path"]))
+            p = self._path(kw["path"], "spec file")
+            if not p.is_file():
+                raise UsageError(f"spec file: {self._shown(p)} does not exist in the work folder")
+            s.load_spec(p)
+            st.status = f"loaded spec {self._shown(p)}: {len(st.handles)} handle(s), {len(st.keyframes)} keyframe(s)"
             full = True
         elif action == "export":
-            s.export(self._path(kw["path"]), force=kw.get("force", False))
+            p = self._writable(kw, "export file", "Export")
+            s.export(p, force=True)
+            st.status = f"exported {self._shown(p)}"
+            self._replaced(kw)
         elif action == "play":
             on = not st.playing if kw.get("on") is None else bool(kw["on"])
             st.play(on)
@@ -249,6 +284,26 @@ class Studio:
             raise UsageError(f"studio: unknown action {action!r}")
         self._refresh(full=full)
 
+    def _shown(self, p: Path) -> str:
+        """A path as the user typed it: relative to the work folder."""
+        return p.relative_to(self.workdir).as_posix()
+
+    def _writable(self, kw, what: str, button: str) -> Path:
+        """The target of a Save / Export: inside the work folder, and not an existing file
+        unless "Replace existing" is ticked."""
+        p = self._path(kw["path"], what)
+        if p.is_dir():
+            raise UsageError(f"{what}: {self._shown(p)} is a folder; type a file name")
+        if p.exists() and not kw.get("force"):
+            raise UsageError(f"{what}: {self._shown(p)} exists; tick \u201cReplace existing\u201d and click "
+                             f"{button} again to replace it")
+        return p
+
+    def _replaced(self, kw) -> None:
+        """An overwrite is confirmed once: "Replace existing" is unticked after a write that used it."""
+        if kw.get("force") and self.server is not None:
+            self.g_force.value = False
+
     def _handle_name(self, name: str | None, what: str) -> str:
         """``name``, or the handle selected when the job runs."""
         name = name or self.session.state.selected
@@ -256,11 +311,9 @@ class Studio:
             raise UsageError(f"{what}: no handle selected (create or select a handle first)")
         return name
 
-    def _path(self, p) -> Path:
-        p = Path(str(p).strip())
-        if not str(p) or str(p) == ".":
-            raise UsageError("path: expected a file name, got nothing")
-        return p if p.is_absolute() else self.workdir / p
+    def _path(self, p, what: str = "path") -> Path:
+        """A path typed in the panel, inside the work folder (see :func:`.safety.resolve_in`)."""
+        return resolve_in(self.workdir, p, what)
 
     def _propagate(self) -> None:
         st = self.session.state
@@ -356,7 +409,7 @@ class Studio:
         st = s.state
         T = s.seq.n_frames
         gui.set_panel_label("meshseq studio")
-        gui.add_markdown(f"**{self.input_name}** · {T} frames · {s.seq.n_vertices} vertices")
+        gui.add_markdown(f"**{md_escape(self.input_name)}** · {T} frames · {s.seq.n_vertices} vertices")
         self.g_status = gui.add_markdown("ready")
         with gui.add_folder("Timeline"):
             self.g_timeline = gui.add_markdown(st.timeline_markdown())
@@ -399,12 +452,14 @@ class Studio:
             self.g_path_clear = gui.add_button("Clear path")
         with gui.add_folder("File"):
             stem = (self.input_name or "edit").replace("/", "_")
+            gui.add_markdown("Files are in the work folder (`--workdir`).")
             self.g_spec_path = gui.add_text("Spec file", initial_value=f"{stem}.edit.toml")
-            self.g_save = gui.add_button("Save spec")
-            self.g_load = gui.add_button("Load spec")
             self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz",
                                               hint="format by extension: " + " ".join(_export_extensions()))
-            self.g_force = gui.add_checkbox("Replace existing", initial_value=False)
+            self.g_force = gui.add_checkbox("Replace existing", initial_value=False,
+                                            hint="allow the next Save spec / Export to replace an existing file")
+            self.g_save = gui.add_button("Save spec")
+            self.g_load = gui.add_button("Load spec")
             self.g_export = gui.add_button("Export")
 
         # Callbacks: only post jobs.  Server-side assignments (client None) are ignored.  They are
@@ -439,7 +494,8 @@ class Studio:
         self.g_fp_apply.on_click(user(self._on_footprint_offset))
         self.g_path_apply.on_click(user(lambda e: self.post("apply_path")))
         self.g_path_clear.on_click(user(lambda e: self.post("clear_path")))
-        self.g_save.on_click(user(lambda e: self.post("save_spec", path=self.g_spec_path.value)))
+        self.g_save.on_click(user(lambda e: self.post(
+            "save_spec", path=self.g_spec_path.value, force=bool(self.g_force.value))))
         self.g_load.on_click(user(lambda e: self.post("load_spec", path=self.g_spec_path.value)))
         self.g_export.on_click(user(lambda e: self.post(
             "export", path=self.g_export_path.value, force=bool(self.g_force.value))))
@@ -540,7 +596,7 @@ class Studio:
     # -- refresh (runs on the worker) ------------------------------------------
     def _refresh_text(self) -> None:
         st = self.session.state
-        self.g_status.content = f"*{st.status}*"
+        self.g_status.content = f"*{md_escape(st.status)}*"
         self.g_timeline.content = st.timeline_markdown()
         self.g_handles.content = st.handles_markdown()
 

@@ -354,11 +354,15 @@ class EditSession:
                 spec[key] = self.extra_sections[key]
         return spec
 
-    def save_spec(self, path) -> Path:
-        """Write :meth:`to_spec` as TOML or JSON (by the extension), atomically."""
+    def save_spec(self, path, force: bool = True, hint: str = "pass force=True") -> Path:
+        """Write :meth:`to_spec` as TOML or JSON (by the extension), atomically.
+
+        ``force=False`` refuses to replace an existing file (``hint`` says how to allow it).
+        """
+        from .._fileutil import check_output
         from ..spacetime.spec import save_spec
 
-        path = Path(path)
+        path = check_output(Path(path), force=force, hint=hint)
         save_spec(self.to_spec(), path)
         self.state.status = f"saved spec {path}"
         return path
@@ -470,14 +474,14 @@ class EditSession:
         self.state.status = f"propagated {self.seq.n_frames} frames in {time.perf_counter() - t0:.1f} s"
         return self.edited
 
-    def export(self, path, force: bool = False) -> Path:
+    def export(self, path, force: bool = False, hint: str = "pass force=True") -> Path:
         """Write the propagated sequence; the format is chosen by the extension."""
         from .. import save
         from .._fileutil import check_output
 
         if self.edited is None:
             raise UsageError("export: nothing to export yet (propagate first)")
-        path = check_output(path, force=force)
-        save(self.edited, path)
+        path = check_output(path, force=force, hint=hint)
+        save(self.edited, path, overwrite=force)
         self.state.status = f"exported {path}"
         return Path(path)

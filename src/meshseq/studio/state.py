@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import UsageError
+from .safety import md_escape
 
 __all__ = ["PALETTE", "Handle", "HandleEdit", "RegionMode", "StudioState", "ViewMode"]
 
@@ -352,5 +353,5 @@ class StudioState:
         for h in self.handles.values():
             sel = " ◀" if h.name == self.selected else ""
             hexc = "#{:02x}{:02x}{:02x}".format(*h.color)
-            rows.append(f"- <span style='color:{hexc}'>■</span> `{h.name}` ({h.ids.size} vertices){sel}")
+            rows.append(f"- <span style='color:{hexc}'>■</span> **{md_escape(h.name)}** ({h.ids.size} vertices){sel}")
         return "\n".join(rows)
