@@ -253,3 +253,36 @@ def test_horse_gallop_session_two_keyframes_replay(tmp_path):
     assert np.allclose(out.vertices[6, ids].mean(0) - seq.vertices[6, ids].mean(0), [0, d, 0], atol=0.05 * d)
     spec = s.save_spec(tmp_path / "horse.toml")
     assert np.allclose(edit(seq, load_spec(spec)).vertices, out.vertices, atol=REPLAY_ATOL)
+
+
+SOLVER_OPTIONS = [("keyframe_init", "linear"), ("weights", "cotan"), ("keyframe_method", "subspace"),
+                  ("iterations", 2), ("refine_iterations", 1), ("outside", "linear"),
+                  ("propagation", "displacement"), ("chunk_frames", 3)]
+
+
+@pytest.mark.parametrize("key, value", SOLVER_OPTIONS, ids=[k for k, _ in SOLVER_OPTIONS])
+def test_every_solver_option_reaches_the_editor_and_replays(bar, tmp_path, key, value, capfd):
+    """A spec's [solver] option is used by the studio's own propagate, and `meshseq edit` replays
+    the spec the studio saves to the same vertices (a session that dropped the option would
+    propagate with the default and differ from the replay)."""
+    from meshseq import load, save
+    from meshseq.cli.app import main as cli_main
+    from meshseq.spacetime import Editor
+
+    lo, hi = ends(bar)
+    spec = {"version": 1, "solver": {key: value},
+            "handles": {"base": {"vertices": [lo]}, "tip": {"vertices": [hi]}},
+            "keyframes": [{"frame": 3, "handles": {"tip": {"translate": [0.3, 0.1, 0.0]}}},
+                          {"frame": 5, "handles": {"tip": {"translate": [0.0, 0.2, 0.1],
+                                                           "rotate": {"axis": [0, 1, 0], "degrees": 40}}}}]}
+    s = EditSession(bar, spec=spec)
+    out = s.propagate().vertices
+    assert getattr(s.editor(), key) == value
+    seq_path, spec_path, res = tmp_path / "bar.npz", tmp_path / "edit.toml", tmp_path / "out.npz"
+    save(bar, seq_path)
+    s.save_spec(spec_path)
+    assert cli_main(["-q", "edit", str(seq_path), str(spec_path), "-o", str(res)]) == 0, capfd.readouterr().err
+    assert np.abs(load(res).vertices - out).max() <= REPLAY_ATOL
+    if key != "chunk_frames":  # the option changes the result: the default would not pass the replay
+        default = Editor.from_spec(bar, {k: v for k, v in spec.items() if k != "solver"}).propagate().sequence
+        assert np.abs(default.vertices - out).max() > 1e-6

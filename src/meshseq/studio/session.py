@@ -192,9 +192,11 @@ class EditSession:
 
     # -- the editor --------------------------------------------------------
     def _solver_kwargs(self) -> dict:
-        keys = ("weights", "keyframe_method", "iterations", "refine_iterations", "outside", "propagation",
-                "chunk_frames")
-        return {k: self.solver[k] for k in keys if k in self.solver}
+        """The spec's ``[solver]`` keys as :class:`Editor` arguments: every key the spec model has
+        (a hand-kept list once dropped ``keyframe_init``, so a loaded ``linear`` ran ``subspace``)."""
+        from ..spacetime.spec import SolverSpec
+
+        return {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
 
     def editor(self):
         """The :class:`meshseq.spacetime.Editor`, in step with the state."""
