@@ -126,7 +126,7 @@ def test_buttons_act_on_the_frame_and_handle_when_their_job_runs(studio, bar):
     studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
     studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
     assert studio.wait_idle(30) and s.state.selected == "tip" and s.state.frame == 0
-    studio.g_offset.value = (0.1, 0.0, 0.0)
+    studio.g_offset.value = "0.1 0 0"
     gate = held(studio)
     studio.post("show", key="show")
     studio.post("frame", key="frame", frame=4)  # a scrub and a selection still waiting ...

@@ -123,6 +123,9 @@ def find_up_arrow(page, studio) -> tuple[float, float]:
     page.wait_for_timeout(600)
     r, g, b = shown[..., 0], shown[..., 1], shown[..., 2]
     changed = np.abs(shown - hidden).sum(axis=2) > 60
+    # only the 3-D view counts: left of the panels (a green handle swatch in a scrolled panel also "changes")
+    panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
+    changed[:, int(panel_left):] = False
     green = changed & (g > 170) & (g - r > 50) & (g - b > 35)
     ys, xs = np.nonzero(green)
     assert ys.size > 20, "the gizmo's up arrow is not on the screen"
@@ -175,8 +178,8 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 1. a handle from the panel: rings around the vertex typed in
                 choose(page, "Region", "rings")
                 wait_for(lambda: s.state.region_mode == "rings", what="rings mode")
-                set_input(page, "Rings", 1, handle=studio.g_rings)
-                set_input(page, "Vertex id", base_v, handle=studio.g_vertex)
+                fill_text(page, "Rings", "1", studio.g_rings)
+                fill_text(page, "Vertex id", str(base_v), studio.g_vertex)
                 fill_text(page, "Name", "base", studio.g_name)
                 click_button(page, "Create handle")
                 wait_for(lambda: "base" in s.state.handles, what="handle 'base'")
@@ -185,7 +188,8 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 2. a handle by a real click on the canvas, at the projected position of a top vertex
                 choose(page, "Region", "sphere")
                 wait_for(lambda: s.state.region_mode == "sphere", what="sphere mode")
-                set_input(page, "Radius", 0.25, handle=studio.g_radius)
+                fill_text(page, "Radius", "2.5e-1", studio.g_radius)  # scientific notation is a number
+                wait_for(lambda: s.state.radius == 0.25, what="radius 0.25")
                 fill_text(page, "Name", "", studio.g_name)
                 client = next(iter(studio.server.get_clients().values()))
                 canvas = page.locator("canvas[data-engine]").first  # the three.js canvas
@@ -211,8 +215,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 3. keyframe 3: move the tip by typed offsets (the gizmo's numeric twin)
                 set_input(page, "Frame", 3)
                 wait_for(lambda: s.state.frame == 3, what="frame 3")
-                for i, v in enumerate((0.3, 0.0, 0.1)):
-                    set_input(page, "Offset", v, index=i, handle=studio.g_offset)
+                fill_text(page, "Offset", "0.3 0 1e-1", studio.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: 3 in s.previews, what="keyframe 3 solved")
                 c3 = s.previews[3][tip_ids].mean(0) - seq.vertices[3, tip_ids].mean(0)
@@ -238,7 +241,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 5. remove and re-add a keyframe, then propagate and play
                 set_input(page, "Frame", 5)
                 wait_for(lambda: s.state.frame == 5, what="frame 5")
-                set_input(page, "Offset", 0.05, index=0, handle=studio.g_offset)
+                fill_text(page, "Offset", "0.05 0 0", studio.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: s.state.keyframe_frames() == [3, 5, 7], what="keyframe 5")
                 click_button(page, "Remove keyframe")
@@ -275,8 +278,21 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 spec_before = s.to_spec()
 
                 # 8. sketch two path points by clicking the ground (not applied), then load the spec back
-                page.get_by_text("Footprints & path", exact=True).click()
-                page.get_by_label("Sketch path (click the ground)").check()
+                box = page.get_by_label("Sketch path (click the ground)")
+                for _ in range(5):  # open the folder (a click during a re-render may be lost under load)
+                    page.get_by_text("Footprints & path", exact=True).click()
+                    try:
+                        box.wait_for(state="visible", timeout=5000)
+                        break
+                    except Exception:  # noqa: BLE001 -- playwright's timeout: click the header again
+                        continue
+                for _ in range(5):  # the folder may still be opening (its animation under load)
+                    if studio.g_sketch.value:
+                        break
+                    box.click(force=True)
+                    t0 = time.monotonic()
+                    while not studio.g_sketch.value and time.monotonic() - t0 < 5:
+                        time.sleep(0.05)
                 wait_for(lambda: studio.g_sketch.value, what="sketch mode")
                 canvas = page.locator("canvas[data-engine]").first.bounding_box()
                 for fx, fy in ((0.15, 0.9), (0.3, 0.85)):
@@ -285,9 +301,12 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 ground = s.ground_height()
                 assert all(abs(p[1] - ground) < 1e-9 for p in s.state.path_points)
                 click_button(page, "Load spec")
-                wait_for(lambda: s.edited is None and s.state.keyframe_frames() == [3, 7], what="the spec loaded back")
+                wait_for(lambda: s.state.status.startswith("loaded spec edit.toml"), what="the spec loaded back")
                 studio.wait_idle()
-                assert s.to_spec() == spec_before
+                assert s.to_spec() == spec_before and s.state.keyframe_frames() == [3, 7]
+                # the same edit: its propagated result still holds and is kept
+                assert s.edited is not None and not s.state.result_stale
+                assert np.array_equal(s.edited.vertices, edited)
                 assert not studio.errors, studio.errors
             finally:
                 ctx.close()

@@ -112,8 +112,8 @@ def test_a_loaded_spec_propagates_as_meshseq_edit_reads_it(bar):
         ({"version": 1, "handles": {"h": {"vertices": [0]}}, "keyframes": [{"frame": 99, "handles": {}}]},
          "keyframes[0].frame"),
         ({"version": 1, "handles": {"h": {"vertices": [0]}},
-          "keyframes": [{"frame": 1, "influence": [0, 3], "handles": {"h": {"translate": [0, 0, 0]}}}]},
-         "keyframes[0].influence"),
+          "keyframes": [{"frame": 1, "influence": [2, 3], "handles": {"h": {"translate": [0, 0, 0]}}}]},
+         "keyframes[0]: influence"),
     ],
 )
 def test_load_spec_errors_name_the_key(bar, spec, key):
@@ -286,3 +286,115 @@ def test_every_solver_option_reaches_the_editor_and_replays(bar, tmp_path, key, 
     if key != "chunk_frames":  # the option changes the result: the default would not pass the replay
         default = Editor.from_spec(bar, {k: v for k, v in spec.items() if k != "solver"}).propagate().sequence
         assert np.abs(default.vertices - out).max() > 1e-6
+
+
+def test_undo_redo_walks_the_saved_spec_back_and_forth(bar):
+    """Every edit action is one step; after each undo / redo the spec is the one saved then."""
+    lo, hi = ends(bar)
+    s = EditSession(bar)
+    specs = [s.to_spec()]
+
+    def act(label, fn):
+        s.checkpoint(label)
+        fn()
+        specs.append(s.to_spec())
+
+    act("create", lambda: s.create_handle(lo, mode="rings", rings=1, name="base"))
+    act("create", lambda: s.create_handle(hi, mode="rings", rings=0, name="tip"))
+    act("move", lambda: s.drag("tip", 3, [0.2, 0.0, 0.0], final=True))
+    act("move", lambda: s.drag("tip", 5, [0.0, 0.1, 0.0], rotation=quat_wxyz_to_matrix([0.9, 0, 0.436, 0]),
+                               final=True))
+    act("influence", lambda: s.state.set_influence(5, (4, 7)))
+    act("rename", lambda: s.rename_handle("tip", "top"))
+    act("remove", lambda: s.remove_keyframe(3))
+    act("delete", lambda: s.delete_handle("base"))
+    assert len({repr(sp) for sp in specs}) == len(specs)  # every action changed the spec
+    for i in range(len(specs) - 1, 0, -1):
+        s.undo()
+        assert s.to_spec() == specs[i - 1], f"undo to step {i - 1}"
+    with pytest.raises(UsageError, match="nothing to undo"):
+        s.undo()
+    for i in range(1, len(specs)):
+        s.redo()
+        assert s.to_spec() == specs[i], f"redo to step {i}"
+    with pytest.raises(UsageError, match="nothing to redo"):
+        s.redo()
+    # a new action after undo drops the redo steps
+    s.undo()
+    s.checkpoint("colour")
+    s.state.set_color("top", (1, 2, 3))
+    with pytest.raises(UsageError, match="nothing to redo"):
+        s.redo()
+    # and the undone state propagates to what `meshseq edit` computes from its spec
+    from meshseq.spacetime import edit
+
+    s.undo()
+    s.undo()
+    assert s.to_spec() == specs[-3]
+    assert np.abs(s.propagate().vertices - edit(bar, s.to_spec()).vertices).max() <= REPLAY_ATOL
+
+
+def test_a_load_that_fails_half_way_changes_nothing(bar, tmp_path):
+    from meshseq.datasets import walker
+
+    seq = walker(frames=30, resolution=0.5)
+    s = EditSession(seq)
+    s.create_handle(int(seq.groups["foot_fl"][0]), name="fl")
+    s.drag("fl", 4, [0.1, 0, 0], final=True)
+    s.propagate()
+    before, edited = s.to_spec(), s.edited
+    bad = {"version": 1, "handles": {"foot": {"group": "foot_fl"}},
+           "keyframes": [{"frame": 2, "handles": {"foot": {"translate": [0, 0.1, 0]}}}],
+           "footprints": {"handles": ["foot"], "edits": [{"handle": "foot", "index": 99, "translate": [0, 0, 0]}]}}
+    with pytest.raises(UsageError, match="index expected"):
+        s.load_spec(bad)
+    assert s.to_spec() == before and s.edited is edited and not s.state.result_stale
+    # loading the same edit keeps its propagated result; another edit drops it
+    s.load_spec(before)
+    assert s.edited is edited and not s.state.result_stale
+    other = dict(before, keyframes=[{"frame": 4, "handles": {"fl": {"translate": [0.2, 0, 0]}}}])
+    s.load_spec(other)
+    assert s.state.result_stale
+
+
+def test_influence_is_edited_saved_and_replayed(bar, tmp_path):
+    from meshseq.spacetime import edit
+
+    lo, hi = ends(bar)
+    s = EditSession(bar)
+    s.create_handle(lo, mode="rings", rings=1, name="base")
+    s.create_handle(hi, mode="rings", rings=0, name="tip")
+    s.drag("tip", 4, [0.3, 0, 0], final=True)
+    with pytest.raises(UsageError, match="first <= 4 <= last"):
+        s.state.set_influence(4, (5, 7))
+    s.state.set_influence(4, (2, 6))
+    path = s.save_spec(tmp_path / "e.toml")
+    assert load_spec(path).keyframes[0].influence == [2, 6]
+    out = s.propagate().vertices
+    assert np.abs(out - edit(bar, path).vertices).max() <= REPLAY_ATOL
+    assert np.array_equal(out[0], bar.vertices[0]) and np.array_equal(out[7], bar.vertices[7])  # outside: original
+    assert not np.allclose(out[3], bar.vertices[3])
+    s2 = EditSession(bar, spec=path)
+    assert s2.state.influence == {4: (2, 6)}
+
+
+def test_background_build_defers_drags_and_solves_them_when_ready(bar):
+    import threading
+
+    lo, hi = ends(bar)
+    s = EditSession(bar, background=True)
+    ready = threading.Event()
+    s.on_solver_ready = lambda b: ready.set()
+    gate = threading.Event()
+    real = s._new_editor
+    s._new_editor = lambda *a, **k: (gate.wait(30), real(*a, **k))[1]  # hold the build
+    s.create_handle(lo, mode="rings", rings=1, name="base")
+    s.create_handle(hi, mode="rings", rings=0, name="tip")
+    assert not s.solver_ready and "building the solver" in (s.build_status() or "")
+    assert s.drag("tip", 3, [0.2, 0, 0], final=True, wait=False) is None  # no freeze: the target is kept
+    assert s.unsolved == {3} and s.state.keyframes[3]["tip"].translate[0] == 0.2
+    gate.set()
+    assert ready.wait(60) and s.solver_ready
+    assert s.solve_unsolved() == [3] and 3 in s.previews
+    c = s.previews[3][s.state.handles["tip"].ids].mean(0) - bar.vertices[3, s.state.handles["tip"].ids].mean(0)
+    assert np.allclose(c, [0.2, 0, 0], atol=1e-3)

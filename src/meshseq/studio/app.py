@@ -30,7 +30,7 @@ from .guard import Guard, guarded, is_loopback, new_token
 from .safety import md_escape, resolve_in
 from .session import EditSession
 
-__all__ = ["Studio"]
+__all__ = ["Stopped", "Studio"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +40,10 @@ GROUND_COLOR = (225, 225, 215)
 FOOTPRINT_COLOR = (40, 40, 40)
 FOOTPRINT_SELECTED = (255, 200, 0)
 PATH_COLOR = (0, 200, 220)
+
+
+class Stopped(UsageError):
+    """A long job given up because the studio is stopping (Ctrl-C)."""
 
 
 class Studio:
@@ -74,6 +78,8 @@ class Studio:
         self.session = seq if isinstance(seq, EditSession) else EditSession(seq, spec=spec)
         if isinstance(seq, EditSession) and spec is not None:
             self.session.load_spec(spec)
+        self.session.background = True  # the solver is built off the worker: the panel never freezes
+        self.session.on_solver_ready = lambda b: self.post("solver_ready", seconds=b.seconds)
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise UsageError(f"--port: expected 0..65535, got {port!r}")
         if token is False:
@@ -96,6 +102,8 @@ class Studio:
         self._worker = None
         self._play_thread = None
         self._stop = threading.Event()
+        self._build_shown = False
+        self._marks_shown: tuple = ()
         self.errors: list[str] = []
         self._scene_ready = False
 
@@ -129,6 +137,7 @@ class Studio:
         self._build_gui()
         self._scene_ready = True
         self._refresh(full=True)
+        self.session.prepare()  # the solver (or, without handles, the sequence's share of it) in the background
         self._stop.clear()
         self._play_thread = threading.Thread(target=self._play_loop, name="meshseq-studio-play", daemon=True)
         self._play_thread.start()
@@ -167,8 +176,21 @@ class Studio:
         self.stop()
 
     def wait_idle(self, timeout: float = 60.0) -> bool:
-        """Wait until every posted job has run (for tests and scripts)."""
-        return self._worker.wait_idle(timeout) if self._worker is not None else True
+        """Wait until every posted job has run and no solver is being built (for tests and scripts)."""
+        t_end = time.monotonic() + timeout
+        while True:
+            left = max(t_end - time.monotonic(), 0.0)
+            if self._worker is None:
+                return True
+            if not self._worker.wait_idle(left):
+                return False
+            builder = self.session._builder
+            if builder is not None and not builder.idle():
+                if not builder.wait_idle(max(t_end - time.monotonic(), 0.0)):
+                    return False
+                continue  # its "solver ready" job is posted now
+            if self._worker.idle():
+                return True
 
     # -- jobs ----------------------------------------------------------------
     def post(self, action: str, key=None, **kw) -> None:
@@ -189,17 +211,82 @@ class Studio:
         except Exception:  # the scene may be gone while stopping; nothing more to show
             log.debug("refresh after error failed", exc_info=True)
 
+    #: jobs that change the edit: each is one undo step, and a failed one changes nothing
+    EDIT_ACTIONS = {
+        "create_handle": "create handle", "delete_handle": "delete handle", "rename_handle": "rename handle",
+        "color": "colour", "drag": "move handle", "remove_keyframe": "remove keyframe", "influence": "influence",
+        "detect": "detect footprints", "move_footprint": "move footprint", "apply_path": "apply path",
+        "clear_path": "clear path", "load_spec": "load spec", "pick": "create handle",
+    }
+
     def _run_job(self, job) -> None:
         action, kw = job
         s = self.session
+        label = self.EDIT_ACTIONS.get(action)
+        if action == "pick" and kw.get("mode", "create handle") != "create handle":
+            label = None
+        if label is None:
+            self._do(action, kw)
+            return
+        # one undo step per action; a gizmo drag (many pose jobs, then its release) is one step
+        dragging = action == "drag" and not kw.get("final", False)
+        if action == "drag" and self._drag_checkpoint:
+            new_step = False
+        else:
+            s.checkpoint(label)
+            new_step = True
+        self._drag_checkpoint = dragging
+        before = s.snapshot(full=True) if new_step else None
+        try:
+            self._do(action, kw)
+        except BaseException:
+            if new_step:  # the failed action changes nothing and leaves no undo step
+                s.drop_checkpoint()
+                s.restore(before)
+                self._drag_checkpoint = False
+            raise
+
+    def _do(self, action: str, kw: dict) -> None:
+        from .safety import parse_number, parse_vector
+
+        s = self.session
         st = s.state
+        T = s.seq.n_frames
         full = False
+        text_only = False
         if action == "show":
             pass
+        elif action == "status":
+            text_only = True
+        elif action == "solver_ready":
+            done = s.solve_unsolved()
+            if st.frame in st.keyframes and st.frame not in s.previews and s.solver_ready:
+                s.drag_preview(st.frame)
+            secs = kw.get("seconds")
+            st.status = ("solver ready" + (f" in {secs:.1f} s" if secs is not None else "")
+                         + (f"; solved keyframe(s) {', '.join(map(str, done))}" if done else ""))
         elif action == "frame":
             st.set_frame(kw["frame"])
+            self._show_keyframe()
+        elif action == "step":
+            st.set_frame(int(np.clip(st.frame + int(kw["delta"]), 0, T - 1)))
+            self._show_keyframe()
+        elif action == "step_keyframe":
+            ks = st.keyframe_frames()
+            nxt = [k for k in ks if k > st.frame] if kw["delta"] > 0 else [k for k in ks if k < st.frame]
+            if not nxt:
+                st.status = "no keyframe " + ("after" if kw["delta"] > 0 else "before") + f" frame {st.frame}"
+            else:
+                st.set_frame(nxt[0] if kw["delta"] > 0 else nxt[-1])
+                self._show_keyframe()
+        elif action == "goto_keyframe":
+            lab = str(kw.get("label") or "")
+            if lab.split(" ")[0].isdigit():
+                st.set_frame(int(lab.split(" ")[0]))
+                self._show_keyframe()
         elif action == "create_handle":
-            s.create_handle(kw["vertex"], name=kw.get("name") or None)
+            v = parse_number(kw["vertex"], "vertex id", 0, s.seq.n_vertices - 1, integer=True)
+            s.create_handle(v, name=kw.get("name") or None)
             full = True
         elif action == "delete_handle":
             s.delete_handle(self._handle_name(kw.get("name"), "delete handle"))
@@ -209,26 +296,57 @@ class Studio:
             full = True
         elif action == "select":
             st.select(kw["name"])
+            if kw["name"] is None:
+                st.status = "no handle selected"
         elif action == "color":
             name = kw.get("name") or st.selected
             if name is not None:  # a colour picked with no handle selected changes nothing
                 st.set_color(name, kw["color"])
                 full = True
         elif action == "region":
-            st.set_region(**kw)
+            st.set_region(mode=kw.get("mode"),
+                          radius=None if kw.get("radius") is None else parse_number(kw["radius"], "radius", 1e-12),
+                          rings=None if kw.get("rings") is None else parse_number(kw["rings"], "rings", 0, 1000,
+                                                                                  integer=True))
         elif action == "drag":
             frame = st.frame if kw.get("frame") is None else kw["frame"]
-            s.drag(self._handle_name(kw.get("name"), "apply offset"), frame, kw["translate"], kw.get("rotation"),
-                   final=kw.get("final", False))
+            t, R = kw["translate"], kw.get("rotation")
+            if isinstance(t, str):  # typed in the panel
+                t = np.asarray(parse_vector(t, "offset", bound=1e3 * s.seq.diagonal))
+            if isinstance(R, str):
+                from scipy.spatial.transform import Rotation
+
+                R = Rotation.from_euler("xyz", parse_vector(R, "rotate (degrees)", bound=1e6), degrees=True).as_matrix()
+            s.drag(self._handle_name(kw.get("name"), "apply offset"), frame, t, R,
+                   final=kw.get("final", False), wait=False)
         elif action == "remove_keyframe":
             s.remove_keyframe(st.frame if kw.get("frame") is None else kw["frame"])
+        elif action == "influence":
+            frame = st.frame if kw.get("frame") is None else kw["frame"]
+            text = str(kw.get("text") or "").strip()
+            iv = None if not text else parse_vector(text, "influence (first last)", n=2)
+            st.set_influence(frame, None if iv is None else (int(iv[0]), int(iv[1])))
+            st.status = f"keyframe {frame}: " + (f"acts on frames {int(iv[0])}–{int(iv[1])}" if iv else "no influence limit")
+        elif action == "undo":
+            s.undo()
+            self._drag_checkpoint = False
+            self._show_keyframe()
+            full = True
+        elif action == "redo":
+            s.redo()
+            self._drag_checkpoint = False
+            self._show_keyframe()
+            full = True
         elif action == "propagate":
             self._propagate()
         elif action == "detect":
             s.detect_footprints()
             full = True
         elif action == "move_footprint":
-            s.move_footprint(kw["handle"], kw["index"], kw["translate"])
+            t = kw["translate"]
+            if isinstance(t, str):
+                t = np.asarray(parse_vector(t, "footprint offset", bound=1e3 * s.seq.diagonal))
+            s.move_footprint(kw["handle"], kw["index"], t)
         elif action == "pick":
             v = s.pick(kw["origin"], kw["direction"], which=kw.get("which", "edited"))
             if v is None:
@@ -238,9 +356,8 @@ class Studio:
                 full = True
             else:
                 owner = next((h.name for h in st.handles.values() if v in h.ids), None)
-                if owner is not None:
-                    st.select(owner)
-                st.status = f"vertex {v}" + (f" (handle {owner!r})" if owner else " (in no handle)")
+                st.select(owner)
+                st.status = f"vertex {v}" + (f" (handle {owner!r})" if owner else " (in no handle; nothing selected)")
         elif action == "ground_click":
             from .regions import ray_plane
 
@@ -264,6 +381,7 @@ class Studio:
             if not p.is_file():
                 raise UsageError(f"spec file: {self._shown(p)} does not exist in the work folder")
             s.load_spec(p)
+            st = s.state
             st.status = f"loaded spec {self._shown(p)}: {len(st.handles)} handle(s), {len(st.keyframes)} keyframe(s)"
             full = True
         elif action == "export":
@@ -279,10 +397,45 @@ class Studio:
         elif action == "view":
             st.set_view(kw["view"])
         elif action == "fps":
-            st.set_fps(kw["fps"])
+            st.set_fps(parse_number(kw["fps"], "FPS", 0.5, 240))
+        elif action == "frame_selection":
+            self._point_camera(kw.get("client"))
         else:
             raise UsageError(f"studio: unknown action {action!r}")
-        self._refresh(full=full)
+        if text_only:
+            self._refresh_text()
+        else:
+            self._refresh(full=full)
+
+    def _show_keyframe(self) -> None:
+        """At a keyframe without a solve on screen (after undo, or moved while the solver was
+        building), solve it when the solver is ready, so the frame shows the edit."""
+        s = self.session
+        k = s.state.frame
+        if k in s.state.keyframes and k not in s.previews and s.solver_ready and (s.edited is None or s.state.result_stale):
+            s.drag_preview(k)
+
+    def _point_camera(self, client) -> None:
+        """Aim one tab's camera at the selected handle, keeping its viewing direction."""
+        s = self.session
+        st = s.state
+        if client is None:
+            return
+        if st.selected is None:
+            st.status = "frame the selection: no handle selected"
+            return
+        ids = st.handles[st.selected].ids
+        V = s.display_vertices(st.frame, "original" if st.view == "original" else "edited")[ids]
+        c = V.mean(axis=0)
+        radius = max(float(np.linalg.norm(V - c, axis=1).max()), 0.05 * s.seq.diagonal)
+        cam = client.camera
+        d = np.asarray(cam.position, float) - np.asarray(cam.look_at, float)
+        d = d / (np.linalg.norm(d) or 1.0)
+        dist = radius / np.tan(max(float(cam.fov), 0.2) / 2) * 1.6
+        with client.atomic():
+            cam.look_at = tuple(c)
+            cam.position = tuple(c + dist * d)
+        st.status = f"framed handle {st.selected!r}"
 
     def _shown(self, p: Path) -> str:
         """A path as the user typed it: relative to the work folder."""
@@ -316,23 +469,55 @@ class Studio:
         return resolve_in(self.workdir, p, what)
 
     def _propagate(self) -> None:
-        st = self.session.state
+        s = self.session
+        st = s.state
         self.g_progress.value = 0.0
         self.g_progress.animated = True
-        done = {"n": 0, "total": self.session.seq.n_frames}
+        done = {"n": 0, "total": s.seq.n_frames}
+
+        def check_stop():
+            if self._stop.is_set():
+                raise Stopped("propagate: stopped, the studio is shutting down")
+
+        def show(text: str, value: float) -> None:
+            st.status = text
+            self.g_progress.value = float(np.clip(value, 0, 100))
+            self._refresh_text()
+
+        phase = {"keyframes": True}
+
+        def tick_keyframes():
+            # the keyframes are solved inside the library's propagate, which reports only frames:
+            # meanwhile the status counts the seconds and the bar creeps towards its first third
+            t0 = time.perf_counter()
+            n = len(st.keyframes)
+            while phase["keyframes"] and not self._stop.wait(0.25):
+                dt = time.perf_counter() - t0
+                if phase["keyframes"]:
+                    show(f"propagate: solving {n} keyframe(s) ({dt:.1f} s)", 33.0 * (1 - np.exp(-dt / 5.0)))
 
         def progress(n_now: int = 1, total: int | None = None):
-            # the library's progress protocol: progress(n_done_now, total=None)
+            # the library's progress protocol: progress(n_done_now, total=None); the last two thirds
+            phase["keyframes"] = False
+            check_stop()
             if total is not None:
                 done["total"] = max(int(total), 1)
             done["n"] += int(n_now)
-            self.g_progress.value = float(np.clip(100.0 * done["n"] / done["total"], 0, 100))
+            show(f"propagate: {done['n']} of {done['total']} frames", 33.0 + 67.0 * done["n"] / done["total"])
 
-        st.status = "propagating …"
-        self._refresh_text()
         try:
-            self.session.propagate(progress=progress)
+            while st.handles and not s.solver_ready and s.build_status() is not None:
+                check_stop()
+                show(f"propagate: waiting — {s.build_status()}", 0.0)
+                self._stop.wait(0.25)
+            show("propagate: starting", 0.0)
+            ticker = threading.Thread(target=tick_keyframes, name="meshseq-studio-progress", daemon=True)
+            ticker.start()
+            s.propagate(progress=progress)
         finally:
+            phase["keyframes"] = False
+            if "ticker" in locals():
+                ticker.join(1.0)
             self.g_progress.animated = False
         self.g_progress.value = 100.0
         st.set_view("edited")
@@ -341,11 +526,18 @@ class Studio:
     # -- playback --------------------------------------------------------------
     def _play_loop(self) -> None:
         last = time.perf_counter()
+        last_status = 0.0
         while not self._stop.wait(1 / 60):
             now = time.perf_counter()
             dt, last = now - last, now
             if self.session.state.tick(dt):
                 self.post("show", key="show")
+            if now - last_status > 0.25:  # a background build's progress, four times a second
+                last_status = now
+                b = self.session.build_status()
+                if b is not None or self._build_shown:
+                    self._build_shown = b is not None
+                    self.post("status", key="status")
 
     # -- scene ---------------------------------------------------------------
     def _build_scene(self) -> None:
@@ -392,6 +584,8 @@ class Studio:
             "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
         self.gizmo.on_update(_in_order(self._on_gizmo))
         self._gizmo_for: tuple[str, int] | None = None
+        self._drag_checkpoint = False  # the gizmo drag in progress has its undo step
+        self._drag_client: int | None = None  # the tab whose drag owns the gizmo
         self._drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
         self._drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # its last client pose (position, wxyz)
         self.fp_points = None
@@ -409,43 +603,61 @@ class Studio:
         st = s.state
         T = s.seq.n_frames
         gui.set_panel_label("meshseq studio")
-        gui.add_markdown(f"**{md_escape(self.input_name)}** · {T} frames · {s.seq.n_vertices} vertices")
-        self.g_status = gui.add_markdown("ready")
-        with gui.add_folder("Timeline"):
-            self.g_timeline = gui.add_markdown(st.timeline_markdown())
+        gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
+        # Status and timeline live in a panel of their own (docked at the bottom), so they stay
+        # in view whatever the main panel is scrolled to.
+        self.timeline_panel = gui.add_panel()
+        with self.timeline_panel.add_tab("Timeline"):
+            self.g_status = gui.add_markdown("*starting …*")
+            self.g_progress = gui.add_progress_bar(0.0)
             self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=0,
                                           disabled=T < 2)
-            self.g_play = gui.add_button("Play / pause")
-            self.g_fps = gui.add_number("FPS", initial_value=float(st.fps), min=0.5, max=240.0, step=0.5)
+            self.g_keyframes = gui.add_button_group("Keyframes", ("(none)",),
+                                                    hint="click a keyframe to go to it (\u2191 / \u2193)")
+            self.g_timeline = gui.add_markdown(st.timeline_markdown())
+            self.g_play = gui.add_button("Play / pause", hint="space")
+        try:
+            self.timeline_panel.dock_below(gui.main_panel)
+        except Exception:  # an older viser: the panel floats
+            log.debug("timeline panel not docked", exc_info=True)
+        gui.add_markdown(f"**{md_escape(self.input_name)}** · {T} frames · {s.seq.n_vertices} vertices")
+        with gui.add_folder("View"):
+            self.g_fps = gui.add_text("FPS", initial_value=f"{st.fps:g}")
             self.g_view = gui.add_dropdown("View", ("edited", "original", "overlay"), initial_value=st.view)
         with gui.add_folder("Handles"):
             self.g_click = gui.add_dropdown("Click on mesh", ("create handle", "select handle", "nothing"),
                                             initial_value="create handle")
             self.g_mode = gui.add_dropdown("Region", ("sphere", "rings"), initial_value=st.region_mode)
-            self.g_radius = gui.add_number("Radius", initial_value=round(float(st.radius), 6), min=1e-9,
-                                           step=round(float(st.radius) / 10, 6) or 1e-3)
-            self.g_rings = gui.add_number("Rings", initial_value=st.rings, min=0, max=1000, step=1)
-            self.g_vertex = gui.add_number("Vertex id", initial_value=0, min=0, max=s.seq.n_vertices - 1, step=1)
+            self.g_radius = gui.add_text("Radius", initial_value=f"{float(st.radius):.6g}",
+                                         hint="model units; 1e-3 style numbers are fine")
+            self.g_rings = gui.add_text("Rings", initial_value=str(st.rings))
+            self.g_vertex = gui.add_text("Vertex id", initial_value="0", hint=f"0..{s.seq.n_vertices - 1}")
             self.g_name = gui.add_text("Name", initial_value="")
             self.g_create = gui.add_button("Create handle")
             self.g_handle = gui.add_dropdown("Handle", ("(none)",), initial_value="(none)")
             self.g_color = gui.add_rgb("Colour", initial_value=(230, 60, 60))
             self.g_rename = gui.add_button("Rename handle")
+            self.g_deselect = gui.add_button("Deselect", hint="Esc")
             self.g_delete = gui.add_button("Delete handle", color="red")
             self.g_handles = gui.add_markdown(st.handles_markdown())
         with gui.add_folder("Keyframe"):
             gui.add_markdown("Drag the gizmo on the selected handle, or type an offset:")
-            self.g_offset = gui.add_vector3("Offset", initial_value=(0.0, 0.0, 0.0), step=0.001)
-            self.g_rotate = gui.add_vector3("Rotate (deg xyz)", initial_value=(0.0, 0.0, 0.0), step=1.0)
+            self.g_offset = gui.add_text("Offset", initial_value="0 0 0", hint="x y z, e.g. 0.1 0 -5e-3")
+            self.g_rotate = gui.add_text("Rotate (deg xyz)", initial_value="0 0 0")
             self.g_apply = gui.add_button("Apply offset")
             self.g_remove_kf = gui.add_button("Remove keyframe")
+            self.g_influence = gui.add_text("Influence", initial_value="",
+                                            hint="first last: the frames this keyframe acts on (empty: to its neighbours)")
+            self.g_set_influence = gui.add_button("Set influence")
+            with gui.add_folder("Undo", expand_by_default=True):
+                self.g_undo = gui.add_button("Undo", hint="Ctrl-Z")
+                self.g_redo = gui.add_button("Redo", hint="Ctrl-Shift-Z")
         with gui.add_folder("Propagate"):
             self.g_propagate = gui.add_button("Propagate", color="green")
-            self.g_progress = gui.add_progress_bar(0.0)
         with gui.add_folder("Footprints & path", expand_by_default=False):
             self.g_detect = gui.add_button("Detect footprints (selected handle)")
             self.g_footprint = gui.add_dropdown("Footprint", ("(none)",), initial_value="(none)")
-            self.g_fp_offset = gui.add_vector3("Footprint offset", initial_value=(0.0, 0.0, 0.0), step=0.001)
+            self.g_fp_offset = gui.add_text("Footprint offset", initial_value="0 0 0")
             self.g_fp_apply = gui.add_button("Move footprint")
             self.g_sketch = gui.add_checkbox("Sketch path (click the ground)", initial_value=False)
             self.g_path_apply = gui.add_button("Apply path")
@@ -472,22 +684,27 @@ class Studio:
             return cb
 
         self.g_frame.on_update(user(lambda e: self.post("frame", key="frame", frame=int(self.g_frame.value))))
+        self.g_keyframes.on_click(user(lambda e: self.post("goto_keyframe", label=self.g_keyframes.value)))
         self.g_play.on_click(user(lambda e: self.post("play", on=None)))  # None: toggle when the job runs
-        self.g_fps.on_update(user(lambda e: self.post("fps", fps=float(self.g_fps.value))))
+        self.g_fps.on_update(user(lambda e: self.post("fps", fps=self.g_fps.value)))
         self.g_view.on_update(user(lambda e: self.post("view", view=self.g_view.value)))
         self.g_mode.on_update(user(lambda e: self.post("region", mode=self.g_mode.value)))
-        self.g_radius.on_update(user(lambda e: self.post("region", radius=float(self.g_radius.value))))
-        self.g_rings.on_update(user(lambda e: self.post("region", rings=int(self.g_rings.value))))
+        self.g_radius.on_update(user(lambda e: self.post("region", radius=self.g_radius.value)))
+        self.g_rings.on_update(user(lambda e: self.post("region", rings=self.g_rings.value)))
         self.g_create.on_click(user(lambda e: self.post(
-            "create_handle", vertex=int(self.g_vertex.value), name=self.g_name.value.strip())))
+            "create_handle", vertex=self.g_vertex.value, name=self.g_name.value.strip())))
         self.g_handle.on_update(user(lambda e: self.post(
             "select", name=None if self.g_handle.value == "(none)" else self.g_handle.value)))
         self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=None, new=self.g_name.value)))
         self.g_color.on_update(user(lambda e: self.post(
             "color", name=None, color=tuple(int(c) for c in self.g_color.value))))
+        self.g_deselect.on_click(user(lambda e: self.post("select", name=None)))
         self.g_delete.on_click(user(lambda e: self.post("delete_handle", name=None)))
         self.g_apply.on_click(user(self._on_apply_offset))
         self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=None)))
+        self.g_set_influence.on_click(user(lambda e: self.post("influence", frame=None, text=self.g_influence.value)))
+        self.g_undo.on_click(user(lambda e: self.post("undo")))
+        self.g_redo.on_click(user(lambda e: self.post("redo")))
         self.g_propagate.on_click(user(lambda e: self.post("propagate")))
         self.g_detect.on_click(user(lambda e: self.post("detect")))
         self.g_footprint.on_update(user(lambda e: self._select_footprint()))
@@ -499,6 +716,35 @@ class Studio:
         self.g_load.on_click(user(lambda e: self.post("load_spec", path=self.g_spec_path.value)))
         self.g_export.on_click(user(lambda e: self.post(
             "export", path=self.g_export_path.value, force=bool(self.g_force.value))))
+        self._build_hotkeys(user)
+
+    def _build_hotkeys(self, user) -> None:
+        """Keyboard shortcuts (viser's command palette; they do not fire while typing in a field)."""
+        gui = self.server.gui
+        keys = [
+            ("Play / pause", "space", None, lambda e: self.post("play", on=None)),
+            ("Previous frame", "arrowleft", None, lambda e: self.post("step", key="frame", delta=-1)),
+            ("Next frame", "arrowright", None, lambda e: self.post("step", key="frame", delta=1)),
+            ("Previous keyframe", "arrowdown", None, lambda e: self.post("step_keyframe", delta=-1)),
+            ("Next keyframe", "arrowup", None, lambda e: self.post("step_keyframe", delta=1)),
+            ("Frame the selection", "F", None, self._frame_selection),
+            ("Deselect", "escape", None, lambda e: self.post("select", name=None)),
+            ("Undo", "Z", "cmd/ctrl", lambda e: self.post("undo")),
+            ("Redo", "Z", "cmd/ctrl+shift", lambda e: self.post("redo")),
+        ]
+        self.commands = {}
+        for label, key, mod, fn in keys:
+            try:
+                c = gui.add_command(label, hotkey=key, modifier=mod)
+            except Exception:  # an older viser without commands: the buttons remain
+                log.debug("no command palette", exc_info=True)
+                return
+            c.on_trigger(user(fn))
+            self.commands[label] = c
+
+    def _frame_selection(self, event) -> None:
+        """F: point this tab's camera at the selected handle (other tabs keep their view)."""
+        self.post("frame_selection", client=event.client)
 
     # -- scene callbacks -------------------------------------------------------
     def _on_mesh_click(self, event) -> None:
@@ -520,22 +766,29 @@ class Studio:
         # server-side assignment could have replaced (the refresh leaves the gizmo alone
         # during a drag, see _refresh, but a refresh already running when the drag starts may
         # still assign it once).
+        # One drag owns the gizmo: while one tab drags, another tab's gizmo events are ignored
+        # (that tab is told so), and its pose is put back by the refresh after the release.
         if event.client is None:
             return
         if event.phase == "start":
             if self._gizmo_for is None:
                 return
+            if self._drag is not None and self._drag_client != event.client_id:
+                self._tell(event.client, "The gizmo is being dragged in another tab; try again when it is released.")
+                return
             self._drag = self._gizmo_for
+            self._drag_client = event.client_id
             self._drag_pose = None
             if self.session.state.playing:
                 self.post("play", on=False)  # a drag edits the frame it started on
             return
-        if self._drag is None:
+        if self._drag is None or event.client_id != self._drag_client:
             return
         name, frame = self._drag
         final = event.phase == "end"
         if final:
             self._drag = None
+            self._drag_client = None
             position, wxyz = self._drag_pose or (event.target.position, event.target.wxyz)
             self._drag_pose = None
         else:
@@ -549,12 +802,16 @@ class Studio:
                   final=final)
 
     def _on_apply_offset(self, event) -> None:
-        from scipy.spatial.transform import Rotation
-
-        R = Rotation.from_euler("xyz", np.asarray(self.g_rotate.value, float), degrees=True).as_matrix()
+        # the texts as typed (parsed by the job: a bad number is refused on the status line);
         # the selected handle and the current frame when the job runs (after the jobs posted before)
-        self.post("drag", name=None, frame=None, translate=np.asarray(self.g_offset.value, float),
-                  rotation=R, final=True)
+        self.post("drag", name=None, frame=None, translate=self.g_offset.value, rotation=self.g_rotate.value,
+                  final=True)
+
+    def _tell(self, client, text: str) -> None:
+        try:
+            client.add_notification("meshseq studio", text, auto_close_seconds=4.0, with_close_button=True)
+        except Exception:  # a client gone meanwhile
+            log.debug("notification failed", exc_info=True)
 
     def _footprint_choice(self):
         v = self.g_footprint.value
@@ -570,7 +827,7 @@ class Studio:
         ch = self._footprint_choice()
         if ch is None:
             return
-        self.post("move_footprint", handle=ch[0], index=ch[1], translate=np.asarray(self.g_fp_offset.value, float))
+        self.post("move_footprint", handle=ch[0], index=ch[1], translate=self.g_fp_offset.value)
 
     def _on_footprint_gizmo(self, event) -> None:
         # Only the release moves the footprint, to the last pose the client sent (as for the
@@ -596,9 +853,31 @@ class Studio:
     # -- refresh (runs on the worker) ------------------------------------------
     def _refresh_text(self) -> None:
         st = self.session.state
-        self.g_status.content = f"*{md_escape(st.status)}*"
-        self.g_timeline.content = st.timeline_markdown()
-        self.g_handles.content = st.handles_markdown()
+        build = self.session.build_status()
+        text = f"*{md_escape(st.status)}*"
+        if build is not None:
+            text += f"  \n⏳ {md_escape(build)}"
+        if self.g_status.content != text:
+            self.g_status.content = text
+        tl = st.timeline_markdown()
+        if self.g_timeline.content != tl:
+            self.g_timeline.content = tl
+        hm = st.handles_markdown()
+        if self.g_handles.content != hm:
+            self.g_handles.content = hm
+        ks = st.keyframe_frames()
+        opts = tuple(f"{k} ●" if k == st.frame else str(k) for k in ks) or ("(none)",)
+        if tuple(self.g_keyframes.options) != opts:
+            self.g_keyframes.options = opts
+        marks = tuple(ks)
+        if marks != self._marks_shown:
+            self._marks_shown = marks
+            try:
+                from viser._gui_api import _build_slider_marks
+
+                self.g_frame._marks = _build_slider_marks(marks or None)
+            except Exception:  # marks are a private prop of viser's slider; the button group remains
+                log.debug("slider marks not set", exc_info=True)
 
     def _refresh(self, full: bool = False) -> None:
         if not self._scene_ready or self.server is None:

@@ -15,6 +15,8 @@ computes from that spec).
 
 from __future__ import annotations
 
+import copy
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -24,15 +26,42 @@ import numpy as np
 from ..errors import SpecError, UsageError
 from ..sequence import MeshSequence
 from .regions import grow_region, pick_vertex, vertex_graph
-from .state import StudioState
+from .state import Handle, HandleEdit, StudioState
 
 __all__ = ["UP_VECTORS", "EditSession"]
+
+class _Build:
+    """One background build of the solver for a set of handles (``key`` None: shared pieces only)."""
+
+    def __init__(self, key, handles: dict, kw: dict):
+        self.key, self.handles, self.kw = key, handles, kw
+        self.done = threading.Event()
+        self.editor = None
+        self.error: BaseException | None = None
+        self.stage = "queued"
+        self.t0 = time.perf_counter()
+        self.seconds: float | None = None
+
+
+def _warm_up() -> None:
+    """Compile the keyframe solver's kernels (numba) on a tiny mesh, so the first real drag does not."""
+    from ..datasets.twist_bar import twist_bar
+    from ..spacetime import Editor, HandleTarget
+
+    seq = twist_bar(frames=2, cross_divisions=3, length_divisions=3)
+    ed = Editor(seq, {"a": [0], "b": [seq.n_vertices - 1]}, keyframe_init="linear")
+    ed.set_keyframe(1, {"b": HandleTarget(translate=[0.05, 0.0, 0.0])})
+    ed.solve_keyframe(1, iterations=2)
+
 
 UP_VECTORS = {
     "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
     "+Y": (0.0, 1.0, 0.0), "-Y": (0.0, -1.0, 0.0),
     "+Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0),
 }
+
+#: undo steps kept
+UNDO_DEPTH = 200
 
 #: a gizmo rotation closer to the identity than this (radians) counts as "no rotation"
 ROTATION_EPS = 1e-6
@@ -50,6 +79,8 @@ class EditSession:
         ALS iterations per re-solve while dragging (warm-started).
     up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}
         Up axis, for the ground plane (path sketching) and footprint specs.
+    background : bool
+        Build the solver on a background thread (:meth:`prepare`); the studio turns it on.
 
     Examples
     --------
@@ -64,7 +95,8 @@ class EditSession:
     {'handle_1': {'vertices': [3]}}
     """
 
-    def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str = "+Y"):
+    def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str = "+Y",
+                 background: bool = False):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         if up not in UP_VECTORS:
@@ -87,7 +119,20 @@ class EditSession:
         self.last_solve_seconds: float | None = None
         self._graph = None
         self._editor = None
+        self._editor_key = None
         self._pushed: dict[int, dict] = {}  # keyframe targets last given to the editor
+        self.background = background
+        self.on_solver_ready: Callable | None = None  # called on the builder thread when a build ends
+        self._builds: dict = {}
+        self._building: _Build | None = None
+        self._builder = None
+        self._shared_lock = threading.Lock()
+        self._root = None
+        self._control = None
+        self._warm = False
+        self.unsolved: set[int] = set()  # keyframes moved while the solver was being built
+        self._undo: list[tuple[str, dict]] = []
+        self._redo: list[tuple[str, dict]] = []
         if spec is not None:
             self.load_spec(spec)
 
@@ -161,10 +206,9 @@ class EditSession:
         if ids.size == 0:
             raise UsageError(f"vertex id: vertex {vertex} already belongs to a handle")
         h = st.add_handle(ids, name=name, color=color)
-        if self._editor is not None:
-            self._editor.add_handle(h.name, h.ids)
         self.previews.clear()
         st.status = f"handle {h.name!r}: {h.ids.size} vertices"
+        self.prepare()
         return h
 
     def delete_handle(self, name: str) -> None:
@@ -173,11 +217,9 @@ class EditSession:
             self.foot_handles.remove(name)
             self.footprints.pop(name, None)
             self.footprint_edits = {k: v for k, v in self.footprint_edits.items() if k[0] != name}
-        if self._editor is not None:
-            self._editor.remove_handle(name)
-            # keyframes whose edits changed are re-sent by _sync
         self.previews.clear()
         self.state.status = f"deleted handle {name!r}"
+        self.prepare()
 
     def rename_handle(self, old: str, new: str) -> None:
         self.state.rename_handle(old, new)
@@ -185,10 +227,7 @@ class EditSession:
         if old in self.footprints:
             self.footprints[new] = self.footprints.pop(old)
         self.footprint_edits = {((new if h == old else h), i): v for (h, i), v in self.footprint_edits.items()}
-        if self._editor is not None:  # the editor keeps its control mesh; keyframes are re-sent by editor()
-            self._editor.remove_handle(old)
-            self._editor.add_handle(new, self.state.handles[new].ids)
-            self._pushed = {}
+        self.prepare()
 
     # -- the editor --------------------------------------------------------
     def _solver_kwargs(self) -> dict:
@@ -198,33 +237,149 @@ class EditSession:
 
         return {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
 
-    def editor(self):
-        """The :class:`meshseq.spacetime.Editor`, in step with the state."""
-        from ..spacetime import Editor, HandleTarget
+    def _solver_key(self) -> tuple:
+        """What the editor's factorization depends on: the handles and the solver options."""
+        hs = tuple((n, h.ids.tobytes()) for n, h in self.state.handles.items())
+        return hs, tuple(sorted(self._solver_kwargs().items()))
+
+    @property
+    def solver_ready(self) -> bool:
+        """True when :meth:`editor` returns at once (the solver for the current handles is built)."""
+        if not self.state.handles:
+            return False
+        if self._editor is not None and self._editor_key == self._solver_key():
+            return True
+        b = self._builds.get(self._solver_key())
+        return b is not None and b.done.is_set() and b.error is None
+
+    def build_status(self) -> str | None:
+        """What the background build is doing, for the panel (None when idle)."""
+        b = self._building
+        if b is None or b.done.is_set():
+            return None
+        return f"building the solver: {b.stage} ({time.perf_counter() - b.t0:.1f} s)"
+
+    def prepare(self) -> None:
+        """Start building the solver for the current handles in the background (at start,
+        when a handle is made, deleted or renamed, on Load spec).  Without handles only the
+        pieces that depend on the sequence alone are prepared.  A later :meth:`editor` call
+        waits for the build instead of building again."""
+        if not self.background:
+            return
+        key = self._solver_key() if self.state.handles else None
+        if key is not None and (key in self._builds or (self._editor is not None and self._editor_key == key)):
+            return
+        b = _Build(key, {n: h.ids.copy() for n, h in self.state.handles.items()}, self._solver_kwargs())
+        if key is not None:
+            self._builds = {key: b}  # older builds are of handle sets that are gone
+        self._building = b
+        if self._builder is None:
+            from .throttle import LatestOnly
+
+            self._builder = LatestOnly(self._build, on_error=lambda e: None, name="meshseq-studio-solver")
+        self._builder.submit(b, key="build")
+
+    def _shared_pieces(self, b: _Build | None, ed=None) -> None:
+        """The sequence-only pieces every editor of this session shares, built once: the root
+        frames of propagation and (for the subspace initial guess) the control mesh and its transfer."""
+        def stage(text):
+            if b is not None:
+                b.stage = text
+        with self._shared_lock:
+            if self._root is None:
+                stage(f"root frames of {self.seq.n_frames} frames")
+                from ..spacetime.editor import Editor
+
+                probe = ed if ed is not None else Editor(self.seq, {})
+                self._root = probe._root_frames()
+            kw = self._solver_kwargs()
+            if kw.get("keyframe_method", "als") == "als" and kw.get("keyframe_init", "subspace") == "subspace" \
+                    and self._control is None:
+                stage("control mesh for the keyframes' initial guess")
+                try:
+                    from ..geometry import control_mesh
+                    from ..spacetime.transfer import ControlMeshTransfer
+
+                    Vc, Fc = control_mesh(self.seq.vertices[0], self.seq.faces)
+                    self._control = ((Vc, Fc), ControlMeshTransfer(self.seq.vertices[0], self.seq.faces, Vc, Fc))
+                except Exception:  # noqa: BLE001 -- the editor falls back by itself (linear guess); it reports why
+                    self._control = (None, None)
+            if not self._warm:
+                stage("compiling the solver kernels")
+                _warm_up()
+                self._warm = True
+
+    def _new_editor(self, handles: dict, kw: dict, b: _Build | None = None):
+        from ..spacetime import Editor
+
+        self._shared_pieces(b)
+        cm, transfer = self._control or (None, None)
+        ed = Editor(self.seq, handles, control_mesh=cm, **kw)
+        ed._root = self._root  # shared, read-only
+        if transfer is not None:
+            ed._transfer = transfer
+        if b is not None:
+            b.stage = f"factorizing ({self.seq.n_vertices} vertices, {sum(len(v) for v in handles.values())} in handles)"
+        ed.system  # noqa: B018 -- builds and factors the system now
+        return ed
+
+    def _build(self, b: _Build) -> None:
+        """Runs on the builder thread; touches only the new editor and the shared pieces."""
+        try:
+            if b.key is None:
+                self._shared_pieces(b)
+            else:
+                b.editor = self._new_editor(b.handles, b.kw, b)
+        except BaseException as e:  # noqa: BLE001 -- reported by editor() on the worker
+            b.error = e
+        finally:
+            b.seconds = time.perf_counter() - b.t0
+            b.done.set()
+            if self.on_solver_ready is not None and b.key is not None:
+                self.on_solver_ready(b)
+
+    def editor(self, wait: bool = True):
+        """The :class:`meshseq.spacetime.Editor`, in step with the state.
+
+        With ``wait=False`` returns None while the solver for the current handles is still
+        being built in the background (see :meth:`prepare`).
+        """
+        from ..spacetime import HandleTarget
 
         st = self.state
         if not st.handles:
             raise UsageError("no handles yet: create a handle first (click a vertex, or give a vertex id)")
-        if self._editor is None:
-            self._editor = Editor(self.seq, {n: h.ids for n, h in st.handles.items()}, **self._solver_kwargs())
-            self._pushed = {}
+        key = self._solver_key()
+        if self._editor is None or self._editor_key != key:
+            b = self._builds.get(key)
+            if b is not None:
+                if not b.done.is_set() and not wait:
+                    return None
+                b.done.wait()
+            if b is not None and b.error is None and b.editor is not None:
+                ed = b.editor
+            else:
+                ed = self._new_editor({n: h.ids for n, h in st.handles.items()}, self._solver_kwargs())
+            self._editor, self._editor_key, self._pushed = ed, key, {}
+            self._builds.pop(key, None)
         ed = self._editor
         for k in ed.keyframes:  # the editor's own list: _pushed may have been reset since
             if k not in st.keyframes:
                 ed.remove_keyframe(k)
                 self._pushed.pop(k, None)
         for k, edits in st.keyframes.items():
-            snap = {n: (tuple(e.translate), None if e.rotation is None else tuple(e.rotation.ravel()))
-                    for n, e in edits.items()}
+            snap = ({n: (tuple(e.translate), None if e.rotation is None else tuple(e.rotation.ravel()))
+                     for n, e in edits.items()}, st.influence.get(k))
             if self._pushed.get(k) != snap:
                 targets = {n: HandleTarget(translate=e.translate.copy(), rotation=e.rotation)
                            for n, e in edits.items()}
-                ed.set_keyframe(k, targets)
+                ed.set_keyframe(k, targets, st.influence.get(k))
                 self._pushed[k] = snap
         return ed
 
     # -- keyframes ---------------------------------------------------------
-    def drag(self, name: str, frame: int, translate, rotation=None, final: bool = False) -> np.ndarray:
+    def drag(self, name: str, frame: int, translate, rotation=None, final: bool = False,
+             wait: bool = True) -> np.ndarray | None:
         """Move handle ``name`` at ``frame`` and re-solve that keyframe.
 
         Parameters
@@ -239,18 +394,61 @@ class EditSession:
             The drag's release: the editor's full ALS iterations (warm-started)
             instead of a few.  Propagation re-solves keyframes from the
             keyframe method's own initial guess, as ``meshseq edit`` does.
+        wait : bool
+            False: while the solver is still being built in the background, only
+            record the target (the keyframe is listed in :attr:`unsolved`; :meth:`solve_unsolved`
+            solves it once the solver is ready) and return None.
 
         Returns
         -------
-        V : (n, 3) float64
+        V : (n, 3) float64 or None
             The keyframe's new positions (also kept for display).
         """
         if rotation is not None and np.allclose(rotation, np.eye(3), atol=ROTATION_EPS):
             rotation = None
         self.state.set_target(frame, name, translate, rotation)
+        ed = self.editor(wait=wait)
+        if ed is None:
+            self.unsolved.add(int(frame))
+            self.state.status = (f"keyframe {frame}: target set; {self.build_status() or 'building the solver'} "
+                                 "— it is solved when the solver is ready")
+            return None
+        self.unsolved.discard(int(frame))
+        return self._solve_preview(ed, int(frame), final)
+
+    def drag_preview(self, frame: int) -> np.ndarray | None:
+        """Solve keyframe ``frame`` at its current targets for display (None while the solver builds)."""
+        ed = self.editor(wait=False)
+        if ed is None:
+            self.unsolved.add(int(frame))
+            return None
+        return self._solve_preview(ed, int(frame), final=True)
+
+    def solve_unsolved(self) -> list[int]:
+        """Solve the keyframes moved while the solver was being built (once it is ready)."""
+        if not self.solver_ready:
+            return []
         ed = self.editor()
+        done = []
+        for k in sorted(self.unsolved):
+            if k in self.state.keyframes:
+                self._solve_preview(ed, k, final=True)
+                done.append(k)
+        self.unsolved.clear()
+        return done
+
+    def _solve_preview(self, ed, frame: int, final: bool) -> np.ndarray:
         t0 = time.perf_counter()
-        if final:  # full ALS, still warm: the subspace guess needs a control mesh (slow to build once)
+        if frame not in self.previews and ed.keyframe_method == "als":
+            # a keyframe's first solve starts from the linear solution (one solve with the factor
+            # already built); the subspace guess needs a per-frame deformer (seconds at 10k).
+            # Propagation re-solves every keyframe from the method's own guess (meshseq edit's result).
+            init, ed.keyframe_init = ed.keyframe_init, "linear"
+            try:
+                V = ed.solve_keyframe(frame, iterations=None if final else self.drag_iterations, init="warm")
+            finally:
+                ed.keyframe_init = init
+        elif final:  # full ALS, still warm
             V = ed.solve_keyframe(int(frame), init="warm")
         else:
             V = ed.solve_keyframe(int(frame), iterations=self.drag_iterations, init="warm")
@@ -331,7 +529,10 @@ class EditSession:
                 if e.rotation is not None:
                     t["rotate"] = {"matrix": [[float(x) for x in row] for row in e.rotation]}
                 hs[n] = t
-            kfs.append({"frame": int(k), "handles": hs})
+            entry = {"frame": int(k), "handles": hs}
+            if k in st.influence:
+                entry["influence"] = [int(x) for x in st.influence[k]]
+            kfs.append(entry)
         spec["keyframes"] = kfs
         if self.foot_handles:
             fps = {"handles": list(self.foot_handles), "up": self.up}
@@ -372,12 +573,28 @@ class EditSession:
     def load_spec(self, spec) -> None:
         """Replace the handles, keyframes and advanced sections by those of ``spec``.
 
+        All or nothing: a spec that fails part-way (a footprint edit out of range, say) leaves
+        the session as it was.  A spec equal to the current edit keeps the propagated result.
+
         Raises
         ------
         SpecError
             An invalid spec, or one that does not fit this sequence (vertex or
             frame out of range, unknown group).
         """
+        before = self.snapshot(full=True)
+        kept = self.to_spec() if self.edited is not None and not self.state.result_stale else None
+        try:
+            self._load_spec(spec)
+        except BaseException:
+            self.restore(before)
+            raise
+        if kept is not None and self.to_spec() == kept:  # the same edit: its result still holds
+            self.edited, self.report = before["edited"], before["report"]
+            self.state.result_version = self.state.version
+        self.prepare()
+
+    def _load_spec(self, spec) -> None:
         from ..spacetime.handles import rotation_from_spec, select_handle
         from ..spacetime.spec import load_spec
 
@@ -397,9 +614,6 @@ class EditSession:
         for i, kf in enumerate(sp.keyframes):
             if kf.frame >= seq.n_frames:
                 raise SpecError(f"expected 0..{seq.n_frames - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
-            if kf.influence is not None:
-                raise SpecError("influence intervals are not editable in the studio; use meshseq edit",
-                                key=f"keyframes[{i}].influence")
             for name, t in kf.handles.items():
                 c = seq.vertices[kf.frame, st.handles[name].ids].mean(axis=0)
                 if t.position is not None:
@@ -410,6 +624,12 @@ class EditSession:
                 st.set_target(kf.frame, name, tr, R)
             if not kf.handles:
                 st.keyframes[kf.frame] = {}
+            if kf.influence is not None:
+                a, b = (int(x) for x in kf.influence)
+                try:
+                    st.set_influence(kf.frame, (a, min(b, seq.n_frames - 1)))
+                except UsageError as e:
+                    raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].influence") from None
         st.pin_others = True
         st.selected = next(iter(st.handles), None)
         self.state = st
@@ -436,12 +656,98 @@ class EditSession:
             self.up = sp.path.up
             self.path = [np.asarray(p, float) for p in sp.path.points]
             st.path_points = [p.copy() for p in self.path]
-        self._editor = None
-        self._pushed = {}
+        self._pushed = {}  # the editor is kept when the handles and options are the same (editor() re-syncs)
         self.previews = {}
+        self.unsolved = set()
         self.edited = None
         self.report = None
         st.status = f"loaded spec: {len(st.handles)} handle(s), {len(st.keyframes)} keyframe(s)"
+
+    # -- undo ----------------------------------------------------------------
+    def snapshot(self, full: bool = False) -> dict:
+        """Everything :meth:`to_spec` is made of (plus colours and the selection), copied.
+
+        ``full`` adds the propagated result and the previews (to restore after a failed load)."""
+        st = self.state
+        snap = {
+            "handles": [(h.name, h.ids.copy(), tuple(h.color)) for h in st.handles.values()],
+            "keyframes": {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
+                              for n, e in eds.items()} for k, eds in st.keyframes.items()},
+            "influence": dict(st.influence), "selected": st.selected, "color_next": st._color_next,
+            "pin_others": st.pin_others,
+            "path_points": [p.copy() for p in st.path_points],
+            "foot_handles": list(self.foot_handles), "footprints": {k: list(v) for k, v in self.footprints.items()},
+            "footprint_edits": {k: v.copy() for k, v in self.footprint_edits.items()},
+            "detect_params": dict(self.detect_params), "up": self.up,
+            "path": None if self.path is None else [p.copy() for p in self.path],
+            "solver": dict(self.solver), "extra_sections": copy.deepcopy(self.extra_sections),
+        }
+        if full:
+            snap.update(state=st, edited=self.edited, report=self.report, previews=dict(self.previews),
+                        version=st.version, result_version=st.result_version, unsolved=set(self.unsolved))
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        """Put back a :meth:`snapshot` (undo, redo, a failed load)."""
+        if "state" in snap:
+            self.state = snap["state"]
+        st = self.state
+        st.handles = {}
+        for name, ids, color in snap["handles"]:
+            st.handles[name] = Handle(name, ids.copy(), color)
+        st.keyframes = {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
+                            for n, e in eds.items()} for k, eds in snap["keyframes"].items()}
+        st.influence = dict(snap["influence"])
+        st.selected = snap["selected"] if snap["selected"] in st.handles else None
+        st._color_next, st.pin_others = snap["color_next"], snap["pin_others"]
+        st.path_points = [p.copy() for p in snap["path_points"]]
+        st.footprints = [fp for n in snap["foot_handles"] for fp in snap["footprints"].get(n, [])]
+        self.foot_handles = list(snap["foot_handles"])
+        self.footprints = {k: list(v) for k, v in snap["footprints"].items()}
+        self.footprint_edits = {k: v.copy() for k, v in snap["footprint_edits"].items()}
+        self.detect_params, self.up = dict(snap["detect_params"]), snap["up"]
+        self.path = None if snap["path"] is None else [p.copy() for p in snap["path"]]
+        self.solver, self.extra_sections = dict(snap["solver"]), copy.deepcopy(snap["extra_sections"])
+        if "state" in snap:
+            self.edited, self.report, self.previews = snap["edited"], snap["report"], snap["previews"]
+            st.version, st.result_version, self.unsolved = snap["version"], snap["result_version"], snap["unsolved"]
+        else:
+            st.version += 1
+            self.previews = {}
+            self.unsolved = set()
+        self._pushed = {}
+        self.prepare()
+
+    def checkpoint(self, label: str) -> None:
+        """Remember the edit as it is now, before the action ``label`` changes it (one undo step)."""
+        self._undo.append((label, self.snapshot()))
+        del self._undo[:-UNDO_DEPTH]
+        self._redo.clear()
+
+    def drop_checkpoint(self) -> None:
+        """Forget the last :meth:`checkpoint` (its action failed and changed nothing)."""
+        if self._undo:
+            self._undo.pop()
+
+    def undo(self) -> str:
+        """Go back one edit action; returns its label."""
+        if not self._undo:
+            raise UsageError("undo: nothing to undo")
+        label, snap = self._undo.pop()
+        self._redo.append((label, self.snapshot()))
+        self.restore(snap)
+        self.state.status = f"undid {label}"
+        return label
+
+    def redo(self) -> str:
+        """Redo the last undone edit action; returns its label."""
+        if not self._redo:
+            raise UsageError("redo: nothing to redo")
+        label, snap = self._redo.pop()
+        self._undo.append((label, self.snapshot()))
+        self.restore(snap)
+        self.state.status = f"redid {label}"
+        return label
 
     # -- whole sequence ------------------------------------------------------
     def propagate(self, progress: Callable | None = None) -> MeshSequence:
@@ -470,6 +776,9 @@ class EditSession:
         if any(k in spec for k in ("footprints", "path", "mixing", "filter", "morph")):
             self.edited, self.report = edit_with_report(self.seq, spec, progress)
         else:
+            # the keyframes are solved inside propagate, in the library's own batches: solving them
+            # one by one first gives other vertices (the keyframe ALS of a batch is not per-frame
+            # independent), and the result would no longer be the one `meshseq edit` computes
             res = self.editor().propagate(progress=progress)
             self.edited, self.report = res.sequence, res.report
         self.state.result_version = version

@@ -113,6 +113,7 @@ class StudioState:
         self.handles: dict[str, Handle] = {}
         self.selected: str | None = None
         self.keyframes: dict[int, dict[str, HandleEdit]] = {}
+        self.influence: dict[int, tuple[int, int]] = {}  # keyframe -> (first, last) frames it acts on
         self.footprints: list = []
         self.selected_footprint: int | None = None
         self.path_points: list[np.ndarray] = []
@@ -230,6 +231,7 @@ class StudioState:
             self.keyframes[k].pop(name, None)
             if not self.keyframes[k]:
                 del self.keyframes[k]
+                self.influence.pop(k, None)
         if self.selected == name:
             self.selected = next(iter(self.handles), None)
         self.version += 1
@@ -311,6 +313,23 @@ class StudioState:
             have = ", ".join(map(str, sorted(self.keyframes))) or "none"
             raise UsageError(f"keyframe: frame {frame} is not a keyframe (keyframes: {have})")
         del self.keyframes[frame]
+        self.influence.pop(frame, None)
+        self.version += 1
+
+    def set_influence(self, frame: int, interval) -> None:
+        """Limit keyframe ``frame`` to the frames ``(first, last)`` (inclusive); None: no limit."""
+        frame = int(frame)
+        if frame not in self.keyframes:
+            have = ", ".join(map(str, sorted(self.keyframes))) or "none"
+            raise UsageError(f"influence: frame {frame} is not a keyframe (keyframes: {have})")
+        if interval is None:
+            self.influence.pop(frame, None)
+        else:
+            a, b = (int(x) for x in interval)
+            if not 0 <= a <= frame <= b < self.n_frames:
+                raise UsageError(f"influence: expected first <= {frame} <= last within 0..{self.n_frames - 1}, "
+                                 f"got {a} {b}")
+            self.influence[frame] = (a, b)
         self.version += 1
 
     def keyframe_frames(self) -> list[int]:
@@ -343,7 +362,11 @@ class StudioState:
         ks = self.keyframe_frames()
         if not ks:
             return f"**frame {self.frame}** / {self.n_frames - 1} · keyframes: none"
-        marks = " ".join(f"**[{k}]**" if k == self.frame else f"[{k}]" for k in ks)
+        def mark(k):
+            iv = self.influence.get(k)
+            text = f"[{k}]" if iv is None else f"[{k}: {iv[0]}–{iv[1]}]"
+            return f"**{text}**" if k == self.frame else text
+        marks = " ".join(mark(k) for k in ks)
         return f"**frame {self.frame}** / {self.n_frames - 1} · keyframes: {marks}"
 
     def handles_markdown(self) -> str:
