@@ -1,107 +1,241 @@
-"""Studio: server-side cost of one drag event at about 10k vertices (the crane, 10002 vertices).
+"""Studio: browser round trips while dragging a handle's gizmo, in headless Chromium.
 
-A drag event is one gizmo pose: set the keyframe target and re-solve that keyframe with a few
-warm-started ALS iterations (:meth:`meshseq.studio.session.EditSession.drag`), then update the
-scene (positions only).  The peer is the full keyframe solve run on release.  Target: <= 50 ms
-per drag event.
+For the horse gallop (8431 vertices), the crane (10002) and the elephant gallop (42321) on
+``../shared/data``: the studio is started with two sphere handles (top and bottom of the
+shape), Chromium (Debian ``/usr/bin/chromium``, Playwright) opens it, finds the gizmo's up
+arrow on screen and drags it with the real mouse, continuously (one pointer move every
+16 ms, up and down, for a few seconds), at one keyframe and then at a new one.
+
+Playwright records every websocket frame: a *round trip* is the time from a gizmo update the
+page sends to the first mesh update (a frame carrying the edited mesh's new positions) the
+page receives after it; *updates/s* counts mesh updates during the drag.  The server side
+records, per solve, what the library's keyframe solve took (``EditSession.last_solve_seconds``),
+so the round trip can be split into the library solve and the rest (scene update, transport,
+event loop).  The peer is the library solve itself: the studio cannot answer faster than it.
+
+Goals (issue #16): median <= 50 ms and >= 15 updates/s at 10k, <= 150 ms at 42k, first drag
+<= 300 ms once the solver is ready, a new keyframe's first solve <= 1 s at 10k.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _report import DATA, machine, write_section
 
-EVENTS = 30
-FRAMES = 40
+CHROMIUM = "/usr/bin/chromium"
+DRAG_SECONDS = float(os.environ.get("BENCH_STUDIO_SECONDS", "4"))
+STEP_MS = 16
 
 
-def load_crane():
+def datasets():
     from meshseq import load
 
-    obj, pc2 = DATA / "crane" / "crane.obj", DATA / "crane" / "crane.pc2"
-    if not pc2.exists():
-        return None
-    return load(pc2, faces=obj)[:FRAMES]
+    out = []
+    horse = DATA / "horse_gallop" / "obj"
+    if horse.is_dir():
+        out.append(("horse gallop (Sumner & Popović 2004)", load(horse)))
+    crane = DATA / "crane"
+    if (crane / "crane.pc2").exists():
+        out.append(("crane (Vlasic et al. 2008)", load(crane / "crane.pc2", faces=crane / "crane.obj")))
+    ele = DATA / "elephant_gallop" / "elephant_gallop.npz"
+    if ele.exists():
+        out.append(("elephant gallop (Sumner & Popović 2004)", load(ele)))
+    return out
 
 
-def main() -> None:
-    from meshseq.studio import EditSession
+class Wire:
+    """Timestamps of the page's websocket frames: gizmo updates sent, mesh updates received."""
+
+    def __init__(self, n_vertices: int):
+        self.mesh_bytes = 12 * n_vertices
+        self.sent: list[float] = []
+        self.recv: list[float] = []
+        self.lock = threading.Lock()
+        self.on = False
+
+    def attach(self, ws) -> None:
+        ws.on("framesent", self._sent)
+        ws.on("framereceived", self._recv)
+
+    def _sent(self, payload) -> None:
+        if self.on and isinstance(payload, (bytes, bytearray)) and b"TransformControlsUpdate" in payload:
+            with self.lock:
+                self.sent.append(time.perf_counter())
+
+    def _recv(self, payload) -> None:
+        if self.on and isinstance(payload, (bytes, bytearray)) and len(payload) >= self.mesh_bytes:
+            with self.lock:
+                self.recv.append(time.perf_counter())
+
+    def reset(self) -> None:
+        with self.lock:
+            self.sent, self.recv = [], []
+
+    def round_trips(self) -> tuple[list[float], float, float]:
+        """(per sent event: seconds to the next mesh update, updates per second, first round trip)."""
+        with self.lock:
+            sent, recv = list(self.sent), np.asarray(self.recv)
+        rts = []
+        for t in sent:
+            i = np.searchsorted(recv, t)
+            if i < recv.size:
+                rts.append(float(recv[i] - t))
+        span = (recv[-1] - sent[0]) if sent and recv.size else 0.0
+        ups = float(np.sum(recv >= sent[0]) / span) if span > 0 else 0.0
+        return rts, ups, (rts[0] if rts else float("nan"))
+
+
+def drag(page, studio, x, y, seconds: float) -> None:
+    """Hold the up arrow and move the mouse up and down, one move every STEP_MS."""
+    page.mouse.move(x, y)
+    page.mouse.down()
+    t_end = time.perf_counter() + seconds
+    k = 0
+    while time.perf_counter() < t_end:
+        k += 1
+        off = 40 - abs((k % 80) - 40)  # 0..40 px up, then back
+        page.mouse.move(x, y - 2 - off)
+        page.wait_for_timeout(STEP_MS)
+    page.mouse.up()
+
+
+def wait_scene(page, wire, timeout: float = 120.0) -> None:
+    """Until the page has received the mesh and rendered a few frames."""
+    page.wait_for_function("() => document.querySelector('canvas[data-engine]') !== null", timeout=timeout * 1000)
+    page.wait_for_timeout(1500)
+
+
+def bench_one(label, seq, pw, tmp: Path) -> dict:
+    from studio.test_e2e_browser import CHROMIUM_ARGS, find_up_arrow
+
     from meshseq.studio.app import Studio
 
-    seq = load_crane()
-    source = "crane (Vlasic et al. 2008)"
-    if seq is None:
-        from meshseq.datasets import load as dload
-
-        seq = dload("walker")
-        source = "walker (crane data absent)"
     seq = seq.replace(name="bench")
     up = seq.vertices[0] @ np.array([0.0, 1.0, 0.0])
     top, bottom = int(np.argmax(up)), int(np.argmin(up))
-    frame = seq.n_frames // 2
-
-    t0 = time.perf_counter()
-    studio = Studio(EditSession(seq), port=0).start()
+    T = seq.n_frames
+    k1, k2 = T // 3, (2 * T) // 3
+    studio = Studio(seq, port=0, workdir=tmp).start()
     s = studio.session
-    s.create_handle(top, mode="sphere", radius=0.04 * seq.diagonal, name="top")
-    s.create_handle(bottom, mode="sphere", radius=0.04 * seq.diagonal, name="bottom")
-    setup = time.perf_counter() - t0
+    solves: list[tuple[float, float]] = []  # (when, library solve seconds) per drag job
+    run = studio._worker._fn
 
-    # first event: the editor is built and factored here
-    t0 = time.perf_counter()
-    s.drag("top", frame, [0.0, 0.0, 0.0])
-    first = time.perf_counter() - t0
+    def timed(job):
+        out = run(job)
+        if job[0] == "drag" and s.last_solve_seconds is not None:
+            solves.append((time.perf_counter(), s.last_solve_seconds))
+            s.last_solve_seconds = None
+        return out
 
-    step = 0.002 * seq.diagonal
-    solve, job = [], []
-    for i in range(1, EVENTS + 1):
-        t = np.array([i * step, 0.5 * i * step, 0.0])
+    studio._worker._fn = timed
+    res = {"label": label, "n": seq.n_vertices, "T": T}
+    try:
         t0 = time.perf_counter()
-        s.drag("top", frame, t)
-        solve.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        studio._run_job(("drag", {"name": "top", "frame": frame, "translate": t + step}))
-        job.append(time.perf_counter() - t0)
-    ids = s.state.handles["top"].ids
-    target = seq.vertices[frame, ids].mean(0) + np.array([EVENTS * step, 0.5 * EVENTS * step, 0.0]) + step
-    reach = float(np.linalg.norm(s.previews[frame][ids].mean(0) - target)) / seq.diagonal
-    release = []
-    for i in range(3):
-        t0 = time.perf_counter()
-        s.drag("top", frame, [EVENTS * step + i * step, 0.0, 0.0], final=True)
-        release.append(time.perf_counter() - t0)
-    studio.stop()
+        studio.post("region", radius=str(0.06 * seq.diagonal))
+        studio.post("create_handle", vertex=str(bottom), name="bottom")
+        studio.post("create_handle", vertex=str(top), name="top")
+        studio.post("frame", frame=k1)
+        assert studio.wait_idle(600) and s.solver_ready, studio.errors
+        res["build_s"] = time.perf_counter() - t0
+        ctx = pw.chromium.launch_persistent_context(
+            str(tmp / f"profile-{seq.n_vertices}"), executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
+            viewport={"width": 1280, "height": 800})
+        try:
+            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+            wire = Wire(seq.n_vertices)
+            page.on("websocket", wire.attach)
+            page.goto(studio.url)
+            page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=120_000)
+            t_wait = time.monotonic()
+            while not studio.server.get_clients() and time.monotonic() - t_wait < 60:
+                time.sleep(0.05)
+            for phase, frame in (("first", k1), ("new", k2)):
+                if phase == "new":
+                    studio.post("frame", frame=frame)
+                    assert studio.wait_idle(120)
+                wait_scene(page, wire)
+                page.screenshot(path=str(tmp.parent / f"bench_studio_{seq.n_vertices}_{phase}.png"))
+                x, y = find_up_arrow(page, studio)
+                wire.reset()
+                solves.clear()
+                wire.on = True
+                drag(page, studio, x, y, DRAG_SECONDS)
+                studio.wait_idle(120)
+                time.sleep(0.3)
+                wire.on = False
+                rts, ups, first = wire.round_trips()
+                res[phase] = {"rts": rts, "ups": ups, "first": first, "events": len(wire.sent),
+                              "updates": len(wire.recv), "solves": [x for _, x in solves]}
+        finally:
+            ctx.close()
+        res["errors"] = list(studio.errors)
+    finally:
+        studio.stop()
+    return res
 
-    med = lambda xs: 1000 * statistics.median(xs)
-    p90 = lambda xs: 1000 * float(np.percentile(xs, 90))
-    bytes_per_update = seq.n_vertices * 3 * 4
-    md = f"""## Studio: re-solve per drag event
 
-{source}: {seq.n_vertices} vertices, {seq.n_faces} faces, keyframe {frame} of {seq.n_frames} frames;
-two sphere handles ({s.state.handles['top'].ids.size} and {s.state.handles['bottom'].ids.size} vertices);
-{EVENTS} drag events; {machine()}.
+def main() -> None:
+    from playwright.sync_api import sync_playwright
 
-| step | median ms | p90 ms |
-|---|---|---|
-| drag event: set target + {s.drag_iterations} warm ALS iterations (`EditSession.drag`) | {med(solve):.1f} | {p90(solve):.1f} |
-| drag event as the worker runs it (solve + scene update, positions only) | {med(job):.1f} | {p90(job):.1f} |
-| peer: release, full ALS ({s.editor().iterations} warm iterations) | {med(release):.1f} | {p90(release):.1f} |
-| first event (builds and factors the editor) | {1000 * first:.0f} | |
-| studio start + two handles | {1000 * setup:.0f} | |
+    if not Path(CHROMIUM).exists():
+        print(f"skipped: Chromium not found at {CHROMIUM}")
+        return
+    sets = datasets()
+    if not sets:
+        print("skipped: ../shared/data is absent")
+        return
+    load0 = os.getloadavg()
+    results = []
+    with tempfile.TemporaryDirectory() as d, sync_playwright() as pw:
+        for label, seq in sets:
+            r = bench_one(label, seq, pw, Path(d))
+            results.append(r)
+            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves')})
+                          for k, v in r.items()}, flush=True)
+    load1 = os.getloadavg()
 
-After the last drag event the handle centroid is {reach:.1e} diagonals from its target.
+    def ms(xs, q):
+        return 1000 * float(np.percentile(xs, q)) if xs else float("nan")
 
-Target: <= 50 ms per drag event at 10k vertices — {"met" if med(job) <= 50 else "NOT met"}
-(median {med(job):.1f} ms). Each update sends {bytes_per_update / 1024:.0f} KiB of float32 positions
-(the existing mesh's vertices), not the mesh. Bursts of gizmo events are coalesced: one solve for
-the latest pose, never a queue of solves.
+    rows = []
+    for r in results:
+        f, nw = r["first"], r["new"]
+        rts = f["rts"] + nw["rts"][1:]  # every event but the new keyframe's first solve
+        solves = f["solves"] + nw["solves"]
+        rows.append(
+            f"| {r['label'].split(' (')[0]} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | "
+            f"{statistics.median([f['ups'], nw['ups']]):.1f} | {1000 * f['first']:.0f} | {1000 * nw['first']:.0f} | "
+            f"{ms(solves, 50):.0f} ({ms(solves, 90):.0f}) | {r['build_s']:.1f} | {f['events'] + nw['events']} |")
+    md = f"""## Studio: browser round trips while dragging
+
+Headless Chromium (Playwright, `/usr/bin/chromium`, software WebGL) drags the gizmo of a sphere
+handle (6 % of the diagonal) with the real mouse, one move every {STEP_MS} ms for {DRAG_SECONDS:g} s,
+at a first keyframe (a third into the sequence) and at a new one (two thirds); a second handle
+holds the bottom. Round trip = a gizmo update sent by the page → the first mesh update it
+receives after it. Library solve = `Editor.solve_keyframe` inside the studio's drag job (the
+peer: the studio cannot answer faster). {machine()}; load average {load0[0]:.1f} before and
+{load1[0]:.1f} after (other jobs share the 2 cores, so every time is an upper bound).
+
+| sequence | vertices | round trip median (p90) ms | updates/s | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s | events |
+|---|---|---|---|---|---|---|---|---|
+{chr(10).join(rows)}
+
+Goals: median ≤ 50 ms and ≥ 15 updates/s at 10k, ≤ 150 ms at 42k; first drag ≤ 300 ms once the
+solver is ready; a new keyframe's first solve ≤ 1 s at 10k. The solver is built in the
+background when the handles are made (column *solver build*, handles to ready, including the
+sequence's root frames and control mesh); a drag during the build keeps its target and is
+solved when the build ends.
 """
     print(md)
     write_section("studio", md)

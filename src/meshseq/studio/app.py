@@ -545,6 +545,9 @@ class Studio:
         s = self.session
         seq = s.seq
         srv.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
+        # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
+        # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
+        srv.scene.configure_environment_map(None)
         up = s.up_vector
         srv.scene.set_up_direction(tuple(up))
         lo, hi = seq.bbox

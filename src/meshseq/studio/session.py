@@ -454,8 +454,10 @@ class EditSession:
             V = ed.solve_keyframe(int(frame), iterations=self.drag_iterations, init="warm")
         self.last_solve_seconds = time.perf_counter() - t0
         self.previews[int(frame)] = np.asarray(V)
-        self.state.status = (f"keyframe {frame}: {'solved' if final else 'preview'} "
-                             f"in {1000 * self.last_solve_seconds:.0f} ms")
+        if final:  # not on every drag event: a changing status line re-renders the panel in the browser
+            self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms"
+        elif not self.state.status.startswith(f"keyframe {frame}: dragging"):
+            self.state.status = f"keyframe {frame}: dragging"
         return self.previews[int(frame)]
 
     def remove_keyframe(self, frame: int) -> None:
