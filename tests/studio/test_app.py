@@ -305,3 +305,33 @@ def test_export_formats(bar, tmp_path, ext):
         back = load(path)
     assert back.n_frames == out.n_frames
     assert np.allclose(back.vertices, out.vertices, atol=1e-5)
+
+
+def test_stop_within_the_bound_saves_and_reports_and_leaves_no_temporary(bar, tmp_path, monkeypatch):
+    # an export that hangs while writing (its temporary exists), with a Save spec queued behind it
+    st = Studio(bar, port=0, workdir=tmp_path).start()
+    running = threading.Event()
+    run_edit = st._run_edit
+
+    def hanging(job):
+        if job[0] == "export":
+            (tmp_path / ".out.abc123.tmp.npz").write_bytes(b"partial")  # what atomic_path leaves mid-write
+            running.set()
+            threading.Event().wait(30)  # never returns in time
+            return None
+        return run_edit(job)
+
+    monkeypatch.setattr(st, "_run_edit", hanging)
+    st.post("create_handle", vertex=0, name="a")
+    st.post("export", path="out.npz")
+    assert running.wait(10)
+    st.post("save_spec", path="edit.toml")
+    st.post("delete_handle", name="a")
+    t0 = __import__("time").monotonic()
+    report = st.stop(drain_timeout=3.0)
+    took = __import__("time").monotonic() - t0
+    assert took < 3.0 + 3.0, took  # the bound, plus the server's own shutdown
+    assert "version" in (tmp_path / "edit.toml").read_text()  # the Save was written all the same
+    assert any("not finished: export (out.npz)" in r for r in report), report
+    assert any("not done: delete handle" in r for r in report), report
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]

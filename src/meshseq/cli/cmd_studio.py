@@ -61,6 +61,8 @@ def studio(
               f"and write files in {app.workdir}", file=sys.stderr)
     print(f"meshseq studio: {app.url}  ({seq.n_frames} frames, {seq.n_vertices} vertices; Ctrl-C stops)", flush=True)
     app.serve_forever()
+    for line in app.stop_report:
+        print(f"meshseq studio: {line}", file=sys.stderr)
     print("meshseq studio: stopped", file=sys.stderr)
 
 

@@ -103,6 +103,8 @@ class Studio:
         self._play_thread = None
         self._stop = threading.Event()
         self._build_shown = False
+        self._running = None  # the job the worker is running
+        self.stop_report: list[str] = []
         self._marks_shown: tuple = ()
         self.errors: list[str] = []
         self._scene_ready = False
@@ -143,21 +145,65 @@ class Studio:
         self._play_thread.start()
         return self
 
-    def stop(self, drain_timeout: float = 10.0) -> None:
-        """Stop playback, finish the jobs already posted (a Save clicked just before Ctrl-C is
-        not lost; at most ``drain_timeout`` seconds), then stop the worker and the server."""
+    def stop(self, drain_timeout: float = 10.0) -> list[str]:
+        """Stop: finish the jobs already posted, within ``drain_timeout`` seconds, then stop the
+        worker and the server.  Returns what was not done (also in :attr:`stop_report`).
+
+        A running propagate gives up at its next step (:class:`Stopped`).  Save spec jobs still
+        queued behind a job that does not end in a second are run here (they only read the edit),
+        so a Save clicked just before Ctrl-C is written.  A KeyboardInterrupt while waiting (a
+        second Ctrl-C) stops waiting; the write in progress, if any, has its temporary removed.
+        """
         self._stop.set()
         if self._play_thread is not None:
             self._play_thread.join(2.0)
             self._play_thread = None
+        report: list[str] = []
         if self._worker is not None:
-            self._worker.wait_idle(drain_timeout)
-            self._worker.close()
+            t_end = time.monotonic() + drain_timeout
+            try:
+                if not self._worker.wait_idle(min(1.0, drain_timeout)):
+                    for job in self._worker.take(lambda j: j[0] == "save_spec"):
+                        try:
+                            self._run_edit(job)
+                        except Exception as e:  # noqa: BLE001 -- reported below, the stop goes on
+                            report.append(f"not saved: {job[1].get('path')!r} ({e})")
+                self._worker.wait_idle(max(t_end - time.monotonic(), 0.0))
+            except KeyboardInterrupt:
+                report.append("stopped waiting (a second Ctrl-C)")
+            left = self._worker.take()
+            running = self._running
+            self._worker.close(timeout=0.5)
+            if running is not None:
+                report.append(f"not finished: {_describe(running)}")
+                self._remove_temporaries(running)
+            report += [f"not done: {_describe(j)}" for j in left if j[0] not in ("show", "status", "frame")]
             self._worker = None
+        self.stop_report = report
+        if self.session._builder is not None:
+            self.session._builder.close(timeout=0.5)
         if self.server is not None:
             with contextlib.redirect_stdout(io.StringIO()):  # viser's "Server stopped"
                 self.server.stop()
             self.server = None
+        return report
+
+    def _remove_temporaries(self, job) -> None:
+        """The temporary of a write cut short (``atomic_path`` names it ``.<stem>.*.tmp*`` beside it)."""
+        if job[0] not in ("save_spec", "export"):
+            return
+        try:
+            target = self._path(job[1]["path"])
+        except Exception:  # noqa: BLE001 -- an invalid path wrote nothing
+            return
+        for tmp in target.parent.glob(f".{target.stem}.*.tmp*"):
+            with contextlib.suppress(OSError):
+                if tmp.is_dir():
+                    import shutil
+
+                    shutil.rmtree(tmp, ignore_errors=True)
+                else:
+                    tmp.unlink()
 
     def serve_forever(self) -> None:
         """Block until Ctrl-C, then stop cleanly."""
@@ -220,6 +266,13 @@ class Studio:
     }
 
     def _run_job(self, job) -> None:
+        self._running = job
+        try:
+            self._run_edit(job)
+        finally:
+            self._running = None
+
+    def _run_edit(self, job) -> None:
         action, kw = job
         s = self.session
         label = self.EDIT_ACTIONS.get(action)
@@ -996,6 +1049,12 @@ class Studio:
         elif self.path_line is not None:
             self.path_line.remove()
             self.path_line = None
+
+
+def _describe(job) -> str:
+    action, kw = job
+    what = action.replace("_", " ")
+    return f"{what} ({kw['path']})" if "path" in kw else what
 
 
 def _export_extensions() -> list[str]:

@@ -97,6 +97,16 @@ class LatestOnly:
         with self._cv:
             return self._cv.wait_for(lambda: not self._queue and not self._busy, timeout)
 
+    def take(self, pred: Callable[[Any], bool] | None = None) -> list:
+        """Remove and return the pending payloads for which ``pred`` is true (all without it)."""
+        with self._cv:
+            keep, out = deque(), []
+            for payload, key in self._queue:
+                (out.append(payload) if pred is None or pred(payload) else keep.append((payload, key)))
+            self._queue = keep
+            self._cv.notify_all()
+            return out
+
     def close(self, timeout: float | None = 5.0) -> None:
         """Stop after the running job; pending jobs are discarded."""
         with self._cv:
