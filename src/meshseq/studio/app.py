@@ -485,9 +485,9 @@ class Studio:
         d = np.asarray(cam.position, float) - np.asarray(cam.look_at, float)
         d = d / (np.linalg.norm(d) or 1.0)
         dist = radius / np.tan(max(float(cam.fov), 0.2) / 2) * 1.6
-        with client.atomic():
-            cam.look_at = tuple(c)
+        with client.atomic():  # position first: viser's look_at setter turns the camera, keeping its position
             cam.position = tuple(c + dist * d)
+            cam.look_at = tuple(c)
         st.status = f"framed handle {st.selected!r}"
 
     def _shown(self, p: Path) -> str:
