@@ -335,3 +335,36 @@ def test_stop_within_the_bound_saves_and_reports_and_leaves_no_temporary(bar, tm
     assert any("not finished: export (out.npz)" in r for r in report), report
     assert any("not done: delete handle" in r for r in report), report
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_one_drag_owns_the_gizmo(studio, bar):
+    s = studio.session
+    studio.post("create_handle", vertex=int(np.argmin(bar.vertices[0, :, 1])))
+    studio.post("create_handle", vertex=int(np.argmax(bar.vertices[0, :, 1])))
+    studio.post("frame", key="frame", frame=2)
+    assert studio.wait_idle(30)
+    name = s.state.selected
+    c = s.original_centroid(name, 2)
+    told = []
+
+    class Client:
+        def add_notification(self, title, body, **kw):
+            told.append(body)
+
+    def ev(phase, pos, cid, client=None):
+        e = gizmo_event(studio, phase, pos)
+        e.client_id, e.client = cid, client or object()
+        return e
+
+    studio._on_gizmo(ev("start", c, 1))
+    studio._on_gizmo(ev("update", c + [0.1, 0, 0], 1))
+    studio._on_gizmo(ev("start", c, 2, Client()))  # a second tab grabs the gizmo meanwhile: refused
+    assert told and "another tab" in told[0]
+    studio._on_gizmo(ev("update", c + [0, 0.5, 0], 2))
+    studio._on_gizmo(ev("end", c + [0, 0.5, 0], 2))
+    studio._on_gizmo(ev("end", c + [0.1, 0, 0], 1))
+    assert studio.wait_idle(30)
+    assert np.allclose(s.state.keyframes[2][name].translate, [0.1, 0, 0])  # the first tab's drag only
+    # one drag is one undo step
+    s.undo()
+    assert s.state.keyframe_frames() == []
