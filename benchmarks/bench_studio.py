@@ -234,7 +234,7 @@ peer: the studio cannot answer faster). {machine()}; load average {load0[0]:.1f}
 Goals: median ≤ 50 ms and ≥ 15 updates/s at 10k, ≤ 150 ms at 42k; first drag ≤ 300 ms once the
 solver is ready; a new keyframe's first solve ≤ 1 s at 10k. The solver is built in the
 background when the handles are made (column *solver build*, handles to ready, including the
-sequence's root frames and control mesh); a drag during the build keeps its target and is
+sequence's root frames and, for a subspace start, its control mesh); a drag during the build keeps its target and is
 solved when the build ends.
 """
     print(md)

@@ -255,12 +255,12 @@ def test_horse_gallop_session_two_keyframes_replay(tmp_path):
     assert np.allclose(edit(seq, load_spec(spec)).vertices, out.vertices, atol=REPLAY_ATOL)
 
 
-SOLVER_OPTIONS = [("keyframe_init", "linear"), ("weights", "cotan"), ("keyframe_method", "subspace"),
+SOLVER_OPTIONS = [("keyframe_init", "subspace"), ("keyframe_init", "linear"), ("weights", "cotan"), ("keyframe_method", "subspace"),
                   ("iterations", 2), ("refine_iterations", 1), ("outside", "linear"),
                   ("propagation", "displacement"), ("chunk_frames", 3)]
 
 
-@pytest.mark.parametrize("key, value", SOLVER_OPTIONS, ids=[k for k, _ in SOLVER_OPTIONS])
+@pytest.mark.parametrize("key, value", SOLVER_OPTIONS, ids=[f"{k}={v}" for k, v in SOLVER_OPTIONS])
 def test_every_solver_option_reaches_the_editor_and_replays(bar, tmp_path, key, value, capfd):
     """A spec's [solver] option is used by the studio's own propagate, and `meshseq edit` replays
     the spec the studio saves to the same vertices (a session that dropped the option would
@@ -283,7 +283,7 @@ def test_every_solver_option_reaches_the_editor_and_replays(bar, tmp_path, key, 
     s.save_spec(spec_path)
     assert cli_main(["-q", "edit", str(seq_path), str(spec_path), "-o", str(res)]) == 0, capfd.readouterr().err
     assert np.abs(load(res).vertices - out).max() <= REPLAY_ATOL
-    if key != "chunk_frames":  # the option changes the result: the default would not pass the replay
+    if (key, value) not in (("chunk_frames", 3), ("keyframe_init", "linear")):  # not the default's result
         default = Editor.from_spec(bar, {k: v for k, v in spec.items() if k != "solver"}).propagate().sequence
         assert np.abs(default.vertices - out).max() > 1e-6
 

@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import logging
+
 import numpy as np
 
 from ..errors import SpecError, UsageError
@@ -29,6 +31,8 @@ from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
 
 __all__ = ["UP_VECTORS", "EditSession"]
+
+log = logging.getLogger(__name__)
 
 class _Build:
     """One background build of the solver for a set of handles (``key`` None: shared pieces only)."""
@@ -128,8 +132,9 @@ class EditSession:
         self._builder = None
         self._shared_lock = threading.Lock()
         self._root = None
-        self._control = None
+        self._control = False
         self._warm = False
+        self.spec_dir: Path | None = None  # the folder of the spec last loaded from a file
         self.unsolved: set[int] = set()  # keyframes moved while the solver was being built
         self._undo: list[tuple[str, dict]] = []
         self._redo: list[tuple[str, dict]] = []
@@ -235,7 +240,11 @@ class EditSession:
         (a hand-kept list once dropped ``keyframe_init``, so a loaded ``linear`` ran ``subspace``)."""
         from ..spacetime.spec import SolverSpec
 
-        return {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
+        kw = {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
+        if kw.get("control_mesh") is not None:  # a file named relative to the spec it came from
+            cm = Path(kw["control_mesh"])
+            kw["control_mesh"] = cm if cm.is_absolute() or self.spec_dir is None else self.spec_dir / cm
+        return kw
 
     def _solver_key(self) -> tuple:
         """What the editor's factorization depends on: the handles and the solver options."""
@@ -279,9 +288,10 @@ class EditSession:
             self._builder = LatestOnly(self._build, on_error=lambda e: None, name="meshseq-studio-solver")
         self._builder.submit(b, key="build")
 
-    def _shared_pieces(self, b: _Build | None, ed=None) -> None:
-        """The sequence-only pieces every editor of this session shares, built once: the root
-        frames of propagation and (for the subspace initial guess) the control mesh and its transfer."""
+    def _shared_pieces(self, b: _Build | None) -> None:
+        """The sequence-only pieces, prepared once: the root frames of propagation (shared by
+        every editor of this session), the control mesh of a subspace start (built into the
+        library's own cache, so the editor's request finds it) and the solver kernels' compilation."""
         def stage(text):
             if b is not None:
                 b.stage = text
@@ -290,20 +300,18 @@ class EditSession:
                 stage(f"root frames of {self.seq.n_frames} frames")
                 from ..spacetime.editor import Editor
 
-                probe = ed if ed is not None else Editor(self.seq, {})
-                self._root = probe._root_frames()
+                self._root = Editor(self.seq, {})._root_frames()
             kw = self._solver_kwargs()
-            if kw.get("keyframe_method", "als") == "als" and kw.get("keyframe_init", "subspace") == "subspace" \
-                    and self._control is None:
-                stage("control mesh for the keyframes' initial guess")
+            if kw.get("keyframe_method", "als") == "als" and kw.get("keyframe_init") == "subspace" \
+                    and kw.get("control_mesh") is None and not self._control:
+                stage("control mesh for the keyframes' subspace start")
                 try:
-                    from ..geometry import control_mesh
-                    from ..spacetime.transfer import ControlMeshTransfer
+                    from ..geometry.control import cached_control_mesh
 
-                    Vc, Fc = control_mesh(self.seq.vertices[0], self.seq.faces)
-                    self._control = ((Vc, Fc), ControlMeshTransfer(self.seq.vertices[0], self.seq.faces, Vc, Fc))
-                except Exception:  # noqa: BLE001 -- the editor falls back by itself (linear guess); it reports why
-                    self._control = (None, None)
+                    cached_control_mesh(self.seq.vertices[0], self.seq.faces)
+                except Exception:  # noqa: BLE001 -- the editor builds it (or falls back) itself and reports why
+                    log.debug("control mesh not prepared", exc_info=True)
+                self._control = True
             if not self._warm:
                 stage("compiling the solver kernels")
                 _warm_up()
@@ -313,11 +321,8 @@ class EditSession:
         from ..spacetime import Editor
 
         self._shared_pieces(b)
-        cm, transfer = self._control or (None, None)
-        ed = Editor(self.seq, handles, control_mesh=cm, **kw)
-        ed._root = self._root  # shared, read-only
-        if transfer is not None:
-            ed._transfer = transfer
+        ed = Editor(self.seq, handles, **kw)
+        ed._root = self._root  # the sequence's root frames: the same for every editor, read only
         if b is not None:
             b.stage = f"factorizing ({self.seq.n_vertices} vertices, {sum(len(v) for v in handles.values())} in handles)"
         ed.system  # noqa: B018 -- builds and factors the system now
@@ -601,6 +606,12 @@ class EditSession:
         from ..spacetime.spec import load_spec
 
         sp = load_spec(spec)
+        if isinstance(spec, Path) or (isinstance(spec, str) and "\n" not in spec and len(spec) < 4096):
+            try:
+                if Path(spec).is_file():
+                    self.spec_dir = Path(spec).resolve().parent
+            except OSError:
+                pass
         seq = self.seq
         st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps)
         st.radius, st.rings, st.region_mode, st.view = (self.state.radius, self.state.rings,
