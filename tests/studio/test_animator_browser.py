@@ -8,13 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from .test_e2e_browser import CHROMIUM_ARGS, CURRENT, UI_TIMEOUT_MS, _chromium, fill_text, wait_for
+from .test_e2e_browser import CURRENT, UI_TIMEOUT_MS, _chromium, fill_text, open_studio, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
-    chromium = _chromium()
+    _chromium()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq.datasets.twist_bar import twist_bar
@@ -35,14 +35,8 @@ def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
         assert studio.wait_idle(120) and s.state.keyframe_frames() == [3, 7]
         spec_two = s.to_spec()
         with sync_playwright() as pw:
-            ctx = pw.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=chromium, headless=True, args=CHROMIUM_ARGS,
-                viewport={"width": 1280, "height": 800})
+            ctx, page = open_studio(pw, studio, tmp_path / "profile")
             try:
-                page = ctx.pages[0] if ctx.pages else ctx.new_page()
-                page.goto(studio.url)
-                page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
-                wait_for(lambda: len(studio.server.get_clients()) == 1, what="the browser to connect")
 
                 # the keyframe buttons jump
                 page.get_by_role("radio", name="7", exact=True).or_(

@@ -98,14 +98,19 @@ def held(studio):
     return gate
 
 
-def test_release_uses_the_last_pose_the_client_sent(studio, bar):
-    s = studio.session
+def bottom_and_top_at_frame_2(studio, bar):
+    """Handles at the bar's two ends, the top selected, at frame 2: (its name, its original centroid there)."""
     studio.post("create_handle", vertex=int(np.argmin(bar.vertices[0, :, 1])))
     studio.post("create_handle", vertex=int(np.argmax(bar.vertices[0, :, 1])))
     studio.post("frame", key="frame", frame=2)
     assert studio.wait_idle(30)
-    name = s.state.selected
-    c = s.original_centroid(name, 2)
+    name = studio.session.state.selected
+    return name, studio.session.original_centroid(name, 2)
+
+
+def test_release_uses_the_last_pose_the_client_sent(studio, bar):
+    s = studio.session
+    name, c = bottom_and_top_at_frame_2(studio, bar)
     studio._on_gizmo(gizmo_event(studio, "start", c))
     studio._on_gizmo(gizmo_event(studio, "update", c + [0, 0.1, 0]))
     assert studio.wait_idle(30) and 2 in s.previews
@@ -339,12 +344,7 @@ def test_stop_within_the_bound_saves_and_reports_and_leaves_no_temporary(bar, tm
 
 def test_one_drag_owns_the_gizmo(studio, bar):
     s = studio.session
-    studio.post("create_handle", vertex=int(np.argmin(bar.vertices[0, :, 1])))
-    studio.post("create_handle", vertex=int(np.argmax(bar.vertices[0, :, 1])))
-    studio.post("frame", key="frame", frame=2)
-    assert studio.wait_idle(30)
-    name = s.state.selected
-    c = s.original_centroid(name, 2)
+    name, c = bottom_and_top_at_frame_2(studio, bar)
     told = []
 
     class Client:

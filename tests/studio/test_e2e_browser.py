@@ -48,6 +48,24 @@ def bar():
     return twist_bar(frames=10, cross_divisions=4, length_divisions=10).replace(name="bar")
 
 
+def open_studio(pw, studio, profile, width: int = 1280, height: int = 800):
+    """A fresh Chromium profile on the studio's URL, once its panel is up and the page connected:
+    ``(context, page)``; the caller closes the context."""
+    ctx = pw.chromium.launch_persistent_context(
+        str(profile), executable_path=_chromium(), headless=True, args=CHROMIUM_ARGS,
+        viewport={"width": width, "height": height})
+    try:
+        page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        n = len(studio.server.get_clients())
+        page.goto(studio.url)
+        page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
+        wait_for(lambda: len(studio.server.get_clients()) > n, what="the browser to connect")
+    except BaseException:
+        ctx.close()
+        raise
+    return ctx, page
+
+
 def row_inputs(page, label: str):
     """The <input>s of the panel row whose label text is exactly ``label``."""
     lab = page.locator("p", has_text=re.compile(rf"^{re.escape(label)}$")).first
@@ -148,7 +166,7 @@ def project(client, X, width: int, height: int) -> tuple[float, float]:
 
 
 def test_studio_in_chromium(bar, tmp_path, capfd):
-    chromium = _chromium()
+    _chromium()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq import load, save
@@ -166,14 +184,8 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
     CURRENT["studio"] = studio
     try:
         with sync_playwright() as pw:
-            ctx = pw.chromium.launch_persistent_context(
-                str(tmp_path / "chromium-profile"), executable_path=chromium, headless=True, args=CHROMIUM_ARGS,
-                viewport={"width": 1280, "height": 800})
+            ctx, page = open_studio(pw, studio, tmp_path / "chromium-profile")
             try:
-                page = ctx.pages[0] if ctx.pages else ctx.new_page()
-                page.goto(studio.url)
-                page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
-                wait_for(lambda: len(studio.server.get_clients()) == 1, what="the browser to connect")
 
                 # 1. a handle from the panel: rings around the vertex typed in
                 choose(page, "Region", "rings")

@@ -17,7 +17,7 @@ import threading
 import numpy as np
 import pytest
 
-from .test_e2e_browser import CHROMIUM_ARGS, UI_TIMEOUT_MS, _chromium, wait_for
+from .test_e2e_browser import CHROMIUM_ARGS, UI_TIMEOUT_MS, _chromium, open_studio, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -81,14 +81,8 @@ def test_hostile_origin_and_tokenless_client_get_nothing(tmp_path, hostile_serve
     port, tok = studio.port, studio.token
     try:
         with sync_playwright() as pw:
-            ctx = pw.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=chromium, headless=True, args=CHROMIUM_ARGS,
-                viewport={"width": 1000, "height": 700})
+            ctx, page = open_studio(pw, studio, tmp_path / "profile", 1000, 700)
             try:
-                page = ctx.pages[0] if ctx.pages else ctx.new_page()
-                page.goto(studio.url)
-                page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
-                wait_for(lambda: len(studio.server.get_clients()) == 1, what="the legitimate tab to connect")
                 assert any(c["name"] == f"meshseq_studio_{port}" for c in ctx.cookies())
                 studio.post("create_handle", vertex=0, name="mine")
                 assert studio.wait_idle(30)

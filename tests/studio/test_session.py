@@ -380,6 +380,7 @@ def test_influence_is_edited_saved_and_replayed(bar, tmp_path):
 
 def test_background_build_defers_drags_and_solves_them_when_ready(bar):
     import threading
+    import time
 
     lo, hi = ends(bar)
     s = EditSession(bar, background=True)
@@ -394,7 +395,11 @@ def test_background_build_defers_drags_and_solves_them_when_ready(bar):
     assert s.drag("tip", 3, [0.2, 0, 0], final=True, wait=False) is None  # no freeze: the target is kept
     assert s.unsolved == {3} and s.state.keyframes[3]["tip"].translate[0] == 0.2
     gate.set()
-    assert ready.wait(60) and s.solver_ready
+    # the build for one handle may end first (it is obsolete then); wait for the one for both
+    t0 = time.monotonic()
+    while not s.solver_ready and time.monotonic() - t0 < 120:
+        ready.wait(1)
+    assert s.solver_ready
     assert s.solve_unsolved() == [3] and 3 in s.previews
     c = s.previews[3][s.state.handles["tip"].ids].mean(0) - bar.vertices[3, s.state.handles["tip"].ids].mean(0)
     assert np.allclose(c, [0.2, 0, 0], atol=1e-3)

@@ -744,22 +744,19 @@ class EditSession:
 
     def undo(self) -> str:
         """Go back one edit action; returns its label."""
-        if not self._undo:
-            raise UsageError("undo: nothing to undo")
-        label, snap = self._undo.pop()
-        self._redo.append((label, self.snapshot()))
-        self.restore(snap)
-        self.state.status = f"undid {label}"
-        return label
+        return self._step(self._undo, self._redo, "undo", "undid")
 
     def redo(self) -> str:
         """Redo the last undone edit action; returns its label."""
-        if not self._redo:
-            raise UsageError("redo: nothing to redo")
-        label, snap = self._redo.pop()
-        self._undo.append((label, self.snapshot()))
+        return self._step(self._redo, self._undo, "redo", "redid")
+
+    def _step(self, source: list, target: list, verb: str, done: str) -> str:
+        if not source:
+            raise UsageError(f"{verb}: nothing to {verb}")
+        label, snap = source.pop()
+        target.append((label, self.snapshot()))
         self.restore(snap)
-        self.state.status = f"redid {label}"
+        self.state.status = f"{done} {label}"
         return label
 
     # -- whole sequence ------------------------------------------------------
