@@ -35,7 +35,7 @@ def gizmo_event(studio, phase, position, wxyz=(1.0, 0.0, 0.0, 0.0)):
 def test_start_stop_frees_the_port(bar):
     st = Studio(bar, port=0).start()
     port = st.port
-    assert st.url == f"http://127.0.0.1:{port}"
+    assert st.url == f"http://127.0.0.1:{port}/?token={st.token}" and len(st.token) >= 32
     st.stop()
     st.stop()  # twice is harmless
     with socket.socket() as sock:
@@ -98,14 +98,19 @@ def held(studio):
     return gate
 
 
-def test_release_uses_the_last_pose_the_client_sent(studio, bar):
-    s = studio.session
+def bottom_and_top_at_frame_2(studio, bar):
+    """Handles at the bar's two ends, the top selected, at frame 2: (its name, its original centroid there)."""
     studio.post("create_handle", vertex=int(np.argmin(bar.vertices[0, :, 1])))
     studio.post("create_handle", vertex=int(np.argmax(bar.vertices[0, :, 1])))
     studio.post("frame", key="frame", frame=2)
     assert studio.wait_idle(30)
-    name = s.state.selected
-    c = s.original_centroid(name, 2)
+    name = studio.session.state.selected
+    return name, studio.session.original_centroid(name, 2)
+
+
+def test_release_uses_the_last_pose_the_client_sent(studio, bar):
+    s = studio.session
+    name, c = bottom_and_top_at_frame_2(studio, bar)
     studio._on_gizmo(gizmo_event(studio, "start", c))
     studio._on_gizmo(gizmo_event(studio, "update", c + [0, 0.1, 0]))
     assert studio.wait_idle(30) and 2 in s.previews
@@ -126,7 +131,7 @@ def test_buttons_act_on_the_frame_and_handle_when_their_job_runs(studio, bar):
     studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
     studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
     assert studio.wait_idle(30) and s.state.selected == "tip" and s.state.frame == 0
-    studio.g_offset.value = (0.1, 0.0, 0.0)
+    studio.g_offset.value = "0.1 0 0"
     gate = held(studio)
     studio.post("show", key="show")
     studio.post("frame", key="frame", frame=4)  # a scrub and a selection still waiting ...
@@ -186,7 +191,7 @@ def test_load_input_builtin_and_errors(tmp_path):
 
 def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):
     # a Save clicked just before Ctrl-C: it waits behind a running job when the studio stops
-    st = Studio(bar, port=0).start()
+    st = Studio(bar, port=0, workdir=tmp_path).start()
     running, release = threading.Event(), threading.Event()
     run_job = st._run_job
 
@@ -201,7 +206,7 @@ def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):
     st.post("__block__")
     assert running.wait(5), "the worker did not take the blocking job"
     spec = tmp_path / "edit.toml"
-    st.post("save_spec", path=str(spec))
+    st.post("save_spec", path="edit.toml")
     threading.Timer(0.3, release.set).start()  # the save is still queued when stop() begins
     st.stop()
     assert spec.exists() and "version" in spec.read_text()
@@ -230,6 +235,7 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
     import subprocess
     import sys
     import time
+    import urllib.error
     import urllib.request
 
     proc = subprocess.Popen([sys.executable, "-m", "meshseq", "studio", "twist_bar", "--port", "0"],
@@ -241,11 +247,14 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
             line = proc.stdout.readline()
             if not line and proc.poll() is not None:
                 break
-            m = re.search(r"(http://127\.0\.0\.1:\d+)", line)
-            url = m.group(1) if m else None
+            m = re.search(r"(http://127\.0\.0\.1:\d+/)\?token=([A-Za-z0-9_-]{32,})", line)
+            url = m.group(0) if m else None
         assert url, f"no URL printed; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200 and b"<html" in r.read(2000).lower()
+        with pytest.raises(urllib.error.HTTPError) as e:  # the page without the token: refused
+            urllib.request.urlopen(m.group(1), timeout=10)
+        assert e.value.code == 403
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
     finally:
@@ -301,3 +310,61 @@ def test_export_formats(bar, tmp_path, ext):
         back = load(path)
     assert back.n_frames == out.n_frames
     assert np.allclose(back.vertices, out.vertices, atol=1e-5)
+
+
+def test_stop_within_the_bound_saves_and_reports_and_leaves_no_temporary(bar, tmp_path, monkeypatch):
+    # an export that hangs while writing (its temporary exists), with a Save spec queued behind it
+    st = Studio(bar, port=0, workdir=tmp_path).start()
+    running = threading.Event()
+    run_edit = st._run_edit
+
+    def hanging(job):
+        if job[0] == "export":
+            (tmp_path / ".out.abc123.tmp.npz").write_bytes(b"partial")  # what atomic_path leaves mid-write
+            running.set()
+            threading.Event().wait(30)  # never returns in time
+            return None
+        return run_edit(job)
+
+    monkeypatch.setattr(st, "_run_edit", hanging)
+    st.post("create_handle", vertex=0, name="a")
+    st.post("export", path="out.npz")
+    assert running.wait(10)
+    st.post("save_spec", path="edit.toml")
+    st.post("delete_handle", name="a")
+    t0 = __import__("time").monotonic()
+    report = st.stop(drain_timeout=3.0)
+    took = __import__("time").monotonic() - t0
+    assert took < 3.0 + 3.0, took  # the bound, plus the server's own shutdown
+    assert "version" in (tmp_path / "edit.toml").read_text()  # the Save was written all the same
+    assert any("not finished: export (out.npz)" in r for r in report), report
+    assert any("not done: delete handle" in r for r in report), report
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_one_drag_owns_the_gizmo(studio, bar):
+    s = studio.session
+    name, c = bottom_and_top_at_frame_2(studio, bar)
+    told = []
+
+    class Client:
+        def add_notification(self, title, body, **kw):
+            told.append(body)
+
+    def ev(phase, pos, cid, client=None):
+        e = gizmo_event(studio, phase, pos)
+        e.client_id, e.client = cid, client or object()
+        return e
+
+    studio._on_gizmo(ev("start", c, 1))
+    studio._on_gizmo(ev("update", c + [0.1, 0, 0], 1))
+    studio._on_gizmo(ev("start", c, 2, Client()))  # a second tab grabs the gizmo meanwhile: refused
+    assert told and "another tab" in told[0]
+    studio._on_gizmo(ev("update", c + [0, 0.5, 0], 2))
+    studio._on_gizmo(ev("end", c + [0, 0.5, 0], 2))
+    studio._on_gizmo(ev("end", c + [0.1, 0, 0], 1))
+    assert studio.wait_idle(30)
+    assert np.allclose(s.state.keyframes[2][name].translate, [0.1, 0, 0])  # the first tab's drag only
+    # one drag is one undo step
+    s.undo()
+    assert s.state.keyframe_frames() == []
