@@ -113,7 +113,7 @@ def test_a_loaded_spec_propagates_as_meshseq_edit_reads_it(bar):
          "keyframes[0].frame"),
         ({"version": 1, "handles": {"h": {"vertices": [0]}},
           "keyframes": [{"frame": 1, "influence": [2, 3], "handles": {"h": {"translate": [0, 0, 0]}}}]},
-         "keyframes[0]: influence"),
+         "keyframes[0].influence"),
     ],
 )
 def test_load_spec_errors_name_the_key(bar, spec, key):
