@@ -158,3 +158,17 @@ def test_a_stiffer_identity_stage_resists_the_stretch(sphere_to_ellipsoid):
     stiff = correspond(src, tgt, m, stages=[(1.0, 2, 10.0)]).report["registration"]
     assert len(soft) == len(stiff) == 2  # the markers-only solve, then the one stage
     assert stiff[-1]["mean"] > 2 * soft[-1]["mean"]
+
+
+def test_registration_report_counts_flipped_triangles(sphere_to_ellipsoid):
+    from meshseq.correspond.register import Registration
+
+    src, tgt, m, smap = sphere_to_ellipsoid
+    # the sphere stretched onto the ellipsoid keeps every triangle facing out, at every stage but the first
+    assert [r["flipped"] for r in smap.report["registration"][1:]] == [0] * (len(smap.report["registration"]) - 1)
+    # independent of the registration: the ellipsoid's own vertices, with the faces reversed or not
+    Vt, Ft = tgt.vertices[0], tgt.faces
+    reg = Registration(Vt, Ft, Vt, Ft)
+    assert reg._flipped(Vt / reg.unit).sum() == 0
+    rev = Registration(Vt, Ft[:, ::-1], Vt, Ft)
+    assert rev._flipped(Vt / rev.unit).sum() == len(Ft)

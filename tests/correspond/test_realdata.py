@@ -33,7 +33,9 @@ SURFACE_MEAN_BAR = 0.005
 MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
-#: NOT the issue's bars (2 % and no fold): guards on today's figures (measured 3.2 % and 1,902 folds, 11 %)
+#: NOT the issue's bars (2 % and no fold): guards on today's figures (measured 3.2 % and 1,902 folds, 11 %).
+#: The max is at edge midpoints of long horse edges bridging the chest-leg concavity (vertices lie on
+#: the surface in every frame); the folds are already in the registered surface (docs/advanced.md)
 SURFACE_MAX_GUARD = 0.05
 FOLD_FRACTION_GUARD = 0.12
 

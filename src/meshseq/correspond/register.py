@@ -183,6 +183,14 @@ class Registration:
         c = self.tree.data[idx[np.arange(self.n), first]]
         return c, valid, d[np.arange(self.n), first]
 
+    def _flipped(self, X):
+        """Triangles of the deformed source ``X`` (in registration units) facing against the normals of
+        their vertices' nearest target vertices."""
+        F = self.Fs
+        _, idx = self.tree.query(X, k=1)
+        ns = np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
+        return np.einsum("ij,ij->i", ns, self.Nt[idx][F].sum(1)) <= 0
+
     def solve(self, source_ids, target_points, stages=DEFAULT_STAGES, backend: str = "auto") -> RegistrationResult:
         """Deform the source onto the target.
 
@@ -229,7 +237,7 @@ class Registration:
             _, valid, dist = self._closest(X[: self.n])
             residual.append({"weight": float(weight), "mean": float(dist.mean() * self.unit / self.diagonal_t),
                              "max": float(dist.max() * self.unit / self.diagonal_t),
-                             "unmatched": int((~valid).sum())})
+                             "unmatched": int((~valid).sum()), "flipped": int(self._flipped(X[: self.n]).sum())})
 
         wc = np.zeros(N)
         target = np.zeros((N, 3))
