@@ -388,6 +388,13 @@ def test_success_is_one_summary_line_and_quiet_silences_it(cli, work):
     assert not any(line.startswith("error") for line in res.err_lines)
     res = cli("-q", "convert", out, "-o", work / "out" / "e.pc2")
     assert res.code == 0 and res.err == "" and (work / "out" / "e.obj").exists()
+    # the global flag may also follow the command, as users type it
+    res = cli("edit", work / "in" / "bar.npz", spec, "-o", work / "out" / "e2.npz", "--quiet")
+    assert res.code == 0 and res.err == "" and (work / "out" / "e2.npz").exists()
+    res = cli("convert", out, "-o", work / "out" / "e3.npz", "-q")
+    assert res.code == 0 and res.err == "" and (work / "out" / "e3.npz").exists()
+    res = cli("convert", out, "-o", work / "out" / "e4.npz")  # not quiet again: the flag does not stick
+    assert res.code == 0 and res.err_lines[-1].startswith("wrote ")
 
 
 def _bomb(kind: str, d):

@@ -90,8 +90,22 @@ def _interrupted(signum=None) -> int:
     return 128 + int(signum)
 
 
+GLOBAL_FLAGS = ("-q", "--quiet", "--debug")
+
+
+def _hoist_global_flags(argv: list[str]) -> list[str]:
+    """``meshseq edit IN SPEC -o OUT -q`` means ``meshseq -q edit ...``: the global flags may follow the command."""
+    argv = list(argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    flags = [a for a in argv[:end] if a in GLOBAL_FLAGS]
+    rest = [a for a in argv[:end] if a not in GLOBAL_FLAGS]
+    return flags + rest + argv[end:]
+
+
 def _run(argv) -> int:
     from .._fileutil import received_signal, transaction
+
+    argv = _hoist_global_flags(argv)
 
     try:
         with transaction():
