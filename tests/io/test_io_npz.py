@@ -91,7 +91,7 @@ def test_unknown_extension_lists_supported(tmp_path):
         load(tmp_path / "x.stl")
     with pytest.raises(UsageError, match="unknown extension"):
         save(grid_sequence(1), tmp_path / "y.fbx")
-    assert ".usda" in supported_extensions() and len(FORMATS) == 9
+    assert ".usda" in supported_extensions() and ".zarr" in supported_extensions() and len(FORMATS) == 10
 
 
 def test_missing_file_and_bad_arguments(tmp_path):

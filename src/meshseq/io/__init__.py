@@ -16,6 +16,7 @@ folder, ``*.obj`` glob,       OBJ sequence (one file per frame)           obj
 ``.usd`` ``.usda`` ``.usdc``  USD mesh with time-sampled points           usd
 ``.gltf`` ``.glb``            glTF 2.0, one morph target per frame        gltf
 ``.abc``                      Alembic PolyMesh                            alembic
+``.zarr`` (a folder)          zarr v3 store, chunks of frames, lazy       zarr_store
 ============================  ==========================================  =======
 
 Every reader ends in :func:`meshseq.sequence.validate_mesh` (with warnings);
@@ -84,6 +85,7 @@ FORMATS: tuple[Format, ...] = (
     Format("usd", (".usd", ".usda", ".usdc"), "usd:read_usd", "usd:save_usd", "USD mesh, time-sampled points"),
     Format("gltf", (".gltf", ".glb"), "gltf:read_gltf", "gltf:save_gltf", "glTF 2.0, morph target per frame"),
     Format("abc", (".abc",), "alembic:read_abc", "alembic:save_abc", "Alembic PolyMesh"),
+    Format("zarr", (".zarr",), "zarr_store:read_zarr", "zarr_store:save_zarr", "zarr v3 store, frames read on demand"),
 )
 _OBJ_SEQUENCE = Format(
     "obj-sequence", (), "obj:read_obj_sequence", "obj:write_obj_sequence", "OBJ sequence (folder, glob, printf pattern)"
@@ -110,6 +112,8 @@ def format_for(path, writing: bool = False) -> Format:
     from .obj import is_pattern, is_printf
 
     s = os.fspath(path)
+    if _ext(s.rstrip("/" + os.sep)) == ".zarr":  # a zarr store is a folder
+        return next(f for f in FORMATS if f.name == "zarr")
     folder_like = s.endswith(("/", os.sep)) or Path(s).is_dir()
     if writing:
         pattern = is_printf(s)  # writing knows printf patterns only: "take[1].obj" is one file
@@ -266,7 +270,7 @@ def load(path, faces=None, fps: float | None = None, **options) -> MeshSequence:
         fps = float(fps)
     s = os.fspath(path)
     fmt = format_for(s)
-    if fmt is not _OBJ_SEQUENCE and not Path(s).is_file():
+    if fmt is not _OBJ_SEQUENCE and fmt.name != "zarr" and not Path(s).is_file():
         raise FormatError(s, "no such file" if not Path(s).exists() else "expected a file, got a folder")
     func = fmt.read_func()
     _check_options(func, options, s, ("path", "spec", "faces", "fps"))
@@ -300,7 +304,8 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
     list of Path
         The files written.
     """
-    if not isinstance(seq, MeshSequence):
+    lazy = getattr(seq, "is_lazy", False)
+    if not isinstance(seq, MeshSequence) and not lazy:
         raise UsageError(f"save: expected a MeshSequence, got {type(seq).__name__}")
     s = os.fspath(path)
     fmt = format_for(s, writing=True)
@@ -308,6 +313,13 @@ def save(seq: MeshSequence, path, **options) -> list[Path]:
     _check_options(func, options, s, ("seq", "path"))
     if options.get("inputs"):
         options["inputs"] = _expand_inputs(options["inputs"])
+    if lazy:  # frames read on demand: formats with an appending writer stream them (meshseq.streaming)
+        from ..streaming import STREAM_FORMATS, stream_copy
+
+        if fmt.name in STREAM_FORMATS:
+            with transaction(), _native_errors(s, "writing"):  # the writers refuse NaN / inf chunk by chunk
+                return stream_copy(seq, s, **options)
+        seq = seq.to_memory()
     bad = ~np.isfinite(seq.vertices)
     if bad.any():  # the arrays were validated at construction, but they can be changed in place
         t, i, _ = np.argwhere(bad)[0]

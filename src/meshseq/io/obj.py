@@ -35,6 +35,8 @@ __all__ = [
     "is_pattern",
     "is_printf",
     "natural_key",
+    "open_obj_sequence",
+    "ObjSequenceWriter",
 ]
 
 _GENERIC_FOLDERS = {"obj", "objs", "frames", "meshes", "mesh", "sequence", "seq"}
@@ -511,30 +513,172 @@ def read_obj_sequence(spec, faces=None, fps=None) -> MeshSequence:
         if normals is not None:
             n_t = parse_extras(data, f, F, normals_only=True).get("normals")
             normals = normals + [n_t] if n_t is not None and n_t.shape == normals[0].shape else None
-        if V.shape[0] != V0.shape[0]:
-            raise FormatError(f, f"{V.shape[0]} vertices, expected {V0.shape[0]} as in the first file {first.name}")
-        if F is not F0:
-            if F.shape[0] != F0.shape[0]:
-                raise FormatError(f, f"faces differ from the first file {first.name}: {F.shape[0]} faces, expected {F0.shape[0]}")
-            diff = np.flatnonzero(np.any(F != F0, axis=1))
-            if diff.size:
-                j = int(diff[0])
-                raise FormatError(
-                    f,
-                    f"faces differ from the first file {first.name}: face {j} has indices {F[j].tolist()}, "
-                    f"expected {F0[j].tolist()}",
-                )
+        _same_as_first(f, V, F, first, V0, F0)
         Vs[t] = V
-    p = Path(os.fspath(spec))
-    folder = p if p.is_dir() else p.parent
-    name = folder.resolve().name
-    if name.lower() in _GENERIC_FOLDERS:  # horse_gallop/obj -> "horse_gallop"
-        name = folder.resolve().parent.name or name
+    name = _sequence_name(spec)
     extra.pop("normals", None)
     if normals is not None:
         extra["normals"] = np.stack(normals)
     groups = extra.pop("groups", None)
     return finish(Vs, F0, os.fspath(spec), fps=fps, name=name or None, groups=groups, **extra)
+
+
+def _same_as_first(f: Path, V, F, first: Path, V0, F0) -> None:
+    """Refuse a frame file whose vertex count or faces differ from the first file's."""
+    if V.shape[0] != V0.shape[0]:
+        raise FormatError(f, f"{V.shape[0]} vertices, expected {V0.shape[0]} as in the first file {first.name}")
+    if F is not F0:
+        if F.shape[0] != F0.shape[0]:
+            raise FormatError(f, f"faces differ from the first file {first.name}: {F.shape[0]} faces, expected {F0.shape[0]}")
+        diff = np.flatnonzero(np.any(F != F0, axis=1))
+        if diff.size:
+            j = int(diff[0])
+            raise FormatError(
+                f,
+                f"faces differ from the first file {first.name}: face {j} has indices {F[j].tolist()}, "
+                f"expected {F0[j].tolist()}",
+            )
+
+
+def _sequence_name(spec) -> str:
+    p = Path(os.fspath(spec))
+    folder = p if p.is_dir() else p.parent
+    name = folder.resolve().name
+    if name.lower() in _GENERIC_FOLDERS:  # horse_gallop/obj -> "horse_gallop"
+        name = folder.resolve().parent.name or name
+    return name
+
+
+class _ObjFrames:
+    """Frame source over the files of an OBJ sequence: a range reads (and checks) only its own files."""
+
+    def __init__(self, files, first_parsed):
+        self.files = files
+        self.V0, self.F0, self.key0 = first_parsed
+        self.n_frames, self.n_vertices = len(files), int(self.V0.shape[0])
+        self.dtype = np.dtype(np.float64)
+        self.chunk_frames = 8
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        out = np.empty((b - a, self.n_vertices, 3))
+        for t in range(a, b):
+            f = self.files[t]
+            V, F, _ = parse_obj(f.read_bytes(), f, warn=False, faces_like=(self.key0, self.F0))
+            _same_as_first(f, V, F, self.files[0], self.V0, self.F0)
+            out[t - a] = V
+        return out
+
+
+def open_obj_sequence(spec, faces=None, fps=None):
+    """An OBJ sequence as a :class:`~meshseq.streaming.LazySequence`: only the first file is read here,
+    a frame range reads the files of that range.  UVs and groups come from the first file; per-frame
+    normals are not carried (use :func:`read_obj_sequence` for them)."""
+    from ..streaming import LazySequence
+
+    files = sequence_files(spec)
+    first = files[0]
+    data0 = first.read_bytes()
+    parsed = parse_obj(data0, first)
+    extra = parse_extras(data0, first, parsed[1]) if has_extras(data0) else {}
+    extra.pop("normals", None)
+    groups = extra.pop("groups", None)
+    return LazySequence(_ObjFrames(files, parsed), parsed[1], fps=fps or 30.0, name=_sequence_name(spec) or None,
+                        groups=groups, **extra)
+
+
+class ObjSequenceWriter:
+    """Append frames to an OBJ sequence (a folder or a printf pattern), one file per frame as they come.
+
+    A folder output is built beside the target and renamed into place on :meth:`close`; a pattern
+    output writes each frame file atomically and removes stale frames of the pattern on close
+    (as :func:`write_obj_sequence` does).  ``n_frames`` fixes the file names up front.
+    """
+
+    def __init__(self, path, like, n_frames: int, precision: int = DEFAULT_PRECISION, start: int = 0,
+                 overwrite: bool = True, inputs=(), *, overwrite_hint: str = OVERWRITE_HINT):
+        s = os.fspath(path)
+        p = Path(s)
+        self.like, self.precision, self.n_frames = like, precision, int(n_frames)
+        if not 1 <= int(precision) <= 17:
+            raise UsageError(f"precision: expected 1..17 significant digits, got {precision!r}")
+        folder, rx = _sequence_target(p)
+        self._done, self._ctx, self.stale = 0, None, []
+        if rx is not None:
+            if p.suffix.lower() != ".obj":
+                raise UsageError(f"{p}: a printf pattern writes OBJ files, expected it to end in .obj")
+            check_sequence_output(p, inputs)
+            names = _frame_names(self.n_frames, start, p.name, "")
+            self.stale = [q for q in folder.iterdir() if rx.match(q.name) and q.name not in set(names)] if folder.is_dir() else []
+            self.targets = [folder / n for n in names]
+            for q in self.targets + self.stale:
+                check_output(q, overwrite, inputs, overwrite_hint)
+            folder.mkdir(parents=True, exist_ok=True)
+            self._dir = None
+        else:
+            if p.exists() and not p.is_dir():
+                raise UsageError(f"{p}: expected a folder or a pattern such as frame_%04d.obj for a sequence, got a file")
+            check_sequence_output(p, inputs)
+            if p.is_dir() and any(p.iterdir()):
+                others = [q for q in p.iterdir() if not (q.is_file() and q.suffix.lower() == ".obj")]
+                if others:
+                    raise UsageError(f"{p}: folder holds other files ({others[0].name}); write to a new or empty folder")
+                check_output(p, overwrite, (), overwrite_hint)
+            names = _frame_names(self.n_frames, start, None, "frame")
+            self._ctx = atomic_dir(p)
+            self._dir = self._ctx.__enter__()
+            self.targets = [p / n for n in names]
+        self.files = list(self.targets)
+
+    @property
+    def frames_written(self) -> int:
+        return self._done
+
+    def append(self, V) -> None:
+        V = np.asarray(V, np.float64)
+        if V.ndim == 2:
+            V = V[None]
+        n = self.like.n_vertices
+        if V.ndim != 3 or V.shape[1:] != (n, 3):
+            raise UsageError(f"{self.targets[0].parent}: expected frames of shape (k, {n}, 3), got {V.shape}")
+        if self._done + V.shape[0] > self.n_frames:
+            raise UsageError(f"{self.targets[0].parent}: more than the {self.n_frames} frames announced")
+        extras = dict(uvs=self.like.uvs, groups=self.like.groups)
+        for V1 in V:
+            q = self.targets[self._done]
+            if self._dir is None:
+                write_obj(q, V1, self.like.faces, self.precision, **extras)
+            else:
+                text = _format_obj(V1, self.like.faces, self.precision, "written by meshseq", **extras)
+                (self._dir / q.name).write_text(text, encoding="ascii")
+            self._done += 1
+
+    def close(self) -> list:
+        if self._done != self.n_frames:
+            self.abort()
+            raise UsageError(f"{self.targets[0].parent}: {self._done} frames written, {self.n_frames} announced")
+        if self._ctx is not None:
+            self._ctx.__exit__(None, None, None)
+        for q in self.stale:
+            q.unlink()
+        return self.files
+
+    def abort(self) -> None:
+        if self._ctx is not None:
+            try:
+                self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+            except RuntimeError:
+                pass
+            self._ctx = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
 
 
 def _frame_extras(seq: MeshSequence, k: int) -> dict:

@@ -30,7 +30,8 @@ from ..errors import FormatError
 from ..sequence import UP_AXES, MeshSequence, MeshWarning
 from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
 
-__all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC"]
+__all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC", "open_pc2",
+           "open_mdd", "CacheWriter"]
 
 PC2_MAGIC = b"POINTCACHE2\0"
 _PC2_HEADER = struct.Struct("<12siiffi")
@@ -39,9 +40,10 @@ _MDD_HEADER = struct.Struct(">ii")
 _UNIFORM_RTOL = 1e-3
 
 
-def _pc2_arrays(data: bytes, path):
-    if len(data) < _PC2_HEADER.size:
-        raise FormatError(path, f"PC2 header needs {_PC2_HEADER.size} bytes, file has {len(data)}")
+def _pc2_header(data: bytes, size: int, path):
+    """Check a PC2 header against the file size; ``(points, samples, {"start", "rate"})``."""
+    if size < _PC2_HEADER.size or len(data) < _PC2_HEADER.size:
+        raise FormatError(path, f"PC2 header needs {_PC2_HEADER.size} bytes, file has {size}")
     magic, version, points, start, rate, samples = _PC2_HEADER.unpack_from(data)
     if magic != PC2_MAGIC:
         raise FormatError(path, f"expected the PC2 magic {PC2_MAGIC!r}, got {magic!r}")
@@ -50,14 +52,19 @@ def _pc2_arrays(data: bytes, path):
     if points <= 0 or samples <= 0:
         raise FormatError(path, f"expected positive counts, header says {points} points and {samples} samples")
     expected = _PC2_HEADER.size + 12 * points * samples
-    if len(data) != expected:
+    if size != expected:
         raise FormatError(
             path,
-            f"header says {samples} samples x {points} points = {expected} bytes, file has {len(data)}"
-            + (" (truncated)" if len(data) < expected else ""),
+            f"header says {samples} samples x {points} points = {expected} bytes, file has {size}"
+            + (" (truncated)" if size < expected else ""),
         )
+    return points, samples, {"start": start, "rate": rate}
+
+
+def _pc2_arrays(data: bytes, path):
+    points, samples, head = _pc2_header(data, len(data), path)
     Vs = np.frombuffer(data, "<f4", offset=_PC2_HEADER.size).reshape(samples, points, 3)
-    return Vs, {"start": start, "rate": rate}
+    return Vs, head
 
 
 def _sidecar(path: Path) -> Path:
@@ -76,6 +83,12 @@ def read_pc2(path, faces=None, fps=None) -> MeshSequence:
     path = Path(path)
     Vs, head = _pc2_arrays(path.read_bytes(), path)
     F, groups = resolve_faces(faces, path, Vs.shape[1])
+    file_fps, start, attrs = _pc2_meta(path, head)
+    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups, start_frame=start, **attrs)
+
+
+def _pc2_meta(path: Path, head: dict):
+    """``(file fps or None, start frame, {"up": ...})`` from a PC2 header and its sidecar."""
     start, rate = float(head["start"]), float(head["rate"])
     if not (np.isfinite(start) and np.isfinite(rate) and rate > 0):
         raise FormatError(path, f"expected a finite start frame and a positive sample rate, header says {start:g} and {rate:g}")
@@ -95,22 +108,28 @@ def read_pc2(path, faces=None, fps=None) -> MeshSequence:
             raise FormatError(side, f"expected JSON with a positive number 'fps' (and 'up' one of {' '.join(UP_AXES)})") from None
     # one sample every `rate` scene frames: the sequence runs at scene fps / rate
     file_fps = (scene_fps if scene_fps is not None else DEFAULT_FPS) / rate if (scene_fps is not None or rate != 1) else None
-    return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups, start_frame=start, **attrs)
+    return file_fps, start, attrs
 
 
-def _mdd_arrays(data: bytes, path):
-    if len(data) < _MDD_HEADER.size:
-        raise FormatError(path, f"MDD header needs {_MDD_HEADER.size} bytes, file has {len(data)}")
+def _mdd_header(data: bytes, size: int, path):
+    """Check an MDD header against the file size; ``(frames, points)``."""
+    if size < _MDD_HEADER.size or len(data) < _MDD_HEADER.size:
+        raise FormatError(path, f"MDD header needs {_MDD_HEADER.size} bytes, file has {size}")
     frames, points = _MDD_HEADER.unpack_from(data)
     if frames <= 0 or points <= 0:
         raise FormatError(path, f"expected positive counts, header says {frames} frames and {points} points")
     expected = _MDD_HEADER.size + 4 * frames + 12 * frames * points
-    if len(data) != expected:
+    if size != expected:
         raise FormatError(
             path,
-            f"header says {frames} frames x {points} points = {expected} bytes, file has {len(data)}"
-            + (" (truncated)" if len(data) < expected else ""),
+            f"header says {frames} frames x {points} points = {expected} bytes, file has {size}"
+            + (" (truncated)" if size < expected else ""),
         )
+    return frames, points
+
+
+def _mdd_arrays(data: bytes, path):
+    frames, points = _mdd_header(data, len(data), path)
     times = np.frombuffer(data, ">f4", count=frames, offset=_MDD_HEADER.size).astype(np.float64)
     Vs = np.frombuffer(data, ">f4", offset=_MDD_HEADER.size + 4 * frames).reshape(frames, points, 3)
     return Vs, times
@@ -145,6 +164,153 @@ def read_mdd(path, faces=None, fps=None) -> MeshSequence:
     rate = fps or file_fps or DEFAULT_FPS
     start = float(np.round(times[0] * rate, 6)) if np.isfinite(times[0]) else 0.0
     return finish(Vs, F, path, fps=fps, file_fps=file_fps, groups=groups, start_frame=start)
+
+
+# -- frame ranges without reading the whole cache ---------------------------
+def _memmap(path: Path, dtype: str, offset: int, shape):
+    from ..streaming import ArrayFrames
+
+    return ArrayFrames(np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape))
+
+
+def _lazy(frames, F, path: Path, fps, file_fps, groups, **attrs):
+    from ..streaming import LazySequence
+
+    return LazySequence(frames, F, fps=fps or file_fps or DEFAULT_FPS, name=path.stem, groups=groups, **attrs)
+
+
+def open_pc2(path, faces=None, fps=None):
+    """A PC2 cache as a :class:`~meshseq.streaming.LazySequence`: frames are read (memory-mapped) on demand.
+
+    Same checks and attributes as :func:`read_pc2`, but no frame is read here.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, "no such file")
+    with open(path, "rb") as f:
+        head_bytes = f.read(_PC2_HEADER.size)
+    points, samples, head = _pc2_header(head_bytes, path.stat().st_size, path)
+    F, groups = resolve_faces(faces, path, points)
+    file_fps, start, attrs = _pc2_meta(path, head)
+    frames = _memmap(path, "<f4", _PC2_HEADER.size, (samples, points, 3))
+    return _lazy(frames, F, path, fps, file_fps, groups, start_frame=start, **attrs)
+
+
+def open_mdd(path, faces=None, fps=None):
+    """An MDD cache as a :class:`~meshseq.streaming.LazySequence` (memory-mapped; frames read on demand)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, "no such file")
+    with open(path, "rb") as f:
+        head_bytes = f.read(_MDD_HEADER.size)
+        frames_n, points = _mdd_header(head_bytes, path.stat().st_size, path)
+        times = np.frombuffer(f.read(4 * frames_n), ">f4").astype(np.float64)
+    F, groups = resolve_faces(faces, path, points)
+    file_fps = _fps_from_times(times, path) if fps is None else None
+    rate = fps or file_fps or DEFAULT_FPS
+    start = float(np.round(times[0] * rate, 6)) if np.isfinite(times[0]) else 0.0
+    frames = _memmap(path, ">f4", _MDD_HEADER.size + 4 * frames_n, (frames_n, points, 3))
+    return _lazy(frames, F, path, fps, file_fps, groups, start_frame=start)
+
+
+class CacheWriter:
+    """Append frames to a new PC2 or MDD cache; the file appears on :meth:`close` (atomically).
+
+    The frame count is announced up front (both headers hold it, and MDD's frame times come
+    before the positions), so nothing but the current chunk is held.  Options as for
+    :func:`save_pc2` / :func:`save_mdd`; the companion OBJ is frame 0.
+    """
+
+    def __init__(self, path, like, n_frames: int, kind: str = "pc2", overwrite: bool = True, inputs=(),
+                 write_obj: bool = True, sidecar: bool = True, *, overwrite_hint: str = OVERWRITE_HINT):
+        from ..errors import UsageError
+
+        self.path, self.kind, self.like = Path(path), kind, like
+        check_output(self.path, overwrite, inputs, overwrite_hint)
+        self.n_frames, self.n_vertices = int(n_frames), int(like.n_vertices)
+        if self.n_frames < 1:
+            raise UsageError(f"{self.path}: expected at least one frame to write, got {self.n_frames}")
+        self._companion_args = (write_obj, overwrite, inputs, overwrite_hint)
+        self.sidecar = sidecar and kind == "pc2"
+        self._done = 0
+        self._ctx = atomic_path(self.path)
+        tmp = self._ctx.__enter__()
+        self._f = open(tmp, "wb")
+        if kind == "pc2":
+            self._dtype = "<f4"
+            self._f.write(_PC2_HEADER.pack(PC2_MAGIC, 1, self.n_vertices, float(like.start_frame), 1.0, self.n_frames))
+        else:
+            self._dtype = ">f4"
+            times = ((float(like.start_frame) + np.arange(self.n_frames)) / float(like.fps)).astype(">f4")
+            self._f.write(_MDD_HEADER.pack(self.n_frames, self.n_vertices))
+            self._f.write(times.tobytes())
+        self._first = None
+        self.files = [self.path]
+
+    @property
+    def frames_written(self) -> int:
+        return self._done
+
+    def append(self, V) -> None:
+        from ..errors import UsageError
+
+        V = np.asarray(V)
+        if V.ndim == 2:
+            V = V[None]
+        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
+            raise UsageError(f"{self.path}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
+        if self._done + V.shape[0] > self.n_frames:
+            raise UsageError(f"{self.path}: more than the {self.n_frames} frames announced")
+        if V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
+            raise UsageError(f"{self.path}: a coordinate does not fit in float32")
+        if self._first is None and V.shape[0]:
+            self._first = np.array(V[0], np.float64)
+        self._f.write(np.ascontiguousarray(V, dtype=self._dtype).tobytes())
+        self._done += V.shape[0]
+
+    def close(self) -> list:
+        from ..errors import UsageError
+
+        if self._done != self.n_frames:
+            self.abort()
+            raise UsageError(f"{self.path}: {self._done} frames written, {self.n_frames} announced")
+        self._f.close()
+        like = self.like
+        first = MeshSequence(self._first[None], like.faces, fps=like.fps, groups=like.groups, uvs=like.uvs, _validated=True)
+        write_obj, overwrite, inputs, hint = self._companion_args
+        try:
+            out = _companion(first, self.path, write_obj, overwrite, inputs, hint)
+        except BaseException:
+            self.abort()
+            raise
+        self._ctx.__exit__(None, None, None)
+        side = _sidecar(self.path)
+        if self.sidecar:
+            with atomic_path(side) as tmp:
+                tmp.write_text(json.dumps({"fps": float(like.fps), "up": like.up}) + "\n")
+            out.append(side)
+        elif self.kind == "pc2" and side.exists():
+            side.unlink()
+        self.files = [self.path] + out
+        return self.files
+
+    def abort(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+        try:
+            self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+        except RuntimeError:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
 
 
 def write_pc2(path, Vs, sidecar_fps: float | None = None, start: float = 0.0, up: str | None = None) -> None:

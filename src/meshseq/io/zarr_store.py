@@ -1,0 +1,269 @@
+"""zarr v3 stores: a sequence in chunks of frames, read on demand, written chunk by chunk.
+
+Layout of ``x.zarr/`` (a zarr v3 group):
+
+============================  ==============================================================
+``vertices``                  ``(T, n, 3)`` float32 (or float64), chunks of ``(C, n, 3)`` frames
+``faces``                     ``(m, 3)`` int64
+``uvs``                       optional ``(m, 3, 2)`` float64 per face corner
+``groups/<name>``             ``(k,)`` int64 vertex ids of each named group
+group attribute ``meshseq``   ``format`` (1), ``frames`` (committed frames), ``fps``, ``name``,
+                              ``up``, ``meters_per_unit``, ``start_frame``
+============================  ==============================================================
+
+The writer (:class:`ZarrWriter`) builds the store in a temporary folder beside the target and
+renames it into place when every frame is written, so an output is complete or absent.  Inside,
+each chunk is written whole (zarr's local store writes every file through a temporary and a
+rename) before ``frames`` is raised past it, so a reader of a store under construction sees
+whole chunks only: a chunk is complete or absent.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .._fileutil import _umask, check_output
+from ..errors import FormatError, UsageError
+from ..sequence import UP_AXES
+from ._common import OVERWRITE_HINT, require
+
+__all__ = ["read_zarr", "save_zarr", "ZarrWriter", "ZarrFrames", "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+_ATTR = "meshseq"
+
+
+def _zarr(verb: str = "reading"):
+    zarr = require("zarr", ".zarr", "zarr", "zarr>=3", verb)
+    if int(zarr.__version__.split(".")[0]) < 3:
+        raise UsageError(f"{verb} .zarr needs zarr>=3 (found {zarr.__version__}): pip install 'meshseq[zarr]'")
+    return zarr
+
+
+class ZarrFrames:
+    """Frame source over a store's ``vertices`` array (reads only the chunks a range touches)."""
+
+    def __init__(self, array, n_frames: int):
+        self.array = array
+        self.n_frames = int(n_frames)
+        self.n_vertices = int(array.shape[1])
+        self.dtype = np.dtype(array.dtype)
+        self.chunk_frames = int(array.chunks[0])
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        return np.asarray(self.array[a:b])
+
+
+def read_zarr(path, faces=None, fps=None):
+    """Open a meshseq ``.zarr`` store; frames are read on demand (a :class:`~meshseq.streaming.LazySequence`).
+
+    Raises
+    ------
+    FormatError
+        Not a meshseq zarr store, a missing or malformed array or attribute, an incomplete store.
+    """
+    from ..streaming import LazySequence
+
+    zarr = _zarr()
+    s = os.fspath(path)
+    if not Path(s).is_dir():
+        raise FormatError(s, "no such zarr store (expected a folder)")
+    try:
+        root = zarr.open_group(s, mode="r")
+    except Exception as e:  # zarr raises several kinds for a folder that is not a store
+        raise FormatError(s, f"expected a zarr v3 group, could not open it ({type(e).__name__}: {str(e)[:80]})") from None
+    meta = dict(root.attrs).get(_ATTR)
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_VERSION:
+        raise FormatError(s, f"expected a meshseq store (group attribute {_ATTR!r} with format {FORMAT_VERSION})")
+    names = set(root.array_keys())
+    for key in ("vertices", "faces"):
+        if key not in names:
+            raise FormatError(s, f"missing array {key!r}")
+    V = root["vertices"]
+    if V.ndim != 3 or V.shape[2] != 3 or np.dtype(V.dtype).kind != "f":
+        raise FormatError(s, f"array 'vertices': expected (T, n, 3) floats, got shape {V.shape} dtype {V.dtype}")
+    try:
+        frames = int(meta["frames"])
+    except (KeyError, TypeError, ValueError):
+        raise FormatError(s, f"attribute {_ATTR}.frames: expected the number of frames written") from None
+    if frames != V.shape[0]:
+        raise FormatError(s, f"incomplete store: {frames} of {V.shape[0]} frames written")
+    if faces is None:
+        F = np.asarray(root["faces"][...])
+    else:
+        F = faces.faces if hasattr(faces, "faces") else np.asarray(faces)
+    if F.ndim != 2 or F.shape[1] != 3 or F.dtype.kind not in "iu":
+        raise FormatError(s, f"array 'faces': expected (m, 3) ints, got shape {F.shape} dtype {F.dtype}")
+    groups = {}
+    if "groups" in set(root.group_keys()):
+        g = root["groups"]
+        for k in g.array_keys():
+            groups[k] = np.asarray(g[k][...])
+    uvs = np.asarray(root["uvs"][...]) if "uvs" in names else None
+    up = str(meta.get("up", "+Y"))
+    if up not in UP_AXES:
+        raise FormatError(s, f"attribute {_ATTR}.up: expected one of {' '.join(UP_AXES)}, got {up!r}")
+    try:
+        file_fps = float(meta.get("fps", 30.0))
+        mpu = float(meta.get("meters_per_unit", 1.0))
+        start = float(meta.get("start_frame", 0.0))
+    except (TypeError, ValueError):
+        raise FormatError(s, f"attribute {_ATTR}: fps / meters_per_unit / start_frame must be numbers") from None
+    name = meta.get("name") or Path(s.rstrip("/" + os.sep)).stem
+    try:
+        return LazySequence(ZarrFrames(V, frames), F, fps=fps or file_fps, name=name, groups=groups, up=up,
+                            meters_per_unit=mpu, start_frame=start, uvs=uvs)
+    except FormatError:
+        raise
+    except UsageError as e:
+        raise FormatError(s, str(e)) from None
+
+
+class ZarrWriter:
+    """Append frames to a new ``.zarr`` store; the store appears at ``path`` on :meth:`close`.
+
+    Parameters
+    ----------
+    path : str or Path
+    like : MeshSequence or LazySequence
+        Faces and attributes (its frames are not read).
+    n_frames : int
+        Frames that will be appended.
+    chunk_frames : int, optional
+        Frames per chunk (default: about 64 MB of float32 positions per chunk).
+    float32 : bool
+        Store float32 (default; what caches hold) or float64 (exact round trip of float64 frames).
+    overwrite, inputs, overwrite_hint
+        As for :func:`meshseq.save`.
+    """
+
+    def __init__(self, path, like, n_frames: int, chunk_frames: int | None = None, float32: bool = True,
+                 overwrite: bool = True, inputs=(), *, overwrite_hint: str = OVERWRITE_HINT):
+        from ..streaming import chunk_frames_for
+
+        zarr = _zarr("writing")
+        self.path = Path(os.fspath(path))
+        check_output(self.path, overwrite, inputs, overwrite_hint)
+        if self.path.exists() and not self.path.is_dir():
+            raise UsageError(f"{self.path}: a .zarr output is a folder, but a file of that name exists")
+        if self.path.is_dir() and any(self.path.iterdir()) and not (self.path / "zarr.json").is_file():
+            raise UsageError(f"{self.path}: folder holds files that are not a zarr store; write to a new folder")
+        n_frames = int(n_frames)
+        if n_frames < 1:
+            raise UsageError(f"{self.path}: expected at least one frame to write, got {n_frames}")
+        self.n_frames, self.n_vertices = n_frames, int(like.n_vertices)
+        self.dtype = np.dtype(np.float32 if float32 else np.float64)
+        C = int(chunk_frames or chunk_frames_for(self.n_vertices, self.dtype.itemsize))
+        if C < 1:
+            raise UsageError(f"chunk_frames: expected a positive number, got {C}")
+        self.chunk_frames = min(C, n_frames)
+        parent = self.path.parent if str(self.path.parent) else Path(".")
+        parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent))
+        os.chmod(self.tmp, 0o777 & ~_umask())
+        self._done = 0
+        self._buf: list[np.ndarray] = []
+        self._buffered = 0
+        self.files = [self.path]
+        try:
+            self.root = zarr.open_group(str(self.tmp), mode="w", zarr_format=3)
+            self.meta = {"format": FORMAT_VERSION, "frames": 0, "fps": float(like.fps), "name": like.name,
+                         "up": like.up, "meters_per_unit": float(like.meters_per_unit),
+                         "start_frame": float(like.start_frame), "chunk_frames": self.chunk_frames}
+            self.root.attrs[_ATTR] = self.meta
+            self.vertices = self.root.create_array(
+                "vertices", shape=(n_frames, self.n_vertices, 3), chunks=(self.chunk_frames, self.n_vertices, 3),
+                dtype=self.dtype, fill_value=np.nan)
+            F = np.asarray(like.faces, np.int64)
+            self.root.create_array("faces", shape=F.shape, chunks=F.shape, dtype=np.int64)[...] = F
+            if like.uvs is not None:
+                self.root.create_array("uvs", shape=like.uvs.shape, chunks=like.uvs.shape, dtype=np.float64)[...] = like.uvs
+            if like.groups:
+                g = self.root.create_group("groups")
+                for k, ids in like.groups.items():
+                    ids = np.asarray(ids, np.int64)
+                    g.create_array(k, shape=ids.shape, chunks=ids.shape, dtype=np.int64)[...] = ids
+        except BaseException:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
+
+    @property
+    def frames_written(self) -> int:
+        """Frames committed (whole chunks written)."""
+        return self._done
+
+    def append(self, V) -> None:
+        """Append frames ``V`` ((k, n, 3) or (n, 3)); whole chunks are written as soon as they fill."""
+        V = np.asarray(V)
+        if V.ndim == 2:
+            V = V[None]
+        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
+            raise UsageError(f"{self.path}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
+        if self._done + self._buffered + V.shape[0] > self.n_frames:
+            raise UsageError(f"{self.path}: more than the {self.n_frames} frames announced")
+        if self.dtype == np.float32 and V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
+            raise UsageError(f"{self.path}: a coordinate does not fit in float32")
+        if not np.all(np.isfinite(V)):
+            raise UsageError(f"{self.path}: frames {self._done + self._buffered}+ hold NaN or inf")
+        self._buf.append(V.astype(self.dtype, copy=False))
+        self._buffered += V.shape[0]
+        C = self.chunk_frames
+        while self._buffered >= C or (self._buffered and self._done + self._buffered == self.n_frames):
+            block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
+            k = min(C, block.shape[0])
+            self._write_chunk(block[:k])
+            rest = block[k:]
+            self._buf = [rest] if rest.shape[0] else []
+            self._buffered = rest.shape[0]
+
+    def _write_chunk(self, block: np.ndarray) -> None:
+        a = self._done
+        self.vertices[a : a + block.shape[0]] = block
+        self._done = a + block.shape[0]
+        self.meta["frames"] = self._done  # the commit: readers trust frames, not the array's shape
+        self.root.attrs[_ATTR] = self.meta
+
+    def close(self) -> list[Path]:
+        """Check every frame came and move the store into place (replacing an earlier one)."""
+        if self._done != self.n_frames:
+            self.abort()
+            raise UsageError(f"{self.path}: {self._done + self._buffered} frames written, {self.n_frames} announced")
+        if self.path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".old", dir=self.tmp.parent))
+            os.replace(self.path, old / self.path.name)
+            os.replace(self.tmp, self.path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(self.tmp, self.path)
+        return self.files
+
+    def abort(self) -> None:
+        """Drop what was written (no output appears)."""
+        with contextlib.suppress(OSError):
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
+def save_zarr(seq, path, overwrite: bool = True, inputs=(), chunk_frames: int | None = None, float32: bool = True,
+              *, overwrite_hint: str = OVERWRITE_HINT):
+    """Save a sequence (eager or lazy) as a ``.zarr`` store, chunk by chunk (never all frames at once
+    beyond what ``seq`` holds itself).  ``float32=False`` keeps float64 (an exact round trip)."""
+    from ..streaming import stream_copy
+
+    return stream_copy(seq, path, chunk_frames=chunk_frames, overwrite=overwrite, inputs=inputs,
+                       float32=float32, overwrite_hint=overwrite_hint)

@@ -1,0 +1,421 @@
+"""Sequences too big to hold: frames read on demand, and writers that append chunks of frames.
+
+A :class:`LazySequence` carries what a :class:`~meshseq.sequence.MeshSequence` carries (faces,
+fps, name, groups, up, units, start frame, UVs) but no positions: it holds a *frame source*
+(any object with ``n_frames``, ``n_vertices``, ``dtype`` and ``read(a, b) -> (b - a, n, 3)``) and
+reads frames when asked, in the source's own dtype (float32 stays float32).  ``.vertices`` /
+:meth:`LazySequence.to_memory` give the eager float64 sequence, so code written for
+``MeshSequence`` still works on a sequence that fits in memory.
+
+A *frame writer* (:func:`open_writer`) appends chunks of frames to a zarr store, a PC2 / MDD
+cache or an OBJ sequence; the output appears (atomically) when the writer is closed, so a
+sequence can be written without ever holding it.  Details: ``docs/scale.md``.
+
+>>> import numpy as np, meshseq
+>>> seq = meshseq.datasets.load("twist_bar", frames=8)
+>>> lazy = LazySequence(ArrayFrames(seq.vertices.astype(np.float32)), seq.faces, fps=seq.fps)
+>>> lazy.n_frames, lazy.read(2, 5).shape, lazy.read(2, 5).dtype
+(8, (3, 56, 3), dtype('float32'))
+>>> [a for a, V in lazy.chunks(3)]
+[0, 3, 6]
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterator, Protocol
+
+import numpy as np
+
+from .errors import UsageError
+from .sequence import (
+    MeshSequence,
+    boundary_loops,
+    connected_components,
+    degenerate_faces,
+    isolated_vertices,
+    validate_attributes,
+    validate_faces,
+    validate_groups,
+)
+
+__all__ = [
+    "FrameSource",
+    "ArrayFrames",
+    "LazySequence",
+    "as_frames",
+    "open_sequence",
+    "open_writer",
+    "stream_copy",
+    "DEFAULT_CHUNK_FRAMES",
+]
+
+#: frames per chunk when neither the source nor the caller says
+DEFAULT_CHUNK_FRAMES = 32
+#: bytes of positions a chunk aims at when frames are chosen automatically (``chunk_frames_for``)
+CHUNK_BYTES = 64 * 2**20
+
+
+def chunk_frames_for(n_vertices: int, itemsize: int = 4, target_bytes: int = CHUNK_BYTES) -> int:
+    """Frames per chunk so that a chunk of positions is about ``target_bytes`` (at least 1, at most 256)."""
+    return int(max(1, min(256, target_bytes // max(1, n_vertices * 3 * itemsize))))
+
+
+class FrameSource(Protocol):
+    """Where a :class:`LazySequence` reads its frames."""
+
+    n_frames: int
+    n_vertices: int
+    dtype: np.dtype
+    chunk_frames: int
+
+    def read(self, a: int, b: int) -> np.ndarray:  # (b - a, n, 3), 0 <= a < b <= n_frames
+        ...
+
+
+class ArrayFrames:
+    """A frame source over an array already in memory (or a ``np.memmap``)."""
+
+    def __init__(self, Vs, chunk_frames: int | None = None):
+        self.array = Vs
+        self.n_frames, self.n_vertices = int(Vs.shape[0]), int(Vs.shape[1])
+        self.dtype = np.dtype(Vs.dtype).newbyteorder("=")  # a big-endian memmap (MDD) reads as native floats
+        self.chunk_frames = int(chunk_frames or chunk_frames_for(self.n_vertices, self.dtype.itemsize))
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        return np.array(self.array[a:b], dtype=self.dtype)
+
+
+class _Range:
+    """Frames ``start, start + step, ...`` (``count`` of them) of another source."""
+
+    def __init__(self, base, start: int, count: int, step: int = 1):
+        self.base, self.start, self.step = base, int(start), int(step)
+        self.n_frames, self.n_vertices, self.dtype = int(count), base.n_vertices, base.dtype
+        self.chunk_frames = base.chunk_frames
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        s = self.start + a * self.step
+        if self.step == 1:
+            return self.base.read(s, s + (b - a))
+        e = self.start + (b - 1) * self.step + 1
+        return self.base.read(s, e)[:: self.step]
+
+
+def _finite_check(V: np.ndarray, where: str, first: int) -> None:
+    if not np.all(np.isfinite(V)):
+        from .errors import FormatError
+
+        t, i = np.argwhere(~np.isfinite(V).all(axis=2))[0]
+        raise FormatError(where, f"vertices: expected finite values, got NaN or inf at frame {first + int(t)}, vertex {int(i)}")
+
+
+class LazySequence:
+    """A mesh sequence whose frames are read on demand from a :class:`FrameSource`.
+
+    Parameters
+    ----------
+    source : FrameSource
+    faces : (m, 3) array_like of int
+    fps, name, groups, up, meters_per_unit, start_frame, uvs
+        As for :class:`~meshseq.sequence.MeshSequence` (checked the same way).
+    check_finite : bool
+        Refuse a chunk holding NaN or inf when it is read (a :class:`~meshseq.errors.FormatError`
+        naming the frame); the whole sequence is never scanned up front.
+    """
+
+    is_lazy = True
+    normals = None
+
+    def __init__(self, source, faces, fps: float = 30.0, name: str | None = None, groups=None, up: str = "+Y",
+                 meters_per_unit: float = 1.0, start_frame: float = 0.0, uvs=None, check_finite: bool = True,
+                 _validated: bool = False):
+        self.source = source
+        self.name = name
+        if _validated:
+            self.faces, self.groups = faces, dict(groups or {})
+        else:
+            if source.n_frames < 1 or source.n_vertices < 1:
+                raise UsageError(f"{name or 'sequence'}: expected at least one frame and one vertex")
+            self.faces = validate_faces(faces, source.n_vertices, name)
+            self.groups = validate_groups(groups, source.n_vertices, name)
+        self.up, self.meters_per_unit, self.start_frame, self.uvs, _ = validate_attributes(
+            up, meters_per_unit, start_frame, uvs, None, source.n_frames, self.faces.shape[0], source=name)
+        fps_f = float(fps)
+        if not np.isfinite(fps_f) or fps_f <= 0:
+            raise UsageError(f"fps: expected a positive number, got {fps!r}")
+        self.fps = fps_f
+        self.check_finite = check_finite
+        self._memory: MeshSequence | None = None
+
+    # -- sizes -------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        return int(self.source.n_frames)
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.source.n_vertices)
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+    @property
+    def dtype(self) -> np.dtype:
+        return np.dtype(self.source.dtype)
+
+    @property
+    def chunk_frames(self) -> int:
+        return int(getattr(self.source, "chunk_frames", DEFAULT_CHUNK_FRAMES) or DEFAULT_CHUNK_FRAMES)
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    @property
+    def duration(self) -> float:
+        return self.n_frames / self.fps
+
+    # -- frames ------------------------------------------------------------
+    def read(self, a: int = 0, b: int | None = None) -> np.ndarray:
+        """Frames ``a`` to ``b`` (exclusive) as ``(b - a, n, 3)`` in the stored dtype."""
+        T = self.n_frames
+        b = T if b is None else int(b)
+        a = int(a)
+        if not 0 <= a < b <= T:
+            raise UsageError(f"frames {a}:{b}: expected a range inside 0:{T}")
+        V = self.source.read(a, b)
+        if self.check_finite:
+            _finite_check(V, self.name or "sequence", a)
+        return V
+
+    def frame(self, k: int) -> np.ndarray:
+        """Positions of frame ``k``, ``(n, 3)`` in the stored dtype (negative indices count from the end)."""
+        if not -self.n_frames <= k < self.n_frames:
+            raise UsageError(f"frame {k} out of range for {self.n_frames} frames")
+        k = k % self.n_frames
+        return self.read(k, k + 1)[0]
+
+    def chunks(self, size: int | None = None, start: int = 0) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(first_frame, frames)`` chunk after chunk (``size`` frames; default the source's chunk)."""
+        size = int(size or self.chunk_frames)
+        if size < 1:
+            raise UsageError(f"chunk size: expected a positive number of frames, got {size}")
+        for a in range(int(start), self.n_frames, size):
+            yield a, self.read(a, min(a + size, self.n_frames))
+
+    def __getitem__(self, key) -> "LazySequence":
+        T = self.n_frames
+        if isinstance(key, (int, np.integer)):
+            k = int(key)
+            if not -T <= k < T:
+                raise UsageError(f"frame {k} out of range for {T} frames")
+            key = slice(k % T, k % T + 1)
+        if not isinstance(key, slice):
+            raise UsageError("a lazy sequence is sliced by a frame or a range (seq[a:b:s]), not by a list")
+        idx = range(T)[key]
+        if len(idx) == 0:
+            raise UsageError(f"frames {key}: selects no frame of {T}")
+        if idx.step < 0:
+            raise UsageError("a lazy sequence is sliced forwards only")
+        src = _Range(self.source, idx.start, len(idx), idx.step)
+        return self._with(source=src, start_frame=self.start_frame + idx.start)
+
+    def frames(self, spec: str | None) -> "LazySequence":
+        """Slice by a frame range ``"a:b"`` as :meth:`MeshSequence.frames` does."""
+        return MeshSequence.frames(self, spec)
+
+    def _with(self, **changes) -> "LazySequence":
+        kw = dict(source=self.source, faces=self.faces, fps=self.fps, name=self.name, groups=self.groups, up=self.up,
+                  meters_per_unit=self.meters_per_unit, start_frame=self.start_frame, uvs=self.uvs,
+                  check_finite=self.check_finite)
+        kw.update(changes)
+        return LazySequence(**kw, _validated=True)
+
+    def replace(self, **changes):
+        """A copy with some fields replaced; new ``vertices`` or ``faces`` give an eager MeshSequence."""
+        if "vertices" in changes or "faces" in changes or "normals" in changes:
+            return self.to_memory().replace(**changes)
+        if "groups" in changes:
+            changes["groups"] = validate_groups(changes["groups"], self.n_vertices, self.name)
+        out = self._with(**changes)
+        if "uvs" in changes or "up" in changes:  # validated again through the constructor's attribute check
+            pass
+        return out
+
+    def to_memory(self) -> MeshSequence:
+        """Every frame read into an eager float64 :class:`MeshSequence` (kept for later calls)."""
+        if self._memory is None:
+            Vs = np.empty((self.n_frames, self.n_vertices, 3))
+            for a, V in self.chunks():
+                Vs[a : a + V.shape[0]] = V
+            self._memory = MeshSequence(Vs, self.faces, fps=self.fps, name=self.name, groups=self.groups, up=self.up,
+                                        meters_per_unit=self.meters_per_unit, start_frame=self.start_frame,
+                                        uvs=self.uvs, _validated=True)
+        return self._memory
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """All frames as ``(T, n, 3)`` float64 -- reads everything; use :meth:`read` / :meth:`chunks` for big ones."""
+        return self.to_memory().vertices
+
+    # -- derived (streamed: one chunk at a time) ---------------------------
+    @property
+    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        for _, V in self.chunks():
+            lo = np.minimum(lo, V.min(axis=(0, 1)))
+            hi = np.maximum(hi, V.max(axis=(0, 1)))
+        return lo.astype(np.float64), hi.astype(np.float64)
+
+    @property
+    def diagonal(self) -> float:
+        lo, hi = self.bbox
+        return float(np.linalg.norm(hi - lo))
+
+    def summary(self) -> dict:
+        """What :meth:`MeshSequence.summary` gives, computed one chunk at a time."""
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        deg0 = None
+        deg_any = np.zeros(self.n_faces, bool)
+        for a, V in self.chunks():
+            V = np.asarray(V, np.float64)
+            lo = np.minimum(lo, V.min(axis=(0, 1)))
+            hi = np.maximum(hi, V.max(axis=(0, 1)))
+            d = degenerate_faces(V, self.faces)
+            if a == 0:
+                deg0 = d[0]
+            deg_any |= d.any(axis=0)
+        loops = boundary_loops(self.faces)
+        return {
+            "name": self.name,
+            "frames": self.n_frames,
+            "vertices": self.n_vertices,
+            "faces": self.n_faces,
+            "fps": self.fps,
+            "duration_s": self.duration,
+            "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi],
+                     "diagonal": float(np.linalg.norm(hi - lo))},
+            "components": connected_components(self.faces, self.n_vertices, only_used=True)[0],
+            "boundary_loops": loops,
+            "closed": loops == 0,
+            "degenerate_faces": int(np.count_nonzero(deg0)),
+            "degenerate_faces_any_frame": int(np.count_nonzero(deg_any)),
+            "isolated_vertices": int(np.count_nonzero(isolated_vertices(self.faces, self.n_vertices))),
+            "connectivity": "constant",
+            "groups": {k: int(v.size) for k, v in sorted(self.groups.items())},
+            "up": self.up,
+            "meters_per_unit": self.meters_per_unit,
+            "start_frame": self.start_frame,
+            "uvs": self.uvs is not None,
+            "normals": False,
+            "stored_dtype": str(self.dtype),
+        }
+
+    def __repr__(self) -> str:
+        nm = f" {self.name!r}" if self.name else ""
+        return (f"<LazySequence{nm}: {self.n_frames} frames, {self.n_vertices} vertices, {self.n_faces} faces, "
+                f"{self.fps:g} fps, {self.dtype}>")
+
+
+def as_frames(seq) -> LazySequence:
+    """A :class:`LazySequence` view of ``seq`` (a MeshSequence's frames are not copied)."""
+    if isinstance(seq, LazySequence):
+        return seq
+    if not isinstance(seq, MeshSequence):
+        raise UsageError(f"expected a MeshSequence or LazySequence, got {type(seq).__name__}")
+    return LazySequence(ArrayFrames(seq.vertices), seq.faces, fps=seq.fps, name=seq.name, groups=seq.groups,
+                        up=seq.up, meters_per_unit=seq.meters_per_unit, start_frame=seq.start_frame, uvs=seq.uvs,
+                        check_finite=False, _validated=True)
+
+
+def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
+    """Open a sequence without reading its frames: zarr, PC2, MDD and OBJ sequences read frames on demand.
+
+    Other formats are read whole (by :func:`meshseq.load`) and wrapped.
+
+    Parameters
+    ----------
+    path : str or Path
+    faces, fps
+        As for :func:`meshseq.load`.
+    """
+    from . import io
+
+    s = os.fspath(path)
+    fmt = io.format_for(s)
+    if fmt.name == "zarr":
+        from .io.zarr_store import read_zarr
+
+        return read_zarr(s, faces=faces, fps=fps)
+    if fmt.name in ("pc2", "mdd"):
+        from .io import pointcache
+
+        return getattr(pointcache, f"open_{fmt.name}")(s, faces=faces, fps=fps)
+    if fmt.name == "obj-sequence":
+        from .io.obj import open_obj_sequence
+
+        return open_obj_sequence(s, faces=faces, fps=fps)
+    return as_frames(io.load(s, faces=faces, fps=fps))
+
+
+#: formats with an appending writer (``open_writer``)
+STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence")
+
+
+def open_writer(path, like, n_frames: int, **options):
+    """An appending frame writer for ``path`` (zarr, PC2, MDD, OBJ sequence): ``append(V)`` chunks, then ``close()``.
+
+    Parameters
+    ----------
+    path : str or Path
+    like : MeshSequence or LazySequence
+        Gives faces, fps, name, groups, up, units, start frame and UVs (its frames are not read).
+    n_frames : int
+        How many frames will be appended (``close`` refuses another count).
+    **options
+        ``overwrite``, ``inputs``, ``overwrite_hint`` as for :func:`meshseq.save`, and per format
+        ``chunk_frames`` (zarr), ``precision``/``start`` (OBJ sequence), ``write_obj``/``sidecar`` (PC2/MDD).
+
+    Returns
+    -------
+    A writer usable as a context manager (closed on success, abandoned on error: no output).
+    """
+    from . import io
+
+    fmt = io.format_for(path, writing=True)
+    if fmt.name == "zarr":
+        from .io.zarr_store import ZarrWriter
+
+        return ZarrWriter(path, like, n_frames, **options)
+    if fmt.name in ("pc2", "mdd"):
+        from .io.pointcache import CacheWriter
+
+        return CacheWriter(path, like, n_frames, kind=fmt.name, **options)
+    if fmt.name == "obj-sequence":
+        from .io.obj import ObjSequenceWriter
+
+        return ObjSequenceWriter(path, like, n_frames, **options)
+    raise UsageError(f"{path}: no appending writer for {fmt.name}; expected one of .zarr .pc2 .mdd or an OBJ sequence")
+
+
+def stream_copy(seq, path, chunk_frames: int | None = None, progress=None, **options) -> list[Path]:
+    """Write ``seq`` (eager or lazy) to ``path`` chunk by chunk through :func:`open_writer`.
+
+    ``progress(n)`` is called after each chunk with the frames written in it.
+    """
+    from . import io
+
+    lazy = as_frames(seq)
+    if io.format_for(path, writing=True).name == "zarr":
+        options["chunk_frames"] = chunk_frames
+    with open_writer(path, lazy, lazy.n_frames, **options) as w:
+        size = int(chunk_frames or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
+        for _, V in lazy.chunks(size):
+            w.append(V)
+            if progress is not None:
+                progress(V.shape[0])
+    return w.files
