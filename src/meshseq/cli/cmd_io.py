@@ -203,6 +203,8 @@ def register(app: typer.Typer) -> None:
                                                   help="A generator parameter key=value (repeatable)."),
         list_: bool = typer.Option(False, "--list", help="List the built-in sequences."),
         fmt: Optional[str] = FormatOption,
+        subdivide: Optional[int] = typer.Option(None, "--subdivide", help="Rounds of midpoint subdivision (x4 triangles "
+                                                "each); streamed to disk one chunk at a time (docs/scale.md)."),
         force: bool = ForceOption,
     ):
         """Write a built-in procedural sequence (twist_bar, cloth, walker)."""
@@ -229,10 +231,23 @@ def register(app: typer.Typer) -> None:
             params["frames"] = frames
         output = resolve_output(output, fmt)
         target = output_path(output, force) if output != "-" else Path("-")
-        with progress(f"generating {name}", total=None):
-            seq = datasets.load(name, **params)
-        with progress(f"writing {target.name}", total=None):
-            save_output(seq, output, force, fmt=fmt)
+        kind = format_for(output, writing=True).name if output != "-" else None
+        if subdivide is not None or kind == "zarr":  # streamed: frames made as the writer takes them
+            from ..datasets.streamed import open_example
+            from ..streaming import STREAM_FORMATS, stream_copy
+
+            seq = open_example(name, subdivide=subdivide or 0, **params)
+            if kind in STREAM_FORMATS:
+                with progress(f"writing {target.name}", total=seq.n_frames) as advance:
+                    stream_copy(seq, output, progress=advance, overwrite=force, overwrite_hint="use --force")
+            else:
+                with progress(f"writing {target.name}", total=None):
+                    save_output(seq.to_memory(), output, force, fmt=fmt)
+        else:
+            with progress(f"generating {name}", total=None):
+                seq = datasets.load(name, **params)
+            with progress(f"writing {target.name}", total=None):
+                save_output(seq, output, force, fmt=fmt)
         done(output if output != "-" else f"- ({fmt})", seq, t0)
 
     @app.command("render")

@@ -247,8 +247,20 @@ def walker(
     frames, speed, stride, legs, fps, resolution, lift, bob = _check(
         frames, speed, stride, legs, fps, resolution, lift, bob
     )
+    cr, X = _rig(frames, speed, stride, legs, fps, resolution, lift, bob)
+    Vs = skin(cr, X, 0, frames)
+    groups = {k: v.copy() for k, v in cr.groups.items()}
+    return MeshSequence(Vs, cr.F.copy(), fps=fps, name="walker", groups=groups)
+
+
+def _rig(frames, speed, stride, legs, fps, resolution, lift, bob):
+    """The creature and every bone's world transform per frame: ``(creature, {bone: (R (T,3,3), t (T,3))})``.
+
+    Small for any length (a dozen floats per bone and frame); :func:`skin` makes positions from it
+    for any range of frames, which is how a long walker is streamed (:mod:`meshseq.datasets.streamed`).
+    """
     cr = creature(legs, round(resolution, 6))
-    V, W = cr.V, cr.W
+    V = cr.V
     duty = cr.duty
     period = stride / speed
     tau = np.arange(frames) / fps
@@ -334,14 +346,18 @@ def walker(
         R_ft = _rot_z(pitch)
         X[cr.bones[leg.bones[2]]] = (R_ft, A - np.einsum("tij,j->ti", R_ft, leg.ankle))
 
-    # -- linear blend skinning ------------------------------------------------------------------
-    Vs = np.zeros((frames, V.shape[0], 3))
-    for b, name in enumerate(cr.bones):
-        idx = np.flatnonzero(W[:, b])
+    return cr, X
+
+
+def skin(cr, X, a: int, b: int) -> np.ndarray:
+    """Linear blend skinning of frames ``a`` to ``b`` (exclusive): ``(b - a, n, 3)`` float64."""
+    V, W = cr.V, cr.W
+    Vs = np.zeros((b - a, V.shape[0], 3))
+    for k, name in enumerate(cr.bones):
+        idx = np.flatnonzero(W[:, k])
         if idx.size == 0:
             continue
         R, t = X[name]
-        P = np.einsum("tij,kj->tki", R, V[idx]) + t[:, None, :]
-        Vs[:, idx] += W[idx, b][None, :, None] * P
-    groups = {k: v.copy() for k, v in cr.groups.items()}
-    return MeshSequence(Vs, cr.F.copy(), fps=fps, name="walker", groups=groups)
+        P = np.einsum("tij,kj->tki", R[a:b], V[idx]) + t[a:b, None, :]
+        Vs[:, idx] += W[idx, k][None, :, None] * P
+    return Vs

@@ -1,0 +1,40 @@
+"""``meshseq example --subdivide`` streamed to disk, and ``convert`` / ``info`` with zarr stores."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshseq
+from meshseq import datasets
+from meshseq.datasets.streamed import open_example
+
+pytest.importorskip("zarr")
+
+
+def test_cli_example_subdivide_streams_to_zarr_and_pc2(cli, tmp_path):
+    out = tmp_path / "big.zarr"
+    res = cli("example", "walker", "--subdivide", "1", "--frames", "12", "-o", out)
+    assert res.code == 0, res.err
+    z = meshseq.load(out)
+    ref = open_example("walker", subdivide=1, frames=12)
+    assert (z.n_frames, z.n_vertices, z.name) == (12, 27090, "walker_sub1")
+    assert np.array_equal(z.read(), ref.read().astype(np.float32))
+    assert cli("example", "walker", "--subdivide", "1", "--frames", "12", "-o", out).code == 2  # exists
+    res = cli("example", "twist_bar", "--subdivide", "1", "--frames", "3", "-o", tmp_path / "bar.pc2")
+    assert res.code == 0, res.err
+    assert meshseq.load(tmp_path / "bar.pc2").n_vertices == open_example("twist_bar", subdivide=1, frames=3).n_vertices
+    res = cli("example", "walker", "--subdivide", "7", "-o", tmp_path / "x.zarr")
+    assert res.code == 2 and "--subdivide" in res.err
+
+
+def test_cli_convert_zarr_both_ways(cli, tmp_path):
+    seq = datasets.load("twist_bar", frames=5)
+    meshseq.save(seq, tmp_path / "bar.npz")
+    assert cli("convert", tmp_path / "bar.npz", tmp_path / "bar.zarr").code == 0
+    assert cli("convert", tmp_path / "bar.zarr", tmp_path / "bar.zarr", "--force").code == 2  # the input
+    assert cli("convert", tmp_path / "bar.zarr", tmp_path / "back.mdd", "--frames", "1:4").code == 0
+    back = meshseq.load(tmp_path / "back.mdd")
+    assert np.array_equal(back.vertices, seq.vertices[1:4].astype(np.float32)) and back.start_frame == 1.0
+    res = cli("info", tmp_path / "bar.zarr", "--json")
+    assert res.code == 0 and '"frames": 5' in res.out
