@@ -53,8 +53,8 @@ __all__ = [
 
 #: frames per chunk when neither the source nor the caller says
 DEFAULT_CHUNK_FRAMES = 32
-#: bytes of positions a chunk aims at when frames are chosen automatically (``chunk_frames_for``)
-CHUNK_BYTES = 64 * 2**20
+#: bytes of float32 positions a chunk aims at when frames are chosen automatically (``chunk_frames_for``)
+CHUNK_BYTES = 32 * 2**20
 
 
 def chunk_frames_for(n_vertices: int, itemsize: int = 4, target_bytes: int = CHUNK_BYTES) -> int:
@@ -412,10 +412,14 @@ def stream_copy(seq, path, chunk_frames: int | None = None, progress=None, **opt
     lazy = as_frames(seq)
     if io.format_for(path, writing=True).name == "zarr":
         options["chunk_frames"] = chunk_frames
-    with open_writer(path, lazy, lazy.n_frames, **options) as w:
+    T = lazy.n_frames
+    with open_writer(path, lazy, T, **options) as w:
         size = int(chunk_frames or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
-        for _, V in lazy.chunks(size):
+        for a in range(0, T, size):
+            V = lazy.read(a, min(a + size, T))
             w.append(V)
+            k = V.shape[0]
+            del V  # one chunk alive at a time: the next one is read after this one is gone
             if progress is not None:
-                progress(V.shape[0])
+                progress(k)
     return w.files
