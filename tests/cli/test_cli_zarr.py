@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -38,3 +40,21 @@ def test_cli_convert_zarr_both_ways(cli, tmp_path):
     assert np.array_equal(back.vertices, seq.vertices[1:4].astype(np.float32)) and back.start_frame == 1.0
     res = cli("info", tmp_path / "bar.zarr", "--json")
     assert res.code == 0 and '"frames": 5' in res.out
+
+
+SPEC = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}},
+        "keyframes": [{"frame": 6, "handles": {"head": {"translate": [0, 0.3, 0.1]}}}]}
+
+
+def test_cli_edit_stream_matches_the_in_memory_edit(cli, tmp_path):
+    walker = datasets.load("walker", frames=36, resolution=0.5)
+    meshseq.save(walker, tmp_path / "in.zarr", chunk_frames=8)
+    (tmp_path / "spec.json").write_text(json.dumps(SPEC))
+    res = cli("edit", tmp_path / "in.zarr", tmp_path / "spec.json", "-o", tmp_path / "s.zarr", "--stream",
+              "--report", tmp_path / "rep.json")
+    assert res.code == 0, res.err
+    assert "ETA" in res.err and "36/36 frames" in res.err
+    res = cli("edit", tmp_path / "in.zarr", tmp_path / "spec.json", "-o", tmp_path / "m.zarr")
+    assert res.code == 0, res.err
+    assert np.array_equal(meshseq.load(tmp_path / "s.zarr").read(), meshseq.load(tmp_path / "m.zarr").read())
+    assert json.loads((tmp_path / "rep.json").read_text())["frames"] == 36

@@ -30,6 +30,9 @@ def edit_command(
     control_mesh: Optional[Path] = typer.Option(
         None, "--control-mesh", help="Closed control mesh of frame 0 for the subspace keyframe start (overrides [solver] control_mesh)."),
     up: Optional[str] = UpOption,
+    stream: bool = typer.Option(False, "--stream", help="Read, solve and write chunk by chunk (memory bounded by a chunk; "
+                                "output .zarr/.pc2/.mdd/OBJ sequence; see docs/scale.md)."),
+    chunk_frames: Optional[int] = typer.Option(None, "--chunk-frames", help="Frames per chunk with --stream."),
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
@@ -46,6 +49,13 @@ def edit_command(
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
+    if stream:
+        from ..spacetime.stream import stream_cli
+
+        rep = stream_cli(input, parsed, out, faces=faces, up=up, chunk_frames=chunk_frames, force=force, inputs=inputs)
+        if rep_path is not None:
+            write_report(dict(rep, input=str(input), spec=str(spec), output=str(output)), rep_path)
+        return
     seq = load_input(input, faces, up=up)
     with spec_file(spec):
         check_spec_against(parsed, seq, str(spec))

@@ -148,7 +148,7 @@ def register(app: typer.Typer) -> None:
         faces_s = None if faces is None else str(faces)
         target = output_path(output, force, inputs=files_read(inp, faces_s) if inp != "-" else []) if output else None
         seen: list[str] = []
-        seq = load_input(inp, faces_s, collect=seen)
+        seq = load_input(inp, faces_s, collect=seen, lazy=True)
         info = sequence_info(seq, inp, seen)
         if faces is not None:
             info["faces_from"] = str(faces)
@@ -187,7 +187,7 @@ def register(app: typer.Typer) -> None:
         check_fps(fps)
         faces_s = None if faces is None else str(faces)
         target, reads = prepare_output(out, force, inp, faces_s)
-        seq = load_input(inp, faces_s, fps=fps, up=up)
+        seq = load_input(inp, faces_s, fps=fps, up=up, lazy=True)
         seq = seq.frames(frames)
         with progress(f"writing {target.name}", total=None):
             save_output(seq, out, force, reads, fmt)

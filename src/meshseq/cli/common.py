@@ -127,13 +127,16 @@ def _read_stdin(faces, fps):
 
 
 def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = None,
-               collect: Optional[list] = None, strict: bool = True, up: Optional[str] = None):
+               collect: Optional[list] = None, strict: bool = True, up: Optional[str] = None, lazy: bool = False):
     """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
 
     ``-`` reads NPZ, PC2 or MDD from stdin.  MeshWarnings go to ``collect`` if given, else to the
-    usual ``warning:`` lines; ``up`` (``--up``) replaces the up axis the file gives.
+    usual ``warning:`` lines; ``up`` (``--up``) replaces the up axis the file gives.  A store read on demand (``.zarr``) is read whole unless
+    ``lazy`` (commands that stream it: info, convert).
     """
     seq = _load_input(path, faces, fps, collect, strict)
+    if not lazy and getattr(seq, "is_lazy", False):
+        seq = seq.to_memory()
     return seq if up is None else seq.replace(up=up)
 
 
