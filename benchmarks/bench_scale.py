@@ -36,12 +36,22 @@ import numpy as np
 import meshseq
 from meshseq.datasets.streamed import open_example
 from meshseq.streaming import stream_copy
-case, K, T, path = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+case, K, T, path, res = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], float(sys.argv[5])
+SPEC = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
+        "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
+                      {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
 t0 = time.perf_counter()
 if case == "write_stream":
-    stream_copy(open_example("walker", subdivide=K, frames=T), path)
+    stream_copy(open_example("walker", subdivide=K, frames=T, resolution=res), path)
+elif case == "edit_stream":
+    from meshseq.spacetime.stream import stream_edit
+    stream_edit(path, SPEC, path + ".out.zarr")
+elif case == "edit_eager":
+    from meshseq.spacetime import edit
+    seq = meshseq.load(path)
+    edit(seq, SPEC)
 elif case == "write_eager":
-    lazy = open_example("walker", subdivide=K, frames=T)
+    lazy = open_example("walker", subdivide=K, frames=T, resolution=res)
     Vs = lazy.source.read(0, T)                       # the whole (T, n, 3) float64 array
     meshseq.save(meshseq.MeshSequence(Vs, lazy.faces, fps=lazy.fps, groups=lazy.groups), path)
 elif case == "read_stream":
@@ -58,8 +68,9 @@ print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss /
 """
 
 
-def run(case: str, K: int, T: int, path: Path) -> dict:
-    r = subprocess.run([sys.executable, "-c", CHILD, case, str(K), str(T), str(path)], capture_output=True, text=True)
+def run(case: str, K: int, T: int, path: Path, res: float) -> dict:
+    r = subprocess.run([sys.executable, "-c", CHILD, case, str(K), str(T), str(path), str(res)],
+                       capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"{case} T={T} failed:\n{r.stderr[-2000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -69,27 +80,40 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subdivide", type=int, default=1)
     ap.add_argument("--frames", default="250,500,1000")
+    ap.add_argument("--resolution", type=float, default=1.0, help="walker resolution (vertices grow as its square)")
+    ap.add_argument("--edit", action="store_true", help="also the streamed edit (and the in-memory edit at the first T)")
+    ap.add_argument("--eager-max", type=int, default=500, help="run the eager peers up to this T only (they hold it all)")
     ap.add_argument("--no-write-doc", action="store_true")
     args = ap.parse_args(argv)
     Ts = [int(t) for t in args.frames.split(",")]
     K = args.subdivide
     from meshseq.datasets.streamed import open_example
 
-    n = open_example("walker", subdivide=K, frames=2).n_vertices
+    n = open_example("walker", subdivide=K, frames=2, resolution=args.resolution).n_vertices
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as d:
         for T in Ts:
             z, npz = Path(d) / f"w{T}.zarr", Path(d) / f"w{T}.npz"
-            res = {c: run(c, K, T, p) for c, p in (("write_stream", z), ("write_eager", npz),
-                                                      ("read_stream", z), ("read_eager", npz))}
+            eager = T <= args.eager_max
+            cases = [("write_stream", z)] + ([("write_eager", npz)] if eager else []) + [("read_stream", z)] + (
+                [("read_eager", npz)] if eager else [])
+            if args.edit:
+                cases += [("edit_stream", z)] + ([("edit_eager", npz)] if T == Ts[0] else [])
+            res = {c: run(c, K, T, p, args.resolution) for c, p in cases}
+            if args.edit:
+                res["edit_stream"]["fps"] = T / res["edit_stream"]["s"]
+                if "edit_eager" in res:
+                    res["edit_eager"]["fps"] = T / res["edit_eager"]["s"]
             rows.append((T, res))
             print(T, {c: (round(r["rss_mb"]), round(r["s"], 1)) for c, r in res.items()}, flush=True)
-            for p in (z, npz):
+            for c in ("write_eager", "read_eager"):
+                res.setdefault(c, {"rss_mb": float("nan"), "s": float("nan")})
+            for p in (z, npz, Path(str(z) + ".out.zarr")):
                 subprocess.run(["rm", "-rf", str(p)])
     lines = [
         "## Scale: peak memory vs frames (issue 13) — `benchmarks/bench_scale.py`",
         "",
-        f"Walker subdivided {K}x: {n:,} vertices; each case in its own child process, peak RSS from "
+        f"Walker (resolution {args.resolution:g}) subdivided {K}x: {n:,} vertices; each case in its own child process, peak RSS from "
         "`ru_maxrss`. Streamed = zarr store written / read one chunk at a time; eager (peer) = the whole "
         "array built, saved and loaded as `.npz`. Times are inflated by a loaded 2-core machine.",
         f"Machine: {machine()}.",
@@ -101,10 +125,20 @@ def main(argv=None) -> None:
         lines.append(f"| {T} | {r['write_stream']['rss_mb']:.0f} | {r['write_eager']['rss_mb']:.0f} | "
                      f"{r['read_stream']['rss_mb']:.0f} | {r['read_eager']['rss_mb']:.0f} | "
                      f"{r['write_stream']['s']:.1f} | {r['write_eager']['s']:.1f} |")
+    if args.edit:
+        lines += ["", "Streamed edit (`stream_edit`, default solver, 3 handles, 2 keyframes; reading the zarr store, "
+                  "writing a zarr store) and the in-memory peer (`meshseq.edit` on the loaded sequence) at the first T:", "",
+                  "| frames | edit streamed MB | edit streamed frames/s | edit in memory MB | edit in memory frames/s |",
+                  "|---:|---:|---:|---:|---:|"]
+        for T, r in rows:
+            e, m = r["edit_stream"], r.get("edit_eager")
+            lines.append(f"| {T} | {e['rss_mb']:.0f} | {e['fps']:.1f} | " + (f"{m['rss_mb']:.0f} | {m['fps']:.1f} |" if m else "– | – |"))
     g = lambda c: rows[-1][1][c]["rss_mb"] / rows[0][1][c]["rss_mb"]  # noqa: E731
     lines += ["", f"Growth of peak RSS from T = {Ts[0]} to {Ts[-1]}: write streamed x{g('write_stream'):.2f}, "
-              f"read streamed x{g('read_stream'):.2f}; eager peers x{g('write_eager'):.2f} / x{g('read_eager'):.2f}.",
-              "Not measured yet (not built yet): a streamed edit, the 1M-vertex run under a 4 GB limit, Dask workers."]
+              f"read streamed x{g('read_stream'):.2f}; eager peers (nan: not run above T = {args.eager_max}, they "
+              f"hold every frame) x{g('write_eager'):.2f} / x{g('read_eager'):.2f}.",
+              (f"Streamed edit: x{g('edit_stream'):.2f}." if args.edit else ""),
+              "Not measured yet: the 1M-vertex edit under a 4 GB limit, Dask workers (not built)."]
     md = "\n".join(lines)
     print(md)
     if not args.no_write_doc:

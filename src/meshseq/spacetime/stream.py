@@ -166,7 +166,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     kf_idx = np.asarray(frames, dtype=np.int64)
     moving = np.any(Uk != Vk, axis=(1, 2))
     reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-    Uc_all = Vcon.copy()
+    Uc_all = Vcon  # filled in place: every use of the input positions below comes before the overwrite
     names = list(ed.handles)
     rows_of = ed._rows
     moved = [nm for nm in names if not np.array_equal(Uk[:, con[rows_of[nm]]], Vk[:, con[rows_of[nm]]])]
@@ -189,7 +189,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         W[kf_idx] = Uk[:, ids]
         W[~reached] = Vcon[~reached][:, cat]
         Uc_all[:, cat] = W
-    del Vcon
+        del P, Pk, Pn, W
     Frk = batched_local_frames(Vk, F, sys_.rings)
     if ed.propagation == "displacement":
         keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
