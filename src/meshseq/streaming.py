@@ -362,6 +362,60 @@ def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
     return as_frames(io.load(s, faces=faces, fps=fps))
 
 
+class AppendingWriter:
+    """What the appending writers share: the frame checks of ``append``, the count check of ``close``, and
+    use as a context manager (closed on success, :meth:`abort` on error: no output).
+
+    A subclass sets ``where`` (for messages), ``n_frames``, ``n_vertices`` and implements ``append``,
+    ``close`` and ``abort``; ``frames_written`` counts the frames given so far.
+    """
+
+    where: str
+    n_frames: int
+    n_vertices: int
+    _given: int = 0
+    float32: bool = True
+
+    @property
+    def frames_written(self) -> int:
+        return self._given
+
+    def _frames(self, V) -> np.ndarray:
+        """``V`` as ``(k, n, 3)``, refused when of another shape, beyond the announced count, not finite or
+        (for a float32 target) too big for float32; counted as given."""
+        V = np.asarray(V)
+        if V.ndim == 2:
+            V = V[None]
+        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
+            raise UsageError(f"{self.where}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
+        if self._given + V.shape[0] > self.n_frames:
+            raise UsageError(f"{self.where}: more than the {self.n_frames} frames announced")
+        if V.size and not np.all(np.isfinite(V)):
+            raise UsageError(f"{self.where}: frames {self._given}+ hold NaN or inf")
+        if self.float32 and V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
+            raise UsageError(f"{self.where}: a coordinate does not fit in float32")
+        self._given += V.shape[0]
+        return V
+
+    def _check_count(self) -> None:
+        if self._given != self.n_frames:
+            self.abort()
+            raise UsageError(f"{self.where}: {self._given} frames written, {self.n_frames} announced")
+
+    def abort(self) -> None:  # pragma: no cover - every writer has its own
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
 #: formats with an appending writer (``open_writer``)
 STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence")
 

@@ -78,10 +78,10 @@ def test_zarr_writer_appends_uneven_chunks_and_commits_whole_chunks(tmp_path, wa
     for k in sizes:
         w.append(walker.vertices[a : a + k])
         a += k
-        committed.append(w.frames_written)
+        committed.append(w.frames_committed)
         # a reader of the store under construction sees the committed frames, whole chunks only
         meta = dict(zarr.open_group(str(w.tmp), mode="r").attrs)["meshseq"]
-        assert meta["frames"] == w.frames_written
+        assert meta["frames"] == w.frames_committed
         assert not path.exists()
     assert committed == [0, 0, 6, 12, 23]
     w.close()

@@ -22,6 +22,7 @@ import numpy as np
 from .._fileutil import atomic_dir, atomic_path, check_output, make_dirs, remove_on_commit
 from ..errors import FormatError, UsageError
 from ..sequence import MeshSequence
+from ..streaming import AppendingWriter
 from ._common import OVERWRITE_HINT, fan_triangulate, finish
 
 __all__ = [
@@ -586,7 +587,7 @@ def open_obj_sequence(spec, faces=None, fps=None):
                         groups=groups, **extra)
 
 
-class ObjSequenceWriter:
+class ObjSequenceWriter(AppendingWriter):
     """Append frames to an OBJ sequence (a folder or a printf pattern), one file per frame as they come.
 
     A folder output is built beside the target and renamed into place on :meth:`close`; a pattern
@@ -599,10 +600,11 @@ class ObjSequenceWriter:
         s = os.fspath(path)
         p = Path(s)
         self.like, self.precision, self.n_frames = like, precision, int(n_frames)
+        self.n_vertices, self.where, self.float32 = int(like.n_vertices), s, False
         if not 1 <= int(precision) <= 17:
             raise UsageError(f"precision: expected 1..17 significant digits, got {precision!r}")
         folder, rx = _sequence_target(p)
-        self._done, self._ctx, self.stale = 0, None, []
+        self._ctx, self.stale = None, []
         if rx is not None:
             if p.suffix.lower() != ".obj":
                 raise UsageError(f"{p}: a printf pattern writes OBJ files, expected it to end in .obj")
@@ -612,7 +614,7 @@ class ObjSequenceWriter:
             self.targets = [folder / n for n in names]
             for q in self.targets + self.stale:
                 check_output(q, overwrite, inputs, overwrite_hint)
-            folder.mkdir(parents=True, exist_ok=True)
+            make_dirs(folder)
             self._dir = None
         else:
             if p.exists() and not p.is_dir():
@@ -629,37 +631,26 @@ class ObjSequenceWriter:
             self.targets = [p / n for n in names]
         self.files = list(self.targets)
 
-    @property
-    def frames_written(self) -> int:
-        return self._done
-
     def append(self, V) -> None:
-        V = np.asarray(V, np.float64)
-        if V.ndim == 2:
-            V = V[None]
-        n = self.like.n_vertices
-        if V.ndim != 3 or V.shape[1:] != (n, 3):
-            raise UsageError(f"{self.targets[0].parent}: expected frames of shape (k, {n}, 3), got {V.shape}")
-        if self._done + V.shape[0] > self.n_frames:
-            raise UsageError(f"{self.targets[0].parent}: more than the {self.n_frames} frames announced")
-        extras = dict(uvs=self.like.uvs, groups=self.like.groups)
-        for V1 in V:
-            q = self.targets[self._done]
+        first = self._given
+        V = self._frames(V)
+        normals = getattr(self.like, "normals", None)  # an eager sequence's per-frame normals
+        for k, V1 in enumerate(V):
+            t = first + k
+            q = self.targets[t]
+            extras = dict(uvs=self.like.uvs, normals=None if normals is None else normals[t], groups=self.like.groups)
             if self._dir is None:
                 write_obj(q, V1, self.like.faces, self.precision, **extras)
             else:
-                text = _format_obj(V1, self.like.faces, self.precision, "written by meshseq", **extras)
+                text = _format_obj(np.asarray(V1, np.float64), self.like.faces, self.precision, "written by meshseq", **extras)
                 (self._dir / q.name).write_text(text, encoding="ascii")
-            self._done += 1
 
     def close(self) -> list:
-        if self._done != self.n_frames:
-            self.abort()
-            raise UsageError(f"{self.targets[0].parent}: {self._done} frames written, {self.n_frames} announced")
+        self._check_count()
         if self._ctx is not None:
             self._ctx.__exit__(None, None, None)
         for q in self.stale:
-            q.unlink()
+            remove_on_commit(q)
         return self.files
 
     def abort(self) -> None:
@@ -669,16 +660,6 @@ class ObjSequenceWriter:
             except RuntimeError:
                 pass
             self._ctx = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
 
 
 def _frame_extras(seq: MeshSequence, k: int) -> dict:
@@ -770,38 +751,10 @@ def write_obj_sequence(
     list of Path
         The files written.
     """
-    s = os.fspath(path)
-    p = Path(s)
-    folder, rx = _sequence_target(p)
-    if rx is not None:
-        if p.suffix.lower() != ".obj":
-            raise UsageError(f"{p}: a printf pattern writes OBJ files, expected it to end in .obj")
-        check_sequence_output(p, inputs)
-        names = _frame_names(seq.n_frames, start, p.name, "")
-        stale = [q for q in folder.iterdir() if rx.match(q.name) and q.name not in set(names)] if folder.is_dir() else []
-        targets = [folder / n for n in names]
-        for q in targets + stale:
-            check_output(q, overwrite, inputs, overwrite_hint)
-        make_dirs(folder)
-        for k, q in enumerate(targets):
-            write_obj(q, seq.vertices[k], seq.faces, precision, **_frame_extras(seq, k))
-        for q in stale:
-            remove_on_commit(q)
-        return targets
-    if p.exists() and not p.is_dir():
-        raise UsageError(f"{p}: expected a folder or a pattern such as frame_%04d.obj for a sequence, got a file")
-    check_sequence_output(p, inputs)
-    if p.is_dir() and any(p.iterdir()):
-        others = [q for q in p.iterdir() if not (q.is_file() and q.suffix.lower() == ".obj")]
-        if others:
-            raise UsageError(f"{p}: folder holds other files ({others[0].name}); write to a new or empty folder")
-        check_output(p, overwrite, (), overwrite_hint)
-    names = _frame_names(seq.n_frames, start, None, "frame")
-    with atomic_dir(p) as tmp:
-        for k, n in enumerate(names):
-            text = _format_obj(seq.vertices[k], seq.faces, precision, "written by meshseq", **_frame_extras(seq, k))
-            (tmp / n).write_text(text, encoding="ascii")
-    return [p / n for n in names]
+    with ObjSequenceWriter(path, seq, seq.n_frames, precision=precision, start=start, overwrite=overwrite,
+                           inputs=inputs, overwrite_hint=overwrite_hint) as w:
+        w.append(seq.vertices)
+    return w.files
 
 
 def save_obj(

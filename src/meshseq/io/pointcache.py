@@ -28,6 +28,7 @@ import numpy as np
 from .._fileutil import atomic_path, check_output, remove_on_commit
 from ..errors import FormatError
 from ..sequence import UP_AXES, MeshSequence, MeshWarning
+from ..streaming import AppendingWriter
 from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
 
 __all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC", "open_pc2",
@@ -213,7 +214,7 @@ def open_mdd(path, faces=None, fps=None):
     return _lazy(frames, F, path, fps, file_fps, groups, start_frame=start)
 
 
-class CacheWriter:
+class CacheWriter(AppendingWriter):
     """Append frames to a new PC2 or MDD cache; the file appears on :meth:`close` (atomically).
 
     The frame count is announced up front (both headers hold it, and MDD's frame times come
@@ -227,12 +228,11 @@ class CacheWriter:
 
         self.path, self.kind, self.like = Path(path), kind, like
         check_output(self.path, overwrite, inputs, overwrite_hint)
-        self.n_frames, self.n_vertices = int(n_frames), int(like.n_vertices)
+        self.n_frames, self.n_vertices, self.where = int(n_frames), int(like.n_vertices), str(self.path)
         if self.n_frames < 1:
             raise UsageError(f"{self.path}: expected at least one frame to write, got {self.n_frames}")
         self._companion_args = (write_obj, overwrite, inputs, overwrite_hint)
         self.sidecar = sidecar and kind == "pc2"
-        self._done = 0
         self._ctx = atomic_path(self.path)
         tmp = self._ctx.__enter__()
         self._f = open(tmp, "wb")
@@ -247,33 +247,14 @@ class CacheWriter:
         self._first = None
         self.files = [self.path]
 
-    @property
-    def frames_written(self) -> int:
-        return self._done
-
     def append(self, V) -> None:
-        from ..errors import UsageError
-
-        V = np.asarray(V)
-        if V.ndim == 2:
-            V = V[None]
-        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
-            raise UsageError(f"{self.path}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
-        if self._done + V.shape[0] > self.n_frames:
-            raise UsageError(f"{self.path}: more than the {self.n_frames} frames announced")
-        if V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
-            raise UsageError(f"{self.path}: a coordinate does not fit in float32")
+        V = self._frames(V)
         if self._first is None and V.shape[0]:
             self._first = np.array(V[0], np.float64)
         self._f.write(np.ascontiguousarray(V, dtype=self._dtype).tobytes())
-        self._done += V.shape[0]
 
     def close(self) -> list:
-        from ..errors import UsageError
-
-        if self._done != self.n_frames:
-            self.abort()
-            raise UsageError(f"{self.path}: {self._done} frames written, {self.n_frames} announced")
+        self._check_count()
         self._f.close()
         like = self.like
         first = MeshSequence(self._first[None], like.faces, fps=like.fps, groups=like.groups, uvs=like.uvs, _validated=True)
@@ -301,16 +282,6 @@ class CacheWriter:
             self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
         except RuntimeError:
             pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
 
 
 def write_pc2(path, Vs, sidecar_fps: float | None = None, start: float = 0.0, up: str | None = None) -> None:

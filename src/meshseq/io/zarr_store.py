@@ -31,6 +31,7 @@ import numpy as np
 from .._fileutil import _umask, check_output
 from ..errors import FormatError, UsageError
 from ..sequence import UP_AXES
+from ..streaming import AppendingWriter
 from ._common import OVERWRITE_HINT, require
 
 __all__ = ["read_zarr", "save_zarr", "ZarrWriter", "ZarrFrames", "FORMAT_VERSION"]
@@ -125,7 +126,7 @@ def read_zarr(path, faces=None, fps=None):
         raise FormatError(s, str(e)) from None
 
 
-class ZarrWriter:
+class ZarrWriter(AppendingWriter):
     """Append frames to a new ``.zarr`` store; the store appears at ``path`` on :meth:`close`.
 
     Parameters
@@ -136,7 +137,7 @@ class ZarrWriter:
     n_frames : int
         Frames that will be appended.
     chunk_frames : int, optional
-        Frames per chunk (default: about 64 MB of float32 positions per chunk).
+        Frames per chunk (default: about 32 MB of float32 positions per chunk).
     float32 : bool
         Store float32 (default; what caches hold) or float64 (exact round trip of float64 frames).
     overwrite, inputs, overwrite_hint
@@ -159,6 +160,7 @@ class ZarrWriter:
             raise UsageError(f"{self.path}: expected at least one frame to write, got {n_frames}")
         self.n_frames, self.n_vertices = n_frames, int(like.n_vertices)
         self.dtype = np.dtype(np.float32 if float32 else np.float64)
+        self.where, self.float32 = str(self.path), bool(float32)
         C = int(chunk_frames or chunk_frames_for(self.n_vertices, self.dtype.itemsize))
         if C < 1:
             raise UsageError(f"chunk_frames: expected a positive number, got {C}")
@@ -194,23 +196,13 @@ class ZarrWriter:
             raise
 
     @property
-    def frames_written(self) -> int:
-        """Frames committed (whole chunks written)."""
+    def frames_committed(self) -> int:
+        """Frames in whole chunks written (``frames`` in the store)."""
         return self._done
 
     def append(self, V) -> None:
         """Append frames ``V`` ((k, n, 3) or (n, 3)); whole chunks are written as soon as they fill."""
-        V = np.asarray(V)
-        if V.ndim == 2:
-            V = V[None]
-        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
-            raise UsageError(f"{self.path}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
-        if self._done + self._buffered + V.shape[0] > self.n_frames:
-            raise UsageError(f"{self.path}: more than the {self.n_frames} frames announced")
-        if self.dtype == np.float32 and V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
-            raise UsageError(f"{self.path}: a coordinate does not fit in float32")
-        if not np.all(np.isfinite(V)):
-            raise UsageError(f"{self.path}: frames {self._done + self._buffered}+ hold NaN or inf")
+        V = self._frames(V)
         self._buf.append(V.astype(self.dtype, copy=False))
         self._buffered += V.shape[0]
         C = self.chunk_frames
@@ -231,9 +223,7 @@ class ZarrWriter:
 
     def close(self) -> list[Path]:
         """Check every frame came and move the store into place (replacing an earlier one)."""
-        if self._done != self.n_frames:
-            self.abort()
-            raise UsageError(f"{self.path}: {self._done + self._buffered} frames written, {self.n_frames} announced")
+        self._check_count()
         if self.path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".old", dir=self.tmp.parent))
             os.replace(self.path, old / self.path.name)
@@ -247,16 +237,6 @@ class ZarrWriter:
         """Drop what was written (no output appears)."""
         with contextlib.suppress(OSError):
             shutil.rmtree(self.tmp, ignore_errors=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
 
 
 def save_zarr(seq, path, overwrite: bool = True, inputs=(), chunk_frames: int | None = None, float32: bool = True,
