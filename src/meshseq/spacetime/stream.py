@@ -30,7 +30,6 @@ import numpy as np
 from ..errors import UsageError
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..sequence import MeshSequence
-from ._kernels import propagated_deltas, propagated_rhs
 from .editor import Editor
 from .handles import HandleTarget, select_handles
 from .interpolation import key_weights
@@ -198,7 +197,6 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
     keyvals = keyvals.reshape(len(frames), -1)
     del Frk
-    mats = sys_.matrices(ed.seq.vertices[0]) if ed.weights == "uniform" and ed.propagation != "displacement" else None
     timings["trajectories_rotations"] = time.perf_counter() - t0
 
     # pass 2: read, reconstruct, write
@@ -219,6 +217,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                 if is_key[t]:
                     outc[t - a] = Uk[key_row[t]]
             todo = np.flatnonzero(reached[a : a + Vs.shape[0]] & ~is_key[a : a + Vs.shape[0]])
+            todo = sys_.order_frames(Vs, todo)  # cotan: repeated shapes of the chunk together (as propagate does)
             for s in range(0, todo.size, step):
                 loc = todo[s : s + step]
                 if loc[-1] - loc[0] + 1 == loc.size:
@@ -229,12 +228,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                     Fr = batched_local_frames(Vs[loc], F, sys_.rings)
                     outc[loc] = Vs[loc] + np.einsum("bnac,bnc->bna", Fr, vals)
                 else:
-                    if mats is not None:
-                        rhs = propagated_rhs(mats[0], Vs[loc], F, sys_.rings, C[glob], keyvals)
-                        U = sys_.solve_rhs(mats, rhs, Uc_all[glob])
-                    else:
-                        D = propagated_deltas(Vs[loc], F, sys_.rings, C[glob], keyvals)
-                        U = sys_.solve(Vs[loc], D, Uc_all[glob])
+                    U = sys_.solve_propagated(Vs[loc], C[glob], keyvals, Uc_all[glob])
                     if ed.refine_iterations:
                         U = sys_.refine(Vs[loc], U, ed.refine_iterations)
                     outc[loc] = U
