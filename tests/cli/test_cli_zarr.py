@@ -58,3 +58,17 @@ def test_cli_edit_stream_matches_the_in_memory_edit(cli, tmp_path):
     assert res.code == 0, res.err
     assert np.array_equal(meshseq.load(tmp_path / "s.zarr").read(), meshseq.load(tmp_path / "m.zarr").read())
     assert json.loads((tmp_path / "rep.json").read_text())["frames"] == 36
+
+
+@pytest.mark.realdata
+def test_cli_convert_alembic_to_zarr_real_data(cli, tmp_path):
+    from shared_data import data_path
+
+    abc = data_path("dembones_bone", "Bone_Anim.abc")
+    res = cli("convert", abc, tmp_path / "bone.zarr")
+    assert res.code == 0, res.err
+    with pytest.warns(meshseq.MeshWarning):
+        ref = meshseq.load(abc)
+    z = meshseq.load(tmp_path / "bone.zarr")
+    assert (z.n_frames, z.n_vertices) == (ref.n_frames, ref.n_vertices) and np.array_equal(z.faces, ref.faces)
+    assert np.array_equal(z.read(), ref.vertices.astype(np.float32))  # Alembic's float32, bit for bit
