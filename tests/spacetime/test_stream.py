@@ -40,7 +40,7 @@ class CountingFrames(ArrayFrames):
 
 
 @pytest.mark.parametrize("solver", [{}, {"weights": "cotan", "refine_iterations": 1, "outside": "linear"},
-                                    {"propagation": "displacement"}])
+                                    {"propagation": "displacement"}, {"propagation": "local_translation"}])
 def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
     ref, _ = edit_with_report(walker, SPEC, report=False, **solver)
     assert np.abs(ref.vertices - walker.vertices).max() > 0.05 * walker.diagonal * 0.1  # the edit moves things

@@ -34,9 +34,9 @@ from .editor import Editor
 from .handles import HandleTarget, select_handles
 from .interpolation import key_weights
 from .reconstruct import batched_local_frames
-from .rigid import from_root, root_frames, to_root
+from .rigid import from_root, rigid_fit, to_root
 from .spec import load_spec
-from .trajectory import edit_trajectories, local_translation_trajectories
+from .trajectory import apply_trajectories, handle_motion, handle_trajectories
 
 __all__ = ["stream_edit", "stream_cli", "eta_line"]
 
@@ -135,22 +135,6 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     con = sys_.constrained
     timings["factor"] = time.perf_counter() - t0
 
-    # pass 1: the small per-frame quantities of the whole sequence
-    t0 = time.perf_counter()
-    stride = max(1, n // 2000)
-    n_sub = len(range(0, n, stride))
-    sub = np.empty((T, n_sub, 3))
-    Vcon = np.empty((T, con.size, 3))
-    size = int(chunk_frames or lazy.chunk_frames)
-    for a in range(0, T, size):
-        V = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
-        sub[a : a + V.shape[0]] = V[:, ::stride]
-        Vcon[a : a + V.shape[0]] = V[:, con]
-        del V
-    A, b = root_frames(sub, stride=1)
-    del sub
-    timings["gather"] = time.perf_counter() - t0
-
     t0 = time.perf_counter()
     small_kf = ed.keyframes
     sols = ed._canonical_solutions(small_kf)
@@ -159,36 +143,74 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     Rk = np.stack([s.R for s in sols])
     Vk = ed.seq.vertices[small_kf]
     timings["keyframes"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
     C, reached = key_weights(T, [(f, influences[f]) for f in frames], ed.outside)
     kf_idx = np.asarray(frames, dtype=np.int64)
     moving = np.any(Uk != Vk, axis=(1, 2))
     reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-    Uc_all = Vcon  # filled in place: every use of the input positions below comes before the overwrite
-    names = list(ed.handles)
     rows_of = ed._rows
-    moved = [nm for nm in names if not np.array_equal(Uk[:, con[rows_of[nm]]], Vk[:, con[rows_of[nm]]])]
-    if moved:
-        rows = [rows_of[nm] for nm in moved]
-        cat = np.concatenate(rows)
-        ids = con[cat]
-        sl, s0 = [], 0
-        for r in rows:
-            sl.append(slice(s0, s0 + r.size))
-            s0 += r.size
-        P = to_root(Vcon[:, cat], A, b)
+    moved = [nm for nm in ed.handles if not np.array_equal(Uk[:, con[rows_of[nm]]], Vk[:, con[rows_of[nm]]])]
+    rows = [rows_of[nm] for nm in moved]
+    cat = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+    ids = con[cat]
+    sl, s0 = [], 0
+    for r in rows:
+        sl.append(slice(s0, s0 + r.size))
+        s0 += r.size
+    local_translation = ed.propagation == "local_translation"
+    key_row = {int(f): k for k, f in enumerate(frames)}
+
+    # pass 1: per frame, what the trajectories need from the whole sequence -- root frames (a rigid fit of a
+    # vertex sample to frame 0) and, per moved handle, its centroid and rigid fit: (T, h) numbers, not (T, k)
+    t0 = time.perf_counter()
+    stride = max(1, n // 2000)
+    V0 = ed.seq.vertices[0]
+    sub0 = V0[::stride]
+    h = len(sl)
+    A, b = np.empty((T, 3, 3)), np.empty((T, 3))
+    c_hat, H = np.empty((T, h, 3)), np.empty((T, h, 3, 3))
+    size = int(chunk_frames or lazy.chunk_frames)
+    for a in range(0, T, size):
+        V = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
+        e = a + V.shape[0]
+        subc = V[:, ::stride]
+        A[a:e], b[a:e] = rigid_fit(np.broadcast_to(sub0, subc.shape), subc)
+        if a == 0:
+            A[0], b[0] = np.eye(3), 0.0  # as root_frames
+        if h and not local_translation:
+            c_hat[a:e], H[a:e] = handle_motion(to_root(V[:, ids], A[a:e], b[a:e]), sl, P0=V0[ids])
+        del V, subc
+    timings["gather"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    if h:
         Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
-        if ed.propagation == "local_translation":
-            Pn = local_translation_trajectories(P, kf_idx, Pk, C)
-            Pn[~reached] = P[~reached]
+        P_at_keys = to_root(Vk[:, ids], A[kf_idx], b[kf_idx])
+        if local_translation:
+            D = (Pk - P_at_keys).reshape(len(frames), -1)
         else:
-            Pn, _ = edit_trajectories(P, kf_idx, Pk, C, reached, sl)
-        W = from_root(Pn, A, b)
-        W[kf_idx] = Uk[:, ids]
-        W[~reached] = Vcon[~reached][:, cat]
-        Uc_all[:, cat] = W
-        del P, Pk, Pn, W
+            G, cc = handle_trajectories(c_hat, H, kf_idx, P_at_keys, Pk, C, reached, sl)
+    del H
+
+    def constrained(a, V):
+        """Positions of the constrained vertices of frames ``a .. a + len(V)`` (edited handles moved)."""
+        Uc = V[:, con].copy()
+        if not h:
+            return Uc
+        e = a + V.shape[0]
+        P = to_root(V[:, ids], A[a:e], b[a:e])
+        if local_translation:
+            Pn = P + (C[a:e] @ D).reshape(P.shape)
+        else:
+            Pn = apply_trajectories(P, G[a:e], cc[a:e], c_hat[a:e], sl)
+        W = from_root(Pn, A[a:e], b[a:e])
+        for t in range(a, e):
+            if not reached[t]:
+                W[t - a] = V[t - a][ids]
+            if t in key_row:
+                W[t - a] = Uk[key_row[t]][ids]
+        Uc[:, cat] = W
+        return Uc
+
     Frk = batched_local_frames(Vk, F, sys_.rings)
     if ed.propagation == "displacement":
         keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
@@ -203,15 +225,19 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     t0 = time.perf_counter()
     is_key = np.zeros(T, bool)
     is_key[kf_idx] = True
-    key_row = {int(f): k for k, f in enumerate(frames)}
     step = ed._chunk()
     done = 0
     n_rec = 0
+    err = 0.0
     with open_writer(out, lazy, T, overwrite=overwrite, inputs=inputs, overwrite_hint=overwrite_hint,
                      **(writer_options or {})) as w:
         size = int(chunk_frames or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
         for a in range(0, T, size):
             Vs = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
+            Uc = constrained(a, Vs)
+            for t in range(a, a + Vs.shape[0]):
+                if is_key[t]:
+                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
             outc = Vs.copy()
             for t in range(a, a + Vs.shape[0]):
                 if is_key[t]:
@@ -228,7 +254,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                     Fr = batched_local_frames(Vs[loc], F, sys_.rings)
                     outc[loc] = Vs[loc] + np.einsum("bnac,bnc->bna", Fr, vals)
                 else:
-                    U = sys_.solve_propagated(Vs[loc], C[glob], keyvals, Uc_all[glob])
+                    U = sys_.solve_propagated(Vs[loc], C[glob], keyvals, Uc[loc])
                     if ed.refine_iterations:
                         U = sys_.refine(Vs[loc], U, ed.refine_iterations)
                     outc[loc] = U
@@ -241,9 +267,6 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         size_used = size
     timings["reconstruction"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    err = 0.0
-    for k, f in enumerate(frames):
-        err = max(err, float(np.abs(Uk[k][con] - Uc_all[f]).max()) if con.size else 0.0)
     return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": n_rec,
             "chunk_frames": size_used, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "timings": timings, "output": [str(p) for p in w.files]}

@@ -108,13 +108,32 @@ def edit_trajectories(P: np.ndarray, key_frames, P_keys: np.ndarray, C: np.ndarr
         ``rotations`` (T, h, 3, 3) and ``centroids`` (T, h, 3) of each handle.
     """
     key_frames = np.asarray(key_frames, dtype=np.int64)
+    c_hat, H = handle_motion(P, handle_slices)
+    G, c = handle_trajectories(c_hat, H, key_frames, P[key_frames], P_keys, C, reached, handle_slices)
+    P_new = apply_trajectories(P, G, c, c_hat, handle_slices)
+    P_new[~reached] = P[~reached]
+    P_new[key_frames] = P_keys
+    return P_new, {"rotations": G, "centroids": c}
+
+
+# the three steps of edit_trajectories, for a caller that holds a range of frames at a time (spacetime.stream):
+# only handle_trajectories needs every frame, and it works on (T, h) per-handle quantities
+def handle_motion(P: np.ndarray, handle_slices, P0: np.ndarray | None = None):
+    """Per frame and handle: centroid ``c_hat (T, h, 3)`` and rigid fit ``H (T, h, 3, 3)`` from frame 0's
+    positions ``P0 (k, 3)`` (default ``P[0]``) to the frame's (any range of frames gives the same rows)."""
+    P0 = P[0] if P0 is None else P0
+    c_hat = np.stack([P[:, s].mean(axis=1) for s in handle_slices], axis=1)
+    H = np.stack([rigid_fit(np.broadcast_to(P0[s], P[:, s].shape), P[:, s])[0] for s in handle_slices], axis=1)
+    return c_hat, H
+
+
+def handle_trajectories(c_hat, H, key_frames, P_at_keys, P_keys, C, reached, handle_slices):
+    """Rotations ``G (T, h, 3, 3)`` and centroids ``c (T, h, 3)`` of every handle in every frame (eq. 5)."""
     h = len(handle_slices)
-    c_hat = np.stack([P[:, s].mean(axis=1) for s in handle_slices], axis=1)  # (T, h, 3)
-    H = np.stack([rigid_fit(np.broadcast_to(P[0, s], P[:, s].shape), P[:, s])[0] for s in handle_slices], axis=1)
     Gk = np.empty((key_frames.size, h, 3, 3))
     ck = np.empty((key_frames.size, h, 3))
     for j, s in enumerate(handle_slices):
-        Gk[:, j] = rigid_fit(P[key_frames][:, s], P_keys[:, s])[0]
+        Gk[:, j] = rigid_fit(P_at_keys[:, s], P_keys[:, s])[0]
         ck[:, j] = P_keys[:, s].mean(axis=1)
     G = interpolate_relative_rotations(Gk, H[key_frames], H, C)
     G[~reached] = np.eye(3)
@@ -123,12 +142,15 @@ def edit_trajectories(P: np.ndarray, key_frames, P_keys: np.ndarray, C: np.ndarr
     c_fixed = c_hat.copy()
     c_fixed[key_frames] = ck
     c = _chain_solve(c_hat, G, fixed, c_fixed)
+    return G, c
+
+
+def apply_trajectories(P, G, c, c_hat, handle_slices) -> np.ndarray:
+    """New root-space positions of the handle vertices of a range of frames: ``c + G (P - c_hat)`` per handle."""
     P_new = np.empty_like(P)
     for j, s in enumerate(handle_slices):
         P_new[:, s] = c[:, j, None, :] + np.einsum("tab,tkb->tka", G[:, j], P[:, s] - c_hat[:, j, None, :])
-    P_new[~reached] = P[~reached]
-    P_new[key_frames] = P_keys
-    return P_new, {"rotations": G, "centroids": c}
+    return P_new
 
 
 def local_translation_trajectories(P: np.ndarray, key_frames, P_keys: np.ndarray, C: np.ndarray) -> np.ndarray:
