@@ -315,6 +315,10 @@ class LazySequence:
             "stored_dtype": str(self.dtype),
         }
 
+    def group_summary(self, frame: int = 0) -> dict:
+        """:meth:`MeshSequence.group_summary` (reads that one frame)."""
+        return MeshSequence.group_summary(self, frame)
+
     def __repr__(self) -> str:
         nm = f" {self.name!r}" if self.name else ""
         return (f"<LazySequence{nm}: {self.n_frames} frames, {self.n_vertices} vertices, {self.n_faces} faces, "
