@@ -25,6 +25,7 @@ from ..sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
+from .paths import HANDLE_PATHS, RotationPaths
 from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator
 from .report import build_report
@@ -101,6 +102,10 @@ class Editor:
         Frames before the first / after the last keyframe (see ``docs/edit-spec.md``).
     propagation : {"rotations", "local_translation", "displacement"}
         ``rotations`` is the paper's method; the others are the baselines of Figs. 4 and 3.
+    handle_paths : {"rotations", "curve"}
+        Paths of the moved handles between (and beyond) keyframes: ``rotations`` (default) follows the
+        propagated rotations, corrected to the keyframe targets (:mod:`.paths`); ``curve`` is eq. (5)
+        alone (the paper's handle trajectory editing; also what ``rotations`` falls back to).
     chunk_frames : int
         Frames reconstructed together (one multi-column solve); bounds memory.
     control_mesh : (Vc, Fc) or path, optional
@@ -128,7 +133,8 @@ class Editor:
 
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
                  iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
-                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto"):
+                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto",
+                 handle_paths: str = "rotations"):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
@@ -139,6 +145,10 @@ class Editor:
         self.keyframe_init = _choice("keyframe_init", keyframe_init, ("linear", "subspace"))
         self.outside = _choice("outside", outside, OUTSIDE)
         self.propagation = _choice("propagation", propagation, PROPAGATION)
+        self.handle_paths = _choice("handle_paths", handle_paths, HANDLE_PATHS)
+        #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
+        self.paths_fallback: str | None = None
+        self._held_systems: dict = {}
         for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "chunk_frames" else 0):
                 raise UsageError(f"{name}: expected a {'positive' if name == 'chunk_frames' else 'non-negative'} integer, got {v!r}")
@@ -196,6 +206,7 @@ class Editor:
 
     def _invalidate_system(self):
         self._system = None
+        self._held_systems = {}
         self._solutions.clear()
         self._deformers.clear()
 
@@ -574,6 +585,10 @@ class Editor:
             W[kf_idx] = Uk[:, ids]
             W[~reached] = Vs[~reached][:, ids]
             Uc_all[:, cat] = W
+        paths = None
+        self.paths_fallback = None
+        if moved and self.propagation == "rotations" and self.handle_paths == "rotations":
+            paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
         timings["trajectories"] = time.perf_counter() - t0
 
         # 2-3. per-vertex rotations relative to the original local frames
@@ -602,6 +617,11 @@ class Editor:
         is_key[kf_idx] = True
         todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
         step = self._chunk()
+        if paths is not None:  # moved handles where the rotations carry them (.paths)
+            tp = time.perf_counter()
+            Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
+            timings["trajectories"] += time.perf_counter() - tp
+            t0 += time.perf_counter() - tp
         if progress is not None:
             progress(0, total=int(todo.size))
         for s in range(0, todo.size, step):
@@ -648,7 +668,8 @@ class Editor:
             "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method,
                        "keyframe_init": self.keyframe_init, "iterations": self.iterations,
                        "refine_iterations": self.refine_iterations, "outside": self.outside,
-                       "propagation": self.propagation, "chunk_frames": self.chunk_frames},
+                       "propagation": self.propagation, "handle_paths": self.handle_paths,
+                       "chunk_frames": self.chunk_frames},
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
             "keyframes": kfs,
         }

@@ -171,6 +171,9 @@ class SolverSpec(_Model):
     propagation: Propagation = Field(
         "rotations", description="'rotations' (the paper) or a baseline: 'local_translation', 'displacement'"
     )
+    handle_paths: Literal["rotations", "curve"] = Field(
+        "rotations", description="paths of moved handles between keyframes: 'rotations' (follow the propagated "
+                                 "rotations, corrected to the keyframe targets) or 'curve' (eq. 5 alone)")
     chunk_frames: Int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
 
 

@@ -1,0 +1,154 @@
+"""Handle paths that follow the propagated rotations (the default ``handle_paths = "rotations"``).
+
+The paper edits a handle's trajectory on its own (§3.1, eq. 5: the centroid curve, rotated by the
+interpolated handle rotations) and then reconstructs every frame with the interpolated per-vertex
+rotations and the handles pinned to that curve.  The two propagations disagree where the animation
+changes the pose between keyframes: on the gallops a hoof's eq. (5) path lies up to 4 % of the
+bounding-box diagonal from where the interpolated rotations carry it, and the reconstruction, whose
+rotations are fixed, can only stretch the limb to meet it; the in-between frames then carry 3-6x the
+keyframes' distortion, and ALS refinement removes it only slowly (tens of iterations), because the
+error is a smooth bend over a whole limb.
+
+Here a moved handle goes where the rotations carry it, corrected towards its keyframe targets:
+
+1. reconstruct the frame with the interpolated rotations and only the *held* handles (never moved at
+   any keyframe) pinned: ``u_free`` (the same right-hand side as the final solve, a second
+   factorization of the held set, made once);
+2. at every keyframe the same free reconstruction from the keyframe's rotations misses the targets by
+   a small ``gap_k`` (in the root frame that follows the body), which is interpolated with the same
+   coefficients as everything else, ``gap(t) = Σ_k C[t, k] gap_k``;
+3. each moved handle is placed rigidly (as eq. 5 places it: its vertices keep their shape) by the best
+   rigid fit of its original vertices to ``u_free + gap(t)``, and the frame is reconstructed with every
+   handle pinned, as before.  At keyframes this is exactly the (rigid) target.
+
+Where the held handles do not pin every part of the mesh that holds a moved handle (no held handle
+there: the free solve has no boundary condition), or with ``cotan`` weights (a second per-frame
+factorization), the eq. (5) paths are used instead; :attr:`RotationPaths.reason` says why.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .reconstruct import FrameSystem
+from .rigid import from_root, rigid_fit, to_root
+
+__all__ = ["RotationPaths", "HANDLE_PATHS"]
+
+#: weight of the second differences when the paths' deviation from eq. (5) is smoothed in time
+PATH_SMOOTHING = 0.5
+#: ``solver.handle_paths``: "rotations" (this module), "curve" (eq. 5 only)
+HANDLE_PATHS = ("rotations", "curve")
+
+
+class RotationPaths:
+    """Positions of the moved handles' vertices that follow the propagated rotations.
+
+    Use :meth:`build`; ``None`` with a reason when the paths do not apply.
+
+    Parameters
+    ----------
+    held : FrameSystem
+        System with only the held vertices constrained (same weights as the main one).
+    held_ids : (h,) int64
+        Its constrained vertices.
+    ids : (k,) int64
+        Vertices of the moved handles (in the order of the editor's ``cat`` rows).
+    slices : list of slice
+        The rows of ``ids`` of each moved handle.
+    A, b : root frames of every frame (:func:`.rigid.root_frames`).
+    gaps : (K, k, 3) float64
+        Root-space miss of the free keyframe reconstructions.
+    """
+
+    def __init__(self, held: FrameSystem, held_ids: np.ndarray, ids: np.ndarray, slices, A, b, gaps: np.ndarray):
+        self.held, self.held_ids, self.ids, self.slices = held, held_ids, ids, list(slices)
+        self.A, self.b, self.gaps = A, b, gaps
+
+    @classmethod
+    def build(cls, editor, system: FrameSystem, ids: np.ndarray, slices, moved: list, kf_idx, Uk, Rk, A, b):
+        """``(RotationPaths or None, reason or None)`` for an editor's propagation."""
+        if system.weights != "uniform":
+            return None, "cotan weights: eq. (5) paths"
+        lab = editor._components if editor._components is not None else None
+        held_names = [nm for nm in editor._handles if nm not in moved]
+        parts = [editor._handles[nm] for nm in held_names] + [editor._anchor_vertices()]
+        held_ids = np.unique(np.concatenate(parts)).astype(np.int64) if parts else np.zeros(0, np.int64)
+        if lab is None:
+            from ..sequence import connected_components
+
+            lab = editor._components = connected_components(editor.seq.faces, editor.seq.n_vertices)[1]
+        pinned = np.zeros(lab.max() + 1, bool)
+        pinned[lab[held_ids]] = True
+        if held_ids.size == 0 or not pinned[lab[ids]].all():
+            return None, "no held handle pins the part of the mesh a moved handle is on: eq. (5) paths"
+        key = ("held", held_ids.tobytes())
+        held = editor._held_systems.get(key)
+        if held is None:
+            held = FrameSystem(editor.seq.faces, editor.seq.n_vertices, held_ids, system.weights, backend=editor.backend)
+            editor._held_systems = {key: held}
+        Vk = editor.seq.vertices[kf_idx]
+        mats = system.matrices(Vk[0])
+        rhs = system.rhs(mats, Vk, Rk)
+        Uf = held.solve_rhs(held.matrices(Vk[0]), rhs, Vk[:, held_ids])
+        gaps = to_root(Uk[:, ids], A[kf_idx], b[kf_idx]) - to_root(Uf[:, ids], A[kf_idx], b[kf_idx])
+        return cls(held, held_ids, ids, slices, A, b, gaps), None
+
+    def targets(self, ts, Vs_t: np.ndarray, rhs: np.ndarray, C_t: np.ndarray) -> np.ndarray:
+        """Where the rotations carry the moved handles' vertices, corrected by the interpolated keyframe
+        gaps, ``(B, k, 3)``, for frames ``ts`` whose right-hand side (of the main system, ``(n, B, 3)``)
+        is ``rhs`` and interpolation coefficients ``C_t (B, K)``."""
+        Uf = self.held.solve_rhs(self.held.matrices(Vs_t[0]), rhs, Vs_t[:, self.held_ids])
+        A, b = self.A[ts], self.b[ts]
+        K = self.gaps.shape[0]
+        gap = (C_t @ self.gaps.reshape(K, -1)).reshape((-1,) + self.gaps.shape[1:])
+        return from_root(to_root(Uf[:, self.ids], A, b) + gap, A, b)
+
+    def place(self, Vs: np.ndarray, todo: np.ndarray, step: int, C: np.ndarray, keyvals: np.ndarray,
+              curve: np.ndarray, reached: np.ndarray, is_key: np.ndarray, smooth: float | None = None) -> np.ndarray:
+        """Positions ``(T, k, 3)`` of the moved handles' vertices in every frame.
+
+        ``curve`` are the eq. (5) positions (exact at keyframes, the original where no keyframe
+        reaches).  The targets of :meth:`targets` on the frames ``todo`` (in chunks of ``step``) differ
+        from them by ``δ(t)``; ``δ`` is smoothed in time (:func:`smooth_deviation`, weight ``smooth``,
+        default :data:`PATH_SMOOTHING`) with ``δ = 0`` kept at keyframes and unreached frames, so the
+        paths add no jitter of their own; then each handle is placed rigidly on ``curve + δ``.
+        """
+        from ._kernels import propagated_rhs
+
+        dev = np.zeros_like(curve)
+        mats = self.held.matrices(Vs[0])
+        for s in range(0, todo.size, step):
+            ts = todo[s : s + step]
+            rhs = propagated_rhs(mats[0], Vs[ts], self.held.F, self.held.rings, C[ts], keyvals)
+            dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
+        free = np.zeros(Vs.shape[0], bool)
+        free[todo] = True
+        dev = smooth_deviation(dev, free, PATH_SMOOTHING if smooth is None else smooth)
+        target = curve + dev
+        out = curve.copy()
+        P = Vs[todo][:, self.ids]
+        for sl in self.slices:
+            R, t = rigid_fit(P[:, sl], target[todo][:, sl])
+            out[todo, sl] = P[:, sl] @ np.swapaxes(R, -1, -2) + t[:, None, :]
+        return out
+
+
+def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float) -> np.ndarray:
+    """``argmin_x Σ_t |x_t − dev_t|² + weight Σ_t |x_{t+1} − 2 x_t + x_{t−1}|²`` over the ``free`` frames,
+    ``x = 0`` elsewhere (keyframes, unreached frames); ``dev (T, ...)``."""
+    T = dev.shape[0]
+    out = np.zeros_like(dev)
+    f = np.flatnonzero(free)
+    if f.size == 0:
+        return out
+    if weight <= 0:
+        out[f] = dev[f]
+        return out
+    D2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], shape=(max(T - 2, 0), T))
+    M = (sp.identity(T) + weight * (D2.T @ D2)).tocsr()[f][:, f].tocsc()
+    X = spla.splu(M).solve(np.ascontiguousarray(dev[f].reshape(f.size, -1)))
+    out[f] = X.reshape((f.size,) + dev.shape[1:])
+    return out
