@@ -51,13 +51,16 @@ test: $(VENV)/.test blender-venv
 bench: $(VENV)/.test
 	$(PY) benchmarks/run_all.py
 
-# mutation testing of the solver stages (issue 9); long: on demand, never in CI.
-# MUTATE=src/meshseq/spacetime/keyframes.py narrows it to one module.
-MUTATE ?= src/meshseq/spacetime/,src/meshseq/deform/,src/meshseq/advanced/
+# mutation testing of the solver stages (issue 9); long: on demand, never in CI.  mutmut 3 reads
+# [tool.mutmut] in pyproject.toml (what is mutated, which tests run) and works in ./mutants/.
+# MUTATE narrows the run to mutant names (globs), e.g. MUTATE='meshseq.spacetime.interpolation.*';
+# MESHSEQ_DATA=/nonexistent skips the real-data tests (quicker, fewer kills).
+MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.advanced.*
+MESHSEQ_DATA ?= $(abspath ../shared/data)
+export MESHSEQ_DATA
 mutation: $(VENV)/.test
 	$(PIP) install -e ".[test,mutation]"
-	$(VENV)/bin/mutmut run --paths-to-mutate "$(MUTATE)" \
-	  --runner "$(PY) -m pytest -x -q -p no:cacheprovider tests/spacetime tests/deform tests/advanced" || true
+	$(VENV)/bin/mutmut run $(foreach m,$(MUTATE),"$(m)") || true
 	$(VENV)/bin/mutmut results
 
 clean:

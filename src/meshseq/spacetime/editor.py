@@ -26,6 +26,7 @@ from .handles import HandleTarget, check_handle_ids, select_handles, target_posi
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .paths import HANDLE_PATHS, RotationPaths
+from .volume import VOLUME_MODES, VolumeCorrection
 from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator
 from .report import build_report
@@ -106,6 +107,9 @@ class Editor:
         Paths of the moved handles between (and beyond) keyframes: ``rotations`` (default) follows the
         propagated rotations, corrected to the keyframe targets (:mod:`.paths`); ``curve`` is eq. (5)
         alone (the paper's handle trajectory editing; also what ``rotations`` falls back to).
+    volume : {"offset", "none"}
+        ``offset`` moves every edited frame's free vertices along their normals by one scalar per frame
+        so that it encloses the input frame's volume (:mod:`.volume`; not the default: it adds folds).
     chunk_frames : int
         Frames reconstructed together (one multi-column solve); bounds memory.
     control_mesh : (Vc, Fc) or path, optional
@@ -134,7 +138,7 @@ class Editor:
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
                  iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
                  propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto",
-                 handle_paths: str = "rotations"):
+                 handle_paths: str = "rotations", volume: str = "none"):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
@@ -146,6 +150,8 @@ class Editor:
         self.outside = _choice("outside", outside, OUTSIDE)
         self.propagation = _choice("propagation", propagation, PROPAGATION)
         self.handle_paths = _choice("handle_paths", handle_paths, HANDLE_PATHS)
+        self.volume = _choice("volume", volume, VOLUME_MODES)
+        self._volume_fix = None
         #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
         self.paths_fallback: str | None = None
         self._held_systems: dict = {}
@@ -207,6 +213,7 @@ class Editor:
     def _invalidate_system(self):
         self._system = None
         self._held_systems = {}
+        self._volume_fix = None
         self._solutions.clear()
         self._deformers.clear()
 
@@ -608,10 +615,16 @@ class Editor:
         t0 = time.perf_counter()
         out = Vs.copy()
         out[kf_idx] = Uk
+        vfix = None
+        if self.volume == "offset" and self.propagation != "displacement":
+            if self._volume_fix is None:
+                self._volume_fix = VolumeCorrection(seq.faces, n, con, sys_.rings, self.diagonal)
+            vfix = self._volume_fix
+            out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
         if quality:
             tq = time.perf_counter()
             acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
-            acc.add(kf_idx, Uk)
+            acc.add(kf_idx, out[kf_idx])
             t_quality += time.perf_counter() - tq
         is_key = np.zeros(T, bool)
         is_key[kf_idx] = True
@@ -636,6 +649,8 @@ class Editor:
                 U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
+                if vfix is not None:
+                    U = vfix.apply(Vs[ts], U)[0]
                 out[ts] = U
             if acc is not None:
                 tq = time.perf_counter()
@@ -668,7 +683,7 @@ class Editor:
             "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method,
                        "keyframe_init": self.keyframe_init, "iterations": self.iterations,
                        "refine_iterations": self.refine_iterations, "outside": self.outside,
-                       "propagation": self.propagation, "handle_paths": self.handle_paths,
+                       "propagation": self.propagation, "handle_paths": self.handle_paths, "volume": self.volume,
                        "chunk_frames": self.chunk_frames},
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
             "keyframes": kfs,

@@ -174,6 +174,9 @@ class SolverSpec(_Model):
     handle_paths: Literal["rotations", "curve"] = Field(
         "rotations", description="paths of moved handles between keyframes: 'rotations' (follow the propagated "
                                  "rotations, corrected to the keyframe targets) or 'curve' (eq. 5 alone)")
+    volume: Literal["offset", "none"] = Field(
+        "none", description="'offset': each edited frame's free vertices move along their normals by one scalar "
+                              "per frame so that it keeps the input frame's volume; 'none'")
     chunk_frames: Int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
 
 
