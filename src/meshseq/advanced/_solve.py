@@ -17,7 +17,7 @@ __all__ = ["solve_targets", "EDITOR_OPTIONS"]
 
 #: Editor keyword arguments an advanced mode passes through
 EDITOR_OPTIONS = ("weights", "keyframe_method", "keyframe_init", "iterations", "refine_iterations", "outside",
-                  "propagation", "chunk_frames", "control_mesh")
+                  "propagation", "chunk_frames", "control_mesh", "handle_paths", "volume", "refine_target")
 
 
 def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None):

@@ -27,6 +27,7 @@ from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
 from .paths import HANDLE_PATHS, RotationPaths
 from .volume import VOLUME_MODES, VolumeCorrection
+from .refine import REFINE_TARGET, refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator
 from .report import build_report
@@ -99,6 +100,9 @@ class Editor:
         ALS iterations at keyframes.
     refine_iterations : int
         ALS iterations at the other frames after reconstruction.
+    refine_target : float
+        Frames whose distortion is above this multiple of the keyframes' largest get (a few, ramped)
+        ALS iterations (:mod:`.refine`); 0 turns it off.
     outside : {"hold", "linear", "none"}
         Frames before the first / after the last keyframe (see ``docs/edit-spec.md``).
     propagation : {"rotations", "local_translation", "displacement"}
@@ -138,7 +142,7 @@ class Editor:
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
                  iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
                  propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto",
-                 handle_paths: str = "rotations", volume: str = "none"):
+                 handle_paths: str = "rotations", volume: str = "none", refine_target: float = REFINE_TARGET):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
@@ -151,6 +155,11 @@ class Editor:
         self.propagation = _choice("propagation", propagation, PROPAGATION)
         self.handle_paths = _choice("handle_paths", handle_paths, HANDLE_PATHS)
         self.volume = _choice("volume", volume, VOLUME_MODES)
+        if isinstance(refine_target, bool) or not isinstance(refine_target, (int, float)) or not refine_target >= 0:
+            raise UsageError(f"refine_target: expected a non-negative number, got {refine_target!r}")
+        self.refine_target = float(refine_target)
+        #: ALS iterations the last propagation gave each frame by ``refine_target`` (None: none)
+        self.refined: np.ndarray | None = None
         self._volume_fix = None
         #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
         self.paths_fallback: str | None = None
@@ -658,6 +667,20 @@ class Editor:
                 t_quality += time.perf_counter() - tq
             if progress is not None:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
+        self.refined = None
+        if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
+            stride = max(1, -(-n // 1500))
+            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step,
+                                       np.arange(0, n, stride, dtype=np.int64))
+            self.refined = info["iterations"]
+            redo = np.flatnonzero(self.refined)
+            if redo.size:
+                if vfix is not None:
+                    out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+                if acc is not None:
+                    tq = time.perf_counter()
+                    acc.add(redo, out[redo])
+                    t_quality += time.perf_counter() - tq
         timings["reconstruction"] = time.perf_counter() - t0 - t_quality
         t0 = time.perf_counter()
         timings["total"] = time.perf_counter() - t_all
@@ -684,6 +707,7 @@ class Editor:
                        "keyframe_init": self.keyframe_init, "iterations": self.iterations,
                        "refine_iterations": self.refine_iterations, "outside": self.outside,
                        "propagation": self.propagation, "handle_paths": self.handle_paths, "volume": self.volume,
+                       "refine_target": self.refine_target,
                        "chunk_frames": self.chunk_frames},
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
             "keyframes": kfs,

@@ -167,6 +167,8 @@ class SolverSpec(_Model):
         None, description="closed control mesh of frame 0 for the subspace start (a mesh file, relative to the spec)")
     iterations: Int = Field(10, ge=0, le=1000, description="ALS iterations at keyframes")
     refine_iterations: Int = Field(0, ge=0, le=1000, description="ALS iterations at the other frames")
+    refine_target: float = Field(1.2, ge=0, le=1000, description="frames whose distortion exceeds this multiple of "
+                                 "the keyframes' get a few ALS iterations (0: off)")
     outside: Outside = Field("hold", description="frames before the first / after the last keyframe")
     propagation: Propagation = Field(
         "rotations", description="'rotations' (the paper) or a baseline: 'local_translation', 'displacement'"
