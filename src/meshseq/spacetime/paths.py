@@ -43,6 +43,34 @@ PATH_SMOOTHING = 0.5
 HANDLE_PATHS = ("rotations", "curve")
 
 
+class _HeldSystem:
+    """Eq. (1) with only ``held`` pinned, sharing the main (uniform) system's Laplacian: one factorization."""
+
+    def __init__(self, system: FrameSystem, held: np.ndarray):
+        from ..linalg import CholeskyFactor
+
+        W, d, L, _, _ = system.matrices(None)
+        n = system.n
+        mask = np.ones(n, bool)
+        mask[held] = False
+        self.n, self.held, self.free = n, held, np.flatnonzero(mask)
+        self.W, self.F, self.rings = W, system.F, system.rings
+        Lr = L[self.free]
+        self.Lfc = Lr[:, held].tocsr()
+        self.fac = CholeskyFactor(Lr[:, self.free].tocsc(), backend=system.backend) if self.free.size else None
+
+    def solve_rhs(self, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """Positions ``(B, n, 3)`` from a right-hand side ``b (n, B, 3)`` and held positions ``Uc (B, h, 3)``."""
+        B = b.shape[1]
+        U = np.empty((B, self.n, 3))
+        U[:, self.held] = Uc
+        if self.fac is not None:
+            cols = np.ascontiguousarray(np.moveaxis(Uc, 0, 1)).reshape(self.held.size, -1)
+            x = self.fac.solve(b.reshape(self.n, -1)[self.free] - self.Lfc @ cols)
+            U[:, self.free] = np.moveaxis(x.reshape(self.free.size, B, 3), 1, 0)
+        return U
+
+
 class RotationPaths:
     """Positions of the moved handles' vertices that follow the propagated rotations.
 
@@ -50,8 +78,8 @@ class RotationPaths:
 
     Parameters
     ----------
-    held : FrameSystem
-        System with only the held vertices constrained (same weights as the main one).
+    held : _HeldSystem
+        System with only the held vertices constrained (the main system's Laplacian).
     held_ids : (h,) int64
         Its constrained vertices.
     ids : (k,) int64
@@ -63,7 +91,7 @@ class RotationPaths:
         Root-space miss of the free keyframe reconstructions.
     """
 
-    def __init__(self, held: FrameSystem, held_ids: np.ndarray, ids: np.ndarray, slices, A, b, gaps: np.ndarray):
+    def __init__(self, held: _HeldSystem, held_ids: np.ndarray, ids: np.ndarray, slices, A, b, gaps: np.ndarray):
         self.held, self.held_ids, self.ids, self.slices = held, held_ids, ids, list(slices)
         self.A, self.b, self.gaps = A, b, gaps
 
@@ -87,12 +115,12 @@ class RotationPaths:
         key = ("held", held_ids.tobytes())
         held = editor._held_systems.get(key)
         if held is None:
-            held = FrameSystem(editor.seq.faces, editor.seq.n_vertices, held_ids, system.weights, backend=editor.backend)
+            held = _HeldSystem(system, held_ids)
             editor._held_systems = {key: held}
         Vk = editor.seq.vertices[kf_idx]
         mats = system.matrices(Vk[0])
         rhs = system.rhs(mats, Vk, Rk)
-        Uf = held.solve_rhs(held.matrices(Vk[0]), rhs, Vk[:, held_ids])
+        Uf = held.solve_rhs(rhs, Vk[:, held_ids])
         gaps = to_root(Uk[:, ids], A[kf_idx], b[kf_idx]) - to_root(Uf[:, ids], A[kf_idx], b[kf_idx])
         return cls(held, held_ids, ids, slices, A, b, gaps), None
 
@@ -100,7 +128,7 @@ class RotationPaths:
         """Where the rotations carry the moved handles' vertices, corrected by the interpolated keyframe
         gaps, ``(B, k, 3)``, for frames ``ts`` whose right-hand side (of the main system, ``(n, B, 3)``)
         is ``rhs`` and interpolation coefficients ``C_t (B, K)``."""
-        Uf = self.held.solve_rhs(self.held.matrices(Vs_t[0]), rhs, Vs_t[:, self.held_ids])
+        Uf = self.held.solve_rhs(rhs, Vs_t[:, self.held_ids])
         A, b = self.A[ts], self.b[ts]
         K = self.gaps.shape[0]
         gap = (C_t @ self.gaps.reshape(K, -1)).reshape((-1,) + self.gaps.shape[1:])
@@ -119,10 +147,9 @@ class RotationPaths:
         from ._kernels import propagated_rhs
 
         dev = np.zeros_like(curve)
-        mats = self.held.matrices(Vs[0])
         for s in range(0, todo.size, step):
             ts = todo[s : s + step]
-            rhs = propagated_rhs(mats[0], Vs[ts], self.held.F, self.held.rings, C[ts], keyvals)
+            rhs = propagated_rhs(self.held.W, Vs[ts], self.held.F, self.held.rings, C[ts], keyvals)
             dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
         free = np.zeros(Vs.shape[0], bool)
         free[todo] = True
