@@ -29,7 +29,7 @@ from .paths import HANDLE_PATHS, RotationPaths
 from .volume import VOLUME_MODES, VolumeCorrection
 from .refine import REFINE_TARGET, refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
-from .quality import QualityAccumulator
+from .quality import DISTORTION_SAMPLE, QualityAccumulator
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .spec import SPEC_VERSION, load_spec
@@ -669,9 +669,9 @@ class Editor:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
         self.refined = None
         if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
-            stride = max(1, -(-n // 1500))
-            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step,
-                                       np.arange(0, n, stride, dtype=np.int64))
+            sample = acc.ids if acc is not None else np.arange(0, n, max(1, -(-n // DISTORTION_SAMPLE)), dtype=np.int64)
+            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
+                                       estimates=None if acc is None else acc.distortion)
             self.refined = info["iterations"]
             redo = np.flatnonzero(self.refined)
             if redo.size:

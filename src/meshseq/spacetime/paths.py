@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from scipy.linalg import solveh_banded
 
 from .reconstruct import FrameSystem
 from .rigid import from_root, rigid_fit, to_root
@@ -175,7 +175,12 @@ def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float) -> np.nda
         out[f] = dev[f]
         return out
     D2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], shape=(max(T - 2, 0), T))
-    M = (sp.identity(T) + weight * (D2.T @ D2)).tocsr()[f][:, f].tocsc()
-    X = spla.splu(M).solve(np.ascontiguousarray(dev[f].reshape(f.size, -1)))
+    M = (sp.identity(T) + weight * (D2.T @ D2)).tocsr()[f][:, f].toarray()
+    # the frames kept are ascending, so M stays banded (half-bandwidth 2): a banded Cholesky solve
+    m = f.size
+    ab = np.zeros((3, m))
+    for k in range(3):
+        ab[2 - k, k:] = np.diagonal(M, k)
+    X = solveh_banded(ab, np.ascontiguousarray(dev[f].reshape(m, -1)))
     out[f] = X.reshape((f.size,) + dev.shape[1:])
     return out

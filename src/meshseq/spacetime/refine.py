@@ -49,16 +49,23 @@ def iteration_counts(d: np.ndarray, frames: np.ndarray, limit: float, T: int, km
 
 
 def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarray, key_frames: np.ndarray,
-                        target: float, step: int, sample_ids: np.ndarray) -> dict:
-    """Refine frames of ``out`` in place; returns ``{"iterations": (T,) counts, "limit": distortion aimed at}``."""
+                        target: float, step: int, sample_ids: np.ndarray, estimates: np.ndarray | None = None) -> dict:
+    """Refine frames of ``out`` in place; returns ``{"iterations": (T,) counts, "limit": distortion aimed at}``.
+
+    ``estimates (T,)``: the sampled distortions of every frame when the caller has them already (the
+    report's quality accumulator measures them on the same sample)."""
     T = Vs.shape[0]
     rings = system.rings
-    dk = float(sampled_distortion(Vs[key_frames], out[key_frames], rings, sample_ids).max()) if len(key_frames) else 0.0
+    if estimates is not None:
+        dk = float(estimates[key_frames].max()) if len(key_frames) else 0.0
+        d = estimates[todo]
+    else:
+        dk = float(sampled_distortion(Vs[key_frames], out[key_frames], rings, sample_ids).max()) if len(key_frames) else 0.0
+        d = np.empty(todo.size)
+        for s in range(0, todo.size, step):
+            ts = todo[s : s + step]
+            d[s : s + ts.size] = sampled_distortion(Vs[ts], out[ts], rings, sample_ids)
     limit = target * dk
-    d = np.empty(todo.size)
-    for s in range(0, todo.size, step):
-        ts = todo[s : s + step]
-        d[s : s + ts.size] = sampled_distortion(Vs[ts], out[ts], rings, sample_ids)
     its = iteration_counts(d, todo, limit, T)
     for k in np.unique(its[its > 0]):
         fr = np.flatnonzero(its == k)
