@@ -137,3 +137,22 @@ def test_report_quality_section_and_starts(twisted):
     json.dumps(rep, allow_nan=False)
     for line in Q.summary_lines(q):
         assert isinstance(line, str) and line
+
+
+def test_folds_beyond_the_inputs_own_flips():
+    # a strip of 4 triangles over 5 frames; the input itself flips triangle 0 at frame 2 (and back),
+    # the output flips triangles 0, 2 and 3 at frame 2: 2 and 3 are folds beyond the input's
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]], float)
+    F = np.array([[0, 1, 2], [1, 3, 2], [1, 4, 3], [4, 5, 3]])
+    Vs = np.repeat(V[None], 5, axis=0)
+    Vs[2, 0] = [1.5, 1.5, 0.0]  # moves vertex 0 across edge 1-2: triangle 0 turns over in the input
+    out = Vs.copy()
+    out[2, 0] = [0.0, 0.0, 0.0]  # the output keeps triangle 0 as in frames 1, 3: against the input at 2
+    out[2, 4] = [0.5, 1.8, 0.0]  # and turns triangles 2 and 3 over
+    assert Q.folded_faces(Vs, out, F).tolist() == [0, 0, 3, 0, 0]
+    un = Q.unstable_faces(Vs, F, [0, 1, 2, 3, 4])
+    assert un[:, 0].tolist() == [True, True, True, True, True] and not un[:, 1:].any()
+    acc = Q.QualityAccumulator(Vs, F, sample=None)
+    acc.add(slice(None), out)
+    fb = acc.summary(out, [0])["folded_faces"]["beyond_input"]
+    assert fb["per_frame"] == [0, 0, 2, 0, 0] and fb["max"] == 2

@@ -6,7 +6,10 @@ the real-data tests and ``benchmarks/bench_quality.py``:
 - :func:`volumes`: enclosed volume per frame (boundary loops closed by a fan around their centroid,
   so an almost-closed mesh such as the horse with its slit hoof still has a volume);
 - :func:`folded_faces`: triangles whose normal turned by more than 90° against the same triangle of
-  the input frame (a fold-over the edit made, not one the input already had);
+  the input frame (a fold-over the edit made, not one the input already had); :func:`unstable_faces`
+  marks the triangles that flip in the input itself within :data:`UNSTABLE_WINDOW` frames (slivers of
+  captured or transferred meshes: on the gallops hundreds flip between consecutive input frames), and
+  ``folded_faces.beyond_input`` counts the folds on the other ones;
 - :func:`edge_stretch`: ``|log(l / l0)|`` of every edge against the input frame;
 - :func:`distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``;
 - :func:`jitter`: mean second difference of the positions (as the report's smoothness).
@@ -27,6 +30,9 @@ from ._kernels import covariance_batch, energy_batch
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
            "sampled_distortion", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+
+#: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
+UNSTABLE_WINDOW = 2
 
 #: percentiles of ``|log(l / l0)|`` kept per frame
 STRETCH_PERCENTILES = (50, 95, 99)
@@ -230,6 +236,23 @@ def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: fl
     return np.count_nonzero((np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok, axis=1)
 
 
+def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE_WINDOW) -> np.ndarray:
+    """``(len(frames), m)`` bool: triangles whose normal in the input ``Vs (T, n, 3)`` points against its
+    normal at frame ``t`` in some frame ``t ± d``, ``1 <= d <= window``."""
+    frames = np.asarray(frames, np.int64)
+    T = Vs.shape[0]
+    N = _face_normals(Vs[frames], F)
+    out = np.zeros(N.shape[:2], bool)
+    for d in range(1, int(window) + 1):
+        for sgn in (-1, 1):
+            u = frames + sgn * d
+            ok = (u >= 0) & (u < T)
+            if ok.any():
+                M = _face_normals(Vs[u[ok]], F)
+                out[ok] |= np.einsum("bfi,bfi->bf", N[ok], M) < 0
+    return out
+
+
 def mesh_edges(F: np.ndarray) -> np.ndarray:
     """Unique undirected edges ``(k, 2)`` of a triangle list."""
     E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
@@ -384,6 +407,7 @@ class QualityAccumulator:
         self._min_area2 = _min_area2(Vs)
         self.volume_ratio = np.ones(T)
         self.folded = np.zeros(T, np.int64)
+        self.folded_beyond = np.zeros(T, np.int64)
         self.stretch = np.zeros((T, len(STRETCH_PERCENTILES) + 1))  # percentiles, then max
         self.distortion = np.zeros(T)
 
@@ -402,6 +426,16 @@ class QualityAccumulator:
             fo = folded_faces(Vin, Vout, self.F, self._min_area2)
         self.volume_ratio[ts] = np.where(np.abs(vi) > 0, vo / np.where(np.abs(vi) > 0, vi, 1.0), 1.0)
         self.folded[ts] = fo
+        frames = np.arange(self.Vs.shape[0])[ts]
+        beyond = np.zeros(B, np.int64)
+        hit = np.flatnonzero(fo > 0)
+        if hit.size:  # only frames with folds: which of them the input itself flips nearby
+            fr = frames[hit]
+            Ni, No = _face_normals(Vin[hit], self.F), _face_normals(Vout[hit], self.F)
+            ok = np.einsum("bfi,bfi->bf", Ni, Ni) > self._min_area2
+            fold = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok
+            beyond[hit] = np.count_nonzero(fold & ~unstable_faces(self.Vs, self.F, fr), axis=1)
+        self.folded_beyond[ts] = beyond
         hist, smax = stretch_histogram(Vin, Vout, self._E)
         self.stretch[ts, :-1] = histogram_percentiles(hist)
         self.stretch[ts, -1] = smax
@@ -438,7 +472,10 @@ class QualityAccumulator:
             "volume_ratio": {"per_frame": [float(x) for x in vr], "min": float(vr.min()), "max": float(vr.max()),
                              "worst_frame": int(np.argmax(np.abs(vr - 1.0)))},
             "folded_faces": {"per_frame": [int(x) for x in self.folded], "max": int(self.folded.max()),
-                             "total": int(self.folded.sum()), "frames": [int(t) for t in np.flatnonzero(self.folded)]},
+                             "total": int(self.folded.sum()), "frames": [int(t) for t in np.flatnonzero(self.folded)],
+                             "beyond_input": {"per_frame": [int(x) for x in self.folded_beyond],
+                                              "max": int(self.folded_beyond.max()),
+                                              "frames": [int(t) for t in np.flatnonzero(self.folded_beyond)]}},
             "edge_stretch": {"percentiles": list(STRETCH_PERCENTILES),
                              "per_frame": [[float(x) for x in row] for row in self.stretch],
                              "p99_max": float(p99.max()), "max": float(self.stretch[:, -1].max()),
@@ -471,7 +508,9 @@ def summary_lines(q: dict) -> list[str]:
     ratio = d["inbetween_over_keyframes"]
     rows = [
         ("volume / input", f"{v['min']:.3f} .. {v['max']:.3f} (worst frame {v['worst_frame']})"),
-        ("folded triangles", f"{fo['max']} max per frame, {len(fo['frames'])} frames"),
+        ("folded triangles", f"{fo['max']} max per frame, {len(fo['frames'])} frames"
+                             + (f" ({fo['beyond_input']['max']} max where the input does not flip itself)"
+                                if "beyond_input" in fo else "")),
         ("edge stretch p99", f"{st['p99_max']:.3f} (keyframes {st['p99_max_keyframes']:.3f}, in between {st['p99_max_inbetween']:.3f})"),
         ("distortion", f"keyframes {d['keyframes_max']:.4f}, in between {d['inbetween_max']:.4f}"
                        + (f" ({ratio:.2f}x)" if ratio is not None else "")),
