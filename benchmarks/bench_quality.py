@@ -1,14 +1,17 @@
 """Shape quality of default edits on the real sequences (issue 9), against the paper's baselines.
 
 Each case is a spec in ``examples/quality/`` holding only ``[handles]`` and ``[[keyframes]]``, so the
-solver runs its DEFAULT settings.  For each case and each row (the default, the former default
-``keyframe_init="subspace"`` start, the ``linear`` start, and the paper's comparison baselines
-``propagation="local_translation"`` (Fig. 4) and ``"displacement"`` (Fig. 3)) the table gives, from
+solver runs its DEFAULT settings.  For each case and each row (the default; the default before issue 9's
+second pass, i.e. eq. (5) handle paths and no refinement, ``handle_paths="curve", refine_target=0``; the
+former default ``keyframe_init="subspace"`` start; the optional volume offset; and the paper's comparison
+baselines ``propagation="local_translation"`` (Fig. 4) and ``"displacement"`` (Fig. 3)) the table gives, from
 :func:`meshseq.spacetime.quality.measure` (computed afresh, independent of the editor's own report):
-the volume ratio range over every frame, folded triangles (normal against the input's), the largest
+the volume ratio range over every frame, folded triangles (normal against the input's; in brackets those
+on triangles the input itself does not flip within ±2 frames), the largest
 per-frame 99th percentile of ``|log(l/l0)|``, in-between over keyframe distortion (max over frames),
-the jitter ratio (mean second difference, output over input, every vertex and the moved ones) and the
-edit's wall time (median of ``REPEAT`` runs; ratio against the ``linear`` row of the same run).
+the jitter ratio (mean second difference, output over input, every vertex and the moved ones), the
+edit's wall time (median of ``REPEAT`` runs; ratio against the "before" row of the same run) and, for
+the default row, the report's cost (``report=True`` over ``report=False``, medians, same run).
 
 Bars: volume within ±3 %, 0 folds, in-between/keyframe distortion ≤ 1.5, jitter ≤ 1.05, p99 stretch
 ≤ 0.3, time ≤ the linear start's.
@@ -48,8 +51,9 @@ CASES = {
 #: row label -> solver overrides
 ROWS = {
     "default": {},
+    "before (eq. 5 paths, no refinement)": {"handle_paths": "curve", "refine_target": 0},
     "subspace start": {"keyframe_init": "subspace"},
-    "linear start": {"keyframe_init": "linear"},
+    "volume offset": {"volume": "offset"},
     "local_translation (Fig. 4)": {"propagation": "local_translation"},
     "displacement (Fig. 3)": {"propagation": "displacement"},
 }
@@ -63,34 +67,38 @@ def load_case(name):
     return seq, load_spec(EXAMPLES / spec)
 
 
-def run(seq, spec, overrides, repeat=REPEAT):
+def run(seq, spec, overrides, repeat=REPEAT, report=False):
     times, out = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        out, rep = edit_with_report(seq, spec, report=False, **overrides)
+        out, rep = edit_with_report(seq, spec, report=report, **overrides)
         times.append(time.perf_counter() - t0)
     frames = sorted(k.frame for k in spec.keyframes)
     return measure(seq, out, frames), statistics.median(times), rep
 
 
-def fmt_row(case, label, q, t, t_lin):
+def fmt_row(case, label, q, t, t_lin, extra=" – |"):
     v, d, j = q["volume_ratio"], q["distortion"], q["jitter"]
     r = d["inbetween_over_keyframes"]
-    return (f"| {case} | {label} | {v['min']:.3f} – {v['max']:.3f} | {q['folded_faces']['max']} | "
+    fo = q["folded_faces"]
+    return (f"| {case} | {label} | {v['min']:.3f} – {v['max']:.3f} | {fo['max']} ({fo['beyond_input']['max']}) | "
             f"{q['edge_stretch']['p99_max']:.3f} | {'–' if r is None else f'{r:.2f}'} | "
-            f"{j['ratio']:.3f} / {j['moved_ratio']:.3f} | {t:.1f} s ({t / t_lin:.2f}×) |")
+            f"{j['ratio']:.3f} / {j['moved_ratio']:.3f} | {t:.1f} s ({t / t_lin:.2f}×) |{extra}")
 
 
 def main(names):
-    lines = ["| case | row | volume ratio min – max | folded (max/frame) | p99 stretch | in-between / key distortion |"
-             " jitter all / moved | edit time (vs linear) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | row | volume ratio min – max | folded max/frame (beyond the input's) | p99 stretch |"
+             " in-between / key distortion | jitter all / moved | edit time (vs before) | report cost |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         seq, spec = load_case(name)
-        res = {label: run(seq, spec, ov) for label, ov in ROWS.items()}
-        t_lin = res["linear start"][1]
+        run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
+        res = {label: run(seq, spec, ov, repeat=REPEAT if label != "subspace start" else 1) for label, ov in ROWS.items()}
+        t_rep = run(seq, spec, {}, report=True)[1]
+        t_lin = res["before (eq. 5 paths, no refinement)"][1]
         for label, (q, t, _) in res.items():
-            row = fmt_row(name, label, q, t, t_lin)
+            extra = f" +{100 * (t_rep / t - 1):.0f} % |" if label == "default" else " – |"
+            row = fmt_row(name, label, q, t, t_lin, extra)
             print(row, flush=True)
             lines.append(row)
     return lines
@@ -101,7 +109,8 @@ if __name__ == "__main__":
     lines = main(names)
     if set(names) == set(CASES):
         text = (f"Shape quality of default edits on the real sequences (`benchmarks/bench_quality.py`, issue 9). "
-                f"{machine()}; times are medians of {REPEAT} runs on a loaded shared machine (compare the ratios).\n"
+                f"{machine()}; times are medians of {REPEAT} runs (the subspace row: 1) on a loaded shared machine "
+                "(compare the ratios).\n"
                 "Specs: `examples/quality/` (handles and keyframes only).  Bars: volume within 0.97 – 1.03 on every "
                 "frame, 0 folded triangles, p99 |log(l/l0)| ≤ 0.3, in-between/keyframe distortion ≤ 1.5, jitter ≤ 1.05.\n\n"
                 + "\n".join(lines))

@@ -83,6 +83,37 @@ if HAVE_NUMBA:
             vol_out[t] = vo / 6.0
             folds[t] = cnt
 
+    @nb.njit(cache=True, inline="always")
+    def _normal_dot(V, W, a, b, c):
+        e1x = V[b, 0] - V[a, 0]; e1y = V[b, 1] - V[a, 1]; e1z = V[b, 2] - V[a, 2]
+        e2x = V[c, 0] - V[a, 0]; e2y = V[c, 1] - V[a, 1]; e2z = V[c, 2] - V[a, 2]
+        nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
+        e1x = W[b, 0] - W[a, 0]; e1y = W[b, 1] - W[a, 1]; e1z = W[b, 2] - W[a, 2]
+        e2x = W[c, 0] - W[a, 0]; e2y = W[c, 1] - W[a, 1]; e2z = W[c, 2] - W[a, 2]
+        mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
+        return nx * mx + ny * my + nz * mz, nx * nx + ny * ny + nz * nz
+
+    @nb.njit(cache=True)
+    def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
+        T = Vs.shape[0]
+        for r in range(frames.shape[0]):
+            t = frames[r]
+            cnt = 0
+            for f in range(F.shape[0]):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                dot, area2 = _normal_dot(Vs[t], Vout[r], a, b, c)
+                if area2 > min_area2 and dot < 0.0:
+                    stable = True
+                    for d in range(1, window + 1):
+                        for u in (t - d, t + d):
+                            if 0 <= u < T:
+                                dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
+                                if dd < 0.0:
+                                    stable = False
+                    if stable:
+                        cnt += 1
+            out[r] = cnt
+
     @nb.njit(cache=True)
     def _stretch_nb(Vin, Vout, E, hmax, hist, smax):
         nb_ = hist.shape[1]
@@ -431,10 +462,17 @@ class QualityAccumulator:
         hit = np.flatnonzero(fo > 0)
         if hit.size:  # only frames with folds: which of them the input itself flips nearby
             fr = frames[hit]
-            Ni, No = _face_normals(Vin[hit], self.F), _face_normals(Vout[hit], self.F)
-            ok = np.einsum("bfi,bfi->bf", Ni, Ni) > self._min_area2
-            fold = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok
-            beyond[hit] = np.count_nonzero(fold & ~unstable_faces(self.Vs, self.F, fr), axis=1)
+            if use_numba():
+                cnt = np.empty(hit.size, np.int64)
+                _beyond_nb(np.ascontiguousarray(self.Vs), fr.astype(np.int64), np.ascontiguousarray(Vout[hit]), self.F, self._min_area2,
+                           UNSTABLE_WINDOW, cnt)
+                beyond[hit] = cnt
+            else:
+                for r, t in enumerate(fr):
+                    Ni, No = _face_normals(Vin[hit[r]][None], self.F)[0], _face_normals(Vout[hit[r]][None], self.F)[0]
+                    f = np.flatnonzero((np.einsum("fi,fi->f", Ni, No) < 0)
+                                       & (np.einsum("fi,fi->f", Ni, Ni) > self._min_area2))
+                    beyond[hit[r]] = np.count_nonzero(~unstable_faces(self.Vs, self.F[f], [t])[0])
         self.folded_beyond[ts] = beyond
         hist, smax = stretch_histogram(Vin, Vout, self._E)
         self.stretch[ts, :-1] = histogram_percentiles(hist)
