@@ -200,6 +200,17 @@ class _Closure:
     """Faces that close the boundary loops of ``F`` (fan around each loop's centroid), once per connectivity."""
 
     def __init__(self, F: np.ndarray, n: int):
+        # a closed mesh (every edge in two faces) has nothing to close: skip the loop search
+        E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+        key = np.sort(E[:, 0].astype(np.int64) * n + E[:, 1])
+        single = np.ones(key.size, bool)
+        if key.size > 1:
+            same = key[1:] == key[:-1]
+            single[1:] &= ~same
+            single[:-1] &= ~same
+        if not single.any():
+            self.F, self.n, self.extra, self.n_fan = F, n, 0, 0
+            return
         probe = np.zeros((n, 3))
         V2, F2 = close_holes(probe, F)
         self.F = F2
@@ -400,6 +411,10 @@ def _finite(x):
     return x if np.isfinite(x) else None
 
 
+#: connectivity-only data of the last few meshes measured (one-rings, edges, hole closure)
+_STATIC_CACHE: dict = {}
+
+
 class QualityAccumulator:
     """Per-frame quality of an edit, fed chunk by chunk; frames never fed count as unchanged.
 
@@ -422,12 +437,21 @@ class QualityAccumulator:
         # connectivity-only data; ``static`` (a dict the caller keeps) is filled once and reused
         st = static if static is not None else {}
         if "rings" not in st:
-            st["rings"] = rings if rings is not None else one_rings(self.F, n)
-            indptr, indices = st["rings"]
-            row = np.repeat(np.arange(n), np.diff(indptr))
-            keep = indices > row
-            st["edges"] = np.column_stack([row[keep], indices[keep]]).astype(np.int64)
-            st["closure"] = _Closure(self.F, n)
+            import hashlib
+
+            key = (n, hashlib.blake2b(self.F.tobytes(), digest_size=16).digest())
+            hit = _STATIC_CACHE.get(key)
+            if hit is None:
+                hit = {"rings": rings if rings is not None else one_rings(self.F, n)}
+                indptr, indices = hit["rings"]
+                row = np.repeat(np.arange(n), np.diff(indptr))
+                keep = indices > row
+                hit["edges"] = np.column_stack([row[keep], indices[keep]]).astype(np.int64)
+                hit["closure"] = _Closure(self.F, n)
+                _STATIC_CACHE[key] = hit
+                while len(_STATIC_CACHE) > 4:
+                    _STATIC_CACHE.pop(next(iter(_STATIC_CACHE)))
+            st.update(hit)
         self.rings = st["rings"]
         self.sample = sample
         stride = 1 if sample is None else max(1, -(-n // int(sample)))
