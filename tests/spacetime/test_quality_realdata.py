@@ -1,8 +1,9 @@
 """Default-setting edits of real sequences (../shared/data, skipped where absent) against the issue-9 bars.
 
-The specs (examples/quality/) hold only [handles] and [[keyframes]].  Bars met today are asserted as
-bars; the two that are not met yet (folds, in-between distortion) are asserted at the measured level
-plus a margin so that a regression still turns the test red (see docs/benchmarks.md "quality").
+The specs (examples/quality/) hold only [handles] and [[keyframes]].  The bars met are asserted as bars;
+folds, which are not met on the crane, are asserted at the measured level plus a margin so that a
+regression still turns the test red (see docs/benchmarks.md "quality").  Each default stage of the
+second pass (rotation-following handle paths, refinement where needed) has a test that fails without it.
 """
 
 from pathlib import Path
@@ -19,8 +20,8 @@ pytestmark = pytest.mark.realdata
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "quality"
 
 
-def _check(seq, spec, vol, p99, jit, folds, ratio):
-    out, rep = edit_with_report(seq, spec)
+def _check(seq, spec, vol, p99, jit, folds, ratio, beyond=None, **options):
+    out, rep = edit_with_report(seq, spec, **options)
     frames = [k.frame for k in spec.keyframes]
     q = measure(seq, out, frames)  # afresh, every vertex and edge
     assert set(rep["keyframe_starts"]) == {str(f) for f in frames}
@@ -29,6 +30,8 @@ def _check(seq, spec, vol, p99, jit, folds, ratio):
     assert q["jitter"]["ratio"] <= jit and q["jitter"]["moved_ratio"] <= jit
     assert q["folded_faces"]["max"] <= folds
     assert q["distortion"]["inbetween_over_keyframes"] <= ratio
+    if beyond is not None:
+        assert q["folded_faces"]["beyond_input"]["max"] <= beyond
     # the report's own (incremental, sampled) figures agree with the fresh measurement
     rq = rep["quality"]
     assert rq["folded_faces"]["per_frame"] == q["folded_faces"]["per_frame"]
@@ -37,10 +40,30 @@ def _check(seq, spec, vol, p99, jit, folds, ratio):
     return q
 
 
-def test_horse_default_edit_keeps_volume_stretch_and_smoothness():
+def test_horse_default_edit_meets_the_bars():
     seq = meshseq.load(data_path("horse_gallop", "obj"))
-    # measured: volume 0.983-0.999, p99 0.190, jitter 1.020/1.022, folds 11, in-between/key 4.2
-    _check(seq, load_spec(EXAMPLES / "horse_head_hoof.toml"), (0.97, 1.03), 0.3, 1.05, 15, 5.0)
+    # measured: volume 0.994-1.000, p99 0.083, jitter 1.024/1.026, folds 3 (1 beyond the input's), 1.16
+    _check(seq, load_spec(EXAMPLES / "horse_head_hoof.toml"), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=2)
+
+
+def test_horse_without_the_rotation_paths_misses_the_distortion_bar():
+    # the stage the default relies on: with eq. (5) paths (and no refinement) the in-between frames are
+    # 2.6-4.2x the keyframes' distortion, with refinement where needed alone still above the bar
+    seq = meshseq.load(data_path("horse_gallop", "obj"))
+    spec = load_spec(EXAMPLES / "horse_head_hoof.toml")
+    frames = [k.frame for k in spec.keyframes]
+    for opts in ({"handle_paths": "curve", "refine_target": 0}, {"handle_paths": "curve"}):
+        out = edit_with_report(seq, spec, report=False, **opts)[0]
+        assert measure(seq, out, frames)["distortion"]["inbetween_over_keyframes"] > 1.8
+
+
+def test_cow_default_edit_meets_the_bars_and_needs_the_refinement():
+    seq = meshseq.load(data_path("elastic_cow", "elastic_cow.mdd"), faces=data_path("elastic_cow", "elastic_cow.obj"))
+    spec = load_spec(EXAMPLES / "cow_head.toml")
+    # measured: volume 0.978-1.005, p99 0.075, jitter 1.000, folds 2 (0 beyond the input's), 1.28
+    _check(seq, spec, (0.97, 1.03), 0.3, 1.05, 4, 1.5, beyond=0)
+    out = edit_with_report(seq, spec, report=False, refine_target=0)[0]
+    assert measure(seq, out, [k.frame for k in spec.keyframes])["distortion"]["inbetween_over_keyframes"] > 2.0
 
 
 def test_crane_default_edit_every_other_frame():
@@ -48,5 +71,6 @@ def test_crane_default_edit_every_other_frame():
     spec = load_spec(EXAMPLES / "crane_hand_raise.json").to_dict()
     for k in spec["keyframes"]:
         k["frame"] //= 2
-    q = _check(seq, load_spec(spec), (0.97, 1.07), 0.3, 1.06, 30, 3.0)
-    assert q["volume_ratio"]["max"] > 1.0  # the raised arm stretches: the bar (1.03) is not met yet
+    # measured: volume 0.994-1.012, p99 0.193, jitter 0.994, in-between/key 1.11; folds 24 (19 beyond the
+    # input's), made at the frame-60 keyframe solve (wrist and armpit) and carried by the hold: not met
+    _check(seq, load_spec(spec), (0.97, 1.03), 0.3, 1.05, 30, 1.5, beyond=24)
