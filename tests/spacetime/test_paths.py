@@ -120,3 +120,19 @@ def test_volume_option_in_the_editor(bar):
     assert np.all(dev(q1) <= dev(q0) + 1e-12) and dev(q1).sum() < 0.5 * dev(q0).sum()
     assert np.count_nonzero(dev(q1) < 1e-6) >= bar.n_frames // 2
     assert fixed.report["constraint_error"]["max"] < 1e-9
+
+
+def test_refinement_counts_follow_the_excess_and_ramp_to_the_neighbours():
+    from meshseq.spacetime.refine import RAMP, RATE, REFINE_MAX, iteration_counts
+
+    T = 12
+    frames = np.array([1, 2, 3, 4, 5, 7, 8, 9, 10])  # 0, 6, 11 are keyframes
+    d = np.full(frames.size, 1.0)
+    d[frames == 8] = 1.0 / RATE ** 3 + 1e-9  # needs 4 iterations (3 would leave it just above)
+    d[frames == 3] = 1e6  # capped
+    k = iteration_counts(d, frames, 1.0, T)
+    assert k[8] == 4 and k[3] == REFINE_MAX
+    assert k[7] == k[9] == 4 - RAMP and k[10] == 0  # the ramp, 2 per frame
+    assert k[2] == k[4] == REFINE_MAX - RAMP and k[1] == k[5] == REFINE_MAX - 2 * RAMP
+    assert k[0] == k[6] == k[11] == 0  # keyframes are never refined
+    assert not iteration_counts(np.full(frames.size, 0.9), frames, 1.0, T).any()

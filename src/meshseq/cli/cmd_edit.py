@@ -77,11 +77,13 @@ def print_quality(rep: dict) -> None:
     for line in summary_lines(q):
         print(line, file=sys.stderr)
     fo = q["folded_faces"]
-    if fo["max"]:
-        worst = int(max(range(len(fo["per_frame"])), key=lambda t: fo["per_frame"][t]))
-        print(f"warning: the edit folds triangles (normal against the input's) on {len(fo['frames'])} frame(s), "
-              f"at most {fo['max']} (frame {worst}); more ALS iterations help: [solver] refine_iterations = 5 "
-              "(between keyframes) or iterations = 30 (at keyframes), see docs/edit-spec.md \"Folds\"", file=sys.stderr)
+    fb = fo.get("beyond_input", fo)  # folds on triangles the input itself does not turn over nearby
+    if fb["max"]:
+        worst = int(max(range(len(fb["per_frame"])), key=lambda t: fb["per_frame"][t]))
+        print(f"warning: the edit folds triangles (normal against the input's, where the input does not flip "
+              f"them itself) on {len(fb['frames'])} frame(s), at most {fb['max']} (frame {worst}); more ALS "
+              "iterations at keyframes help ([solver] iterations = 40), or a larger handle, see docs/edit-spec.md "
+              "\"Folds\"", file=sys.stderr)
     v = q["volume_ratio"]
     if v["min"] < 0.97 or v["max"] > 1.03:
         print(f"warning: the volume changes by more than 3 % (ratio {v['min']:.3f} .. {v['max']:.3f}, "
