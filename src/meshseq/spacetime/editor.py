@@ -603,7 +603,9 @@ class Editor:
             Uc_all[:, cat] = W
         paths = None
         self.paths_fallback = None
-        if moved and self.propagation == "rotations" and self.handle_paths == "rotations":
+        between = reached.copy()
+        between[kf_idx] = False
+        if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
             paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
         timings["trajectories"] = time.perf_counter() - t0
 
