@@ -552,6 +552,7 @@ class Editor:
         timings = {}
         frames = self.keyframes
         quality = report if quality is None else bool(quality)
+        self.refined = self.paths_fallback = None
         if not frames:
             out = Vs.copy()
             acc = QualityAccumulator(Vs, seq.faces) if quality else None
