@@ -136,3 +136,26 @@ def test_refinement_counts_follow_the_excess_and_ramp_to_the_neighbours():
     assert k[2] == k[4] == REFINE_MAX - RAMP and k[1] == k[5] == REFINE_MAX - 2 * RAMP
     assert k[0] == k[6] == k[11] == 0  # keyframes are never refined
     assert not iteration_counts(np.full(frames.size, 0.9), frames, 1.0, T).any()
+
+
+def test_free_handle_positions_equal_a_solve_with_them_unpinned(bar):
+    # the Schur-complement shortcut against the plain solve of the system with only the held set pinned
+    import scipy.sparse.linalg as spla
+
+    from meshseq.spacetime.reconstruct import FrameSystem
+
+    bottom, top = bar.groups["bottom"], bar.groups["top"]
+    con = np.union1d(bottom, top)
+    sys_ = FrameSystem(bar.faces, bar.n_vertices, con, "uniform")
+    rng = np.random.default_rng(5)
+    V = bar.vertices[:2]
+    b = sys_.rhs(sys_.matrices(None), V, None) + rng.normal(scale=0.01, size=(bar.n_vertices, 2, 3))
+    fh = P._FreeHandles(sys_, top[::-1].copy())  # any order of the moved vertices
+    got = fh.positions(b, V[:, bottom])
+    L = sys_.matrices(None)[2].tocsr()
+    free = np.setdiff1d(np.arange(bar.n_vertices), bottom)
+    for t in range(2):
+        rhs = b[free, t] - L[free][:, bottom] @ V[t, bottom]
+        x = spla.spsolve(L[free][:, free].tocsc(), rhs)
+        want = x[np.searchsorted(free, top[::-1])]
+        assert np.allclose(got[t], want, atol=1e-9)

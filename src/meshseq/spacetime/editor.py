@@ -658,7 +658,11 @@ class Editor:
                 Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
+                b = None if paths is None else paths.take_rhs(todo[s])  # uniform: kept by the paths' pass
+                if b is not None:
+                    U = sys_.solve_rhs(sys_.matrices(Vs[0]), b, Uc_all[ts])
+                else:
+                    U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
                 if vfix is not None:

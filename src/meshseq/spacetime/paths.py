@@ -12,8 +12,9 @@ error is a smooth bend over a whole limb.
 Here a moved handle goes where the rotations carry it, corrected towards its keyframe targets:
 
 1. reconstruct the frame with the interpolated rotations and only the *held* handles (never moved at
-   any keyframe) pinned: ``u_free`` (the same right-hand side as the final solve, a second
-   factorization of the held set, made once);
+   any keyframe) pinned: ``u_free`` (the same right-hand side as the final solve; only the moved
+   handles' positions are needed, and they come from the main factorization and a small dense Schur
+   complement, :class:`_FreeHandles`);
 2. at every keyframe the same free reconstruction from the keyframe's rotations misses the targets by
    a small ``gap_k`` (in the root frame that follows the body), which is interpolated with the same
    coefficients as everything else, ``gap(t) = Σ_k C[t, k] gap_k``;
@@ -39,36 +40,56 @@ __all__ = ["RotationPaths", "HANDLE_PATHS"]
 
 #: weight of the second differences when the paths' deviation from eq. (5) is smoothed in time
 PATH_SMOOTHING = 0.5
+#: right-hand sides of at most this many numbers are kept from the paths' pass for the reconstruction
+RHS_CACHE_ENTRIES = 32_000_000
 #: ``solver.handle_paths``: "rotations" (this module), "curve" (eq. 5 only)
 HANDLE_PATHS = ("rotations", "curve")
 
 
-class _HeldSystem:
-    """Eq. (1) with only ``held`` pinned, sharing the main (uniform) system's Laplacian: one factorization."""
+class _FreeHandles:
+    """Where a reconstruction with the moved handles' vertices ``M`` unpinned puts them, from the main
+    (uniform) system's factorization: no second one.
 
-    def __init__(self, system: FrameSystem, held: np.ndarray):
-        from ..linalg import CholeskyFactor
+    With ``f`` the main system's free vertices and ``H`` the other constrained ones (held handles,
+    anchors), eliminating ``f`` leaves ``S x_M = r_M - L_Mf L_ff^-1 r_f`` with the Schur complement
+    ``S = L_MM - L_Mf L_ff^-1 L_fM`` (dense, |M| x |M|, made once from as many solves as ``M`` has
+    vertices next to the rest of the mesh) and ``r = b - L_:H u_H``.
+    """
 
-        W, d, L, _, _ = system.matrices(None)
-        n = system.n
-        mask = np.ones(n, bool)
-        mask[held] = False
-        self.n, self.held, self.free = n, held, np.flatnonzero(mask)
-        self.W, self.F, self.rings = W, system.F, system.rings
-        Lr = L[self.free]
-        self.Lfc = Lr[:, held].tocsr()
-        self.fac = CholeskyFactor(Lr[:, self.free].tocsc(), backend=system.backend) if self.free.size else None
+    def __init__(self, system: FrameSystem, ids: np.ndarray):
+        from scipy.linalg import cho_factor
 
-    def solve_rhs(self, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
-        """Positions ``(B, n, 3)`` from a right-hand side ``b (n, B, 3)`` and held positions ``Uc (B, h, 3)``."""
+        W, d, L, _, fac = system.matrices(None)
+        L = L.tocsr()
+        con = system.constrained
+        self.n, self.F, self.rings, self.W = system.n, system.F, system.rings, W
+        self.ids = np.asarray(ids, np.int64)
+        self.held = np.setdiff1d(con, self.ids)
+        self.free, self.fac = system.free, fac
+        Lf, LM = L[self.free], L[self.ids]
+        self.L_fH, self.L_MH, self.L_Mf = Lf[:, self.held].tocsr(), LM[:, self.held].tocsr(), LM[:, self.free].tocsr()
+        L_fM = Lf[:, self.ids].tocsc()
+        S = LM[:, self.ids].toarray()
+        cols = np.flatnonzero(np.diff(L_fM.indptr))  # vertices of M next to free ones
+        if cols.size and fac is not None:
+            Z = fac.solve(L_fM[:, cols].toarray())
+            S[:, cols] -= self.L_Mf @ Z
+        self.S = cho_factor(S)
+
+    def positions(self, b: np.ndarray, U_held: np.ndarray) -> np.ndarray:
+        """``(B, |M|, 3)`` for a right-hand side ``b (n, B, 3)`` and held positions ``U_held (B, |H|, 3)``."""
+        from scipy.linalg import cho_solve
+
         B = b.shape[1]
-        U = np.empty((B, self.n, 3))
-        U[:, self.held] = Uc
+        cols = lambda X: np.ascontiguousarray(np.moveaxis(X, 0, 1)).reshape(X.shape[1], -1)
+        uH = cols(U_held)
+        bb = b.reshape(self.n, -1)
+        rM = bb[self.ids] - self.L_MH @ uH
         if self.fac is not None:
-            cols = np.ascontiguousarray(np.moveaxis(Uc, 0, 1)).reshape(self.held.size, -1)
-            x = self.fac.solve(b.reshape(self.n, -1)[self.free] - self.Lfc @ cols)
-            U[:, self.free] = np.moveaxis(x.reshape(self.free.size, B, 3), 1, 0)
-        return U
+            y = self.fac.solve(bb[self.free] - self.L_fH @ uH)
+            rM = rM - self.L_Mf @ y
+        x = cho_solve(self.S, rM)
+        return np.moveaxis(x.reshape(self.ids.size, B, 3), 1, 0)
 
 
 class RotationPaths:
@@ -78,8 +99,8 @@ class RotationPaths:
 
     Parameters
     ----------
-    held : _HeldSystem
-        System with only the held vertices constrained (the main system's Laplacian).
+    held : _FreeHandles
+        The moved handles' free positions from the main system's factorization.
     held_ids : (h,) int64
         Its constrained vertices.
     ids : (k,) int64
@@ -91,7 +112,7 @@ class RotationPaths:
         Root-space miss of the free keyframe reconstructions.
     """
 
-    def __init__(self, held: _HeldSystem, held_ids: np.ndarray, ids: np.ndarray, slices, A, b, gaps: np.ndarray):
+    def __init__(self, held: _FreeHandles, held_ids: np.ndarray, ids: np.ndarray, slices, A, b, gaps: np.ndarray):
         self.held, self.held_ids, self.ids, self.slices = held, held_ids, ids, list(slices)
         self.A, self.b, self.gaps = A, b, gaps
 
@@ -112,27 +133,28 @@ class RotationPaths:
         pinned[lab[held_ids]] = True
         if held_ids.size == 0 or not pinned[lab[ids]].all():
             return None, "no held handle pins the part of the mesh a moved handle is on: eq. (5) paths"
-        key = ("held", held_ids.tobytes())
+        key = ("free", np.sort(ids).tobytes())
         held = editor._held_systems.get(key)
         if held is None:
-            held = _HeldSystem(system, held_ids)
+            held = _FreeHandles(system, ids)
             editor._held_systems = {key: held}
+        held_ids = held.held
         Vk = editor.seq.vertices[kf_idx]
         mats = system.matrices(Vk[0])
         rhs = system.rhs(mats, Vk, Rk)
-        Uf = held.solve_rhs(rhs, Vk[:, held_ids])
-        gaps = to_root(Uk[:, ids], A[kf_idx], b[kf_idx]) - to_root(Uf[:, ids], A[kf_idx], b[kf_idx])
+        Uf = held.positions(rhs, Vk[:, held_ids])
+        gaps = to_root(Uk[:, ids], A[kf_idx], b[kf_idx]) - to_root(Uf, A[kf_idx], b[kf_idx])
         return cls(held, held_ids, ids, slices, A, b, gaps), None
 
     def targets(self, ts, Vs_t: np.ndarray, rhs: np.ndarray, C_t: np.ndarray) -> np.ndarray:
         """Where the rotations carry the moved handles' vertices, corrected by the interpolated keyframe
         gaps, ``(B, k, 3)``, for frames ``ts`` whose right-hand side (of the main system, ``(n, B, 3)``)
         is ``rhs`` and interpolation coefficients ``C_t (B, K)``."""
-        Uf = self.held.solve_rhs(rhs, Vs_t[:, self.held_ids])
+        Uf = self.held.positions(rhs, Vs_t[:, self.held_ids])
         A, b = self.A[ts], self.b[ts]
         K = self.gaps.shape[0]
         gap = (C_t @ self.gaps.reshape(K, -1)).reshape((-1,) + self.gaps.shape[1:])
-        return from_root(to_root(Uf[:, self.ids], A, b) + gap, A, b)
+        return from_root(to_root(Uf, A, b) + gap, A, b)
 
     def place(self, Vs: np.ndarray, todo: np.ndarray, step: int, C: np.ndarray, keyvals: np.ndarray,
               curve: np.ndarray, reached: np.ndarray, is_key: np.ndarray, smooth: float | None = None) -> np.ndarray:
@@ -147,10 +169,14 @@ class RotationPaths:
         from ._kernels import propagated_rhs
 
         dev = np.zeros_like(curve)
+        keep = todo.size * Vs.shape[1] * 3 <= RHS_CACHE_ENTRIES
+        self.rhs = {}
         for s in range(0, todo.size, step):
             ts = todo[s : s + step]
             rhs = propagated_rhs(self.held.W, Vs[ts], self.held.F, self.held.rings, C[ts], keyvals)
             dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
+            if keep:
+                self.rhs[int(ts[0])] = rhs
         free = np.zeros(Vs.shape[0], bool)
         free[todo] = True
         dev = smooth_deviation(dev, free, PATH_SMOOTHING if smooth is None else smooth)
@@ -161,6 +187,12 @@ class RotationPaths:
             R, t = rigid_fit(P[:, sl], target[todo][:, sl])
             out[todo, sl] = P[:, sl] @ np.swapaxes(R, -1, -2) + t[:, None, :]
         return out
+
+
+    def take_rhs(self, first: int):
+        """The right-hand side :meth:`place` computed for the chunk starting at frame ``first`` (None when
+        it was not kept); the reconstruction reuses it instead of computing it again."""
+        return getattr(self, "rhs", {}).pop(int(first), None)
 
 
 def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float) -> np.ndarray:
