@@ -50,45 +50,72 @@ class _FreeHandles:
     """Where a reconstruction with the moved handles' vertices ``M`` unpinned puts them, from the main
     (uniform) system's factorization: no second one.
 
-    With ``f`` the main system's free vertices and ``H`` the other constrained ones (held handles,
-    anchors), eliminating ``f`` leaves ``S x_M = r_M - L_Mf L_ff^-1 r_f`` with the Schur complement
-    ``S = L_MM - L_Mf L_ff^-1 L_fM`` (dense, |M| x |M|, made once from as many solves as ``M`` has
-    vertices next to the rest of the mesh) and ``r = b - L_:H u_H``.
+    ``M`` splits into ``b`` (next to a vertex outside ``M``) and the interior ``i`` (neighbours in ``M``
+    only).  With ``f`` the main system's free vertices and ``H`` the other constrained ones (held
+    handles, anchors), eliminating ``f`` (the main factor) and ``i`` (a small sparse factor) leaves the
+    dense Schur complement ``S = L_bb - L_bf L_ff^-1 L_fb - L_bi L_ii^-1 L_ib`` (|b| x |b|, a handle's
+    rim, made once) for ``x_b``; then ``x_i = L_ii^-1 (r_i - L_ib x_b)``, with ``r = b - L_:H u_H``.
     """
 
     def __init__(self, system: FrameSystem, ids: np.ndarray):
         from scipy.linalg import cho_factor
 
+        from ..linalg import CholeskyFactor
+
         W, d, L, _, fac = system.matrices(None)
         L = L.tocsr()
+        n = system.n
         con = system.constrained
-        self.n, self.F, self.rings, self.W = system.n, system.F, system.rings, W
+        self.n, self.F, self.rings, self.W = n, system.F, system.rings, W
         self.ids = np.asarray(ids, np.int64)
+        inM = np.zeros(n, bool)
+        inM[self.ids] = True
+        indptr, indices = system.rings
+        outside = np.zeros(n, np.int64)
+        np.add.at(outside, np.repeat(np.arange(n), np.diff(indptr)), ~inM[indices])
+        rim = inM & (outside > 0)
+        self.pos_b = np.flatnonzero(rim[self.ids])  # rows of ids
+        self.pos_i = np.flatnonzero(~rim[self.ids])
+        b_ids, i_ids = self.ids[self.pos_b], self.ids[self.pos_i]
+        self.b_ids, self.i_ids = b_ids, i_ids
         self.held = np.setdiff1d(con, self.ids)
         self.free, self.fac = system.free, fac
-        Lf, LM = L[self.free], L[self.ids]
-        self.L_fH, self.L_MH, self.L_Mf = Lf[:, self.held].tocsr(), LM[:, self.held].tocsr(), LM[:, self.free].tocsr()
-        L_fM = Lf[:, self.ids].tocsc()
-        S = LM[:, self.ids].toarray()
-        cols = np.flatnonzero(np.diff(L_fM.indptr))  # vertices of M next to free ones
-        if cols.size and fac is not None:
-            Z = fac.solve(L_fM[:, cols].toarray())
-            S[:, cols] -= self.L_Mf @ Z
-        self.S = cho_factor(S)
+        Lf, Lb = L[self.free], L[b_ids]
+        self.L_fH, self.L_bH = Lf[:, self.held].tocsr(), Lb[:, self.held].tocsr()
+        self.L_bf = Lb[:, self.free].tocsr()
+        self.L_bi = Lb[:, i_ids].tocsr()
+        S = Lb[:, b_ids].toarray()
+        if fac is not None and b_ids.size:
+            S -= self.L_bf @ fac.solve(Lf[:, b_ids].toarray())
+        self.fac_i, self.Z_i = None, None
+        if i_ids.size:
+            Li = L[i_ids]
+            self.fac_i = CholeskyFactor(Li[:, i_ids].tocsc(), backend=system.backend)
+            self.Z_i = self.fac_i.solve(Li[:, b_ids].toarray())  # L_ii^-1 L_ib
+            S -= self.L_bi @ self.Z_i
+        self.S = cho_factor(S) if b_ids.size else None
 
     def positions(self, b: np.ndarray, U_held: np.ndarray) -> np.ndarray:
         """``(B, |M|, 3)`` for a right-hand side ``b (n, B, 3)`` and held positions ``U_held (B, |H|, 3)``."""
         from scipy.linalg import cho_solve
 
         B = b.shape[1]
-        cols = lambda X: np.ascontiguousarray(np.moveaxis(X, 0, 1)).reshape(X.shape[1], -1)
-        uH = cols(U_held)
+        uH = np.ascontiguousarray(np.moveaxis(U_held, 0, 1)).reshape(self.held.size, -1)
         bb = b.reshape(self.n, -1)
-        rM = bb[self.ids] - self.L_MH @ uH
-        if self.fac is not None:
-            y = self.fac.solve(bb[self.free] - self.L_fH @ uH)
-            rM = rM - self.L_Mf @ y
-        x = cho_solve(self.S, rM)
+        x = np.empty((self.ids.size, bb.shape[1]))
+        y_i = self.fac_i.solve(np.ascontiguousarray(bb[self.i_ids])) if self.fac_i is not None else None
+        if self.S is not None:
+            r = bb[self.b_ids] - self.L_bH @ uH
+            if self.fac is not None:
+                r = r - self.L_bf @ self.fac.solve(bb[self.free] - self.L_fH @ uH)
+            if y_i is not None:
+                r = r - self.L_bi @ y_i
+            x_b = cho_solve(self.S, r)
+            x[self.pos_b] = x_b
+            if y_i is not None:
+                x[self.pos_i] = y_i - self.Z_i @ x_b
+        elif y_i is not None:
+            x[self.pos_i] = y_i
         return np.moveaxis(x.reshape(self.ids.size, B, 3), 1, 0)
 
 
