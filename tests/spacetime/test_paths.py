@@ -159,3 +159,33 @@ def test_free_handle_positions_equal_a_solve_with_them_unpinned(bar):
         x = spla.spsolve(L[free][:, free].tocsc(), rhs)
         want = x[np.searchsorted(free, top[::-1])]
         assert np.allclose(got[t], want, atol=1e-9)
+
+
+def test_refine_where_needed_lowers_only_the_frames_above_the_limit(bar):
+    from meshseq.spacetime.quality import sampled_distortion
+    from meshseq.spacetime.refine import iteration_counts, refine_where_needed
+
+    ed, res = _bent_bar_edit(bar, "curve", refine_target=0)
+    out = res.sequence.vertices.copy()
+    Vs = bar.vertices
+    keys = np.array([2, 9])
+    todo = np.array([t for t in range(bar.n_frames) if t not in (2, 9)])
+    ids = np.arange(0, bar.n_vertices, 1, dtype=np.int64)
+    sys_ = ed.system
+    d0 = sampled_distortion(Vs, out, sys_.rings, ids)
+    target = 0.5  # half the keyframes' largest: this bar has frames on both sides of it
+    limit = target * d0[keys].max()
+    assert (d0[todo] > limit).any() and (d0[todo] <= limit).any()  # both kinds of frame
+    before = out.copy()
+    info = refine_where_needed(sys_, Vs, out, todo, keys, target, 4, ids)
+    assert info["limit"] == pytest.approx(limit)
+    assert np.array_equal(info["iterations"], iteration_counts(d0[todo], todo, limit, bar.n_frames))
+    d1 = sampled_distortion(Vs, out, sys_.rings, ids)
+    its = info["iterations"]
+    assert its.any()
+    assert np.all(d1[its > 0] < d0[its > 0])  # refined frames improve
+    assert np.array_equal(out[its == 0], before[its == 0])  # the rest (and the keys) are untouched
+    # the same with the estimates handed in (what the editor does when the report measures them)
+    out2 = before.copy()
+    info2 = refine_where_needed(sys_, Vs, out2, todo, keys, target, 4, ids, estimates=d0)
+    assert np.array_equal(info2["iterations"], its) and np.allclose(out2, out)
