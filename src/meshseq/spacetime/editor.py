@@ -25,8 +25,11 @@ from ..sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
+from .paths import HANDLE_PATHS, RotationPaths
+from .volume import VOLUME_MODES, VolumeCorrection
+from .refine import REFINE_TARGET, refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
-from .quality import QualityAccumulator
+from .quality import DISTORTION_SAMPLE, QualityAccumulator
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .spec import SPEC_VERSION, load_spec
@@ -97,10 +100,20 @@ class Editor:
         ALS iterations at keyframes.
     refine_iterations : int
         ALS iterations at the other frames after reconstruction.
+    refine_target : float
+        Frames whose distortion is above this multiple of the keyframes' largest get (a few, ramped)
+        ALS iterations (:mod:`.refine`); 0 turns it off.
     outside : {"hold", "linear", "none"}
         Frames before the first / after the last keyframe (see ``docs/edit-spec.md``).
     propagation : {"rotations", "local_translation", "displacement"}
         ``rotations`` is the paper's method; the others are the baselines of Figs. 4 and 3.
+    handle_paths : {"rotations", "curve"}
+        Paths of the moved handles between (and beyond) keyframes: ``rotations`` (default) follows the
+        propagated rotations, corrected to the keyframe targets (:mod:`.paths`); ``curve`` is eq. (5)
+        alone (the paper's handle trajectory editing; also what ``rotations`` falls back to).
+    volume : {"offset", "none"}
+        ``offset`` moves every edited frame's free vertices along their normals by one scalar per frame
+        so that it encloses the input frame's volume (:mod:`.volume`; not the default: it adds folds).
     chunk_frames : int
         Frames reconstructed together (one multi-column solve); bounds memory.
     control_mesh : (Vc, Fc) or path, optional
@@ -128,7 +141,8 @@ class Editor:
 
     def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
                  iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
-                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto"):
+                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto",
+                 handle_paths: str = "rotations", volume: str = "none", refine_target: float = REFINE_TARGET):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         self.seq = seq
@@ -139,6 +153,17 @@ class Editor:
         self.keyframe_init = _choice("keyframe_init", keyframe_init, ("linear", "subspace"))
         self.outside = _choice("outside", outside, OUTSIDE)
         self.propagation = _choice("propagation", propagation, PROPAGATION)
+        self.handle_paths = _choice("handle_paths", handle_paths, HANDLE_PATHS)
+        self.volume = _choice("volume", volume, VOLUME_MODES)
+        if isinstance(refine_target, bool) or not isinstance(refine_target, (int, float)) or not refine_target >= 0:
+            raise UsageError(f"refine_target: expected a non-negative number, got {refine_target!r}")
+        self.refine_target = float(refine_target)
+        #: ALS iterations the last propagation gave each frame by ``refine_target`` (None: none)
+        self.refined: np.ndarray | None = None
+        self._volume_fix = None
+        #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
+        self.paths_fallback: str | None = None
+        self._held_systems: dict = {}
         for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "chunk_frames" else 0):
                 raise UsageError(f"{name}: expected a {'positive' if name == 'chunk_frames' else 'non-negative'} integer, got {v!r}")
@@ -196,6 +221,8 @@ class Editor:
 
     def _invalidate_system(self):
         self._system = None
+        self._held_systems = {}
+        self._volume_fix = None
         self._solutions.clear()
         self._deformers.clear()
 
@@ -525,6 +552,7 @@ class Editor:
         timings = {}
         frames = self.keyframes
         quality = report if quality is None else bool(quality)
+        self.refined = self.paths_fallback = None
         if not frames:
             out = Vs.copy()
             acc = QualityAccumulator(Vs, seq.faces) if quality else None
@@ -574,6 +602,12 @@ class Editor:
             W[kf_idx] = Uk[:, ids]
             W[~reached] = Vs[~reached][:, ids]
             Uc_all[:, cat] = W
+        paths = None
+        self.paths_fallback = None
+        between = reached.copy()
+        between[kf_idx] = False
+        if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
+            paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
         timings["trajectories"] = time.perf_counter() - t0
 
         # 2-3. per-vertex rotations relative to the original local frames
@@ -593,15 +627,26 @@ class Editor:
         t0 = time.perf_counter()
         out = Vs.copy()
         out[kf_idx] = Uk
+        vfix = None
+        if self.volume == "offset" and self.propagation != "displacement":
+            if self._volume_fix is None:
+                self._volume_fix = VolumeCorrection(seq.faces, n, con, sys_.rings, self.diagonal)
+            vfix = self._volume_fix
+            out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
         if quality:
             tq = time.perf_counter()
             acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
-            acc.add(kf_idx, Uk)
+            acc.add(kf_idx, out[kf_idx])
             t_quality += time.perf_counter() - tq
         is_key = np.zeros(T, bool)
         is_key[kf_idx] = True
         todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
         step = self._chunk()
+        if paths is not None:  # moved handles where the rotations carry them (.paths)
+            tp = time.perf_counter()
+            Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
+            timings["trajectories"] += time.perf_counter() - tp
+            t0 += time.perf_counter() - tp
         if progress is not None:
             progress(0, total=int(todo.size))
         for s in range(0, todo.size, step):
@@ -613,9 +658,15 @@ class Editor:
                 Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
                 out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
+                b = None if paths is None else paths.take_rhs(todo[s])  # uniform: kept by the paths' pass
+                if b is not None:
+                    U = sys_.solve_rhs(sys_.matrices(Vs[0]), b, Uc_all[ts])
+                else:
+                    U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[ts], U, self.refine_iterations)
+                if vfix is not None:
+                    U = vfix.apply(Vs[ts], U)[0]
                 out[ts] = U
             if acc is not None:
                 tq = time.perf_counter()
@@ -623,6 +674,20 @@ class Editor:
                 t_quality += time.perf_counter() - tq
             if progress is not None:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
+        self.refined = None
+        if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
+            sample = acc.ids if acc is not None else np.arange(0, n, max(1, -(-n // DISTORTION_SAMPLE)), dtype=np.int64)
+            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
+                                       estimates=None if acc is None else acc.distortion)
+            self.refined = info["iterations"]
+            redo = np.flatnonzero(self.refined)
+            if redo.size:
+                if vfix is not None:
+                    out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+                if acc is not None:
+                    tq = time.perf_counter()
+                    acc.add(redo, out[redo])
+                    t_quality += time.perf_counter() - tq
         timings["reconstruction"] = time.perf_counter() - t0 - t_quality
         t0 = time.perf_counter()
         timings["total"] = time.perf_counter() - t_all
@@ -648,7 +713,9 @@ class Editor:
             "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method,
                        "keyframe_init": self.keyframe_init, "iterations": self.iterations,
                        "refine_iterations": self.refine_iterations, "outside": self.outside,
-                       "propagation": self.propagation, "chunk_frames": self.chunk_frames},
+                       "propagation": self.propagation, "handle_paths": self.handle_paths, "volume": self.volume,
+                       "refine_target": self.refine_target,
+                       "chunk_frames": self.chunk_frames},
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
             "keyframes": kfs,
         }

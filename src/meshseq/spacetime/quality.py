@@ -6,7 +6,10 @@ the real-data tests and ``benchmarks/bench_quality.py``:
 - :func:`volumes`: enclosed volume per frame (boundary loops closed by a fan around their centroid,
   so an almost-closed mesh such as the horse with its slit hoof still has a volume);
 - :func:`folded_faces`: triangles whose normal turned by more than 90° against the same triangle of
-  the input frame (a fold-over the edit made, not one the input already had);
+  the input frame (a fold-over the edit made, not one the input already had); :func:`unstable_faces`
+  marks the triangles that flip in the input itself within :data:`UNSTABLE_WINDOW` frames (slivers of
+  captured or transferred meshes: on the gallops hundreds flip between consecutive input frames), and
+  ``folded_faces.beyond_input`` counts the folds on the other ones;
 - :func:`edge_stretch`: ``|log(l / l0)|`` of every edge against the input frame;
 - :func:`distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``;
 - :func:`jitter`: mean second difference of the positions (as the report's smoothness).
@@ -27,6 +30,9 @@ from ._kernels import covariance_batch, energy_batch
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
            "sampled_distortion", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+
+#: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
+UNSTABLE_WINDOW = 2
 
 #: percentiles of ``|log(l / l0)|`` kept per frame
 STRETCH_PERCENTILES = (50, 95, 99)
@@ -76,6 +82,37 @@ if HAVE_NUMBA:
             vol_in[t] = vi / 6.0
             vol_out[t] = vo / 6.0
             folds[t] = cnt
+
+    @nb.njit(cache=True, inline="always")
+    def _normal_dot(V, W, a, b, c):
+        e1x = V[b, 0] - V[a, 0]; e1y = V[b, 1] - V[a, 1]; e1z = V[b, 2] - V[a, 2]
+        e2x = V[c, 0] - V[a, 0]; e2y = V[c, 1] - V[a, 1]; e2z = V[c, 2] - V[a, 2]
+        nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
+        e1x = W[b, 0] - W[a, 0]; e1y = W[b, 1] - W[a, 1]; e1z = W[b, 2] - W[a, 2]
+        e2x = W[c, 0] - W[a, 0]; e2y = W[c, 1] - W[a, 1]; e2z = W[c, 2] - W[a, 2]
+        mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
+        return nx * mx + ny * my + nz * mz, nx * nx + ny * ny + nz * nz
+
+    @nb.njit(cache=True)
+    def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
+        T = Vs.shape[0]
+        for r in range(frames.shape[0]):
+            t = frames[r]
+            cnt = 0
+            for f in range(F.shape[0]):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                dot, area2 = _normal_dot(Vs[t], Vout[r], a, b, c)
+                if area2 > min_area2 and dot < 0.0:
+                    stable = True
+                    for d in range(1, window + 1):
+                        for u in (t - d, t + d):
+                            if 0 <= u < T:
+                                dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
+                                if dd < 0.0:
+                                    stable = False
+                    if stable:
+                        cnt += 1
+            out[r] = cnt
 
     @nb.njit(cache=True)
     def _stretch_nb(Vin, Vout, E, hmax, hist, smax):
@@ -163,6 +200,17 @@ class _Closure:
     """Faces that close the boundary loops of ``F`` (fan around each loop's centroid), once per connectivity."""
 
     def __init__(self, F: np.ndarray, n: int):
+        # a closed mesh (every edge in two faces) has nothing to close: skip the loop search
+        E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+        key = np.sort(E[:, 0].astype(np.int64) * n + E[:, 1])
+        single = np.ones(key.size, bool)
+        if key.size > 1:
+            same = key[1:] == key[:-1]
+            single[1:] &= ~same
+            single[:-1] &= ~same
+        if not single.any():
+            self.F, self.n, self.extra, self.n_fan = F, n, 0, 0
+            return
         probe = np.zeros((n, 3))
         V2, F2 = close_holes(probe, F)
         self.F = F2
@@ -228,6 +276,23 @@ def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: fl
     ai = np.einsum("bfi,bfi->bf", Ni, Ni)
     ok = ai > (_min_area2(Vin) if min_area2 is None else min_area2)
     return np.count_nonzero((np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok, axis=1)
+
+
+def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE_WINDOW) -> np.ndarray:
+    """``(len(frames), m)`` bool: triangles whose normal in the input ``Vs (T, n, 3)`` points against its
+    normal at frame ``t`` in some frame ``t ± d``, ``1 <= d <= window``."""
+    frames = np.asarray(frames, np.int64)
+    T = Vs.shape[0]
+    N = _face_normals(Vs[frames], F)
+    out = np.zeros(N.shape[:2], bool)
+    for d in range(1, int(window) + 1):
+        for sgn in (-1, 1):
+            u = frames + sgn * d
+            ok = (u >= 0) & (u < T)
+            if ok.any():
+                M = _face_normals(Vs[u[ok]], F)
+                out[ok] |= np.einsum("bfi,bfi->bf", N[ok], M) < 0
+    return out
 
 
 def mesh_edges(F: np.ndarray) -> np.ndarray:
@@ -346,6 +411,10 @@ def _finite(x):
     return x if np.isfinite(x) else None
 
 
+#: connectivity-only data of the last few meshes measured (one-rings, edges, hole closure)
+_STATIC_CACHE: dict = {}
+
+
 class QualityAccumulator:
     """Per-frame quality of an edit, fed chunk by chunk; frames never fed count as unchanged.
 
@@ -368,12 +437,21 @@ class QualityAccumulator:
         # connectivity-only data; ``static`` (a dict the caller keeps) is filled once and reused
         st = static if static is not None else {}
         if "rings" not in st:
-            st["rings"] = rings if rings is not None else one_rings(self.F, n)
-            indptr, indices = st["rings"]
-            row = np.repeat(np.arange(n), np.diff(indptr))
-            keep = indices > row
-            st["edges"] = np.column_stack([row[keep], indices[keep]]).astype(np.int64)
-            st["closure"] = _Closure(self.F, n)
+            import hashlib
+
+            key = (n, hashlib.blake2b(self.F.tobytes(), digest_size=16).digest())
+            hit = _STATIC_CACHE.get(key)
+            if hit is None:
+                hit = {"rings": rings if rings is not None else one_rings(self.F, n)}
+                indptr, indices = hit["rings"]
+                row = np.repeat(np.arange(n), np.diff(indptr))
+                keep = indices > row
+                hit["edges"] = np.column_stack([row[keep], indices[keep]]).astype(np.int64)
+                hit["closure"] = _Closure(self.F, n)
+                _STATIC_CACHE[key] = hit
+                while len(_STATIC_CACHE) > 4:
+                    _STATIC_CACHE.pop(next(iter(_STATIC_CACHE)))
+            st.update(hit)
         self.rings = st["rings"]
         self.sample = sample
         stride = 1 if sample is None else max(1, -(-n // int(sample)))
@@ -384,6 +462,7 @@ class QualityAccumulator:
         self._min_area2 = _min_area2(Vs)
         self.volume_ratio = np.ones(T)
         self.folded = np.zeros(T, np.int64)
+        self.folded_beyond = np.zeros(T, np.int64)
         self.stretch = np.zeros((T, len(STRETCH_PERCENTILES) + 1))  # percentiles, then max
         self.distortion = np.zeros(T)
 
@@ -402,6 +481,23 @@ class QualityAccumulator:
             fo = folded_faces(Vin, Vout, self.F, self._min_area2)
         self.volume_ratio[ts] = np.where(np.abs(vi) > 0, vo / np.where(np.abs(vi) > 0, vi, 1.0), 1.0)
         self.folded[ts] = fo
+        frames = np.arange(self.Vs.shape[0])[ts]
+        beyond = np.zeros(B, np.int64)
+        hit = np.flatnonzero(fo > 0)
+        if hit.size:  # only frames with folds: which of them the input itself flips nearby
+            fr = frames[hit]
+            if use_numba():
+                cnt = np.empty(hit.size, np.int64)
+                _beyond_nb(np.ascontiguousarray(self.Vs), fr.astype(np.int64), np.ascontiguousarray(Vout[hit]), self.F, self._min_area2,
+                           UNSTABLE_WINDOW, cnt)
+                beyond[hit] = cnt
+            else:
+                for r, t in enumerate(fr):
+                    Ni, No = _face_normals(Vin[hit[r]][None], self.F)[0], _face_normals(Vout[hit[r]][None], self.F)[0]
+                    f = np.flatnonzero((np.einsum("fi,fi->f", Ni, No) < 0)
+                                       & (np.einsum("fi,fi->f", Ni, Ni) > self._min_area2))
+                    beyond[hit[r]] = np.count_nonzero(~unstable_faces(self.Vs, self.F[f], [t])[0])
+        self.folded_beyond[ts] = beyond
         hist, smax = stretch_histogram(Vin, Vout, self._E)
         self.stretch[ts, :-1] = histogram_percentiles(hist)
         self.stretch[ts, -1] = smax
@@ -438,7 +534,10 @@ class QualityAccumulator:
             "volume_ratio": {"per_frame": [float(x) for x in vr], "min": float(vr.min()), "max": float(vr.max()),
                              "worst_frame": int(np.argmax(np.abs(vr - 1.0)))},
             "folded_faces": {"per_frame": [int(x) for x in self.folded], "max": int(self.folded.max()),
-                             "total": int(self.folded.sum()), "frames": [int(t) for t in np.flatnonzero(self.folded)]},
+                             "total": int(self.folded.sum()), "frames": [int(t) for t in np.flatnonzero(self.folded)],
+                             "beyond_input": {"per_frame": [int(x) for x in self.folded_beyond],
+                                              "max": int(self.folded_beyond.max()),
+                                              "frames": [int(t) for t in np.flatnonzero(self.folded_beyond)]}},
             "edge_stretch": {"percentiles": list(STRETCH_PERCENTILES),
                              "per_frame": [[float(x) for x in row] for row in self.stretch],
                              "p99_max": float(p99.max()), "max": float(self.stretch[:, -1].max()),
@@ -471,7 +570,9 @@ def summary_lines(q: dict) -> list[str]:
     ratio = d["inbetween_over_keyframes"]
     rows = [
         ("volume / input", f"{v['min']:.3f} .. {v['max']:.3f} (worst frame {v['worst_frame']})"),
-        ("folded triangles", f"{fo['max']} max per frame, {len(fo['frames'])} frames"),
+        ("folded triangles", f"{fo['max']} max per frame, {len(fo['frames'])} frames"
+                             + (f" ({fo['beyond_input']['max']} max where the input does not flip itself)"
+                                if "beyond_input" in fo else "")),
         ("edge stretch p99", f"{st['p99_max']:.3f} (keyframes {st['p99_max_keyframes']:.3f}, in between {st['p99_max_inbetween']:.3f})"),
         ("distortion", f"keyframes {d['keyframes_max']:.4f}, in between {d['inbetween_max']:.4f}"
                        + (f" ({ratio:.2f}x)" if ratio is not None else "")),

@@ -167,10 +167,18 @@ class SolverSpec(_Model):
         None, description="closed control mesh of frame 0 for the subspace start (a mesh file, relative to the spec)")
     iterations: Int = Field(10, ge=0, le=1000, description="ALS iterations at keyframes")
     refine_iterations: Int = Field(0, ge=0, le=1000, description="ALS iterations at the other frames")
+    refine_target: float = Field(1.2, ge=0, le=1000, description="frames whose distortion exceeds this multiple of "
+                                 "the keyframes' get a few ALS iterations (0: off)")
     outside: Outside = Field("hold", description="frames before the first / after the last keyframe")
     propagation: Propagation = Field(
         "rotations", description="'rotations' (the paper) or a baseline: 'local_translation', 'displacement'"
     )
+    handle_paths: Literal["rotations", "curve"] = Field(
+        "rotations", description="paths of moved handles between keyframes: 'rotations' (follow the propagated "
+                                 "rotations, corrected to the keyframe targets) or 'curve' (eq. 5 alone)")
+    volume: Literal["offset", "none"] = Field(
+        "none", description="'offset': each edited frame's free vertices move along their normals by one scalar "
+                              "per frame so that it keeps the input frame's volume; 'none'")
     chunk_frames: Int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
 
 
