@@ -39,8 +39,13 @@ class CountingFrames(ArrayFrames):
         return super().read(a, b)
 
 
-@pytest.mark.parametrize("solver", [{}, {"weights": "cotan", "refine_iterations": 1, "outside": "linear"},
-                                    {"propagation": "displacement"}, {"propagation": "local_translation"}])
+#: what the streamed edit runs today (eq. (5) handle paths, no adaptive refinement; see docs/scale.md)
+STREAMED = {"handle_paths": "curve", "refine_target": 0.0}
+
+
+@pytest.mark.parametrize("solver", [STREAMED, {**STREAMED, "weights": "cotan", "refine_iterations": 1, "outside": "linear"},
+                                    {**STREAMED, "propagation": "displacement"},
+                                    {**STREAMED, "propagation": "local_translation"}])
 def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
     ref, _ = edit_with_report(walker, SPEC, report=False, **solver)
     assert np.abs(ref.vertices - walker.vertices).max() > 0.05 * walker.diagonal * 0.1  # the edit moves things
@@ -62,8 +67,9 @@ def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
 
 
 def test_streamed_edit_writes_point_caches_and_refuses_what_it_cannot_stream(tmp_path, walker):
-    ref, _ = edit_with_report(walker, SPEC, report=False)
-    stream_edit(walker, SPEC, tmp_path / "e.pc2", chunk_frames=5)
+    ref, _ = edit_with_report(walker, SPEC, report=False, **STREAMED)
+    with pytest.warns(meshseq.MeshWarning, match="not streamed yet"):  # the default settings: said, then run as STREAMED
+        stream_edit(walker, SPEC, tmp_path / "e.pc2", chunk_frames=5)
     assert np.array_equal(meshseq.load(tmp_path / "e.pc2").vertices, ref.vertices.astype(np.float32))
     with pytest.raises(UsageError, match="appending writer"):
         stream_edit(walker, SPEC, tmp_path / "e.npz")

@@ -23,13 +23,14 @@ the ``§4`` modes (advanced spec sections are refused), ``--resume`` and Dask.  
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Callable
 
 import numpy as np
 
 from ..errors import UsageError
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
-from ..sequence import MeshSequence
+from ..sequence import MeshSequence, MeshWarning
 from .editor import Editor
 from .handles import HandleTarget, select_handles
 from .interpolation import key_weights
@@ -76,7 +77,19 @@ def _editor_on_keyframes(lazy, spec, options):
         raise UsageError("a streamed edit does not take solver.control_mesh yet (docs/scale.md)")
     kw.update({k: v for k, v in options.items() if not (k == "control_mesh" and v is None)})
     kw.pop("control_mesh", None)
+    # the in-memory defaults place moved handles along the propagated rotations and refine frames by
+    # their excess distortion, both smoothed over the whole clip; the streamed edit does not have those
+    # passes yet, so it runs eq. (5) handle paths without adaptive refinement and says so
+    unstreamed = {k: v for k, v in (("handle_paths", "curve"), ("refine_target", 0.0), ("volume", "none"))
+                  if kw.get(k, v) != v}
+    if unstreamed:
+        warnings.warn(MeshWarning(
+            "the streamed edit runs " + ", ".join(f"{k} = {v!r}" for k, v in unstreamed.items())
+            + " (the in-memory edit's " + ", ".join(f"{k} = {kw[k]!r}" for k in unstreamed)
+            + " are not streamed yet; see docs/scale.md): in-between frames may be more distorted"))
+        kw.update(unstreamed)
     ed = Editor(small, handles, **kw)
+    ed.stream_overrides = unstreamed
     pos = {f: i for i, f in enumerate(keep)}
     influences = {}
     for kf in kfs:
@@ -269,7 +282,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     timings["total"] = time.perf_counter() - t_all
     return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": n_rec,
             "chunk_frames": size_used, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
-            "timings": timings, "output": [str(p) for p in w.files]}
+            "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
 
 
 def eta_line(done: int, total: int, seconds: float) -> str:
