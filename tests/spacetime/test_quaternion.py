@@ -117,13 +117,23 @@ def test_spacetime_kernels_match_numpy_paths(monkeypatch, rng):
     logs = rng.normal(scale=0.3, size=Vs.shape)
     C = rng.random((Vs.shape[0], 2))  # two keyframes' coefficients per frame
     keys = rng.normal(scale=0.3, size=(2,) + Vs.shape[1:])  # the two keyframes' logs
+    crow = np.array([0, 5, 7])  # fixed vertices; the others are solved: X's columns 3t..3t+2 are frame t
+    rows = np.setdiff1d(np.arange(seq.n_vertices), crow)[::-1].copy()  # any order
+    X = rng.normal(size=(rows.size, 3 * Vs.shape[0]))
+    Uc = rng.normal(size=(Vs.shape[0], crow.size, 3))
     res = {}
     for flag in ("0", "1"):  # "0": numba kernels, "1": numpy paths; same inputs for both
         monkeypatch.setenv("MESHSEQ_NO_NUMBA", flag)
         Fr = K.local_frames_batch(Vs, F, rings)
         D = K.deltas_batch(Fr, logs)
         res[flag] = [Fr, D, K.rhs_batch(W, Vs, D), K.covariance_batch(W, Vs, Us), *K.energy_batch(W, Vs, Us, D),
-                     K.propagated_deltas(Vs, F, rings, C, keys), K.propagated_rhs(W, Vs, F, rings, C, keys)]
+                     K.propagated_deltas(Vs, F, rings, C, keys), K.propagated_rhs(W, Vs, F, rings, C, keys),
+                     K.propagated_rhs(W, Vs, F, rings, C, keys, rows=rows),
+                     K.scatter_solution(X, rows, Uc, crow, seq.n_vertices)]
     for a, b in zip(res["0"], res["1"]):
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
     assert np.allclose(res["0"][0][2], local_frames(Vs[2], F), atol=1e-14)
+    # independent of both paths: rows taken from the full right-hand side, positions placed by hand
+    assert np.array_equal(res["0"][-2], res["0"][-3][rows])
+    U = res["0"][-1]
+    assert np.array_equal(U[:, crow], Uc) and np.array_equal(U[1, rows[4]], X[4, 3:6])

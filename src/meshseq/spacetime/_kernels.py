@@ -21,7 +21,7 @@ from ..geometry import local_frames
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
-__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "covariance_batch", "energy_batch"]
+__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "scatter_solution", "covariance_batch", "energy_batch"]
 
 if HAVE_NUMBA:
     import numba as nb
@@ -158,21 +158,34 @@ if HAVE_NUMBA:
             for i in range(n):
                 _propagated_delta_into(out[t, i], V, N, indptr, indices, C, keyvals, t, i)
 
-    @nb.njit(cache=True)
-    def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, out):
-        """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side with that
-        frame's weights ``ws[t]`` (``ws (B, nnz)``; a broadcast row when all frames share them)."""
+    @nb.njit(cache=True, parallel=True)
+    def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, rows, out):
+        """Per frame (frames in parallel): Δ of every vertex into a per-frame scratch (stays in cache), then
+        the right-hand side rows of the vertices ``rows`` with that frame's weights ``ws[t]`` (``ws (B, nnz)``;
+        a broadcast row when all frames share them) into ``out (rows.size, B, 3)``."""
         B, n = Vs.shape[0], Vs.shape[1]
-        N = np.empty((n, 3))
-        D = np.empty((n, 3, 3))
-        for t in range(B):
+        for t in nb.prange(B):
             V = Vs[t]
             w = ws[t]
+            N = np.empty((n, 3))
+            D = np.empty((n, 3, 3))
             _normals_into(V, F, N)
             for i in range(n):
                 _propagated_delta_into(D[i], V, N, indptr, indices, C, keyvals, t, i)
-            for i in range(n):
-                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
+            for r in range(rows.size):
+                out[r, t, 0], out[r, t, 1], out[r, t, 2] = _rhs_row(indptr, indices, w, V, D, rows[r])
+
+    @nb.njit(cache=True, parallel=True)
+    def _scatter_nb(X, rows, Uc, crow, out):
+        """out[t, rows[r]] = X[r, 3t:3t+3] and out[t, crow[c]] = Uc[t, c] (frames in parallel)."""
+        B = out.shape[0]
+        for t in nb.prange(B):
+            for r in range(rows.size):
+                i = rows[r]
+                out[t, i, 0] = X[r, 3 * t]; out[t, i, 1] = X[r, 3 * t + 1]; out[t, i, 2] = X[r, 3 * t + 2]
+            for c in range(crow.size):
+                i = crow[c]
+                out[t, i, 0] = Uc[t, c, 0]; out[t, i, 1] = Uc[t, c, 1]; out[t, i, 2] = Uc[t, c, 2]
 
     @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
@@ -261,20 +274,24 @@ def propagated_deltas(Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray, keyva
 
 
 def propagated_rhs(W: sp.csr_matrix, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
-                   keyvals: np.ndarray) -> np.ndarray:
-    """``rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))`` without the ``(B, n, 3, 3)`` array.
+                   keyvals: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """``rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))[rows]`` without the ``(B, n, 3, 3)``
+    array (numba: frames in parallel, only the rows asked for).
 
-    ``W`` must have the one-ring pattern of ``rings``.  Returns ``(n, B, 3)``.
+    ``W`` must have the one-ring pattern of ``rings``.  Returns ``(n, B, 3)`` (``(rows.size, B, 3)``).
     """
     B, n = Vs.shape[:2]
     K = C.shape[1]
     if use_numba():
         ip, ind, w = _csr(W)
-        out = np.empty((n, B, 3))
+        rows = np.arange(n, dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+        out = np.empty((rows.size, B, 3))
         _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, ip, ind, np.broadcast_to(w, (B, w.size)),
-                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)),
+                             rows, out)
         return out
-    return rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
+    b = rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
+    return b if rows is None else b[rows]
 
 
 def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
@@ -287,7 +304,8 @@ def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, 
     if use_numba():
         out = np.empty((n, B, 3))
         _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, indptr, indices, np.ascontiguousarray(ws, dtype=np.float64),
-                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)),
+                             np.arange(n, dtype=np.int64), out)
         return out
     D = propagated_deltas(Vs, F, rings, C, keyvals)
     out = np.empty((n, B, 3))
@@ -295,6 +313,20 @@ def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, 
         W = sp.csr_matrix((ws[t], indices, indptr), shape=(n, n))
         out[:, t] = rhs_batch(W, Vs[t : t + 1], D[t : t + 1])[:, 0]
     return out
+
+
+def scatter_solution(X: np.ndarray, rows: np.ndarray, Uc: np.ndarray, crow: np.ndarray, n: int) -> np.ndarray:
+    """Positions ``(B, n, 3)`` from solved columns ``X (rows.size, 3B)`` (frame ``t`` in columns ``3t..3t+2``)
+    at the vertices ``rows`` and the fixed positions ``Uc (B, crow.size, 3)`` at ``crow``."""
+    B = Uc.shape[0]
+    U = np.empty((B, n, 3))
+    if use_numba():
+        _scatter_nb(np.ascontiguousarray(X), np.asarray(rows, dtype=np.int64), np.ascontiguousarray(Uc),
+                    np.asarray(crow, dtype=np.int64), U)
+        return U
+    U[:, crow] = Uc
+    U[:, rows] = np.moveaxis(X.reshape(rows.size, B, 3), 1, 0)
+    return U
 
 
 def _csr(W):

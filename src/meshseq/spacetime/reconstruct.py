@@ -34,7 +34,7 @@ from ..geometry.laplacian import CotanWeights
 from ..linalg import CholeskyFactor, available_backends
 from ..rotations import fit_rotations
 from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_deltas, propagated_rhs,
-                       propagated_rhs_frames, rhs_batch)
+                       propagated_rhs_frames, rhs_batch, scatter_solution)
 
 __all__ = ["FrameSystem", "batched_local_frames", "cotan_backend"]
 
@@ -90,11 +90,6 @@ def _to_cols(X: np.ndarray) -> np.ndarray:
     """(B, n, ...) -> (n, B*prod(...)) contiguous."""
     B, n = X.shape[:2]
     return np.ascontiguousarray(np.moveaxis(X, 0, 1)).reshape(n, -1)
-
-
-def _from_cols(Y: np.ndarray, B: int, tail: tuple) -> np.ndarray:
-    n = Y.shape[0]
-    return np.moveaxis(Y.reshape((n, B) + tail), 1, 0)
 
 
 class FrameSystem:
@@ -285,14 +280,15 @@ class FrameSystem:
 
     def solve_rhs(self, mats, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
         """Positions from a right-hand side ``b (n, B, 3)`` (see :meth:`rhs`) and handle positions ``Uc (B, k, 3)``."""
+        return self._solve_free(mats, b.reshape(self.n, -1)[self.free], Uc)
+
+    def _solve_free(self, mats, bf: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """Positions from the free rows ``bf (n_free, 3B)`` of the right-hand side and ``Uc (B, k, 3)``."""
         _, _, _, Lfc, fac = mats
-        B = b.shape[1]
-        U = np.empty((B, self.n, 3))
-        U[:, self.constrained] = Uc
-        if fac is not None:
-            rhs = b.reshape(self.n, -1)[self.free] - Lfc @ _to_cols(Uc)
-            U[:, self.free] = _from_cols(fac.solve(rhs), B, (3,))
-        return U
+        if fac is None:
+            return scatter_solution(np.empty((0, 3 * Uc.shape[0])), self.free, Uc, self.constrained, self.n)
+        bf -= Lfc @ _to_cols(Uc)
+        return scatter_solution(fac.solve(bf), self.free, Uc, self.constrained, self.n)
 
     def solve(self, Vs: np.ndarray, D: np.ndarray | None, Uc: np.ndarray) -> np.ndarray:
         """Reconstruct frames ``Vs (B, n, 3)`` with rotations ``D`` and handle positions ``Uc (B, k, 3)``."""
@@ -312,7 +308,8 @@ class FrameSystem:
         rings = self.rings
         if self._uniform is not None:
             mats = self._uniform
-            return self.solve_rhs(mats, propagated_rhs(mats[0], Vs, self.F, rings, C, keyvals), Uc)
+            bf = propagated_rhs(mats[0], Vs, self.F, rings, C, keyvals, rows=self.free)  # free rows only
+            return self._solve_free(mats, bf.reshape(self.free.size, -1), Uc)
         cw = self._cw
         if not (np.array_equal(cw.indptr, rings[0]) and np.array_equal(cw.indices, rings[1])):
             return self.solve(Vs, propagated_deltas(Vs, self.F, rings, C, keyvals), Uc)
