@@ -104,27 +104,50 @@ if HAVE_NUMBA:
 
     @nb.njit(cache=True, inline="always")
     def _propagated_delta_into(out, V, N, indptr, indices, C, keyvals, t, i):
-        """out = Δ_i of frame t: the keyframe logarithms interpolated with C[t], in vertex i's frame."""
+        """out = Δ_i of frame t: the keyframe logarithms interpolated with C[t], in vertex i's frame.
+
+        ``Fr exp(l) Fr^T`` is the rotation by the same angle about the axis ``Fr l`` (``Fr`` orthonormal), so
+        the quaternion's vector part is turned into world space and made a matrix once (equal to the two
+        3x3 products of :func:`_delta_into` up to round-off)."""
         lx = ly = lz = 0.0
         for k in range(C.shape[1]):
             c = C[t, k]
             if c != 0.0:
                 lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
         tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
-        _delta_into(out, tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+        a = np.sqrt(lx * lx + ly * ly + lz * lz)
+        if a > 1e-12:
+            s = np.sin(a) / a
+        else:
+            s = 1.0 - a * a / 6.0
+        w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
+        nrm = np.sqrt(w * w + x * x + y * y + z * z)
+        w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        qx = tx * x + bx * y + nx * z
+        qy = ty * x + by * y + ny * z
+        qz = tz * x + bz * y + nz * z
+        out[0, 0] = 1 - 2 * (qy * qy + qz * qz); out[0, 1] = 2 * (qx * qy - w * qz); out[0, 2] = 2 * (qx * qz + w * qy)
+        out[1, 0] = 2 * (qx * qy + w * qz); out[1, 1] = 1 - 2 * (qx * qx + qz * qz); out[1, 2] = 2 * (qy * qz - w * qx)
+        out[2, 0] = 2 * (qx * qz - w * qy); out[2, 1] = 2 * (qy * qz + w * qx); out[2, 2] = 1 - 2 * (qx * qx + qy * qy)
 
     @nb.njit(cache=True, inline="always")
     def _rhs_row(indptr, indices, w, V, D, i):
-        """Row i of the right-hand side, ``sum_j w_ij/2 (D_i + D_j)(v_i - v_j)``, as three numbers."""
+        """Row i of the right-hand side, ``sum_j w_ij/2 (D_i + D_j)(v_i - v_j)``, as three numbers, summed as
+        ``½ (D_i sum_j w_ij e_ij + sum_j w_ij D_j e_ij)`` (``e_ij = v_i - v_j``; D_i applied once)."""
+        sx = sy = sz = 0.0
         bx = by = bz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            h = 0.5 * w[k]
-            ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
-            bx += h * ((D[i, 0, 0] + D[j, 0, 0]) * ex + (D[i, 0, 1] + D[j, 0, 1]) * ey + (D[i, 0, 2] + D[j, 0, 2]) * ez)
-            by += h * ((D[i, 1, 0] + D[j, 1, 0]) * ex + (D[i, 1, 1] + D[j, 1, 1]) * ey + (D[i, 1, 2] + D[j, 1, 2]) * ez)
-            bz += h * ((D[i, 2, 0] + D[j, 2, 0]) * ex + (D[i, 2, 1] + D[j, 2, 1]) * ey + (D[i, 2, 2] + D[j, 2, 2]) * ez)
-        return bx, by, bz
+            h = w[k]
+            ex = h * (V[i, 0] - V[j, 0]); ey = h * (V[i, 1] - V[j, 1]); ez = h * (V[i, 2] - V[j, 2])
+            sx += ex; sy += ey; sz += ez
+            bx += D[j, 0, 0] * ex + D[j, 0, 1] * ey + D[j, 0, 2] * ez
+            by += D[j, 1, 0] * ex + D[j, 1, 1] * ey + D[j, 1, 2] * ez
+            bz += D[j, 2, 0] * ex + D[j, 2, 1] * ey + D[j, 2, 2] * ez
+        bx += D[i, 0, 0] * sx + D[i, 0, 1] * sy + D[i, 0, 2] * sz
+        by += D[i, 1, 0] * sx + D[i, 1, 1] * sy + D[i, 1, 2] * sz
+        bz += D[i, 2, 0] * sx + D[i, 2, 1] * sy + D[i, 2, 2] * sz
+        return 0.5 * bx, 0.5 * by, 0.5 * bz
 
     @nb.njit(cache=True)
     def _frames_nb(Vs, F, indptr, indices, out):
