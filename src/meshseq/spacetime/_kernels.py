@@ -76,8 +76,8 @@ if HAVE_NUMBA:
         return tx, ty, tz, bx, by, bz, nx, ny, nz
 
     @nb.njit(cache=True, inline="always")
-    def _delta_into(out, f00, f01, f02, f10, f11, f12, f20, f21, f22, lx, ly, lz):
-        """out = Fr exp(l) Fr^T (Fr rows f..), exp of a quaternion logarithm."""
+    def _exp_log(lx, ly, lz):
+        """The unit quaternion (w, x, y, z) whose logarithm is l."""
         a = np.sqrt(lx * lx + ly * ly + lz * lz)
         if a > 1e-12:
             s = np.sin(a) / a
@@ -86,6 +86,12 @@ if HAVE_NUMBA:
         w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
         nrm = np.sqrt(w * w + x * x + y * y + z * z)
         w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        return w, x, y, z
+
+    @nb.njit(cache=True, inline="always")
+    def _delta_into(out, f00, f01, f02, f10, f11, f12, f20, f21, f22, lx, ly, lz):
+        """out = Fr exp(l) Fr^T (Fr rows f..), exp of a quaternion logarithm."""
+        w, x, y, z = _exp_log(lx, ly, lz)
         q00 = 1 - 2 * (y * y + z * z); q01 = 2 * (x * y - w * z); q02 = 2 * (x * z + w * y)
         q10 = 2 * (x * y + w * z); q11 = 1 - 2 * (x * x + z * z); q12 = 2 * (y * z - w * x)
         q20 = 2 * (x * z - w * y); q21 = 2 * (y * z + w * x); q22 = 1 - 2 * (x * x + y * y)
@@ -115,14 +121,7 @@ if HAVE_NUMBA:
             if c != 0.0:
                 lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
         tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
-        a = np.sqrt(lx * lx + ly * ly + lz * lz)
-        if a > 1e-12:
-            s = np.sin(a) / a
-        else:
-            s = 1.0 - a * a / 6.0
-        w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
-        nrm = np.sqrt(w * w + x * x + y * y + z * z)
-        w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        w, x, y, z = _exp_log(lx, ly, lz)
         qx = tx * x + bx * y + nx * z
         qy = ty * x + by * y + ny * z
         qz = tz * x + bz * y + nz * z
