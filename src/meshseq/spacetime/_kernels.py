@@ -21,7 +21,7 @@ from ..geometry import local_frames
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
-__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "covariance_batch", "energy_batch"]
+__all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "scatter_solution", "covariance_batch", "energy_batch"]
 
 if HAVE_NUMBA:
     import numba as nb
@@ -76,8 +76,8 @@ if HAVE_NUMBA:
         return tx, ty, tz, bx, by, bz, nx, ny, nz
 
     @nb.njit(cache=True, inline="always")
-    def _delta_into(out, f00, f01, f02, f10, f11, f12, f20, f21, f22, lx, ly, lz):
-        """out = Fr exp(l) Fr^T (Fr rows f..), exp of a quaternion logarithm."""
+    def _exp_log(lx, ly, lz):
+        """The unit quaternion (w, x, y, z) whose logarithm is l."""
         a = np.sqrt(lx * lx + ly * ly + lz * lz)
         if a > 1e-12:
             s = np.sin(a) / a
@@ -86,6 +86,12 @@ if HAVE_NUMBA:
         w = np.cos(a); x = lx * s; y = ly * s; z = lz * s
         nrm = np.sqrt(w * w + x * x + y * y + z * z)
         w /= nrm; x /= nrm; y /= nrm; z /= nrm
+        return w, x, y, z
+
+    @nb.njit(cache=True, inline="always")
+    def _delta_into(out, f00, f01, f02, f10, f11, f12, f20, f21, f22, lx, ly, lz):
+        """out = Fr exp(l) Fr^T (Fr rows f..), exp of a quaternion logarithm."""
+        w, x, y, z = _exp_log(lx, ly, lz)
         q00 = 1 - 2 * (y * y + z * z); q01 = 2 * (x * y - w * z); q02 = 2 * (x * z + w * y)
         q10 = 2 * (x * y + w * z); q11 = 1 - 2 * (x * x + z * z); q12 = 2 * (y * z - w * x)
         q20 = 2 * (x * z - w * y); q21 = 2 * (y * z + w * x); q22 = 1 - 2 * (x * x + y * y)
@@ -104,27 +110,43 @@ if HAVE_NUMBA:
 
     @nb.njit(cache=True, inline="always")
     def _propagated_delta_into(out, V, N, indptr, indices, C, keyvals, t, i):
-        """out = Δ_i of frame t: the keyframe logarithms interpolated with C[t], in vertex i's frame."""
+        """out = Δ_i of frame t: the keyframe logarithms interpolated with C[t], in vertex i's frame.
+
+        ``Fr exp(l) Fr^T`` is the rotation by the same angle about the axis ``Fr l`` (``Fr`` orthonormal), so
+        the quaternion's vector part is turned into world space and made a matrix once (equal to the two
+        3x3 products of :func:`_delta_into` up to round-off)."""
         lx = ly = lz = 0.0
         for k in range(C.shape[1]):
             c = C[t, k]
             if c != 0.0:
                 lx += c * keyvals[k, i, 0]; ly += c * keyvals[k, i, 1]; lz += c * keyvals[k, i, 2]
         tx, ty, tz, bx, by, bz, nx, ny, nz = _frame_of(V, N, indptr, indices, i)
-        _delta_into(out, tx, bx, nx, ty, by, ny, tz, bz, nz, lx, ly, lz)
+        w, x, y, z = _exp_log(lx, ly, lz)
+        qx = tx * x + bx * y + nx * z
+        qy = ty * x + by * y + ny * z
+        qz = tz * x + bz * y + nz * z
+        out[0, 0] = 1 - 2 * (qy * qy + qz * qz); out[0, 1] = 2 * (qx * qy - w * qz); out[0, 2] = 2 * (qx * qz + w * qy)
+        out[1, 0] = 2 * (qx * qy + w * qz); out[1, 1] = 1 - 2 * (qx * qx + qz * qz); out[1, 2] = 2 * (qy * qz - w * qx)
+        out[2, 0] = 2 * (qx * qz - w * qy); out[2, 1] = 2 * (qy * qz + w * qx); out[2, 2] = 1 - 2 * (qx * qx + qy * qy)
 
     @nb.njit(cache=True, inline="always")
     def _rhs_row(indptr, indices, w, V, D, i):
-        """Row i of the right-hand side, ``sum_j w_ij/2 (D_i + D_j)(v_i - v_j)``, as three numbers."""
+        """Row i of the right-hand side, ``sum_j w_ij/2 (D_i + D_j)(v_i - v_j)``, as three numbers, summed as
+        ``½ (D_i sum_j w_ij e_ij + sum_j w_ij D_j e_ij)`` (``e_ij = v_i - v_j``; D_i applied once)."""
+        sx = sy = sz = 0.0
         bx = by = bz = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            h = 0.5 * w[k]
-            ex = V[i, 0] - V[j, 0]; ey = V[i, 1] - V[j, 1]; ez = V[i, 2] - V[j, 2]
-            bx += h * ((D[i, 0, 0] + D[j, 0, 0]) * ex + (D[i, 0, 1] + D[j, 0, 1]) * ey + (D[i, 0, 2] + D[j, 0, 2]) * ez)
-            by += h * ((D[i, 1, 0] + D[j, 1, 0]) * ex + (D[i, 1, 1] + D[j, 1, 1]) * ey + (D[i, 1, 2] + D[j, 1, 2]) * ez)
-            bz += h * ((D[i, 2, 0] + D[j, 2, 0]) * ex + (D[i, 2, 1] + D[j, 2, 1]) * ey + (D[i, 2, 2] + D[j, 2, 2]) * ez)
-        return bx, by, bz
+            h = w[k]
+            ex = h * (V[i, 0] - V[j, 0]); ey = h * (V[i, 1] - V[j, 1]); ez = h * (V[i, 2] - V[j, 2])
+            sx += ex; sy += ey; sz += ez
+            bx += D[j, 0, 0] * ex + D[j, 0, 1] * ey + D[j, 0, 2] * ez
+            by += D[j, 1, 0] * ex + D[j, 1, 1] * ey + D[j, 1, 2] * ez
+            bz += D[j, 2, 0] * ex + D[j, 2, 1] * ey + D[j, 2, 2] * ez
+        bx += D[i, 0, 0] * sx + D[i, 0, 1] * sy + D[i, 0, 2] * sz
+        by += D[i, 1, 0] * sx + D[i, 1, 1] * sy + D[i, 1, 2] * sz
+        bz += D[i, 2, 0] * sx + D[i, 2, 1] * sy + D[i, 2, 2] * sz
+        return 0.5 * bx, 0.5 * by, 0.5 * bz
 
     @nb.njit(cache=True)
     def _frames_nb(Vs, F, indptr, indices, out):
@@ -158,21 +180,34 @@ if HAVE_NUMBA:
             for i in range(n):
                 _propagated_delta_into(out[t, i], V, N, indptr, indices, C, keyvals, t, i)
 
-    @nb.njit(cache=True)
-    def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, out):
-        """Per frame: Δ of every vertex into a scratch (stays in cache), then the right-hand side with that
-        frame's weights ``ws[t]`` (``ws (B, nnz)``; a broadcast row when all frames share them)."""
+    @nb.njit(cache=True, parallel=True)
+    def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, rows, out):
+        """Per frame (frames in parallel): Δ of every vertex into a per-frame scratch (stays in cache), then
+        the right-hand side rows of the vertices ``rows`` with that frame's weights ``ws[t]`` (``ws (B, nnz)``;
+        a broadcast row when all frames share them) into ``out (rows.size, B, 3)``."""
         B, n = Vs.shape[0], Vs.shape[1]
-        N = np.empty((n, 3))
-        D = np.empty((n, 3, 3))
-        for t in range(B):
+        for t in nb.prange(B):
             V = Vs[t]
             w = ws[t]
+            N = np.empty((n, 3))
+            D = np.empty((n, 3, 3))
             _normals_into(V, F, N)
             for i in range(n):
                 _propagated_delta_into(D[i], V, N, indptr, indices, C, keyvals, t, i)
-            for i in range(n):
-                out[i, t, 0], out[i, t, 1], out[i, t, 2] = _rhs_row(indptr, indices, w, V, D, i)
+            for r in range(rows.size):
+                out[r, t, 0], out[r, t, 1], out[r, t, 2] = _rhs_row(indptr, indices, w, V, D, rows[r])
+
+    @nb.njit(cache=True, parallel=True)
+    def _scatter_nb(X, rows, Uc, crow, out):
+        """out[t, rows[r]] = X[r, 3t:3t+3] and out[t, crow[c]] = Uc[t, c] (frames in parallel)."""
+        B = out.shape[0]
+        for t in nb.prange(B):
+            for r in range(rows.size):
+                i = rows[r]
+                out[t, i, 0] = X[r, 3 * t]; out[t, i, 1] = X[r, 3 * t + 1]; out[t, i, 2] = X[r, 3 * t + 2]
+            for c in range(crow.size):
+                i = crow[c]
+                out[t, i, 0] = Uc[t, c, 0]; out[t, i, 1] = Uc[t, c, 1]; out[t, i, 2] = Uc[t, c, 2]
 
     @nb.njit(cache=True)
     def _rhs_nb(indptr, indices, w, Vs, D, out):
@@ -261,20 +296,24 @@ def propagated_deltas(Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray, keyva
 
 
 def propagated_rhs(W: sp.csr_matrix, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
-                   keyvals: np.ndarray) -> np.ndarray:
-    """``rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))`` without the ``(B, n, 3, 3)`` array.
+                   keyvals: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """``rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))[rows]`` without the ``(B, n, 3, 3)``
+    array (numba: frames in parallel, only the rows asked for).
 
-    ``W`` must have the one-ring pattern of ``rings``.  Returns ``(n, B, 3)``.
+    ``W`` must have the one-ring pattern of ``rings``.  Returns ``(n, B, 3)`` (``(rows.size, B, 3)``).
     """
     B, n = Vs.shape[:2]
     K = C.shape[1]
     if use_numba():
         ip, ind, w = _csr(W)
-        out = np.empty((n, B, 3))
+        rows = np.arange(n, dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+        out = np.empty((rows.size, B, 3))
         _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, ip, ind, np.broadcast_to(w, (B, w.size)),
-                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)),
+                             rows, out)
         return out
-    return rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
+    b = rhs_batch(W, Vs, propagated_deltas(Vs, F, rings, C, keyvals))
+    return b if rows is None else b[rows]
 
 
 def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, C: np.ndarray,
@@ -287,7 +326,8 @@ def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, 
     if use_numba():
         out = np.empty((n, B, 3))
         _propagated_rhs_w_nb(np.ascontiguousarray(Vs), F, indptr, indices, np.ascontiguousarray(ws, dtype=np.float64),
-                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)), out)
+                             np.ascontiguousarray(C, dtype=np.float64), np.ascontiguousarray(keyvals.reshape(K, n, 3)),
+                             np.arange(n, dtype=np.int64), out)
         return out
     D = propagated_deltas(Vs, F, rings, C, keyvals)
     out = np.empty((n, B, 3))
@@ -295,6 +335,20 @@ def propagated_rhs_frames(ws: np.ndarray, Vs: np.ndarray, F: np.ndarray, rings, 
         W = sp.csr_matrix((ws[t], indices, indptr), shape=(n, n))
         out[:, t] = rhs_batch(W, Vs[t : t + 1], D[t : t + 1])[:, 0]
     return out
+
+
+def scatter_solution(X: np.ndarray, rows: np.ndarray, Uc: np.ndarray, crow: np.ndarray, n: int) -> np.ndarray:
+    """Positions ``(B, n, 3)`` from solved columns ``X (rows.size, 3B)`` (frame ``t`` in columns ``3t..3t+2``)
+    at the vertices ``rows`` and the fixed positions ``Uc (B, crow.size, 3)`` at ``crow``."""
+    B = Uc.shape[0]
+    U = np.empty((B, n, 3))
+    if use_numba():
+        _scatter_nb(np.ascontiguousarray(X), np.asarray(rows, dtype=np.int64), np.ascontiguousarray(Uc),
+                    np.asarray(crow, dtype=np.int64), U)
+        return U
+    U[:, crow] = Uc
+    U[:, rows] = np.moveaxis(X.reshape(rows.size, B, 3), 1, 0)
+    return U
 
 
 def _csr(W):
