@@ -616,34 +616,7 @@ class MeshSequence:
         """
         lo, hi = self.bbox
         deg = degenerate_faces(self.vertices, self.faces)
-        _, counts = edge_face_counts(self.faces)
-        return {
-            "name": self.name,
-            "frames": self.n_frames,
-            "vertices": self.n_vertices,
-            "faces": self.n_faces,
-            "fps": self.fps,
-            "duration_s": self.duration,
-            "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi], "diagonal": self.diagonal},
-            "components": self.n_components,
-            "boundary_loops": self.n_boundary_loops,
-            "boundary_edges": int(np.count_nonzero(counts == 1)),
-            "non_manifold_edges": int(np.count_nonzero(counts > 2)),
-            "duplicate_faces": int(np.count_nonzero(duplicate_faces(self.faces))),
-            # closed: every edge has exactly two faces (no boundary, nothing non-manifold)
-            "closed": bool(counts.size) and bool(np.all(counts == 2)),
-            "degenerate_faces": int(np.count_nonzero(deg[0])),
-            "degenerate_faces_any_frame": int(np.count_nonzero(deg.any(axis=0))),
-            "isolated_vertices": int(np.count_nonzero(isolated_vertices(self.faces, self.n_vertices))),
-            # readers of multi-file formats refuse files whose faces differ
-            "connectivity": "constant",
-            "groups": {k: int(v.size) for k, v in sorted(self.groups.items())},
-            "up": self.up,
-            "meters_per_unit": self.meters_per_unit,
-            "start_frame": self.start_frame,
-            "uvs": self.uvs is not None,
-            "normals": self.normals is not None,
-        }
+        return summary_dict(self, lo, hi, deg[0], deg.any(axis=0), self.n_components, self.n_boundary_loops)
 
     def group_summary(self, frame: int = 0) -> dict:
         """Per named group at ``frame``: ``vertices`` (count), ``centroid``, ``bbox`` (``min``, ``max``), ``radius``.
@@ -673,3 +646,40 @@ class MeshSequence:
             f"<MeshSequence{nm}: {self.n_frames} frames, {self.n_vertices} vertices, "
             f"{self.n_faces} faces, {self.fps:g} fps>"
         )
+
+
+def summary_dict(seq, lo, hi, degenerate0, degenerate_any, components: int, loops: int) -> dict:
+    """The ``summary()`` dict of an eager or a lazy sequence from what needs its frames (bbox, degenerate faces).
+
+    Everything else (edge counts, duplicates, closedness, isolated vertices, groups, attributes) comes
+    from ``seq``'s faces and attributes, so both kinds of sequence report the same topology facts.
+    """
+    _, counts = edge_face_counts(seq.faces)
+    return {
+        "name": seq.name,
+        "frames": seq.n_frames,
+        "vertices": seq.n_vertices,
+        "faces": seq.n_faces,
+        "fps": seq.fps,
+        "duration_s": seq.duration,
+        "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi],
+                 "diagonal": float(np.linalg.norm(np.asarray(hi, np.float64) - np.asarray(lo, np.float64)))},
+        "components": int(components),
+        "boundary_loops": int(loops),
+        "boundary_edges": int(np.count_nonzero(counts == 1)),
+        "non_manifold_edges": int(np.count_nonzero(counts > 2)),
+        "duplicate_faces": int(np.count_nonzero(duplicate_faces(seq.faces))),
+        # closed: every edge has exactly two faces (no boundary, nothing non-manifold)
+        "closed": bool(counts.size) and bool(np.all(counts == 2)),
+        "degenerate_faces": int(np.count_nonzero(degenerate0)),
+        "degenerate_faces_any_frame": int(np.count_nonzero(degenerate_any)),
+        "isolated_vertices": int(np.count_nonzero(isolated_vertices(seq.faces, seq.n_vertices))),
+        # readers of multi-file formats refuse files whose faces differ
+        "connectivity": "constant",
+        "groups": {k: int(v.size) for k, v in sorted(seq.groups.items())},
+        "up": seq.up,
+        "meters_per_unit": seq.meters_per_unit,
+        "start_frame": seq.start_frame,
+        "uvs": seq.uvs is not None,
+        "normals": getattr(seq, "normals", None) is not None,
+    }

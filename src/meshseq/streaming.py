@@ -34,7 +34,7 @@ from .sequence import (
     boundary_loops,
     connected_components,
     degenerate_faces,
-    isolated_vertices,
+    summary_dict,
     validate_attributes,
     validate_faces,
     validate_groups,
@@ -289,31 +289,12 @@ class LazySequence:
             if a == 0:
                 deg0 = d[0]
             deg_any |= d.any(axis=0)
-        loops = boundary_loops(self.faces)
-        return {
-            "name": self.name,
-            "frames": self.n_frames,
-            "vertices": self.n_vertices,
-            "faces": self.n_faces,
-            "fps": self.fps,
-            "duration_s": self.duration,
-            "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi],
-                     "diagonal": float(np.linalg.norm(hi - lo))},
-            "components": connected_components(self.faces, self.n_vertices, only_used=True)[0],
-            "boundary_loops": loops,
-            "closed": loops == 0,
-            "degenerate_faces": int(np.count_nonzero(deg0)),
-            "degenerate_faces_any_frame": int(np.count_nonzero(deg_any)),
-            "isolated_vertices": int(np.count_nonzero(isolated_vertices(self.faces, self.n_vertices))),
-            "connectivity": "constant",
-            "groups": {k: int(v.size) for k, v in sorted(self.groups.items())},
-            "up": self.up,
-            "meters_per_unit": self.meters_per_unit,
-            "start_frame": self.start_frame,
-            "uvs": self.uvs is not None,
-            "normals": False,
-            "stored_dtype": str(self.dtype),
-        }
+        out = summary_dict(self, lo, hi, deg0, deg_any,
+                           connected_components(self.faces, self.n_vertices, only_used=True)[0],
+                           boundary_loops(self.faces))
+        out["normals"] = False
+        out["stored_dtype"] = str(self.dtype)
+        return out
 
     def group_summary(self, frame: int = 0) -> dict:
         """:meth:`MeshSequence.group_summary` (reads that one frame)."""

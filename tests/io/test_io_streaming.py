@@ -235,3 +235,22 @@ def test_crane_pc2_lazy_matches_eager_and_zarr_round_trip(tmp_path):
     meshseq.save(lazy, tmp_path / "crane.zarr", chunk_frames=16)
     z = meshseq.load(tmp_path / "crane.zarr")
     assert np.array_equal(z.read(), _pc2_by_hand(pc2))  # float32 kept bit for bit through zarr
+
+
+def test_lazy_summary_reports_the_same_topology_as_the_eager_one(tmp_path):
+    """A zarr (lazy) sequence and the same sequence in memory agree on every summary fact, including
+    the ones that need more than boundary loops: a doubled face is a duplicate and a non-manifold
+    fin makes the mesh not closed (a lazy summary once called this mesh "closed")."""
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [2, 2, 2]])
+    F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [1, 2, 4], [1, 2, 4]])  # tetra + doubled fin
+    seq = meshseq.MeshSequence(np.stack([V, V * 1.5]), F, groups={"a": [0, 1]})
+    meshseq.save(seq, tmp_path / "s.zarr")
+    lazy = meshseq.load(tmp_path / "s.zarr")
+    eager = seq.summary()
+    got = lazy.summary()
+    assert got.pop("stored_dtype") == "float32"
+    got.pop("name"), eager.pop("name")  # the store names the sequence after its file
+    assert got == eager
+    # independent counts: edge (1,2) has four faces, the fin's other edges two each, vertex 5 is isolated
+    assert eager["non_manifold_edges"] == 1 and eager["duplicate_faces"] == 1 and eager["closed"] is False
+    assert eager["isolated_vertices"] == 1
