@@ -26,6 +26,13 @@ def test_doctests():
     assert res.attempted >= 3 and res.failed == 0
 
 
+def test_streaming_doctests():
+    import meshseq.streaming
+
+    res = doctest.testmod(meshseq.streaming)  # its module example had a wrong vertex count nobody ran
+    assert res.attempted >= 3 and res.failed == 0
+
+
 def test_degenerate_faces_tiny_cases():
     V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]])
     F = np.array([[0, 1, 2], [0, 1, 3], [0, 0, 2], [2, 1, 0]], np.int64)

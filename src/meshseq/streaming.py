@@ -15,7 +15,7 @@ sequence can be written without ever holding it.  Details: ``docs/scale.md``.
 >>> seq = meshseq.datasets.load("twist_bar", frames=8)
 >>> lazy = LazySequence(ArrayFrames(seq.vertices.astype(np.float32)), seq.faces, fps=seq.fps)
 >>> lazy.n_frames, lazy.read(2, 5).shape, lazy.read(2, 5).dtype
-(8, (3, 56, 3), dtype('float32'))
+(8, (3, 834, 3), dtype('float32'))
 >>> [a for a, V in lazy.chunks(3)]
 [0, 3, 6]
 """
