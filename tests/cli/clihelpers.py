@@ -31,12 +31,19 @@ class Result:
         return [line for line in self.err.splitlines() if line.strip()]
 
 
-def run_subprocess(*args, cwd=None) -> Result:
-    """``python -m meshseq ...`` in a child process (real exit status and stderr)."""
+def run_subprocess(*args, cwd=None, as_nobody: Path | None = None) -> Result:
+    """``python -m meshseq ...`` in a child process (real exit status and stderr).
+
+    ``as_nobody``: run it as the unprivileged user ``nobody`` (through ``setpriv``; for tests of file
+    permissions, which root ignores), with that folder as its home, numba cache and meshseq cache.
+    """
     env = dict(os.environ)
     env.pop("DISPLAY", None)
-    p = subprocess.run([sys.executable, "-m", "meshseq", *[str(a) for a in args]], capture_output=True,
-                       text=True, cwd=cwd, env=env, timeout=120)
+    cmd = [sys.executable, "-m", "meshseq", *[str(a) for a in args]]
+    if as_nobody is not None:
+        env.update(HOME=str(as_nobody), NUMBA_CACHE_DIR=str(as_nobody / "numba"), MESHSEQ_CACHE_DIR="off")
+        cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env, timeout=240)
     return Result(p.returncode, p.stdout, p.stderr)
 
 

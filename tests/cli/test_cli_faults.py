@@ -146,19 +146,45 @@ def test_failed_report_removes_the_output_it_wrote(tmp_path, cube_npz, cli, monk
     assert not out.exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders; run as a user to check this")
-def test_read_only_folder_for_the_report_keeps_no_output(tmp_path, cube_npz):
-    ro = tmp_path / "ro"
+def _unprivileged_folder():
+    """``(folder, as_nobody)``: a folder the test may use, and the home for children run as ``nobody``
+    (root ignores permissions, so as root the children run as ``nobody``; None: run as ourselves)."""
+    import shutil
+    import tempfile
+
+    if os.geteuid() != 0:
+        return Path(tempfile.mkdtemp()), None
+    if shutil.which("setpriv") is None:
+        pytest.skip("root writes into read-only folders and setpriv (util-linux) is missing to drop to nobody")
+    d = Path(tempfile.mkdtemp(prefix="meshseq-ro-"))
+    d.chmod(0o777)  # nobody writes here; mkdtemp's folder sits in /tmp, which nobody can reach
+    home = d / "home"
+    home.mkdir()
+    home.chmod(0o777)
+    return d, home
+
+
+def test_read_only_folder_for_the_report_keeps_no_output(cube_npz):
+    import shutil
+
+    work, nobody = _unprivileged_folder()
+    ro = work / "ro"
     ro.mkdir()
     ro.chmod(0o555)
     spec = ROOT / "examples" / "twist_bar.toml"
     try:
-        bar = tmp_path / "bar.npz"
+        bar = work / "bar.npz"
         assert run_subprocess("example", "twist_bar", "-o", bar, "--frames", "6").code == 0
-        r = run_subprocess("edit", bar, spec, "-o", tmp_path / "e.npz", "--report", ro / "r.json")
+        bar.chmod(0o644)
+        r = run_subprocess("edit", bar, spec, "-o", work / "e.npz", "--report", ro / "r.json", as_nobody=nobody)
         assert r.code == 2 and len(r.err_lines) == 1 and "Permission denied" in r.err_lines[0], r.err
-        assert _listing(tmp_path) == ["bar.npz", "ro"]
-        r = run_subprocess("convert", bar, "-o", ro / "x.npz")
-        assert r.code == 2 and len(r.err_lines) == 1 and "Permission denied" in r.err_lines[0]
+        assert sorted(p.name for p in work.iterdir() if p.name != "home") == ["bar.npz", "ro"]
+        r = run_subprocess("convert", bar, "-o", ro / "x.npz", as_nobody=nobody)
+        assert r.code == 2 and len(r.err_lines) == 1 and "Permission denied" in r.err_lines[0], r.err
+        assert list(ro.iterdir()) == []
+        # the control: the same edit into a writable folder succeeds as the same user
+        r = run_subprocess("edit", bar, spec, "-o", work / "e.npz", as_nobody=nobody)
+        assert r.code == 0 and (work / "e.npz").exists(), r.err
     finally:
         ro.chmod(0o755)
+        shutil.rmtree(work, ignore_errors=True)
