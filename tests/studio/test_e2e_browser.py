@@ -291,17 +291,22 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
 
                 # 8. sketch two path points by clicking the ground (not applied), then load the spec back
                 box = page.get_by_label("Sketch path (click the ground)")
-                for _ in range(5):  # open the folder (a click during a re-render may be lost under load)
-                    page.get_by_text("Footprints & path", exact=True).click()
+                header = page.get_by_text("Footprints & path", exact=True)
+                deadline = time.monotonic() + 90
+                # open the folder: click its header only while the box is not shown (a second click on an
+                # opening folder would close it again); a click lost in a re-render is retried after 15 s
+                while not box.is_visible() and time.monotonic() < deadline:
+                    header.click()
                     try:
-                        box.wait_for(state="visible", timeout=5000)
-                        break
-                    except Exception:  # noqa: BLE001 -- playwright's timeout: click the header again
+                        box.wait_for(state="visible", timeout=15000)
+                    except Exception:  # noqa: BLE001 -- playwright's timeout: still closed, click again
                         continue
-                for _ in range(5):  # the folder may still be opening (its animation under load)
-                    if studio.g_sketch.value:
-                        break
-                    box.click(force=True)
+                while not studio.g_sketch.value and time.monotonic() < deadline:
+                    try:  # the folder re-renders under load: a click on a box that just left the page is retried
+                        if box.is_visible():
+                            box.click(timeout=10000)
+                    except Exception:  # noqa: BLE001 -- playwright's "not visible" / timeout
+                        pass
                     t0 = time.monotonic()
                     while not studio.g_sketch.value and time.monotonic() - t0 < 5:
                         time.sleep(0.05)
