@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st_
 
 from meshseq import UsageError
@@ -221,6 +221,7 @@ def test_no_self_intersection(legs):
     fps=st_.sampled_from([12.0, 24.0, 30.0, 60.0]),
     lift=st_.floats(0.0, 0.25),
 )
+@example(legs=6, frames=6, speed=1.0, stride=0.203125, fps=60.0, lift=0.25)  # vertex mean steps back; body does not
 def test_any_gait_plants_its_feet_or_is_refused(legs, frames, speed, stride, fps, lift):
     params = dict(legs=legs, frames=frames, speed=speed, stride=stride, fps=fps, lift=lift, resolution=0.5)
     try:
@@ -237,4 +238,8 @@ def test_any_gait_plants_its_feet_or_is_refused(legs, frames, speed, stride, fps
             assert np.abs(Vs[a : b + 1, ids] - Vs[a, ids]).max() <= PLANT_DRIFT
             assert np.abs(Vs[a : b + 1, ids, 1]).max() <= GROUND_ATOL
     if frames > 1:
-        assert np.all(np.diff(Vs.mean(axis=1)[:, 0]) > 0)
+        # it walks forward: the body advances every frame (the mean of all vertices need not: with a short
+        # stride and a high lift, swinging legs and the nodding head pull it back by ~5e-5 for one frame,
+        # e.g. legs=6, frames=6, stride=0.203125, fps=60, lift=0.25)
+        assert np.all(np.diff(Vs[:, seq.groups["body"]].mean(axis=1)[:, 0]) > 0)
+        assert Vs[-1].mean(axis=0)[0] > Vs[0].mean(axis=0)[0]
