@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI (CI=true) runs the property tests on a fixed sequence of examples, so a submission's run is
+# reproducible; local runs keep exploring new examples (and keep failures in .hypothesis/)
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from shared_data import DATA, ROOT, data_path  # noqa: F401  (re-exported for old imports)
 
