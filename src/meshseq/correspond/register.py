@@ -186,10 +186,11 @@ class Registration:
     def _flipped(self, X):
         """Triangles of the deformed source ``X`` (in registration units) facing against the normals of
         their vertices' nearest target vertices."""
-        F = self.Fs
+        from ..geometry import face_normals
+
         _, idx = self.tree.query(X, k=1)
-        ns = np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
-        return np.einsum("ij,ij->i", ns, self.Nt[idx][F].sum(1)) <= 0
+        ns = face_normals(X, self.Fs, unit=False)
+        return np.einsum("ij,ij->i", ns, self.Nt[idx][self.Fs].sum(1)) <= 0
 
     def solve(self, source_ids, target_points, stages=DEFAULT_STAGES, backend: str = "auto") -> RegistrationResult:
         """Deform the source onto the target.
