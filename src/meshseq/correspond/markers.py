@@ -84,8 +84,7 @@ def read_markers(path) -> Markers:
         src.append(pair[0])
         tgt.append(pair[1])
     m = Markers(names, np.array(src, np.int64), np.array(tgt, np.int64), str(p))
-    u, c = np.unique(m.source, return_counts=True)
-    if np.any(c > 1):
+    if len(np.unique(m.source)) < len(m.source):  # check() names the repeated markers
         m.check(np.iinfo(np.int64).max, np.iinfo(np.int64).max, str(p))
     return m
 
