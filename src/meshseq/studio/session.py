@@ -444,19 +444,18 @@ class EditSession:
 
     def _solve_preview(self, ed, frame: int, final: bool) -> np.ndarray:
         t0 = time.perf_counter()
+        iterations = None if final else self.drag_iterations  # None: the editor's full ALS, still warm
         if frame not in self.previews and ed.keyframe_method == "als":
             # a keyframe's first solve starts from the linear solution (one solve with the factor
             # already built); the subspace guess needs a per-frame deformer (seconds at 10k).
             # Propagation re-solves every keyframe from the method's own guess (meshseq edit's result).
             init, ed.keyframe_init = ed.keyframe_init, "linear"
             try:
-                V = ed.solve_keyframe(frame, iterations=None if final else self.drag_iterations, init="warm")
+                V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
             finally:
                 ed.keyframe_init = init
-        elif final:  # full ALS, still warm
-            V = ed.solve_keyframe(int(frame), init="warm")
         else:
-            V = ed.solve_keyframe(int(frame), iterations=self.drag_iterations, init="warm")
+            V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
         self.last_solve_seconds = time.perf_counter() - t0
         self.previews[int(frame)] = np.asarray(V)
         if final:  # not on every drag event: a changing status line re-renders the panel in the browser
