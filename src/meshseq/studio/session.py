@@ -58,6 +58,12 @@ def _warm_up() -> None:
     ed.solve_keyframe(1, iterations=2)
 
 
+def _copy_keyframes(keyframes: dict) -> dict:
+    """A deep copy of ``StudioState.keyframes`` (frame -> handle -> :class:`HandleEdit`), for undo."""
+    return {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
+                for n, e in eds.items()} for k, eds in keyframes.items()}
+
+
 UP_VECTORS = {
     "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
     "+Y": (0.0, 1.0, 0.0), "-Y": (0.0, -1.0, 0.0),
@@ -683,8 +689,7 @@ class EditSession:
         st = self.state
         snap = {
             "handles": [(h.name, h.ids.copy(), tuple(h.color)) for h in st.handles.values()],
-            "keyframes": {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
-                              for n, e in eds.items()} for k, eds in st.keyframes.items()},
+            "keyframes": _copy_keyframes(st.keyframes),
             "influence": dict(st.influence), "selected": st.selected, "color_next": st._color_next,
             "pin_others": st.pin_others,
             "path_points": [p.copy() for p in st.path_points],
@@ -707,8 +712,7 @@ class EditSession:
         st.handles = {}
         for name, ids, color in snap["handles"]:
             st.handles[name] = Handle(name, ids.copy(), color)
-        st.keyframes = {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
-                            for n, e in eds.items()} for k, eds in snap["keyframes"].items()}
+        st.keyframes = _copy_keyframes(snap["keyframes"])
         st.influence = dict(snap["influence"])
         st.selected = snap["selected"] if snap["selected"] in st.handles else None
         st._color_next, st.pin_others = snap["color_next"], snap["pin_others"]
