@@ -307,21 +307,23 @@ class StudioState:
         self.version += 1
         return self.keyframes[frame]
 
-    def remove_keyframe(self, frame: int) -> None:
+    def _require_keyframe(self, frame: int, what: str) -> int:
+        """``frame`` as an int; a :class:`UsageError` naming the keyframes when it is not one."""
         frame = int(frame)
         if frame not in self.keyframes:
             have = ", ".join(map(str, sorted(self.keyframes))) or "none"
-            raise UsageError(f"keyframe: frame {frame} is not a keyframe (keyframes: {have})")
+            raise UsageError(f"{what}: frame {frame} is not a keyframe (keyframes: {have})")
+        return frame
+
+    def remove_keyframe(self, frame: int) -> None:
+        frame = self._require_keyframe(frame, "keyframe")
         del self.keyframes[frame]
         self.influence.pop(frame, None)
         self.version += 1
 
     def set_influence(self, frame: int, interval) -> None:
         """Limit keyframe ``frame`` to the frames ``(first, last)`` (inclusive); None: no limit."""
-        frame = int(frame)
-        if frame not in self.keyframes:
-            have = ", ".join(map(str, sorted(self.keyframes))) or "none"
-            raise UsageError(f"influence: frame {frame} is not a keyframe (keyframes: {have})")
+        frame = self._require_keyframe(frame, "influence")
         if interval is None:
             self.influence.pop(frame, None)
         else:
