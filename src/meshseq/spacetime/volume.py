@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quality import _Closure, volumes
+from .quality import _Closure, _face_normals, volumes
 
 __all__ = ["VolumeCorrection", "VOLUME_MODES", "RAMP_RINGS", "MAX_OFFSET"]
 
@@ -36,7 +36,7 @@ NEWTON_STEPS = 2
 def _vertex_normals(U: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Sum of the incident faces' doubled-area normals per vertex, ``(B, n, 3)``; on a closed mesh one sixth
     of it is the volume gradient ``dV/du_i = 1/6 Σ_f (u_j − u_i) × (u_k − u_i)``."""
-    N = np.cross(U[:, F[:, 1]] - U[:, F[:, 0]], U[:, F[:, 2]] - U[:, F[:, 0]])
+    N = _face_normals(U, F)
     B, n = U.shape[:2]
     out = np.empty_like(U)
     idx = F.T.ravel()
@@ -92,9 +92,10 @@ class VolumeCorrection:
         G = _vertex_normals(U, self.F)
         nrm = np.linalg.norm(G, axis=2, keepdims=True)
         D = self.w[None, :, None] * np.where(nrm > 0, G / np.where(nrm > 0, nrm, 1.0), 0.0)  # unit normals
-        for _ in range(NEWTON_STEPS):
+        for step in range(NEWTON_STEPS):
             vol = volumes(U, self.F, self.closure)
-            G = _vertex_normals(U, self.F) / 6.0  # dV/du (fans left out: they are a small part)
+            # dV/du (fans left out: they are a small part); U has not moved yet at the first step
+            G = (G if step == 0 else _vertex_normals(U, self.F)) / 6.0
             slope = np.einsum("bni,bni->b", G, D)
             ok = (np.abs(slope) > 0) & np.isfinite(target) & (np.abs(target) > 0)
             ds = np.where(ok, (target - vol) / np.where(ok, slope, 1.0), 0.0)
