@@ -48,11 +48,21 @@ STRETCH_SAMPLE = 12000
 if HAVE_NUMBA:
     import numba as nb
 
+    @nb.njit(cache=True, inline="always")
+    def _volume_normal(V, t, a, b, c, o):
+        """Volume term about ``o`` (6x the tetrahedron's) and the doubled-area normal of face ``(a, b, c)`` of frame ``t``."""
+        ax = V[t, a, 0] - o[0]; ay = V[t, a, 1] - o[1]; az = V[t, a, 2] - o[2]
+        bx = V[t, b, 0] - o[0]; by = V[t, b, 1] - o[1]; bz = V[t, b, 2] - o[2]
+        cx = V[t, c, 0] - o[0]; cy = V[t, c, 1] - o[1]; cz = V[t, c, 2] - o[2]
+        vol = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+        e1x = bx - ax; e1y = by - ay; e1z = bz - az
+        e2x = cx - ax; e2y = cy - ay; e2z = cz - az
+        return vol, e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+
     @nb.njit(cache=True)
     def _faces_nb(Vin, Vout, F, min_area2, vol_in, vol_out, folds):
         B = Vin.shape[0]
         for t in range(B):
-            cx = 0.0; cy = 0.0; cz = 0.0
             ci = np.zeros(3); co = np.zeros(3)
             n = Vin.shape[1]
             for i in range(n):
@@ -62,21 +72,10 @@ if HAVE_NUMBA:
             vi = 0.0; vo = 0.0; cnt = 0
             for f in range(F.shape[0]):
                 a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                # input normal and volume term
-                ax = Vin[t, a, 0] - ci[0]; ay = Vin[t, a, 1] - ci[1]; az = Vin[t, a, 2] - ci[2]
-                bx = Vin[t, b, 0] - ci[0]; by = Vin[t, b, 1] - ci[1]; bz = Vin[t, b, 2] - ci[2]
-                cx = Vin[t, c, 0] - ci[0]; cy = Vin[t, c, 1] - ci[1]; cz = Vin[t, c, 2] - ci[2]
-                vi += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-                e1x = bx - ax; e1y = by - ay; e1z = bz - az
-                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
-                nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
-                ax = Vout[t, a, 0] - co[0]; ay = Vout[t, a, 1] - co[1]; az = Vout[t, a, 2] - co[2]
-                bx = Vout[t, b, 0] - co[0]; by = Vout[t, b, 1] - co[1]; bz = Vout[t, b, 2] - co[2]
-                cx = Vout[t, c, 0] - co[0]; cy = Vout[t, c, 1] - co[1]; cz = Vout[t, c, 2] - co[2]
-                vo += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-                e1x = bx - ax; e1y = by - ay; e1z = bz - az
-                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
-                mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
+                dv, nx, ny, nz = _volume_normal(Vin, t, a, b, c, ci)  # input normal and volume term
+                vi += dv
+                dv, mx, my, mz = _volume_normal(Vout, t, a, b, c, co)
+                vo += dv
                 if nx * nx + ny * ny + nz * nz > min_area2 and nx * mx + ny * my + nz * mz < 0.0:
                     cnt += 1
             vol_in[t] = vi / 6.0
