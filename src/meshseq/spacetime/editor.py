@@ -29,7 +29,7 @@ from .paths import HANDLE_PATHS, RotationPaths
 from .volume import VOLUME_MODES, VolumeCorrection
 from .refine import REFINE_TARGET, refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
-from .quality import DISTORTION_SAMPLE, QualityAccumulator
+from .quality import QualityAccumulator, sample_ids
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .spec import SPEC_VERSION, load_spec
@@ -676,7 +676,7 @@ class Editor:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
         self.refined = None
         if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
-            sample = acc.ids if acc is not None else np.arange(0, n, max(1, -(-n // DISTORTION_SAMPLE)), dtype=np.int64)
+            sample = acc.ids if acc is not None else sample_ids(n)
             info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
                                        estimates=None if acc is None else acc.distortion)
             self.refined = info["iterations"]

@@ -29,7 +29,7 @@ from ..tolerances import DEGENERATE_AREA_RTOL
 from ._kernels import covariance_batch, energy_batch
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
-           "sampled_distortion", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+           "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
 
 #: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
 UNSTABLE_WINDOW = 2
@@ -343,6 +343,13 @@ def distortion(Vin: np.ndarray, Vout: np.ndarray, W) -> np.ndarray:
     return np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
 
 
+def sample_ids(n: int, sample: int | None = DISTORTION_SAMPLE) -> np.ndarray:
+    """Every k-th of ``n`` vertices, at most ``sample`` of them (``None``: all): the one-rings
+    :func:`sampled_distortion` is estimated on."""
+    stride = 1 if sample is None else max(1, -(-n // int(sample)))
+    return np.arange(0, n, stride, dtype=np.int64)
+
+
 def sampled_distortion(Vin: np.ndarray, Vout: np.ndarray, rings, ids: np.ndarray) -> np.ndarray:
     """:func:`distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
     estimate at ``len(ids) / n`` of the cost; ``(B,)``."""
@@ -453,8 +460,7 @@ class QualityAccumulator:
             st.update(hit)
         self.rings = st["rings"]
         self.sample = sample
-        stride = 1 if sample is None else max(1, -(-n // int(sample)))
-        self.ids = np.arange(0, n, stride, dtype=np.int64)
+        self.ids = sample_ids(n, sample)
         self._closure = st["closure"]
         E = st["edges"]
         self._E = E if sample is None else E[:: max(1, -(-len(E) // STRETCH_SAMPLE))].copy()
