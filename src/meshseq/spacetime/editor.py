@@ -273,12 +273,16 @@ class Editor:
         self._solutions.pop(int(frame), None)
 
     # ------------------------------------------------------------------ precomputation
+    def _component_labels(self) -> np.ndarray:
+        """Connected-component label of every vertex (computed once)."""
+        if self._components is None:
+            self._components = connected_components(self.seq.faces, self.seq.n_vertices)[1]
+        return self._components
+
     def _anchor_vertices(self) -> np.ndarray:
         """One vertex of every connected component that holds no handle (else it floats), plus isolated ones."""
         F, n = self.seq.faces, self.seq.n_vertices
-        if self._components is None:
-            self._components = connected_components(F, n)[1]
-        lab = self._components
+        lab = self._component_labels()
         used = np.zeros(n, bool)
         used[F.ravel()] = True
         hid = np.concatenate(list(self._handles.values())) if self._handles else np.zeros(0, np.int64)

@@ -148,14 +148,10 @@ class RotationPaths:
         """``(RotationPaths or None, reason or None)`` for an editor's propagation."""
         if system.weights != "uniform":
             return None, "cotan weights: eq. (5) paths"
-        lab = editor._components if editor._components is not None else None
         held_names = [nm for nm in editor._handles if nm not in moved]
         parts = [editor._handles[nm] for nm in held_names] + [editor._anchor_vertices()]
         held_ids = np.unique(np.concatenate(parts)).astype(np.int64) if parts else np.zeros(0, np.int64)
-        if lab is None:
-            from ..sequence import connected_components
-
-            lab = editor._components = connected_components(editor.seq.faces, editor.seq.n_vertices)[1]
+        lab = editor._component_labels()
         pinned = np.zeros(lab.max() + 1, bool)
         pinned[lab[held_ids]] = True
         if held_ids.size == 0 or not pinned[lab[ids]].all():
