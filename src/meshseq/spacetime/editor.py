@@ -607,7 +607,6 @@ class Editor:
             W[~reached] = Vs[~reached][:, ids]
             Uc_all[:, cat] = W
         paths = None
-        self.paths_fallback = None
         between = reached.copy()
         between[kf_idx] = False
         if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
@@ -678,7 +677,6 @@ class Editor:
                 t_quality += time.perf_counter() - tq
             if progress is not None:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-        self.refined = None
         if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
             sample = acc.ids if acc is not None else sample_ids(n)
             info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
