@@ -203,11 +203,11 @@ class RotationPaths:
         free = np.zeros(Vs.shape[0], bool)
         free[todo] = True
         dev = smooth_deviation(dev, free, PATH_SMOOTHING if smooth is None else smooth)
-        target = curve + dev
+        target = (curve + dev)[todo]
         out = curve.copy()
         P = Vs[todo][:, self.ids]
         for sl in self.slices:
-            R, t = rigid_fit(P[:, sl], target[todo][:, sl])
+            R, t = rigid_fit(P[:, sl], target[:, sl])
             out[todo, sl] = P[:, sl] @ np.swapaxes(R, -1, -2) + t[:, None, :]
         return out
 
