@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._fileutil import json_ready, write_json
+from .._fileutil import write_json
 
-__all__ = ["build_report", "second_difference", "write_report", "edge_length_change", "strict_json"]
+__all__ = ["build_report", "second_difference", "write_report", "edge_length_change"]
 
 
 def second_difference(Vs: np.ndarray) -> np.ndarray:
@@ -109,10 +109,6 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
         "timings": {k: float(v) for k, v in timings.items()},
         **({"quality": qsec} if qsec is not None else {}),
     }
-
-
-#: ``obj`` with every non-finite float replaced by ``None`` (JSON has no Infinity / NaN), numpy types as plain ones
-strict_json = json_ready
 
 
 def write_report(report: dict, path) -> None:
