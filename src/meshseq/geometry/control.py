@@ -233,6 +233,8 @@ def control_mesh(V, F, target_faces: int = 300, max_steps: int = 12, margin: flo
 
 #: bump when control_mesh() changes what it returns (invalidates the disk cache)
 CACHE_VERSION = 1
+#: cages kept in memory (oldest dropped first)
+MEMORY_CACHE_SIZE = 16
 _MEMORY_CACHE: dict = {}
 
 
@@ -248,6 +250,13 @@ def cache_dir():
     if not root:
         root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "meshseq"
     return Path(root) / "control_mesh"
+
+
+def _remember(key: str, out) -> None:
+    """Keep ``out`` in the memory cache, which holds the last :data:`MEMORY_CACHE_SIZE` cages."""
+    _MEMORY_CACHE[key] = out
+    while len(_MEMORY_CACHE) > MEMORY_CACHE_SIZE:
+        _MEMORY_CACHE.pop(next(iter(_MEMORY_CACHE)))
 
 
 def cached_control_mesh(V, F, **options) -> tuple[np.ndarray, np.ndarray]:
@@ -275,14 +284,12 @@ def cached_control_mesh(V, F, **options) -> tuple[np.ndarray, np.ndarray]:
         try:
             with np.load(path) as z:
                 out = (np.asarray(z["Vc"], np.float64), np.asarray(z["Fc"], np.int64))
-            _MEMORY_CACHE[key] = out
+            _remember(key, out)
             return out[0].copy(), out[1].copy()
         except (OSError, KeyError, ValueError):
             pass
     out = control_mesh(V, F, **options)
-    _MEMORY_CACHE[key] = out
-    while len(_MEMORY_CACHE) > 16:
-        _MEMORY_CACHE.pop(next(iter(_MEMORY_CACHE)))
+    _remember(key, out)
     if path is not None:
         try:
             from .._fileutil import atomic_path
