@@ -8,6 +8,7 @@ import pytest
 
 from meshseq import MeshSequence
 from meshseq.datasets import twist_bar
+from meshseq.geometry import edges
 from meshseq.geometry.control import box_mesh
 from meshseq.rotations import fit as rfit
 from meshseq.spacetime import Editor, HandleTarget
@@ -43,7 +44,7 @@ def test_accumulator_matches_the_direct_measures(numba, monkeypatch):
     vin, vout = Q.volumes(Vs, seq.faces), Q.volumes(out, seq.faces)
     np.testing.assert_allclose(acc.volume_ratio, vout / vin, rtol=1e-10)
     np.testing.assert_array_equal(acc.folded, Q.folded_faces(Vs, out, seq.faces))
-    s = Q.edge_stretch(Vs, out, Q.mesh_edges(seq.faces))
+    s = Q.edge_stretch(Vs, out, edges(seq.faces))
     np.testing.assert_allclose(acc.stretch[:, 2], np.percentile(s, 99, axis=1), atol=Q.STRETCH_HIST_MAX / Q.STRETCH_BINS)
     np.testing.assert_allclose(acc.stretch[:, -1], s.max(axis=1), rtol=1e-12)
     # exact distortion = the reconstruction module's own eq. (2) measure
@@ -60,7 +61,7 @@ def test_folds_count_a_flipped_triangle_and_stretch_is_log_of_the_scale():
     No = np.cross(W[F[:, 1]] - W[F[:, 0]], W[F[:, 2]] - W[F[:, 0]])
     assert n == np.count_nonzero((Ni * No).sum(1) < 0) and n > 0
     assert Q.folded_faces(V[None], (2 * V)[None], F)[0] == 0
-    np.testing.assert_allclose(Q.edge_stretch(V[None], (2 * V)[None], Q.mesh_edges(F)), np.log(2.0))
+    np.testing.assert_allclose(Q.edge_stretch(V[None], (2 * V)[None], edges(F)), np.log(2.0))
 
 
 def test_report_is_strict_json(tmp_path):

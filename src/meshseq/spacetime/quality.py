@@ -294,12 +294,6 @@ def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE
     return out
 
 
-def mesh_edges(F: np.ndarray) -> np.ndarray:
-    """Unique undirected edges ``(k, 2)`` of a triangle list."""
-    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    return np.unique(E, axis=0)
-
-
 def edge_stretch(Vin: np.ndarray, Vout: np.ndarray, E: np.ndarray) -> np.ndarray:
     """``|log(l / l0)|`` of edges ``E (k, 2)`` for frames ``(B, n, 3)``; ``(B, k)`` (0 for zero-length edges)."""
     l0 = np.linalg.norm(Vin[:, E[:, 1]] - Vin[:, E[:, 0]], axis=2)
