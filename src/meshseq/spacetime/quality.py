@@ -11,7 +11,8 @@ the real-data tests and ``benchmarks/bench_quality.py``:
   captured or transferred meshes: on the gallops hundreds flip between consecutive input frames), and
   ``folded_faces.beyond_input`` counts the folds on the other ones;
 - :func:`edge_stretch`: ``|log(l / l0)|`` of every edge against the input frame;
-- :func:`distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``;
+- :func:`sampled_distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``,
+  on a sample of one-rings (the whole mesh: :meth:`.reconstruct.FrameSystem.distortion`);
 - :func:`jitter`: mean second difference of the positions (as the report's smoothness).
 
 :class:`QualityAccumulator` collects them for chunks of frames; :func:`measure` is the one-call form.
@@ -26,9 +27,8 @@ from ..geometry.control import close_holes
 from ..rotations import fit_rotations
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..tolerances import DEGENERATE_AREA_RTOL
-from ._kernels import covariance_batch, energy_batch
 
-__all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
+__all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles",
            "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
 
 #: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
@@ -330,13 +330,6 @@ def histogram_percentiles(hist: np.ndarray, percentiles=STRETCH_PERCENTILES) -> 
     return out
 
 
-def distortion(Vin: np.ndarray, Vout: np.ndarray, W) -> np.ndarray:
-    """Eq. (2) energy of ``Vout`` against rest ``Vin`` (optimal rotations) over ``sum w |v_j - v_i|^2``; ``(B,)``."""
-    R = fit_rotations(covariance_batch(W, Vin, Vout))
-    e, r = energy_batch(W, Vin, Vout, R)
-    return np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
-
-
 def sample_ids(n: int, sample: int | None = DISTORTION_SAMPLE) -> np.ndarray:
     """Every k-th of ``n`` vertices, at most ``sample`` of them (``None``: all): the one-rings
     :func:`sampled_distortion` is estimated on."""
@@ -345,7 +338,7 @@ def sample_ids(n: int, sample: int | None = DISTORTION_SAMPLE) -> np.ndarray:
 
 
 def sampled_distortion(Vin: np.ndarray, Vout: np.ndarray, rings, ids: np.ndarray) -> np.ndarray:
-    """:func:`distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
+    """:meth:`.reconstruct.FrameSystem.distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
     estimate at ``len(ids) / n`` of the cost; ``(B,)``."""
     indptr, indices = rings
     B, s = Vin.shape[0], ids.size
