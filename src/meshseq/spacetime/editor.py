@@ -29,7 +29,7 @@ from .paths import HANDLE_PATHS, RotationPaths
 from .volume import VOLUME_MODES, VolumeCorrection
 from .refine import REFINE_TARGET, refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
-from .quality import DISTORTION_SAMPLE, QualityAccumulator
+from .quality import QualityAccumulator, sample_ids
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .spec import SPEC_VERSION, load_spec
@@ -273,12 +273,16 @@ class Editor:
         self._solutions.pop(int(frame), None)
 
     # ------------------------------------------------------------------ precomputation
+    def _component_labels(self) -> np.ndarray:
+        """Connected-component label of every vertex (computed once)."""
+        if self._components is None:
+            self._components = connected_components(self.seq.faces, self.seq.n_vertices)[1]
+        return self._components
+
     def _anchor_vertices(self) -> np.ndarray:
         """One vertex of every connected component that holds no handle (else it floats), plus isolated ones."""
         F, n = self.seq.faces, self.seq.n_vertices
-        if self._components is None:
-            self._components = connected_components(F, n)[1]
-        lab = self._components
+        lab = self._component_labels()
         used = np.zeros(n, bool)
         used[F.ravel()] = True
         hid = np.concatenate(list(self._handles.values())) if self._handles else np.zeros(0, np.int64)
@@ -603,7 +607,6 @@ class Editor:
             W[~reached] = Vs[~reached][:, ids]
             Uc_all[:, cat] = W
         paths = None
-        self.paths_fallback = None
         between = reached.copy()
         between[kf_idx] = False
         if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
@@ -674,9 +677,8 @@ class Editor:
                 t_quality += time.perf_counter() - tq
             if progress is not None:
                 progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-        self.refined = None
         if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
-            sample = acc.ids if acc is not None else np.arange(0, n, max(1, -(-n // DISTORTION_SAMPLE)), dtype=np.int64)
+            sample = acc.ids if acc is not None else sample_ids(n)
             info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
                                        estimates=None if acc is None else acc.distortion)
             self.refined = info["iterations"]

@@ -11,7 +11,8 @@ the real-data tests and ``benchmarks/bench_quality.py``:
   captured or transferred meshes: on the gallops hundreds flip between consecutive input frames), and
   ``folded_faces.beyond_input`` counts the folds on the other ones;
 - :func:`edge_stretch`: ``|log(l / l0)|`` of every edge against the input frame;
-- :func:`distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``;
+- :func:`sampled_distortion`: eq. (2) energy with optimal rotations over the rest's ``sum w |e|^2``,
+  on a sample of one-rings (the whole mesh: :meth:`.reconstruct.FrameSystem.distortion`);
 - :func:`jitter`: mean second difference of the positions (as the report's smoothness).
 
 :class:`QualityAccumulator` collects them for chunks of frames; :func:`measure` is the one-call form.
@@ -26,10 +27,9 @@ from ..geometry.control import close_holes
 from ..rotations import fit_rotations
 from ..rotations.fit import HAVE_NUMBA, use_numba
 from ..tolerances import DEGENERATE_AREA_RTOL
-from ._kernels import covariance_batch, energy_batch
 
-__all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles", "distortion",
-           "sampled_distortion", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+__all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles",
+           "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
 
 #: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
 UNSTABLE_WINDOW = 2
@@ -48,11 +48,21 @@ STRETCH_SAMPLE = 12000
 if HAVE_NUMBA:
     import numba as nb
 
+    @nb.njit(cache=True, inline="always")
+    def _volume_normal(V, t, a, b, c, o):
+        """Volume term about ``o`` (6x the tetrahedron's) and the doubled-area normal of face ``(a, b, c)`` of frame ``t``."""
+        ax = V[t, a, 0] - o[0]; ay = V[t, a, 1] - o[1]; az = V[t, a, 2] - o[2]
+        bx = V[t, b, 0] - o[0]; by = V[t, b, 1] - o[1]; bz = V[t, b, 2] - o[2]
+        cx = V[t, c, 0] - o[0]; cy = V[t, c, 1] - o[1]; cz = V[t, c, 2] - o[2]
+        vol = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+        e1x = bx - ax; e1y = by - ay; e1z = bz - az
+        e2x = cx - ax; e2y = cy - ay; e2z = cz - az
+        return vol, e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+
     @nb.njit(cache=True)
     def _faces_nb(Vin, Vout, F, min_area2, vol_in, vol_out, folds):
         B = Vin.shape[0]
         for t in range(B):
-            cx = 0.0; cy = 0.0; cz = 0.0
             ci = np.zeros(3); co = np.zeros(3)
             n = Vin.shape[1]
             for i in range(n):
@@ -62,21 +72,10 @@ if HAVE_NUMBA:
             vi = 0.0; vo = 0.0; cnt = 0
             for f in range(F.shape[0]):
                 a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                # input normal and volume term
-                ax = Vin[t, a, 0] - ci[0]; ay = Vin[t, a, 1] - ci[1]; az = Vin[t, a, 2] - ci[2]
-                bx = Vin[t, b, 0] - ci[0]; by = Vin[t, b, 1] - ci[1]; bz = Vin[t, b, 2] - ci[2]
-                cx = Vin[t, c, 0] - ci[0]; cy = Vin[t, c, 1] - ci[1]; cz = Vin[t, c, 2] - ci[2]
-                vi += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-                e1x = bx - ax; e1y = by - ay; e1z = bz - az
-                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
-                nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
-                ax = Vout[t, a, 0] - co[0]; ay = Vout[t, a, 1] - co[1]; az = Vout[t, a, 2] - co[2]
-                bx = Vout[t, b, 0] - co[0]; by = Vout[t, b, 1] - co[1]; bz = Vout[t, b, 2] - co[2]
-                cx = Vout[t, c, 0] - co[0]; cy = Vout[t, c, 1] - co[1]; cz = Vout[t, c, 2] - co[2]
-                vo += ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-                e1x = bx - ax; e1y = by - ay; e1z = bz - az
-                e2x = cx - ax; e2y = cy - ay; e2z = cz - az
-                mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
+                dv, nx, ny, nz = _volume_normal(Vin, t, a, b, c, ci)  # input normal and volume term
+                vi += dv
+                dv, mx, my, mz = _volume_normal(Vout, t, a, b, c, co)
+                vo += dv
                 if nx * nx + ny * ny + nz * nz > min_area2 and nx * mx + ny * my + nz * mz < 0.0:
                     cnt += 1
             vol_in[t] = vi / 6.0
@@ -295,12 +294,6 @@ def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE
     return out
 
 
-def mesh_edges(F: np.ndarray) -> np.ndarray:
-    """Unique undirected edges ``(k, 2)`` of a triangle list."""
-    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    return np.unique(E, axis=0)
-
-
 def edge_stretch(Vin: np.ndarray, Vout: np.ndarray, E: np.ndarray) -> np.ndarray:
     """``|log(l / l0)|`` of edges ``E (k, 2)`` for frames ``(B, n, 3)``; ``(B, k)`` (0 for zero-length edges)."""
     l0 = np.linalg.norm(Vin[:, E[:, 1]] - Vin[:, E[:, 0]], axis=2)
@@ -337,15 +330,15 @@ def histogram_percentiles(hist: np.ndarray, percentiles=STRETCH_PERCENTILES) -> 
     return out
 
 
-def distortion(Vin: np.ndarray, Vout: np.ndarray, W) -> np.ndarray:
-    """Eq. (2) energy of ``Vout`` against rest ``Vin`` (optimal rotations) over ``sum w |v_j - v_i|^2``; ``(B,)``."""
-    R = fit_rotations(covariance_batch(W, Vin, Vout))
-    e, r = energy_batch(W, Vin, Vout, R)
-    return np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
+def sample_ids(n: int, sample: int | None = DISTORTION_SAMPLE) -> np.ndarray:
+    """Every k-th of ``n`` vertices, at most ``sample`` of them (``None``: all): the one-rings
+    :func:`sampled_distortion` is estimated on."""
+    stride = 1 if sample is None else max(1, -(-n // int(sample)))
+    return np.arange(0, n, stride, dtype=np.int64)
 
 
 def sampled_distortion(Vin: np.ndarray, Vout: np.ndarray, rings, ids: np.ndarray) -> np.ndarray:
-    """:func:`distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
+    """:meth:`.reconstruct.FrameSystem.distortion` (uniform weights) summed over the one-rings of the vertices ``ids`` only: an
     estimate at ``len(ids) / n`` of the cost; ``(B,)``."""
     indptr, indices = rings
     B, s = Vin.shape[0], ids.size
@@ -454,8 +447,7 @@ class QualityAccumulator:
             st.update(hit)
         self.rings = st["rings"]
         self.sample = sample
-        stride = 1 if sample is None else max(1, -(-n // int(sample)))
-        self.ids = np.arange(0, n, stride, dtype=np.int64)
+        self.ids = sample_ids(n, sample)
         self._closure = st["closure"]
         E = st["edges"]
         self._E = E if sample is None else E[:: max(1, -(-len(E) // STRETCH_SAMPLE))].copy()
