@@ -633,11 +633,7 @@ class MeshSequence:
         V = self.frame(frame)
         out = {}
         for name, ids in sorted(self.groups.items()):
-            P = V[ids]
-            c = P.mean(axis=0)
-            out[name] = {"vertices": int(ids.size), "centroid": [float(x) for x in c],
-                         "bbox": {"min": [float(x) for x in P.min(axis=0)], "max": [float(x) for x in P.max(axis=0)]},
-                         "radius": float(np.linalg.norm(P - c, axis=1).max())}
+            out[name] = point_stats(V[ids], radius=True)
         return out
 
     def __repr__(self) -> str:
@@ -646,6 +642,22 @@ class MeshSequence:
             f"<MeshSequence{nm}: {self.n_frames} frames, {self.n_vertices} vertices, "
             f"{self.n_faces} faces, {self.fps:g} fps>"
         )
+
+
+def point_stats(P: np.ndarray, radius: bool = False) -> dict:
+    """``vertices`` (count), ``centroid`` and ``bbox`` (``min``, ``max``) of the points ``P`` (n, 3), JSON-ready.
+
+    With ``radius``, also the largest distance of a point from the centroid.
+
+    >>> point_stats(np.array([[0., 0, 0], [2, 0, 0]]), radius=True)["radius"]
+    1.0
+    """
+    c = P.mean(axis=0)
+    out = {"vertices": int(P.shape[0]), "centroid": [float(x) for x in c],
+           "bbox": {"min": [float(x) for x in P.min(axis=0)], "max": [float(x) for x in P.max(axis=0)]}}
+    if radius:
+        out["radius"] = float(np.linalg.norm(P - c, axis=1).max())
+    return out
 
 
 def summary_dict(seq, lo, hi, degenerate0, degenerate_any, components: int, loops: int) -> dict:

@@ -18,6 +18,7 @@ import numpy as np
 import typer
 
 from ..errors import UsageError
+from ..sequence import point_stats
 from .common import ForceOption, done, load_input, output_path, seq_path
 
 __all__ = ["register", "parse_point", "pick_report", "groups_report"]
@@ -56,12 +57,6 @@ def _vec(v) -> str:
     return "[" + ", ".join(_num(x) for x in v) + "]"
 
 
-def _stats(P: np.ndarray) -> dict:
-    c = P.mean(axis=0)
-    return {"vertices": int(P.shape[0]), "centroid": [float(x) for x in c],
-            "bbox": {"min": [float(x) for x in P.min(axis=0)], "max": [float(x) for x in P.max(axis=0)]}}
-
-
 def pick_report(seq, near, radius: Optional[float], frame: int = 0, name: str = "handle") -> dict:
     """The vertices of ``seq`` within ``radius`` of ``near`` at ``frame`` (or the nearest one without a radius).
 
@@ -89,7 +84,7 @@ def pick_report(seq, near, radius: Optional[float], frame: int = 0, name: str = 
                              f"vertex {k}, is {d[k]:.6g} away at {_vec(V[k])}")
     out = {"frame": frame, "near": [float(x) for x in p], "radius": radius,
            "nearest": {"vertex": k, "distance": float(d[k]), "position": [float(x) for x in V[k]]},
-           "ids": [int(i) for i in ids], **_stats(V[ids])}
+           "ids": [int(i) for i in ids], **point_stats(V[ids])}
     lines = []
     if radius is not None:
         lines.append(f"{name} = {{ sphere = {{ frame = {frame}, center = {_vec(p)}, radius = {_num(radius)} }} }}")
