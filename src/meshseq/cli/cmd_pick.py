@@ -121,12 +121,20 @@ def _fmt(v) -> str:
     return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
 
 
-def _emit(rep: dict, output: Optional[Path], force: bool, as_json: bool, inputs) -> bool:
+def _load(input: Path, faces: Optional[Path], output: Optional[Path], force: bool):
+    """The sequence, and the checked ``-o`` target (None without one), checked before the sequence is read."""
+    from ..io import files_read
+
+    faces_s = None if faces is None else str(faces)
+    target = None if output is None else output_path(output, force, inputs=files_read(input, faces_s))
+    return load_input(input, faces_s), target
+
+
+def _emit(rep: dict, target: Optional[Path], as_json: bool) -> bool:
     """JSON to ``-o`` or stdout (returns True), else the caller prints text."""
     from .._fileutil import dumps_json, write_json
 
-    if output is not None:
-        target = output_path(output, force, inputs=inputs)
+    if target is not None:
         write_json(rep, target)
         done(str(target))
         return True
@@ -149,19 +157,14 @@ def pick_command(
     force: bool = ForceOption,
 ):
     """Vertices near a point: count, centroid, bounding box and the [handles] line of an edit spec."""
-    from ..io import files_read
-
     p = parse_point(near)
     if radius is not None and not (math.isfinite(radius) and radius > 0):
         raise UsageError(f"--radius: expected a positive number, got {radius:g}")
     if not name.replace("_", "").replace("-", "").isalnum():
         raise UsageError(f"--name: expected a handle name of letters, digits, _ or -, got {name!r}")
-    faces_s = None if faces is None else str(faces)
-    if output is not None:
-        output_path(output, force, inputs=files_read(input, faces_s))
-    seq = load_input(input, faces_s)
+    seq, target = _load(input, faces, output, force)
     rep = pick_report(seq, p, radius, frame, name)
-    if _emit(rep, output, force, as_json, files_read(input, faces_s)):
+    if _emit(rep, target, as_json):
         return
     where = f"within {radius:g} of {_fmt(p)}" if radius is not None else f"nearest to {_fmt(p)}"
     count = f"{rep['vertices']} vertex" if rep["vertices"] == 1 else f"{rep['vertices']} vertices"
@@ -184,14 +187,9 @@ def groups_command(
     force: bool = ForceOption,
 ):
     """The named vertex groups of a sequence: counts, centroids, boxes and the [handles] lines."""
-    from ..io import files_read
-
-    faces_s = None if faces is None else str(faces)
-    if output is not None:
-        output_path(output, force, inputs=files_read(input, faces_s))
-    seq = load_input(input, faces_s)
+    seq, target = _load(input, faces, output, force)
     rep = groups_report(seq, frame)
-    if _emit(rep, output, force, as_json, files_read(input, faces_s)):
+    if _emit(rep, target, as_json):
         return
     if not rep["groups"]:
         print(f"{input}: no named vertex groups (NPZ files and the built-in sequences carry them); "
