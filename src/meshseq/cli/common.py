@@ -291,8 +291,6 @@ def progress(description: str, total: int | None = None):
     With ``MESHSEQ_PROGRESS=lines`` in the environment it writes ``progress: <description> <done>/<total>``
     lines instead (``?`` for an unknown total), for a caller that reads a pipe (the Blender add-on).
     """
-    import os
-
     if os.environ.get("MESHSEQ_PROGRESS") == "lines" and not state.quiet:
         yield from _line_progress(description, total)
         return
