@@ -7,7 +7,6 @@ plus closest points) and maps every source vertex to a target triangle and baryc
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
@@ -57,10 +56,9 @@ def correspond_command(
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
               f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
     if rep_path is not None:
-        from .._fileutil import atomic_path
+        from .._fileutil import write_json
 
-        with atomic_path(rep_path) as tmp:
-            Path(tmp).write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+        write_json(r, rep_path)
 
 
 def register(app) -> None:
