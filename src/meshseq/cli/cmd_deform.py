@@ -14,7 +14,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import (ForceOption, done, load_input, output_path, prepare_output, progress, resolve_output,
+from .common import (ForceOption, done, load_input, prepare_output, progress, report_output, resolve_output,
                      save_output, seq_path, spec_file)
 
 __all__ = ["register"]
@@ -39,9 +39,7 @@ def deform_command(
         raise UsageError(f"MESH: expected a .obj, .off or .ply mesh, got {mesh}")
     output = resolve_output(output)
     out, inputs = prepare_output(output, force, str(mesh), extra_inputs=[spec])
-    if report is not None and Path(report).resolve() == Path(output).resolve():
-        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
-    rep_path = output_path(report, force, inputs=inputs) if report else None
+    rep_path = report_output(report, output, force, inputs)
     parsed = load_spec(spec)
     seq = load_input(str(mesh))
     with spec_file(spec):

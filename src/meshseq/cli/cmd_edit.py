@@ -12,7 +12,7 @@ from typing import Optional
 import typer
 
 from ..errors import UsageError
-from .common import (ForceOption, FormatOption, UpOption, done, load_input, output_path, prepare_output, progress,
+from .common import (ForceOption, FormatOption, UpOption, done, load_input, prepare_output, progress, report_output,
                      resolve_output, save_output, seq_path, spec_file)
 
 __all__ = ["register"]
@@ -43,9 +43,7 @@ def edit_command(
     output = resolve_output(output, fmt)
     faces = None if faces is None else str(faces)
     out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec, control_mesh])
-    if report is not None and output != "-" and Path(report).resolve() == Path(output).resolve():
-        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
-    rep_path = output_path(report, force, inputs=inputs) if report else None
+    rep_path = report_output(report, output, force, inputs)
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")

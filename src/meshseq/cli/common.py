@@ -23,6 +23,7 @@ __all__ = [
     "fail",
     "output_path",
     "prepare_output",
+    "report_output",
     "save_output",
     "load_input",
     "is_point_cache",
@@ -221,6 +222,15 @@ def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, e
     target = output_path(output, force, inputs=reads)
     check_sequence_output(str(output), reads)  # also: an unknown extension fails before any reading
     return target, reads
+
+
+def report_output(report, output, force: bool, inputs=()) -> Optional[Path]:
+    """``--report``'s path (None without one), checked like an output and refused when it is the ``-o`` file."""
+    if report is None:
+        return None
+    if str(output) != "-" and Path(report).resolve() == Path(output).resolve():
+        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
+    return output_path(report, force, inputs=inputs)
 
 
 def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) -> list[Path]:
