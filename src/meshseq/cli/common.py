@@ -23,6 +23,7 @@ __all__ = [
     "fail",
     "output_path",
     "prepare_output",
+    "report_output",
     "save_output",
     "load_input",
     "is_point_cache",
@@ -223,6 +224,15 @@ def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, e
     return target, reads
 
 
+def report_output(report, output, force: bool, inputs=()) -> Optional[Path]:
+    """``--report``'s path (None without one), checked like an output and refused when it is the ``-o`` file."""
+    if report is None:
+        return None
+    if str(output) != "-" and Path(report).resolve() == Path(output).resolve():
+        raise UsageError(f"--report: expected a file other than the output, got {report} (the same as -o)")
+    return output_path(report, force, inputs=inputs)
+
+
 def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) -> list[Path]:
     """:func:`meshseq.save` for a command: ``--force`` wording, and never over what is read.
 
@@ -291,8 +301,6 @@ def progress(description: str, total: int | None = None):
     With ``MESHSEQ_PROGRESS=lines`` in the environment it writes ``progress: <description> <done>/<total>``
     lines instead (``?`` for an unknown total), for a caller that reads a pipe (the Blender add-on).
     """
-    import os
-
     if os.environ.get("MESHSEQ_PROGRESS") == "lines" and not state.quiet:
         yield from _line_progress(description, total)
         return
