@@ -59,7 +59,7 @@ def _signal_mid_write(args, cwd: Path, sig: int, timeout: float = 120.0):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_while_writing_an_obj_folder_exits_128_plus_signal_and_leaves_nothing(tmp_path, sig, code):
-    rc, err = _signal_mid_write(["example", "walker", "--frames", "120", "-o", "frames/"], tmp_path, sig)
+    rc, err = _signal_mid_write(["example", "walker", "--frames", "600", "-o", "frames/"], tmp_path, sig)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert rc == code, err
     assert lines == [f"error: {'interrupted' if sig == signal.SIGINT else 'stopped'} by {signal.Signals(sig).name}"]
