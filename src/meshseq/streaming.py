@@ -239,10 +239,7 @@ class LazySequence:
             return self.to_memory().replace(**changes)
         if "groups" in changes:
             changes["groups"] = validate_groups(changes["groups"], self.n_vertices, self.name)
-        out = self._with(**changes)
-        if "uvs" in changes or "up" in changes:  # validated again through the constructor's attribute check
-            pass
-        return out
+        return self._with(**changes)  # uvs / up are validated again by the constructor's attribute check
 
     def to_memory(self) -> MeshSequence:
         """Every frame read into an eager float64 :class:`MeshSequence` (kept for later calls)."""
