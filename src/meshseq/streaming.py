@@ -148,6 +148,7 @@ class LazySequence:
         self.fps = fps_f
         self.check_finite = check_finite
         self._memory: MeshSequence | None = None
+        self._bbox: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- sizes -------------------------------------------------------------
     @property
@@ -260,12 +261,16 @@ class LazySequence:
     # -- derived (streamed: one chunk at a time) ---------------------------
     @property
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.full(3, np.inf)
-        hi = np.full(3, -np.inf)
-        for _, V in self.chunks():
-            lo = np.minimum(lo, V.min(axis=(0, 1)))
-            hi = np.maximum(hi, V.max(axis=(0, 1)))
-        return lo.astype(np.float64), hi.astype(np.float64)
+        """``(lo, hi)`` over every frame: one pass over the chunks, kept (``diagonal`` and repeated reads reuse it)."""
+        if self._bbox is None:
+            lo = np.full(3, np.inf)
+            hi = np.full(3, -np.inf)
+            for _, V in self.chunks():
+                lo = np.minimum(lo, V.min(axis=(0, 1)))
+                hi = np.maximum(hi, V.max(axis=(0, 1)))
+            self._bbox = (lo.astype(np.float64), hi.astype(np.float64))
+        lo, hi = self._bbox
+        return lo.copy(), hi.copy()
 
     @property
     def diagonal(self) -> float:
