@@ -188,9 +188,10 @@ class CotanWeights:
         cols = np.stack([r[..., 1], r[..., 0]], axis=-1)
         keep = rows != cols
         key = rows * self.n + cols
-        uk = np.unique(key[keep])
-        self.indptr = np.searchsorted(uk // self.n, np.arange(self.n + 1)).astype(np.int64)
-        self.indices = (uk % self.n).astype(np.int64)
+        A = adjacency_matrix(F, self.n)  # the pattern of cotan_weights: sorted, no self-edges
+        self.indptr = A.indptr.astype(np.int64)
+        self.indices = A.indices.astype(np.int64)
+        uk = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.indptr)) * self.n + self.indices
         pos = np.searchsorted(uk, key)
         #: (m, 3, 2) position in the data array of each corner's two entries (-1: a self-edge, dropped)
         self.pos = np.where(keep, pos, -1).astype(np.int64)
