@@ -487,6 +487,30 @@ class Editor:
                 out[f] = (U[b], R[b])
         return out
 
+    def _moved_handles(self, Uk, Vk):
+        """The handles the keyframes ``Uk`` move away from ``Vk`` (both ``(K, n, 3)``), with their rows of
+        ``system.constrained`` concatenated (``cat``), those vertices (``ids``) and each handle's slice of them."""
+        con = self.system.constrained
+        moved = [nm for nm in self._handles if not np.array_equal(Uk[:, con[self._rows[nm]]], Vk[:, con[self._rows[nm]]])]
+        rows = [self._rows[nm] for nm in moved]
+        cat = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        sl, s0 = [], 0
+        for r in rows:
+            sl.append(slice(s0, s0 + r.size))
+            s0 += r.size
+        return moved, cat, con[cat], sl
+
+    def _key_values(self, Vk, Uk, Rk) -> np.ndarray:
+        """``(K, 3n)`` what propagation interpolates between keyframes: local-frame displacements, or the
+        logs of the per-vertex rotations relative to the original local frames (sign-continuous)."""
+        Frk = batched_local_frames(Vk, self.seq.faces, self.system.rings)
+        if self.propagation == "displacement":
+            keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
+        else:
+            Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
+            keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
+        return keyvals.reshape(len(Vk), -1)
+
     def _init_method(self) -> str:
         return self.keyframe_init if self.keyframe_method == "als" else self.keyframe_method
 
@@ -581,16 +605,8 @@ class Editor:
         # 4. handle trajectories (root space)
         A, b = self._root_frames()
         Uc_all = Vs[:, con].copy()
-        names = list(self._handles)
-        moved = [nm for nm in names if not np.array_equal(Uk[:, con[self._rows[nm]]], Vs[kf_idx][:, con[self._rows[nm]]])]
+        moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
         if moved:
-            rows = [self._rows[nm] for nm in moved]
-            cat = np.concatenate(rows)
-            ids = con[cat]
-            sl, s0 = [], 0
-            for r in rows:
-                sl.append(slice(s0, s0 + r.size))
-                s0 += r.size
             P = to_root(Vs[:, ids], A, b)
             Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
             if self.propagation == "local_translation":
@@ -612,15 +628,7 @@ class Editor:
 
         # 2-3. per-vertex rotations relative to the original local frames
         t0 = time.perf_counter()
-        Frk = batched_local_frames(Vs[kf_idx], seq.faces, sys_.rings)
-        if self.propagation == "displacement":
-            keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vs[kf_idx])  # displacements in local frames
-        else:
-            Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
-            keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
-        K = len(frames)
-        keyvals = keyvals.reshape(K, -1)
-        del Frk
+        keyvals = self._key_values(Vs[kf_idx], Uk, Rk)
         timings["rotations"] = time.perf_counter() - t0
 
         # 5. reconstruction, chunk by chunk

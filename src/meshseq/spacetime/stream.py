@@ -29,7 +29,6 @@ from typing import Callable
 import numpy as np
 
 from ..errors import UsageError
-from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..sequence import MeshSequence, MeshWarning
 from .editor import Editor
 from .handles import HandleTarget, select_handles
@@ -160,15 +159,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     kf_idx = np.asarray(frames, dtype=np.int64)
     moving = np.any(Uk != Vk, axis=(1, 2))
     reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-    rows_of = ed._rows
-    moved = [nm for nm in ed.handles if not np.array_equal(Uk[:, con[rows_of[nm]]], Vk[:, con[rows_of[nm]]])]
-    rows = [rows_of[nm] for nm in moved]
-    cat = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-    ids = con[cat]
-    sl, s0 = [], 0
-    for r in rows:
-        sl.append(slice(s0, s0 + r.size))
-        s0 += r.size
+    _, cat, ids, sl = ed._moved_handles(Uk, Vk)
     local_translation = ed.propagation == "local_translation"
     key_row = {int(f): k for k, f in enumerate(frames)}
 
@@ -224,14 +215,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         Uc[:, cat] = W
         return Uc
 
-    Frk = batched_local_frames(Vk, F, sys_.rings)
-    if ed.propagation == "displacement":
-        keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
-    else:
-        Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
-        keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
-    keyvals = keyvals.reshape(len(frames), -1)
-    del Frk
+    keyvals = ed._key_values(Vk, Uk, Rk)
     timings["trajectories_rotations"] = time.perf_counter() - t0
 
     # pass 2: read, reconstruct, write
