@@ -232,12 +232,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         for a in range(0, T, size):
             Vs = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
             Uc = constrained(a, Vs)
-            for t in range(a, a + Vs.shape[0]):
-                if is_key[t]:
-                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
             outc = Vs.copy()
             for t in range(a, a + Vs.shape[0]):
                 if is_key[t]:
+                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
                     outc[t - a] = Uk[key_row[t]]
             todo = np.flatnonzero(reached[a : a + Vs.shape[0]] & ~is_key[a : a + Vs.shape[0]])
             todo = sys_.order_frames(Vs, todo)  # cotan: repeated shapes of the chunk together (as propagate does)
