@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import UsageError
-from .adjacency import adjacency_matrix
+from .adjacency import adjacency_matrix, one_rings
 
 __all__ = ["edge_weights", "cotan_weights", "CotanWeights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]
 
@@ -188,9 +188,7 @@ class CotanWeights:
         cols = np.stack([r[..., 1], r[..., 0]], axis=-1)
         keep = rows != cols
         key = rows * self.n + cols
-        A = adjacency_matrix(F, self.n)  # the pattern of cotan_weights: sorted, no self-edges
-        self.indptr = A.indptr.astype(np.int64)
-        self.indices = A.indices.astype(np.int64)
+        self.indptr, self.indices = one_rings(F, self.n)  # the pattern of cotan_weights: sorted, no self-edges
         uk = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.indptr)) * self.n + self.indices
         pos = np.searchsorted(uk, key)
         #: (m, 3, 2) position in the data array of each corner's two entries (-1: a self-edge, dropped)
