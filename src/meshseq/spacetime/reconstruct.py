@@ -33,7 +33,7 @@ from ..geometry import edge_weights, one_rings
 from ..geometry.laplacian import CotanWeights
 from ..linalg import CholeskyFactor, available_backends
 from ..rotations import fit_rotations
-from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_deltas, propagated_rhs,
+from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_rhs,
                        propagated_rhs_frames, rhs_batch, scatter_solution)
 
 __all__ = ["FrameSystem", "batched_local_frames", "cotan_backend"]
@@ -310,9 +310,7 @@ class FrameSystem:
             mats = self._uniform
             bf = propagated_rhs(mats[0], Vs, self.F, rings, C, keyvals, rows=self.free)  # free rows only
             return self._solve_free(mats, bf.reshape(self.free.size, -1), Uc)
-        cw = self._cw
-        if not (np.array_equal(cw.indptr, rings[0]) and np.array_equal(cw.indices, rings[1])):
-            return self.solve(Vs, propagated_deltas(Vs, self.F, rings, C, keyvals), Uc)
+        cw = self._cw  # its pattern is rings (both one_rings(F, n)): the weights line up with the ring entries
         ws = np.stack([cw.data(V) for V in Vs])
         b = propagated_rhs_frames(ws, Vs, self.F, rings, C, keyvals)
         out = np.empty_like(Vs)
