@@ -175,8 +175,6 @@ class FrameSystem:
             Lff = sp.csc_matrix((data, ind, ip), shape=(nf, nf))
             fip, find, fsrc = self._fc
             Lfc = sp.csr_matrix((-w[fsrc], find, fip), shape=(nf, self.constrained.size))
-            # the template gives its symbolic analysis to copies and is never refactored in place
-            # unless it is the streamed factor itself
             sw = self._stream_w
             if (stream and sw is not None and self.reuse_tolerance > 0
                     and float(np.abs(w - sw).max()) <= self.reuse_tolerance * float(np.abs(sw).max())):
