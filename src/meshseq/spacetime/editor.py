@@ -304,10 +304,13 @@ class Editor:
             self._rows = {name: np.searchsorted(con, ids) for name, ids in self._handles.items()}
         return self._system
 
+    def _root_stride(self) -> int:
+        """Every how many vertices the root-frame fit samples (about 2000 points)."""
+        return max(1, self.seq.n_vertices // 2000)
+
     def _root_frames(self):
         if self._root is None:
-            n = self.seq.n_vertices
-            self._root = root_frames(self.seq.vertices, stride=max(1, n // 2000))
+            self._root = root_frames(self.seq.vertices, stride=self._root_stride())
         return self._root
 
     # ------------------------------------------------------------------ keyframe solves

@@ -166,7 +166,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     # pass 1: per frame, what the trajectories need from the whole sequence -- root frames (a rigid fit of a
     # vertex sample to frame 0) and, per moved handle, its centroid and rigid fit: (T, h) numbers, not (T, k)
     t0 = time.perf_counter()
-    stride = max(1, n // 2000)
+    stride = ed._root_stride()  # the sample Editor._root_frames fits (ed.seq has the input's vertices)
     V0 = ed.seq.vertices[0]
     sub0 = V0[::stride]
     h = len(sl)
