@@ -259,11 +259,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             del Vs, outc
             if progress is not None:
                 progress(done, T, time.perf_counter() - t0)
-        size_used = size
     timings["reconstruction"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": n_rec,
-            "chunk_frames": size_used, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
+            "chunk_frames": size, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
 
 
