@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import UsageError
-from .adjacency import adjacency_matrix
+from .adjacency import adjacency_matrix, one_rings
 
 __all__ = ["edge_weights", "cotan_weights", "CotanWeights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]
 
@@ -188,9 +188,8 @@ class CotanWeights:
         cols = np.stack([r[..., 1], r[..., 0]], axis=-1)
         keep = rows != cols
         key = rows * self.n + cols
-        uk = np.unique(key[keep])
-        self.indptr = np.searchsorted(uk // self.n, np.arange(self.n + 1)).astype(np.int64)
-        self.indices = (uk % self.n).astype(np.int64)
+        self.indptr, self.indices = one_rings(F, self.n)  # the pattern of cotan_weights: sorted, no self-edges
+        uk = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.indptr)) * self.n + self.indices
         pos = np.searchsorted(uk, key)
         #: (m, 3, 2) position in the data array of each corner's two entries (-1: a self-edge, dropped)
         self.pos = np.where(keep, pos, -1).astype(np.int64)

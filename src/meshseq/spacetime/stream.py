@@ -29,7 +29,6 @@ from typing import Callable
 import numpy as np
 
 from ..errors import UsageError
-from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..sequence import MeshSequence, MeshWarning
 from .editor import Editor
 from .handles import HandleTarget, select_handles
@@ -160,22 +159,14 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     kf_idx = np.asarray(frames, dtype=np.int64)
     moving = np.any(Uk != Vk, axis=(1, 2))
     reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-    rows_of = ed._rows
-    moved = [nm for nm in ed.handles if not np.array_equal(Uk[:, con[rows_of[nm]]], Vk[:, con[rows_of[nm]]])]
-    rows = [rows_of[nm] for nm in moved]
-    cat = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-    ids = con[cat]
-    sl, s0 = [], 0
-    for r in rows:
-        sl.append(slice(s0, s0 + r.size))
-        s0 += r.size
+    _, cat, ids, sl = ed._moved_handles(Uk, Vk)
     local_translation = ed.propagation == "local_translation"
     key_row = {int(f): k for k, f in enumerate(frames)}
 
     # pass 1: per frame, what the trajectories need from the whole sequence -- root frames (a rigid fit of a
     # vertex sample to frame 0) and, per moved handle, its centroid and rigid fit: (T, h) numbers, not (T, k)
     t0 = time.perf_counter()
-    stride = max(1, n // 2000)
+    stride = ed._root_stride()  # the sample Editor._root_frames fits (ed.seq has the input's vertices)
     V0 = ed.seq.vertices[0]
     sub0 = V0[::stride]
     h = len(sl)
@@ -224,14 +215,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         Uc[:, cat] = W
         return Uc
 
-    Frk = batched_local_frames(Vk, F, sys_.rings)
-    if ed.propagation == "displacement":
-        keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
-    else:
-        Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
-        keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
-    keyvals = keyvals.reshape(len(frames), -1)
-    del Frk
+    keyvals = ed._key_values(Vk, Uk, Rk)
     timings["trajectories_rotations"] = time.perf_counter() - t0
 
     # pass 2: read, reconstruct, write
@@ -248,12 +232,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         for a in range(0, T, size):
             Vs = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
             Uc = constrained(a, Vs)
-            for t in range(a, a + Vs.shape[0]):
-                if is_key[t]:
-                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
             outc = Vs.copy()
             for t in range(a, a + Vs.shape[0]):
                 if is_key[t]:
+                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
                     outc[t - a] = Uk[key_row[t]]
             todo = np.flatnonzero(reached[a : a + Vs.shape[0]] & ~is_key[a : a + Vs.shape[0]])
             todo = sys_.order_frames(Vs, todo)  # cotan: repeated shapes of the chunk together (as propagate does)
@@ -277,11 +259,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             del Vs, outc
             if progress is not None:
                 progress(done, T, time.perf_counter() - t0)
-        size_used = size
     timings["reconstruction"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": n_rec,
-            "chunk_frames": size_used, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
+            "chunk_frames": size, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
 
 
