@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .errors import ConstraintError, FormatError, MeshseqError, SpecError, UsageError
+from .core.errors import ConstraintError, FormatError, MeshseqError, SpecError, UsageError
 
 if TYPE_CHECKING:  # imported on first use (numpy is slow to import; ``meshseq --version`` needs none of it)
-    from .sequence import MeshSequence, MeshWarning, validate_mesh
+    from .core.sequence import MeshSequence, MeshWarning, validate_mesh
 
 __version__ = "0.1.0"
 
@@ -65,7 +65,7 @@ def __getattr__(name: str):
     """Import subpackages on first use (``meshseq.datasets.load(...)`` without an explicit import),
     and the names of :mod:`meshseq.sequence`."""
     if name in _FROM_SEQUENCE:
-        from . import sequence
+        from .core import sequence
 
         value = getattr(sequence, name)
         globals()[name] = value

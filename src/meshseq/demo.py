@@ -55,7 +55,7 @@ DEMO_SPEC = {
 
 def with_terrain(seq, terrain, lo, hi, resolution: int = 96):
     """A copy of ``seq`` with the terrain's mesh over the ground box ``lo``–``hi`` added (for rendering only)."""
-    from .sequence import MeshSequence
+    from .core.sequence import MeshSequence
 
     V, F = terrain.to_mesh(lo, hi, resolution)
     n = seq.n_vertices
@@ -123,7 +123,7 @@ def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400
         The report written to ``walker_fig1_report.json``.
     """
     from . import datasets, render, save
-    from ._fileutil import atomic_path, check_output
+    from .core._fileutil import atomic_path, check_output
     from .advanced import apply
     from .advanced.terrain import make_terrain
     from .spacetime.spec import dumps_toml
@@ -187,7 +187,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-video", action="store_true", help="skip the MP4")
     ap.add_argument("--no-force", action="store_true", help="refuse to replace existing outputs")
     a = ap.parse_args(argv)
-    from .errors import MeshseqError
+    from .core.errors import MeshseqError
 
     try:
         run_demo(a.out, a.frames, a.resolution, video=not a.no_video, force=not a.no_force)

@@ -1,101 +1,10 @@
-"""Python interop: trimesh meshes to and from sequences (the optional ``trimesh`` extra).
+"""Old import path of :mod:`meshseq.core.interop` (kept so ``import meshseq.interop`` goes on working).
 
->>> import trimesh                                              # doctest: +SKIP
->>> seq = MeshSequence.from_trimesh([m0, m1, m2], fps=24)       # doctest: +SKIP
->>> mesh = seq.to_trimesh(1)                                    # doctest: +SKIP
-
-Only numpy is needed to build a sequence from objects that look like trimesh meshes (``vertices``,
-``faces``); trimesh itself is imported only by :func:`to_trimesh`.
+The module object is the same one, so attributes read, set or patched here are the core module's.
 """
 
-from __future__ import annotations
+import sys
 
-import numpy as np
+from .core import interop as _module
 
-from .errors import FormatError, UsageError
-
-__all__ = ["from_trimesh", "to_trimesh", "looks_like_mesh"]
-
-
-def looks_like_mesh(x) -> bool:
-    """Whether ``x`` is a mesh object (``vertices`` and ``faces`` attributes), such as a ``trimesh.Trimesh``."""
-    return hasattr(x, "vertices") and hasattr(x, "faces") and not isinstance(x, np.ndarray)
-
-
-def _uv_of(mesh):
-    visual = getattr(mesh, "visual", None)
-    uv = getattr(visual, "uv", None) if getattr(visual, "kind", None) == "texture" else None
-    return None if uv is None else np.asarray(uv, np.float64)
-
-
-def from_trimesh(meshes, fps: float = 30.0, name: str | None = None, groups=None):
-    """A sequence from one ``trimesh.Trimesh`` or a list of them (one per frame, the same faces).
-
-    Parameters
-    ----------
-    meshes : Trimesh or sequence of Trimesh
-        Frames; each must have the faces of the first (meshes loaded with ``process=False`` keep
-        their vertex order).
-    fps : float
-    name : str, optional
-        Default: the first mesh's ``metadata["name"]`` when there is one.
-    groups : dict, optional
-
-    Returns
-    -------
-    MeshSequence
-        With per-corner ``uvs`` when the first mesh has texture coordinates.
-
-    Raises
-    ------
-    UsageError
-        Not a mesh, or no meshes.
-    FormatError
-        A frame whose vertex count or faces differ from the first mesh's.
-    """
-    from .sequence import MeshSequence
-
-    items = [meshes] if looks_like_mesh(meshes) else list(meshes)
-    if not items:
-        raise UsageError("from_trimesh: expected at least one mesh, got none")
-    for k, m in enumerate(items):
-        if not looks_like_mesh(m):
-            raise UsageError(f"from_trimesh: item {k}: expected a trimesh.Trimesh (vertices, faces), got {type(m).__name__}")
-    F0 = np.asarray(items[0].faces)
-    V0 = np.asarray(items[0].vertices)
-    for k, m in enumerate(items[1:], start=1):
-        V, F = np.asarray(m.vertices), np.asarray(m.faces)
-        if V.shape != V0.shape:
-            raise FormatError(f"mesh {k}", f"{V.shape[0]} vertices, expected {V0.shape[0]} as in mesh 0")
-        if F.shape != F0.shape or not np.array_equal(F, F0):
-            raise FormatError(f"mesh {k}", "faces differ from mesh 0 (load with process=False to keep the topology)")
-    Vs = np.stack([np.asarray(m.vertices, np.float64) for m in items])
-    uv = _uv_of(items[0])
-    uvs = uv[F0] if uv is not None and uv.shape == (V0.shape[0], 2) else None
-    if name is None:
-        meta = getattr(items[0], "metadata", None) or {}
-        name = meta.get("name") if isinstance(meta.get("name"), str) else None
-    return MeshSequence(Vs, F0, fps=fps, name=name, groups=groups or {}, uvs=uvs)
-
-
-def to_trimesh(seq, frame: int = 0):
-    """Frame ``frame`` of ``seq`` as a ``trimesh.Trimesh`` (``process=False``: vertex order kept).
-
-    UVs go to a texture visual when the sequence has one UV per vertex.
-    """
-    try:
-        import trimesh
-    except ImportError:
-        raise UsageError("to_trimesh needs trimesh: pip install 'meshseq[trimesh]'") from None
-    from .io._corners import per_vertex
-
-    V = seq.frame(frame)
-    kw = {}
-    if seq.uvs is not None:
-        uv = per_vertex(seq.uvs, seq.faces, seq.n_vertices)
-        if uv is not None:
-            kw["visual"] = trimesh.visual.TextureVisuals(uv=uv)
-    mesh = trimesh.Trimesh(vertices=V.copy(), faces=seq.faces.copy(), process=False, **kw)
-    if seq.name:
-        mesh.metadata["name"] = seq.name
-    return mesh
+sys.modules[__name__] = _module

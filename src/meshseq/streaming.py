@@ -28,8 +28,8 @@ from typing import Iterator, Protocol
 
 import numpy as np
 
-from .errors import UsageError
-from .sequence import (
+from .core.errors import UsageError
+from .core.sequence import (
     MeshSequence,
     boundary_loops,
     connected_components,
@@ -105,7 +105,7 @@ class _Range:
 
 def _finite_check(V: np.ndarray, where: str, first: int) -> None:
     if not np.all(np.isfinite(V)):
-        from .errors import FormatError
+        from .core.errors import FormatError
 
         t, i = np.argwhere(~np.isfinite(V).all(axis=2))[0]
         raise FormatError(where, f"vertices: expected finite values, got NaN or inf at frame {first + int(t)}, vertex {int(i)}")

@@ -1,8 +1,10 @@
-"""Named tolerances, collected in one place (relative to the bounding-box diagonal unless said)."""
+"""Old import path of :mod:`meshseq.core.tolerances` (kept so ``import meshseq.tolerances`` goes on working).
 
-#: two positions closer than this (relative to the diagonal) are the same
-POSITION_RTOL = 1e-9
-#: squared area below which a face counts as degenerate (relative to diagonal**2)
-DEGENERATE_AREA_RTOL = 1e-14
-#: a float32 file round trip is exact; OBJ round trips agree to the printed precision
-OBJ_DIGITS = 9
+The module object is the same one, so attributes read, set or patched here are the core module's.
+"""
+
+import sys
+
+from .core import tolerances as _module
+
+sys.modules[__name__] = _module

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SpecError
+from ..core.errors import SpecError
 
 __all__ = ["apply", "locomotion", "load_sequence_ref"]
 
@@ -30,7 +30,7 @@ def load_sequence_ref(ref: str, base_dir=None, key: str = ""):
     >>> load_sequence_ref("dataset:twist_bar?frames=3").n_frames
     3
     """
-    from ..errors import UsageError
+    from ..core.errors import UsageError
 
     if ref.startswith("dataset:"):
         from .. import datasets

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SpecError
+from ..core.errors import SpecError
 from .footprints import detect_all, handle_trajectory
 from .signal import cartoon_filter, filter_rotations, gaussian_smooth
 from .transforms import project_rotation

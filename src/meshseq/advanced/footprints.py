@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .transforms import similarity_fit
 
 __all__ = [

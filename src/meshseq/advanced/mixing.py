@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SpecError
+from ..core.errors import SpecError
 from .footprints import handle_trajectory
 from .transforms import project_rotation, similarity_fit
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ConstraintError, FormatError
+from ..core.errors import ConstraintError, FormatError
 from .transforms import similarity_fit
 
 __all__ = ["check_compatible", "read_correspondence", "time_warp", "blend_weights", "sample_frames", "sample_at",

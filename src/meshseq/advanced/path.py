@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConstraintError
+from ..core.errors import ConstraintError
 from .curves import GroundPath, frame_transforms
 from .footprints import Footprint
 from .transforms import similarity_fit, up_basis

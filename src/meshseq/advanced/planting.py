@@ -28,7 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..errors import SpecError
+from ..core.errors import SpecError
 from .footprints import Footprint, handle_trajectory
 from .signal import gaussian_smooth
 from .transforms import axis_angle_matrix, rotation_between, similarity_fit, up_basis

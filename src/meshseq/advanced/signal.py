@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = ["gaussian_kernel", "log_kernel", "convolve_reflect", "cartoon_filter", "gaussian_smooth",
            "filter_rotations"]

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConstraintError, UsageError
+from ..core.errors import ConstraintError, UsageError
 from .transforms import up_basis
 
 __all__ = [
@@ -252,7 +252,7 @@ class MeshTerrain(Terrain):
 
     def __init__(self, V, F, up: str = "+Y", offset=(0.0, 0.0, 0.0), cell: float | None = None, source=None):
         super().__init__(up, np.zeros(3))
-        from ..sequence import validate_mesh
+        from ..core.sequence import validate_mesh
 
         Vs, F = validate_mesh(V, F, source=source or "terrain", warn=False)
         V = Vs[0] + np.asarray(offset, float)
@@ -363,7 +363,7 @@ class MeshTerrain(Terrain):
 
 
 def _read_obj_mesh(path):
-    from ..errors import FormatError
+    from ..core.errors import FormatError
 
     V, F = [], []
     try:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = [
     "up_basis",

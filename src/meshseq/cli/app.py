@@ -15,7 +15,7 @@ import warnings
 import typer
 
 from .. import __version__
-from ..errors import MeshseqError
+from ..core.errors import MeshseqError
 from .common import native_output_hidden, state
 
 COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_pick", "cmd_studio", "cmd_correspond"]
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     its outputs appear together when it succeeds and none of them (no temporary either) when it
     fails or is stopped by SIGINT / SIGTERM / SIGHUP (exit status ``128 + signal``).
     """
-    from .._fileutil import install_interrupt_handlers
+    from ..core._fileutil import install_interrupt_handlers
 
     warnings.formatwarning = _format_warning
     args = sys.argv[1:] if argv is None else [str(a) for a in argv]
@@ -82,7 +82,7 @@ class _Failed(Exception):
 
 
 def _interrupted(signum=None) -> int:
-    from .._fileutil import received_signal
+    from ..core._fileutil import received_signal
 
     signum = received_signal() or signum or signal.SIGINT
     name = signal.Signals(signum).name
@@ -103,7 +103,7 @@ def _hoist_global_flags(argv: list[str]) -> list[str]:
 
 
 def _run(argv) -> int:
-    from .._fileutil import received_signal, transaction
+    from ..core._fileutil import received_signal, transaction
 
     argv = _hoist_global_flags(argv)
 

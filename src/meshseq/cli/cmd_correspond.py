@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output, state
 
 __all__ = ["register", "correspond_command"]
@@ -56,7 +56,7 @@ def correspond_command(
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
               f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
     if rep_path is not None:
-        from .._fileutil import write_json
+        from ..core._fileutil import write_json
 
         write_json(r, rep_path)
 

@@ -13,7 +13,7 @@ from typing import Optional
 
 import typer
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .common import (ForceOption, done, load_input, prepare_output, progress, report_output, resolve_output,
                      save_output, seq_path, spec_file)
 

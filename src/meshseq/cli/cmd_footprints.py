@@ -12,7 +12,7 @@ from typing import List, Optional
 
 import typer
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .common import ForceOption, UpOption, done, load_input, output_path, progress, seq_path, spec_file, state
 
 __all__ = ["register", "footprints_report"]
@@ -94,7 +94,7 @@ def footprints_command(
     if not state.quiet:
         _print_table(rep)
     if out is not None:
-        from .._fileutil import write_json
+        from ..core._fileutil import write_json
 
         write_json(rep, out)
         n = sum(len(v) for v in rep["footprints"].values())

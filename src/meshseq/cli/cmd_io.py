@@ -17,8 +17,8 @@ from typing import Optional
 
 import typer
 
-from .._fileutil import dumps_json, write_json
-from ..errors import UsageError
+from ..core._fileutil import dumps_json, write_json
+from ..core.errors import UsageError
 from ..io import files_read, format_for
 from .common import (ForceOption, FormatOption, UpOption, check_fps, done, is_point_cache, load_input, output_path,
                      prepare_output, progress, resolve_output, save_output, seq_path, state)

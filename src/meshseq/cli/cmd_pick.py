@@ -17,8 +17,8 @@ from typing import Optional
 import numpy as np
 import typer
 
-from ..errors import UsageError
-from ..sequence import point_stats
+from ..core.errors import UsageError
+from ..core.sequence import point_stats
 from .common import ForceOption, done, load_input, output_path, seq_path
 
 __all__ = ["register", "parse_point", "pick_report", "groups_report"]
@@ -132,7 +132,7 @@ def _load(input: Path, faces: Optional[Path], output: Optional[Path], force: boo
 
 def _emit(rep: dict, target: Optional[Path], as_json: bool) -> bool:
     """JSON to ``-o`` or stdout (returns True), else the caller prints text."""
-    from .._fileutil import dumps_json, write_json
+    from ..core._fileutil import dumps_json, write_json
 
     if target is not None:
         write_json(rep, target)

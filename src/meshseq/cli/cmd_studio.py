@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = ["register"]
 

@@ -15,8 +15,8 @@ from typing import Optional
 
 import typer
 
-from .._fileutil import FORCE_HINT, check_output
-from ..errors import MeshseqError, UsageError
+from ..core._fileutil import FORCE_HINT, check_output
+from ..core.errors import MeshseqError, UsageError
 
 __all__ = [
     "state",
@@ -143,7 +143,7 @@ def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = No
 
 def _load_input(path, faces, fps, collect, strict):
     from .. import load
-    from ..sequence import MeshWarning
+    from ..core.sequence import MeshWarning
 
     path = str(path)
     if path == "-":
@@ -242,7 +242,7 @@ def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) ->
     ``-`` writes ``fmt`` (npz, pc2, mdd) to stdout.
     """
     from .. import save
-    from .._fileutil import transaction
+    from ..core._fileutil import transaction
 
     if str(path) == "-":
         extra = {"npz": {}, "pc2": {"write_obj": False, "sidecar": False}, "mdd": {"write_obj": False}}[fmt]
@@ -286,7 +286,7 @@ def done(what: str, seq=None, t0: Optional[float] = None, extra: str = "") -> No
 @contextlib.contextmanager
 def spec_file(path):
     """Name the spec file in a SpecError raised where only the parsed spec was known (a frame out of range)."""
-    from ..errors import SpecError
+    from ..core.errors import SpecError
 
     try:
         yield

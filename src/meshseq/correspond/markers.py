@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..core.errors import FormatError
 
 __all__ = ["Markers", "read_markers", "write_markers"]
 
@@ -91,7 +91,7 @@ def read_markers(path) -> Markers:
 
 def write_markers(path, markers: Markers, comment: str = "") -> None:
     """Write ``markers`` as TOML (atomically)."""
-    from .._fileutil import atomic_path
+    from ..core._fileutil import atomic_path
 
     lines = [f"# {c}" for c in comment.splitlines()] + ["[markers]"]
     lines += [f"{n} = [{int(s)}, {int(t)}]" for n, s, t in zip(markers.names, markers.source, markers.target)]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ConstraintError
+from ..core.errors import ConstraintError
 
 __all__ = ["RegistrationResult", "Registration", "register", "DEFAULT_STAGES"]
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConstraintError, FormatError
+from ..core.errors import ConstraintError, FormatError
 
 __all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "MAP_FORMAT"]
 
@@ -62,7 +62,7 @@ class SurfaceMap:
         """Write an ``.npz`` (atomically)."""
         import json
 
-        from .._fileutil import atomic_path
+        from ..core._fileutil import atomic_path
 
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import inspect
 
-from ..errors import UsageError
-from ..sequence import MeshSequence
+from ..core.errors import UsageError
+from ..core.sequence import MeshSequence
 from .cloth import cloth
 from .twist_bar import twist_bar
 from .walker import walker, walker_leg_names, walker_stance

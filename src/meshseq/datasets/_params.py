@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = ["check_int", "check_float", "smoothstep"]
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sequence import MeshSequence
+from ..core.sequence import MeshSequence
 from ._params import check_float, check_int
 
 __all__ = ["cloth", "grid_faces", "flat_grid", "edge_strain"]

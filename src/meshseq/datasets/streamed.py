@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from ..streaming import ArrayFrames, LazySequence, chunk_frames_for
 
 __all__ = ["midpoint_subdivision", "open_example", "SubdividedFrames", "MAX_SUBDIVIDE"]

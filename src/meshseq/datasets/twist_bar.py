@@ -6,7 +6,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..sequence import MeshSequence
+from ..core.sequence import MeshSequence
 from ._params import check_float, check_int
 
 __all__ = ["twist_bar", "box_surface"]

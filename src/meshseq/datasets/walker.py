@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
-from ..sequence import MeshSequence
+from ..core.errors import UsageError
+from ..core.sequence import MeshSequence
 from ._creature import LAYOUTS, creature
 from ._params import check_float, check_int
 

@@ -20,8 +20,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import UsageError
-from ..sequence import validate_mesh
+from ..core.errors import UsageError
+from ..core.sequence import validate_mesh
 from .system import ArapSystem
 
 __all__ = ["Deformer", "DeformResult", "deform", "Method"]

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from ..rotations.fit import fit_rotations
 from .deformer import DEFAULT_TOL, Deformer, DeformResult
 from .system import check_ids, tie_break

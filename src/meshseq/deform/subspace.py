@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from ..geometry.control import cached_control_mesh as auto_control_mesh
 from ..geometry.mvc import mean_value_coordinates
 
 __all__ = ["SubspaceSolver", "PENALTY"]
 
-from ..rotations.fit import HAVE_NUMBA, use_numba
+from ..core.jit import HAVE_NUMBA, use_numba
 
 if HAVE_NUMBA:
     import numba as nb
@@ -80,7 +80,7 @@ def _load_control(arg):
         Vc, Fc = arg
     except (TypeError, ValueError) as e:
         raise UsageError(f"control_mesh: expected a path or a (Vc, Fc) pair, got {type(arg).__name__}") from e
-    from ..sequence import validate_mesh
+    from ..core.sequence import validate_mesh
 
     Vs, Fc = validate_mesh(Vc, Fc, source="control_mesh", warn=False)
     return Vs[0], Fc

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import ConstraintError, UsageError
+from ..core.errors import ConstraintError, UsageError
 from ..geometry.laplacian import edge_weights
 from ..linalg import CholeskyFactor
 from ..rotations.fit import fit_rotations

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .frames import vertex_normals
 from .mvc import winding_numbers
 
@@ -292,7 +292,7 @@ def cached_control_mesh(V, F, **options) -> tuple[np.ndarray, np.ndarray]:
     _remember(key, out)
     if path is not None:
         try:
-            from .._fileutil import atomic_path
+            from ..core._fileutil import atomic_path
 
             path.parent.mkdir(parents=True, exist_ok=True)
             with atomic_path(path) as tmp:

@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .adjacency import adjacency_matrix, one_rings
 
 __all__ = ["edge_weights", "cotan_weights", "CotanWeights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]

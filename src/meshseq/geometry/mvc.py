@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..rotations.fit import HAVE_NUMBA, use_numba
+from ..core.jit import HAVE_NUMBA, use_numba
 
 __all__ = ["mean_value_coordinates", "winding_numbers", "MVC_EPS"]
 

@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import transaction
-from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence
+from ..core._fileutil import transaction
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import MeshSequence
 
 __all__ = [
     "load",

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence, MeshWarning, validate_groups, validate_mesh
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import MeshSequence, MeshWarning, validate_groups, validate_mesh
 
 __all__ = [
     "DEFAULT_FPS",

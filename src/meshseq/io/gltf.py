@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path, check_output
-from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence, MeshWarning
+from ..core._fileutil import atomic_path, check_output
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import MeshSequence, MeshWarning
 from ._common import OVERWRITE_HINT, finish, float32_frames, require
 from ._corners import per_vertex, y_up
 

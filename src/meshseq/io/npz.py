@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path, check_output
-from ..errors import FormatError
-from ..sequence import UP_AXES, MeshSequence
+from ..core._fileutil import atomic_path, check_output
+from ..core.errors import FormatError
+from ..core.sequence import UP_AXES, MeshSequence
 from ._common import OVERWRITE_HINT, finish
 
 __all__ = ["read_npz", "save_npz"]

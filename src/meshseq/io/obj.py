@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_dir, atomic_path, check_output, make_dirs, remove_on_commit
-from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence
+from ..core._fileutil import atomic_dir, atomic_path, check_output, make_dirs, remove_on_commit
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import MeshSequence
 from ..streaming import AppendingWriter
 from ._common import OVERWRITE_HINT, fan_triangulate, finish
 

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path, check_output, remove_on_commit
-from ..errors import FormatError
-from ..sequence import UP_AXES, MeshSequence, MeshWarning
+from ..core._fileutil import atomic_path, check_output, remove_on_commit
+from ..core.errors import FormatError
+from ..core.sequence import UP_AXES, MeshSequence, MeshWarning
 from ..streaming import AppendingWriter
 from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
 
@@ -224,7 +224,7 @@ class CacheWriter(AppendingWriter):
 
     def __init__(self, path, like, n_frames: int, kind: str = "pc2", overwrite: bool = True, inputs=(),
                  write_obj: bool = True, sidecar: bool = True, *, overwrite_hint: str = OVERWRITE_HINT):
-        from ..errors import UsageError
+        from ..core.errors import UsageError
 
         self.path, self.kind, self.like = Path(path), kind, like
         check_output(self.path, overwrite, inputs, overwrite_hint)
@@ -331,7 +331,7 @@ def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs, overwr
 
 
 def _same_topology(obj: Path, seq) -> bool:
-    from ..errors import MeshseqError
+    from ..core.errors import MeshseqError
     from .obj import parse_obj
 
     try:

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path, check_output
-from ..errors import FormatError, UsageError
-from ..sequence import MeshSequence
+from ..core._fileutil import atomic_path, check_output
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 from ._corners import UP_OF_TOKEN, expand, triangle_corners
 

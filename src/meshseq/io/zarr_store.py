@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import _umask, check_output
-from ..errors import FormatError, UsageError
-from ..sequence import UP_AXES
+from ..core._fileutil import _umask, check_output
+from ..core.errors import FormatError, UsageError
+from ..core.sequence import UP_AXES
 from ..streaming import AppendingWriter
 from ._common import OVERWRITE_HINT, require
 

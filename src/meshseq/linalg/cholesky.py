@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ConstraintError, UsageError
+from ..core.errors import ConstraintError, UsageError
 
 __all__ = ["CholeskyFactor", "factor_spd", "available_backends", "default_backend", "SINGULAR_CONDITION"]
 

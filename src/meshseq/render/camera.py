@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = ["CameraPose", "fit_camera", "union_bbox", "vertex_normals", "pick_frames", "parse_size", "video_size"]
 

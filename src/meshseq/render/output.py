@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fileutil import atomic_path
-from ..errors import UsageError
+from ..core._fileutil import atomic_path
+from ..core.errors import UsageError
 from .camera import pick_frames, video_size
 from .scene import DEFAULT_SIZE, Renderer, _as_list
 

@@ -10,8 +10,8 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
-from ..errors import UsageError
-from ..sequence import MeshSequence
+from ..core.errors import UsageError
+from ..core.sequence import MeshSequence
 from .camera import CameraPose, fit_camera, union_bbox, vertex_normals
 
 __all__ = ["Renderer", "render_frames", "offscreen_available", "DEFAULT_SIZE", "PANEL_COLORS"]

@@ -21,28 +21,16 @@ True
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from ..core.jit import HAVE_NUMBA, use_numba
+from ..core.jit import nb as _nb
+
 __all__ = ["fit_rotations", "use_numba", "HAVE_NUMBA"]
-
-try:
-    import numba as _nb
-
-    HAVE_NUMBA = True
-except ImportError:  # numba is an optional extra
-    _nb = None
-    HAVE_NUMBA = False
 
 #: the fast (QCP) path is used when the product of the three gaps below Horn's top eigenvalue exceeds
 #: this times ||S||^3; otherwise (nearly repeated top eigenvalue) the Jacobi path decides
 QCP_SEPARATION = 1e-6
-
-
-def use_numba() -> bool:
-    """Whether the numba kernels run (numba importable and ``MESHSEQ_NO_NUMBA`` unset or 0)."""
-    return HAVE_NUMBA and os.environ.get("MESHSEQ_NO_NUMBA", "0") in ("", "0")
 
 
 def _fit_numpy(S: np.ndarray) -> np.ndarray:
@@ -245,7 +233,7 @@ def fit_rotations(S) -> np.ndarray:
     S = np.asarray(S, dtype=np.float64)
     shape = S.shape
     if shape[-2:] != (3, 3):
-        from ..errors import UsageError
+        from ..core.errors import UsageError
 
         raise UsageError(f"S: expected an array of shape (..., 3, 3), got {shape}")
     S2 = np.ascontiguousarray(S.reshape(-1, 3, 3))

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import local_frames
-from ..rotations.fit import HAVE_NUMBA, use_numba
+from ..core.jit import HAVE_NUMBA, use_numba
 from ..rotations.quaternion import log_to_matrix
 
 __all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "scatter_solution", "covariance_batch", "energy_batch"]

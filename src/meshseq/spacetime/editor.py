@@ -19,9 +19,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ConstraintError, SpecError, UsageError
+from ..core.errors import ConstraintError, SpecError, UsageError
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
-from ..sequence import MeshSequence, connected_components
+from ..core.sequence import MeshSequence, connected_components
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes

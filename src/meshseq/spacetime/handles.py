@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SpecError, UsageError
+from ..core.errors import SpecError, UsageError
 from ..rotations.quaternion import quat_wxyz_to_matrix
 
 __all__ = ["HandleTarget", "select_handle", "select_handles", "check_handle_ids", "rotation_from_spec",

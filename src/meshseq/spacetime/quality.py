@@ -25,8 +25,8 @@ import numpy as np
 from ..geometry import one_rings
 from ..geometry.control import close_holes
 from ..rotations import fit_rotations
-from ..rotations.fit import HAVE_NUMBA, use_numba
-from ..tolerances import DEGENERATE_AREA_RTOL
+from ..core.jit import HAVE_NUMBA, use_numba
+from ..core.tolerances import DEGENERATE_AREA_RTOL
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles",
            "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]

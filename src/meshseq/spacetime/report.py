@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._fileutil import write_json
+from ..core._fileutil import write_json
 
 __all__ = ["build_report", "second_difference", "write_report", "edge_length_change"]
 

@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from ..deform import Anchor, HandleDeformer, Rigid
-from ..errors import SpecError, UsageError
-from ..sequence import MeshSequence, isolated_vertices
+from ..core.errors import SpecError, UsageError
+from ..core.sequence import MeshSequence, isolated_vertices
 from .handles import HandleTarget, select_handles
 from .reconstruct import FrameSystem
 from .spec import load_spec

@@ -32,9 +32,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError, model_validator
 
-from .._fileutil import atomic_path
+from ..core._fileutil import atomic_path
 from ..advanced.schema import FilterSpec, FootprintsSpec, MixingSpec, MorphSpec, PathSpec
-from ..errors import SpecError
+from ..core.errors import SpecError
 
 __all__ = [
     "EditSpec",

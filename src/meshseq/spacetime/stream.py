@@ -28,8 +28,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import UsageError
-from ..sequence import MeshSequence, MeshWarning
+from ..core.errors import UsageError
+from ..core.sequence import MeshSequence, MeshWarning
 from .editor import Editor
 from .handles import HandleTarget, select_handles
 from .interpolation import key_weights
@@ -64,7 +64,7 @@ def _editor_on_keyframes(lazy, spec, options):
     kfs = []
     for i, kf in enumerate(spec.keyframes):
         if kf.frame >= T:
-            from ..errors import SpecError
+            from ..core.errors import SpecError
 
             raise SpecError(f"expected a frame in 0..{T - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
         kfs.append(kf)

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MeshseqError, UsageError
-from ..sequence import MeshSequence
+from ..core.errors import MeshseqError, UsageError
+from ..core.sequence import MeshSequence
 from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from .guard import Guard, guarded, is_loopback, new_token
 from .safety import md_escape, resolve_in

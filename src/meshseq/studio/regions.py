@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = [
     "grow_region",

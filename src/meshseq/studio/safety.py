@@ -17,7 +17,7 @@ import math
 import string
 from pathlib import Path
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 
 __all__ = ["md_escape", "parse_number", "parse_vector", "resolve_in"]
 

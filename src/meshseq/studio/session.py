@@ -25,8 +25,8 @@ import logging
 
 import numpy as np
 
-from ..errors import SpecError, UsageError
-from ..sequence import MeshSequence
+from ..core.errors import SpecError, UsageError
+from ..core.sequence import MeshSequence
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
 
@@ -574,7 +574,7 @@ class EditSession:
 
         ``force=False`` refuses to replace an existing file (``hint`` says how to allow it).
         """
-        from .._fileutil import check_output
+        from ..core._fileutil import check_output
         from ..spacetime.spec import save_spec
 
         path = check_output(Path(path), force=force, hint=hint)
@@ -801,7 +801,7 @@ class EditSession:
     def export(self, path, force: bool = False, hint: str = "pass force=True") -> Path:
         """Write the propagated sequence; the format is chosen by the extension."""
         from .. import save
-        from .._fileutil import check_output
+        from ..core._fileutil import check_output
 
         if self.edited is None:
             raise UsageError("export: nothing to export yet (propagate first)")

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import UsageError
+from ..core.errors import UsageError
 from .safety import md_escape
 
 __all__ = ["PALETTE", "Handle", "HandleEdit", "RegionMode", "StudioState", "ViewMode"]
