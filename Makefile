@@ -7,7 +7,7 @@ PIP    := $(PY) -m pip -q --disable-pip-version-check
 BLENDER_PYTHON ?= python3.11
 BLENDER_VENV   := .venv-blender
 
-.PHONY: demo test venv bench mutation clean blender-venv blender-addon blender-screenshot
+.PHONY: demo test test-fast venv bench mutation clean blender-venv blender-addon blender-screenshot
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
@@ -45,8 +45,14 @@ blender-addon:
 blender-screenshot: $(VENV)/.test blender-venv
 	MESHSEQ_SCREENSHOT=docs/images/blender_edit.png $(PY) -m pytest -q tests/blender/test_addon.py
 
+# the full suite (CI runs it): real data, browser, render, Blender and slow tests included
 test: $(VENV)/.test blender-venv
 	$(PY) -m pytest
+
+# the quick loop (under a minute here): everything but the markers below (tests/conftest.py applies them)
+FAST_MARKERS := not realdata and not browser and not render and not blender and not slow
+test-fast: $(VENV)/.test
+	$(PY) -m pytest -q -m "$(FAST_MARKERS)"
 
 bench: $(VENV)/.test
 	$(PY) benchmarks/run_all.py

@@ -1,4 +1,10 @@
-"""Shared fixtures: the real-data folder, seeded generators, small meshes."""
+"""Shared fixtures (seeded generators, small meshes) and the markers of the slow kinds of test.
+
+``make test-fast`` runs ``-m "not realdata and not browser and not render and not blender and not slow"``.
+The markers are applied by :mod:`markerguard` (by file name and fixture), which also fails a test that
+reads ``../shared/data``, starts Playwright's driver (Chromium) or Blender's Python without carrying
+the matching marker, so the fast loop cannot pick one up by mistake.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +21,13 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 from shared_data import DATA, ROOT, data_path  # noqa: F401  (re-exported for old imports)
+
+# the markers of the slow kinds of test, applied and checked (hooks found by pytest in this namespace)
+from markerguard import (  # noqa: E402,F401
+    pytest_collection_modifyitems,
+    pytest_runtest_setup,
+    pytest_runtest_teardown,
+)
 
 
 @pytest.fixture

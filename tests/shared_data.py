@@ -1,7 +1,7 @@
 """Where the real test data lives: ``../shared/data`` beside the project (or ``$MESHSEQ_DATA``).
 
-Import it as ``from shared_data import data_path`` (``tests/`` is on ``sys.path`` under pytest);
-it is not called ``conftest`` because several test folders have a ``conftest`` of their own.
+Import it as ``from shared_data import data_path`` (``tests/`` is on ``sys.path``: ``pythonpath`` in
+pyproject.toml); a test that reads the data carries ``@pytest.mark.realdata`` (tests/markerguard.py checks).
 """
 
 from __future__ import annotations

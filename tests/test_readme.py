@@ -12,6 +12,7 @@ from shared_data import DATA, ROOT
 README = (ROOT / "README.md").read_text()
 
 
+@pytest.mark.realdata
 def test_readme_python_runs(tmp_path, monkeypatch):
     if not (DATA / "horse_gallop" / "obj").exists():
         pytest.skip(f"real data not found at {DATA} (the README example reads the horse gallop)")

@@ -14,7 +14,7 @@ from meshseq.advanced.morphing import morph
 from meshseq.advanced.terrain import make_terrain
 from meshseq.errors import ConstraintError, SpecError
 
-from .conftest import make_biped
+from bipedhelpers import make_biped
 
 #: a planted foot may drift by this fraction of the diagonal within a footprint
 SKATE_RTOL = 1e-6

@@ -6,7 +6,7 @@ import numpy as np
 
 from meshseq.advanced import apply
 
-from .conftest import make_biped
+from bipedhelpers import make_biped
 
 FEET2 = ["foot_l", "foot_r"]
 #: a rotated input gives the rotated output to round-off (fraction of the diagonal)

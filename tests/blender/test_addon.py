@@ -22,10 +22,9 @@ import meshseq
 import meshseq.io
 from meshseq.spacetime import edit
 
-from .conftest import ROOT, run_blender
+from blenderhelpers import ROOT, run_blender
 
-sys.path.insert(0, str(ROOT / "tests"))
-from shared_data import DATA, data_path  # noqa: E402
+from shared_data import DATA, data_path
 
 #: Blender's copy vs `meshseq edit` run directly: the PC2 is float32 (positions of size ~2)
 ROUND_TRIP_ATOL = 1e-6

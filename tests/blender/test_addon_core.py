@@ -12,7 +12,7 @@ import pytest
 import meshseq
 from meshseq.spacetime import edit
 
-from .conftest import ROOT
+from blenderhelpers import ROOT
 
 
 def _load_core():

@@ -8,17 +8,14 @@ the elastic cow (float32, as on disk) with synthetic UVs, starting at frame 5.
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
 import meshseq
 
-from .conftest import ROOT, run_blender
+from blenderhelpers import ROOT, run_blender
 
-sys.path.insert(0, str(ROOT / "tests"))
-from shared_data import data_path  # noqa: E402
+from shared_data import data_path
 
 #: Blender's positions vs ours: float32 storage of cow-sized (~1) coordinates, then Blender's float32 matrix
 READER_ATOL = 1e-6

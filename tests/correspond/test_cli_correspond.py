@@ -11,7 +11,7 @@ from meshseq.cli.app import main
 from meshseq.correspond import SurfaceMap
 from meshseq.io import load
 from meshseq.sequence import MeshSequence
-from tests.deform.meshes import icosphere
+from meshhelpers import icosphere
 
 
 def _files(tmp_path):

@@ -15,7 +15,7 @@ from meshseq.correspond import Markers, SurfaceMap, correspond, read_markers, re
 from meshseq.correspond.closest import SurfaceLocator, point_triangle
 from meshseq.errors import ConstraintError, FormatError
 from meshseq.sequence import MeshSequence
-from tests.deform.meshes import icosphere
+from meshhelpers import icosphere
 
 igl = pytest.importorskip("igl")
 

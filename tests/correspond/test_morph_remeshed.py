@@ -9,7 +9,7 @@ from meshseq.advanced.morphing import blend_weights, morph, time_warp
 from meshseq.correspond import Markers, correspond, resample
 from meshseq.errors import ConstraintError
 from meshseq.sequence import MeshSequence
-from tests.deform.meshes import icosphere
+from meshhelpers import icosphere
 
 #: the morph's first and last blended frames reproduce the inputs to this fraction of the diagonal
 ENDS_RTOL = 1e-8

@@ -8,7 +8,7 @@ import pytest
 from meshseq.datasets import twist_bar
 from meshseq.datasets.twist_bar import box_surface
 
-from ._topology import closed_manifold_problems, signed_volumes
+from topohelpers import closed_manifold_problems, signed_volumes
 
 #: twist angles are analytic; positions agree to float64 rounding
 EXACT = 1e-12

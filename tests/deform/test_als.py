@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from deform.meshes import catalog, cylinder, grid, with_degenerate
+from meshhelpers import catalog, cylinder, grid, twist_ends, with_degenerate
 from meshseq.deform import ArapSystem, Deformer, deform
 from meshseq.errors import ConstraintError, FormatError, UsageError
 
@@ -13,31 +13,11 @@ MONO_RTOL = 1e-10
 CAT = catalog()
 
 
-def _setup(V, F):
-    """Constrain both ends along the longest axis; move one end and twist it."""
-    ax = int(np.argmax(V.max(0) - V.min(0)))
-    x = V[:, ax]
-    span = x.max() - x.min()
-    lo = np.flatnonzero(x <= x.min() + 0.15 * span)
-    hi = np.flatnonzero(x >= x.max() - 0.15 * span)
-    ids = np.concatenate([lo, hi])
-    c = V[hi].mean(0)
-    th = 0.6
-    axis = np.zeros(3)
-    axis[ax] = 1
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    Rt = np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
-    off = np.zeros(3)
-    off[(ax + 1) % 3] = 0.3 * span
-    tg = np.concatenate([V[lo], (V[hi] - c) @ Rt.T + c + off])
-    return ids, tg
-
-
 @pytest.mark.parametrize("name", sorted(CAT))
 @pytest.mark.parametrize("weights", ["uniform", "cotan"])
 def test_identity_edit_gives_rest(name, weights):
     V, F = CAT[name]
-    ids, _ = _setup(V, F)
+    ids, _ = twist_ends(V, F)
     d = Deformer(V, F, ids, weights)
     r = d.solve(V[ids], iterations=3)
     assert np.abs(r.vertices - V).max() <= IDENTITY_TOL
@@ -49,7 +29,7 @@ def test_identity_edit_gives_rest(name, weights):
 @pytest.mark.parametrize("weights", ["uniform", "cotan"])
 def test_energy_non_increasing_and_constraints_exact(name, weights):
     V, F = CAT[name]
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, weights)
     r = d.solve(tg, iterations=15, tol=0)
     e = np.asarray(r.energies)
@@ -65,7 +45,7 @@ def test_energy_non_increasing_and_constraints_exact(name, weights):
 @pytest.mark.parametrize("weights", ["uniform", "cotan"])
 def test_rigid_motion_commutes(name, weights, rng):
     V, F = CAT[name]
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     Q *= np.sign(np.linalg.det(Q))
     t = rng.normal(size=3)
@@ -84,7 +64,7 @@ def test_translation_of_all_constraints_translates():
 
 def test_degenerate_faces_finite():
     V, F = with_degenerate(*cylinder())
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     for w in ("uniform", "cotan"):
         r = Deformer(V, F, ids, w).solve(tg, iterations=10)
         assert np.all(np.isfinite(r.vertices)) and np.all(np.isfinite(r.energies))
@@ -108,7 +88,7 @@ def test_unconstrained_component_is_an_error(build):
 def test_isolated_vertex_is_anchored():
     V, F = cylinder()
     V = np.vstack([V, [[3.0, 3, 3]]])
-    ids, tg = _setup(V[:-1], F)
+    ids, tg = twist_ends(V[:-1], F)
     d = Deformer(V, F, ids)
     assert d.system.auto_anchored.tolist() == [len(V) - 1]
     r = d.solve(tg)
@@ -138,7 +118,7 @@ def test_bad_inputs():
 
 def test_warm_start_continues():
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, "cotan")
     r10 = d.solve(tg, iterations=10, tol=0)
     r5 = d.solve(tg, iterations=5, tol=0)
@@ -148,14 +128,14 @@ def test_warm_start_continues():
 
 def test_tolerance_stops_early():
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     r = Deformer(V, F, ids).solve(tg, iterations=500, tol=1e-3)
     assert r.converged and r.iterations < 500 and len(r.energies) == r.iterations
 
 
 def test_numba_and_numpy_give_same_result(monkeypatch):
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     r1 = Deformer(V, F, ids, "cotan").solve(tg, iterations=6, tol=0)
     monkeypatch.setenv("MESHSEQ_NO_NUMBA", "1")
     r2 = Deformer(V, F, ids, "cotan").solve(tg, iterations=6, tol=0)
@@ -165,7 +145,7 @@ def test_numba_and_numpy_give_same_result(monkeypatch):
 
 def test_soft_constraints_pull():
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     mid = [int(np.argmin(np.abs(V[:, 2] - 0.5)))]
     d0 = Deformer(V, F, ids)
     free = d0.solve(tg).vertices[mid]
@@ -178,7 +158,7 @@ def test_soft_constraints_pull():
 
 def test_batched_system_matches_single(rng):
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     sys_ = ArapSystem(V, F, ids, "uniform")
     R = np.stack([sys_.fit(V + 0.01 * rng.normal(size=V.shape)) for _ in range(3)])
     Vr = np.stack([V * (1 + 0.1 * t) for t in range(3)])
@@ -193,7 +173,7 @@ def test_batched_system_matches_single(rng):
 @pytest.mark.parametrize("method", ["linear", "two_pass"])
 def test_baselines(method):
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, "cotan")
     r = d.solve(tg, method=method)
     assert np.array_equal(r.vertices[ids], tg)
@@ -206,7 +186,7 @@ def test_baselines(method):
 def test_two_pass_follows_handle_rotation():
     # a pure rigid rotation of the whole constrained set: two-pass reproduces it exactly, linear does not
     V, F = cylinder()
-    ids, _ = _setup(V, F)
+    ids, _ = twist_ends(V, F)
     th = 0.8
     Rz = np.array([[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
     d = Deformer(V, F, ids, "cotan")
@@ -219,7 +199,7 @@ def test_two_pass_follows_handle_rotation():
 
 def test_one_call():
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     r = deform(V, F, ids, tg, weights="cotan", iterations=4)
     assert r.vertices.shape == V.shape and r.iterations <= 4
     # the one-call function is the object's solve, not a variant of it

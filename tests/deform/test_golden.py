@@ -4,8 +4,7 @@ a change here means the solver's numbers changed — check it is intended)."""
 import numpy as np
 import pytest
 
-from deform.meshes import cylinder
-from deform.test_als import _setup
+from meshhelpers import cylinder, twist_ends
 from meshseq.deform import Deformer
 
 GOLDEN_RTOL = 1e-8
@@ -18,7 +17,7 @@ GOLDEN = {
 @pytest.mark.parametrize("weights", sorted(GOLDEN))
 def test_golden_twist(weights):
     V, F = cylinder()
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     r = Deformer(V, F, ids, weights).solve(tg, iterations=4, tol=0)
     energies, abs_sum = GOLDEN[weights]
     assert np.allclose(r.energies, energies, rtol=GOLDEN_RTOL)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from deform.meshes import cylinder
+from meshhelpers import cylinder
 from meshseq.deform import Anchor, HandleDeformer, Rigid, deform_handles
 from meshseq.errors import UsageError
 

@@ -4,8 +4,7 @@ both results evaluated with meshseq's eq. (2) energy (cotan weights)."""
 import numpy as np
 import pytest
 
-from deform.meshes import data_path, cylinder, icosphere
-from deform.test_als import _setup
+from meshhelpers import data_path, cylinder, icosphere, twist_ends
 from meshseq.deform import Deformer
 
 igl = pytest.importorskip("igl")
@@ -31,7 +30,7 @@ def test_spokes_energy_matches_libigl(mesh):
     else:
         V, F = icosphere(3)
         V[:, 2] *= 2.0
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, "cotan")
     ours = d.solve(tg, iterations=10, tol=0).energies[-1]
     theirs = d.energy(_igl(V, F, ids, tg, igl.ARAP_ENERGY_TYPE_SPOKES))
@@ -46,7 +45,7 @@ def test_bunny_matches_libigl_default():
 
     seq = mio.load(data_path("static", "bunny.off"))
     V, F = seq.vertices[0], seq.faces
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, "cotan")
     ours = d.solve(tg, iterations=10, tol=0).energies[-1]
     theirs = d.energy(_igl(V, F, ids, tg, igl.ARAP_ENERGY_TYPE_DEFAULT))

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from deform.meshes import data_path, cylinder
-from deform.test_als import _setup
+from meshhelpers import data_path, cylinder, twist_ends
 from meshseq.deform import Deformer
 from meshseq.errors import UsageError
 from meshseq.geometry import box_mesh
@@ -17,7 +16,7 @@ def _poor_box(V):
 
 def test_subspace_identity_and_constraints():
     V, F = cylinder(nu=16, nv=16)
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     d = Deformer(V, F, ids, "cotan")
     U, R = d.subspace(V[ids])
     assert np.abs(U - V).max() <= 1e-8  # affine reproduction: the rest is in the subspace
@@ -39,7 +38,7 @@ def _fig2(V, F, ids, tg):
 
 def test_fig2_poor_control_mesh_repaired_by_als():
     V, F = cylinder(nu=16, nv=30, r=0.1, h=1.0)
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     e_good, e_poor, repaired, rest, from_good = _fig2(V, F, ids, tg)
     assert e_poor > 2.0 * e_good  # the crude box spoils the subspace result
     assert e_poor > 4.0 * repaired  # ALS repairs it
@@ -53,7 +52,7 @@ def test_fig2_bunny():
 
     seq = mio.load(data_path("static", "bunny.off"))
     V, F = seq.vertices[0], seq.faces
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     e_good, e_poor, repaired, rest, from_good = _fig2(V, F, ids, tg)
     assert e_poor > 2.0 * e_good
     assert e_poor > 4.0 * repaired
@@ -70,7 +69,7 @@ def test_control_mesh_argument_checked():
 
 def test_control_mesh_from_obj_file(tmp_path):
     V, F = cylinder(nu=16, nv=16)
-    ids, tg = _setup(V, F)
+    ids, tg = twist_ends(V, F)
     Vb, Fb = _poor_box(V)
     p = tmp_path / "cage.obj"
     p.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in Vb) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in Fb))
@@ -80,7 +79,7 @@ def test_control_mesh_from_obj_file(tmp_path):
 
 
 def test_flat_sheet_subspace():
-    from deform.meshes import grid
+    from meshhelpers import grid
 
     V, F = grid(10, 6)
     ids = np.flatnonzero((V[:, 0] < 0.05) | (V[:, 0] > 0.95))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from deform.meshes import data_path, cylinder, icosphere
+from meshhelpers import data_path, cylinder, icosphere
 from meshseq.geometry import box_mesh, close_holes, control_mesh, mean_value_coordinates, signed_volume, winding_numbers
 
 AFFINE_TOL = 1e-9

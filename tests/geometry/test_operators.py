@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from deform.meshes import catalog, with_degenerate, cylinder
+from meshhelpers import catalog, with_degenerate, cylinder
 from meshseq.errors import UsageError
 from meshseq.geometry import (adjacency_matrix, differential_coordinates, edge_weights, laplacian, local_coordinates,
                               local_frames, one_rings, vertex_normals, cotan_weights)

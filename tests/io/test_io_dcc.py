@@ -12,6 +12,7 @@ import struct
 
 import numpy as np
 import pytest
+from gltfhelpers import VALIDATE_JS, check_gltf_rules, validator_dir
 from iohelpers import SEED, as_float32, grid_sequence
 
 from meshseq import FormatError, MeshSequence, UsageError
@@ -263,8 +264,6 @@ def smooth_sequence(T=4) -> MeshSequence:
 @pytest.mark.parametrize("ext", ["glb", "gltf"])
 def test_gltf_uvs_normals_start_frame(tmp_path, ext):
     pytest.importorskip("pygltflib")
-    from test_io_scene import check_gltf_rules
-
     seq = smooth_sequence()
     save(seq, tmp_path / f"s.{ext}")
     doc = check_gltf_rules(tmp_path / f"s.{ext}")
@@ -287,11 +286,9 @@ def test_khronos_validator_on_uvs_and_normals(tmp_path):
     pytest.importorskip("pygltflib")
     import subprocess
 
-    from test_io_scene import _VALIDATE_JS, _validator_dir
-
-    pkg = _validator_dir()
+    pkg = validator_dir()
     save(smooth_sequence(), tmp_path / "v.glb")
-    (tmp_path / "validate.js").write_text(_VALIDATE_JS)
+    (tmp_path / "validate.js").write_text(VALIDATE_JS)
     out = subprocess.run(["node", str(tmp_path / "validate.js"), str(pkg), str(tmp_path / "v.glb")],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

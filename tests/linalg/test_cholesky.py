@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from deform.meshes import icosphere
+from meshhelpers import icosphere
 from meshseq.errors import ConstraintError, UsageError
 from meshseq.geometry import laplacian
 from meshseq.linalg import CholeskyFactor, available_backends, factor_spd

@@ -288,7 +288,7 @@ def test_a_component_without_handles_is_anchored_and_comes_back(bar):
 def test_degenerate_faces_stay_finite_through_propagation(weights):
     # a zero-area face and a sliver (tests/deform/meshes.py) in a twisting tube: keyframe ALS, local frames,
     # propagated rotations, reconstruction and refinement all stay finite and the handles land
-    from deform.meshes import cylinder, with_degenerate
+    from meshhelpers import cylinder, with_degenerate
     from meshseq.sequence import MeshSequence
 
     V, F = with_degenerate(*cylinder())

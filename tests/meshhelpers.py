@@ -91,3 +91,23 @@ def catalog():
         "icosphere_closed": icosphere(2),
         "degenerate": with_degenerate(*cylinder()),
     }
+
+
+def twist_ends(V, F):
+    """(ids, targets): constrain both ends along the longest axis; move one end and twist it."""
+    ax = int(np.argmax(V.max(0) - V.min(0)))
+    x = V[:, ax]
+    span = x.max() - x.min()
+    lo = np.flatnonzero(x <= x.min() + 0.15 * span)
+    hi = np.flatnonzero(x >= x.max() - 0.15 * span)
+    ids = np.concatenate([lo, hi])
+    c = V[hi].mean(0)
+    th = 0.6
+    axis = np.zeros(3)
+    axis[ax] = 1
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    Rt = np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
+    off = np.zeros(3)
+    off[(ax + 1) % 3] = 0.3 * span
+    tg = np.concatenate([V[lo], (V[hi] - c) @ Rt.T + c + off])
+    return ids, tg

@@ -11,7 +11,7 @@ from meshseq import UsageError
 
 from meshseq.datasets import walker, walker_leg_names, walker_stance
 
-from ._topology import closed_manifold_problems, signed_volumes
+from topohelpers import closed_manifold_problems, signed_volumes
 
 #: the brief only asks planted feet to stay within 1e-4 of the diagonal; the generator promises more
 #: (docs/datasets.md, walker_stance): the soles are bit-for-bit stationary in stance, so drift is exactly 0

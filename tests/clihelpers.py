@@ -14,10 +14,7 @@ import pytest
 from meshseq import MeshSequence
 from meshseq.cli.app import main
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-from shared_data import data_path  # noqa: E402,F401
+from shared_data import ROOT, data_path  # noqa: F401  (data_path re-exported for the cli tests)
 
 
 @dataclass

@@ -1,0 +1,84 @@
+"""The marker machinery ``make test-fast`` relies on (tests/markerguard.py): file-name rules and the audit check."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import markerguard
+from shared_data import DATA
+
+TESTS = Path(__file__).resolve().parent
+
+
+class _Item:
+    """Just enough of a pytest item for :func:`markerguard.missing_markers`."""
+
+    def __init__(self, *marks):
+        self.marks = set(marks)
+
+    def get_closest_marker(self, name):
+        return name if name in self.marks else None
+
+
+@pytest.mark.parametrize("rel, fixtures, expected", [
+    ("io/test_io_realdata.py", (), ["realdata"]),
+    ("spacetime/test_quality_realdata.py", (), ["realdata"]),
+    ("studio/test_e2e_browser.py", (), ["browser"]),
+    ("render/test_render.py", (), ["render"]),
+    ("cli/test_cli_render.py", (), ["render"]),
+    ("render/test_camera.py", (), []),
+    ("blender/test_addon.py", ("blender_python", "tmp_path"), ["blender"]),
+    ("blender/test_addon_core.py", ("tmp_path",), []),
+    ("deform/test_als.py", ("rng",), []),
+])
+def test_auto_markers_by_file_and_fixture(rel, fixtures, expected):
+    assert markerguard.auto_markers(TESTS / rel, fixtures) == expected
+
+
+def test_every_test_file_name_is_unique_and_no_package_files():
+    names = [p.name for p in TESTS.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted(n for n in set(names) if names.count(n) > 1)
+    assert not list(TESTS.rglob("__init__.py")), "tests/ is imported by path (--import-mode=importlib)"
+
+
+def test_unmarked_read_of_real_data_is_caught(tmp_path):
+    """A read below ../shared/data is noticed (also through a symlink) and an unmarked test is named."""
+    target = DATA / "README.md"
+    if not target.exists():
+        pytest.skip(f"real data not found at {DATA}")
+    link = tmp_path / "data"
+    link.symlink_to(DATA)
+    saved = dict(markerguard.seen)
+    try:
+        for path in (target, link / "README.md"):
+            markerguard.seen.clear()
+            path.read_bytes()
+            assert markerguard.missing_markers(_Item()) == {"realdata": str(path)}
+            assert markerguard.missing_markers(_Item("realdata")) == {}
+        markerguard.seen.clear()
+        (tmp_path / "x.txt").write_text("not real data")
+        (tmp_path / "x.txt").read_text()
+        assert markerguard.missing_markers(_Item()) == {}
+    finally:
+        markerguard.seen.clear()
+        markerguard.seen.update(saved)
+
+
+def test_unmarked_blender_and_playwright_processes_are_caught(tmp_path):
+    saved = dict(markerguard.seen)
+    try:
+        for prog, marker in ((tmp_path / ".venv-blender" / "bin" / "python", "blender"),
+                             (tmp_path / "playwright" / "driver" / "node", "browser")):
+            markerguard.seen.clear()
+            prog.parent.mkdir(parents=True)
+            prog.symlink_to(sys.executable)
+            subprocess.run([str(prog), "-c", "pass"], check=True)
+            assert markerguard.missing_markers(_Item()) == {marker: str(prog)}
+            assert markerguard.missing_markers(_Item(marker)) == {}
+    finally:
+        markerguard.seen.clear()
+        markerguard.seen.update(saved)
