@@ -25,6 +25,7 @@ from shared_data import DATA, ROOT, data_path  # noqa: F401  (re-exported for ol
 # the markers of the slow kinds of test, applied and checked (hooks found by pytest in this namespace)
 from markerguard import (  # noqa: E402,F401
     pytest_collection_modifyitems,
+    pytest_ignore_collect,
     pytest_runtest_setup,
     pytest_runtest_teardown,
 )

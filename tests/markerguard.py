@@ -15,7 +15,9 @@ teardown, naming the file or program.  The hooks are imported by ``tests/conftes
 
 from __future__ import annotations
 
+import itertools
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -42,6 +44,40 @@ def auto_markers(path: Path, fixturenames=()) -> list[str]:
     return marks
 
 
+def _deselects_every_test(markexpr: str, marks: set[str]) -> bool:
+    """True when ``-m markexpr`` is false for any test carrying ``marks``, whatever other markers it has."""
+    try:
+        from _pytest.mark.expression import Expression
+
+        expr = Expression.compile(markexpr)
+        others = sorted(set(re.findall(r"[A-Za-z_]\w*", markexpr)) - {"and", "or", "not"} - marks)
+        if len(others) > 8:
+            return False
+        for k in range(len(others) + 1):
+            for extra in itertools.combinations(others, k):
+                on = marks | set(extra)
+                if expr.evaluate(lambda name, /, **kw: name in on):
+                    return False
+        return True
+    except Exception:  # private pytest API or an unusual expression: collect as usual
+        return False
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Do not even import a file whose name marks all its tests deselected (``make test-fast``: no pyvista,
+    Playwright or offscreen probe at collection)."""
+    markexpr = getattr(config.option, "markexpr", "")
+    if not markexpr or collection_path.suffix != ".py" or not collection_path.name.startswith("test_"):
+        return None
+    try:
+        marks = set(auto_markers(collection_path))
+    except ValueError:  # outside tests/
+        return None
+    if marks and _deselects_every_test(markexpr, marks):
+        return True
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         for name in auto_markers(Path(item.path), getattr(item, "fixturenames", ())):
@@ -53,24 +89,40 @@ def pytest_collection_modifyitems(config, items):
 seen: dict[str, str] = {}       # marker -> the first evidence in the current test
 
 
-def _data_prefix() -> str:
-    return os.path.realpath(DATA) + os.sep
+_DATA_PREFIX = os.path.realpath(DATA) + os.sep
+
+
+def is_real_data(path) -> bool:
+    """Whether ``path`` (absolute, or relative to the working folder; symlinks followed) is below ``DATA``."""
+    return (os.path.realpath(os.fsdecode(path)) + os.sep).startswith(_DATA_PREFIX)
 
 
 def audit(event: str, args: tuple) -> None:
     """``sys.addaudithook`` callback: note real-data reads and Chromium / Blender processes."""
+    if event in ("open", "subprocess.Popen"):
+        try:
+            _note(event, args)
+        except Exception:  # noqa: BLE001  (an audit hook must never break the audited call)
+            pass
+
+
+def _note(event: str, args: tuple) -> None:
     if event == "open":
         if "realdata" in seen or not isinstance(args[0], (str, bytes, os.PathLike)):
             return
-        p = os.fsdecode(args[0])
-        full = p if os.path.isabs(p) else os.path.join(os.getcwd(), p)
-        if os.path.realpath(full).startswith(_data_prefix()):
-            seen["realdata"] = p
+        if is_real_data(args[0]):
+            seen["realdata"] = os.fsdecode(args[0])
     elif event == "subprocess.Popen":
         exe, cmd = args[0], args[1]
         if exe is None:
             exe = cmd[0] if isinstance(cmd, (list, tuple)) and cmd else cmd
         prog = os.fsdecode(exe) if isinstance(exe, (str, bytes, os.PathLike)) else str(exe)
+        if "realdata" not in seen:                       # a child process given a real-data path
+            words = cmd if isinstance(cmd, (list, tuple)) else [cmd]
+            for w in words:
+                if isinstance(w, (str, bytes, os.PathLike)) and is_real_data(w):
+                    seen["realdata"] = os.fsdecode(w)
+                    break
         if "playwright" in prog:
             seen.setdefault("browser", prog)
         elif ".venv-blender" in prog:
@@ -92,9 +144,12 @@ def missing_markers(item) -> dict[str, str]:
     return {k: v for k, v in seen.items() if item.get_closest_marker(k) is None}
 
 
-def pytest_runtest_teardown(item):
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item, nextitem):
+    result = yield                  # the fixtures are torn down first (their reads count too)
     missing = missing_markers(item)
     seen.clear()
     if missing:
         what = "; ".join(f"it used {v}: mark it @pytest.mark.{k}" for k, v in missing.items())
         pytest.fail(f"{item.nodeid}: {what} (make test-fast deselects by these markers)", pytrace=False)
+    return result

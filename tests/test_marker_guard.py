@@ -82,3 +82,29 @@ def test_unmarked_blender_and_playwright_processes_are_caught(tmp_path):
     finally:
         markerguard.seen.clear()
         markerguard.seen.update(saved)
+
+
+@pytest.mark.parametrize("markexpr, marks, ignored", [
+    ("not realdata and not browser and not render and not blender and not slow", {"realdata"}, True),
+    ("not realdata and not browser and not render and not blender and not slow", {"render"}, True),
+    ("not slow", {"realdata"}, False),
+    ("realdata or slow", {"browser"}, False),     # a slow test in a browser file is selected
+    ("not (realdata and slow)", {"realdata"}, False),
+    ("not browser", {"browser", "realdata"}, True),
+])
+def test_a_file_is_skipped_at_collection_only_when_none_of_its_tests_can_be_selected(markexpr, marks, ignored):
+    assert markerguard._deselects_every_test(markexpr, set(marks)) is ignored
+
+
+def test_a_child_process_given_a_real_data_path_is_caught(tmp_path):
+    saved = dict(markerguard.seen)
+    try:
+        markerguard.seen.clear()
+        subprocess.run([sys.executable, "-c", "import sys", str(DATA / "horse_gallop")], check=True)
+        assert markerguard.missing_markers(_Item()) == {"realdata": str(DATA / "horse_gallop")}
+        markerguard.seen.clear()
+        subprocess.run([sys.executable, "-c", "print('\\x00 is no path')", str(tmp_path)], check=True, capture_output=True)
+        assert markerguard.missing_markers(_Item()) == {}
+    finally:
+        markerguard.seen.clear()
+        markerguard.seen.update(saved)

@@ -1,6 +1,7 @@
 """The cartoon filter exaggerates (X - s X*LoG, paper §4.4); a reversed sign would smooth instead."""
 
 import numpy as np
+import pytest
 
 from meshseq.advanced.signal import cartoon_filter, gaussian_smooth
 
@@ -19,6 +20,7 @@ def test_cartoon_filter_amplifies_a_sine_by_the_continuous_log_gain():
     assert np.abs(gaussian_smooth(X, sigma)[40:160]).max() < 1.0  # the smoothing peer does the opposite
 
 
+@pytest.mark.slow
 def test_advanced_modes_pass_keyframe_init_to_the_editor():
     from meshseq.advanced._solve import solve_targets
     from meshseq.datasets import twist_bar

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from meshseq.advanced import apply
 
@@ -23,6 +24,7 @@ def _spec(points, up=None):
     return {"version": 1, "handles": {n: {"group": n} for n in FEET2}, "path": sec, "footprints": fp}
 
 
+@pytest.mark.slow
 def test_path_and_terrain_on_a_z_up_sequence_are_the_y_up_edit_rotated():
     seq, _ = make_biped(frames=40)
     th = np.linspace(0, np.pi / 2, 9)

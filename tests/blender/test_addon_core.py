@@ -32,6 +32,7 @@ SPEC = {"version": 1, "handles": {"bottom": {"group": "bottom"}, "top": {"group"
         "keyframes": [{"frame": 4, "handles": {"top": {"translate": [0.2, 0.0, 0.0]}}}]}
 
 
+@pytest.mark.slow
 def test_edit_job_reports_progress_and_writes_what_meshseq_edit_gives(tmp_path):
     seq = meshseq.datasets.load("twist_bar", frames=8)
     meshseq.save(seq, tmp_path / "in.npz")
@@ -46,6 +47,7 @@ def test_edit_job_reports_progress_and_writes_what_meshseq_edit_gives(tmp_path):
     np.testing.assert_allclose(out.vertices, edit(seq, SPEC).vertices, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_edit_job_failure_carries_meshseqs_error_line(tmp_path):
     seq = meshseq.datasets.load("twist_bar", frames=4)
     meshseq.save(seq, tmp_path / "in.npz")

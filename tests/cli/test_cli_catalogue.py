@@ -250,6 +250,7 @@ def test_bad_stdin(cli, work, monkeypatch, data, needle):
     _fails_cleanly(cli, work, ["convert", "-", "-o", work / "out" / "o.npz"], needle)
 
 
+@pytest.mark.slow
 def test_pipes_round_trip(work):
     """``example … -o - --format npz | convert - -o - --format pc2 | convert - --faces …``: real pipes."""
     env = dict(os.environ)
@@ -348,6 +349,7 @@ def test_an_isolated_vertex_is_held_by_both_weight_kinds(cli, tmp_path, weights)
     json.loads((tmp_path / "r.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the report"))
 
 
+@pytest.mark.slow
 def test_native_output_stays_off_the_terminal(tmp_path):
     """What native code writes on fds 1 and 2 during a command (CHOLMOD's printf) is not shown; ours is."""
     code = (

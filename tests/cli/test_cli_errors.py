@@ -114,6 +114,7 @@ def test_corrupt_input_clean_error_and_nothing_written(cli, tmp_path, kind, comm
 
 
 @pytest.mark.parametrize("kind", ["truncated_pc2", "obj_faces_change", "nan_npz"])
+@pytest.mark.slow
 def test_corrupt_input_subprocess_exit_status(tmp_path, kind):
     bad = make_corrupt(kind, tmp_path)
     before = snapshot(tmp_path)

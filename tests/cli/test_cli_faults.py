@@ -58,6 +58,7 @@ def _signal_mid_write(args, cwd: Path, sig: int, timeout: float = 120.0):
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.slow
 def test_signal_while_writing_an_obj_folder_exits_128_plus_signal_and_leaves_nothing(tmp_path, sig, code):
     rc, err = _signal_mid_write(["example", "walker", "--frames", "600", "-o", "frames/"], tmp_path, sig)
     lines = [ln for ln in err.splitlines() if ln.strip()]
@@ -77,6 +78,7 @@ def test_signal_while_converting_the_elephant_leaves_nothing(tmp_path, sig, code
     assert _listing(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_signal_keeps_an_output_it_was_replacing(tmp_path):
     old = tmp_path / "frames"
     meshseq.save(cube_sequence(), old)
@@ -102,6 +104,7 @@ def _run_limited(args, cwd, limit):
 
 
 @pytest.mark.parametrize("out", ["c.npz", "c.obj", "frames/", "c.usda", "c.glb", "new/deeper/c.npz", "new/frame_%03d.obj"])
+@pytest.mark.slow
 def test_full_disk_gives_one_error_and_leaves_nothing(tmp_path, cube_npz, out):
     from meshseq import datasets
 
@@ -115,6 +118,7 @@ def test_full_disk_gives_one_error_and_leaves_nothing(tmp_path, cube_npz, out):
     assert set(_listing(tmp_path)) == {"in", "in/cube.npz", "in/big.npz"}
 
 
+@pytest.mark.slow
 def test_full_disk_on_the_second_file_of_a_point_cache_leaves_neither(tmp_path):
     """``.pc2`` writes the cache and an ``.obj`` beside it: all or nothing."""
     seq = cube_sequence()
@@ -164,6 +168,7 @@ def _unprivileged_folder():
     return d, home
 
 
+@pytest.mark.slow
 def test_read_only_folder_for_the_report_keeps_no_output(cube_npz):
     import shutil
 

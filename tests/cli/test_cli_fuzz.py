@@ -117,6 +117,7 @@ def test_the_base_spec_is_valid():
     assert load_spec(copy.deepcopy(BASE)).to_dict()["solver"]["iterations"] == 3
 
 
+@pytest.mark.slow
 @FUZZ
 @given(path=st.sampled_from(LEAVES), value=st.sampled_from(ODD) | st.floats() | st.integers(-10**15, 10**15) | st.text(max_size=4))
 def test_mutated_spec_is_refused_with_its_key_or_accepted_with_the_right_type(path, value):

@@ -99,6 +99,7 @@ def test_info_point_cache_with_faces_option(cli, tmp_path, cube_npz):
     assert (info["frames"], info["vertices"], info["faces"]) == (4, 8, 12)
 
 
+@pytest.mark.slow
 def test_info_subprocess(cube_npz):
     res = run_subprocess("info", cube_npz, "--json")
     assert res.code == 0 and res.err == ""

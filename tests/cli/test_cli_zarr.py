@@ -46,6 +46,7 @@ SPEC = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "fo
         "keyframes": [{"frame": 6, "handles": {"head": {"translate": [0, 0.3, 0.1]}}}]}
 
 
+@pytest.mark.slow
 def test_cli_edit_stream_matches_the_in_memory_edit(cli, tmp_path):
     walker = datasets.load("walker", frames=36, resolution=0.5)
     meshseq.save(walker, tmp_path / "in.zarr", chunk_frames=8)

@@ -83,6 +83,7 @@ def test_default_sizes(default):
     assert default.n_frames == 160
 
 
+@pytest.mark.slow
 def test_default_invariants(default):
     check_invariants(default, {})
 
@@ -143,6 +144,7 @@ def test_body_head_tail_are_where_they_belong(default):
     ],
     ids=["biped", "hexapod", "150-frames", "faster", "biped-24fps"],
 )
+@pytest.mark.slow
 def test_variations_keep_the_invariants(params):
     seq = walker(**params)
     assert seq.n_frames == params.get("frames", 160)
@@ -150,6 +152,7 @@ def test_variations_keep_the_invariants(params):
 
 
 @pytest.mark.parametrize("resolution", [0.5, 2.0])
+@pytest.mark.slow
 def test_resolution_keeps_the_topology(resolution):
     seq = walker(frames=2, resolution=resolution)
     assert closed_manifold_problems(seq.faces, seq.n_vertices) == []
@@ -197,6 +200,7 @@ def test_stance_intervals_cover_the_duty_factor():
 
 
 @pytest.mark.parametrize("legs", [2, 4, 6])
+@pytest.mark.slow
 def test_no_self_intersection(legs):
     # a point just outside the surface along each face normal has winding number ~0; it is ~1 where
     # a face lies inside another part of the creature (a leg through the torso, a tube folding)

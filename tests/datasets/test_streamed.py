@@ -46,6 +46,7 @@ def test_midpoint_subdivision_against_a_loop_over_faces():
     assert np.all(np.einsum("ij,ij->i", n1, np.tile(n0, (4, 1))) > 0)
 
 
+@pytest.mark.slow
 def test_subdivided_walker_keeps_area_topology_and_planted_soles():
     coarse = datasets.load("walker", frames=40)
     fine = open_example("walker", subdivide=2, frames=40)

@@ -51,6 +51,7 @@ from hypothesis.extra.numpy import arrays  # noqa: E402
 
 @settings(max_examples=200, deadline=None)
 @given(arrays(np.float64, (3, 3), elements=st.floats(-1e3, 1e3, allow_nan=False, width=64)))
+@pytest.mark.slow
 def test_fit_is_a_proper_rotation_and_optimal(S):
     R = fit_rotations(S[None])[0]
     assert np.abs(R.T @ R - np.eye(3)).max() <= 1e-9

@@ -102,6 +102,7 @@ def test_zarr_writer_refuses_a_wrong_count_and_leaves_no_output(tmp_path, walker
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_zarr_killed_writer_leaves_no_output_and_an_earlier_store_intact(tmp_path, walker):
     path = tmp_path / "w.zarr"
     meshseq.save(walker[:3], path)
@@ -200,6 +201,7 @@ def test_obj_sequence_range_reads_only_its_files(tmp_path, walker):
     assert sorted(lazy.groups) == sorted(seq.groups)
 
 
+@pytest.mark.slow
 def test_obj_sequence_writer_folder_and_pattern(tmp_path, walker):
     seq = walker[:6]
     for out in (tmp_path / "folder", tmp_path / "pat" / "f_%03d.obj"):

@@ -173,6 +173,7 @@ def _edit(seq, handles, keys, **kw):
     return ed.propagate(report=False).sequence.vertices
 
 
+@pytest.mark.slow
 def test_editor_cotan_equals_old_path_built_in(small_walker, monkeypatch):
     seq = small_walker
     handles = {k: seq.groups[k] for k in ("foot_fl", "foot_fr", "foot_hl", "foot_hr", "head")}

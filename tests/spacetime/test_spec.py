@@ -150,6 +150,7 @@ _json = st.recursive(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(st.dictionaries(st.sampled_from(["version", "solver", "handles", "keyframes", "colour"]), _json, max_size=4))
 def test_any_document_gives_a_spec_or_a_spec_error(doc):

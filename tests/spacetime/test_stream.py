@@ -46,6 +46,7 @@ STREAMED = {"handle_paths": "curve", "refine_target": 0.0}
 @pytest.mark.parametrize("solver", [STREAMED, {**STREAMED, "weights": "cotan", "refine_iterations": 1, "outside": "linear"},
                                     {**STREAMED, "propagation": "displacement"},
                                     {**STREAMED, "propagation": "local_translation"}])
+@pytest.mark.slow
 def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
     ref, _ = edit_with_report(walker, SPEC, report=False, **solver)
     assert np.abs(ref.vertices - walker.vertices).max() > 0.05 * walker.diagonal * 0.1  # the edit moves things
@@ -66,6 +67,7 @@ def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
     assert rep["keyframes"] == [6, 25] and rep["frames_reconstructed"] > 0 and rep["max_constraint_error"] < 1e-9
 
 
+@pytest.mark.slow
 def test_streamed_edit_writes_point_caches_and_refuses_what_it_cannot_stream(tmp_path, walker):
     ref, _ = edit_with_report(walker, SPEC, report=False, **STREAMED)
     with pytest.warns(meshseq.MeshWarning, match="not streamed yet"):  # the default settings: said, then run as STREAMED
