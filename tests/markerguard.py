@@ -8,9 +8,12 @@ module's own ``pytestmark``, :func:`auto_markers` gives
 - ``render`` to ``test_*render*.py`` (offscreen pyvista rendering),
 - ``blender`` to the tests in ``tests/blender`` that take the ``blender_python`` fixture.
 
-An audit hook watches every test: one that opens a file below ``../shared/data`` (``$MESHSEQ_DATA``)
-or starts Playwright's driver or ``.venv-blender``'s Python without the matching marker fails in
-teardown, naming the file or program.  The hooks are imported by ``tests/conftest.py``.
+An audit hook watches every test: one that opens a file below ``../shared/data`` (``$MESHSEQ_DATA``,
+symlinks followed), passes such a path to a child process, or starts Playwright's driver or
+``.venv-blender``'s Python without the matching marker fails in teardown, naming the file or program.
+Rendering is not watched (a test that renders imports pyvista; keep such tests in a ``*render*`` file
+or mark them).  Under ``-m``, a file whose name marks every test deselected is not imported at all.
+The hooks are imported by ``tests/conftest.py``.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -45,27 +46,36 @@ def test_every_test_file_name_is_unique_and_no_package_files():
     assert not list(TESTS.rglob("__init__.py")), "tests/ is imported by path (--import-mode=importlib)"
 
 
-def test_unmarked_read_of_real_data_is_caught(tmp_path):
-    """A read below ../shared/data is noticed (also through a symlink) and an unmarked test is named."""
-    target = DATA / "README.md"
-    if not target.exists():
-        pytest.skip(f"real data not found at {DATA}")
-    link = tmp_path / "data"
-    link.symlink_to(DATA)
+@pytest.fixture
+def fake_data(tmp_path, monkeypatch):
+    """A stand-in for ../shared/data (the checks need no real data)."""
+    data = tmp_path / "shared" / "data"
+    data.mkdir(parents=True)
+    (data / "README.md").write_text("stand-in")
+    monkeypatch.setattr(markerguard, "_DATA_PREFIX", os.path.realpath(data) + os.sep)
     saved = dict(markerguard.seen)
-    try:
-        for path in (target, link / "README.md"):
-            markerguard.seen.clear()
-            path.read_bytes()
-            assert markerguard.missing_markers(_Item()) == {"realdata": str(path)}
-            assert markerguard.missing_markers(_Item("realdata")) == {}
+    yield data
+    markerguard.seen.clear()
+    markerguard.seen.update(saved)
+
+
+def test_unmarked_read_of_real_data_is_caught(fake_data, tmp_path):
+    """A read below ../shared/data is noticed (also through a symlink) and an unmarked test is named."""
+    link = tmp_path / "link"
+    link.symlink_to(fake_data)
+    for path in (fake_data / "README.md", link / "README.md"):
         markerguard.seen.clear()
-        (tmp_path / "x.txt").write_text("not real data")
-        (tmp_path / "x.txt").read_text()
-        assert markerguard.missing_markers(_Item()) == {}
-    finally:
-        markerguard.seen.clear()
-        markerguard.seen.update(saved)
+        path.read_bytes()
+        assert markerguard.missing_markers(_Item()) == {"realdata": str(path)}
+        assert markerguard.missing_markers(_Item("realdata")) == {}
+    markerguard.seen.clear()
+    (tmp_path / "x.txt").write_text("not real data")
+    (tmp_path / "x.txt").read_text()
+    assert markerguard.missing_markers(_Item()) == {}
+
+
+def test_the_real_data_folder_is_the_one_tests_read():
+    assert markerguard._DATA_PREFIX == os.path.realpath(DATA) + os.sep
 
 
 def test_unmarked_blender_and_playwright_processes_are_caught(tmp_path):
@@ -96,15 +106,10 @@ def test_a_file_is_skipped_at_collection_only_when_none_of_its_tests_can_be_sele
     assert markerguard._deselects_every_test(markexpr, set(marks)) is ignored
 
 
-def test_a_child_process_given_a_real_data_path_is_caught(tmp_path):
-    saved = dict(markerguard.seen)
-    try:
-        markerguard.seen.clear()
-        subprocess.run([sys.executable, "-c", "import sys", str(DATA / "horse_gallop")], check=True)
-        assert markerguard.missing_markers(_Item()) == {"realdata": str(DATA / "horse_gallop")}
-        markerguard.seen.clear()
-        subprocess.run([sys.executable, "-c", "print('\\x00 is no path')", str(tmp_path)], check=True, capture_output=True)
-        assert markerguard.missing_markers(_Item()) == {}
-    finally:
-        markerguard.seen.clear()
-        markerguard.seen.update(saved)
+def test_a_child_process_given_a_real_data_path_is_caught(fake_data, tmp_path):
+    markerguard.seen.clear()
+    subprocess.run([sys.executable, "-c", "import sys", str(fake_data / "horse_gallop")], check=True)
+    assert markerguard.missing_markers(_Item()) == {"realdata": str(fake_data / "horse_gallop")}
+    markerguard.seen.clear()
+    subprocess.run([sys.executable, "-c", "print('\\x00 is no path')", str(tmp_path)], check=True, capture_output=True)
+    assert markerguard.missing_markers(_Item()) == {}
