@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -389,6 +388,10 @@ def boundary_loops(F: np.ndarray) -> int:
     return int(cc(A, directed=False)[0])
 
 
+#: the fields the cached topology facts of a MeshSequence derive from (assigning one drops them)
+_TOPOLOGY_INPUTS = ("vertices", "faces")
+
+
 @dataclass(eq=False)
 class MeshSequence:
     """A deforming mesh sequence: ``T`` frames of ``n`` vertices sharing ``m`` triangles.
@@ -585,13 +588,27 @@ class MeshSequence:
     def duration(self) -> float:
         return self.n_frames / self.fps
 
-    @cached_property
-    def n_components(self) -> int:
-        return connected_components(self.faces, self.n_vertices, only_used=True)[0]
+    def __setattr__(self, name, value):
+        # the topology facts below are kept until ``vertices`` or ``faces`` is assigned again
+        if name in _TOPOLOGY_INPUTS:
+            self.__dict__.pop("_topology", None)
+        object.__setattr__(self, name, value)
 
-    @cached_property
+    def _topology_facts(self) -> tuple[int, int]:
+        """``(components, boundary loops)``, computed once per assignment of ``faces`` / ``vertices``."""
+        facts = self.__dict__.get("_topology")
+        if facts is None:
+            facts = (connected_components(self.faces, self.n_vertices, only_used=True)[0], boundary_loops(self.faces))
+            self.__dict__["_topology"] = facts
+        return facts
+
+    @property
+    def n_components(self) -> int:
+        return self._topology_facts()[0]
+
+    @property
     def n_boundary_loops(self) -> int:
-        return boundary_loops(self.faces)
+        return self._topology_facts()[1]
 
     def summary(self) -> dict:
         """Facts about the sequence as a JSON-ready dict (what ``meshseq info`` reports).
