@@ -14,6 +14,12 @@ def main(argv=None) -> int:
 
         print(f"meshseq {__version__}")
         return 0
+    try:
+        import rich  # noqa: F401  (the command line's extras, asked for here so that a core install
+        import typer  # noqa: F401  gets the pip hint instead of a ModuleNotFoundError)
+    except ImportError as e:
+        print(f"error: the command line needs {e.name or 'typer'}: pip install 'meshseq[cli]'", file=sys.stderr)
+        return 2
     from .app import main as app_main
 
     return app_main(argv)
