@@ -73,9 +73,14 @@ def test_control_mesh_from_obj_file(tmp_path):
     Vb, Fb = _poor_box(V)
     p = tmp_path / "cage.obj"
     p.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in Vb) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in Fb))
-    d_file = Deformer(V, F, ids, "cotan", control_mesh=str(p))
+    from meshseq.io import read_control_mesh
+
+    d_file = Deformer(V, F, ids, "cotan", control_mesh=read_control_mesh(str(p)))
     d_arr = Deformer(V, F, ids, "cotan", control_mesh=(Vb, Fb))
     assert np.abs(d_file.subspace(tg)[0] - d_arr.subspace(tg)[0]).max() <= 1e-9
+    d_path = Deformer(V, F, ids, "cotan", control_mesh=str(p))  # deform reads no files (it sits below io)
+    with pytest.raises(UsageError, match="read_control_mesh"):
+        d_path.subspace(tg)
 
 
 def test_flat_sheet_subspace():

@@ -5,7 +5,9 @@
 >>> mesh = seq.to_trimesh(1)                                    # doctest: +SKIP
 
 Only numpy is needed to build a sequence from objects that look like trimesh meshes (``vertices``,
-``faces``); trimesh itself is imported only by :func:`to_trimesh`.
+``faces``); trimesh itself is imported only by :func:`to_trimesh`.  This module sits below
+:mod:`meshseq.core.sequence`: :func:`trimesh_fields` gives the fields ``MeshSequence.from_trimesh``
+builds the sequence from.
 """
 
 from __future__ import annotations
@@ -14,12 +16,24 @@ import numpy as np
 
 from .errors import FormatError, UsageError
 
-__all__ = ["from_trimesh", "to_trimesh", "looks_like_mesh"]
+__all__ = ["trimesh_fields", "to_trimesh", "looks_like_mesh", "per_vertex"]
 
 
 def looks_like_mesh(x) -> bool:
     """Whether ``x`` is a mesh object (``vertices`` and ``faces`` attributes), such as a ``trimesh.Trimesh``."""
     return hasattr(x, "vertices") and hasattr(x, "faces") and not isinstance(x, np.ndarray)
+
+
+def per_vertex(corner_values: np.ndarray, F: np.ndarray, n_vertices: int) -> np.ndarray | None:
+    """``(n, k)`` when every vertex has the same value at all its corners (glTF, trimesh need that), else None."""
+    k = corner_values.shape[-1]
+    out = np.zeros((n_vertices, k))
+    flat_f = F.ravel()
+    flat_v = corner_values.reshape(-1, k)
+    out[flat_f] = flat_v
+    if not np.array_equal(out[flat_f], flat_v):
+        return None
+    return out
 
 
 def _uv_of(mesh):
@@ -28,23 +42,22 @@ def _uv_of(mesh):
     return None if uv is None else np.asarray(uv, np.float64)
 
 
-def from_trimesh(meshes, fps: float = 30.0, name: str | None = None, groups=None):
-    """A sequence from one ``trimesh.Trimesh`` or a list of them (one per frame, the same faces).
+def trimesh_fields(meshes, name: str | None = None) -> dict:
+    """The ``MeshSequence`` fields of one ``trimesh.Trimesh`` or a list of them (one per frame, the same faces).
 
     Parameters
     ----------
     meshes : Trimesh or sequence of Trimesh
         Frames; each must have the faces of the first (meshes loaded with ``process=False`` keep
         their vertex order).
-    fps : float
     name : str, optional
         Default: the first mesh's ``metadata["name"]`` when there is one.
-    groups : dict, optional
 
     Returns
     -------
-    MeshSequence
-        With per-corner ``uvs`` when the first mesh has texture coordinates.
+    dict
+        ``vertices`` (T, n, 3), ``faces``, ``name`` and per-corner ``uvs`` (when the first mesh has
+        texture coordinates, else None).
 
     Raises
     ------
@@ -53,8 +66,6 @@ def from_trimesh(meshes, fps: float = 30.0, name: str | None = None, groups=None
     FormatError
         A frame whose vertex count or faces differ from the first mesh's.
     """
-    from .sequence import MeshSequence
-
     items = [meshes] if looks_like_mesh(meshes) else list(meshes)
     if not items:
         raise UsageError("from_trimesh: expected at least one mesh, got none")
@@ -75,7 +86,7 @@ def from_trimesh(meshes, fps: float = 30.0, name: str | None = None, groups=None
     if name is None:
         meta = getattr(items[0], "metadata", None) or {}
         name = meta.get("name") if isinstance(meta.get("name"), str) else None
-    return MeshSequence(Vs, F0, fps=fps, name=name, groups=groups or {}, uvs=uvs)
+    return {"vertices": Vs, "faces": F0, "name": name, "uvs": uvs}
 
 
 def to_trimesh(seq, frame: int = 0):
@@ -87,8 +98,6 @@ def to_trimesh(seq, frame: int = 0):
         import trimesh
     except ImportError:
         raise UsageError("to_trimesh needs trimesh: pip install 'meshseq[trimesh]'") from None
-    from ..io._corners import per_vertex
-
     V = seq.frame(frame)
     kw = {}
     if seq.uvs is not None:

@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .axes import UP_AXES, parse_up
 from .errors import FormatError, UsageError
+from .interop import looks_like_mesh, to_trimesh, trimesh_fields
 from .tolerances import DEGENERATE_AREA_RTOL
 
 __all__ = [
@@ -32,8 +34,7 @@ __all__ = [
     "edge_face_counts",
 ]
 
-#: the up axes a sequence can declare (the ground is the plane normal to it)
-UP_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+# UP_AXES (the up axes a sequence can declare; the ground is the plane normal to it) comes from meshseq.core.axes
 
 #: face-corner positions gathered per chunk of frames in :func:`degenerate_faces` (bounds the temporaries)
 _DEGENERATE_CHUNK = 500_000
@@ -128,12 +129,7 @@ def validate_attributes(up, meters_per_unit, start_frame, uvs, normals, n_frames
         ``uvs`` or ``normals`` of the wrong shape or not finite.
     """
     where = _where(source)
-    given = up
-    up = str(up).upper()
-    if up in ("X", "Y", "Z"):
-        up = "+" + up
-    if up not in UP_AXES:
-        raise UsageError(f"up: expected one of {' '.join(UP_AXES)}, got {given!r}")
+    up = parse_up(up)
     try:
         mpu = float(meters_per_unit)
         start = float(start_frame)
@@ -218,8 +214,6 @@ def validate_mesh(Vs, F, source=None, warn: bool = True) -> tuple[np.ndarray, np
 
 
 def _is_mesh_object(x) -> bool:
-    from .interop import looks_like_mesh
-
     return looks_like_mesh(x) or (isinstance(x, (list, tuple)) and len(x) > 0 and looks_like_mesh(x[0]))
 
 
@@ -462,15 +456,12 @@ class MeshSequence:
     # -- interop -----------------------------------------------------------
     @classmethod
     def from_trimesh(cls, meshes, fps: float = 30.0, name: str | None = None, groups=None) -> "MeshSequence":
-        """A sequence from a ``trimesh.Trimesh`` or a list of them; see :func:`meshseq.interop.from_trimesh`."""
-        from .interop import from_trimesh
-
-        return from_trimesh(meshes, fps=fps, name=name, groups=groups)
+        """A sequence from one ``trimesh.Trimesh`` or a list of them (one per frame, the same faces; per-corner
+        ``uvs`` when the first mesh has texture coordinates); see :func:`meshseq.core.interop.trimesh_fields`."""
+        return cls(**trimesh_fields(meshes, name=name), fps=fps, groups=groups or {})
 
     def to_trimesh(self, frame: int = 0):
-        """Frame ``frame`` as a ``trimesh.Trimesh`` (needs the ``trimesh`` extra); see :func:`meshseq.interop.to_trimesh`."""
-        from .interop import to_trimesh
-
+        """Frame ``frame`` as a ``trimesh.Trimesh`` (needs the ``trimesh`` extra); see :func:`meshseq.core.interop.to_trimesh`."""
         return to_trimesh(self, frame)
 
     # -- sizes -------------------------------------------------------------

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..geometry import face_normals
+
 __all__ = ["point_triangle", "SurfaceLocator", "closest_points"]
 
 
@@ -91,8 +93,6 @@ class SurfaceLocator:
         E = self.V[self.F[:, [1, 2, 0]]] - self.V[self.F]
         # every point of a triangle lies within (longest edge) / sqrt(3) of one of its vertices
         self.h = float(np.linalg.norm(E, axis=2).max()) / np.sqrt(3.0) * (1 + 1e-9)
-        from ..geometry import face_normals
-
         self.normals = face_normals(self.V, self.F)
 
     def _candidates(self, q, vids):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import FormatError
+from ..core._fileutil import atomic_path
 
 __all__ = ["Markers", "read_markers", "write_markers"]
 
@@ -91,8 +92,6 @@ def read_markers(path) -> Markers:
 
 def write_markers(path, markers: Markers, comment: str = "") -> None:
     """Write ``markers`` as TOML (atomically)."""
-    from ..core._fileutil import atomic_path
-
     lines = [f"# {c}" for c in comment.splitlines()] + ["[markers]"]
     lines += [f"{n} = [{int(s)}, {int(t)}]" for n, s, t in zip(markers.names, markers.source, markers.target)]
     with atomic_path(path) as tmp:

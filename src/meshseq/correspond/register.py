@@ -24,6 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.errors import ConstraintError
+from ..geometry import face_normals, local_frames, vertex_normals
+from ..linalg import factor_spd
 
 __all__ = ["RegistrationResult", "Registration", "register", "DEFAULT_STAGES"]
 
@@ -103,8 +105,6 @@ def _face_adjacency(F):
 
 def frame_rotations(Vs, F, rings=None) -> np.ndarray:
     """Per vertex, the rotation of its local frame from frame 0 to every frame: ``(T, n, 3, 3)``."""
-    from ..geometry import local_frames
-
     F0 = local_frames(Vs[0], F, rings)
     return np.stack([local_frames(V, F, rings) @ F0.transpose(0, 2, 1) for V in Vs])
 
@@ -128,8 +128,6 @@ class Registration:
 
     def __init__(self, V_source, F_source, V_target, F_target, motion=None, motion_degrees: float = MOTION_DEGREES):
         from scipy.spatial import cKDTree
-
-        from ..geometry import vertex_normals
 
         self.Vs = np.asarray(V_source, float)
         self.Fs = np.asarray(F_source, np.int64)
@@ -168,8 +166,6 @@ class Registration:
     def _closest(self, X):
         """Normal-compatible (and motion-compatible) nearest target vertex per deformed source vertex;
         weight 0 where none."""
-        from ..geometry import vertex_normals
-
         Ns = vertex_normals(X, self.Fs)
         d, idx = self.tree.query(X, k=CLOSEST_K)
         ok = np.einsum("ikj,ij->ik", self.Nt[idx], Ns) > 0
@@ -186,8 +182,6 @@ class Registration:
     def _flipped(self, X):
         """Triangles of the deformed source ``X`` (in registration units) facing against the normals of
         their vertices' nearest target vertices."""
-        from ..geometry import face_normals
-
         _, idx = self.tree.query(X, k=1)
         ns = face_normals(X, self.Fs, unit=False)
         return np.einsum("ij,ij->i", ns, self.Nt[idx][self.Fs].sum(1)) <= 0
@@ -207,8 +201,6 @@ class Registration:
         -------
         RegistrationResult
         """
-        from ..linalg import factor_spd
-
         t0 = time.perf_counter()
         ids = np.asarray(source_ids, np.int64)
         P = np.asarray(target_points, float) / self.unit

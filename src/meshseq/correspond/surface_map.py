@@ -15,6 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import ConstraintError, FormatError
+from ..core._fileutil import atomic_path
+from ..geometry import face_normals
+from .closest import SurfaceLocator
+from .register import DEFAULT_STAGES, Registration
 
 __all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "MAP_FORMAT"]
 
@@ -62,8 +66,6 @@ class SurfaceMap:
         """Write an ``.npz`` (atomically)."""
         import json
 
-        from ..core._fileutil import atomic_path
-
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, format=np.array(MAP_FORMAT), triangles=self.triangles, bary=self.bary,
@@ -110,8 +112,6 @@ def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
     A triangle is folded when its normal makes an obtuse angle with the mean normal of the target
     triangles its three vertices lie on.  Degenerate remeshed triangles count as folded.
     """
-    from ..geometry import face_normals
-
     n_src = face_normals(V_mapped, F, unit=False)
     n_tgt = face_normals(Vt, Ft)[face_of_vertex[F]].sum(1)
     return int(np.sum(np.einsum("ij,ij->i", n_src, n_tgt) <= 0))
@@ -142,9 +142,6 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         With ``report``: registration residual per stage, final projection distance, marker errors,
         folds, seconds (all distances relative to the target frame's bounding-box diagonal).
     """
-    from .closest import SurfaceLocator
-    from .register import DEFAULT_STAGES, Registration
-
     t0 = time.perf_counter()
     tf = frame if target_frame is None else target_frame
     for nm, seq, k in (("frame", source, frame), ("target_frame", target, tf)):

@@ -23,7 +23,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.errors import UsageError
-from ..streaming import ArrayFrames, LazySequence, chunk_frames_for
+from ..core.lazy import ArrayFrames, LazySequence, chunk_frames_for
+from ._registry import load, names
+from ._registry import params as defaults
+from .walker import _check, _rig, skin
 
 __all__ = ["midpoint_subdivision", "open_example", "SubdividedFrames", "MAX_SUBDIVIDE"]
 
@@ -103,8 +106,6 @@ class _WalkerFrames:
         self.chunk_frames = chunk_frames_for(self.n_vertices, 4)
 
     def read(self, a: int, b: int) -> np.ndarray:
-        from .walker import skin
-
         return skin(self.cr, self.X, a, b)
 
 
@@ -124,8 +125,6 @@ def open_example(name: str, subdivide: int = 0, **params) -> LazySequence:
     UsageError
         An unknown name or parameter, or ``subdivide`` out of range.
     """
-    from . import load, names, params as defaults
-
     if name not in names():
         raise UsageError(f"example: unknown sequence {name!r} (expected one of {', '.join(names())})")
     try:
@@ -135,8 +134,6 @@ def open_example(name: str, subdivide: int = 0, **params) -> LazySequence:
     if not 0 <= K <= MAX_SUBDIVIDE or K != subdivide:
         raise UsageError(f"--subdivide: expected a whole number 0..{MAX_SUBDIVIDE}, got {subdivide!r}")
     if name == "walker":
-        from .walker import _check, _rig
-
         unknown = sorted(set(params) - set(defaults("walker")))
         if unknown:
             raise UsageError(f"walker: unknown parameter(s) {', '.join(unknown)}; expected {', '.join(defaults('walker'))}")

@@ -22,6 +22,8 @@ import numpy as np
 
 from ..core.errors import UsageError
 from ..core.sequence import validate_mesh
+from .baselines import two_pass_frames
+from .subspace import SubspaceSolver
 from .system import ArapSystem
 
 __all__ = ["Deformer", "DeformResult", "deform", "Method"]
@@ -84,7 +86,8 @@ class Deformer:
         Softly constrained vertex ids (pulled to ``soft_targets`` with ``soft_weights``).
     soft_weights : float or (s,) float
     control_mesh : (Vc, Fc) tuple or path, optional
-        Closed control mesh for ``init="subspace"`` (an OBJ path, or arrays); generated
+        Closed control mesh for ``init="subspace"`` (arrays; read a file with
+        :func:`meshseq.io.read_control_mesh`); generated
         automatically when absent (see :func:`meshseq.geometry.control_mesh`).
     backend : str
         Sparse Cholesky backend (``"auto"``: CHOLMOD > cholespy > scipy).
@@ -178,8 +181,6 @@ class Deformer:
         per constrained patch the best rigid fit of rest -> target positions); the frames are then
         orthonormalized.  Pass 2 reconstructs positions with the rest edges rotated by them.
         """
-        from .baselines import two_pass_frames
-
         T = self._targets(targets)
         R = two_pass_frames(self, T, handle_rotations)
         U = self.system.solve(self.system.rhs(R), self._all_constrained(T), self._soft_targets(soft_targets))
@@ -191,8 +192,6 @@ class Deformer:
         Returns ``(U (n,3), R (n,3,3))`` with the constrained rows snapped to the targets."""
         T = self._targets(targets)
         if self._subspace is None:
-            from .subspace import SubspaceSolver
-
             self._subspace = SubspaceSolver(self, self._control_mesh_arg)
         return self._subspace.solve(T, iterations=iterations)
 

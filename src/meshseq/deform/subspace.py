@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..core.errors import UsageError
+from ..core.sequence import validate_mesh
 from ..geometry.control import cached_control_mesh as auto_control_mesh
 from ..geometry.mvc import mean_value_coordinates
 
@@ -68,20 +69,19 @@ def _w(W, X):
 PENALTY = 100.0
 
 
-def _load_control(arg):
+def control_arrays(arg):
+    """A control mesh given as a ``(Vc, Fc)`` pair, validated: ``(Vc (nc, 3) float64, Fc (mc, 3) int64)``;
+    None stays None (an automatic control mesh).  Files are read above this layer
+    (:func:`meshseq.io.read_control_mesh`; the Editor and the spec take paths)."""
     if arg is None:
         return None
     if isinstance(arg, (str, Path)):
-        from .. import io as mio
-
-        seq = mio.load(arg)
-        return seq.vertices[0], seq.faces
+        raise UsageError(f"control_mesh: expected a (Vc, Fc) pair of arrays, got the path {str(arg)!r}; "
+                         "read it with meshseq.io.read_control_mesh (the Editor and the spec take paths)")
     try:
         Vc, Fc = arg
     except (TypeError, ValueError) as e:
         raise UsageError(f"control_mesh: expected a path or a (Vc, Fc) pair, got {type(arg).__name__}") from e
-    from ..core.sequence import validate_mesh
-
     Vs, Fc = validate_mesh(Vc, Fc, source="control_mesh", warn=False)
     return Vs[0], Fc
 
@@ -105,7 +105,7 @@ class SubspaceSolver:
 
     def __init__(self, deformer, control=None):
         self.deformer = deformer
-        loaded = _load_control(control)
+        loaded = control_arrays(control)
         self.Vc, self.Fc = loaded if loaded is not None else auto_control_mesh(deformer.V, deformer.F)
         self.W = mean_value_coordinates(deformer.V, self.Vc, self.Fc)
         sys_ = deformer.system

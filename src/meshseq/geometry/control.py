@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core._fileutil import atomic_path
 from ..core.errors import UsageError
 from .frames import vertex_normals
 from .mvc import winding_numbers
@@ -292,8 +293,6 @@ def cached_control_mesh(V, F, **options) -> tuple[np.ndarray, np.ndarray]:
     _remember(key, out)
     if path is not None:
         try:
-            from ..core._fileutil import atomic_path
-
             path.parent.mkdir(parents=True, exist_ok=True)
             with atomic_path(path) as tmp:
                 with open(tmp, "wb") as fh:

@@ -8,6 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.errors import UsageError
+from ..core.jit import use_numba
 from .adjacency import adjacency_matrix, one_rings
 
 __all__ = ["edge_weights", "cotan_weights", "CotanWeights", "laplacian", "differential_coordinates", "COT_CLAMP", "WEIGHT_FLOOR"]
@@ -198,8 +199,6 @@ class CotanWeights:
     def data(self, V: np.ndarray) -> np.ndarray:
         """The CSR data array of the weights of ``V (n, 3)`` on :attr:`indptr` / :attr:`indices`."""
         V = np.ascontiguousarray(V, dtype=np.float64)
-        from ..rotations.fit import use_numba
-
         if use_numba():
             w = np.zeros(self.nnz)
             _cotan_scatter_nb(V, self.F, self.pos, w, COT_CLAMP)

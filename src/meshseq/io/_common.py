@@ -1,4 +1,4 @@
-"""Helpers shared by the format modules: finishing a read, faces from elsewhere, polygons, outputs.
+"""Helpers shared by the format modules: finishing a read, polygons, outputs, appending writers.
 
 Outputs are checked with :func:`meshseq._fileutil.check_output` (the one check, shared with the
 command line); the writers pass ``overwrite_hint`` on so that a command can word it its way.
@@ -6,6 +6,8 @@ command line); the writers pass ``overwrite_hint`` on so that a command can word
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import warnings
 from pathlib import Path
 
@@ -18,7 +20,9 @@ __all__ = [
     "DEFAULT_FPS",
     "finish",
     "fan_triangulate",
-    "resolve_faces",
+    "AppendingWriter",
+    "write_chunks",
+    "native_errors",
     "OVERWRITE_HINT",
     "require",
     "float32_frames",
@@ -117,61 +121,8 @@ def reverse_polygons(counts, indices, path) -> np.ndarray:
     return idx[starts + np.repeat(counts, counts) - 1 - within]
 
 
-def resolve_faces(faces, path, n_points: int, companion_exts=(".obj",)):
-    """Faces for a point cache: from ``faces=`` or from the mesh file of the same stem beside it.
-
-    Parameters
-    ----------
-    faces : None, str, Path, (m, 3) array_like or MeshSequence
-    path : Path
-        The point cache being read.
-    n_points : int
-        Points per frame in the cache; the face source must have as many vertices.
-
-    Returns
-    -------
-    F : (m, 3) int64
-    groups : dict
-        Groups of a MeshSequence face source (else empty).
-    """
-    source = None
-    if faces is None:
-        for ext in companion_exts:
-            cand = path.with_suffix(ext)
-            if cand.exists():
-                source = cand
-                break
-        if source is None:
-            raise FormatError(
-                path,
-                f"no faces: expected {path.with_suffix(companion_exts[0]).name} beside it, "
-                "or pass faces= (an OBJ path, an (m, 3) array or a MeshSequence) / --faces",
-            )
-        faces = source
-    if isinstance(faces, MeshSequence):
-        if faces.n_vertices != n_points:
-            raise FormatError(path, f"{n_points} points per frame but the faces= sequence has {faces.n_vertices} vertices")
-        return faces.faces, dict(faces.groups)
-    if isinstance(faces, (str, Path)):
-        from . import load as _load
-
-        fpath = Path(faces)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", MeshWarning)
-            mesh = _load(fpath)
-        if mesh.n_vertices != n_points:
-            raise FormatError(path, f"{n_points} points per frame but {fpath} has {mesh.n_vertices} vertices")
-        return mesh.faces, dict(mesh.groups)
-    F = np.asarray(faces)
-    if F.ndim != 2 or F.shape[1] != 3:
-        raise UsageError(f"faces: expected an (m, 3) array, a mesh file path or a MeshSequence, got shape {F.shape}")
-    return F, {}
-
-
 def require(module: str, ext: str, extra: str, package: str, verb: str = "reading"):
     """Import an optional dependency or raise UsageError with the install command."""
-    import importlib
-
     try:
         return importlib.import_module(module)
     except ImportError:
@@ -184,3 +135,90 @@ def float32_frames(seq: MeshSequence, path) -> np.ndarray:
     if big > float(np.finfo(np.float32).max):
         raise UsageError(f"{path}: coordinate {big:g} does not fit in float32")
     return np.ascontiguousarray(seq.vertices, dtype=np.float32)
+
+
+class AppendingWriter:
+    """What the appending writers share: the frame checks of ``append``, the count check of ``close``, and
+    use as a context manager (closed on success, :meth:`abort` on error: no output).
+
+    A subclass sets ``where`` (for messages), ``n_frames``, ``n_vertices`` and implements ``append``,
+    ``close`` and ``abort``; ``frames_written`` counts the frames given so far.
+    """
+
+    where: str
+    n_frames: int
+    n_vertices: int
+    _given: int = 0
+    float32: bool = True
+
+    @property
+    def frames_written(self) -> int:
+        return self._given
+
+    def _frames(self, V) -> np.ndarray:
+        """``V`` as ``(k, n, 3)``, refused when of another shape, beyond the announced count, not finite or
+        (for a float32 target) too big for float32; counted as given."""
+        V = np.asarray(V)
+        if V.ndim == 2:
+            V = V[None]
+        if V.ndim != 3 or V.shape[1:] != (self.n_vertices, 3):
+            raise UsageError(f"{self.where}: expected frames of shape (k, {self.n_vertices}, 3), got {V.shape}")
+        if self._given + V.shape[0] > self.n_frames:
+            raise UsageError(f"{self.where}: more than the {self.n_frames} frames announced")
+        if V.size and not np.all(np.isfinite(V)):
+            raise UsageError(f"{self.where}: frames {self._given}+ hold NaN or inf")
+        if self.float32 and V.size and float(np.abs(V).max()) > float(np.finfo(np.float32).max):
+            raise UsageError(f"{self.where}: a coordinate does not fit in float32")
+        self._given += V.shape[0]
+        return V
+
+    def _check_count(self) -> None:
+        if self._given != self.n_frames:
+            self.abort()
+            raise UsageError(f"{self.where}: {self._given} frames written, {self.n_frames} announced")
+
+    def abort(self) -> None:  # pragma: no cover - every writer has its own
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
+def write_chunks(writer, lazy, chunk_frames: int | None = None, progress=None):
+    """Append every frame of ``lazy`` (a :class:`~meshseq.core.lazy.LazySequence`) to ``writer`` chunk by
+    chunk and close it (abandoned on error); ``progress(n)`` after each chunk.  Returns ``writer.files``."""
+    T = lazy.n_frames
+    with writer as w:
+        size = int(chunk_frames or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
+        for a in range(0, T, size):
+            V = lazy.read(a, min(a + size, T))
+            w.append(V)
+            k = V.shape[0]
+            del V  # one chunk alive at a time: the next one is read after this one is gone
+            if progress is not None:
+                progress(k)
+    return w.files
+
+
+@contextlib.contextmanager
+def native_errors(path: str, verb: str):
+    """A C++ library's exception (USD's ``Tf.ErrorException``, Alembic's) as one FormatError line."""
+    try:
+        yield
+    except RuntimeError as e:
+        if type(e).__module__.split(".")[0] in ("meshseq", "builtins"):
+            raise
+        text = " ".join(str(e).split())
+        for known in ("File too large", "No space left on device", "Permission denied", "Read-only file system"):
+            if known in text:
+                text = known
+                break
+        raise FormatError(path, f"{verb} failed in {type(e).__module__.split('.')[0]}: "
+                                f"{text[:160] or type(e).__name__}") from None

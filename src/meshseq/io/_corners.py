@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.axes import to_y_up
+from ..core.interop import per_vertex
 from ._common import fan_triangulate, reverse_polygons
 
-__all__ = ["triangle_corners", "expand", "per_vertex", "UP_OF_TOKEN"]
-
-#: the up axis a ``Y``/``Z`` token names (USD ``upAxis``)
-UP_OF_TOKEN = {"Y": "+Y", "Z": "+Z"}
+__all__ = ["triangle_corners", "expand", "per_vertex", "y_up"]
 
 
 def triangle_corners(counts, path, reverse: bool = False) -> np.ndarray:
@@ -48,35 +47,12 @@ def expand(values, interpolation: str, corners: np.ndarray, F: np.ndarray, count
     return None
 
 
-def per_vertex(corner_values: np.ndarray, F: np.ndarray, n_vertices: int) -> np.ndarray | None:
-    """``(n, k)`` when every vertex has the same value at all its corners (glTF needs that), else None."""
-    k = corner_values.shape[-1]
-    out = np.zeros((n_vertices, k))
-    flat_f = F.ravel()
-    flat_v = corner_values.reshape(-1, k)
-    out[flat_f] = flat_v
-    if not np.array_equal(out[flat_f], flat_v):
-        return None
-    return out
-
-
-#: a proper rotation taking each up axis to +Y (integer entries: applying it is exact)
-_TO_Y_UP = {
-    "+Y": np.eye(3),
-    "+Z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),  # (x, y, z) -> (x, z, -y), as Blender's Y-up exports
-    "-Z": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
-    "-Y": np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]),
-    "+X": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
-    "-X": np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]),
-}
-
-
 def y_up(seq, Vs: np.ndarray):
     """Positions (and normals) of ``seq`` turned so that its up axis is +Y, for the Y-up formats (glTF, Alembic).
 
     Returns ``(Vs, normals)``; a ``+Y`` sequence comes back as it is.
     """
-    R = _TO_Y_UP[seq.up]
+    R = to_y_up(seq.up)
     if seq.up == "+Y":
         return Vs, seq.normals
     Vs = np.ascontiguousarray(Vs @ R.T.astype(Vs.dtype))

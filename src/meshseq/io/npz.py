@@ -19,7 +19,8 @@ import numpy as np
 
 from ..core._fileutil import atomic_path, check_output
 from ..core.errors import FormatError
-from ..core.sequence import UP_AXES, MeshSequence
+from ..core.axes import UP_AXES, known_up
+from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, finish
 
 __all__ = ["read_npz", "save_npz"]
@@ -101,7 +102,9 @@ def read_npz(path, faces=None, fps=None) -> MeshSequence:
             if a.size != 1 or a.dtype.kind not in ("US" if k == "up" else "fiu"):
                 raise FormatError(path, f"key {k!r}: expected one {'string' if k == 'up' else 'number'}, got dtype {a.dtype} shape {a.shape}")
             attrs[k] = str(a.ravel()[0]) if k == "up" else float(a.ravel()[0])
-    if attrs.get("up", "+Y") not in UP_AXES or not attrs.get("meters_per_unit", 1.0) > 0:
+    if "up" in attrs:
+        attrs["up"] = known_up(attrs["up"])
+    if attrs.get("up", "+Y") is None or not attrs.get("meters_per_unit", 1.0) > 0:
         raise FormatError(path, f"key 'up' / 'meters_per_unit': expected one of {' '.join(UP_AXES)} / a positive number")
     for k in ("uvs", "normals"):
         if k in arrays:

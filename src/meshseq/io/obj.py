@@ -22,8 +22,8 @@ import numpy as np
 from ..core._fileutil import atomic_dir, atomic_path, check_output, make_dirs, remove_on_commit
 from ..core.errors import FormatError, UsageError
 from ..core.sequence import MeshSequence
-from ..streaming import AppendingWriter
-from ._common import OVERWRITE_HINT, fan_triangulate, finish
+from ..core.lazy import LazySequence
+from ._common import OVERWRITE_HINT, AppendingWriter, fan_triangulate, finish
 
 __all__ = [
     "read_obj",
@@ -574,8 +574,6 @@ def open_obj_sequence(spec, faces=None, fps=None):
     """An OBJ sequence as a :class:`~meshseq.streaming.LazySequence`: only the first file is read here,
     a frame range reads the files of that range.  UVs and groups come from the first file; per-frame
     normals are not carried (use :func:`read_obj_sequence` for them)."""
-    from ..streaming import LazySequence
-
     files = sequence_files(spec)
     first = files[0]
     data0 = first.read_bytes()

@@ -26,10 +26,13 @@ from pathlib import Path
 import numpy as np
 
 from ..core._fileutil import atomic_path, check_output, remove_on_commit
-from ..core.errors import FormatError
-from ..core.sequence import UP_AXES, MeshSequence, MeshWarning
-from ..streaming import AppendingWriter
-from ._common import DEFAULT_FPS, OVERWRITE_HINT, finish, float32_frames, resolve_faces
+from ..core.axes import UP_AXES, known_up
+from ..core.errors import FormatError, MeshseqError, UsageError
+from ..core.lazy import ArrayFrames, LazySequence
+from ..core.sequence import MeshSequence, MeshWarning
+from . import obj as _obj
+from ._common import DEFAULT_FPS, OVERWRITE_HINT, AppendingWriter, finish, float32_frames
+from ._meshfile import resolve_faces
 
 __all__ = ["read_pc2", "write_pc2", "save_pc2", "read_mdd", "write_mdd", "save_mdd", "PC2_MAGIC", "open_pc2",
            "open_mdd", "CacheWriter"]
@@ -102,8 +105,8 @@ def _pc2_meta(path: Path, head: dict):
             if not np.isfinite(scene_fps) or scene_fps <= 0:
                 raise ValueError
             if "up" in meta:
-                attrs["up"] = str(meta["up"])
-                if attrs["up"] not in UP_AXES:
+                attrs["up"] = known_up(meta["up"])
+                if attrs["up"] is None:
                     raise ValueError
         except (ValueError, KeyError, TypeError, UnicodeDecodeError):
             raise FormatError(side, f"expected JSON with a positive number 'fps' (and 'up' one of {' '.join(UP_AXES)})") from None
@@ -169,14 +172,10 @@ def read_mdd(path, faces=None, fps=None) -> MeshSequence:
 
 # -- frame ranges without reading the whole cache ---------------------------
 def _memmap(path: Path, dtype: str, offset: int, shape):
-    from ..streaming import ArrayFrames
-
     return ArrayFrames(np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape))
 
 
 def _lazy(frames, F, path: Path, fps, file_fps, groups, **attrs):
-    from ..streaming import LazySequence
-
     return LazySequence(frames, F, fps=fps or file_fps or DEFAULT_FPS, name=path.stem, groups=groups, **attrs)
 
 
@@ -224,8 +223,6 @@ class CacheWriter(AppendingWriter):
 
     def __init__(self, path, like, n_frames: int, kind: str = "pc2", overwrite: bool = True, inputs=(),
                  write_obj: bool = True, sidecar: bool = True, *, overwrite_hint: str = OVERWRITE_HINT):
-        from ..core.errors import UsageError
-
         self.path, self.kind, self.like = Path(path), kind, like
         check_output(self.path, overwrite, inputs, overwrite_hint)
         self.n_frames, self.n_vertices, self.where = int(n_frames), int(like.n_vertices), str(self.path)
@@ -320,24 +317,19 @@ def write_mdd(path, Vs, fps: float, start: float = 0.0) -> None:
 def _companion(seq, path: Path, write_obj: bool, overwrite: bool, inputs, overwrite_hint: str):
     if not write_obj:
         return []
-    from .obj import write_obj as _write_obj
-
     obj = path.with_suffix(".obj")
     if obj.is_file() and _same_topology(obj, seq):
         return []  # keep it: it already gives these faces (and may carry UVs, normals, materials)
     check_output(obj, overwrite, inputs, overwrite_hint)
-    _write_obj(obj, seq.vertices[0], seq.faces, uvs=seq.uvs, groups=seq.groups)  # groups come back as handles
+    _obj.write_obj(obj, seq.vertices[0], seq.faces, uvs=seq.uvs, groups=seq.groups)  # groups come back as handles
     return [obj]
 
 
 def _same_topology(obj: Path, seq) -> bool:
-    from ..core.errors import MeshseqError
-    from .obj import parse_obj
-
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", MeshWarning)
-            V, F, _ = parse_obj(obj.read_bytes(), obj, warn=False)
+            V, F, _ = _obj.parse_obj(obj.read_bytes(), obj, warn=False)
     except MeshseqError:
         return False
     return V.shape[0] == seq.n_vertices and F.shape == seq.faces.shape and bool(np.array_equal(F, seq.faces))

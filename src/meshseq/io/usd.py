@@ -26,7 +26,8 @@ from ..core._fileutil import atomic_path, check_output
 from ..core.errors import FormatError, UsageError
 from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
-from ._corners import UP_OF_TOKEN, expand, triangle_corners
+from ..core.axes import up_from_token
+from ._corners import expand, triangle_corners
 
 __all__ = ["read_usd", "save_usd"]
 
@@ -135,7 +136,7 @@ def _read_mesh(stage, path, prim, local):
             if v is not None and len(v):
                 groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
     name = p.GetCustomDataByKey("meshseq:name")
-    up = p.GetCustomDataByKey("meshseq:up") or UP_OF_TOKEN.get(str(UsdGeom.GetStageUpAxis(stage)), "+Y")
+    up = p.GetCustomDataByKey("meshseq:up") or up_from_token(UsdGeom.GetStageUpAxis(stage))
     dt = float(np.mean(np.diff(np.asarray(codes, float)))) if len(codes) >= 2 else 1.0
     attrs = dict(up=up, meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
                  start_frame=float(codes[0]) / dt if times else 0.0)

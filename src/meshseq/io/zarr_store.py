@@ -30,9 +30,9 @@ import numpy as np
 
 from ..core._fileutil import _umask, check_output
 from ..core.errors import FormatError, UsageError
-from ..core.sequence import UP_AXES
-from ..streaming import AppendingWriter
-from ._common import OVERWRITE_HINT, require
+from ..core.axes import UP_AXES, known_up
+from ..core.lazy import LazySequence, as_frames, chunk_frames_for
+from ._common import OVERWRITE_HINT, AppendingWriter, require, write_chunks
 
 __all__ = ["read_zarr", "save_zarr", "ZarrWriter", "ZarrFrames", "FORMAT_VERSION"]
 
@@ -69,8 +69,6 @@ def read_zarr(path, faces=None, fps=None):
     FormatError
         Not a meshseq zarr store, a missing or malformed array or attribute, an incomplete store.
     """
-    from ..streaming import LazySequence
-
     zarr = _zarr()
     s = os.fspath(path)
     if not Path(s).is_dir():
@@ -107,9 +105,9 @@ def read_zarr(path, faces=None, fps=None):
         for k in g.array_keys():
             groups[k] = np.asarray(g[k][...])
     uvs = np.asarray(root["uvs"][...]) if "uvs" in names else None
-    up = str(meta.get("up", "+Y"))
-    if up not in UP_AXES:
-        raise FormatError(s, f"attribute {_ATTR}.up: expected one of {' '.join(UP_AXES)}, got {up!r}")
+    up = known_up(meta.get("up", "+Y"))
+    if up is None:
+        raise FormatError(s, f"attribute {_ATTR}.up: expected one of {' '.join(UP_AXES)}, got {meta.get('up')!r}")
     try:
         file_fps = float(meta.get("fps", 30.0))
         mpu = float(meta.get("meters_per_unit", 1.0))
@@ -146,8 +144,6 @@ class ZarrWriter(AppendingWriter):
 
     def __init__(self, path, like, n_frames: int, chunk_frames: int | None = None, float32: bool = True,
                  overwrite: bool = True, inputs=(), *, overwrite_hint: str = OVERWRITE_HINT):
-        from ..streaming import chunk_frames_for
-
         zarr = _zarr("writing")
         self.path = Path(os.fspath(path))
         check_output(self.path, overwrite, inputs, overwrite_hint)
@@ -243,7 +239,7 @@ def save_zarr(seq, path, overwrite: bool = True, inputs=(), chunk_frames: int | 
               *, overwrite_hint: str = OVERWRITE_HINT):
     """Save a sequence (eager or lazy) as a ``.zarr`` store, chunk by chunk (never all frames at once
     beyond what ``seq`` holds itself).  ``float32=False`` keeps float64 (an exact round trip)."""
-    from ..streaming import stream_copy
-
-    return stream_copy(seq, path, chunk_frames=chunk_frames, overwrite=overwrite, inputs=inputs,
-                       float32=float32, overwrite_hint=overwrite_hint)
+    lazy = as_frames(seq)
+    w = ZarrWriter(path, lazy, lazy.n_frames, chunk_frames=chunk_frames, overwrite=overwrite, inputs=inputs,
+                   float32=float32, overwrite_hint=overwrite_hint)
+    return write_chunks(w, lazy, chunk_frames)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.errors import UsageError
 from ..core.jit import HAVE_NUMBA, use_numba
 from ..core.jit import nb as _nb
 
@@ -233,8 +234,6 @@ def fit_rotations(S) -> np.ndarray:
     S = np.asarray(S, dtype=np.float64)
     shape = S.shape
     if shape[-2:] != (3, 3):
-        from ..core.errors import UsageError
-
         raise UsageError(f"S: expected an array of shape (..., 3, 3), got {shape}")
     S2 = np.ascontiguousarray(S.reshape(-1, 3, 3))
     if use_numba():

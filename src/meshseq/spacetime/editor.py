@@ -22,6 +22,8 @@ import numpy as np
 from ..core.errors import ConstraintError, SpecError, UsageError
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..core.sequence import MeshSequence, connected_components
+from ..deform.subspace import control_arrays
+from ..io import read_control_mesh
 from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
@@ -172,9 +174,7 @@ class Editor:
         self.chunk_frames = int(chunk_frames)
         self.backend = backend
         if control_mesh is not None:
-            from ..deform.subspace import _load_control
-
-            control_mesh = _load_control(control_mesh)
+            control_mesh = control_arrays(read_control_mesh(control_mesh))
         self._control_mesh = control_mesh
         self._transfer = None
         self._fitted_cages: dict[int, tuple] = {}
