@@ -197,6 +197,6 @@ def test_os_errors_are_one_line(cli, cube_npz, tmp_path, monkeypatch):
     def full_disk(seq, path, **kw):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(meshseq, "save", full_disk)
+    monkeypatch.setattr(meshseq.io, "save", full_disk)  # what the command line writes through
     res = cli("convert", cube_npz, tmp_path / "o.npz")
     assert res.code == 2 and res.err_lines == [f"error: {tmp_path / 'o.npz'}: No space left on device"]

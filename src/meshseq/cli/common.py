@@ -9,14 +9,17 @@ import shutil
 import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ..core._fileutil import FORCE_HINT, check_output
-from ..core.errors import MeshseqError, UsageError
+from .. import io
+from ..core._fileutil import FORCE_HINT, check_output, transaction
+from ..core.errors import MeshseqError, SpecError, UsageError
+from ..io import check_sequence_output, files_read, format_for
+from ..io._input import PIPE_FORMATS, POINT_CACHE_EXTS
+from ..io.obj import is_printf
 
 __all__ = [
     "state",
@@ -37,7 +40,6 @@ __all__ = [
 ]
 
 #: point caches take their faces from elsewhere (the OBJ beside them or --faces)
-POINT_CACHE_EXTS = (".pc2", ".mdd")
 
 
 class _State:
@@ -87,7 +89,7 @@ def is_point_cache(path) -> bool:
 
 
 #: formats that can go through a pipe (``-`` for stdin / stdout): one self-contained file
-STREAM_FORMATS = ("npz", "pc2", "mdd")
+STREAM_FORMATS = PIPE_FORMATS
 #: ``--format`` values: a file format by its name, or ``folder`` for a folder of OBJ frames
 FORMAT_CHOICES = ("npz", "pc2", "mdd", "obj", "off", "ply", "usd", "usda", "usdc", "gltf", "glb", "abc", "folder")
 
@@ -96,73 +98,14 @@ FormatOption = typer.Option(None, "--format", metavar="FORMAT",
                                  "folder for a folder of OBJ frames; else it must agree with OUT's extension.")
 
 
-def _sniff(data: bytes) -> str:
-    """The format of a stream read from stdin: NPZ (a zip), PC2 (its magic) or else MDD."""
-    if data[:4] == b"PK\x03\x04":
-        return "npz"
-    if data[:12] == b"POINTCACHE2\0":
-        return "pc2"
-    return "mdd"
-
-
-def _read_stdin(faces, fps):
-    """A sequence piped in on stdin (NPZ, PC2 or MDD, told apart by their first bytes)."""
-    from .. import load
-
-    if sys.stdin is None or sys.stdin.isatty():
-        raise UsageError("-: expected a sequence piped in on stdin (NPZ, PC2 or MDD), got a terminal")
-    data = sys.stdin.buffer.read()
-    if not data:
-        raise UsageError("-: expected a sequence on stdin (NPZ, PC2 or MDD), got nothing")
-    fmt = _sniff(data)
-    if fmt != "npz" and faces is None:
-        raise UsageError(f"-: a {fmt.upper()} point cache on stdin needs --faces MESH (the triangles)")
-    with tempfile.TemporaryDirectory(prefix="meshseq-stdin-") as d:
-        tmp = Path(d) / f"stdin.{fmt}"
-        tmp.write_bytes(data)
-        try:
-            seq = load(tmp, faces=faces if fmt != "npz" else None, fps=fps)
-        except MeshseqError as e:
-            raise UsageError(f"-: {fmt} on stdin: {str(e).split(': ', 1)[-1]}") from None
-    return seq.replace(name="stdin") if seq.name == "stdin" else seq
-
-
 def load_input(path: str, faces: Optional[str] = None, fps: Optional[float] = None,
                collect: Optional[list] = None, strict: bool = True, up: Optional[str] = None, lazy: bool = False):
-    """Read a sequence for a command; ``--faces`` only goes to point caches (``strict``: refuse it for others).
-
-    ``-`` reads NPZ, PC2 or MDD from stdin.  MeshWarnings go to ``collect`` if given, else to the
-    usual ``warning:`` lines; ``up`` (``--up``) replaces the up axis the file gives.  A store read on demand (``.zarr``) is read whole unless
-    ``lazy`` (commands that stream it: info, convert).
-    """
-    seq = _load_input(path, faces, fps, collect, strict)
-    if not lazy and getattr(seq, "is_lazy", False):
-        seq = seq.to_memory()
-    return seq if up is None else seq.replace(up=up)
-
-
-def _load_input(path, faces, fps, collect, strict):
-    from .. import load
-    from ..core.sequence import MeshWarning
-
-    path = str(path)
-    if path == "-":
-        return _read_stdin(faces, fps)
-    face_arg = faces if is_point_cache(path) else None
-    if strict and faces is not None and face_arg is None:
-        raise UsageError(f"--faces: only for .pc2/.mdd point caches, but {path} carries its own faces")
-    with progress(f"reading {Path(path).name}", total=None):
-        if collect is None:
-            return load(path, faces=face_arg, fps=fps)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", MeshWarning)
-            seq = load(path, faces=face_arg, fps=fps)
-        for w in caught:
-            if issubclass(w.category, MeshWarning):
-                collect.append(str(w.message))
-            else:
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return seq
+    """Read a sequence for a command: :func:`meshseq.io.load_input` (``-`` = stdin, ``--faces`` only for
+    point caches when ``strict``, ``--up``, MeshWarnings into ``collect``; a ``.zarr`` read whole unless
+    ``lazy``) with a "reading ..." progress line."""
+    shown = progress(f"reading {Path(str(path)).name}", total=None) if str(path) != "-" else contextlib.nullcontext()
+    with shown:
+        return io.load_input(path, faces=faces, fps=fps, up=up, collect=collect, strict=strict, lazy=lazy)
 
 
 def resolve_output(output, fmt: Optional[str] = None) -> str:
@@ -172,9 +115,6 @@ def resolve_output(output, fmt: Optional[str] = None) -> str:
     frames; a path with no known extension that is not a folder (``out/``, an existing folder) or
     a ``%04d`` pattern is refused instead of silently becoming a folder.
     """
-    from ..io import format_for
-    from ..io.obj import is_printf
-
     s = str(output)
     if fmt is not None and fmt not in FORMAT_CHOICES:
         raise UsageError(f"--format: expected one of {', '.join(FORMAT_CHOICES)}, got {fmt!r}")
@@ -213,8 +153,6 @@ def prepare_output(output, force: bool, inp: str, faces: Optional[str] = None, e
     ``inputs`` are every file the read of ``inp`` touches (:func:`meshseq.io.files_read`) plus
     ``extra_inputs`` (a spec file ...), so the writer never replaces or deletes one of them.
     """
-    from ..io import check_sequence_output, files_read
-
     reads = (list(files_read(str(inp), faces)) if str(inp) != "-" else []) + \
         [Path(p) for p in extra_inputs if p is not None]
     if str(output) == "-":
@@ -241,21 +179,18 @@ def save_output(seq, path, force: bool, inputs=(), fmt: Optional[str] = None) ->
     a pattern) when they are read, and asks for ``--force`` before replacing any of them.
     ``-`` writes ``fmt`` (npz, pc2, mdd) to stdout.
     """
-    from .. import save
-    from ..core._fileutil import transaction
-
     if str(path) == "-":
         extra = {"npz": {}, "pc2": {"write_obj": False, "sidecar": False}, "mdd": {"write_obj": False}}[fmt]
         with tempfile.TemporaryDirectory(prefix="meshseq-stdout-") as d:
             tmp = Path(d) / f"stdout.{fmt}"
             with transaction(own=True):
-                save(seq, tmp, **extra)
+                io.save(seq, tmp, **extra)
             out = sys.stdout.buffer
             with open(tmp, "rb") as f:
                 shutil.copyfileobj(f, out, 1 << 20)
             out.flush()
         return []
-    return save(seq, str(path), overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
+    return io.save(seq, str(path), overwrite=force, inputs=inputs, overwrite_hint=FORCE_HINT)
 
 
 #: the largest frame rate an option accepts
@@ -286,8 +221,6 @@ def done(what: str, seq=None, t0: Optional[float] = None, extra: str = "") -> No
 @contextlib.contextmanager
 def spec_file(path):
     """Name the spec file in a SpecError raised where only the parsed spec was known (a frame out of range)."""
-    from ..core.errors import SpecError
-
     try:
         yield
     except SpecError as e:

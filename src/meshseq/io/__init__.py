@@ -37,6 +37,7 @@ from ..core.sequence import MeshSequence
 from ._common import native_errors
 from ._formats import FORMATS, Format, check_sequence_output, expand_inputs, files_read, format_for, supported_extensions
 from ._load import check_options, load, writer
+from ._input import load_input
 from .stream import STREAM_FORMATS, stream_copy
 
 __all__ = [
@@ -49,6 +50,7 @@ __all__ = [
     "files_read",
     "check_sequence_output",
     "read_control_mesh",
+    "load_input",
 ]
 
 
