@@ -15,18 +15,44 @@ import warnings
 import typer
 
 from .. import __version__
+from ..core._fileutil import install_interrupt_handlers, received_signal, transaction
 from ..core.errors import MeshseqError
 from .common import native_output_hidden, state
 
-COMMAND_MODULES = ["cmd_io", "cmd_deform", "cmd_edit", "cmd_footprints", "cmd_pick", "cmd_studio", "cmd_correspond"]
+#: Every command: the module that defines it (``register(app)``) and its one-line help, in the order
+#: ``meshseq --help`` lists them.  This table is the one place the command line imports its own modules
+#: lazily (docs/architecture.md): a run imports the module of its command only, so a command module may
+#: import what it needs at its top; ``meshseq --help`` lists the commands from here without importing any.
+#: tests/cli/test_cli_command_table.py checks the help lines against the modules.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "info": ("cmd_io", "Frames, vertices, faces, fps, bounding box, components, boundary loops, degenerate faces."),
+    "convert": ("cmd_io", "Convert between formats (OBJ sequence, PC2, MDD, NPZ, USD, glTF, Alembic ...)."),
+    "example": ("cmd_example", "Write a built-in procedural sequence (twist_bar, cloth, walker)."),
+    "render": ("cmd_io", "Render offscreen to a PNG (one frame or a filmstrip), a GIF or an MP4."),
+    "deform": ("cmd_deform", "Deform one mesh with handles from a one-keyframe edit spec."),
+    "edit": ("cmd_edit", "Edit a whole sequence from an edit spec (keyframes, handles) and propagate."),
+    "footprints": ("cmd_footprints", "List the footprints (planted intervals) of foot handles as a table and JSON."),
+    "pick": ("cmd_pick", "Vertices near a point (count, centroid, box) and the spec line for a sphere handle."),
+    "groups": ("cmd_pick", "The named vertex groups: counts, centroids, boxes and the spec lines."),
+    "studio": ("cmd_studio", "Edit a sequence in the browser: handles, keyframes, propagate, footprints, path; "
+                             "save the spec."),
+    "correspond": ("cmd_correspond", "Map a source mesh onto a target of other connectivity (markers + registration); "
+                                     "optionally resample the target sequence."),
+}
+#: the command modules, in the order of COMMANDS
+COMMAND_MODULES = list(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
-app = typer.Typer(
-    name="meshseq",
-    help="Gradient-domain editing of deforming mesh sequences.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
+
+def _new_app() -> typer.Typer:
+    new = typer.Typer(
+        name="meshseq",
+        help="Gradient-domain editing of deforming mesh sequences.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+    )
+    new.callback()(_root)
+    return new
 
 
 def _version(value: bool):
@@ -35,7 +61,6 @@ def _version(value: bool):
         raise typer.Exit(0)
 
 
-@app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks of errors."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or warnings."),
@@ -47,8 +72,31 @@ def _root(
         warnings.simplefilter("ignore")
 
 
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"{__package__}.{_name}").register(app)
+def _listed(ctx: typer.Context):  # a command listed by ``meshseq --help``; running one loads its module instead
+    raise AssertionError("a listed command runs through its module")  # pragma: no cover
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The command named in ``argv`` (the root takes flags only, so it is the first word that is not one)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def app_for(argv: list[str]) -> typer.Typer:
+    """The typer app that runs ``argv``: with the module of its command only, or (no command, an unknown
+    one) with every command listed from :data:`COMMANDS`, for the help and the error."""
+    new = _new_app()
+    name = _command_of(argv)
+    if name in COMMANDS:
+        importlib.import_module(f"{__package__}.{COMMANDS[name][0]}").register(new)
+    else:
+        for command, (_, help_line) in COMMANDS.items():
+            new.command(command, help=help_line, add_help_option=False,
+                        context_settings={"ignore_unknown_options": True, "allow_extra_args": True})(_listed)
+    return new
+
+
+#: the app as ``meshseq --help`` sees it (every command listed); a run builds its own with :func:`app_for`
+app = app_for([])
 
 
 def _format_warning(message, category, filename, lineno, line=None):
@@ -62,8 +110,6 @@ def main(argv=None) -> int:
     its outputs appear together when it succeeds and none of them (no temporary either) when it
     fails or is stopped by SIGINT / SIGTERM / SIGHUP (exit status ``128 + signal``).
     """
-    from ..core._fileutil import install_interrupt_handlers
-
     warnings.formatwarning = _format_warning
     args = sys.argv[1:] if argv is None else [str(a) for a in argv]
     restore = install_interrupt_handlers()
@@ -82,8 +128,6 @@ class _Failed(Exception):
 
 
 def _interrupted(signum=None) -> int:
-    from ..core._fileutil import received_signal
-
     signum = received_signal() or signum or signal.SIGINT
     name = signal.Signals(signum).name
     print(f"error: {'interrupted' if signum == signal.SIGINT else 'stopped'} by {name}", file=sys.stderr)
@@ -103,13 +147,11 @@ def _hoist_global_flags(argv: list[str]) -> list[str]:
 
 
 def _run(argv) -> int:
-    from ..core._fileutil import received_signal, transaction
-
     argv = _hoist_global_flags(argv)
 
     try:
         with transaction():
-            rv = app(args=argv, prog_name="meshseq", standalone_mode=False)
+            rv = app_for(argv)(args=argv, prog_name="meshseq", standalone_mode=False)
             code = rv if isinstance(rv, int) else 0
             if code == 130 and received_signal() is not None:
                 raise KeyboardInterrupt  # typer turned the interrupt into Exit(130)

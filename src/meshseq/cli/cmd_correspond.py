@@ -12,7 +12,10 @@ from typing import Optional
 
 import typer
 
+from ..core._fileutil import write_json
 from ..core.errors import UsageError
+from ..correspond import correspond, read_markers, resample
+from ..io import files_read
 from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output, state
 
 __all__ = ["register", "correspond_command"]
@@ -31,9 +34,6 @@ def correspond_command(
     force: bool = ForceOption,
 ):
     """Correspondence between meshes of different connectivity (paper §4.5's compatible remeshing)."""
-    from ..correspond import correspond, read_markers, resample
-    from ..io import files_read
-
     if not output.lower().endswith(".npz"):
         raise UsageError(f"--output: expected a .npz file for the surface map, got {output}")
     reads = list(files_read(source)) + list(files_read(target)) + [Path(markers)]
@@ -56,8 +56,6 @@ def correspond_command(
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
               f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
     if rep_path is not None:
-        from ..core._fileutil import write_json
-
         write_json(r, rep_path)
 
 

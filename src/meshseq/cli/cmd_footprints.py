@@ -12,7 +12,12 @@ from typing import List, Optional
 
 import typer
 
+from ..advanced.footprints import detect_all
+from ..core._fileutil import write_json
 from ..core.errors import UsageError
+from ..io import files_read
+from ..spacetime.handles import select_handles
+from ..spacetime.spec import load_spec
 from .common import ForceOption, UpOption, done, load_input, output_path, progress, seq_path, spec_file, state
 
 __all__ = ["register", "footprints_report"]
@@ -21,9 +26,6 @@ __all__ = ["register", "footprints_report"]
 def _handles(seq, names: list[str], spec: Optional[str]) -> dict:
     """Handle name -> vertex ids from ``--spec`` handles or the sequence's groups."""
     if spec is not None:
-        from ..spacetime.handles import select_handles
-        from ..spacetime.spec import load_spec
-
         table = select_handles(load_spec(spec).handles, seq)
     else:
         table = dict(seq.groups)
@@ -44,8 +46,6 @@ def _handles(seq, names: list[str], spec: Optional[str]) -> dict:
 
 def footprints_report(seq, handles: dict, speed_threshold: float, min_frames: int, merge_gap: int) -> dict:
     """JSON-ready footprints of ``handles`` on ``seq``."""
-    from ..advanced.footprints import detect_all
-
     fps = detect_all(seq, handles, speed_threshold=speed_threshold, min_frames=min_frames, merge_gap=merge_gap)
     return {
         "sequence": seq.name,
@@ -79,8 +79,6 @@ def footprints_command(
         raise UsageError(f"--min-frames: expected at least 1, got {min_frames}")
     if merge_gap < 0:
         raise UsageError(f"--merge-gap: expected 0 or more, got {merge_gap}")
-    from ..io import files_read
-
     t0 = time.perf_counter()
     faces = None if faces is None else str(faces)
     inputs = (list(files_read(input, faces)) if input != "-" else []) + ([spec] if spec else [])
@@ -94,8 +92,6 @@ def footprints_command(
     if not state.quiet:
         _print_table(rep)
     if out is not None:
-        from ..core._fileutil import write_json
-
         write_json(rep, out)
         n = sum(len(v) for v in rep["footprints"].values())
         done(f"{out}: {n} footprint{'s' if n != 1 else ''} of {len(rep['footprints'])} handle(s)", t0=t0)

@@ -1,7 +1,6 @@
-"""I/O commands: ``info``, ``convert``, ``example`` and ``render``.
+"""I/O commands: ``info``, ``convert`` and ``render`` (``example`` is :mod:`meshseq.cli.cmd_example`).
 
-They hold no algorithms: reading and writing is :mod:`meshseq.io`, the
-built-in sequences are :mod:`meshseq.datasets`, pictures are
+They hold no algorithms: reading and writing is :mod:`meshseq.io`, pictures are
 :mod:`meshseq.render`.  Every output goes through a check (no overwrite
 without ``--force``, never an input: :func:`meshseq.io.files_read` lists what
 a read touches) before any work, and is written atomically.
@@ -17,6 +16,7 @@ from typing import Optional
 
 import typer
 
+from .. import render
 from ..core._fileutil import dumps_json, write_json
 from ..core.errors import UsageError
 from ..io import files_read, format_for
@@ -24,10 +24,6 @@ from .common import (ForceOption, FormatOption, UpOption, check_fps, done, is_po
                      prepare_output, progress, resolve_output, save_output, seq_path, state)
 
 __all__ = ["register", "sequence_info", "parse_param", "format_name"]
-
-#: the longest built-in sequence ``example --frames`` makes (the 6774-vertex walker: ~0.16 GB per 1000 frames)
-MAX_EXAMPLE_FRAMES = 100_000
-
 
 def format_name(path) -> str:
     """A human name of the format of ``path`` (from :func:`meshseq.io.format_for`)."""
@@ -133,7 +129,7 @@ def _parse_at(text: Optional[str]):
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``info``, ``convert``, ``example`` and ``render`` to the typer app."""
+    """Add ``info``, ``convert`` and ``render`` to the typer app."""
 
     @app.command("info")
     def info_cmd(
@@ -193,63 +189,6 @@ def register(app: typer.Typer) -> None:
             save_output(seq, out, force, reads, fmt)
         done(out if out != "-" else f"- ({fmt})", seq, t0)
 
-    @app.command("example")
-    def example_cmd(
-        name: Optional[str] = typer.Argument(None, metavar="NAME", help="Built-in sequence (see --list)."),
-        output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="OUT", parser=seq_path,
-                                             help="Output file (format by extension; - for stdout with --format)."),
-        frames: Optional[int] = typer.Option(None, "--frames", help="Number of frames."),
-        param: Optional[list[str]] = typer.Option(None, "--param", "-p",
-                                                  help="A generator parameter key=value (repeatable)."),
-        list_: bool = typer.Option(False, "--list", help="List the built-in sequences."),
-        fmt: Optional[str] = FormatOption,
-        subdivide: Optional[int] = typer.Option(None, "--subdivide", help="Rounds of midpoint subdivision (x4 triangles "
-                                                "each); streamed to disk one chunk at a time (docs/scale.md)."),
-        force: bool = ForceOption,
-    ):
-        """Write a built-in procedural sequence (twist_bar, cloth, walker)."""
-        from .. import datasets
-
-        t0 = time.perf_counter()
-
-        names = list(datasets.names())
-        if list_:
-            for n in names:
-                defaults = datasets.params(n)
-                print(f"{n}  " + " ".join(f"{k}={v}" for k, v in defaults.items()))
-            return
-        if name is None:
-            raise UsageError(f"example: expected a NAME (one of {', '.join(names)})")
-        if name not in names:
-            raise UsageError(f"example: unknown sequence {name!r} (expected one of {', '.join(names)})")
-        if output is None:
-            raise UsageError("example: expected an output file, -o OUT (e.g. -o walker.npz)")
-        params = dict(parse_param(p) for p in (param or ()))
-        if frames is not None:
-            if not 1 <= frames <= MAX_EXAMPLE_FRAMES:
-                raise UsageError(f"--frames: expected a positive number of frames up to {MAX_EXAMPLE_FRAMES}, got {frames}")
-            params["frames"] = frames
-        output = resolve_output(output, fmt)
-        target = output_path(output, force) if output != "-" else Path("-")
-        kind = format_for(output, writing=True).name if output != "-" else None
-        if subdivide is not None or kind == "zarr":  # streamed: frames made as the writer takes them
-            from ..datasets.streamed import open_example
-            from ..streaming import STREAM_FORMATS, stream_copy
-
-            seq = open_example(name, subdivide=subdivide or 0, **params)
-            if kind in STREAM_FORMATS:
-                with progress(f"writing {target.name}", total=seq.n_frames) as advance:
-                    stream_copy(seq, output, progress=advance, overwrite=force, overwrite_hint="use --force")
-            else:
-                with progress(f"writing {target.name}", total=None):
-                    save_output(seq.to_memory(), output, force, fmt=fmt)
-        else:
-            with progress(f"generating {name}", total=None):
-                seq = datasets.load(name, **params)
-            with progress(f"writing {target.name}", total=None):
-                save_output(seq, output, force, fmt=fmt)
-        done(output if output != "-" else f"- ({fmt})", seq, t0)
-
     @app.command("render")
     def render_cmd(
         inp: Path = typer.Argument(..., metavar="IN", parser=seq_path, help="Sequence to render."),
@@ -267,8 +206,6 @@ def register(app: typer.Typer) -> None:
         force: bool = ForceOption,
     ):
         """Render offscreen to a PNG (one frame or a filmstrip), a GIF or an MP4."""
-        from .. import render
-
         t0 = time.perf_counter()
         faces = None if faces is None else str(faces)
 

@@ -17,8 +17,10 @@ from typing import Optional
 import numpy as np
 import typer
 
+from ..core._fileutil import dumps_json, write_json
 from ..core.errors import UsageError
 from ..core.sequence import point_stats
+from ..io import files_read
 from .common import ForceOption, done, load_input, output_path, seq_path
 
 __all__ = ["register", "parse_point", "pick_report", "groups_report"]
@@ -123,8 +125,6 @@ def _fmt(v) -> str:
 
 def _load(input: Path, faces: Optional[Path], output: Optional[Path], force: bool):
     """The sequence, and the checked ``-o`` target (None without one), checked before the sequence is read."""
-    from ..io import files_read
-
     faces_s = None if faces is None else str(faces)
     target = None if output is None else output_path(output, force, inputs=files_read(input, faces_s))
     return load_input(input, faces_s), target
@@ -132,8 +132,6 @@ def _load(input: Path, faces: Optional[Path], output: Optional[Path], force: boo
 
 def _emit(rep: dict, target: Optional[Path], as_json: bool) -> bool:
     """JSON to ``-o`` or stdout (returns True), else the caller prints text."""
-    from ..core._fileutil import dumps_json, write_json
-
     if target is not None:
         write_json(rep, target)
         done(str(target))
