@@ -39,7 +39,7 @@ class CountingFrames(ArrayFrames):
         return super().read(a, b)
 
 
-#: what the streamed edit runs today (eq. (5) handle paths, no adaptive refinement; see docs/scale.md)
+#: eq. (5) handle paths, no adaptive refinement (the defaults are compared in test_stream_defaults.py)
 STREAMED = {"handle_paths": "curve", "refine_target": 0.0}
 
 
@@ -63,6 +63,7 @@ def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
         hits[a:b] += 1
     expected = np.full(walker.n_frames, 2)
     expected[[0, 6, 25]] += 1  # frame 0 and the keyframes are read once more, for the keyframe solves
+    expected[[0, -1]] += 1  # the first and last frames once more, for the resume key of the zarr output
     assert np.array_equal(hits, expected)
     assert rep["keyframes"] == [6, 25] and rep["frames_reconstructed"] > 0 and rep["max_constraint_error"] < 1e-9
 
@@ -70,8 +71,8 @@ def test_streamed_edit_equals_propagate(tmp_path, walker, solver):
 @pytest.mark.slow
 def test_streamed_edit_writes_point_caches_and_refuses_what_it_cannot_stream(tmp_path, walker):
     ref, _ = edit_with_report(walker, SPEC, report=False, **STREAMED)
-    with pytest.warns(meshseq.MeshWarning, match="not streamed yet"):  # the default settings: said, then run as STREAMED
-        stream_edit(walker, SPEC, tmp_path / "e.pc2", chunk_frames=5)
+    with pytest.warns(meshseq.MeshWarning, match="not streamed"):  # volume = "offset": said, then run without
+        stream_edit(walker, SPEC, tmp_path / "e.pc2", chunk_frames=5, volume="offset", **STREAMED)
     assert np.array_equal(meshseq.load(tmp_path / "e.pc2").vertices, ref.vertices.astype(np.float32))
     with pytest.raises(UsageError, match="appending writer"):
         stream_edit(walker, SPEC, tmp_path / "e.npz")

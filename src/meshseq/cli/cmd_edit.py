@@ -33,6 +33,12 @@ def edit_command(
     stream: bool = typer.Option(False, "--stream", help="Read, solve and write chunk by chunk (memory bounded by a chunk; "
                                 "output .zarr/.pc2/.mdd/OBJ sequence; see docs/scale.md)."),
     chunk_frames: Optional[int] = typer.Option(None, "--chunk-frames", help="Frames per chunk with --stream."),
+    resume: bool = typer.Option(False, "--resume", help="With --stream to a .zarr output: continue a killed or "
+                                "interrupted run from its last committed chunk."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="With --stream: run the per-frame stage on a "
+                                          "Dask LocalCluster of N worker processes (pip install 'meshseq[dask]')."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", envvar="MESHSEQ_SCHEDULER", help="With --stream: run "
+                                            "the per-frame stage on the Dask cluster at this address (tcp://host:8786)."),
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
@@ -47,10 +53,11 @@ def edit_command(
     parsed = load_spec(spec)  # spec errors before reading a large input
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
+    if (resume or workers is not None or scheduler is not None) and not stream:
+        raise UsageError("--resume, --workers and --scheduler go with --stream")
     if stream:
-        from ..spacetime.stream import stream_cli
-
-        rep = stream_cli(input, parsed, out, faces=faces, up=up, chunk_frames=chunk_frames, force=force, inputs=inputs)
+        rep = stream_edit_cli(input, parsed, out, faces=faces, up=up, chunk_frames=chunk_frames, force=force,
+                              inputs=inputs, resume=resume, workers=workers, scheduler=scheduler)
         if rep_path is not None:
             write_report(dict(rep, input=str(input), spec=str(spec), output=str(output)), rep_path)
         return
@@ -70,6 +77,34 @@ def edit_command(
         write_report(rep, rep_path)
     print_quality(rep)
     done(output, result, t0, f" (report {rep_path})" if rep_path is not None else "")
+
+
+def stream_edit_cli(inp, spec, out, faces=None, up=None, chunk_frames=None, force: bool = False, inputs=(),
+                    resume: bool = False, workers=None, scheduler=None) -> dict:
+    """``meshseq edit --stream``: :func:`meshseq.spacetime.stream.stream_edit` with a progress line (frames,
+    rate, ETA) per chunk on stderr."""
+    import sys
+
+    from ..spacetime.stream import eta_line, stream_edit
+    from ..streaming import open_sequence
+    from .common import is_point_cache, state
+
+    faces = faces if is_point_cache(inp) else None
+    src = str(inp)
+    if up is not None:
+        src = open_sequence(inp, faces=faces).replace(up=up)
+        if workers is not None or scheduler is not None:
+            raise UsageError("--up with --workers/--scheduler: convert the input with its up axis first")
+    began = []
+
+    def show(done, total, seconds):
+        if not began:
+            began.append(done)
+        elif not state.quiet:
+            print(eta_line(done, total, seconds, start=began[0]), file=sys.stderr, flush=True)
+
+    return stream_edit(src, spec, out, chunk_frames=chunk_frames, progress=show, overwrite=force, inputs=inputs,
+                       overwrite_hint="use --force", resume=resume, workers=workers, scheduler=scheduler, faces=faces)
 
 
 def print_quality(rep: dict) -> None:

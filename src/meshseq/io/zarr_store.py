@@ -140,10 +140,20 @@ class ZarrWriter(AppendingWriter):
         Store float32 (default; what caches hold) or float64 (exact round trip of float64 frames).
     overwrite, inputs, overwrite_hint
         As for :func:`meshseq.save`.
+    resume_key : str, optional
+        Make the output resumable: the store is built in ``.<name>.partial`` beside the target (not a
+        random temporary), tagged with this key (what made it: input, spec, options), and left there
+        when the run is killed or interrupted.  :attr:`state` (a JSON dict) is saved with every
+        chunk's commit.
+    resume : bool
+        With ``resume_key``: continue a partial store of the same key (:attr:`frames_committed` frames
+        are there already; append from there); without one, start afresh.  A partial store of
+        another key is refused (:class:`~meshseq.errors.UsageError`).
     """
 
     def __init__(self, path, like, n_frames: int, chunk_frames: int | None = None, float32: bool = True,
-                 overwrite: bool = True, inputs=(), *, overwrite_hint: str = OVERWRITE_HINT):
+                 overwrite: bool = True, inputs=(), *, overwrite_hint: str = OVERWRITE_HINT,
+                 resume_key: str | None = None, resume: bool = False):
         zarr = _zarr("writing")
         self.path = Path(os.fspath(path))
         check_output(self.path, overwrite, inputs, overwrite_hint)
@@ -163,17 +173,31 @@ class ZarrWriter(AppendingWriter):
         self.chunk_frames = min(C, n_frames)
         parent = self.path.parent if str(self.path.parent) else Path(".")
         parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent))
-        os.chmod(self.tmp, 0o777 & ~_umask())
+        self.resume_key = resume_key
+        #: saved with every commit (resumable stores); what a resumed run reads back
+        self.state: dict = {}
+        #: frames found committed in a resumed partial store (0: a new store)
+        self.resumed_from = 0
         self._done = 0
         self._buf: list[np.ndarray] = []
         self._buffered = 0
         self.files = [self.path]
+        if resume_key is not None:
+            self.tmp = parent / f".{self.path.name}.partial"
+            if resume and self._reopen(zarr, n_frames):
+                return
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp.mkdir()
+        else:
+            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent))
+        os.chmod(self.tmp, 0o777 & ~_umask())
         try:
             self.root = zarr.open_group(str(self.tmp), mode="w", zarr_format=3)
             self.meta = {"format": FORMAT_VERSION, "frames": 0, "fps": float(like.fps), "name": like.name,
                          "up": like.up, "meters_per_unit": float(like.meters_per_unit),
                          "start_frame": float(like.start_frame), "chunk_frames": self.chunk_frames}
+            if resume_key is not None:
+                self.meta["resume"] = {"key": resume_key, "state": {}}
             self.root.attrs[_ATTR] = self.meta
             self.vertices = self.root.create_array(
                 "vertices", shape=(n_frames, self.n_vertices, 3), chunks=(self.chunk_frames, self.n_vertices, 3),
@@ -190,6 +214,40 @@ class ZarrWriter(AppendingWriter):
         except BaseException:
             shutil.rmtree(self.tmp, ignore_errors=True)
             raise
+
+    def _reopen(self, zarr, n_frames: int) -> bool:
+        """Continue the partial store of this run (True), or False when there is none to continue."""
+        if not (self.tmp / "zarr.json").is_file():
+            return False
+        try:
+            root = zarr.open_group(str(self.tmp), mode="r+")
+            meta = dict(root.attrs)[_ATTR]
+            V = root["vertices"]
+            key = meta["resume"]["key"]
+        except Exception:  # a partial store too broken to continue: start afresh
+            return False
+        if key != self.resume_key or V.shape != (n_frames, self.n_vertices, 3) or np.dtype(V.dtype) != self.dtype \
+                or int(V.chunks[0]) != self.chunk_frames:
+            raise UsageError(f"{self.tmp}: a partial output of another run (input, spec, options or chunk size differ); "
+                             "run without --resume to start over")
+        self.root, self.meta, self.vertices = root, meta, V
+        self._done = self.resumed_from = int(meta["frames"])
+        self._given = self._done
+        self.state = dict(meta["resume"].get("state") or {})
+        return True
+
+    @property
+    def store_path(self) -> Path:
+        """Where the store is built until :meth:`close` (workers write their chunks there)."""
+        return self.tmp
+
+    def commit_written(self, a: int, e: int) -> None:
+        """Commit frames ``a:e`` that someone else (a worker) wrote into :attr:`store_path` whole chunks of,
+        in order: ``a`` must be :attr:`frames_committed`."""
+        if a != self._done or self._buffered or not (e - a == self.chunk_frames or e == self.n_frames):
+            raise UsageError(f"{self.where}: expected whole chunks committed in order from frame {self._done}, got {a}:{e}")
+        self._given += e - a
+        self._commit(e)
 
     @property
     def frames_committed(self) -> int:
@@ -213,13 +271,21 @@ class ZarrWriter(AppendingWriter):
     def _write_chunk(self, block: np.ndarray) -> None:
         a = self._done
         self.vertices[a : a + block.shape[0]] = block
-        self._done = a + block.shape[0]
+        self._commit(a + block.shape[0])
+
+    def _commit(self, e: int) -> None:
+        self._done = e
         self.meta["frames"] = self._done  # the commit: readers trust frames, not the array's shape
+        if self.resume_key is not None:
+            self.meta["resume"]["state"] = self.state
         self.root.attrs[_ATTR] = self.meta
 
     def close(self) -> list[Path]:
         """Check every frame came and move the store into place (replacing an earlier one)."""
         self._check_count()
+        if self.resume_key is not None:  # a finished store is a plain one
+            self.meta.pop("resume", None)
+            self.root.attrs[_ATTR] = self.meta
         if self.path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".old", dir=self.tmp.parent))
             os.replace(self.path, old / self.path.name)
@@ -233,6 +299,11 @@ class ZarrWriter(AppendingWriter):
         """Drop what was written (no output appears)."""
         with contextlib.suppress(OSError):
             shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and self.resume_key is not None and issubclass(exc_type, KeyboardInterrupt):
+            return False  # interrupted (Ctrl-C, SIGTERM): the partial store stays for --resume
+        return super().__exit__(exc_type, exc, tb)
 
 
 def save_zarr(seq, path, overwrite: bool = True, inputs=(), chunk_frames: int | None = None, float32: bool = True,

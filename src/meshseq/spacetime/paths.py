@@ -200,12 +200,18 @@ class RotationPaths:
             dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
             if keep:
                 self.rhs[int(ts[0])] = rhs
-        free = np.zeros(Vs.shape[0], bool)
+        return self.settle(Vs[todo][:, self.ids], curve, dev, todo, smooth)
+
+    def settle(self, P: np.ndarray, curve: np.ndarray, dev: np.ndarray, todo: np.ndarray,
+               smooth: float | None = None) -> np.ndarray:
+        """The second half of :meth:`place`: ``dev (T, k, 3)`` (targets minus ``curve`` on the frames
+        ``todo``) smoothed in time, then each handle placed rigidly on ``curve + dev``; ``P (len(todo), k, 3)``
+        are the input positions of the moved handles' vertices on ``todo`` (the streamed edit gathers them)."""
+        free = np.zeros(curve.shape[0], bool)
         free[todo] = True
         dev = smooth_deviation(dev, free, PATH_SMOOTHING if smooth is None else smooth)
         target = (curve + dev)[todo]
         out = curve.copy()
-        P = Vs[todo][:, self.ids]
         for sl in self.slices:
             R, t = rigid_fit(P[:, sl], target[:, sl])
             out[todo, sl] = P[:, sl] @ np.swapaxes(R, -1, -2) + t[:, None, :]

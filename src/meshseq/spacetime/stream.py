@@ -1,44 +1,70 @@
 """A streamed edit: read, solve and write chunk by chunk, for sequences bigger than memory (issue 13).
 
 :func:`stream_edit` does what :meth:`Editor.propagate <meshseq.spacetime.editor.Editor.propagate>`
-does for a spec with handles and keyframes, with memory bounded by one chunk of frames, the
-factorization and a few ``(T, k, 3)`` arrays of the constrained vertices (``k`` = handle and anchor
-vertices), not by the number of frames:
+does for a spec with handles and keyframes, with the same solver defaults, with memory bounded by a
+few chunks of frames, the factorization and a few ``(T, k, 3)`` arrays of the moved handles'
+vertices (``k`` of them), not by the number of frames:
 
-1. one pass over the input gathers what the per-frame stage needs from the whole sequence and
-   is small: the vertex sample of the root frames and the constrained vertices of every frame;
-2. the keyframes are solved by an :class:`Editor` built on the keyframe frames (and frame 0) only,
+1. the keyframes are solved by an :class:`Editor` built on the keyframe frames (and frame 0) only,
    so their solutions are the Editor's own;
-3. handle trajectories, keyframe rotation logs and keyframe weights are computed as
-   ``propagate`` computes them, from the Editor's building blocks (:mod:`.rigid`, :mod:`.trajectory`,
-   :mod:`.interpolation`, :mod:`.reconstruct`, :mod:`._kernels`);
-4. a second pass reads each chunk, reconstructs its frames with the one factorization and appends
-   them to an appending writer (:func:`meshseq.streaming.open_writer`): zarr, PC2, MDD, OBJ sequence.
+2. one pass over the input gathers what the per-frame stage needs from the whole sequence and is
+   small: the root frames (a rigid fit of a vertex sample), per moved handle its centroid and rigid
+   motion, its vertices' input positions and, for the default ``handle_paths = "rotations"``, where the
+   propagated rotations carry them (:class:`.paths.RotationPaths`, one right-hand side and one solve
+   per frame);
+3. the moved handles' positions in every frame follow (eq. 5 trajectories, smoothed rotation paths:
+   :meth:`.paths.RotationPaths.settle`), and the keyframe rotation logs and weights as ``propagate``
+   computes them;
+4. a second pass reads each chunk, reconstructs its frames with the one factorization
+   (:class:`ChunkSolver`, the same code in-process and on Dask workers), refines the frames whose
+   sampled distortion exceeds ``refine_target`` times the keyframes' (:mod:`.refine`; a frame's ALS
+   count depends on its neighbours' distortion within :data:`LOOKAHEAD` frames, so a chunk is
+   written once the next one is reconstructed) and appends it to an appending writer
+   (:func:`meshseq.streaming.open_writer`): zarr, PC2, MDD, OBJ sequence.
 
-The result equals ``propagate`` to round-off (tested).  Not streamed yet: the report's quality and
-distortion series (the streamed report has counts, constraint errors at keyframes and timings),
-the ``§4`` modes (advanced spec sections are refused), ``--resume`` and Dask.  ``docs/scale.md``.
+The result equals ``propagate`` to round-off (tested).  ``resume=True`` (``meshseq edit --stream
+--resume``) continues a killed or interrupted run to a zarr store from its last committed chunk: the
+store is built in ``.<name>.partial`` tagged with a key of the input, spec and options, and passes
+1-3 (deterministic) are redone, pass 4 starts at the first missing chunk.  ``workers=N`` /
+``scheduler=`` run pass 4 on Dask (:mod:`.distributed`).  Not streamed: the report's quality and
+distortion series (the streamed report has counts, constraint errors at keyframes, refinement counts
+and timings), ``volume = "offset"``, ``solver.control_mesh``, the ``§4`` modes.  ``docs/scale.md``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import time
 import warnings
+from collections import deque
 from typing import Callable
 
 import numpy as np
 
-from ..core.errors import UsageError
+from ..core.errors import SpecError, UsageError
+from .. import __version__
 from ..core.sequence import MeshSequence, MeshWarning
+from ..io import format_for
+from ..streaming import LazySequence, as_frames, open_sequence, open_writer
+from .distributed import run_chunks
 from .editor import Editor
 from .handles import HandleTarget, select_handles
 from .interpolation import key_weights
-from .reconstruct import batched_local_frames
-from .rigid import from_root, rigid_fit, to_root
+from .paths import RotationPaths
+from .quality import sample_ids, sampled_distortion
+from .reconstruct import FrameSystem, batched_local_frames
+from .refine import RAMP, REFINE_MAX, iteration_counts
+from .rigid import from_root, rigid_fit, root_frames, to_root
 from .spec import load_spec
 from .trajectory import apply_trajectories, handle_motion, handle_trajectories
+from ._kernels import propagated_rhs
 
-__all__ = ["stream_edit", "stream_cli", "eta_line"]
+__all__ = ["stream_edit", "eta_line", "ChunkSolver", "LOOKAHEAD"]
+
+#: a frame's refinement count depends on the sampled distortion of the frames this close (refine.RAMP)
+LOOKAHEAD = -(-REFINE_MAX // RAMP)
 
 
 class _Frames:
@@ -58,17 +84,13 @@ class _SelectView:
 
 
 def _editor_on_keyframes(lazy, spec, options):
-    """An Editor on frame 0 and the keyframes only; returns ``(editor, frames kept, keyframes, influences)``."""
+    """An Editor on frame 0 and the keyframes only; returns ``(editor, frames kept, positions, influences)``."""
     T = lazy.n_frames
     handles = select_handles(spec.handles, _SelectView(lazy))
-    kfs = []
     for i, kf in enumerate(spec.keyframes):
         if kf.frame >= T:
-            from ..core.errors import SpecError
-
             raise SpecError(f"expected a frame in 0..{T - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
-        kfs.append(kf)
-    keep = sorted({0} | {int(kf.frame) for kf in kfs})
+    keep = sorted({0} | {int(kf.frame) for kf in spec.keyframes})
     small = MeshSequence(np.stack([np.asarray(lazy.frame(f), np.float64) for f in keep]), lazy.faces,
                          fps=lazy.fps, name=lazy.name, groups=lazy.groups, _validated=True)
     kw = spec.solver.model_dump()
@@ -76,38 +98,131 @@ def _editor_on_keyframes(lazy, spec, options):
         raise UsageError("a streamed edit does not take solver.control_mesh yet (docs/scale.md)")
     kw.update({k: v for k, v in options.items() if not (k == "control_mesh" and v is None)})
     kw.pop("control_mesh", None)
-    # the in-memory defaults place moved handles along the propagated rotations and refine frames by
-    # their excess distortion, both smoothed over the whole clip; the streamed edit does not have those
-    # passes yet, so it runs eq. (5) handle paths without adaptive refinement and says so
-    unstreamed = {k: v for k, v in (("handle_paths", "curve"), ("refine_target", 0.0), ("volume", "none"))
-                  if kw.get(k, v) != v}
+    unstreamed = {"volume": "none"} if kw.get("volume", "none") != "none" else {}
     if unstreamed:
-        warnings.warn(MeshWarning(
-            "the streamed edit runs " + ", ".join(f"{k} = {v!r}" for k, v in unstreamed.items())
-            + " (the in-memory edit's " + ", ".join(f"{k} = {kw[k]!r}" for k in unstreamed)
-            + " are not streamed yet; see docs/scale.md): in-between frames may be more distorted"))
+        warnings.warn(MeshWarning(f"the streamed edit runs volume = 'none' (volume = {kw['volume']!r} is not streamed; "
+                                  "see docs/scale.md)"))
         kw.update(unstreamed)
     ed = Editor(small, handles, **kw)
     ed.stream_overrides = unstreamed
     pos = {f: i for i, f in enumerate(keep)}
     influences = {}
-    for kf in kfs:
+    for kf in spec.keyframes:
         targets = {name: HandleTarget.from_spec(t) for name, t in kf.handles.items()}
         ed.set_keyframe(pos[int(kf.frame)], targets)  # influence is used by the weights below, in real frames
         influences[int(kf.frame)] = None if kf.influence is None else tuple(kf.influence)
     return ed, keep, pos, influences
 
 
+class ChunkSolver:
+    """The per-frame stage of a streamed edit: everything a chunk's reconstruction needs besides its input
+    frames, small enough to ship once to every Dask worker (the factorization is made where it is used,
+    once per process, and not pickled).
+
+    ``solve(a, Vs, W, keys)`` -> ``(out, d)``: frames ``a .. a + len(Vs)`` reconstructed (keyframes copied
+    from ``keys {frame: (n, 3)}``, unreached frames returned as read) with the moved handles' vertices at
+    ``W (len(Vs), k, 3)``, and the sampled distortion ``d`` of each (NaN where not reconstructed; all NaN
+    when no refinement is asked for).  ``refine(Vs, out, its)``: ``its[i]`` ALS iterations on frame ``i``.
+    """
+
+    def __init__(self, ed: Editor, C, keyvals, reached, is_key, cat, refine_limit: float):
+        sys_ = ed.system
+        self.F, self.n, self.con, self.weights, self.backend = sys_.F, sys_.n, sys_.constrained, sys_.weights, sys_.backend
+        self.C, self.keyvals, self.reached, self.is_key, self.cat = C, keyvals, reached, is_key, cat
+        self.propagation, self.refine_iterations, self.step = ed.propagation, ed.refine_iterations, ed._chunk()
+        self.refine_limit = float(refine_limit)
+        self.sample = sample_ids(self.n) if self.refine_limit > 0 else None
+        self._system = sys_
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_system"] = None  # rebuilt (factored) by the process that uses it
+        return d
+
+    @property
+    def system(self) -> FrameSystem:
+        if self._system is None:
+            self._system = FrameSystem(self.F, self.n, self.con, self.weights, backend=self.backend)
+        return self._system
+
+    def solve(self, a: int, Vs: np.ndarray, W: np.ndarray, keys: dict):
+        sys_ = self.system
+        B = Vs.shape[0]
+        e = a + B
+        out = Vs.copy()
+        for t, U in keys.items():
+            out[int(t) - a] = U
+        Uc = Vs[:, self.con].copy()
+        Uc[:, self.cat] = W
+        todo = np.flatnonzero(self.reached[a:e] & ~self.is_key[a:e])
+        todo = sys_.order_frames(Vs, todo)  # cotan: repeated shapes of the chunk together (as propagate does)
+        for s in range(0, todo.size, self.step):
+            loc = todo[s : s + self.step]
+            if loc[-1] - loc[0] + 1 == loc.size:
+                loc = slice(int(loc[0]), int(loc[-1]) + 1)
+            glob = loc + a if not isinstance(loc, slice) else slice(loc.start + a, loc.stop + a)
+            if self.propagation == "displacement":
+                vals = (self.C[glob] @ self.keyvals).reshape(-1, self.n, 3)
+                Fr = batched_local_frames(Vs[loc], self.F, sys_.rings)
+                out[loc] = Vs[loc] + np.einsum("bnac,bnc->bna", Fr, vals)
+            else:
+                U = sys_.solve_propagated(Vs[loc], self.C[glob], self.keyvals, Uc[loc])
+                if self.refine_iterations:
+                    U = sys_.refine(Vs[loc], U, self.refine_iterations)
+                out[loc] = U
+        d = np.full(B, np.nan)
+        if self.sample is not None and todo.size:
+            fr = np.sort(todo)
+            for s in range(0, fr.size, self.step):
+                ts = fr[s : s + self.step]
+                d[ts] = sampled_distortion(Vs[ts], out[ts], sys_.rings, self.sample)
+        return out, d
+
+    def refine(self, Vs: np.ndarray, out: np.ndarray, its: np.ndarray) -> np.ndarray:
+        """Frames of ``out`` refined in place by their counts ``its`` (grouped by count, as refine_where_needed)."""
+        for k in np.unique(its[its > 0]):
+            fr = np.flatnonzero(its == k)
+            for s in range(0, fr.size, self.step):
+                ts = fr[s : s + self.step]
+                out[ts] = self.system.refine(Vs[ts], out[ts], int(k))
+        return out
+
+    def counts(self, d: np.ndarray, a: int, e: int) -> np.ndarray:
+        """ALS counts of frames ``a:e`` from the sampled distortions ``d (T,)`` (NaN: not reconstructed),
+        known on ``a - LOOKAHEAD .. e + LOOKAHEAD``."""
+        T = d.shape[0]
+        lo, hi = max(0, a - LOOKAHEAD), min(T, e + LOOKAHEAD)
+        fr = np.flatnonzero(~np.isnan(d[lo:hi]))
+        its = iteration_counts(d[lo:hi][fr], fr, self.refine_limit, hi - lo)
+        return its[a - lo : e - lo]
+
+
+def _resume_key(lazy, spec, options, size, writer_options) -> str:
+    """What a partial output must have been made by to be continued: input (sizes, first and last frame,
+    name), spec, options, chunk size, output dtype and the meshseq version."""
+    T = lazy.n_frames
+    h = hashlib.sha256()
+    h.update(json.dumps({"spec": spec.to_dict(), "options": {k: repr(v) for k, v in sorted(options.items())},
+                         "frames": T, "vertices": lazy.n_vertices, "dtype": str(lazy.dtype), "chunk": size,
+                         "writer": {k: repr(v) for k, v in sorted((writer_options or {}).items())},
+                         "name": lazy.name, "version": __version__}, sort_keys=True, default=str).encode())
+    for f in sorted({0, T - 1}):
+        h.update(np.ascontiguousarray(lazy.frame(f)).tobytes())
+    h.update(np.ascontiguousarray(lazy.faces).tobytes())
+    return h.hexdigest()[:32]
+
+
 def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Callable | None = None,
                 overwrite: bool = True, inputs=(), overwrite_hint: str = "pass overwrite=True",
-                writer_options: dict | None = None, **options) -> dict:
+                writer_options: dict | None = None, resume: bool = False, workers: int | None = None,
+                scheduler: str | None = None, faces=None, **options) -> dict:
     """Edit a sequence from a spec, reading and writing chunk by chunk.
 
     Parameters
     ----------
     inp : str, Path, LazySequence or MeshSequence
         The input (a path is opened with :func:`meshseq.streaming.open_sequence`: zarr, PC2, MDD and OBJ
-        sequences are read on demand).
+        sequences are read on demand).  Dask workers open it themselves: give a path then.
     spec : path, dict, str or EditSpec
         Handles and keyframes (no advanced sections).
     out : str or Path
@@ -119,7 +234,14 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     overwrite, inputs, overwrite_hint
         As for :func:`meshseq.save`.
     writer_options : dict, optional
-        Passed to the writer (``float32=False`` for a float64 zarr store, ``chunk_frames`` ...).
+        Passed to the writer (``float32=False`` for a float64 zarr store ...).
+    resume : bool
+        Continue the partial ``.zarr`` output a killed run left (from its last committed chunk).
+    workers, scheduler
+        Run the per-frame stage on Dask: a ``LocalCluster`` of ``workers`` processes, or the cluster at
+        ``scheduler`` (``tcp://host:8786``).  Default: in-process, Dask not imported.
+    faces : path or array, optional
+        Faces for a point-cache input path (and for the workers that open it).
     **options
         Solver overrides as for :func:`meshseq.edit` (``weights``, ``iterations`` ...).
 
@@ -127,17 +249,29 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     -------
     dict
         A report: ``frames``, ``vertices``, ``keyframes``, ``frames_reconstructed``, ``chunk_frames``,
-        ``max_constraint_error`` (handles at keyframes, absolute), ``timings``.
+        ``max_constraint_error`` (handles at keyframes, absolute), ``refined`` (frames, iterations),
+        ``handle_paths`` (what ran, and why eq. (5) paths when so), ``resumed_from``, ``timings``.
     """
-    from ..streaming import LazySequence, as_frames, open_sequence, open_writer
-
     t_all = time.perf_counter()
-    lazy = inp if isinstance(inp, LazySequence) else (as_frames(inp) if isinstance(inp, MeshSequence) else open_sequence(inp))
+    path = None
+    if isinstance(inp, LazySequence):
+        lazy = inp
+    elif isinstance(inp, MeshSequence):
+        lazy = as_frames(inp)
+    else:
+        path = os.fspath(inp)
+        lazy = open_sequence(path, faces=faces)
     spec = load_spec(spec)
     if spec.has_advanced():
         raise UsageError("a streamed edit takes handles and keyframes only; the advanced sections are not streamed yet")
-    T, n, F = lazy.n_frames, lazy.n_vertices, lazy.faces
+    T, n = lazy.n_frames, lazy.n_vertices
     timings = {}
+    zarr_out = format_for(out, writing=True).name == "zarr"
+    if resume and not zarr_out:
+        raise UsageError(f"--resume: expected a .zarr output (chunks committed whole), got {out}")
+    distributed = workers is not None or scheduler is not None
+    if distributed and path is None:
+        raise UsageError("--workers / --scheduler: the input must be a file or store the workers can open, not an array")
 
     t0 = time.perf_counter()
     ed, keep, pos, influences = _editor_on_keyframes(lazy, spec, options)
@@ -159,135 +293,163 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     kf_idx = np.asarray(frames, dtype=np.int64)
     moving = np.any(Uk != Vk, axis=(1, 2))
     reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-    _, cat, ids, sl = ed._moved_handles(Uk, Vk)
+    is_key = np.zeros(T, bool)
+    is_key[kf_idx] = True
+    todo_all = reached & ~is_key
+    moved, cat, ids, sl = ed._moved_handles(Uk, Vk)
+    h = len(sl)
     local_translation = ed.propagation == "local_translation"
-    key_row = {int(f): k for k, f in enumerate(frames)}
-
-    # pass 1: per frame, what the trajectories need from the whole sequence -- root frames (a rigid fit of a
-    # vertex sample to frame 0) and, per moved handle, its centroid and rigid fit: (T, h) numbers, not (T, k)
-    t0 = time.perf_counter()
+    keyvals = ed._key_values(Vk, Uk, Rk)
     stride = ed._root_stride()  # the sample Editor._root_frames fits (ed.seq has the input's vertices)
+
+    # the default handle paths: where the rotations carry the moved handles (built on the keyframe frames)
+    paths = reason = None
+    if h and todo_all.any() and ed.propagation == "rotations" and ed.handle_paths == "rotations":
+        Ak, bk = root_frames(ed.seq.vertices, stride=stride)
+        paths, reason = RotationPaths.build(ed, sys_, ids, sl, moved, np.asarray(small_kf), Uk, Rk, Ak, bk)
+
+    # pass 1: per frame, what the trajectories need from the whole sequence -- root frames, per moved
+    # handle its centroid and rigid motion, its vertices, and where the rotations carry them (paths)
+    t0 = time.perf_counter()
     V0 = ed.seq.vertices[0]
     sub0 = V0[::stride]
-    h = len(sl)
     A, b = np.empty((T, 3, 3)), np.empty((T, 3))
     c_hat, H = np.empty((T, h, 3)), np.empty((T, h, 3, 3))
-    size = int(chunk_frames or lazy.chunk_frames)
-    for a in range(0, T, size):
-        V = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
+    P_ids = np.empty((T, ids.size, 3))
+    targets = np.zeros((T, ids.size, 3)) if paths is not None else None
+    if paths is not None:
+        paths.A, paths.b = A, b  # RotationPaths.targets reads the root frames of the frames asked for
+    step = ed._chunk()
+    size = int(chunk_frames or (writer_options or {}).get("chunk_frames") or 0) or None
+    for a in range(0, T, size or lazy.chunk_frames):
+        V = np.asarray(lazy.read(a, min(a + (size or lazy.chunk_frames), T)), np.float64)
         e = a + V.shape[0]
         subc = V[:, ::stride]
         A[a:e], b[a:e] = rigid_fit(np.broadcast_to(sub0, subc.shape), subc)
         if a == 0:
             A[0], b[0] = np.eye(3), 0.0  # as root_frames
+        P_ids[a:e] = V[:, ids]
         if h and not local_translation:
             c_hat[a:e], H[a:e] = handle_motion(to_root(V[:, ids], A[a:e], b[a:e]), sl, P0=V0[ids])
+        if paths is not None:
+            loc = np.flatnonzero(todo_all[a:e])
+            for s in range(0, loc.size, step):
+                ls = loc[s : s + step]
+                ts = ls + a
+                rhs = propagated_rhs(paths.held.W, V[ls], paths.held.F, paths.held.rings, C[ts], keyvals)
+                targets[ts] = paths.targets(ts, V[ls], rhs, C[ts])
         del V, subc
     timings["gather"] = time.perf_counter() - t0
 
+    # the moved handles' vertices in every frame: eq. (5) trajectories, or the rotation paths
     t0 = time.perf_counter()
+    W = P_ids.copy()
     if h:
+        P = to_root(P_ids, A, b)
         Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
-        P_at_keys = to_root(Vk[:, ids], A[kf_idx], b[kf_idx])
         if local_translation:
-            D = (Pk - P_at_keys).reshape(len(frames), -1)
+            Pn = P + (C @ (Pk - P[kf_idx]).reshape(len(frames), -1)).reshape(P.shape)
         else:
-            G, cc = handle_trajectories(c_hat, H, kf_idx, P_at_keys, Pk, C, reached, sl)
-    del H
-
-    def constrained(a, V):
-        """Positions of the constrained vertices of frames ``a .. a + len(V)`` (edited handles moved)."""
-        Uc = V[:, con].copy()
-        if not h:
-            return Uc
-        e = a + V.shape[0]
-        P = to_root(V[:, ids], A[a:e], b[a:e])
-        if local_translation:
-            Pn = P + (C[a:e] @ D).reshape(P.shape)
-        else:
-            Pn = apply_trajectories(P, G[a:e], cc[a:e], c_hat[a:e], sl)
-        W = from_root(Pn, A[a:e], b[a:e])
-        for t in range(a, e):
-            if not reached[t]:
-                W[t - a] = V[t - a][ids]
-            if t in key_row:
-                W[t - a] = Uk[key_row[t]][ids]
-        Uc[:, cat] = W
-        return Uc
-
-    keyvals = ed._key_values(Vk, Uk, Rk)
+            G, cc = handle_trajectories(c_hat, H, kf_idx, P[kf_idx], Pk, C, reached, sl)
+            Pn = apply_trajectories(P, G, cc, c_hat, sl)
+            del G, cc
+        W = from_root(Pn, A, b)
+        W[~reached] = P_ids[~reached]
+        W[kf_idx] = Uk[:, ids]
+        del P, Pn
+        if paths is not None:
+            todo = np.flatnonzero(todo_all)
+            dev = np.zeros_like(W)
+            dev[todo] = targets[todo] - W[todo]
+            W = paths.settle(P_ids[todo], W, dev, todo)
+            del dev
+    del H, P_ids, targets
+    err = 0.0
+    for k, f in enumerate(frames):  # the constraint error at the keyframes (handles where the spec puts them)
+        Uc = Vk[k][con].copy()
+        Uc[cat] = W[f]
+        err = max(err, float(np.abs(Uk[k][con] - Uc).max()) if con.size else 0.0)
     timings["trajectories_rotations"] = time.perf_counter() - t0
 
-    # pass 2: read, reconstruct, write
+    refine_on = ed.refine_target > 0 and ed.propagation != "displacement" and bool(todo_all.any())
+    limit = 0.0
+    if refine_on:
+        Uk_out = Uk
+        limit = ed.refine_target * float(sampled_distortion(Vk, Uk_out, sys_.rings, sample_ids(n)).max())
+    solver = ChunkSolver(ed, C, keyvals, reached, is_key, cat, limit if refine_on else 0.0)
+    key_row = {int(f): k for k, f in enumerate(frames)}
+
+    # pass 2: read, reconstruct, refine, write
     t0 = time.perf_counter()
-    is_key = np.zeros(T, bool)
-    is_key[kf_idx] = True
-    step = ed._chunk()
-    done = 0
-    n_rec = 0
-    err = 0.0
-    with open_writer(out, lazy, T, overwrite=overwrite, inputs=inputs, overwrite_hint=overwrite_hint,
-                     **(writer_options or {})) as w:
-        size = int(chunk_frames or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
-        for a in range(0, T, size):
-            Vs = np.asarray(lazy.read(a, min(a + size, T)), np.float64)
-            Uc = constrained(a, Vs)
-            outc = Vs.copy()
-            for t in range(a, a + Vs.shape[0]):
-                if is_key[t]:
-                    err = max(err, float(np.abs(Uk[key_row[t]][con] - Uc[t - a]).max()) if con.size else 0.0)
-                    outc[t - a] = Uk[key_row[t]]
-            todo = np.flatnonzero(reached[a : a + Vs.shape[0]] & ~is_key[a : a + Vs.shape[0]])
-            todo = sys_.order_frames(Vs, todo)  # cotan: repeated shapes of the chunk together (as propagate does)
-            for s in range(0, todo.size, step):
-                loc = todo[s : s + step]
-                if loc[-1] - loc[0] + 1 == loc.size:
-                    loc = slice(int(loc[0]), int(loc[-1]) + 1)
-                glob = loc + a if not isinstance(loc, slice) else slice(loc.start + a, loc.stop + a)
-                if ed.propagation == "displacement":
-                    vals = (C[glob] @ keyvals).reshape(-1, n, 3)
-                    Fr = batched_local_frames(Vs[loc], F, sys_.rings)
-                    outc[loc] = Vs[loc] + np.einsum("bnac,bnc->bna", Fr, vals)
-                else:
-                    U = sys_.solve_propagated(Vs[loc], C[glob], keyvals, Uc[loc])
-                    if ed.refine_iterations:
-                        U = sys_.refine(Vs[loc], U, ed.refine_iterations)
-                    outc[loc] = U
-            n_rec += int(todo.size)
-            w.append(outc)
-            done += Vs.shape[0]
-            del Vs, outc
-            if progress is not None:
-                progress(done, T, time.perf_counter() - t0)
+    wopts = dict(writer_options or {})
+    if zarr_out:
+        if size:
+            wopts["chunk_frames"] = size
+        wopts["resume_key"] = _resume_key(lazy, spec, options, size, writer_options)
+        wopts["resume"] = resume
+    d = np.full(T, np.nan)
+    refined = {"frames": 0, "iterations": 0}
+    with open_writer(out, lazy, T, overwrite=overwrite, inputs=inputs, overwrite_hint=overwrite_hint, **wopts) as w:
+        size = int(size or getattr(w, "chunk_frames", None) or lazy.chunk_frames)
+        start = int(getattr(w, "resumed_from", 0))
+        if start:
+            st = w.state
+            tail = st.get("d_tail") or []
+            d[start - len(tail) : start] = [np.nan if x is None else x for x in tail]
+            refined = dict(st.get("refined") or refined)
+
+        def keys_of(a, e):
+            return {t: Uk[key_row[t]] for t in range(a, e) if t in key_row}
+
+        def commit(a, e, its):
+            """Before the chunk ``a:e`` is committed: its refinement counted, the resume state updated."""
+            if its is not None and its.any():
+                refined["frames"] += int(np.count_nonzero(its))
+                refined["iterations"] += int(its.sum())
+            if hasattr(w, "state"):
+                tail = d[max(0, e - LOOKAHEAD) : e]
+                w.state = {"d_tail": [None if np.isnan(x) else float(x) for x in tail], "refined": dict(refined)}
+
+        counts = (lambda a, e: solver.counts(d, a, e)) if refine_on else None
+        starts = list(range(start, T, size))
+        if progress is not None:
+            progress(start, T, 0.0)  # where this run begins (a resumed run: the frames already written)
+        if distributed:
+            timings["dask"] = run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=counts,
+                                         lookahead=LOOKAHEAD, on_commit=commit, progress=progress, t0=t0,
+                                         workers=workers, scheduler=scheduler)
+        else:
+            pending = deque()
+            for a in starts:
+                e = min(a + size, T)
+                Vs = np.asarray(lazy.read(a, e), np.float64)
+                outc, d[a:e] = solver.solve(a, Vs, W[a:e], keys_of(a, e))
+                pending.append((a, e, Vs, outc))
+                del Vs, outc
+                while pending and (counts is None or pending[0][1] + LOOKAHEAD <= e or e == T):
+                    pa, pe, pV, po = pending.popleft()
+                    its = None if counts is None else counts(pa, pe)
+                    if its is not None and its.any():
+                        solver.refine(pV, po, its)
+                    commit(pa, pe, its)
+                    w.append(po)
+                    del pV, po
+                    if progress is not None:
+                        progress(pe, T, time.perf_counter() - t0)
     timings["reconstruction"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": n_rec,
-            "chunk_frames": size, "max_constraint_error": err, "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
+    return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": int(todo_all.sum()),
+            "chunk_frames": size, "max_constraint_error": err,
+            "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
+            "handle_paths": "rotations" if paths is not None else "curve", "handle_paths_reason": reason,
+            "refined": refined, "refine_limit": limit, "resumed_from": start,
             "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
 
 
-def eta_line(done: int, total: int, seconds: float) -> str:
-    """``"edit: 120/1000 frames, 3.2 frames/s, ETA 4m35s"`` (what ``meshseq edit --stream`` prints per chunk)."""
-    rate = done / seconds if seconds > 0 else 0.0
+def eta_line(done: int, total: int, seconds: float, start: int = 0) -> str:
+    """``"edit: 120/1000 frames, 3.2 frames/s, ETA 4m35s"`` (what ``meshseq edit --stream`` prints per chunk);
+    ``start``: frames already there when this run began (a resumed run's rate counts its own frames)."""
+    rate = (done - start) / seconds if seconds > 0 else 0.0
     left = (total - done) / rate if rate > 0 else float("nan")
     eta = f"{int(left // 60)}m{int(left % 60):02d}s" if np.isfinite(left) else "?"
     return f"edit: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta}"
-
-
-def stream_cli(inp: str, spec, out, faces=None, up=None, chunk_frames=None, force: bool = False, inputs=()) -> dict:
-    """``meshseq edit --stream``: :func:`stream_edit` with a progress line (frames, rate, ETA) per chunk on stderr."""
-    import sys
-
-    from ..cli.common import is_point_cache, state
-    from ..streaming import open_sequence
-
-    lazy = open_sequence(inp, faces=faces if is_point_cache(inp) else None)
-    if up is not None:
-        lazy = lazy.replace(up=up)
-
-    def show(done, total, seconds):
-        if not state.quiet:
-            print(eta_line(done, total, seconds), file=sys.stderr, flush=True)
-
-    return stream_edit(lazy, spec, out, chunk_frames=chunk_frames, progress=show, overwrite=force, inputs=inputs,
-                       overwrite_hint="use --force")

@@ -1,0 +1,152 @@
+"""The streamed edit's per-frame stage on Dask distributed (``meshseq edit --stream --workers N``).
+
+Imported only when ``--workers`` / ``--scheduler`` is given: the default run never imports Dask.
+
+* The :class:`~meshseq.spacetime.stream.ChunkSolver` (keyframe rotation logs, interpolation weights,
+  which frames to reconstruct; no factorization) is sent to every worker once (``scatter(broadcast=True)``);
+  each worker process factors the system the first time it needs it and keeps it.
+* A task is one chunk: the worker opens the input (a zarr store, PC2 / MDD cache or OBJ sequence on a
+  path every worker sees) and reads its frames itself; the scheduler carries only the task's small
+  arguments, the moved handles' positions of the chunk (``chunk x k x 3`` float64) and a keyframe
+  solution when the chunk holds a keyframe.
+* The chunk's reconstruction stays on the worker; only its sampled distortions (``chunk`` floats) come
+  back, since a frame's refinement depends on its neighbours' (:data:`.stream.LOOKAHEAD` frames).
+  A second task on the same worker refines and writes the chunk into the zarr output store (whole
+  chunks: workers never write the same file); for other outputs it returns the frames to the client,
+  which appends them.  The client commits chunks in order (the store's ``frames``), so ``--resume``
+  works as in-process.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..core.errors import UsageError
+from ..streaming import open_sequence
+
+__all__ = ["client_for", "run_chunks", "WORKER_ENV"]
+
+#: each worker process is one single-threaded solver (the machine's cores are the workers)
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+_INPUTS: dict = {}
+
+
+def client_for(workers: int | None = None, scheduler: str | None = None):
+    """``(client, cluster or None)``: a client of the cluster at ``scheduler``, or of a new ``LocalCluster``
+    of ``workers`` single-threaded worker processes."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise UsageError("--workers / --scheduler need Dask distributed: pip install 'meshseq[dask]'") from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=30), None
+        except OSError as e:
+            raise UsageError(f"--scheduler: could not reach a Dask scheduler at {scheduler} ({e})") from None
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=None,
+                           env=dict(WORKER_ENV))
+    return Client(cluster), cluster
+
+
+def _read(path, faces, a, e):
+    key = (path, None if faces is None or not isinstance(faces, str) else faces)
+    lazy = _INPUTS.get(key)
+    if lazy is None:
+        lazy = _INPUTS[key] = open_sequence(path, faces=faces)
+    return np.asarray(lazy.read(a, e), np.float64)
+
+
+def _solve_task(solver, path, faces, a, e, W, keys):
+    t = time.perf_counter()
+    Vs = _read(path, faces, a, e)
+    out, d = solver.solve(a, Vs, W, keys)
+    return Vs, out, d, time.perf_counter() - t
+
+
+def _d_of(res):
+    return res[2], res[3]
+
+
+def _finish_task(solver, res, its, store, a, dtype):
+    Vs, out = res[0], res[1]
+    if its is not None and its.any():
+        solver.refine(Vs, out, its)
+    if store is None:
+        return out
+    import zarr
+
+    zarr.open_group(str(store), mode="r+")["vertices"][a : a + out.shape[0]] = out.astype(dtype)
+    return None
+
+
+def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=None, lookahead: int = 0,
+               on_commit=None, progress=None, t0=None, workers=None, scheduler=None) -> dict:
+    """Reconstruct, refine and write the chunks starting at ``starts`` on Dask into the writer ``w``.
+
+    ``d (T,)`` is filled with the sampled distortions; ``counts(a, e)`` gives a chunk's refinement counts
+    once the distortions up to ``lookahead`` frames past it are known (None: no refinement);
+    ``on_commit(a, e, its)`` is called before the chunk ``a:e`` is committed.  Returns timings."""
+    from dask.distributed import wait
+
+    t0 = time.perf_counter() if t0 is None else t0
+    client, cluster = client_for(workers, scheduler)
+    try:
+        n_workers = len(client.scheduler_info()["workers"])
+        store = getattr(w, "store_path", None)
+        dtype = getattr(w, "dtype", np.float32)
+        ts = time.perf_counter()
+        sol = client.scatter(solver, broadcast=True)
+        scatter_s = time.perf_counter() - ts
+        ends = [min(a + size, T) for a in starts]
+        window = 2 * n_workers + 2
+        res, dfut, fin, its_of = {}, {}, {}, {}
+        known = 0  # chunks (of this run) whose distortions are known, in order
+        got = set()
+        nxt = done = 0
+        busy = 0.0
+        while done < len(starts):
+            while nxt < len(starts) and nxt - done < window:
+                a, e = starts[nxt], ends[nxt]
+                res[nxt] = client.submit(_solve_task, sol, path, faces, a, e, W[a:e], keys_of(a, e), pure=False)
+                dfut[nxt] = client.submit(_d_of, res[nxt], pure=False)
+                nxt += 1
+            wait(list(dfut.values()) + [f for f in fin.values() if not f.done()], return_when="FIRST_COMPLETED")
+            for i, f in list(dfut.items()):
+                if f.done():
+                    d[starts[i] : ends[i]], sec = f.result()
+                    busy += sec
+                    got.add(i)
+                    del dfut[i]
+            while known in got:
+                known += 1
+            reach = ends[known - 1] if known else starts[0]
+            for i in range(done, nxt):
+                if i in fin or i not in got:
+                    continue
+                if counts is not None and not (reach >= min(T, ends[i] + lookahead)):
+                    continue
+                its = None if counts is None else counts(starts[i], ends[i])
+                fin[i] = client.submit(_finish_task, sol, res[i], its, store, starts[i], dtype, pure=False)
+                its_of[i] = its
+            while done in fin and fin[done].done():
+                a, e = starts[done], ends[done]
+                out = fin.pop(done).result()
+                del res[done]
+                if on_commit is not None:
+                    on_commit(a, e, its_of.pop(done))
+                if store is None:
+                    w.append(out)
+                else:
+                    w.commit_written(a, e)
+                done += 1
+                if progress is not None:
+                    progress(e, T, time.perf_counter() - t0)
+        return {"workers": n_workers, "tasks": 2 * len(starts), "scatter_seconds": scatter_s,
+                "worker_solve_seconds": busy}
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
