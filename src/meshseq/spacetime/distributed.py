@@ -46,7 +46,7 @@ def client_for(workers: int | None = None, scheduler: str | None = None):
             return Client(scheduler, timeout=30), None
         except OSError as e:
             raise UsageError(f"--scheduler: could not reach a Dask scheduler at {scheduler} ({e})") from None
-    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=":0",
                            env=dict(WORKER_ENV))
     return Client(cluster), cluster
 

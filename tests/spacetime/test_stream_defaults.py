@@ -1,0 +1,115 @@
+"""The streamed edit with the in-memory defaults (rotation handle paths, refinement where needed), resumed
+runs and the Dask per-frame stage: each compared with ``Editor.propagate`` / an uninterrupted in-process run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import meshseq
+from meshseq.errors import Interrupted
+from meshseq.spacetime import Editor, edit_with_report, load_spec
+from meshseq.spacetime.stream import stream_edit
+from meshseq.streaming import stream_copy
+from shared_data import data_path
+
+pytest.importorskip("zarr")
+
+SPEC = {"version": 1,
+        "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
+        "keyframes": [{"frame": 6, "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
+                      {"frame": 25, "influence": [18, 33],
+                       "handles": {"head": {"translate": [0.1, -0.2, 0]}, "fl": {"translate": [0, 0.05, 0]}}}]}
+F64 = {"float32": False}
+
+
+@pytest.fixture(scope="module")
+def walker():
+    return meshseq.datasets.load("walker", frames=36, resolution=0.5)
+
+
+@pytest.fixture(scope="module")
+def refined_ref(walker):
+    """propagate with a low refine target: most in-between frames refined, counts spread over neighbours."""
+    ed = Editor.from_spec(walker, SPEC, refine_target=0.1)
+    res = ed.propagate(report=False)
+    assert np.count_nonzero(ed.refined) > 10 and ed.refined.max() == 8
+    return res.sequence.vertices, ed.refined
+
+
+def test_defaults_equal_propagate(tmp_path, walker):
+    ref, rep = edit_with_report(walker, SPEC, report=True, quality=True)  # what `meshseq edit` runs
+    out = stream_edit(walker, SPEC, tmp_path / "e.zarr", chunk_frames=7, writer_options=F64)
+    assert out["handle_paths"] == "rotations" and out["streamed_solver"] == {}
+    got = meshseq.load(tmp_path / "e.zarr").read()
+    assert np.abs(got - ref.vertices).max() <= 1e-10 * walker.diagonal
+    # the rotation paths matter here: eq. (5) paths put the handles elsewhere
+    curve = stream_edit(walker, SPEC, tmp_path / "c.zarr", chunk_frames=7, writer_options=F64, handle_paths="curve")
+    assert curve["handle_paths"] == "curve"
+    assert np.abs(meshseq.load(tmp_path / "c.zarr").read() - got).max() > 1e-4 * walker.diagonal
+
+
+def test_refinement_across_chunks_equals_propagate(tmp_path, walker, refined_ref):
+    ref, counts = refined_ref
+    rep = stream_edit(walker, SPEC, tmp_path / "e.zarr", chunk_frames=3, writer_options=F64, refine_target=0.1)
+    assert rep["refined"] == {"frames": int(np.count_nonzero(counts)), "iterations": int(counts.sum())}
+    assert np.abs(meshseq.load(tmp_path / "e.zarr").read() - ref).max() <= 1e-10 * walker.diagonal
+
+
+class _Stop:
+    """A progress callback that interrupts the run (as SIGINT / SIGTERM do) once ``at`` frames are done."""
+
+    def __init__(self, at):
+        self.at = at
+
+    def __call__(self, done, total, seconds):
+        if done >= self.at:
+            raise Interrupted(15)
+
+
+@pytest.mark.parametrize("at", [9, 21])
+def test_interrupted_run_resumes_to_the_uninterrupted_output(tmp_path, walker, refined_ref, at):
+    ref, counts = refined_ref
+    out = tmp_path / "e.zarr"
+    with pytest.raises(Interrupted):
+        stream_edit(walker, SPEC, out, chunk_frames=3, writer_options=F64, refine_target=0.1, progress=_Stop(at))
+    partial = tmp_path / ".e.zarr.partial"
+    meta = json.loads((partial / "zarr.json").read_text())["attributes"]["meshseq"]
+    assert meta["frames"] == at and not out.exists()
+    rep = stream_edit(walker, SPEC, out, chunk_frames=3, writer_options=F64, refine_target=0.1, resume=True)
+    assert rep["resumed_from"] == at
+    assert rep["refined"] == {"frames": int(np.count_nonzero(counts)), "iterations": int(counts.sum())}
+    assert np.abs(meshseq.load(out).read() - ref).max() <= 1e-10 * walker.diagonal
+    assert not partial.exists()
+    # without resume a partial output is started over; with another spec it is refused
+    with pytest.raises(Interrupted):
+        stream_edit(walker, SPEC, tmp_path / "f.zarr", chunk_frames=3, refine_target=0.1, progress=_Stop(at))
+    with pytest.raises(meshseq.errors.UsageError, match="another run"):
+        stream_edit(walker, SPEC, tmp_path / "f.zarr", chunk_frames=3, refine_target=0.2, resume=True)
+    rep = stream_edit(walker, SPEC, tmp_path / "f.zarr", chunk_frames=3, refine_target=0.1)
+    assert rep["resumed_from"] == 0
+
+
+def test_dask_two_workers_equal_in_process(tmp_path, walker, refined_ref):
+    pytest.importorskip("distributed")
+    ref, counts = refined_ref
+    stream_copy(walker, tmp_path / "in.zarr", float32=False)
+    rep = stream_edit(tmp_path / "in.zarr", SPEC, tmp_path / "d.zarr", chunk_frames=5, writer_options=F64,
+                      refine_target=0.1, workers=2)
+    assert rep["timings"]["dask"]["workers"] == 2
+    assert rep["refined"] == {"frames": int(np.count_nonzero(counts)), "iterations": int(counts.sum())}
+    assert np.abs(meshseq.load(tmp_path / "d.zarr").read() - ref).max() <= 1e-10 * walker.diagonal
+
+
+def test_real_data_defaults_equal_propagate(tmp_path):
+    """Horse gallop, the quality example (defaults only; one frame refined): streamed in chunks of 5."""
+    root = data_path("horse_gallop/obj")
+    seq = meshseq.load(root)
+    spec = load_spec(Path(__file__).resolve().parents[2] / "examples/quality/horse_head_hoof.toml")
+    ref, _ = edit_with_report(seq, spec, report=False)
+    rep = stream_edit(seq, spec, tmp_path / "h.zarr", chunk_frames=5, writer_options=F64)
+    assert rep["handle_paths"] == "rotations" and rep["refined"]["frames"] >= 1
+    assert np.abs(meshseq.load(tmp_path / "h.zarr").read() - ref.vertices).max() <= 1e-10 * seq.diagonal
