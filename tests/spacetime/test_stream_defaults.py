@@ -70,7 +70,7 @@ class _Stop:
             raise Interrupted(15)
 
 
-@pytest.mark.parametrize("at", [9, 21])
+@pytest.mark.parametrize("at", [15, 21])
 def test_interrupted_run_resumes_to_the_uninterrupted_output(tmp_path, walker, refined_ref, at):
     ref, counts = refined_ref
     out = tmp_path / "e.zarr"
