@@ -33,12 +33,13 @@ from pathlib import Path
 import numpy as np
 
 from ..core._fileutil import atomic_path, check_output
+from ..core.lazy import LazySequence
 from ..core.errors import FormatError
 from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 from ._corners import expand, triangle_corners, y_up
 
-__all__ = ["read_abc", "save_abc"]
+__all__ = ["read_abc", "save_abc", "open_abc", "AbcFrames"]
 
 
 def _abc(verb: str = "reading"):
@@ -76,6 +77,55 @@ def _world_matrix(obj, A, G, time: float) -> np.ndarray:
     return M
 
 
+def _open(path: Path, prim):
+    """``(A, G, archive, object, schema, sample times)`` of an archive's mesh (nothing sampled yet)."""
+    a = _abc()
+    A, G = a.Abc, a.AbcGeom
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if head[:5] != b"Ogawa" or len(head) < 16:
+        what = "an HDF5 archive (not supported; re-export as Ogawa)" if head[:4] == b"\x89HDF" else repr(head[:5])
+        raise FormatError(path, f"expected an Alembic Ogawa archive (magic b'Ogawa'), got {what}")
+    arc = A.IArchive(str(path))
+    obj, kind = _find_mesh(arc.getTop(), G, prim)
+    if obj is None or kind is None:
+        what = f"prim {prim!r}: expected a PolyMesh" if prim else "expected a PolyMesh object"
+        raise FormatError(path, f"{what}, found none")
+    cls = G.IPolyMesh if kind == "polymesh" else G.ISubD
+    sch = cls(obj, A.WrapExistingFlag.kWrapExisting).getSchema()
+    ns = sch.getNumSamples()
+    if ns == 0:
+        raise FormatError(path, f"{obj.getFullName()}: no samples")
+    ts = sch.getTimeSampling()
+    return A, G, arc, obj, sch, [ts.getSampleTime(k) for k in range(ns)]
+
+
+def _sample(A, G, obj, sch, t: float, local: bool):
+    """``(sample, positions (n, 3) float64)`` at time ``t``, in world space unless ``local``."""
+    s = sch.getValue(A.ISampleSelector(float(t)))
+    P = np.array(s.getPositions(), np.float64)
+    if not local:
+        M = _world_matrix(obj, A, G, t)
+        if not np.array_equal(M, np.eye(4)):
+            P = P @ M[:3, :3] + M[3, :3]
+    return s, P
+
+
+def _fps(sch, times):
+    tst = sch.getTimeSampling().getTimeSamplingType()
+    if tst.isUniform():
+        file_fps = 1.0 / tst.getTimePerCycle()
+    elif len(times) >= 2 and times[-1] > times[0]:
+        file_fps = (len(times) - 1) / (times[-1] - times[0])
+    else:
+        return None
+    return float(f"{file_fps:.6g}")
+
+
+def _read_failed(path, e):
+    return FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: {str(e)[:100]})")
+
+
 def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = False) -> MeshSequence:
     """Read an Alembic archive's mesh as a sequence (world space unless ``local``).
 
@@ -85,32 +135,13 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
         Not an Alembic archive (or truncated), no PolyMesh (or ``prim`` is not
         one), topology that changes between samples.
     """
-    a = _abc()
-    A, G = a.Abc, a.AbcGeom
     path = Path(path)
-    with open(path, "rb") as f:
-        head = f.read(16)
-    if head[:5] != b"Ogawa" or len(head) < 16:
-        what = "an HDF5 archive (not supported; re-export as Ogawa)" if head[:4] == b"\x89HDF" else repr(head[:5])
-        raise FormatError(path, f"expected an Alembic Ogawa archive (magic b'Ogawa'), got {what}")
     try:
-        arc = A.IArchive(str(path))
-        obj, kind = _find_mesh(arc.getTop(), G, prim)
-        if obj is None or kind is None:
-            what = f"prim {prim!r}: expected a PolyMesh" if prim else "expected a PolyMesh object"
-            raise FormatError(path, f"{what}, found none")
-        cls = G.IPolyMesh if kind == "polymesh" else G.ISubD
-        sch = cls(obj, A.WrapExistingFlag.kWrapExisting).getSchema()
-        ns = sch.getNumSamples()
-        if ns == 0:
-            raise FormatError(path, f"{obj.getFullName()}: no samples")
-        ts = sch.getTimeSampling()
-        times = [ts.getSampleTime(k) for k in range(ns)]
+        A, G, arc, obj, sch, times = _open(path, prim)
         frames = []
         counts0 = idx0 = None
         for k, t in enumerate(times):
-            s = sch.getValue(A.ISampleSelector(float(t)))
-            P = np.array(s.getPositions(), np.float64)
+            s, P = _sample(A, G, obj, sch, t, local)
             if k == 0 or sch.getTopologyVariance() == G.MeshTopologyVariance.kHeterogenousTopology:
                 counts = np.array(s.getFaceCounts(), np.int64)
                 idx = np.array(s.getFaceIndices(), np.int64)
@@ -125,27 +156,13 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
                 uv = _corner_param(sch.getUVsParam(), A, t)
             nrm = _corner_param(sch.getNormalsParam(), A, t) if hasattr(sch, "getNormalsParam") else None  # SubD: none
             normals = (normals + [nrm] if k and normals is not None and nrm is not None else None) if k else ([nrm] if nrm is not None else None)
-            if not local:
-                M = _world_matrix(obj, A, G, t)
-                if not np.array_equal(M, np.eye(4)):
-                    P = P @ M[:3, :3] + M[3, :3]
             frames.append(P)
-        tst = ts.getTimeSamplingType()
-        if tst.isUniform():
-            file_fps = 1.0 / tst.getTimePerCycle()
-        elif len(times) >= 2 and times[-1] > times[0]:
-            file_fps = (len(times) - 1) / (times[-1] - times[0])
-        else:
-            file_fps = None
+        file_fps = _fps(sch, times)
         name = re.sub(r"Shape$", "", obj.getName()) or path.stem
     except FormatError:
         raise
     except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
-        raise FormatError(
-            path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: {str(e)[:100]})"
-        ) from None
-    if file_fps is not None:
-        file_fps = float(f"{file_fps:.6g}")
+        raise _read_failed(path, e) from None
     F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
     corners = triangle_corners(counts0, str(path), reverse=True)
     attrs["start_frame"] = float(np.round(times[0] * (fps or file_fps or 30.0), 6))
@@ -157,6 +174,59 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
             attrs["normals"] = np.stack(per)
     attrs = {k: v for k, v in attrs.items() if v is not None}
     return finish(np.stack(frames), F, path, fps=fps, file_fps=file_fps, name=name, **attrs)
+
+
+class AbcFrames:
+    """Frame source over an archive's mesh samples: a frame range reads those samples only."""
+
+    def __init__(self, path: Path, A, G, arc, obj, sch, times, n: int, local: bool, topology):
+        self.path, self.A, self.G, self.arc, self.obj, self.sch = path, A, G, arc, obj, sch
+        self.times, self.local, self.topology = times, local, topology
+        self.n_frames, self.n_vertices = len(times), int(n)
+        self.dtype = np.dtype(np.float64)
+        self.chunk_frames = 16
+        self.varying = sch.getTopologyVariance() == G.MeshTopologyVariance.kHeterogenousTopology
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        out = np.empty((b - a, self.n_vertices, 3))
+        try:
+            for k in range(a, b):
+                s, P = _sample(self.A, self.G, self.obj, self.sch, self.times[k], self.local)
+                if P.shape != (self.n_vertices, 3):
+                    raise FormatError(self.path, f"sample {k}: {P.shape[0]} positions, expected {self.n_vertices}")
+                if self.varying and (not np.array_equal(np.array(s.getFaceCounts(), np.int64), self.topology[0])
+                                     or not np.array_equal(np.array(s.getFaceIndices(), np.int64), self.topology[1])):
+                    raise FormatError(self.path, f"{self.obj.getFullName()}: topology at sample {k} differs from sample 0")
+                out[k - a] = P
+        except FormatError:
+            raise
+        except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
+            raise _read_failed(self.path, e) from None
+        return out
+
+
+def open_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = False):
+    """An archive's mesh as a :class:`~meshseq.streaming.LazySequence`: sample 0 is read for the topology and
+    UVs, the positions of a frame range when asked for (per-frame normals are not carried)."""
+    path = Path(path)
+    try:
+        A, G, arc, obj, sch, times = _open(path, prim)
+        s, P = _sample(A, G, obj, sch, times[0], local)
+        counts0 = np.array(s.getFaceCounts(), np.int64)
+        idx0 = np.array(s.getFaceIndices(), np.int64)
+        uv = _corner_param(sch.getUVsParam(), A, times[0])
+        file_fps = _fps(sch, times)
+        name = re.sub(r"Shape$", "", obj.getName()) or path.stem
+    except FormatError:
+        raise
+    except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
+        raise _read_failed(path, e) from None
+    F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
+    corners = triangle_corners(counts0, str(path), reverse=True)
+    uvs = expand(uv[0], uv[1], corners, F, counts0) if uv is not None else None
+    src = AbcFrames(path, A, G, arc, obj, sch, times, P.shape[0], local, (counts0, idx0))
+    rate = fps or file_fps or 30.0
+    return LazySequence(src, F, fps=rate, name=name, up="+Y", start_frame=float(np.round(times[0] * rate, 6)), uvs=uvs)
 
 
 _SCOPES = {"kVertexScope": "vertex", "kVaryingScope": "varying", "kFacevaryingScope": "faceVarying",

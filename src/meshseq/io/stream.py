@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..core.errors import UsageError
 from ..core.lazy import LazySequence, as_frames
-from . import obj, pointcache, zarr_store
+from . import alembic, obj, pointcache, usd, zarr_store
 from ._common import write_chunks
 from ._formats import format_for
 from ._load import load
@@ -22,7 +22,7 @@ __all__ = ["STREAM_FORMATS", "open_sequence", "open_writer", "stream_copy"]
 
 
 def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
-    """Open a sequence without reading its frames: zarr, PC2, MDD and OBJ sequences read frames on demand.
+    """Open a sequence without reading its frames: zarr, PC2, MDD, OBJ sequences, Alembic and USD read frames on demand.
 
     Other formats are read whole (by :func:`meshseq.load`) and wrapped.
 
@@ -40,6 +40,10 @@ def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
         return getattr(pointcache, f"open_{fmt.name}")(s, faces=faces, fps=fps)
     if fmt.name == "obj-sequence":
         return obj.open_obj_sequence(s, faces=faces, fps=fps)
+    if fmt.name == "abc":
+        return alembic.open_abc(s, fps=fps)
+    if fmt.name == "usd":
+        return usd.open_usd(s, fps=fps)
     return as_frames(load(s, faces=faces, fps=fps))
 
 

@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from ..core._fileutil import atomic_path, check_output
+from ..core.lazy import LazySequence
 from ..core.errors import FormatError, UsageError
 from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 from ..core.axes import up_from_token
 from ._corners import expand, triangle_corners
 
-__all__ = ["read_usd", "save_usd"]
+__all__ = ["read_usd", "save_usd", "open_usd", "UsdFrames"]
 
 _GROUP_PREFIX = "meshseq:group:"
 
@@ -39,6 +40,30 @@ def _pxr(verb: str = "reading"):
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     return Gf, Sdf, Usd, UsdGeom, Vt
+
+
+def _open_stage(path: Path):
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+    from pxr import Tf
+
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as e:
+        try:
+            text = str(e)
+        except UnicodeDecodeError:  # pxr's message can quote undecodable bytes of the file
+            text = ""
+        quoted = re.findall(r": '(.*?)'\s*$", text, flags=re.M)
+        reason = quoted[0] if quoted else "not a USD layer"
+        raise FormatError(path, f"could not open the USD stage ({reason[:120]})") from None
+    if stage is None:
+        raise FormatError(path, "could not open the USD stage")
+    return stage
+
+
+def _corrupt(path, e):
+    # crate/text data is read lazily: corrupt values surface here
+    return FormatError(path, f"corrupt USD data ({type(e).__name__})")
 
 
 def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = False) -> MeshSequence:
@@ -57,91 +82,145 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
         The stage cannot be opened, has no Mesh (or ``prim`` is not one), or
         the topology changes over time.
     """
-    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
     path = Path(path)
     from pxr import Tf
 
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as e:
-        try:
-            text = str(e)
-        except UnicodeDecodeError:  # pxr's message can quote undecodable bytes of the file
-            text = ""
-        quoted = re.findall(r": '(.*?)'\s*$", text, flags=re.M)
-        reason = quoted[0] if quoted else "not a USD layer"
-        raise FormatError(path, f"could not open the USD stage ({reason[:120]})") from None
-    if stage is None:
-        raise FormatError(path, "could not open the USD stage")
+    stage = _open_stage(path)
     try:
         Vs, F, file_fps, name, groups, attrs = _read_mesh(stage, path, prim, local)
     except FormatError:
         raise
     except (Tf.ErrorException, TypeError, ValueError, UnicodeDecodeError) as e:
-        # crate/text data is read lazily: corrupt values surface here
-        raise FormatError(path, f"corrupt USD data ({type(e).__name__})") from None
+        raise _corrupt(path, e) from None
     return finish(Vs, F, path, fps=fps, file_fps=file_fps, name=name, groups=groups or None, **attrs)
+
+
+class _Mesh:
+    """A stage's Mesh prim: topology, time codes, and the points at one of them (world space unless local)."""
+
+    def __init__(self, stage, path, prim, local):
+        Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+        if prim is not None:
+            p = stage.GetPrimAtPath(prim) if Sdf.Path.IsValidPathString(prim) else None
+            if not p or not p.IsA(UsdGeom.Mesh):
+                raise FormatError(path, f"prim {prim!r}: expected a Mesh prim, got {p.GetTypeName() if p else 'nothing'}")
+        else:
+            p = next((q for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
+            if p is None:
+                raise FormatError(path, "expected a UsdGeom.Mesh prim, found none")
+        mesh = UsdGeom.Mesh(p)
+        counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], np.int64)
+        idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], np.int64)
+        if counts.size == 0:
+            raise FormatError(path, f"{p.GetPath()}: expected faceVertexCounts, got none")
+        left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
+        if left:
+            idx = reverse_polygons(counts, idx, f"{path}:{p.GetPath()}")
+        self.F = fan_triangulate(counts, idx, f"{path}:{p.GetPath()}")
+        self.corners = triangle_corners(counts, f"{path}:{p.GetPath()}", reverse=left)
+        self.counts, self.prim, self.mesh, self.path, self.local, self.stage = counts, p, mesh, path, local, stage
+        self.pts = mesh.GetPointsAttr()
+        self.times = self.pts.GetTimeSamples()
+        self.codes = list(self.times) if self.times else [Usd.TimeCode.Default()]
+        self.xf = UsdGeom.Xformable(p)
+        self._Usd = Usd
+
+    def points(self, k: int) -> np.ndarray:
+        tc = self.codes[k]
+        code = self._Usd.TimeCode(tc) if self.times else tc
+        P = self.pts.Get(code)
+        if P is None:
+            raise FormatError(self.path, f"{self.prim.GetPath()}: points have no value at time {tc}")
+        P = np.asarray(P, np.float64)
+        if not self.local:
+            M = np.asarray(self.xf.ComputeLocalToWorldTransform(code), np.float64)
+            if not np.allclose(M, np.eye(4)):
+                P = P @ M[:3, :3] + M[3, :3]
+        return P
+
+    def check(self, k: int, P: np.ndarray, n: int) -> None:
+        if P.ndim != 2 or P.shape != (n, 3):
+            raise FormatError(self.path, f"{self.prim.GetPath()}: time {self.codes[k]}: {P.shape[0]} points, "
+                              f"expected {n} as at the first time")
+
+    def scene(self):
+        """``(file fps, groups, name, attributes)``."""
+        Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+        stage, p, codes, times = self.stage, self.prim, self.codes, self.times
+        file_fps = stage.GetTimeCodesPerSecond() if stage.HasAuthoredTimeCodeRange() or times else None
+        if len(codes) >= 2:
+            dt = float(np.mean(np.diff(np.asarray(codes, float))))
+            # frames are the samples; fps in frames per second = timeCodesPerSecond / spacing
+            file_fps = stage.GetTimeCodesPerSecond() / dt
+        groups = {}
+        for attr in p.GetAttributes():
+            nm = attr.GetName()
+            if nm.startswith(_GROUP_PREFIX):
+                v = attr.Get()
+                if v is not None and len(v):
+                    groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
+        name = p.GetCustomDataByKey("meshseq:name")
+        up = p.GetCustomDataByKey("meshseq:up") or up_from_token(UsdGeom.GetStageUpAxis(stage))
+        dt = float(np.mean(np.diff(np.asarray(codes, float)))) if len(codes) >= 2 else 1.0
+        attrs = dict(up=up, meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
+                     start_frame=float(codes[0]) / dt if times else 0.0)
+        return file_fps, groups, name if isinstance(name, str) and name else p.GetName(), attrs
 
 
 def _read_mesh(stage, path, prim, local):
     Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
-    if prim is not None:
-        p = stage.GetPrimAtPath(prim) if Sdf.Path.IsValidPathString(prim) else None
-        if not p or not p.IsA(UsdGeom.Mesh):
-            raise FormatError(path, f"prim {prim!r}: expected a Mesh prim, got {p.GetTypeName() if p else 'nothing'}")
-    else:
-        p = next((q for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
-        if p is None:
-            raise FormatError(path, "expected a UsdGeom.Mesh prim, found none")
-    mesh = UsdGeom.Mesh(p)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], np.int64)
-    idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], np.int64)
-    if counts.size == 0:
-        raise FormatError(path, f"{p.GetPath()}: expected faceVertexCounts, got none")
-    left = mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
-    if left:
-        idx = reverse_polygons(counts, idx, f"{path}:{p.GetPath()}")
-    F = fan_triangulate(counts, idx, f"{path}:{p.GetPath()}")
-    corners = triangle_corners(counts, f"{path}:{p.GetPath()}", reverse=left)
-    pts = mesh.GetPointsAttr()
-    times = pts.GetTimeSamples()
-    codes = list(times) if times else [Usd.TimeCode.Default()]
-    frames = []
-    xf = UsdGeom.Xformable(p)
-    for tc in codes:
-        code = Usd.TimeCode(tc) if times else tc
-        P = pts.Get(code)
-        if P is None:
-            raise FormatError(path, f"{p.GetPath()}: points have no value at time {tc}")
-        P = np.asarray(P, np.float64)
-        if not local:
-            M = np.asarray(xf.ComputeLocalToWorldTransform(code), np.float64)
-            if not np.allclose(M, np.eye(4)):
-                P = P @ M[:3, :3] + M[3, :3]
-        frames.append(P)
+    m = _Mesh(stage, path, prim, local)
+    frames = [m.points(k) for k in range(len(m.codes))]
     n = frames[0].shape[0]
     for k, P in enumerate(frames):
-        if P.ndim != 2 or P.shape != (n, 3):
-            raise FormatError(path, f"{p.GetPath()}: time {codes[k]}: {P.shape[0]} points, expected {n} as at the first time")
-    file_fps = stage.GetTimeCodesPerSecond() if stage.HasAuthoredTimeCodeRange() or times else None
-    if len(codes) >= 2:
-        dt = float(np.mean(np.diff(np.asarray(codes, float))))
-        # frames are the samples; fps in frames per second = timeCodesPerSecond / spacing
-        file_fps = stage.GetTimeCodesPerSecond() / dt
-    groups = {}
-    for attr in p.GetAttributes():
-        nm = attr.GetName()
-        if nm.startswith(_GROUP_PREFIX):
-            v = attr.Get()
-            if v is not None and len(v):
-                groups[nm[len(_GROUP_PREFIX):]] = np.asarray(v, np.int64)
-    name = p.GetCustomDataByKey("meshseq:name")
-    up = p.GetCustomDataByKey("meshseq:up") or up_from_token(UsdGeom.GetStageUpAxis(stage))
-    dt = float(np.mean(np.diff(np.asarray(codes, float)))) if len(codes) >= 2 else 1.0
-    attrs = dict(up=up, meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
-                 start_frame=float(codes[0]) / dt if times else 0.0)
-    attrs.update(_read_corner_arrays(UsdGeom, mesh, codes if times else None, corners, F, counts, len(frames)))
-    return np.stack(frames), F, file_fps, name if isinstance(name, str) and name else p.GetName(), groups, attrs
+        m.check(k, P, n)
+    file_fps, groups, name, attrs = m.scene()
+    attrs.update(_read_corner_arrays(UsdGeom, m.mesh, m.codes if m.times else None, m.corners, m.F, m.counts, len(frames)))
+    return np.stack(frames), m.F, file_fps, name, groups, attrs
+
+
+class UsdFrames:
+    """Frame source over a Mesh prim's time-sampled points: a frame range reads those time codes only."""
+
+    def __init__(self, mesh: _Mesh, n: int):
+        self.m = mesh
+        self.n_frames, self.n_vertices = len(mesh.codes), int(n)
+        self.dtype = np.dtype(np.float64)
+        self.chunk_frames = 16
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        from pxr import Tf
+
+        out = np.empty((b - a, self.n_vertices, 3))
+        try:
+            for k in range(a, b):
+                P = self.m.points(k)
+                self.m.check(k, P, self.n_vertices)
+                out[k - a] = P
+        except (Tf.ErrorException, TypeError, ValueError, UnicodeDecodeError) as e:
+            raise _corrupt(self.m.path, e) from None
+        return out
+
+
+def open_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = False):
+    """A stage's mesh as a :class:`~meshseq.streaming.LazySequence`: the topology, groups and UVs are read
+    up front, the points of a frame range when asked for (per-frame normals are not carried)."""
+    from pxr import Tf
+
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr()
+    path = Path(path)
+    stage = _open_stage(path)
+    try:
+        m = _Mesh(stage, path, prim, local)
+        n = m.points(0).shape[0]
+        file_fps, groups, name, attrs = m.scene()
+        uvs = _read_corner_arrays(UsdGeom, m.mesh, None, m.corners, m.F, m.counts, -1).get("uvs")
+    except FormatError:
+        raise
+    except (Tf.ErrorException, TypeError, ValueError, UnicodeDecodeError) as e:
+        raise _corrupt(path, e) from None
+    return LazySequence(UsdFrames(m, n), m.F, fps=fps or file_fps or 30.0, name=name, groups=groups or None,
+                        uvs=uvs, **attrs)
 
 
 def _read_corner_arrays(UsdGeom, mesh, codes, corners, F, counts, n_frames) -> dict:
