@@ -48,27 +48,27 @@ SPEC = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "fo
 
 @pytest.mark.slow
 def test_cli_edit_stream_matches_the_in_memory_edit(cli, tmp_path):
+    import warnings
+
     walker = datasets.load("walker", frames=36, resolution=0.5)
     meshseq.save(walker, tmp_path / "in.zarr", chunk_frames=8)
     (tmp_path / "spec.json").write_text(json.dumps(SPEC))
-    with pytest.warns(meshseq.MeshWarning, match=r"the streamed edit runs handle_paths = 'curve', refine_target = 0\.0"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", meshseq.MeshWarning)  # the defaults are streamed: no warning
         res = cli("edit", tmp_path / "in.zarr", tmp_path / "spec.json", "-o", tmp_path / "s.zarr", "--stream",
                   "--report", tmp_path / "rep.json")
     assert res.code == 0, res.err
     assert "ETA" in res.err and "36/36 frames" in res.err
-    # the in-memory defaults (handle paths along the rotations, adaptive refinement) are not streamed yet:
-    # the streamed edit says so and runs eq. (5) paths without refinement
     rep = json.loads((tmp_path / "rep.json").read_text())
-    assert rep["frames"] == 36 and rep["streamed_solver"] == {"handle_paths": "curve", "refine_target": 0.0}
-    (tmp_path / "curve.json").write_text(json.dumps({**SPEC, "solver": {"handle_paths": "curve", "refine_target": 0}}))
-    res = cli("edit", tmp_path / "in.zarr", tmp_path / "curve.json", "-o", tmp_path / "m.zarr")
+    assert rep["frames"] == 36 and rep["streamed_solver"] == {} and rep["handle_paths"] == "rotations"
+    res = cli("edit", tmp_path / "in.zarr", tmp_path / "spec.json", "-o", tmp_path / "m.zarr")
     assert res.code == 0, res.err
-    assert np.array_equal(meshseq.load(tmp_path / "s.zarr").read(), meshseq.load(tmp_path / "m.zarr").read())
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", meshseq.MeshWarning)  # settings it can stream: no warning
-        res = cli("edit", tmp_path / "in.zarr", tmp_path / "curve.json", "-o", tmp_path / "s2.zarr", "--stream")
+    s_, m_ = meshseq.load(tmp_path / "s.zarr").read(), meshseq.load(tmp_path / "m.zarr").read()
+    assert np.abs(s_.astype(float) - m_).max() <= 1e-6 * walker.diagonal  # float32 stores of the same frames
+    assert np.abs(m_ - walker.vertices).max() > 1e-2 * walker.diagonal
+    (tmp_path / "vol.json").write_text(json.dumps({**SPEC, "solver": {"volume": "offset"}}))
+    with pytest.warns(meshseq.MeshWarning, match="volume = 'offset' is not streamed"):
+        res = cli("edit", tmp_path / "in.zarr", tmp_path / "vol.json", "-o", tmp_path / "v.zarr", "--stream")
     assert res.code == 0, res.err
 
 
