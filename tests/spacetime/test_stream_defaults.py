@@ -113,3 +113,17 @@ def test_real_data_defaults_equal_propagate(tmp_path):
     rep = stream_edit(seq, spec, tmp_path / "h.zarr", chunk_frames=5, writer_options=F64)
     assert rep["handle_paths"] == "rotations" and rep["refined"]["frames"] >= 1
     assert np.abs(meshseq.load(tmp_path / "h.zarr").read() - ref.vertices).max() <= 1e-10 * seq.diagonal
+
+
+def test_in_process_run_does_not_import_dask(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys, json, meshseq\n"
+            "from meshseq.spacetime.stream import stream_edit\n"
+            "w = meshseq.datasets.load('walker', frames=30, resolution=0.5)\n"
+            f"stream_edit(w, json.loads({json.dumps(json.dumps(SPEC))}), {str(tmp_path / 'e.zarr')!r})\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"

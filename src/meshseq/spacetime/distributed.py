@@ -92,9 +92,11 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
     from dask.distributed import wait
 
     t0 = time.perf_counter() if t0 is None else t0
+    tc = time.perf_counter()
     client, cluster = client_for(workers, scheduler)
     try:
         n_workers = len(client.scheduler_info()["workers"])
+        startup = time.perf_counter() - tc
         store = getattr(w, "store_path", None)
         dtype = getattr(w, "dtype", np.float32)
         ts = time.perf_counter()
@@ -144,8 +146,8 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 done += 1
                 if progress is not None:
                     progress(e, T, time.perf_counter() - t0)
-        return {"workers": n_workers, "tasks": 2 * len(starts), "scatter_seconds": scatter_s,
-                "worker_solve_seconds": busy}
+        return {"workers": n_workers, "tasks": 2 * len(starts), "cluster_start_seconds": startup,
+                "scatter_seconds": scatter_s, "stage_seconds": time.perf_counter() - ts, "worker_solve_seconds": busy}
     finally:
         client.close()
         if cluster is not None:
