@@ -15,7 +15,14 @@ case's memory cannot hide in another's.  The sequence is the built-in walker, su
 Flat in T is the goal for the streamed rows.  The machine is shared and loaded: times are
 inflated, ratios within the run are what count.
 
-Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``
+``--dask``: the per-frame stage of the streamed edit (``stream_edit(..., workers=N)``) on a Dask
+``LocalCluster`` of 1 and 2 single-threaded worker processes vs the in-process run (numba's threads)
+on the same zarr input; the scheduler's overhead per task (no-op tasks) and the bytes a task carries;
+the estimate for 1M vertices x 100k frames on 100 workers from the measured per-frame cost.  Its
+table is the section "scale-dask".
+
+Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``,
+``python benchmarks/bench_scale.py --dask [--subdivide 1] [--frames 64] [--chunk 4] [--repeat 2]``
 """
 
 from __future__ import annotations
@@ -76,8 +83,117 @@ def run(case: str, K: int, T: int, path: Path, res: float) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def _noop(x):
+    return x
+
+
+def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: bool) -> None:
+    """The ``--dask`` table (see the module docstring)."""
+    import pickle
+    import statistics
+    import time
+
+    import numpy as np
+
+    from meshseq.datasets.streamed import open_example
+    from meshseq.spacetime.stream import stream_edit
+    from meshseq.streaming import stream_copy
+
+    spec = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
+            "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
+                          {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
+    runs = {"in-process": [], "1 worker": [], "2 workers": []}
+    info = {}
+    with tempfile.TemporaryDirectory(prefix="bench_dask_") as d:
+        src = Path(d) / "in.zarr"
+        lazy = open_example("walker", subdivide=K, frames=T, resolution=res)
+        n = lazy.n_vertices
+        stream_copy(lazy, src, chunk_frames=chunk)
+        for r in range(repeat):
+            for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2)):
+                out = Path(d) / f"o{r}{w}.zarr"
+                rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
+                t = rep["timings"]
+                stage = t["dask"]["stage_seconds"] if w else t["reconstruction"]
+                runs[label].append(stage)
+                info[label] = rep
+                print(label, round(stage, 2), t.get("dask", {}), flush=True)
+                subprocess.run(["rm", "-rf", str(out)])
+        # scheduler overhead: no-op tasks through the same kind of cluster
+        from meshseq.spacetime.distributed import client_for
+
+        client, cluster = client_for(2)
+        try:
+            client.gather(client.map(_noop, range(50)))
+            m = 2000
+            t0 = time.perf_counter()
+            client.gather(client.map(_noop, range(m), pure=False))
+            batch = (time.perf_counter() - t0) / m
+            t0 = time.perf_counter()
+            for i in range(100):
+                client.submit(_noop, i, pure=False).result()
+            latency = (time.perf_counter() - t0) / 100
+        finally:
+            client.close()
+            cluster.close()
+        rep = info["2 workers"]
+    med = {k: statistics.median(v) for k, v in runs.items()}
+    per_frame_1 = med["1 worker"] / T
+    speedup = med["1 worker"] / med["2 workers"]
+    # what one task carries: the chunk's moved-handle positions (float64), a frame range, a keyframe when it holds one
+    moved = rep.get("moved_vertices", 0)
+    task_bytes = chunk * moved * 3 * 8
+    n_big, T_big, workers_big = 1_000_000, 100_000, 100
+    per_frame_big = per_frame_1 * n_big / n
+    chunk_big = max(1, 32 * 2**20 // (n_big * 3 * 4))
+    tasks_big = 2 * -(-T_big // chunk_big)
+    compute_big = T_big * per_frame_big / workers_big
+    sched_big = tasks_big * batch
+    lines = [
+        "## Scale: the per-frame stage on Dask (issue 13) — `benchmarks/bench_scale.py --dask`",
+        "",
+        f"`stream_edit` of the walker subdivided {K}x ({n:,} vertices), {T} frames in chunks of {chunk}, from a zarr "
+        "store to a zarr store, default solver (rotation handle paths, refinement where needed); the per-frame stage "
+        "(pass 2: reconstruct, refine, write) timed: in-process = numba's threads in this process; N workers = a "
+        "`LocalCluster` of N single-threaded worker processes; the cluster start, the solver's scatter and each "
+        "worker's warm-up (its factorization and kernel loading, a one-frame solve) are excluded and given apart. "
+        f"Median of {repeat}. The 2-core machine is shared with five other sessions "
+        "(load 6-12), so two workers do not get two idle cores.",
+        f"Machine: {machine()}.",
+        "",
+        "| run | stage s | frames/s | vs 1 worker |",
+        "|---|---:|---:|---:|",
+    ]
+    for label in runs:
+        lines.append(f"| {label} | {med[label]:.1f} | {T / med[label]:.2f} | x{med['1 worker'] / med[label]:.2f} |")
+    lines += [
+        "",
+        f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). Scheduler overhead, 2-worker cluster: "
+        f"{batch * 1e3:.2f} ms per no-op task submitted as a batch (`client.map`, {m}), {latency * 1e3:.1f} ms round trip "
+        f"for one task at a time. Per frame on one worker: {per_frame_1:.3f} s at {n:,} vertices. Per-worker start "
+        f"(2 workers): cluster {rep['timings']['dask']['cluster_start_seconds']:.1f} s, scatter "
+        f"{rep['timings']['dask']['scatter_seconds']:.1f} s, warm-up {rep['timings']['dask']['warmup_seconds']:.1f} s.",
+        f"A task carries {task_bytes / 1e6:.2f} MB of moved-handle positions ({moved:,} vertices x {chunk} frames, "
+        "float64) and its frame range; the input chunk is read by the worker from the store, the output chunk "
+        f"written by it into the output store; {chunk * 8} bytes of distortions come back.",
+        "",
+        f"Estimate, 1M vertices x 100k frames on 100 workers (per-frame cost scaled linearly in vertices from this "
+        f"run: {per_frame_big:.1f} s per frame per worker): compute {compute_big / 3600:.1f} h; "
+        f"{tasks_big:,} tasks (chunks of {chunk_big} frames) x {batch * 1e3:.2f} ms = {sched_big / 60:.1f} min of "
+        "scheduler time, overlapped with the compute; the keyframe solves, pass 1 (reading every frame once on the "
+        "client) and the paths' pass come on top (not distributed yet).",
+    ]
+    md = "\n".join(lines)
+    print(md)
+    if write_doc:
+        write_section("scale-dask", md)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dask", action="store_true", help="the Dask per-frame stage table instead (see above)")
+    ap.add_argument("--chunk", type=int, default=4)
+    ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--subdivide", type=int, default=1)
     ap.add_argument("--frames", default="250,500,1000")
     ap.add_argument("--resolution", type=float, default=1.0, help="walker resolution (vertices grow as its square)")
@@ -85,6 +201,9 @@ def main(argv=None) -> None:
     ap.add_argument("--eager-max", type=int, default=500, help="run the eager peers up to this T only (they hold it all)")
     ap.add_argument("--no-write-doc", action="store_true")
     args = ap.parse_args(argv)
+    if args.dask:
+        return bench_dask(args.subdivide, int(args.frames.split(",")[0]), args.chunk, args.repeat, args.resolution,
+                          not args.no_write_doc)
     Ts = [int(t) for t in args.frames.split(",")]
     K = args.subdivide
     from meshseq.datasets.streamed import open_example

@@ -66,6 +66,13 @@ def _solve_task(solver, path, faces, a, e, W, keys):
     return Vs, out, d, time.perf_counter() - t
 
 
+def _warm(solver, path, faces, W, keys):
+    """Factor on this worker and load the kernels (a one-frame solve): the per-worker start, timed apart."""
+    t = time.perf_counter()
+    solver.solve(0, _read(path, faces, 0, 1), W, keys)
+    return time.perf_counter() - t
+
+
 def _d_of(res):
     return res[2], res[3]
 
@@ -102,6 +109,12 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         ts = time.perf_counter()
         sol = client.scatter(solver, broadcast=True)
         scatter_s = time.perf_counter() - ts
+        tw = time.perf_counter()
+        addrs = list(client.scheduler_info()["workers"])
+        warm = client.gather([client.submit(_warm, sol, path, faces, W[0:1], keys_of(0, 1), workers=[ad],
+                                            allow_other_workers=False, pure=False) for ad in addrs])
+        warm_s = time.perf_counter() - tw
+        ts = time.perf_counter()
         ends = [min(a + size, T) for a in starts]
         window = 2 * n_workers + 2
         res, dfut, fin, its_of = {}, {}, {}, {}
@@ -147,7 +160,7 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 if progress is not None:
                     progress(e, T, time.perf_counter() - t0)
         return {"workers": n_workers, "tasks": 2 * len(starts), "cluster_start_seconds": startup,
-                "scatter_seconds": scatter_s, "stage_seconds": time.perf_counter() - ts, "worker_solve_seconds": busy}
+                "scatter_seconds": scatter_s, "warmup_seconds": warm_s, "warmup_per_worker": warm, "stage_seconds": time.perf_counter() - ts, "worker_solve_seconds": busy}
     finally:
         client.close()
         if cluster is not None:

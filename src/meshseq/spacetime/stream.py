@@ -344,25 +344,31 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     # the moved handles' vertices in every frame: eq. (5) trajectories, or the rotation paths
     t0 = time.perf_counter()
     W = P_ids.copy()
-    if h:
-        P = to_root(P_ids, A, b)
+    if h:  # in blocks of frames, so that the temporaries are a block's, not (T, k, 3)
         Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
+        P_at_keys = to_root(P_ids[kf_idx], A[kf_idx], b[kf_idx])
         if local_translation:
-            Pn = P + (C @ (Pk - P[kf_idx]).reshape(len(frames), -1)).reshape(P.shape)
+            D = (Pk - P_at_keys).reshape(len(frames), -1)
         else:
-            G, cc = handle_trajectories(c_hat, H, kf_idx, P[kf_idx], Pk, C, reached, sl)
-            Pn = apply_trajectories(P, G, cc, c_hat, sl)
-            del G, cc
-        W = from_root(Pn, A, b)
-        W[~reached] = P_ids[~reached]
+            G, cc = handle_trajectories(c_hat, H, kf_idx, P_at_keys, Pk, C, reached, sl)
+        blk = max(1, 2**22 // max(1, 3 * ids.size))
+        for a in range(0, T, blk):
+            e = min(a + blk, T)
+            P = to_root(P_ids[a:e], A[a:e], b[a:e])
+            Pn = P + (C[a:e] @ D).reshape(P.shape) if local_translation else apply_trajectories(
+                P, G[a:e], cc[a:e], c_hat[a:e], sl)
+            W[a:e] = from_root(Pn, A[a:e], b[a:e])
+            r = ~reached[a:e]
+            W[a:e][r] = P_ids[a:e][r]
+            if paths is not None:  # targets become the deviations from eq. (5), on the frames reconstructed
+                m = todo_all[a:e]
+                targets[a:e][~m] = 0.0
+                targets[a:e][m] -= W[a:e][m]
         W[kf_idx] = Uk[:, ids]
-        del P, Pn
         if paths is not None:
             todo = np.flatnonzero(todo_all)
-            dev = np.zeros_like(W)
-            dev[todo] = targets[todo] - W[todo]
-            W = paths.settle(P_ids[todo], W, dev, todo)
-            del dev
+            targets[kf_idx] = 0.0
+            W = paths.settle(P_ids[todo], W, targets, todo)
     del H, P_ids, targets
     err = 0.0
     for k, f in enumerate(frames):  # the constraint error at the keyframes (handles where the spec puts them)
@@ -442,7 +448,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             "chunk_frames": size, "max_constraint_error": err,
             "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "handle_paths": "rotations" if paths is not None else "curve", "handle_paths_reason": reason,
-            "refined": refined, "refine_limit": limit, "resumed_from": start,
+            "refined": refined, "refine_limit": limit, "resumed_from": start, "moved_vertices": int(ids.size),
             "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
 
 
