@@ -87,6 +87,17 @@ def _noop(x):
     return x
 
 
+def _burn(n):
+    """Pure-Python arithmetic: what two workers get from the machine, whatever meshseq does."""
+    import time
+
+    t = time.perf_counter()
+    x = 0.0
+    for i in range(n):
+        x += i * 0.5
+    return time.perf_counter() - t
+
+
 def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: bool) -> None:
     """The ``--dask`` table (see the module docstring)."""
     import pickle
@@ -133,6 +144,12 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
             for i in range(100):
                 client.submit(_noop, i, pure=False).result()
             latency = (time.perf_counter() - t0) / 100
+            addrs = list(client.scheduler_info()["workers"])
+            one = statistics.median(client.gather([client.submit(_burn, 3_000_000, workers=[addrs[0]], pure=False)
+                                                   for _ in range(3)]))
+            t0 = time.perf_counter()
+            client.gather([client.submit(_burn, 3_000_000, workers=[ad], pure=False) for ad in addrs for _ in range(3)])
+            capacity = 2 * 3 * one / (time.perf_counter() - t0)
         finally:
             client.close()
             cluster.close()
@@ -168,7 +185,8 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         lines.append(f"| {label} | {med[label]:.1f} | {T / med[label]:.2f} | x{med['1 worker'] / med[label]:.2f} |")
     lines += [
         "",
-        f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). Scheduler overhead, 2-worker cluster: "
+        f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). What the machine gave two workers during the run: "
+        f"x{capacity:.2f} (a pure-Python loop, 3 tasks on one worker vs 3 on each of two, same cluster). Scheduler overhead, 2-worker cluster: "
         f"{batch * 1e3:.2f} ms per no-op task submitted as a batch (`client.map`, {m}), {latency * 1e3:.1f} ms round trip "
         f"for one task at a time. Per frame on one worker: {per_frame_1:.3f} s at {n:,} vertices. Per-worker start "
         f"(2 workers): cluster {rep['timings']['dask']['cluster_start_seconds']:.1f} s, scatter "
@@ -257,7 +275,7 @@ def main(argv=None) -> None:
               f"read streamed x{g('read_stream'):.2f}; eager peers (nan: not run above T = {args.eager_max}, they "
               f"hold every frame) x{g('write_eager'):.2f} / x{g('read_eager'):.2f}.",
               (f"Streamed edit: x{g('edit_stream'):.2f}." if args.edit else ""),
-              "Not measured yet: the 1M-vertex edit under a 4 GB limit, Dask workers (not built)."]
+              "Not measured: the 1M-vertex x 1,000-frame edit under a 4 GB limit; the Dask table is `--dask`."]
     md = "\n".join(lines)
     print(md)
     if not args.no_write_doc:

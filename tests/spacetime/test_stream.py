@@ -13,18 +13,15 @@ from meshseq.spacetime import edit_with_report
 from meshseq.spacetime.stream import eta_line, stream_edit
 from meshseq.streaming import ArrayFrames, LazySequence
 
+from stream_cases import SPEC, small_walker  # noqa: E402
+
 pytest.importorskip("zarr")
 
-SPEC = {"version": 1,
-        "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
-        "keyframes": [{"frame": 6, "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
-                      {"frame": 25, "influence": [18, 33],
-                       "handles": {"head": {"translate": [0.1, -0.2, 0]}, "fl": {"translate": [0, 0.05, 0]}}}]}
 
 
 @pytest.fixture(scope="module")
 def walker():
-    return meshseq.datasets.load("walker", frames=36, resolution=0.5)
+    return small_walker()
 
 
 class CountingFrames(ArrayFrames):

@@ -27,6 +27,7 @@ it detects.
 
 from __future__ import annotations
 
+import contextlib
 import re
 from pathlib import Path
 
@@ -122,8 +123,24 @@ def _fps(sch, times):
     return float(f"{file_fps:.6g}")
 
 
-def _read_failed(path, e):
-    return FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: {str(e)[:100]})")
+@contextlib.contextmanager
+def _reading(path):
+    """What the alembic library raises for a bad archive, as a FormatError naming the file."""
+    try:
+        yield
+    except FormatError:
+        raise
+    except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
+        raise FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: "
+                          f"{str(e)[:100]})") from None
+
+
+def _mesh(path, obj, counts, idx, uv):
+    """``(F, corners, uvs, name)`` from sample 0's polygons and UV parameter."""
+    F = fan_triangulate(counts, reverse_polygons(counts, idx, str(path)), str(path))
+    corners = triangle_corners(counts, str(path), reverse=True)
+    uvs = expand(uv[0], uv[1], corners, F, counts) if uv is not None else None
+    return F, corners, uvs, re.sub(r"Shape$", "", obj.getName()) or path.stem
 
 
 def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = False) -> MeshSequence:
@@ -136,7 +153,7 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
         one), topology that changes between samples.
     """
     path = Path(path)
-    try:
+    with _reading(path):
         A, G, arc, obj, sch, times = _open(path, prim)
         frames = []
         counts0 = idx0 = None
@@ -158,16 +175,8 @@ def read_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
             normals = (normals + [nrm] if k and normals is not None and nrm is not None else None) if k else ([nrm] if nrm is not None else None)
             frames.append(P)
         file_fps = _fps(sch, times)
-        name = re.sub(r"Shape$", "", obj.getName()) or path.stem
-    except FormatError:
-        raise
-    except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
-        raise _read_failed(path, e) from None
-    F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
-    corners = triangle_corners(counts0, str(path), reverse=True)
+    F, corners, attrs["uvs"], name = _mesh(path, obj, counts0, idx0, uv)
     attrs["start_frame"] = float(np.round(times[0] * (fps or file_fps or 30.0), 6))
-    if uv is not None:
-        attrs["uvs"] = expand(uv[0], uv[1], corners, F, counts0)
     if normals is not None and all(n[1] == normals[0][1] for n in normals):
         per = [expand(n[0], n[1], corners, F, counts0) for n in normals]
         if all(e is not None for e in per):
@@ -189,7 +198,7 @@ class AbcFrames:
 
     def read(self, a: int, b: int) -> np.ndarray:
         out = np.empty((b - a, self.n_vertices, 3))
-        try:
+        with _reading(self.path):
             for k in range(a, b):
                 s, P = _sample(self.A, self.G, self.obj, self.sch, self.times[k], self.local)
                 if P.shape != (self.n_vertices, 3):
@@ -198,10 +207,6 @@ class AbcFrames:
                                      or not np.array_equal(np.array(s.getFaceIndices(), np.int64), self.topology[1])):
                     raise FormatError(self.path, f"{self.obj.getFullName()}: topology at sample {k} differs from sample 0")
                 out[k - a] = P
-        except FormatError:
-            raise
-        except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
-            raise _read_failed(self.path, e) from None
         return out
 
 
@@ -209,21 +214,14 @@ def open_abc(path, faces=None, fps=None, prim: str | None = None, local: bool = 
     """An archive's mesh as a :class:`~meshseq.streaming.LazySequence`: sample 0 is read for the topology and
     UVs, the positions of a frame range when asked for (per-frame normals are not carried)."""
     path = Path(path)
-    try:
+    with _reading(path):
         A, G, arc, obj, sch, times = _open(path, prim)
         s, P = _sample(A, G, obj, sch, times[0], local)
         counts0 = np.array(s.getFaceCounts(), np.int64)
         idx0 = np.array(s.getFaceIndices(), np.int64)
         uv = _corner_param(sch.getUVsParam(), A, times[0])
         file_fps = _fps(sch, times)
-        name = re.sub(r"Shape$", "", obj.getName()) or path.stem
-    except FormatError:
-        raise
-    except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
-        raise _read_failed(path, e) from None
-    F = fan_triangulate(counts0, reverse_polygons(counts0, idx0, str(path)), str(path))
-    corners = triangle_corners(counts0, str(path), reverse=True)
-    uvs = expand(uv[0], uv[1], corners, F, counts0) if uv is not None else None
+    F, corners, uvs, name = _mesh(path, obj, counts0, idx0, uv)
     src = AbcFrames(path, A, G, arc, obj, sch, times, P.shape[0], local, (counts0, idx0))
     rate = fps or file_fps or 30.0
     return LazySequence(src, F, fps=rate, name=name, up="+Y", start_frame=float(np.round(times[0] * rate, 6)), uvs=uvs)
