@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core._fileutil import atomic_path, check_output
+from ..core.errors import FormatError, MeshseqError
 from ..core.lazy import LazySequence
-from ..core.errors import FormatError
 from ..core.sequence import MeshSequence
 from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
 from ._corners import expand, triangle_corners, y_up
@@ -128,7 +128,7 @@ def _reading(path):
     """What the alembic library raises for a bad archive, as a FormatError naming the file."""
     try:
         yield
-    except FormatError:
+    except MeshseqError:  # ours (a bad archive, a missing alembic3d): as they are
         raise
     except (RuntimeError, UnicodeDecodeError, ValueError, TypeError) as e:
         raise FormatError(path, f"expected an Alembic (Ogawa) archive, could not read it ({type(e).__name__}: "

@@ -83,9 +83,9 @@ def read_usd(path, faces=None, fps=None, prim: str | None = None, local: bool = 
         the topology changes over time.
     """
     path = Path(path)
+    stage = _open_stage(path)  # first: a missing usd-core is a UsageError naming the extra
     from pxr import Tf
 
-    stage = _open_stage(path)
     try:
         Vs, F, file_fps, name, groups, attrs = _read_mesh(stage, path, prim, local)
     except FormatError:
