@@ -23,6 +23,7 @@ def _counting(monkeypatch, module, name):
     return calls
 
 
+@pytest.mark.realdata
 def test_alembic_frame_ranges_equal_the_eager_reader(monkeypatch):
     pytest.importorskip("alembic3d")
     from meshseq.io import alembic
@@ -62,6 +63,7 @@ def test_usd_frame_ranges_equal_the_eager_reader(tmp_path, monkeypatch):
     assert np.abs(lazy.read(5, 9) - seq.vertices[5:9]).max() < 1e-6 * seq.diagonal  # float32 points
 
 
+@pytest.mark.realdata
 def test_streamed_edit_reads_an_alembic_input_lazily(tmp_path):
     pytest.importorskip("alembic3d")
     pytest.importorskip("zarr")

@@ -13,7 +13,7 @@ from meshseq.spacetime import edit_with_report
 from meshseq.spacetime.stream import eta_line, stream_edit
 from meshseq.streaming import ArrayFrames, LazySequence
 
-from stream_cases import SPEC, small_walker  # noqa: E402
+from streamhelpers import SPEC, small_walker
 
 pytest.importorskip("zarr")
 

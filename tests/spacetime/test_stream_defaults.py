@@ -16,7 +16,7 @@ from meshseq.spacetime.stream import stream_edit
 from meshseq.streaming import stream_copy
 from shared_data import data_path
 
-from stream_cases import SPEC, small_walker  # noqa: E402
+from streamhelpers import SPEC, small_walker
 
 pytest.importorskip("zarr")
 
@@ -67,6 +67,7 @@ class _Stop:
             raise Interrupted(15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("at", [15, 21])
 def test_interrupted_run_resumes_to_the_uninterrupted_output(tmp_path, walker, refined_ref, at):
     ref, counts = refined_ref
@@ -101,6 +102,7 @@ def test_dask_two_workers_equal_in_process(tmp_path, walker, refined_ref):
     assert np.abs(meshseq.load(tmp_path / "d.zarr").read() - ref).max() <= 1e-10 * walker.diagonal
 
 
+@pytest.mark.realdata
 def test_real_data_defaults_equal_propagate(tmp_path):
     """Horse gallop, the quality example (defaults only; one frame refined): streamed in chunks of 5."""
     root = data_path("horse_gallop/obj")
