@@ -185,12 +185,6 @@ def locomotion(seq, handles: dict, footprints=None, path=None, options=None, bas
     return out, report
 
 
-def _editor_options(spec, editor_options) -> dict:
-    opts = spec.solver.model_dump() if getattr(spec, "solver", None) is not None else {}
-    opts.update({k: v for k, v in dict(editor_options or {}).items() if v is not None})
-    return opts
-
-
 def apply(seq, spec, editor_options=None, base_dir=None, progress=None):
     """Run the advanced sections of an edit spec.
 
@@ -210,14 +204,12 @@ def apply(seq, spec, editor_options=None, base_dir=None, progress=None):
     report : dict
     """
     from ..spacetime.handles import select_handles
-    from ..spacetime.spec import load_spec
+    from ..spacetime.spec import load_spec, solver_options
 
     spec = load_spec(spec)
     editor_options = dict(editor_options or {})
     base_dir = editor_options.pop("base_dir", None) or base_dir
-    opts = _editor_options(spec, editor_options)
-    if opts.get("control_mesh") is not None:
-        opts["control_mesh"] = _resolve(str(opts["control_mesh"]), base_dir)
+    opts = solver_options(spec, base_dir, **editor_options)
     present = [k for k in ("footprints", "path", "mixing", "filter", "morph") if getattr(spec, k) is not None]
     if not present:
         raise SpecError("expected at least one advanced section (footprints, path, mixing, filter, morph)")

@@ -13,11 +13,17 @@ import time
 
 import numpy as np
 
-__all__ = ["solve_targets", "EDITOR_OPTIONS"]
+__all__ = ["solve_targets", "editor_options"]
 
-#: Editor keyword arguments an advanced mode passes through
-EDITOR_OPTIONS = ("weights", "keyframe_method", "keyframe_init", "iterations", "refine_iterations", "outside",
-                  "propagation", "chunk_frames", "control_mesh", "handle_paths", "volume", "refine_target")
+
+def editor_options(options) -> "EditorOptions":
+    """``options`` as an :class:`~meshseq.spacetime.options.EditorOptions` (a record, a dict of option
+    names or None: the defaults); every option reaches the Editor, an unknown name is a UsageError."""
+    from ..spacetime.options import EditorOptions
+
+    if isinstance(options, EditorOptions):
+        return options
+    return EditorOptions.from_dict(options)
 
 
 def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None):
@@ -31,8 +37,8 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
     targets : dict of int to dict of str to (position, rotation)
         ``position`` (3,) is the absolute handle-centroid target, ``rotation`` (3, 3)
         (or None, solved) the rotation about the centroid relative to ``seq`` at that frame.
-    options : dict, optional
-        Editor keyword arguments (see :data:`EDITOR_OPTIONS`); others are ignored.
+    options : EditorOptions or dict, optional
+        The Editor's options (:func:`editor_options`).
 
     Returns
     -------
@@ -41,9 +47,8 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
     """
     from ..spacetime import Editor, HandleTarget
 
-    opts = {k: v for k, v in dict(options or {}).items() if k in EDITOR_OPTIONS and v is not None}
     t0 = time.perf_counter()
-    ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, **opts)
+    ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, options=editor_options(options))
     for f in sorted(targets):
         ed.set_keyframe(int(f), {
             name: HandleTarget(position=np.asarray(p, float), rotation=None if R is None else np.asarray(R, float))

@@ -34,15 +34,12 @@ from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator, sample_ids
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
-from .spec import SPEC_VERSION, load_spec
+from .options import OPTION_NAMES, EditorOptions
+from .spec import SPEC_VERSION, load_spec, solver_options
 from .trajectory import edit_trajectories, local_translation_trajectories
 
 __all__ = ["Editor", "EditResult", "edit", "edit_with_report"]
 
-WEIGHTS = ("uniform", "cotan")
-METHODS = ("als", "subspace", "linear", "two_pass")
-OUTSIDE = ("hold", "linear", "none")
-PROPAGATION = ("rotations", "local_translation", "displacement")
 #: fine vertices (at most, every k-th one) tested for enclosure in a transferred control mesh
 CAGE_CHECK_POINTS = 2000
 #: mean value coordinates beyond [-limit, 1 + limit] mean a broken cage: the keyframe starts linear
@@ -71,12 +68,6 @@ class _Solution:
     U: np.ndarray
     R: np.ndarray
     canonical: bool
-
-
-def _choice(name, value, allowed):
-    if value not in allowed:
-        raise UsageError(f"{name}: expected one of {', '.join(map(repr, allowed))}, got {value!r}")
-    return value
 
 
 class Editor:
@@ -123,6 +114,9 @@ class Editor:
         in memory and on disk, see :func:`meshseq.geometry.control.cached_control_mesh`).
     backend : str
         Sparse Cholesky backend.
+    options : EditorOptions, optional
+        All of the above in one record (:mod:`.options`); keyword arguments given beside it override it.
+        Each option is also an attribute (``editor.iterations``; setting one replaces :attr:`options`).
 
     Examples
     --------
@@ -141,38 +135,29 @@ class Editor:
     [5.0, 1.0, 1.5]
     """
 
-    def __init__(self, seq: MeshSequence, handles: dict, weights: str = "uniform", keyframe_method: str = "als",
-                 iterations: int = 10, keyframe_init: str | None = None, refine_iterations: int = 0, outside: str = "hold",
-                 propagation: str = "rotations", chunk_frames: int = 32, control_mesh=None, backend: str = "auto",
-                 handle_paths: str = "rotations", volume: str = "none", refine_target: float = REFINE_TARGET):
+    def __init__(self, seq: MeshSequence, handles: dict, weights: str | None = None, keyframe_method: str | None = None,
+                 iterations: int | None = None, keyframe_init: str | None = None, refine_iterations: int | None = None,
+                 outside: str | None = None, propagation: str | None = None, chunk_frames: int | None = None,
+                 control_mesh=None, backend: str | None = None, handle_paths: str | None = None,
+                 volume: str | None = None, refine_target: float | None = None, *, options: EditorOptions | None = None):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
+        if options is not None and not isinstance(options, EditorOptions):
+            raise UsageError(f"options: expected an EditorOptions, got {type(options).__name__}")
+        given = dict(weights=weights, keyframe_method=keyframe_method, iterations=iterations,
+                     keyframe_init=keyframe_init, refine_iterations=refine_iterations, outside=outside,
+                     propagation=propagation, chunk_frames=chunk_frames, control_mesh=control_mesh, backend=backend,
+                     handle_paths=handle_paths, volume=volume, refine_target=refine_target)
+        #: the options (an :class:`EditorOptions`; keyword arguments override ``options``)
+        self.options = EditorOptions.from_dict(given) if options is None else options.replace(**given)
         self.seq = seq
-        self.weights = _choice("weights", weights, WEIGHTS)
-        self.keyframe_method = _choice("keyframe_method", keyframe_method, METHODS)
-        if keyframe_init is None:
-            keyframe_init = "subspace" if control_mesh is not None else "linear"
-        self.keyframe_init = _choice("keyframe_init", keyframe_init, ("linear", "subspace"))
-        self.outside = _choice("outside", outside, OUTSIDE)
-        self.propagation = _choice("propagation", propagation, PROPAGATION)
-        self.handle_paths = _choice("handle_paths", handle_paths, HANDLE_PATHS)
-        self.volume = _choice("volume", volume, VOLUME_MODES)
-        if isinstance(refine_target, bool) or not isinstance(refine_target, (int, float)) or not refine_target >= 0:
-            raise UsageError(f"refine_target: expected a non-negative number, got {refine_target!r}")
-        self.refine_target = float(refine_target)
         #: ALS iterations the last propagation gave each frame by ``refine_target`` (None: none)
         self.refined: np.ndarray | None = None
         self._volume_fix = None
         #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
         self.paths_fallback: str | None = None
         self._held_systems: dict = {}
-        for name, v in (("iterations", iterations), ("refine_iterations", refine_iterations), ("chunk_frames", chunk_frames)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "chunk_frames" else 0):
-                raise UsageError(f"{name}: expected a {'positive' if name == 'chunk_frames' else 'non-negative'} integer, got {v!r}")
-        self.iterations = int(iterations)
-        self.refine_iterations = int(refine_iterations)
-        self.chunk_frames = int(chunk_frames)
-        self.backend = backend
+        control_mesh = self.options.control_mesh
         if control_mesh is not None:
             control_mesh = control_arrays(read_control_mesh(control_mesh))
         self._control_mesh = control_mesh
@@ -723,12 +708,7 @@ class Editor:
             kfs.append(d)
         return {
             "version": SPEC_VERSION,
-            "solver": {"weights": self.weights, "keyframe_method": self.keyframe_method,
-                       "keyframe_init": self.keyframe_init, "iterations": self.iterations,
-                       "refine_iterations": self.refine_iterations, "outside": self.outside,
-                       "propagation": self.propagation, "handle_paths": self.handle_paths, "volume": self.volume,
-                       "refine_target": self.refine_target,
-                       "chunk_frames": self.chunk_frames},
+            "solver": self.options.to_spec(),
             "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
             "keyframes": kfs,
         }
@@ -739,18 +719,7 @@ class Editor:
         spec = load_spec(spec)
         handles = select_handles(spec.handles, seq)
         base_dir = options.pop("base_dir", None)
-        kw = spec.solver.model_dump()
-        if kw.get("control_mesh") is not None:
-            from pathlib import Path
-
-            cm = Path(kw["control_mesh"])
-            if not cm.is_absolute() and base_dir is not None:
-                cm = Path(base_dir) / cm
-            if not cm.exists():
-                raise SpecError(f"expected an existing mesh file, got {kw['control_mesh']!r}", key="solver.control_mesh")
-            kw["control_mesh"] = cm
-        kw.update({k: v for k, v in options.items() if not (k == "control_mesh" and v is None)})
-        ed = cls(seq, handles, **kw)
+        ed = cls(seq, handles, options=solver_options(spec, base_dir, **options))
         T = seq.n_frames
         for i, kf in enumerate(spec.keyframes):
             if kf.frame >= T:
@@ -763,6 +732,21 @@ class Editor:
                     raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].handles.{name}.rotate") from None
             ed.set_keyframe(kf.frame, targets, None if kf.influence is None else tuple(kf.influence))
         return ed
+
+
+def _option(name: str) -> property:
+    def get(self):
+        return getattr(self.options, name)
+
+    def put(self, value):
+        self.options = self.options.replace(**{name: value})
+
+    return property(get, put, doc=f"``options.{name}`` (setting it replaces :attr:`options`, validated)")
+
+
+for _name in OPTION_NAMES:
+    if _name != "control_mesh":  # the Editor keeps the loaded mesh in ``_control_mesh``
+        setattr(Editor, _name, _option(_name))
 
 
 def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, report: bool = True,

@@ -35,6 +35,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, Vali
 from ..core._fileutil import atomic_path
 from ..advanced.schema import FilterSpec, FootprintsSpec, MixingSpec, MorphSpec, PathSpec
 from ..core.errors import SpecError
+from .options import SPEC_OPTION_NAMES, EditorOptions, KeyframeMethod, Outside, Propagation, Weights
 
 __all__ = [
     "EditSpec",
@@ -53,10 +54,6 @@ __all__ = [
 
 SPEC_VERSION = 1
 
-Weights = Literal["uniform", "cotan"]
-KeyframeMethod = Literal["als", "subspace", "linear", "two_pass"]
-Outside = Literal["hold", "linear", "none"]
-Propagation = Literal["rotations", "local_translation", "displacement"]
 
 
 #: largest absolute value of any number in a spec: a coordinate, an offset, a radius (sizes relative to
@@ -180,6 +177,22 @@ class SolverSpec(_Model):
         "none", description="'offset': each edited frame's free vertices move along their normals by one scalar "
                               "per frame so that it keeps the input frame's volume; 'none'")
     chunk_frames: Int = Field(32, ge=1, le=4096, description="frames solved together (memory bound)")
+
+    def to_options(self, **overrides) -> EditorOptions:
+        """The :class:`EditorOptions` of this table (``overrides``: option names, ``None`` ignored).
+
+        ``control_mesh`` stays the file name as written (relative to the spec); the spec's lowering
+        resolves it (:func:`meshseq.spacetime.spec.solver_options`)."""
+        return EditorOptions.from_dict(self.model_dump(), **overrides)
+
+    @classmethod
+    def from_options(cls, options: EditorOptions) -> "SolverSpec":
+        """The ``[solver]`` table of an :class:`EditorOptions` (``backend`` is not a spec key)."""
+        return cls.model_validate(options.to_spec())
+
+
+# one list of options: the [solver] table has exactly the EditorOptions a spec holds
+assert set(SolverSpec.model_fields) == set(SPEC_OPTION_NAMES), "SolverSpec and EditorOptions disagree"
 
 
 class SphereSpec(_Model):
@@ -505,6 +518,20 @@ def check_spec_against(spec: "EditSpec", seq, source: str | None = None) -> None
                 check(e.translate, f"footprints.edits[{i}].translate", False)
             if e.position is not None:
                 check(e.position, f"footprints.edits[{i}].position", True)
+
+
+def solver_options(spec: "EditSpec", base_dir=None, **overrides) -> EditorOptions:
+    """The :class:`EditorOptions` of a spec: its ``[solver]`` table with ``control_mesh`` resolved against
+    ``base_dir`` (the spec's folder; it must exist), then ``overrides`` (option names; None values ignored)."""
+    kw = spec.solver.model_dump()
+    if kw.get("control_mesh") is not None:
+        cm = Path(kw["control_mesh"])
+        if not cm.is_absolute() and base_dir is not None:
+            cm = Path(base_dir) / cm
+        if not cm.exists():
+            raise SpecError(f"expected an existing mesh file, got {kw['control_mesh']!r}", key="solver.control_mesh")
+        kw["control_mesh"] = cm
+    return EditorOptions.from_dict(kw, **overrides)
 
 
 def save_spec(spec, path) -> None:
