@@ -33,7 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import DATA, machine, write_section  # noqa: E402
 
 import meshseq  # noqa: E402
-from meshseq.spacetime import edit_with_report, load_spec  # noqa: E402
+from meshseq.pipeline import edit_with_report  # noqa: E402
+from meshseq.spec import load_spec  # noqa: E402
 from meshseq.spacetime.quality import measure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -51,10 +51,10 @@ t0 = time.perf_counter()
 if case == "write_stream":
     stream_copy(open_example("walker", subdivide=K, frames=T, resolution=res), path)
 elif case == "edit_stream":
-    from meshseq.spacetime.stream import stream_edit
+    from meshseq.spec.stream import stream_edit
     stream_edit(path, SPEC, path + ".out.zarr")
 elif case == "edit_eager":
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
     seq = meshseq.load(path)
     edit(seq, SPEC)
 elif case == "write_eager":

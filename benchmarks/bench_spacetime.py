@@ -42,7 +42,9 @@ from _report import DATA, machine, write_section  # noqa: E402
 import meshseq  # noqa: E402
 from meshseq.geometry import edge_weights  # noqa: E402
 from meshseq.linalg import CholeskyFactor, available_backends  # noqa: E402
-from meshseq.spacetime import Editor, edit_with_report, load_spec  # noqa: E402
+from meshseq.pipeline import edit_with_report  # noqa: E402
+from meshseq.spacetime import Editor  # noqa: E402
+from meshseq.spec import editor_from_spec, editor_to_spec, load_spec  # noqa: E402
 from meshseq.spacetime._kernels import rhs_batch  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,7 +110,7 @@ def elephant_case():
 
 
 def timed_edit(seq, spec, kw, reuse=True):
-    ed = Editor.from_spec(seq, spec, **kw)
+    ed = editor_from_spec(seq, spec, **kw)
     if not reuse:
         ed.system.reuse_tolerance = 0.0
     t0 = time.perf_counter()
@@ -301,7 +303,7 @@ def throughput_section(ed):
     from meshseq.spacetime.editor import CHUNK_ENTRIES
 
     cap = CHUNK_ENTRIES // (9 * ed.seq.n_vertices)
-    spec = ed.to_spec()
+    spec = editor_to_spec(ed)
     res_c = []
     for chunk in (4, 8, 16, 32):
         kw = {"chunk_frames": chunk, "weights": "uniform"}

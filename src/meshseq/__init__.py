@@ -49,13 +49,14 @@ def save(seq: MeshSequence, path, **options) -> list:
 
 
 def edit(seq: MeshSequence, spec, **options) -> MeshSequence:
-    """Edit a whole sequence from an edit spec (path, dict or parsed spec); see :mod:`meshseq.spacetime`."""
-    from .spacetime import edit as _edit
+    """Edit a whole sequence from an edit spec (path, dict or parsed spec); see :func:`meshseq.pipeline.edit`."""
+    from .pipeline import edit as _edit
 
     return _edit(seq, spec, **options)
 
 
-_SUBPACKAGES = ("advanced", "datasets", "deform", "geometry", "io", "linalg", "render", "rotations", "spacetime", "studio")
+_SUBPACKAGES = ("advanced", "datasets", "deform", "geometry", "io", "linalg", "modes", "pipeline", "render", "rotations",
+                "spacetime", "spec", "studio")
 
 
 _FROM_SEQUENCE = ("MeshSequence", "MeshWarning", "validate_mesh")

@@ -70,7 +70,7 @@ def _feet_box(seqs, margin: float):
 
 def _contact_figures(seq, out, report, terrain) -> dict:
     """Worst sole-to-terrain gap and worst foot drift inside footprints, relative to the diagonal."""
-    from .advanced.footprints import handle_trajectory
+    from .modes.footprints import handle_trajectory
 
     u = terrain.u
     gap = skate = 0.0
@@ -88,7 +88,7 @@ def _contact_figures(seq, out, report, terrain) -> dict:
 
 
 def _path_figures(out, spec) -> dict:
-    from .advanced.curves import GroundPath
+    from .modes.path import GroundPath
 
     curve = GroundPath.fit(np.asarray(spec["path"]["points"], float), up=spec["path"].get("up", "+Y"))
     dist = curve.distance(out.vertices.mean(1))
@@ -124,9 +124,9 @@ def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400
     """
     from . import datasets, render, save
     from .core._fileutil import atomic_path, check_output
-    from .advanced import apply
-    from .advanced.terrain import make_terrain
-    from .spacetime.spec import dumps_toml
+    from .spec import run_sections as apply
+    from .modes.footprints import make_terrain
+    from .spec import dumps_toml
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -20,7 +20,7 @@ import pytest
 
 import meshseq
 import meshseq.io
-from meshseq.spacetime import edit
+from meshseq.pipeline import edit
 
 from blenderhelpers import ROOT, run_blender
 

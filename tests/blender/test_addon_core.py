@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import meshseq
-from meshseq.spacetime import edit
+from meshseq.pipeline import edit
 
 from blenderhelpers import ROOT
 

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 import meshseq
 from clihelpers import cube_sequence, snapshot
 from meshseq.errors import SpecError
-from meshseq.spacetime.spec import MAX_ABS, load_spec
+from meshseq.spec.models import MAX_ABS, load_spec
 
 FUZZ = settings(max_examples=300, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

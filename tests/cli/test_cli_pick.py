@@ -9,7 +9,7 @@ import pytest
 
 import meshseq
 from meshseq.spacetime.handles import select_handles
-from meshseq.spacetime.spec import load_spec
+from meshseq.spec.models import load_spec
 
 
 @pytest.fixture

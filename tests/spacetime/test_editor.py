@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from meshseq.errors import SpecError, UsageError
-from meshseq.spacetime import Editor, HandleTarget, edit, edit_with_report
+from meshseq.pipeline import edit, edit_with_report
+from meshseq.spacetime import Editor, HandleTarget
+from meshseq.spec import editor_from_spec, editor_to_spec
 
 # named tolerances (relative to the bounding-box diagonal)
 IDENTITY_RTOL = 1e-8
@@ -177,9 +179,9 @@ def test_to_spec_reproduces_propagate_exactly(bar):
     ed.set_keyframe(8, {"top": HandleTarget(position=[0.1, 2.9, 0.2], rotation=Rx)}, influence=(5, 11))
     ed.solve_keyframe(2, iterations=1)  # a drag in between must not change the final result
     a = ed.propagate().sequence.vertices
-    b = edit(bar, ed.to_spec())
+    b = edit(bar, editor_to_spec(ed))
     assert np.array_equal(a, b.vertices)
-    c = Editor.from_spec(bar, ed.to_spec()).propagate().sequence.vertices
+    c = editor_from_spec(bar, editor_to_spec(ed)).propagate().sequence.vertices
     assert np.array_equal(a, c)
 
 

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 import meshseq
-from meshseq.spacetime import edit_with_report, load_spec
+from meshseq.pipeline import edit_with_report
+from meshseq.spec import load_spec
 from meshseq.spacetime.quality import measure
 
 from shared_data import data_path

@@ -5,7 +5,7 @@ import pytest
 
 from meshseq.datasets import twist_bar
 from meshseq.errors import SpecError, UsageError
-from meshseq.spacetime import deform_mesh
+from meshseq.spec import deform_mesh
 
 
 def _spec(translate):

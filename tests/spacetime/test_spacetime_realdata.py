@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import meshseq
-from meshseq.spacetime import Editor, edit_with_report, load_spec
+from meshseq.pipeline import edit_with_report
+from meshseq.spacetime import Editor
+from meshseq.spec import editor_from_spec, load_spec
 from meshseq.spacetime.rigid import root_frames
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,7 +39,7 @@ def test_horse_gallop_head_edit(horse):
     assert max(rep["constraint_error"]["keyframe_targets"].values()) < 1e-9
     assert rep["constraint_error"]["max"] < 1e-9
     # the head went up at the keyframes and in between; the hooves stayed where the gallop has them
-    ed = Editor.from_spec(horse, spec)
+    ed = editor_from_spec(horse, spec)
     head, front = ed.handles["head"], ed.handles["front_hooves"]
     lift = out.vertices[:, head, 1].mean(1) - horse.vertices[:, head, 1].mean(1)
     # default paths follow the propagated neck bend between the keys (lift 0.15 / 0.12 at them): the
@@ -60,7 +62,7 @@ def test_crane_hand_edit_travels_with_the_body(crane):
         "translate": [0.15, 0.1, 0.1], "rotate": {"axis": [0, 1, 0], "degrees": 0}}}}]
     out, rep = edit_with_report(seq, spec, keyframe_init="linear", iterations=6, handle_paths="curve")
     assert rep["constraint_error"]["keyframe_targets"]["15"] < 1e-9
-    hand = Editor.from_spec(seq, spec).handles["right_hand"]
+    hand = editor_from_spec(seq, spec).handles["right_hand"]
     A, b = root_frames(seq.vertices, stride=5)
     turn = np.degrees(np.arccos(np.clip((np.trace(A, axis1=1, axis2=2) - 1) / 2, -1, 1)))
     assert turn.max() > 90  # the performer really turns round in this clip

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from meshseq.errors import SpecError
-from meshseq.spacetime import load_spec, save_spec, spec_json_schema
-from meshseq.spacetime.spec import SCHEMA_PATH, schema_text
+from meshseq.spec import load_spec, save_spec, spec_json_schema
+from meshseq.spec.models import SCHEMA_PATH, schema_text
 
 ISSUE_EXAMPLE = """
 version = 1
@@ -129,8 +129,8 @@ def test_json_schema_is_published_and_up_to_date():
     schema = spec_json_schema()
     assert schema["type"] == "object"
     assert {"version", "solver", "handles", "keyframes"} <= set(schema["properties"])
-    assert SCHEMA_PATH.exists(), "run: python -m meshseq.spacetime.spec"
-    assert SCHEMA_PATH.read_text() == schema_text(), "stale schema: run python -m meshseq.spacetime.spec"
+    assert SCHEMA_PATH.exists(), "run: python -m meshseq.spec.models"
+    assert SCHEMA_PATH.read_text() == schema_text(), "stale schema: run python -m meshseq.spec.models"
 
 
 def test_schema_validates_the_example_with_jsonschema():

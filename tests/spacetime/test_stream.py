@@ -1,4 +1,4 @@
-"""The streamed edit (``meshseq.spacetime.stream``): same frames as ``Editor.propagate``, read and written by chunks."""
+"""The streamed edit (``meshseq.spec.stream``): same frames as ``Editor.propagate``, read and written by chunks."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 
 import meshseq
 from meshseq.errors import UsageError
-from meshseq.spacetime import edit_with_report
-from meshseq.spacetime.stream import eta_line, stream_edit
+from meshseq.pipeline import edit_with_report
+from meshseq.spec.stream import eta_line, stream_edit
 from meshseq.streaming import ArrayFrames, LazySequence
 
 from streamhelpers import SPEC, small_walker

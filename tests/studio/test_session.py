@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from meshseq.errors import SpecError, UsageError
-from meshseq.spacetime.spec import load_spec
+from meshseq.spec import editor_from_spec
+from meshseq.spec.models import load_spec
 from meshseq.rotations.quaternion import quat_wxyz_to_matrix
 from meshseq.studio.session import EditSession
 
@@ -81,7 +82,8 @@ def test_load_spec_resolves_sphere_group_and_position(bar):
 
 
 def test_a_loaded_spec_propagates_as_meshseq_edit_reads_it(bar):
-    from meshseq.spacetime import Editor, edit
+    from meshseq.pipeline import edit
+    from meshseq.spacetime import Editor
 
     lo, hi = ends(bar)
     # a rotation matrix that is orthonormal only to 1e-8 (as a hand-edited or rounded file has it)
@@ -97,7 +99,7 @@ def test_a_loaded_spec_propagates_as_meshseq_edit_reads_it(bar):
         ],
     }
     s = EditSession(bar, spec=spec)
-    ed = Editor.from_spec(bar, spec)
+    ed = editor_from_spec(bar, spec)
     assert np.array_equal(s.state.handles["base"].ids, ed.handles["base"])
     for k in (2, 6):
         assert np.array_equal(s.state.keyframes[k]["tip"].rotation, ed.keyframe(k)[0]["tip"].rotation)
@@ -147,7 +149,7 @@ def test_pick_on_displayed_mesh(bar):
 
 
 def test_drag_solves_keyframe_and_propagate_replays(bar, tmp_path):
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     s = EditSession(bar)
     lo, hi = ends(bar)
@@ -174,7 +176,7 @@ def test_drag_solves_keyframe_and_propagate_replays(bar, tmp_path):
 
 def test_a_second_propagate_depends_on_the_spec_only(bar):
     """Keyframes solved warm, re-edited and removed between two propagates: the result is a fresh replay's."""
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     s = EditSession(bar)
     lo, hi = ends(bar)
@@ -197,7 +199,7 @@ def test_a_second_propagate_depends_on_the_spec_only(bar):
 
 def test_footprints_and_path_become_spec_sections_that_replay(tmp_path):
     from meshseq.datasets import walker
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     seq = walker(frames=40, resolution=0.5)
     s = EditSession(seq)
@@ -234,7 +236,7 @@ def test_horse_gallop_session_two_keyframes_replay(tmp_path):
     from shared_data import data_path
 
     from meshseq import load
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     seq = load(data_path("horse_gallop", "obj"))[:24]
     s = EditSession(seq)
@@ -284,7 +286,7 @@ def test_every_solver_option_reaches_the_editor_and_replays(bar, tmp_path, key, 
     assert cli_main(["-q", "edit", str(seq_path), str(spec_path), "-o", str(res)]) == 0, capfd.readouterr().err
     assert np.abs(load(res).vertices - out).max() <= REPLAY_ATOL
     if (key, value) not in (("chunk_frames", 3), ("keyframe_init", "linear")):  # not the default's result
-        default = Editor.from_spec(bar, {k: v for k, v in spec.items() if k != "solver"}).propagate().sequence
+        default = editor_from_spec(bar, {k: v for k, v in spec.items() if k != "solver"}).propagate().sequence
         assert np.abs(default.vertices - out).max() > 1e-6
 
 
@@ -326,7 +328,7 @@ def test_undo_redo_walks_the_saved_spec_back_and_forth(bar):
     with pytest.raises(UsageError, match="nothing to redo"):
         s.redo()
     # and the undone state propagates to what `meshseq edit` computes from its spec
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     s.undo()
     s.undo()
@@ -358,7 +360,7 @@ def test_a_load_that_fails_half_way_changes_nothing(bar, tmp_path):
 
 
 def test_influence_is_edited_saved_and_replayed(bar, tmp_path):
-    from meshseq.spacetime import edit
+    from meshseq.pipeline import edit
 
     lo, hi = ends(bar)
     s = EditSession(bar)

@@ -30,9 +30,10 @@ def deform_command(
     force: bool = ForceOption,
 ):
     """Deform one mesh by handles (paper §2: ALS from the subspace initial guess)."""
-    from ..spacetime import deform_mesh, load_spec, write_report
-    from ..spacetime.single import check_single
-    from ..spacetime.spec import check_spec_against
+    from ..spacetime import write_report
+    from ..spec import deform_mesh, load_spec
+    from ..spec.single import check_single
+    from ..spec.models import check_spec_against
 
     t0 = time.perf_counter()
     if mesh.suffix.lower() not in MESH_EXTS:

@@ -42,8 +42,10 @@ def edit_command(
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
-    from ..spacetime import edit_with_report, load_spec, write_report
-    from ..spacetime.spec import check_spec_against
+    from ..pipeline import edit_with_report
+    from ..spacetime import write_report
+    from ..spec import load_spec
+    from ..spec.models import check_spec_against
 
     t0 = time.perf_counter()
     output = resolve_output(output, fmt)
@@ -81,11 +83,11 @@ def edit_command(
 
 def stream_edit_cli(inp, spec, out, faces=None, up=None, chunk_frames=None, force: bool = False, inputs=(),
                     resume: bool = False, workers=None, scheduler=None) -> dict:
-    """``meshseq edit --stream``: :func:`meshseq.spacetime.stream.stream_edit` with a progress line (frames,
+    """``meshseq edit --stream``: :func:`meshseq.spec.stream.stream_edit` with a progress line (frames,
     rate, ETA) per chunk on stderr."""
     import sys
 
-    from ..spacetime.stream import eta_line, stream_edit
+    from ..spec.stream import eta_line, stream_edit
     from ..streaming import open_sequence
     from .common import is_point_cache, state
 

@@ -12,12 +12,12 @@ from typing import List, Optional
 
 import typer
 
-from ..advanced.footprints import detect_all
+from ..modes.footprints import detect_all
 from ..core._fileutil import write_json
 from ..core.errors import UsageError
 from ..io import files_read
 from ..spacetime.handles import select_handles
-from ..spacetime.spec import load_spec
+from ..spec.models import load_spec
 from .common import ForceOption, UpOption, done, load_input, output_path, progress, seq_path, spec_file, state
 
 __all__ = ["register", "footprints_report"]

@@ -1,4 +1,4 @@
-"""The spacetime :class:`Editor` (paper §3, steps 1-5) and the one-call :func:`edit`.
+"""The spacetime :class:`Editor` (paper §3, steps 1-5); :func:`meshseq.pipeline.edit` is the one-call edit.
 
 Pipeline of :meth:`Editor.propagate`:
 
@@ -19,26 +19,30 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.errors import ConstraintError, SpecError, UsageError
+from ..core.errors import ConstraintError, UsageError
+from ..deform import Deformer
+from ..geometry import edge_weights
+from ..geometry.control import INSIDE_WINDING, cached_control_mesh
+from ..geometry.mvc import winding_numbers
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..core.sequence import MeshSequence, connected_components
 from ..deform.subspace import control_arrays
 from ..io import read_control_mesh
-from .handles import HandleTarget, check_handle_ids, select_handles, target_positions
+from .handles import HandleTarget, check_handle_ids, target_positions
 from .interpolation import key_weights
 from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
-from .paths import HANDLE_PATHS, RotationPaths
-from .volume import VOLUME_MODES, VolumeCorrection
-from .refine import REFINE_TARGET, refine_where_needed
+from .paths import RotationPaths
+from .volume import VolumeCorrection
+from .refine import refine_where_needed
 from .reconstruct import FrameSystem, batched_local_frames
 from .quality import QualityAccumulator, sample_ids
 from .report import build_report
 from .rigid import from_root, root_frames, to_root
 from .options import OPTION_NAMES, EditorOptions
-from .spec import SPEC_VERSION, load_spec, solver_options
 from .trajectory import edit_trajectories, local_translation_trajectories
+from .transfer import ControlMeshTransfer
 
-__all__ = ["Editor", "EditResult", "edit", "edit_with_report"]
+__all__ = ["Editor", "EditResult"]
 
 #: fine vertices (at most, every k-th one) tested for enclosure in a transferred control mesh
 CAGE_CHECK_POINTS = 2000
@@ -342,8 +346,6 @@ class Editor:
                     w = np.ones(bi.size)
                 else:
                     if Wk is None:
-                        from ..geometry import edge_weights
-
                         Wk = edge_weights(V, self.seq.faces, self.weights).tocsr()
                     w = np.asarray(Wk[bi, bj]).ravel()
                 anchors.append((rows, ids, Q.mean(axis=0), P, bi, bj, w))
@@ -353,8 +355,6 @@ class Editor:
         """The subspace deformer of a keyframe and the start it stands for; checks the transferred cage."""
         d = self._deformers.get(frame)
         if d is None:
-            from ..deform import Deformer
-
             cm, how = self._keyframe_cage(frame)
             d = Deformer(self.seq.vertices[frame], self.seq.faces, self.system.constrained, self.weights,
                          control_mesh=cm, backend=self.backend)
@@ -365,9 +365,6 @@ class Editor:
     def _keyframe_cage(self, frame: int):
         """``(control mesh, label)`` for a keyframe: the transferred one when it still encloses the keyframe
         (every sampled fine vertex has winding number > 1/2), else one fitted to the keyframe itself."""
-        from ..geometry.control import INSIDE_WINDING, cached_control_mesh
-        from ..geometry.mvc import winding_numbers
-
         cm = self._transferred_control_mesh(frame)
         V = self.seq.vertices[frame]
         if cm is not None:
@@ -386,14 +383,8 @@ class Editor:
     def _transferred_control_mesh(self, frame: int):
         """§3.2: the frame-0 control mesh carried to ``frame`` (None: let the deformer build its own)."""
         if self._transfer is None:
-            from .transfer import ControlMeshTransfer
-
             V0 = self.seq.vertices[0]
             if self._control_mesh is None:
-                try:
-                    from ..geometry.control import cached_control_mesh
-                except ImportError:
-                    return None
                 self._control_mesh = cached_control_mesh(V0, self.seq.faces)
             Vc, Fc = self._control_mesh
             self._transfer = ControlMeshTransfer(V0, self.seq.faces, Vc, Fc)
@@ -411,14 +402,6 @@ class Editor:
                 self.keyframe_starts[str(int(f))] = "linear" + (
                     f" (more than {SUBSPACE_INIT_MAX_KEYFRAMES} keyframes)" if many else "")
             return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
-        if method == "subspace" or method == "als":
-            try:
-                import meshseq.deform.subspace  # noqa: F401
-            except ImportError as e:
-                self.init_fallback = f"ImportError: {e}"
-                for f in frames:
-                    self.keyframe_starts[str(int(f))] = f"linear (fallback: {self.init_fallback})"
-                return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
         U = np.empty_like(Vk)
         R = np.empty(Vk.shape + (3,))
         for b, f in enumerate(frames):
@@ -695,44 +678,6 @@ class Editor:
         rep["timings"]["total"] = time.perf_counter() - t_all
         return EditResult(seq.replace(vertices=out, name=seq.name), rep)
 
-    # ------------------------------------------------------------------ spec round trip
-    def to_spec(self) -> dict:
-        """The edit as a spec dict; ``edit(seq, editor.to_spec())`` reproduces :meth:`propagate` exactly."""
-        kfs = []
-        for f in self.keyframes:
-            kf = self._keyframes[f]
-            d = {"frame": int(f)}
-            if kf.influence is not None:
-                d["influence"] = [int(kf.influence[0]), int(kf.influence[1])]
-            d["handles"] = {name: t.to_dict() for name, t in kf.targets.items()}
-            kfs.append(d)
-        return {
-            "version": SPEC_VERSION,
-            "solver": self.options.to_spec(),
-            "handles": {name: {"vertices": [int(i) for i in ids]} for name, ids in self._handles.items()},
-            "keyframes": kfs,
-        }
-
-    @classmethod
-    def from_spec(cls, seq: MeshSequence, spec, **options) -> "Editor":
-        """An editor set up from a spec (path, dict, text or EditSpec); ``options`` override ``[solver]``."""
-        spec = load_spec(spec)
-        handles = select_handles(spec.handles, seq)
-        base_dir = options.pop("base_dir", None)
-        ed = cls(seq, handles, options=solver_options(spec, base_dir, **options))
-        T = seq.n_frames
-        for i, kf in enumerate(spec.keyframes):
-            if kf.frame >= T:
-                raise SpecError(f"expected a frame in 0..{T - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
-            targets = {}
-            for name, t in kf.handles.items():
-                try:
-                    targets[name] = HandleTarget.from_spec(t)
-                except SpecError as e:
-                    raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].handles.{name}.rotate") from None
-            ed.set_keyframe(kf.frame, targets, None if kf.influence is None else tuple(kf.influence))
-        return ed
-
 
 def _option(name: str) -> property:
     def get(self):
@@ -747,31 +692,3 @@ def _option(name: str) -> property:
 for _name in OPTION_NAMES:
     if _name != "control_mesh":  # the Editor keeps the loaded mesh in ``_control_mesh``
         setattr(Editor, _name, _option(_name))
-
-
-def edit_with_report(seq: MeshSequence, spec, progress: Callable | None = None, report: bool = True,
-                     quality: bool | None = None, **options) -> tuple[MeshSequence, dict]:
-    """Edit a whole sequence from a spec; returns ``(sequence, report)``.
-
-    ``quality`` (default: ``report``) adds the report's ``quality`` section (see :meth:`Editor.propagate`).
-
-    A spec with an advanced section (footprints, path, mixing, filter, morph) is handed
-    to :func:`meshseq.advanced.apply`, which lowers it to :class:`Editor` keyframes.
-    """
-    spec = load_spec(spec)
-    if spec.has_advanced():
-        from ..advanced import apply
-
-        res = apply(seq, spec, options, progress=progress)
-        if isinstance(res, EditResult):
-            return res.sequence, res.report
-        if isinstance(res, tuple):
-            return res[0], res[1]
-        return res, {}
-    res = Editor.from_spec(seq, spec, **options).propagate(progress, report=report, quality=quality)
-    return res.sequence, res.report
-
-
-def edit(seq: MeshSequence, spec, progress: Callable | None = None, **options) -> MeshSequence:
-    """Edit a whole sequence from an edit spec (path, dict, text or EditSpec); see :class:`Editor`."""
-    return edit_with_report(seq, spec, progress, report=False, **options)[0]

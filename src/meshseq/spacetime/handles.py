@@ -10,7 +10,7 @@ from ..core.errors import SpecError, UsageError
 from ..rotations.quaternion import quat_wxyz_to_matrix
 
 __all__ = ["HandleTarget", "select_handle", "select_handles", "check_handle_ids", "rotation_from_spec",
-           "target_positions"]
+           "target_positions", "keyframe_targets"]
 
 
 @dataclass
@@ -168,3 +168,25 @@ def target_positions(target: HandleTarget | None, P: np.ndarray) -> np.ndarray:
         c_new = c
     R = np.eye(3) if target.rotation is None else target.rotation
     return c_new + (P - c) @ R.T
+
+
+def keyframe_targets(keyframes, n_frames: int) -> list[tuple[int, dict, tuple | None]]:
+    """A spec's ``[[keyframes]]`` lowered to handle targets: ``[(frame, {handle: HandleTarget}, influence)]``.
+
+    The one place a spec keyframe becomes targets (the spec's Editor, the §4 modes' extra keyframes
+    and the studio's Load spec read them here).  ``keyframes`` are
+    :class:`~meshseq.spec.models.KeyframeSpec` objects (read by attribute); a frame beyond the
+    sequence or a bad rotation is a SpecError naming the key.
+    """
+    out = []
+    for i, kf in enumerate(keyframes):
+        if kf.frame >= n_frames:
+            raise SpecError(f"expected a frame in 0..{n_frames - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
+        targets = {}
+        for name, t in kf.handles.items():
+            try:
+                targets[name] = HandleTarget.from_spec(t)
+            except SpecError as e:
+                raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].handles.{name}.rotate") from None
+        out.append((int(kf.frame), targets, None if kf.influence is None else tuple(kf.influence)))
+    return out

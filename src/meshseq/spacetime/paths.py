@@ -31,8 +31,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import solveh_banded
+from scipy.linalg import cho_factor, solveh_banded
 
+from ..linalg import CholeskyFactor
+from ._kernels import propagated_rhs
 from .reconstruct import FrameSystem
 from .rigid import from_root, rigid_fit, to_root
 
@@ -58,10 +60,6 @@ class _FreeHandles:
     """
 
     def __init__(self, system: FrameSystem, ids: np.ndarray):
-        from scipy.linalg import cho_factor
-
-        from ..linalg import CholeskyFactor
-
         W, d, L, _, fac = system.matrices(None)
         L = L.tocsr()
         n = system.n
@@ -189,8 +187,6 @@ class RotationPaths:
         default :data:`PATH_SMOOTHING`) with ``δ = 0`` kept at keyframes and unreached frames, so the
         paths add no jitter of their own; then each handle is placed rigidly on ``curve + δ``.
         """
-        from ._kernels import propagated_rhs
-
         dev = np.zeros_like(curve)
         keep = todo.size * Vs.shape[1] * 3 <= RHS_CACHE_ENTRIES
         self.rhs = {}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core._fileutil import write_json
+from .quality import temporal
 
 __all__ = ["build_report", "second_difference", "write_report", "edge_length_change"]
 
@@ -69,8 +70,6 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
     qsec = None
     temp = None
     if quality is not None or full:
-        from .quality import temporal
-
         temp = temporal(Vs, out)
     if quality is not None:
         qsec = quality.summary(out, keyframes, temp)
@@ -85,6 +84,8 @@ def build_report(editor, Vs: np.ndarray, out: np.ndarray, Uc_all: np.ndarray, co
         "handles": {name: int(ids.size) for name, ids in editor._handles.items()},
         "keyframes": [int(f) for f in keyframes],
         "solver": {"weights": editor.weights, "keyframe_method": editor.keyframe_method,
+                   "keyframe_init": editor.keyframe_init, "chunk_frames": editor.chunk_frames,
+                   "backend": editor.backend,
                    "iterations": editor.iterations, "refine_iterations": editor.refine_iterations,
                    "outside": editor.outside, "propagation": editor.propagation,
                    "handle_paths": getattr(editor, "handle_paths", "curve"),

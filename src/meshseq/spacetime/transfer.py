@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import local_frames, one_rings
+from ..geometry import local_frames, mean_value_coordinates, one_rings
 
 __all__ = ["ControlMeshTransfer"]
 
@@ -51,8 +51,6 @@ class ControlMeshTransfer:
         self.Fc = np.asarray(Fc, dtype=np.int64)
         self.rings = one_rings(self.F, V0.shape[0])
         if W is None:
-            from ..geometry import mean_value_coordinates
-
             W = mean_value_coordinates(V0, self.Vc, self.Fc)
         W = W.toarray() if hasattr(W, "toarray") else np.asarray(W, dtype=np.float64)
         nb = int(min(max(n_b, 1), V0.shape[0]))

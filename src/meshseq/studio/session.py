@@ -244,7 +244,7 @@ class EditSession:
     def _solver_kwargs(self) -> dict:
         """The spec's ``[solver]`` keys as :class:`Editor` arguments: every key the spec model has
         (a hand-kept list once dropped ``keyframe_init``, so a loaded ``linear`` ran ``subspace``)."""
-        from ..spacetime.spec import SolverSpec
+        from ..spec.models import SolverSpec
 
         kw = {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
         if kw.get("control_mesh") is not None:  # a file named relative to the spec it came from
@@ -478,7 +478,7 @@ class EditSession:
     # -- footprints and path -------------------------------------------------
     def detect_footprints(self, names: list[str] | None = None, **params) -> dict[str, list]:
         """Detect footprints of foot handles (default: the selected one) on the original sequence."""
-        from ..advanced.footprints import detect_footprints
+        from ..modes.footprints import detect_footprints
 
         st = self.state
         if names is None:
@@ -575,7 +575,7 @@ class EditSession:
         ``force=False`` refuses to replace an existing file (``hint`` says how to allow it).
         """
         from ..core._fileutil import check_output
-        from ..spacetime.spec import save_spec
+        from ..spec.models import save_spec
 
         path = check_output(Path(path), force=force, hint=hint)
         save_spec(self.to_spec(), path)
@@ -608,7 +608,7 @@ class EditSession:
 
     def _load_spec(self, spec) -> None:
         from ..spacetime.handles import rotation_from_spec, select_handle
-        from ..spacetime.spec import load_spec
+        from ..spec.models import load_spec
 
         sp = load_spec(spec)
         if isinstance(spec, Path) or (isinstance(spec, str) and "\n" not in spec and len(spec) < 4096):
@@ -777,7 +777,7 @@ class EditSession:
         progress : callable, optional
             ``progress(n_done_now, total=None)``, passed to :func:`meshseq.spacetime.edit_with_report`.
         """
-        from ..spacetime import edit_with_report
+        from ..pipeline import edit_with_report
 
         if not self.state.handles:
             raise UsageError("propagate: no handles yet")

@@ -28,10 +28,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.errors import SpecError
-from .footprints import Footprint, handle_trajectory
-from .signal import gaussian_smooth
-from .transforms import axis_angle_matrix, rotation_between, similarity_fit, up_basis
+from ...core.errors import SpecError
+from .detect import Footprint, handle_trajectory
+from ..signal import gaussian_smooth
+from ..transforms import axis_angle_matrix, rotation_between, similarity_fit, up_basis
+from ..sections import FootprintEdit
+from ...rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
+from .._solve import solve_targets
 
 __all__ = ["edit_footprints", "place_on_terrain", "body_offsets", "body_motion", "footprint_targets", "plant", "ground_height",
            "transform_footprint"]
@@ -65,7 +68,6 @@ def edit_footprints(footprints: dict, edits, key: str = "footprints.edits") -> d
     dict of str to list of Footprint
         New footprints (the input is not changed).
     """
-    from .schema import FootprintEdit
 
     out = {k: list(v) for k, v in footprints.items()}
     for i, e in enumerate(edits):
@@ -178,7 +180,6 @@ def body_motion(seq, feet: dict, old: dict, new: dict, sigma: float = 2.0, up: s
     R : (T, 3, 3) float64
     t : (T, 3) float64
     """
-    from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
 
     T = seq.n_frames
     names = [n for n in old if old[n]]
@@ -225,7 +226,6 @@ def body_motion(seq, feet: dict, old: dict, new: dict, sigma: float = 2.0, up: s
 
 def _interp_tracks(T: int, keys: list, vals: np.ndarray, rots: np.ndarray):
     """Piecewise-linear offsets (T, 3) and log-linear relative rotations (T, 3, 3) through keyed frames."""
-    from ..rotations.quaternion import log_to_matrix, make_sign_continuous, matrix_to_quat_wxyz, quat_log
 
     f = np.arange(T, dtype=float)
     keys = np.asarray(keys, float)
@@ -324,7 +324,6 @@ def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None
     sequence : MeshSequence
     report : dict
     """
-    from ._solve import solve_targets
 
     targets = {}
     for f, d in keyed_targets(seq, handles, extra_targets or {}).items():

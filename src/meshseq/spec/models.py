@@ -32,10 +32,13 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, ValidationError, model_validator
 
+from pydantic import create_model
+
 from ..core._fileutil import atomic_path
-from ..advanced.schema import FilterSpec, FootprintsSpec, MixingSpec, MorphSpec, PathSpec
 from ..core.errors import SpecError
-from .options import SPEC_OPTION_NAMES, EditorOptions, KeyframeMethod, Outside, Propagation, Weights
+from ..modes import SECTIONS
+from ..spacetime.handles import select_handles
+from ..spacetime.options import SPEC_OPTION_NAMES, EditorOptions, KeyframeMethod, Outside, Propagation, Weights
 
 __all__ = [
     "EditSpec",
@@ -182,7 +185,7 @@ class SolverSpec(_Model):
         """The :class:`EditorOptions` of this table (``overrides``: option names, ``None`` ignored).
 
         ``control_mesh`` stays the file name as written (relative to the spec); the spec's lowering
-        resolves it (:func:`meshseq.spacetime.spec.solver_options`)."""
+        resolves it (:func:`meshseq.spec.lowering.solver_options`)."""
         return EditorOptions.from_dict(self.model_dump(), **overrides)
 
     @classmethod
@@ -270,19 +273,13 @@ class KeyframeSpec(_Model):
         return self
 
 
-class EditSpec(_Model):
-    """A whole edit spec (version 1)."""
+class _EditSpecBase(_Model):
+    """A whole edit spec (version 1): the core tables; the modes' sections are added below."""
 
     version: Literal[1] = Field(description="spec format version")
     solver: SolverSpec = Field(default_factory=SolverSpec)
     handles: dict[str, HandleSpec] = Field(default_factory=dict)
     keyframes: list[KeyframeSpec] = Field(default_factory=list)
-    # advanced sections (paper §4): models owned by meshseq.advanced.schema
-    footprints: FootprintsSpec | None = None
-    path: PathSpec | None = None
-    mixing: MixingSpec | None = None
-    filter: FilterSpec | None = None
-    morph: MorphSpec | None = None
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -298,15 +295,24 @@ class EditSpec(_Model):
         return self
 
     def has_advanced(self) -> bool:
-        """True when any advanced section (footprints, path, mixing, filter, morph) is present."""
+        """True when any section of a §4 mode (footprints, path, mixing, filter, morph) is present."""
         return any(getattr(self, k) is not None for k in ADVANCED_SECTIONS)
+
+    def sections(self) -> list[str]:
+        """The §4 mode sections present, in registration order."""
+        return [k for k in ADVANCED_SECTIONS if getattr(self, k) is not None]
 
     def to_dict(self) -> dict:
         """Plain ``dict`` (JSON types), without unset optional values; ``load_spec`` reads it back."""
         return self.model_dump(mode="json", exclude_none=True)
 
 
-ADVANCED_SECTIONS = ("footprints", "path", "mixing", "filter", "morph")
+#: the §4 modes' sections, as the mode packages registered them (:data:`meshseq.modes.SECTIONS`): the one list
+ADVANCED_SECTIONS = tuple(SECTIONS)
+
+#: the whole spec: the core tables plus one optional table per registered mode section
+EditSpec = create_model("EditSpec", __base__=_EditSpecBase, __module__=__name__, __doc__="A whole edit spec (version 1).",
+                        **{name: (sec.model | None, None) for name, sec in SECTIONS.items()})
 
 
 def _models_in(annotation):
@@ -492,8 +498,6 @@ def check_spec_against(spec: "EditSpec", seq, source: str | None = None) -> None
             raise SpecError(f"expected {what} {SCALE_LIMIT:g} bounding-box diagonals ({limit:.4g}) of the mesh, "
                             f"got {got}", key=key, source=source)
 
-    from .handles import select_handles
-
     for i, kf in enumerate(spec.keyframes):
         if kf.frame >= seq.n_frames:
             want = "frame 0 (a single mesh)" if seq.n_frames == 1 else f"a frame in 0..{seq.n_frames - 1}"
@@ -518,20 +522,6 @@ def check_spec_against(spec: "EditSpec", seq, source: str | None = None) -> None
                 check(e.translate, f"footprints.edits[{i}].translate", False)
             if e.position is not None:
                 check(e.position, f"footprints.edits[{i}].position", True)
-
-
-def solver_options(spec: "EditSpec", base_dir=None, **overrides) -> EditorOptions:
-    """The :class:`EditorOptions` of a spec: its ``[solver]`` table with ``control_mesh`` resolved against
-    ``base_dir`` (the spec's folder; it must exist), then ``overrides`` (option names; None values ignored)."""
-    kw = spec.solver.model_dump()
-    if kw.get("control_mesh") is not None:
-        cm = Path(kw["control_mesh"])
-        if not cm.is_absolute() and base_dir is not None:
-            cm = Path(base_dir) / cm
-        if not cm.exists():
-            raise SpecError(f"expected an existing mesh file, got {kw['control_mesh']!r}", key="solver.control_mesh")
-        kw["control_mesh"] = cm
-    return EditorOptions.from_dict(kw, **overrides)
 
 
 def save_spec(spec, path) -> None:
@@ -614,7 +604,7 @@ SCHEMA_PATH = Path(__file__).resolve().parents[3] / "docs" / "schema" / "edit-sp
 
 
 def schema_text() -> str:
-    """The published schema file's exact text (``python -m meshseq.spacetime.spec`` rewrites it)."""
+    """The published schema file's exact text (``python -m meshseq.spec.models`` rewrites it)."""
     return json.dumps(spec_json_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
 
 

@@ -3,7 +3,7 @@
 Every mode reduces to: a (possibly transformed) input sequence, named handles,
 and per keyframe a target pose (centroid position, rotation about the centroid
 relative to the input at that frame) for some handles.  :func:`solve_targets`
-hands that to the Editor (lazy import) and returns the edited sequence and its
+hands that to the Editor and returns the edited sequence and its
 report.
 """
 
@@ -13,14 +13,16 @@ import time
 
 import numpy as np
 
+from ..spacetime.editor import Editor
+from ..spacetime.handles import HandleTarget
+from ..spacetime.options import EditorOptions
+
 __all__ = ["solve_targets", "editor_options"]
 
 
 def editor_options(options) -> "EditorOptions":
     """``options`` as an :class:`~meshseq.spacetime.options.EditorOptions` (a record, a dict of option
     names or None: the defaults); every option reaches the Editor, an unknown name is a UsageError."""
-    from ..spacetime.options import EditorOptions
-
     if isinstance(options, EditorOptions):
         return options
     return EditorOptions.from_dict(options)
@@ -45,7 +47,6 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
     sequence : MeshSequence
     report : dict
     """
-    from ..spacetime import Editor, HandleTarget
 
     t0 = time.perf_counter()
     ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, options=editor_options(options))

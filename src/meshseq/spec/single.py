@@ -13,9 +13,9 @@ import numpy as np
 from ..deform import Anchor, HandleDeformer, Rigid
 from ..core.errors import SpecError, UsageError
 from ..core.sequence import MeshSequence, isolated_vertices
-from .handles import HandleTarget, select_handles
-from .reconstruct import FrameSystem
-from .spec import load_spec
+from ..spacetime.handles import HandleTarget, select_handles
+from ..spacetime.reconstruct import FrameSystem
+from .models import load_spec
 
 __all__ = ["deform_mesh", "check_single"]
 

@@ -31,10 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.errors import ConstraintError
+from ...core.errors import ConstraintError
 from .curves import GroundPath, frame_transforms
-from .footprints import Footprint
-from .transforms import similarity_fit, up_basis
+from ..footprints.detect import Footprint
+from ..transforms import similarity_fit, up_basis
+from ..footprints.detect import detect_all
+from ..footprints.planting import plant
 
 __all__ = ["PathTransform", "fit_original_path", "transform_along_path", "transform_footprints", "edit_path"]
 
@@ -158,8 +160,6 @@ def edit_path(seq, new_points, feet: dict, up: str = "+Y", smoothing: float = 0.
     sequence : MeshSequence
     report : dict
     """
-    from .footprints import detect_all
-    from .planting import plant
 
     fps = detect_all(seq, feet, **(detect or {}))
     moved, info = transform_along_path(seq, new_points, up, smoothing, new_smoothing, timing)

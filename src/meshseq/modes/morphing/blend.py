@@ -30,8 +30,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.errors import ConstraintError, FormatError
-from .transforms import similarity_fit
+from ...core.errors import ConstraintError, FormatError
+from ..transforms import similarity_fit
+from ...geometry import local_frames
+from ...rotations.quaternion import log_to_matrix, matrix_to_log
+from ...geometry import laplacian, one_rings
+from ...linalg import factor_spd
+from ..footprints.detect import detect_all
+from ...correspond import resample
 
 __all__ = ["check_compatible", "read_correspondence", "time_warp", "blend_weights", "sample_frames", "sample_at",
            "blend_frame", "MorphSolver", "morph"]
@@ -145,8 +151,6 @@ def sample_frames(Vs, a: int, b: int, n: int) -> np.ndarray:
 
 def blend_frame(L, F, rings, Vs_, Vt_, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Blended differential coordinates ``δ(t)`` (n, 3) and linear blend (n, 3) of two frames."""
-    from ..geometry import local_frames
-    from ..rotations.quaternion import log_to_matrix, matrix_to_log
 
     Fs = local_frames(Vs_, F, rings)
     Ft = local_frames(Vt_, F, rings)
@@ -170,7 +174,6 @@ class MorphSolver:
     """
 
     def __init__(self, V, F, kind: str = "uniform"):
-        from ..geometry import laplacian, one_rings
 
         self.F = F
         self.n = len(V)
@@ -182,7 +185,6 @@ class MorphSolver:
 
     def _factor(self, ids: tuple):
         if ids not in self._factors:
-            from ..linalg import factor_spd
 
             w = np.full(self.n, ANCHOR_WEIGHT * self.scale)
             if ids:
@@ -248,7 +250,6 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
     sequence : MeshSequence
     report : dict
     """
-    from .footprints import detect_all
 
     a_s, b_s = map(int, source_interval)
     a_t, b_t = map(int, target_interval)
@@ -256,7 +257,6 @@ def morph(source, target, source_interval, target_interval, frames: int | None =
         if not 0 <= a < b < seq.n_frames:
             raise ConstraintError(f"morph.{name}: expected 0 <= a < b < {seq.n_frames}, got [{a}, {b}]")
     if surface_map is not None:
-        from ..correspond import resample
 
         if surface_map.n_source != source.n_vertices or not np.array_equal(surface_map.source_faces, source.faces):
             raise ConstraintError(f"morph.surface_map: made for a source of {surface_map.n_source} vertices / "

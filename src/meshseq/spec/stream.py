@@ -48,18 +48,18 @@ from .. import __version__
 from ..core.sequence import MeshSequence, MeshWarning
 from ..io import format_for
 from ..streaming import LazySequence, as_frames, open_sequence, open_writer
-from .distributed import run_chunks
-from .editor import Editor
-from .handles import HandleTarget, select_handles
-from .interpolation import key_weights
-from .paths import RotationPaths
-from .quality import sample_ids, sampled_distortion
-from .reconstruct import FrameSystem, batched_local_frames
-from .refine import RAMP, REFINE_MAX, iteration_counts
-from .rigid import from_root, rigid_fit, root_frames, to_root
-from .spec import load_spec
-from .trajectory import apply_trajectories, handle_motion, handle_trajectories
-from ._kernels import propagated_rhs
+from ..spacetime.distributed import run_chunks
+from ..spacetime.editor import Editor
+from ..spacetime.handles import HandleTarget, select_handles
+from ..spacetime.interpolation import key_weights
+from ..spacetime.paths import RotationPaths
+from ..spacetime.quality import sample_ids, sampled_distortion
+from ..spacetime.reconstruct import FrameSystem, batched_local_frames
+from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
+from ..spacetime.rigid import from_root, rigid_fit, root_frames, to_root
+from .models import load_spec
+from ..spacetime.trajectory import apply_trajectories, handle_motion, handle_trajectories
+from ..spacetime._kernels import propagated_rhs
 
 __all__ = ["stream_edit", "eta_line", "ChunkSolver", "LOOKAHEAD"]
 

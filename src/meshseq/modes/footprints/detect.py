@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.errors import UsageError
-from .transforms import similarity_fit
+from ...core.errors import UsageError
+from ..transforms import similarity_fit
 
 __all__ = [
     "Footprint",

@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.errors import UsageError
+from ..rotations.quaternion import log_to_matrix, matrix_to_log
+from .transforms import mean_rotation
 
 __all__ = ["gaussian_kernel", "log_kernel", "convolve_reflect", "cartoon_filter", "gaussian_smooth",
            "filter_rotations"]
@@ -92,8 +94,6 @@ def filter_rotations(R, filt) -> np.ndarray:
     ``filt`` maps a ``(T, 3)`` signal to a filtered one.  Working about the
     chordal mean keeps the logs small and continuous.
     """
-    from ..rotations.quaternion import log_to_matrix, matrix_to_log
-    from .transforms import mean_rotation
 
     R = np.asarray(R, float)
     M = mean_rotation(R)

@@ -23,10 +23,15 @@ Examples
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from ..core.errors import ConstraintError, UsageError
-from .transforms import up_basis
+from ...core.errors import ConstraintError, UsageError
+from ...core.sequence import validate_mesh
+from ...io import load
+from ..sections import TerrainSpec
+from ..transforms import up_basis
 
 __all__ = [
     "Terrain",
@@ -252,7 +257,6 @@ class MeshTerrain(Terrain):
 
     def __init__(self, V, F, up: str = "+Y", offset=(0.0, 0.0, 0.0), cell: float | None = None, source=None):
         super().__init__(up, np.zeros(3))
-        from ..core.sequence import validate_mesh
 
         Vs, F = validate_mesh(V, F, source=source or "terrain", warn=False)
         V = Vs[0] + np.asarray(offset, float)
@@ -293,9 +297,9 @@ class MeshTerrain(Terrain):
 
     @classmethod
     def from_obj(cls, path, up: str = "+Y", offset=(0.0, 0.0, 0.0)) -> "MeshTerrain":
-        """Read an OBJ terrain (``v`` and ``f`` lines; polygons are fanned into triangles)."""
-        V, F = _read_obj_mesh(path)
-        return cls(V, F, up=up, offset=offset, source=str(path))
+        """Read an OBJ terrain with :func:`meshseq.io.load` (polygons are fanned into triangles)."""
+        seq = load(path)
+        return cls(seq.vertices[0], seq.faces, up=up, offset=offset, source=str(path))
 
     def cast(self, P) -> tuple[np.ndarray, np.ndarray]:
         """Topmost hit under each point: heights (k,) and face index (k,), -1 where the ray misses."""
@@ -362,36 +366,6 @@ class MeshTerrain(Terrain):
         return self.V.copy(), self.F.copy()
 
 
-def _read_obj_mesh(path):
-    from ..core.errors import FormatError
-
-    V, F = [], []
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            for ln, line in enumerate(fh, 1):
-                parts = line.split()
-                if not parts:
-                    continue
-                if parts[0] == "v":
-                    try:
-                        V.append([float(x) for x in parts[1:4]])
-                    except ValueError:
-                        raise FormatError(path, f"expected 3 numbers after 'v', got {line.strip()!r}", ln) from None
-                elif parts[0] == "f":
-                    try:
-                        idx = [int(p.split("/")[0]) for p in parts[1:]]
-                    except ValueError:
-                        raise FormatError(path, f"expected vertex indices after 'f', got {line.strip()!r}", ln) from None
-                    idx = [i - 1 if i > 0 else len(V) + i for i in idx]
-                    for j in range(1, len(idx) - 1):
-                        F.append([idx[0], idx[j], idx[j + 1]])
-    except FileNotFoundError:
-        raise FormatError(path, "terrain file not found") from None
-    if not V or not F:
-        raise FormatError(path, f"expected an OBJ mesh with vertices and faces, got {len(V)} vertices, {len(F)} faces")
-    return np.array(V, float), np.array(F, np.int64)
-
-
 def make_terrain(spec=None, up: str = "+Y", base_dir=None, **params) -> Terrain:
     """Build a terrain from a :class:`~meshseq.advanced.schema.TerrainSpec` (or a kind name and parameters).
 
@@ -403,10 +377,6 @@ def make_terrain(spec=None, up: str = "+Y", base_dir=None, **params) -> Terrain:
     base_dir : path, optional
         Folder against which a relative OBJ ``file`` is resolved.
     """
-    from pathlib import Path
-
-    from .schema import TerrainSpec
-
     if spec is None or isinstance(spec, str):
         d = dict(params)
         if isinstance(spec, str):

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.errors import SpecError
-from .footprints import detect_all, handle_trajectory
-from .signal import cartoon_filter, filter_rotations, gaussian_smooth
-from .transforms import project_rotation
+from ...core.errors import SpecError
+from ..footprints.detect import detect_all, handle_trajectory
+from ..signal import cartoon_filter, filter_rotations, gaussian_smooth
+from ..transforms import project_rotation
+from .._solve import solve_targets
 
 __all__ = ["root_trajectory", "hierarchy_order", "to_parent_frames", "to_world", "filter_trajectories",
            "filter_sequence"]
@@ -123,7 +124,7 @@ def _footprint_weights(T: int, fps, blend: int) -> np.ndarray:
     return w
 
 
-def filter_sequence(seq, handles: dict, kind: str = "cartoon", sigma: float = 3.0, strength: float = 1.0,
+def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float = 3.0, strength: float = 1.0,
                     parents: dict | None = None, feet=(), detect=None, filter_root: bool = True,
                     filter_rotations: bool = True, blend_frames: int = 3, options=None, progress=None):
     """Deformation filtering end to end.
@@ -143,16 +144,16 @@ def filter_sequence(seq, handles: dict, kind: str = "cartoon", sigma: float = 3.
         Handles whose footprints are kept unfiltered.
     detect : dict, optional
         Footprint detection parameters.
-    options : dict, optional
+    options : EditorOptions or dict, optional
         Editor options.
+
+    Every argument after ``handles`` is keyword-only.
 
     Returns
     -------
     sequence : MeshSequence
     report : dict
     """
-    from ._solve import solve_targets
-
     parents = dict(parents or {})
     if not handles:
         raise SpecError("expected at least one handle to filter", key="filter.handles")

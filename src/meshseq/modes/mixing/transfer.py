@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.errors import SpecError
-from .footprints import handle_trajectory
-from .transforms import project_rotation, similarity_fit
+from ...core.errors import SpecError
+from ..footprints.detect import handle_trajectory
+from ..transforms import project_rotation, similarity_fit
+from .._solve import solve_targets
 
 __all__ = ["resample_trajectory", "align_trajectory", "mixing_targets", "mix"]
 
@@ -111,7 +112,6 @@ def mix(target, target_handles: dict, source, source_handles: dict, pairs, align
     sequence : MeshSequence
     report : dict
     """
-    from ._solve import solve_targets
 
     for i, (sn, tn) in enumerate(pairs):
         if tn not in target_handles:

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 from scipy import interpolate
 
-from ..core.errors import FormatError, UsageError
-from .transforms import up_basis
+from ...core.errors import FormatError, UsageError
+from ..transforms import up_basis
 
 __all__ = ["GroundPath", "read_points", "ground_points", "frame_transforms"]
 

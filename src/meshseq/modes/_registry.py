@@ -1,0 +1,47 @@
+"""The registry of the §4 modes' spec sections: each mode package registers its section here.
+
+The spec layer (:mod:`meshseq.spec`) builds the ``EditSpec`` model from :data:`SECTIONS` and
+dispatches a spec's sections to the registered runners, without naming a mode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+__all__ = ["Section", "SECTIONS", "register_section"]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One optional top-level spec table of a mode.
+
+    ``model`` is its pydantic model; ``run(seq, spec, handles, options, base_dir, progress) ->
+    (sequence, report)`` lowers the parsed spec onto the Editor.  A section that ``joins`` another
+    has no runner of its own: it combines with that one and runs through its runner (``path``
+    joins ``footprints``).  ``alone`` sections refuse other sections and ``[[keyframes]]``.
+    """
+
+    name: str
+    model: type
+    run: Callable | None = None
+    alone: bool = False
+    joins: str | None = None
+
+    def runner(self) -> Callable:
+        """The function that runs this section (the joined section's for a joining one)."""
+        return SECTIONS[self.joins].run if self.joins else self.run
+
+
+#: section name -> Section, in registration order (the order messages list them in)
+SECTIONS: dict[str, Section] = {}
+
+
+def register_section(name: str, model: type, run: Callable | None = None, alone: bool = False,
+                     joins: str | None = None) -> Section:
+    """Register (or replace) a mode's spec section: a runner, or the name of the section it ``joins``."""
+    if (run is None) == (joins is None):
+        raise ValueError(f"section {name!r}: give a runner or the section it joins, not both or neither")
+    s = Section(name, model, run, alone, joins)
+    SECTIONS[name] = s
+    return s
