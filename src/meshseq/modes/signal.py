@@ -1,7 +1,8 @@
 """Temporal filters on trajectories (paper §4.4): the cartoon animation filter and Gaussian smoothing.
 
 Signals are ``(T, d)`` arrays (one row per frame) padded by reflection at both
-ends, so a constant signal passes unchanged and nothing leaks in from outside.
+ends, so a constant signal passes unchanged and nothing leaks in from outside.  The
+convolutions are ``scipy.ndimage.correlate1d`` / ``gaussian_filter1d`` (mode ``"mirror"``).
 
 - :func:`cartoon_filter`: ``X* = X − strength · (X ⊗ LoG_σ)`` (Wang et al. 2006),
   which anticipates and overshoots motion; ``strength = 0`` returns ``X``.
@@ -18,6 +19,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import correlate1d, gaussian_filter1d
 
 from ..core.errors import UsageError
 from ..rotations.quaternion import log_to_matrix, matrix_to_log
@@ -51,25 +53,12 @@ def log_kernel(sigma: float) -> np.ndarray:
 
 
 def convolve_reflect(X, kernel) -> np.ndarray:
-    """Convolve each column of ``X`` (T, d) with a symmetric ``kernel``, reflect-padded."""
+    """Convolve each column of ``X`` (T, d) with a symmetric ``kernel``, reflect-padded about the end
+    samples (…, x2, x1, x0, x1, x2, …: ``scipy.ndimage`` mode ``"mirror"``, repeated for long kernels)."""
     X = np.asarray(X, float)
-    one = X.ndim == 1
-    if one:
-        X = X[:, None]
-    T = len(X)
-    r = (len(kernel) - 1) // 2
-    if T == 0:
+    if len(X) == 0:
         return X
-    idx = np.arange(-r, T + r)
-    # reflect about the end samples (…, x2, x1, x0, x1, x2, …), repeated for long kernels
-    period = max(2 * (T - 1), 1)
-    m = np.mod(idx, period)
-    m = np.where(m >= T, period - m, m) if T > 1 else np.zeros_like(m)
-    P = X[m]
-    out = np.zeros_like(X)
-    for j, w in enumerate(kernel):
-        out += w * P[j:j + T]
-    return out[:, 0] if one else out
+    return correlate1d(X, np.asarray(kernel, float), axis=0, mode="mirror")
 
 
 def cartoon_filter(X, sigma: float = 3.0, strength: float = 1.0) -> np.ndarray:
@@ -81,11 +70,13 @@ def cartoon_filter(X, sigma: float = 3.0, strength: float = 1.0) -> np.ndarray:
 
 
 def gaussian_smooth(X, sigma: float = 3.0, strength: float = 1.0) -> np.ndarray:
-    """``(1 − strength) X + strength · X ⊗ G_σ`` on a ``(T, d)`` signal."""
+    """``(1 − strength) X + strength · X ⊗ G_σ`` on a ``(T, d)`` signal (``scipy.ndimage.gaussian_filter1d``,
+    radius ``ceil(4σ)``, mirror padding)."""
     X = np.asarray(X, float)
     if strength == 0:
         return X.copy()
-    return (1.0 - strength) * X + strength * convolve_reflect(X, gaussian_kernel(sigma))
+    smooth = X if len(X) == 0 else gaussian_filter1d(X, sigma, axis=0, mode="mirror", radius=_radius(sigma))
+    return (1.0 - strength) * X + strength * smooth
 
 
 def filter_rotations(R, filt) -> np.ndarray:
