@@ -14,6 +14,7 @@ Pipeline of :meth:`Editor.propagate`:
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -21,25 +22,23 @@ import numpy as np
 
 from ..core.errors import ConstraintError, UsageError
 from ..deform import Deformer
-from ..geometry import edge_weights
 from ..geometry.control import INSIDE_WINDING, cached_control_mesh
 from ..geometry.mvc import winding_numbers
-from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
 from ..core.sequence import MeshSequence, connected_components
 from ..deform.subspace import control_arrays
 from ..io import read_control_mesh
-from .handles import HandleTarget, check_handle_ids, target_positions
+from .handles import HandleTarget, check_handle_ids
 from .interpolation import key_weights
-from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes
+from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes, keyframe_constraints
 from .paths import RotationPaths
 from .volume import VolumeCorrection
 from .refine import refine_where_needed
-from .reconstruct import FrameSystem, batched_local_frames
+from .propagation import handle_curves, key_values, moved_handles, reconstruct_frames
+from .reconstruct import FrameSystem
 from .quality import QualityAccumulator, sample_ids
 from .report import build_report
-from .rigid import from_root, root_frames, to_root
+from .rigid import root_frames
 from .options import OPTION_NAMES, EditorOptions
-from .trajectory import edit_trajectories, local_translation_trajectories
 from .transfer import ControlMeshTransfer
 
 __all__ = ["Editor", "EditResult"]
@@ -318,38 +317,10 @@ class Editor:
         return (tuple(items), self.keyframe_method, self.keyframe_init, self.iterations)
 
     def _constraints(self, frame: int) -> KeyframeConstraints:
+        """:func:`.keyframes.keyframe_constraints` of a keyframe on this editor's system."""
         sys_ = self.system
-        V = self.seq.vertices[frame]
-        con = sys_.constrained
-        Uc = V[con].copy()
-        anchors = []
-        moves = False
-        indptr, indices = sys_.rings
-        Wk = None
-        for name, t in self._keyframes[frame].targets.items():
-            rows = self._rows[name]
-            P = V[con[rows]]
-            Q = target_positions(t, P)
-            Uc[rows] = Q
-            if not np.array_equal(Q, P):
-                moves = True
-            if t.solves_rotation:
-                ids = con[rows]
-                inside = np.zeros(V.shape[0], bool)
-                inside[ids] = True
-                cnt = indptr[ids + 1] - indptr[ids]
-                bi = np.repeat(ids, cnt)
-                bj = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
-                keep = ~inside[bj]
-                bi, bj = bi[keep], bj[keep]
-                if self.weights == "uniform":
-                    w = np.ones(bi.size)
-                else:
-                    if Wk is None:
-                        Wk = edge_weights(V, self.seq.faces, self.weights).tocsr()
-                    w = np.asarray(Wk[bi, bj]).ravel()
-                anchors.append((rows, ids, Q.mean(axis=0), P, bi, bj, w))
-        return KeyframeConstraints(Uc, anchors, moves)
+        return keyframe_constraints(self.seq.vertices[frame], self.seq.faces, sys_.constrained, sys_.rings, self._rows,
+                                    self._keyframes[frame].targets, self.weights)
 
     def _deformer(self, frame: int):
         """The subspace deformer of a keyframe and the start it stands for; checks the transferred cage."""
@@ -463,28 +434,12 @@ class Editor:
         return out
 
     def _moved_handles(self, Uk, Vk):
-        """The handles the keyframes ``Uk`` move away from ``Vk`` (both ``(K, n, 3)``), with their rows of
-        ``system.constrained`` concatenated (``cat``), those vertices (``ids``) and each handle's slice of them."""
-        con = self.system.constrained
-        moved = [nm for nm in self._handles if not np.array_equal(Uk[:, con[self._rows[nm]]], Vk[:, con[self._rows[nm]]])]
-        rows = [self._rows[nm] for nm in moved]
-        cat = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-        sl, s0 = [], 0
-        for r in rows:
-            sl.append(slice(s0, s0 + r.size))
-            s0 += r.size
-        return moved, cat, con[cat], sl
+        """:func:`.propagation.moved_handles` of this editor's constrained set."""
+        return moved_handles(self.system.constrained, self._rows, Uk, Vk)
 
     def _key_values(self, Vk, Uk, Rk) -> np.ndarray:
-        """``(K, 3n)`` what propagation interpolates between keyframes: local-frame displacements, or the
-        logs of the per-vertex rotations relative to the original local frames (sign-continuous)."""
-        Frk = batched_local_frames(Vk, self.seq.faces, self.system.rings)
-        if self.propagation == "displacement":
-            keyvals = np.einsum("knab,kna->knb", Frk, Uk - Vk)
-        else:
-            Q = np.swapaxes(Frk, -1, -2) @ Rk @ Frk
-            keyvals = quat_log(make_sign_continuous(matrix_to_quat_wxyz(Q), axis=0))
-        return keyvals.reshape(len(Vk), -1)
+        """:func:`.propagation.key_values` of this editor's mesh and propagation."""
+        return key_values(Vk, Uk, Rk, self.seq.faces, self.system.rings, self.propagation)
 
     def _init_method(self) -> str:
         return self.keyframe_init if self.keyframe_method == "als" else self.keyframe_method
@@ -525,7 +480,7 @@ class Editor:
 
     # ------------------------------------------------------------------ propagation
     def propagate(self, progress: Callable | None = None, report: bool = True, quality: bool | None = None) -> EditResult:
-        """Edit every frame from the keyframes.
+        """Edit every frame from the keyframes (the steps of :mod:`.propagation`).
 
         Parameters
         ----------
@@ -545,138 +500,134 @@ class Editor:
             ``sequence`` (same faces, fps, groups) and ``report``.
         """
         t_all = time.perf_counter()
-        seq = self.seq
-        Vs = seq.vertices
+        seq, Vs = self.seq, self.seq.vertices
         T, n = Vs.shape[:2]
-        timings = {}
         frames = self.keyframes
         quality = report if quality is None else bool(quality)
         self.refined = self.paths_fallback = None
         if not frames:
-            out = Vs.copy()
             acc = QualityAccumulator(Vs, seq.faces) if quality else None
-            rep = build_report(self, Vs, out, np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
+            rep = build_report(self, Vs, Vs.copy(), np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
                                {"total": time.perf_counter() - t_all}, 0, full=report, quality=acc)
-            return EditResult(seq.replace(vertices=out, name=seq.name), rep)
-        acc = None
-        t_quality = 0.0
+            return EditResult(seq.replace(vertices=Vs.copy(), name=seq.name), rep)
+        clock = _Clock()
 
-        t0 = time.perf_counter()
-        sys_ = self.system
-        timings["factor"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        sols = self._canonical_solutions(frames)
-        timings["keyframes"] = time.perf_counter() - t0
-        Uk = np.stack([s.U for s in sols])
-        Rk = np.stack([s.R for s in sols])
-
-        t0 = time.perf_counter()
-        C, reached = key_weights(T, [(f, self._keyframes[f].influence) for f in frames], self.outside)
+        with clock("factor"):
+            sys_ = self.system
+        # 1. keyframes (cached per keyframe while its targets and the options stay)
+        with clock("keyframes"):
+            sols = self._canonical_solutions(frames)
+        Uk, Rk = np.stack([s.U for s in sols]), np.stack([s.R for s in sols])
         kf_idx = np.asarray(frames, dtype=np.int64)
-        # frames that only identity keyframes reach (nothing moved there) come back exactly
-        moving = np.any(Uk != Vs[kf_idx], axis=(1, 2))
-        reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-        con = sys_.constrained
-        # 4. handle trajectories (root space)
-        A, b = self._root_frames()
-        Uc_all = Vs[:, con].copy()
-        moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
-        if moved:
-            P = to_root(Vs[:, ids], A, b)
-            Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
-            if self.propagation == "local_translation":
-                Pn = local_translation_trajectories(P, kf_idx, Pk, C)
-                Pn[~reached] = P[~reached]
-            else:
-                Pn, _ = edit_trajectories(P, kf_idx, Pk, C, reached, sl)
-            W = from_root(Pn, A, b)
-            W[kf_idx] = Uk[:, ids]
-            W[~reached] = Vs[~reached][:, ids]
-            Uc_all[:, cat] = W
-        paths = None
-        between = reached.copy()
-        between[kf_idx] = False
-        if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
-            paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
-        timings["trajectories"] = time.perf_counter() - t0
 
-        # 2-3. per-vertex rotations relative to the original local frames
-        t0 = time.perf_counter()
-        keyvals = self._key_values(Vs[kf_idx], Uk, Rk)
-        timings["rotations"] = time.perf_counter() - t0
+        # 4. handle paths: eq. (5) in the root frame, then (rotations) along the propagated rotations
+        with clock("trajectories"):
+            C, reached = key_weights(T, [(f, self._keyframes[f].influence) for f in frames], self.outside)
+            # frames that only identity keyframes reach (nothing moved there) come back exactly
+            moving = np.any(Uk != Vs[kf_idx], axis=(1, 2))
+            reached = reached & np.any(C[:, moving] != 0.0, axis=1)
+            con = sys_.constrained
+            Uc_all = Vs[:, con].copy()
+            moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
+            A, b = self._root_frames()
+            if moved:
+                Uc_all[:, cat] = handle_curves(Vs, kf_idx, Uk, ids, sl, C, reached, A, b, self.propagation)
+            paths = None
+            between = reached.copy()
+            between[kf_idx] = False
+            if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
+                paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
 
-        # 5. reconstruction, chunk by chunk
-        t0 = time.perf_counter()
-        out = Vs.copy()
-        out[kf_idx] = Uk
-        vfix = None
-        if self.volume == "offset" and self.propagation != "displacement":
-            if self._volume_fix is None:
-                self._volume_fix = VolumeCorrection(seq.faces, n, con, sys_.rings, self.diagonal)
-            vfix = self._volume_fix
-            out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
-        if quality:
-            tq = time.perf_counter()
-            acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
-            acc.add(kf_idx, out[kf_idx])
-            t_quality += time.perf_counter() - tq
-        is_key = np.zeros(T, bool)
-        is_key[kf_idx] = True
-        todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
-        step = self._chunk()
-        if paths is not None:  # moved handles where the rotations carry them (.paths)
-            tp = time.perf_counter()
-            Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
-            timings["trajectories"] += time.perf_counter() - tp
-            t0 += time.perf_counter() - tp
-        if progress is not None:
-            progress(0, total=int(todo.size))
-        for s in range(0, todo.size, step):
-            ts = todo[s : s + step]
-            if ts[-1] - ts[0] + 1 == ts.size:  # a run of frames: views instead of gathered copies
-                ts = slice(int(ts[0]), int(ts[-1]) + 1)
-            if self.propagation == "displacement":
-                vals = (C[ts] @ keyvals).reshape(-1, n, 3)
-                Fr = batched_local_frames(Vs[ts], seq.faces, sys_.rings)
-                out[ts] = Vs[ts] + np.einsum("bnac,bnc->bna", Fr, vals)
-            else:
-                b = None if paths is None else paths.take_rhs(todo[s])  # uniform: kept by the paths' pass
-                if b is not None:
-                    U = sys_.solve_rhs(sys_.matrices(Vs[0]), b, Uc_all[ts])
-                else:
-                    U = sys_.solve_propagated(Vs[ts], C[ts], keyvals, Uc_all[ts])
-                if self.refine_iterations:
-                    U = sys_.refine(Vs[ts], U, self.refine_iterations)
-                if vfix is not None:
-                    U = vfix.apply(Vs[ts], U)[0]
-                out[ts] = U
-            if acc is not None:
-                tq = time.perf_counter()
-                acc.add(ts, out[ts])
-                t_quality += time.perf_counter() - tq
+        # 2-3. per-vertex rotations relative to the original local frames, their logarithms
+        with clock("rotations"):
+            keyvals = self._key_values(Vs[kf_idx], Uk, Rk)
+
+        # 5. reconstruction of every other frame, chunk by chunk, measured on the way; refinement
+        with clock("reconstruction"):
+            out = Vs.copy()
+            out[kf_idx] = Uk
+            vfix = None
+            if self.volume == "offset" and self.propagation != "displacement":
+                if self._volume_fix is None:
+                    self._volume_fix = VolumeCorrection(seq.faces, n, con, sys_.rings, self.diagonal)
+                vfix = self._volume_fix
+                out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
+            acc = None
+            if quality:
+                with clock.aside("report"):
+                    acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
+                    acc.add(kf_idx, out[kf_idx])
+            is_key = np.zeros(T, bool)
+            is_key[kf_idx] = True
+            todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
+            step = self._chunk()
+            if paths is not None:  # moved handles where the rotations carry them (.paths)
+                with clock.aside("trajectories"):
+                    Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
             if progress is not None:
-                progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-        if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
-            sample = acc.ids if acc is not None else sample_ids(n)
-            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
-                                       estimates=None if acc is None else acc.distortion)
-            self.refined = info["iterations"]
-            redo = np.flatnonzero(self.refined)
-            if redo.size:
-                if vfix is not None:
-                    out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+                progress(0, total=int(todo.size))
+
+            def chunk_done(ts):
                 if acc is not None:
-                    tq = time.perf_counter()
-                    acc.add(redo, out[redo])
-                    t_quality += time.perf_counter() - tq
-        timings["reconstruction"] = time.perf_counter() - t0 - t_quality
+                    with clock.aside("report"):
+                        acc.add(ts, out[ts])
+                if progress is not None:
+                    progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
+
+            reconstruct_frames(sys_, Vs, seq.faces, todo, step, C, keyvals, Uc_all, out, self.propagation,
+                               self.refine_iterations, vfix, paths, chunk_done)
+            if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
+                sample = acc.ids if acc is not None else sample_ids(n)
+                info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
+                                           estimates=None if acc is None else acc.distortion)
+                self.refined = info["iterations"]
+                redo = np.flatnonzero(self.refined)
+                if redo.size:
+                    if vfix is not None:
+                        out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+                    if acc is not None:
+                        with clock.aside("report"):
+                            acc.add(redo, out[redo])
+        timings = clock.timings
         t0 = time.perf_counter()
-        timings["total"] = time.perf_counter() - t_all
+        timings["total"] = t0 - t_all
         rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size), full=report,
                            quality=acc)
-        rep["timings"]["report"] = time.perf_counter() - t0 + t_quality
+        rep["timings"]["report"] = time.perf_counter() - t0 + clock.asides.get("report", 0.0)
         rep["timings"]["total"] = time.perf_counter() - t_all
         return EditResult(seq.replace(vertices=out, name=seq.name), rep)
+
+
+class _Clock:
+    """Wall-clock seconds per step (``with clock("step"):``).  ``with clock.aside("x"):`` inside a step takes
+    that part out of the step and books it under step ``x`` when ``x`` is timed, else apart in
+    :attr:`asides` (the quality measured while reconstructing belongs to the report)."""
+
+    def __init__(self):
+        self._steps: dict[str, float] = {}
+        self.asides: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str):
+        t0, aside0 = time.perf_counter(), sum(self.asides.values())
+        try:
+            yield
+        finally:
+            spent = time.perf_counter() - t0 - (sum(self.asides.values()) - aside0)
+            self._steps[name] = self._steps.get(name, 0.0) + spent
+
+    @contextmanager
+    def aside(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.asides[name] = self.asides.get(name, 0.0) + time.perf_counter() - t0
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """Seconds per step, with the asides of timed steps booked to them."""
+        return {k: v + self.asides.get(k, 0.0) for k, v in self._steps.items()}
 
 
 def _option(name: str) -> property:

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import edge_weights
 from ..rotations import fit_rotations
 from ._kernels import covariance_batch
+from .handles import target_positions
 from .reconstruct import FrameSystem
 
 __all__ = ["KeyframeConstraints", "als_keyframes", "SUBSPACE_INIT_MAX_KEYFRAMES"]
@@ -48,6 +50,53 @@ class KeyframeConstraints:
     Uc: np.ndarray
     anchors: list = field(default_factory=list)
     moves: bool = True
+
+
+def keyframe_constraints(V, faces, con, rings, rows: dict, targets: dict, weights: str) -> KeyframeConstraints:
+    """The constraints of one keyframe: where its handles go and, for a handle whose rotation is solved,
+    its rim edges with their eq. (1) weights.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+        The original frame (the keyframe's rest shape).
+    faces : (m, 3) int64
+    con : (c,) int64
+        The constrained vertices of the system; ``rows[name]`` a handle's rows of ``con``.
+    rings : (indptr, indices)
+        One-rings of the mesh.
+    targets : dict of str to HandleTarget
+    weights : {"uniform", "cotan"}
+    """
+    Uc = V[con].copy()
+    anchors = []
+    moves = False
+    indptr, indices = rings
+    Wk = None
+    for name, t in targets.items():
+        r = rows[name]
+        P = V[con[r]]
+        Q = target_positions(t, P)
+        Uc[r] = Q
+        if not np.array_equal(Q, P):
+            moves = True
+        if t.solves_rotation:
+            ids = con[r]
+            inside = np.zeros(V.shape[0], bool)
+            inside[ids] = True
+            cnt = indptr[ids + 1] - indptr[ids]
+            bi = np.repeat(ids, cnt)
+            bj = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
+            keep = ~inside[bj]
+            bi, bj = bi[keep], bj[keep]
+            if weights == "uniform":
+                w = np.ones(bi.size)
+            else:
+                if Wk is None:
+                    Wk = edge_weights(V, faces, weights).tocsr()
+                w = np.asarray(Wk[bi, bj]).ravel()
+            anchors.append((r, ids, Q.mean(axis=0), P, bi, bj, w))
+    return KeyframeConstraints(Uc, anchors, moves)
 
 
 def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, U: np.ndarray, V: np.ndarray, R: np.ndarray) -> None:
