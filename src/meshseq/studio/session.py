@@ -608,7 +608,7 @@ class EditSession:
 
     def _load_spec(self, spec) -> None:
         from ..spacetime.handles import rotation_from_spec, select_handle
-        from ..spec.models import load_spec
+        from ..spec.models import ADVANCED_SECTIONS, load_spec
 
         sp = load_spec(spec)
         if isinstance(spec, Path) or (isinstance(spec, str) and "\n" not in spec and len(spec) < 4096):
@@ -654,7 +654,7 @@ class EditSession:
         defaults = type(sp.solver)().model_dump(mode="json")
         self.solver = {k: v for k, v in sp.solver.model_dump(mode="json").items() if v != defaults.get(k)}
         self.extra_sections = {k: getattr(sp, k).model_dump(mode="json", exclude_unset=True)
-                               for k in ("footprints", "path", "mixing", "filter", "morph")
+                               for k in ADVANCED_SECTIONS
                                if getattr(sp, k) is not None}
         self.foot_handles, self.footprints, self.footprint_edits, self.path = [], {}, {}, None
         fsec = sp.footprints
@@ -775,9 +775,10 @@ class EditSession:
         Parameters
         ----------
         progress : callable, optional
-            ``progress(n_done_now, total=None)``, passed to :func:`meshseq.spacetime.edit_with_report`.
+            ``progress(n_done_now, total=None)``, passed to :func:`meshseq.pipeline.edit_with_report`.
         """
         from ..pipeline import edit_with_report
+        from ..spec.models import ADVANCED_SECTIONS
 
         if not self.state.handles:
             raise UsageError("propagate: no handles yet")
@@ -786,7 +787,7 @@ class EditSession:
         version = self.state.version
         t0 = time.perf_counter()
         spec = self.to_spec()
-        if any(k in spec for k in ("footprints", "path", "mixing", "filter", "morph")):
+        if any(k in spec for k in ADVANCED_SECTIONS):
             self.edited, self.report = edit_with_report(self.seq, spec, progress)
         else:
             # the keyframes are solved inside propagate, in the library's own batches: solving them
