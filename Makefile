@@ -61,7 +61,7 @@ bench: $(VENV)/.test
 # [tool.mutmut] in pyproject.toml (what is mutated, which tests run) and works in ./mutants/.
 # MUTATE narrows the run to mutant names (globs), e.g. MUTATE='meshseq.spacetime.interpolation.*';
 # MESHSEQ_DATA=/nonexistent skips the real-data tests (quicker, fewer kills).
-MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.advanced.*
+MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.modes.* meshseq.spec.*
 MESHSEQ_DATA ?= $(abspath ../shared/data)
 export MESHSEQ_DATA
 mutation: $(VENV)/.test

@@ -1,6 +1,6 @@
 """Edit-spec models of the advanced sections (paper §4).  Owned by the advanced-editing area.
 
-Each class is one optional section of :class:`meshseq.spacetime.spec.EditSpec`:
+Each class is one optional section of :class:`meshseq.spec.models.EditSpec` (each mode package registers its own):
 ``footprints``, ``path``, ``mixing``, ``filter`` and ``morph``.  All are strict
 (``extra="forbid"``), so a misspelt key is a :class:`~meshseq.errors.SpecError`
 naming the key path.  Handles are referred to by the names given in the spec's
@@ -35,7 +35,7 @@ __all__ = [
 
 UP_AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 UpAxis = Literal["+X", "-X", "+Y", "-Y", "+Z", "-Z"]
-#: largest absolute value of a number (the same bound as the core spec's, meshseq.spacetime.spec.MAX_ABS)
+#: largest absolute value of a number (the same bound as the core spec's, meshseq.spec.models.MAX_ABS)
 MAX_ABS = 1e9
 
 

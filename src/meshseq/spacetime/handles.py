@@ -75,7 +75,7 @@ class HandleTarget:
 
 
 def rotation_from_spec(r) -> np.ndarray:
-    """3x3 matrix of a :class:`~meshseq.spacetime.spec.RotateSpec`."""
+    """3x3 matrix of a :class:`~meshseq.spec.models.RotateSpec`."""
     if r.matrix is not None:
         R = np.array(r.matrix, dtype=np.float64)
         if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
@@ -103,7 +103,7 @@ def check_handle_ids(name: str, ids, n: int) -> np.ndarray:
 
 
 def select_handle(name: str, sel, seq) -> np.ndarray:
-    """Vertex ids of one handle selector (:class:`~meshseq.spacetime.spec.HandleSpec`) on a sequence."""
+    """Vertex ids of one handle selector (:class:`~meshseq.spec.models.HandleSpec`) on a sequence."""
     key = f"handles.{name}"
     n = seq.n_vertices
     if sel.vertices is not None:
