@@ -69,7 +69,7 @@ class HandleTarget:
 
     @classmethod
     def from_spec(cls, t) -> "HandleTarget":
-        """From a :class:`~meshseq.spacetime.spec.HandleTargetSpec`."""
+        """From a :class:`~meshseq.spec.models.HandleTargetSpec`."""
         return cls(translate=t.translate, position=t.position,
                    rotation=None if t.rotate is None else rotation_from_spec(t.rotate))
 

@@ -116,7 +116,7 @@ def edit_trajectories(P: np.ndarray, key_frames, P_keys: np.ndarray, C: np.ndarr
     return P_new, {"rotations": G, "centroids": c}
 
 
-# the three steps of edit_trajectories, for a caller that holds a range of frames at a time (spacetime.stream):
+# the three steps of edit_trajectories, for a caller that holds a range of frames at a time (spec.stream):
 # only handle_trajectories needs every frame, and it works on (T, h) per-handle quantities
 def handle_motion(P: np.ndarray, handle_slices, P0: np.ndarray | None = None):
     """Per frame and handle: centroid ``c_hat (T, h, 3)`` and rigid fit ``H (T, h, 3, 3)`` from frame 0's
