@@ -107,7 +107,7 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
     import numpy as np
 
     from meshseq.datasets.streamed import open_example
-    from meshseq.spacetime.stream import stream_edit
+    from meshseq.spec.stream import stream_edit
     from meshseq.streaming import stream_copy
 
     spec = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},

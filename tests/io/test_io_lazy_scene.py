@@ -67,8 +67,8 @@ def test_usd_frame_ranges_equal_the_eager_reader(tmp_path, monkeypatch):
 def test_streamed_edit_reads_an_alembic_input_lazily(tmp_path):
     pytest.importorskip("alembic3d")
     pytest.importorskip("zarr")
-    from meshseq.spacetime import edit
-    from meshseq.spacetime.stream import stream_edit
+    from meshseq.pipeline import edit
+    from meshseq.spec.stream import stream_edit
 
     path = data_path("dembones_bone/Bone_Anim.abc")
     with pytest.warns(meshseq.MeshWarning):

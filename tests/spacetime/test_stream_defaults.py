@@ -11,8 +11,11 @@ import pytest
 
 import meshseq
 from meshseq.errors import Interrupted
-from meshseq.spacetime import Editor, edit_with_report, load_spec
-from meshseq.spacetime.stream import stream_edit
+from meshseq.pipeline import edit_with_report
+from meshseq.spacetime import Editor
+from meshseq.spec import editor_from_spec
+from meshseq.spec import load_spec
+from meshseq.spec.stream import stream_edit
 from meshseq.streaming import stream_copy
 from shared_data import data_path
 
@@ -31,7 +34,7 @@ def walker():
 @pytest.fixture(scope="module")
 def refined_ref(walker):
     """propagate with a low refine target: most in-between frames refined, counts spread over neighbours."""
-    ed = Editor.from_spec(walker, SPEC, refine_target=0.1)
+    ed = editor_from_spec(walker, SPEC, refine_target=0.1)
     res = ed.propagate(report=False)
     assert np.count_nonzero(ed.refined) > 10 and ed.refined.max() == 8
     return res.sequence.vertices, ed.refined
@@ -119,7 +122,7 @@ def test_in_process_run_does_not_import_dask(tmp_path):
     import sys
 
     code = ("import sys, json, meshseq\n"
-            "from meshseq.spacetime.stream import stream_edit\n"
+            "from meshseq.spec.stream import stream_edit\n"
             "w = meshseq.datasets.load('walker', frames=30, resolution=0.5)\n"
             f"stream_edit(w, json.loads({json.dumps(json.dumps(SPEC))}), {str(tmp_path / 'e.zarr')!r})\n"
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n")

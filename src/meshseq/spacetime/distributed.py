@@ -2,7 +2,7 @@
 
 Imported only when ``--workers`` / ``--scheduler`` is given: the default run never imports Dask.
 
-* The :class:`~meshseq.spacetime.stream.ChunkSolver` (keyframe rotation logs, interpolation weights,
+* The :class:`~meshseq.spec.stream.ChunkSolver` (keyframe rotation logs, interpolation weights,
   which frames to reconstruct; no factorization) is sent to every worker once (``scatter(broadcast=True)``);
   each worker process factors the system the first time it needs it and keeps it.
 * A task is one chunk: the worker opens the input (a zarr store, PC2 / MDD cache or OBJ sequence on a
