@@ -66,12 +66,12 @@ def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
                 key("f", lambda: np.allclose(client.camera.look_at, c, atol=1e-3), "F: frame the selection")
                 assert not np.allclose(before, c, atol=1e-3)
                 # Esc deselects: no gizmo
-                key("Escape", lambda: s.state.selected is None and not studio.gizmo.visible, "Esc: deselect")
+                key("Escape", lambda: s.state.selected is None and not studio.view.gizmo.visible, "Esc: deselect")
 
                 # numbers as typed: scientific notation accepted, garbage refused on the status line
-                fill_text(page, "Radius", "1e-3", studio.g_radius)
+                fill_text(page, "Radius", "1e-3", studio.view.g_radius)
                 wait_for(lambda: s.state.radius == 1e-3, what="radius 1e-3")
-                fill_text(page, "Radius", "1308x", studio.g_radius)
+                fill_text(page, "Radius", "1308x", studio.view.g_radius)
                 page.get_by_text("radius: expected a number", exact=False).first.wait_for(timeout=UI_TIMEOUT_MS)
                 assert s.state.radius == 1e-3
                 studio.errors.clear()

@@ -53,7 +53,7 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
     assert studio.wait_idle(30)
     name = s.state.selected
     studio.post("frame", key="frame", frame=2)
-    assert studio.wait_idle(30) and studio._gizmo_for == (name, 2)
+    assert studio.wait_idle(30) and studio.view.gizmo_for == (name, 2)
     c = s.original_centroid(name, 2)
     # hold the worker so a burst of pose events piles up behind it
     gate = threading.Event()
@@ -65,11 +65,11 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
         orig(job)
 
     studio._worker._fn = slow
-    studio._on_gizmo(gizmo_event(studio, "update", c + [0.5, 0, 0]))  # an echo outside a drag: ignored
-    studio._on_gizmo(gizmo_event(studio, "start", c))
+    studio.view.on_gizmo(gizmo_event(studio, "update", c + [0.5, 0, 0]))  # an echo outside a drag: ignored
+    studio.view.on_gizmo(gizmo_event(studio, "start", c))
     for k in range(1, 21):
-        studio._on_gizmo(gizmo_event(studio, "update", c + [0.01 * k, 0, 0]))
-    studio._on_gizmo(gizmo_event(studio, "end", c + [0.2, 0, 0]))
+        studio.view.on_gizmo(gizmo_event(studio, "update", c + [0.01 * k, 0, 0]))
+    studio.view.on_gizmo(gizmo_event(studio, "end", c + [0.2, 0, 0]))
     dropped_before = studio._worker.dropped
     gate.set()
     assert studio.wait_idle(60)
@@ -81,7 +81,7 @@ def test_gizmo_drag_is_coalesced_and_release_solves(studio, bar):
     ids = s.state.handles[name].ids
     assert np.allclose(V[ids].mean(0), c + [0.2, 0, 0], atol=2e-3)
     # the mesh in the scene shows the solved keyframe (positions only, float32)
-    assert np.allclose(studio.m_edited.vertices, V, atol=1e-5)
+    assert np.allclose(studio.view.m_edited.vertices, V, atol=1e-5)
     assert not studio.errors
 
 
@@ -111,17 +111,17 @@ def bottom_and_top_at_frame_2(studio, bar):
 def test_release_uses_the_last_pose_the_client_sent(studio, bar):
     s = studio.session
     name, c = bottom_and_top_at_frame_2(studio, bar)
-    studio._on_gizmo(gizmo_event(studio, "start", c))
-    studio._on_gizmo(gizmo_event(studio, "update", c + [0, 0.1, 0]))
+    studio.view.on_gizmo(gizmo_event(studio, "start", c))
+    studio.view.on_gizmo(gizmo_event(studio, "update", c + [0, 0.1, 0]))
     assert studio.wait_idle(30) and 2 in s.previews
     # the refresh after the drag's solve leaves the gizmo where the client has it
-    assert np.allclose(studio.gizmo.position, c)
+    assert np.allclose(studio.view.gizmo.position, c)
     # the handle's stored pose at "end" is not the client's last pose (a server-side
     # assignment replaced it): the release still edits to the last pose sent
-    studio._on_gizmo(gizmo_event(studio, "end", c + [0, 0.03, 0]))
+    studio.view.on_gizmo(gizmo_event(studio, "end", c + [0, 0.03, 0]))
     assert studio.wait_idle(30)
     assert np.allclose(s.state.keyframes[2][name].translate, [0, 0.1, 0])
-    assert np.allclose(studio.gizmo.position, c + [0, 0.1, 0])  # after the drag the server places it
+    assert np.allclose(studio.view.gizmo.position, c + [0, 0.1, 0])  # after the drag the server places it
     assert not studio.errors
 
 
@@ -131,12 +131,12 @@ def test_buttons_act_on_the_frame_and_handle_when_their_job_runs(studio, bar):
     studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
     studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
     assert studio.wait_idle(30) and s.state.selected == "tip" and s.state.frame == 0
-    studio.g_offset.value = "0.1 0 0"
+    studio.view.g_offset.value = "0.1 0 0"
     gate = held(studio)
     studio.post("show", key="show")
     studio.post("frame", key="frame", frame=4)  # a scrub and a selection still waiting ...
     studio.post("select", name="base")
-    studio._on_apply_offset(None)  # ... when the button is pressed
+    studio.view.on_apply_offset(None)  # ... when the button is pressed
     gate.set()
     assert studio.wait_idle(60)
     assert s.state.keyframe_frames() == [4]
@@ -159,17 +159,17 @@ def test_colour_of_the_selected_handle(studio):
     studio.post("create_handle", vertex=0)
     assert studio.wait_idle(10)
     name = studio.session.state.selected
-    assert tuple(studio.g_color.value) == studio.session.state.handles[name].color
+    assert tuple(studio.view.g_color.value) == studio.session.state.handles[name].color
     studio.post("color", name=name, color=(10, 20, 30))
     assert studio.wait_idle(10)
     assert studio.session.state.handles[name].color == (10, 20, 30)
-    assert np.all(studio.h_points.colors == [10, 20, 30])
+    assert np.all(studio.view.h_points.colors == [10, 20, 30])
 
 
 def test_server_side_assignments_post_nothing(studio):
     n = studio._worker.submitted
-    studio.g_frame.value = 3  # a server-side assignment fires callbacks with client None
-    studio.g_view.value = "overlay"
+    studio.view.g_frame.value = 3  # a server-side assignment fires callbacks with client None
+    studio.view.g_view.value = "overlay"
     assert studio._worker.submitted == n
 
 
@@ -177,7 +177,7 @@ def test_errors_reach_the_status_line(studio):
     studio.post("create_handle", vertex=10**6)
     assert studio.wait_idle(10)
     assert studio.errors and "vertex id" in studio.errors[-1]
-    assert "vertex id" in studio.g_status.content
+    assert "vertex id" in studio.view.g_status.content
 
 
 def test_load_input_builtin_and_errors(tmp_path):
@@ -274,23 +274,23 @@ def test_footprint_gizmo_release_moves_the_footprint():
         st.post("detect")
         assert st.wait_idle(30) and not st.errors
         fps = s.footprints["fl"]
-        assert fps and st.g_footprint.options[0].startswith("fl#0")
-        st.g_footprint.value = st.g_footprint.options[0]
+        assert fps and st.view.g_footprint.options[0].startswith("fl#0")
+        st.view.g_footprint.value = st.view.g_footprint.options[0]
         st.post("show")
-        assert st.wait_idle(10) and st.fp_gizmo.visible
+        assert st.wait_idle(10) and st.view.fp_gizmo.visible
         p = fps[0].position
-        st._on_footprint_gizmo(gizmo_event(st, "end", p + [0.5, 0, 0]))  # no drag started: ignored
-        st._on_footprint_gizmo(gizmo_event(st, "start", p))
-        st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.3, 0, 0]))  # only the release counts
+        st.view.on_footprint_gizmo(gizmo_event(st, "end", p + [0.5, 0, 0]))  # no drag started: ignored
+        st.view.on_footprint_gizmo(gizmo_event(st, "start", p))
+        st.view.on_footprint_gizmo(gizmo_event(st, "update", p + [0.3, 0, 0]))  # only the release counts
         assert st.wait_idle(10) and ("fl", 0) not in s.footprint_edits
-        st._on_footprint_gizmo(gizmo_event(st, "update", p + [0.2, 0, 0.1]))
+        st.view.on_footprint_gizmo(gizmo_event(st, "update", p + [0.2, 0, 0.1]))
         st.post("show")  # a refresh during the drag (playback) leaves the gizmo to the client
-        assert st.wait_idle(10) and np.allclose(st.fp_gizmo.position, p)
+        assert st.wait_idle(10) and np.allclose(st.view.fp_gizmo.position, p)
         # the stored pose at "end" is the one a server-side assignment left: the last client pose counts
-        st._on_footprint_gizmo(gizmo_event(st, "end", p))
+        st.view.on_footprint_gizmo(gizmo_event(st, "end", p))
         assert st.wait_idle(10)
         assert np.allclose(s.footprint_edits[("fl", 0)], [0.2, 0, 0.1])
-        assert np.allclose(st.fp_gizmo.position, p + [0.2, 0, 0.1])
+        assert np.allclose(st.view.fp_gizmo.position, p + [0.2, 0, 0.1])
     finally:
         st.stop()
 
@@ -356,13 +356,13 @@ def test_one_drag_owns_the_gizmo(studio, bar):
         e.client_id, e.client = cid, client or object()
         return e
 
-    studio._on_gizmo(ev("start", c, 1))
-    studio._on_gizmo(ev("update", c + [0.1, 0, 0], 1))
-    studio._on_gizmo(ev("start", c, 2, Client()))  # a second tab grabs the gizmo meanwhile: refused
+    studio.view.on_gizmo(ev("start", c, 1))
+    studio.view.on_gizmo(ev("update", c + [0.1, 0, 0], 1))
+    studio.view.on_gizmo(ev("start", c, 2, Client()))  # a second tab grabs the gizmo meanwhile: refused
     assert told and "another tab" in told[0]
-    studio._on_gizmo(ev("update", c + [0, 0.5, 0], 2))
-    studio._on_gizmo(ev("end", c + [0, 0.5, 0], 2))
-    studio._on_gizmo(ev("end", c + [0.1, 0, 0], 1))
+    studio.view.on_gizmo(ev("update", c + [0, 0.5, 0], 2))
+    studio.view.on_gizmo(ev("end", c + [0, 0.5, 0], 2))
+    studio.view.on_gizmo(ev("end", c + [0.1, 0, 0], 1))
     assert studio.wait_idle(30)
     assert np.allclose(s.state.keyframes[2][name].translate, [0.1, 0, 0])  # the first tab's drag only
     # one drag is one undo step

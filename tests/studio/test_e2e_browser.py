@@ -134,10 +134,10 @@ def find_up_arrow(page, studio) -> tuple[float, float]:
     """
     page.wait_for_timeout(500)
     shown = screenshot_rgb(page)
-    studio.gizmo.visible = False
+    studio.view.gizmo.visible = False
     page.wait_for_timeout(600)
     hidden = screenshot_rgb(page)
-    studio.gizmo.visible = True
+    studio.view.gizmo.visible = True
     page.wait_for_timeout(600)
     r, g, b = shown[..., 0], shown[..., 1], shown[..., 2]
     changed = np.abs(shown - hidden).sum(axis=2) > 60
@@ -190,9 +190,9 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 1. a handle from the panel: rings around the vertex typed in
                 choose(page, "Region", "rings")
                 wait_for(lambda: s.state.region_mode == "rings", what="rings mode")
-                fill_text(page, "Rings", "1", studio.g_rings)
-                fill_text(page, "Vertex id", str(base_v), studio.g_vertex)
-                fill_text(page, "Name", "base", studio.g_name)
+                fill_text(page, "Rings", "1", studio.view.g_rings)
+                fill_text(page, "Vertex id", str(base_v), studio.view.g_vertex)
+                fill_text(page, "Name", "base", studio.view.g_name)
                 click_button(page, "Create handle")
                 wait_for(lambda: "base" in s.state.handles, what="handle 'base'")
                 assert base_v in s.state.handles["base"].ids
@@ -200,9 +200,9 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 2. a handle by a real click on the canvas, at the projected position of a top vertex
                 choose(page, "Region", "sphere")
                 wait_for(lambda: s.state.region_mode == "sphere", what="sphere mode")
-                fill_text(page, "Radius", "2.5e-1", studio.g_radius)  # scientific notation is a number
+                fill_text(page, "Radius", "2.5e-1", studio.view.g_radius)  # scientific notation is a number
                 wait_for(lambda: s.state.radius == 0.25, what="radius 0.25")
-                fill_text(page, "Name", "", studio.g_name)
+                fill_text(page, "Name", "", studio.view.g_name)
                 client = next(iter(studio.server.get_clients().values()))
                 canvas = page.locator("canvas[data-engine]").first  # the three.js canvas
                 box = canvas.bounding_box()
@@ -227,7 +227,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 3. keyframe 3: move the tip by typed offsets (the gizmo's numeric twin)
                 set_input(page, "Frame", 3)
                 wait_for(lambda: s.state.frame == 3, what="frame 3")
-                fill_text(page, "Offset", "0.3 0 1e-1", studio.g_offset)
+                fill_text(page, "Offset", "0.3 0 1e-1", studio.view.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: 3 in s.previews, what="keyframe 3 solved")
                 c3 = s.previews[3][tip_ids].mean(0) - seq.vertices[3, tip_ids].mean(0)
@@ -235,7 +235,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
 
                 # 4. keyframe 7: a real drag of the gizmo's up arrow on the canvas
                 set_input(page, "Frame", 7)
-                wait_for(lambda: s.state.frame == 7 and studio._gizmo_for == (tip, 7), what="frame 7")
+                wait_for(lambda: s.state.frame == 7 and studio.view.gizmo_for == (tip, 7), what="frame 7")
                 studio.wait_idle()
                 gx, gy = find_up_arrow(page, studio)
                 page.mouse.move(gx, gy)
@@ -253,7 +253,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 5. remove and re-add a keyframe, then propagate and play
                 set_input(page, "Frame", 5)
                 wait_for(lambda: s.state.frame == 5, what="frame 5")
-                fill_text(page, "Offset", "0.05 0 0", studio.g_offset)
+                fill_text(page, "Offset", "0.05 0 0", studio.view.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: s.state.keyframe_frames() == [3, 5, 7], what="keyframe 5")
                 click_button(page, "Remove keyframe")
@@ -277,9 +277,9 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 page.screenshot(path=str(ARTIFACTS / "studio_e2e.png"))
 
                 # 7. save the spec and export, through the panel
-                fill_text(page, "Spec file", "edit.toml", studio.g_spec_path)
+                fill_text(page, "Spec file", "edit.toml", studio.view.g_spec_path)
                 click_button(page, "Save spec")
-                fill_text(page, "Export file", "edited.npz", studio.g_export_path)
+                fill_text(page, "Export file", "edited.npz", studio.view.g_export_path)
                 click_button(page, "Export")
                 wait_for(lambda: (tmp_path / "edited.npz").exists() and (tmp_path / "edit.toml").exists(),
                          what="spec and export files")
@@ -301,16 +301,16 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                         box.wait_for(state="visible", timeout=15000)
                     except Exception:  # noqa: BLE001 -- playwright's timeout: still closed, click again
                         continue
-                while not studio.g_sketch.value and time.monotonic() < deadline:
+                while not studio.view.g_sketch.value and time.monotonic() < deadline:
                     try:  # the folder re-renders under load: a click on a box that just left the page is retried
                         if box.is_visible():
                             box.click(timeout=10000)
                     except Exception:  # noqa: BLE001 -- playwright's "not visible" / timeout
                         pass
                     t0 = time.monotonic()
-                    while not studio.g_sketch.value and time.monotonic() - t0 < 5:
+                    while not studio.view.g_sketch.value and time.monotonic() - t0 < 5:
                         time.sleep(0.05)
-                wait_for(lambda: studio.g_sketch.value, what="sketch mode")
+                wait_for(lambda: studio.view.g_sketch.value, what="sketch mode")
                 canvas = page.locator("canvas[data-engine]").first.bounding_box()
                 for fx, fy in ((0.15, 0.9), (0.3, 0.85)):
                     page.mouse.click(canvas["x"] + fx * canvas["width"], canvas["y"] + fy * canvas["height"])

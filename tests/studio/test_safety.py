@@ -213,9 +213,9 @@ def test_save_and_export_stay_in_the_work_folder_and_confirm_overwrites(studio, 
     assert studio.wait_idle(30)
     assert (tmp_path / "edit.toml").read_text() == "mine = 1\n"
     assert "Replace existing" in studio.errors[-1] and "--force" not in studio.errors[-1]
-    studio.g_force.value = True  # the user ticks it
+    studio.view.g_force.value = True  # the user ticks it
     studio.post("save_spec", path="edit.toml", force=True)
     assert studio.wait_idle(30) and "version" in (tmp_path / "edit.toml").read_text()
-    assert studio.g_force.value is False  # confirmed once, for that write
+    assert studio.view.g_force.value is False  # confirmed once, for that write
     assert s.state.status == "saved spec edit.toml"
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]  # no temporaries left

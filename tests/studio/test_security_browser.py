@@ -154,7 +154,7 @@ def test_handle_name_cannot_read_server_images(tmp_path):
     try:
         studio.post("load_spec", path="s.json")
         assert studio.wait_idle(30) and not studio.errors, studio.errors
-        assert "data:image" not in studio.g_handles._markdown and "data:image" not in studio.g_status._markdown
+        assert "data:image" not in studio.view.g_handles._markdown and "data:image" not in studio.view.g_status._markdown
         with sync_playwright() as pw:
             ctx = pw.chromium.launch_persistent_context(
                 str(tmp_path / "profile"), executable_path=chromium, headless=True, args=CHROMIUM_ARGS)

@@ -1,8 +1,9 @@
-"""The viser front end of ``meshseq studio``.
+"""The viser front end of ``meshseq studio``: serving, the job worker, stopping.
 
-Every GUI and scene callback here only posts a job to one worker
-(:class:`~meshseq.studio.throttle.LatestOnly`); the worker runs the job on the
-:class:`~meshseq.studio.session.EditSession` and then refreshes the scene.
+The widgets are :class:`~meshseq.studio.view.StudioView`'s; every GUI and scene callback
+only posts a job ``(action, kw)`` to one worker (:class:`~meshseq.studio.throttle.LatestOnly`);
+the worker runs it through the table :data:`~meshseq.studio.actions.ACTIONS` (session methods)
+and then refreshes the view.
 Gizmo drags and frame scrubs are keyed jobs, so a burst of events costs one
 solve for the latest pose; a release, a propagate or a button press is a
 barrier job that always runs.  Jobs run in the order they were posted, and
@@ -17,29 +18,29 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import shutil
+import socket
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
+import viser
 
+from .. import datasets
 from ..core.errors import MeshseqError, UsageError
 from ..core.sequence import MeshSequence
-from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from ..io import load
+from .actions import ACTIONS
 from .guard import Guard, guarded, is_loopback, new_token
-from .safety import md_escape, resolve_in
+from .safety import resolve_in
 from .session import EditSession
+from .throttle import LatestOnly
+from .view import StudioView
 
-__all__ = ["Stopped", "Studio"]
+__all__ = ["Stopped", "Studio", "load_input"]
 
 log = logging.getLogger(__name__)
-
-EDITED_COLOR = (160, 190, 220)
-ORIGINAL_COLOR = (200, 200, 200)
-GROUND_COLOR = (225, 225, 215)
-FOOTPRINT_COLOR = (40, 40, 40)
-FOOTPRINT_SELECTED = (255, 200, 0)
-PATH_COLOR = (0, 200, 220)
 
 
 class Stopped(UsageError):
@@ -105,9 +106,10 @@ class Studio:
         self._build_shown = False
         self._running = None  # the job the worker is running
         self.stop_report: list[str] = []
-        self._marks_shown: tuple = ()
         self.errors: list[str] = []
-        self._scene_ready = False
+        self.guard: Guard | None = None
+        self.view: StudioView | None = None  # the widgets, made by start()
+        self.drag_checkpoint = False  # the gizmo drag in progress has its undo step
 
     # -- lifecycle -----------------------------------------------------------
     @property
@@ -120,10 +122,6 @@ class Studio:
 
     def start(self) -> Studio:
         """Start serving (returns at once; the server runs on background threads)."""
-        import viser
-
-        from .throttle import LatestOnly
-
         if self.port == 0:
             self.port = _free_port(self.host)
         self.guard = Guard(self.token, self.host)
@@ -135,9 +133,7 @@ class Studio:
             raise UsageError(f"--port: cannot serve on {self.host}:{self.port} ({e.strerror or e})") from None
         self.port = self.server.get_port()
         self._worker = LatestOnly(self._run_job, on_error=self._report_error)
-        self._build_scene()
-        self._build_gui()
-        self._scene_ready = True
+        self.view = StudioView(self.server, self.session, self.post, self.input_name)
         self._refresh(full=True)
         self.session.prepare()  # the solver (or, without handles, the sequence's share of it) in the background
         self._stop.clear()
@@ -193,14 +189,12 @@ class Studio:
         if job[0] not in ("save_spec", "export"):
             return
         try:
-            target = self._path(job[1]["path"])
+            target = self.path(job[1]["path"])
         except Exception:  # noqa: BLE001 -- an invalid path wrote nothing
             return
         for tmp in target.parent.glob(f".{target.stem}.*.tmp*"):
             with contextlib.suppress(OSError):
                 if tmp.is_dir():
-                    import shutil
-
                     shutil.rmtree(tmp, ignore_errors=True)
                 else:
                     tmp.unlink()
@@ -257,14 +251,6 @@ class Studio:
         except Exception:  # the scene may be gone while stopping; nothing more to show
             log.debug("refresh after error failed", exc_info=True)
 
-    #: jobs that change the edit: each is one undo step, and a failed one changes nothing
-    EDIT_ACTIONS = {
-        "create_handle": "create handle", "delete_handle": "delete handle", "rename_handle": "rename handle",
-        "color": "colour", "drag": "move handle", "remove_keyframe": "remove keyframe", "influence": "influence",
-        "detect": "detect footprints", "move_footprint": "move footprint", "apply_path": "apply path",
-        "clear_path": "clear path", "load_spec": "load spec", "pick": "create handle",
-    }
-
     def _run_job(self, job) -> None:
         self._running = job
         try:
@@ -273,194 +259,39 @@ class Studio:
             self._running = None
 
     def _run_edit(self, job) -> None:
+        """Run one job from :data:`~meshseq.studio.actions.ACTIONS`; a job with an undo label is one
+        undo step (a gizmo drag, many pose jobs then its release, is one), and if it fails it
+        changes nothing and leaves no step."""
         action, kw = job
-        s = self.session
-        label = self.EDIT_ACTIONS.get(action)
+        act = ACTIONS.get(action)
+        if act is None:
+            raise UsageError(f"studio: unknown action {action!r}")
+        label = act.label
         if action == "pick" and kw.get("mode", "create handle") != "create handle":
             label = None
-        if label is None:
-            self._do(action, kw)
-            return
-        # one undo step per action; a gizmo drag (many pose jobs, then its release) is one step
-        dragging = action == "drag" and not kw.get("final", False)
-        if action == "drag" and self._drag_checkpoint:
-            new_step = False
+        if label is not None:
+            s = self.session
+            new_step = not (action == "drag" and self.drag_checkpoint)
+            self.drag_checkpoint = action == "drag" and not kw.get("final", False)
+            if new_step:
+                s.checkpoint(label)
+                before = s.snapshot(full=True)
+            try:
+                act.run(self, kw)
+            except BaseException:
+                if new_step:
+                    s.drop_checkpoint()
+                    s.restore(before)
+                    self.drag_checkpoint = False
+                raise
         else:
-            s.checkpoint(label)
-            new_step = True
-        self._drag_checkpoint = dragging
-        before = s.snapshot(full=True) if new_step else None
-        try:
-            self._do(action, kw)
-        except BaseException:
-            if new_step:  # the failed action changes nothing and leaves no undo step
-                s.drop_checkpoint()
-                s.restore(before)
-                self._drag_checkpoint = False
-            raise
-
-    def _do(self, action: str, kw: dict) -> None:
-        from .safety import parse_number, parse_vector
-
-        s = self.session
-        st = s.state
-        T = s.seq.n_frames
-        full = False
-        text_only = False
-        if action == "show":
-            pass
-        elif action == "status":
-            text_only = True
-        elif action == "solver_ready":
-            done = s.solve_unsolved()
-            if st.frame in st.keyframes and st.frame not in s.previews and s.solver_ready:
-                s.drag_preview(st.frame)
-            secs = kw.get("seconds")
-            st.status = ("solver ready" + (f" in {secs:.1f} s" if secs is not None else "")
-                         + (f"; solved keyframe(s) {', '.join(map(str, done))}" if done else ""))
-        elif action == "frame":
-            st.set_frame(kw["frame"])
-            self._show_keyframe()
-        elif action == "step":
-            st.set_frame(int(np.clip(st.frame + int(kw["delta"]), 0, T - 1)))
-            self._show_keyframe()
-        elif action == "step_keyframe":
-            ks = st.keyframe_frames()
-            nxt = [k for k in ks if k > st.frame] if kw["delta"] > 0 else [k for k in ks if k < st.frame]
-            if not nxt:
-                st.status = "no keyframe " + ("after" if kw["delta"] > 0 else "before") + f" frame {st.frame}"
-            else:
-                st.set_frame(nxt[0] if kw["delta"] > 0 else nxt[-1])
-                self._show_keyframe()
-        elif action == "goto_keyframe":
-            lab = str(kw.get("label") or "")
-            if lab.split(" ")[0].isdigit():
-                st.set_frame(int(lab.split(" ")[0]))
-                self._show_keyframe()
-        elif action == "create_handle":
-            v = parse_number(kw["vertex"], "vertex id", 0, s.seq.n_vertices - 1, integer=True)
-            s.create_handle(v, name=kw.get("name") or None)
-            full = True
-        elif action == "delete_handle":
-            s.delete_handle(self._handle_name(kw.get("name"), "delete handle"))
-            full = True
-        elif action == "rename_handle":
-            s.rename_handle(self._handle_name(kw.get("old"), "rename handle"), kw["new"])
-            full = True
-        elif action == "select":
-            st.select(kw["name"])
-            if kw["name"] is None:
-                st.status = "no handle selected"
-        elif action == "color":
-            name = kw.get("name") or st.selected
-            if name is not None:  # a colour picked with no handle selected changes nothing
-                st.set_color(name, kw["color"])
-                full = True
-        elif action == "region":
-            st.set_region(mode=kw.get("mode"),
-                          radius=None if kw.get("radius") is None else parse_number(kw["radius"], "radius", 1e-12),
-                          rings=None if kw.get("rings") is None else parse_number(kw["rings"], "rings", 0, 1000,
-                                                                                  integer=True))
-        elif action == "drag":
-            frame = st.frame if kw.get("frame") is None else kw["frame"]
-            t, R = kw["translate"], kw.get("rotation")
-            if isinstance(t, str):  # typed in the panel
-                t = np.asarray(parse_vector(t, "offset", bound=1e3 * s.seq.diagonal))
-            if isinstance(R, str):
-                from scipy.spatial.transform import Rotation
-
-                R = Rotation.from_euler("xyz", parse_vector(R, "rotate (degrees)", bound=1e6), degrees=True).as_matrix()
-            s.drag(self._handle_name(kw.get("name"), "apply offset"), frame, t, R,
-                   final=kw.get("final", False), wait=False)
-        elif action == "remove_keyframe":
-            s.remove_keyframe(st.frame if kw.get("frame") is None else kw["frame"])
-        elif action == "influence":
-            frame = st.frame if kw.get("frame") is None else kw["frame"]
-            text = str(kw.get("text") or "").strip()
-            iv = None if not text else parse_vector(text, "influence (first last)", n=2)
-            st.set_influence(frame, None if iv is None else (int(iv[0]), int(iv[1])))
-            st.status = f"keyframe {frame}: " + (f"acts on frames {int(iv[0])}–{int(iv[1])}" if iv else "no influence limit")
-        elif action == "undo":
-            s.undo()
-            self._drag_checkpoint = False
-            self._show_keyframe()
-            full = True
-        elif action == "redo":
-            s.redo()
-            self._drag_checkpoint = False
-            self._show_keyframe()
-            full = True
-        elif action == "propagate":
-            self._propagate()
-        elif action == "detect":
-            s.detect_footprints()
-            full = True
-        elif action == "move_footprint":
-            t = kw["translate"]
-            if isinstance(t, str):
-                t = np.asarray(parse_vector(t, "footprint offset", bound=1e3 * s.seq.diagonal))
-            s.move_footprint(kw["handle"], kw["index"], t)
-        elif action == "pick":
-            v = s.pick(kw["origin"], kw["direction"], which=kw.get("which", "edited"))
-            if v is None:
-                st.status = "the click missed the mesh"
-            elif kw.get("mode", "create handle") == "create handle":
-                s.create_handle(v, name=kw.get("name") or None)
-                full = True
-            else:
-                owner = next((h.name for h in st.handles.values() if v in h.ids), None)
-                st.select(owner)
-                st.status = f"vertex {v}" + (f" (handle {owner!r})" if owner else " (in no handle; nothing selected)")
-        elif action == "ground_click":
-            from .regions import ray_plane
-
-            p = ray_plane(kw["origin"], kw["direction"], *self._ground)
-            if p is None:
-                st.status = "the click missed the ground"
-            else:
-                st.add_path_point(p)
-                st.status = f"path: {len(st.path_points)} point(s) sketched"
-        elif action == "apply_path":
-            s.set_path(st.path_points)
-        elif action == "clear_path":
-            s.clear_path()
-        elif action == "save_spec":
-            p = self._writable(kw, "spec file", "Save spec")
-            s.save_spec(p, force=True)
-            st.status = f"saved spec {self._shown(p)}"
-            self._replaced(kw)
-        elif action == "load_spec":
-            p = self._path(kw["path"], "spec file")
-            if not p.is_file():
-                raise UsageError(f"spec file: {self._shown(p)} does not exist in the work folder")
-            s.load_spec(p)
-            st = s.state
-            st.status = f"loaded spec {self._shown(p)}: {len(st.handles)} handle(s), {len(st.keyframes)} keyframe(s)"
-            full = True
-        elif action == "export":
-            p = self._writable(kw, "export file", "Export")
-            s.export(p, force=True)
-            st.status = f"exported {self._shown(p)}"
-            self._replaced(kw)
-        elif action == "play":
-            on = not st.playing if kw.get("on") is None else bool(kw["on"])
-            st.play(on)
-            if on and kw.get("view"):
-                st.set_view(kw["view"])
-        elif action == "view":
-            st.set_view(kw["view"])
-        elif action == "fps":
-            st.set_fps(parse_number(kw["fps"], "FPS", 0.5, 240))
-        elif action == "frame_selection":
-            self._point_camera(kw.get("client"))
+            act.run(self, kw)
+        if act.refresh == "text":
+            self.view.refresh_text()
         else:
-            raise UsageError(f"studio: unknown action {action!r}")
-        if text_only:
-            self._refresh_text()
-        else:
-            self._refresh(full=full)
+            self._refresh(full=act.refresh == "full")
 
-    def _show_keyframe(self) -> None:
+    def show_keyframe(self) -> None:
         """At a keyframe without a solve on screen (after undo, or moved while the solver was
         building), solve it when the solver is ready, so the frame shows the edit."""
         s = self.session
@@ -468,65 +299,39 @@ class Studio:
         if k in s.state.keyframes and k not in s.previews and s.solver_ready and (s.edited is None or s.state.result_stale):
             s.drag_preview(k)
 
-    def _point_camera(self, client) -> None:
-        """Aim one tab's camera at the selected handle, keeping its viewing direction."""
-        s = self.session
-        st = s.state
-        if client is None:
-            return
-        if st.selected is None:
-            st.status = "frame the selection: no handle selected"
-            return
-        ids = st.handles[st.selected].ids
-        V = s.display_vertices(st.frame, "original" if st.view == "original" else "edited")[ids]
-        c = V.mean(axis=0)
-        radius = max(float(np.linalg.norm(V - c, axis=1).max()), 0.05 * s.seq.diagonal)
-        cam = client.camera
-        d = np.asarray(cam.position, float) - np.asarray(cam.look_at, float)
-        d = d / (np.linalg.norm(d) or 1.0)
-        dist = radius / np.tan(max(float(cam.fov), 0.2) / 2) * 1.6
-        with client.atomic():  # position first: viser's look_at setter turns the camera, keeping its position
-            cam.position = tuple(c + dist * d)
-            cam.look_at = tuple(c)
-        st.status = f"framed handle {st.selected!r}"
-
-    def _shown(self, p: Path) -> str:
+    def shown(self, p: Path) -> str:
         """A path as the user typed it: relative to the work folder."""
         return p.relative_to(self.workdir).as_posix()
 
-    def _writable(self, kw, what: str, button: str) -> Path:
+    def writable(self, kw, what: str, button: str) -> Path:
         """The target of a Save / Export: inside the work folder, and not an existing file
         unless "Replace existing" is ticked."""
-        p = self._path(kw["path"], what)
+        p = self.path(kw["path"], what)
         if p.is_dir():
-            raise UsageError(f"{what}: {self._shown(p)} is a folder; type a file name")
+            raise UsageError(f"{what}: {self.shown(p)} is a folder; type a file name")
         if p.exists() and not kw.get("force"):
-            raise UsageError(f"{what}: {self._shown(p)} exists; tick \u201cReplace existing\u201d and click "
+            raise UsageError(f"{what}: {self.shown(p)} exists; tick \u201cReplace existing\u201d and click "
                              f"{button} again to replace it")
         return p
 
-    def _replaced(self, kw) -> None:
+    def replaced(self, kw) -> None:
         """An overwrite is confirmed once: "Replace existing" is unticked after a write that used it."""
-        if kw.get("force") and self.server is not None:
-            self.g_force.value = False
+        if kw.get("force") and self.view is not None:
+            self.view.g_force.value = False
 
-    def _handle_name(self, name: str | None, what: str) -> str:
-        """``name``, or the handle selected when the job runs."""
-        name = name or self.session.state.selected
-        if name is None:
-            raise UsageError(f"{what}: no handle selected (create or select a handle first)")
-        return name
-
-    def _path(self, p, what: str = "path") -> Path:
+    def path(self, p, what: str = "path") -> Path:
         """A path typed in the panel, inside the work folder (see :func:`.safety.resolve_in`)."""
         return resolve_in(self.workdir, p, what)
 
-    def _propagate(self) -> None:
+    def propagate(self) -> None:
+        """The Propagate button: the library's propagate, with a progress bar that moves all the time."""
         s = self.session
         st = s.state
-        self.g_progress.value = 0.0
-        self.g_progress.animated = True
+        bar = self.view.g_progress
+        bar.value = 0.0
+        bar.animated = True
         done = {"n": 0, "total": s.seq.n_frames}
+        phase = {"keyframes": True}
 
         def check_stop():
             if self._stop.is_set():
@@ -534,10 +339,8 @@ class Studio:
 
         def show(text: str, value: float) -> None:
             st.status = text
-            self.g_progress.value = float(np.clip(value, 0, 100))
-            self._refresh_text()
-
-        phase = {"keyframes": True}
+            bar.value = float(np.clip(value, 0, 100))
+            self.view.refresh_text()
 
         def tick_keyframes():
             # the keyframes are solved inside the library's propagate, which reports only frames:
@@ -558,6 +361,7 @@ class Studio:
             done["n"] += int(n_now)
             show(f"propagate: {done['n']} of {done['total']} frames", 33.0 + 67.0 * done["n"] / done["total"])
 
+        ticker = None
         try:
             while st.handles and not s.solver_ready and s.build_status() is not None:
                 check_stop()
@@ -569,12 +373,16 @@ class Studio:
             s.propagate(progress=progress)
         finally:
             phase["keyframes"] = False
-            if "ticker" in locals():
+            if ticker is not None:
                 ticker.join(1.0)
-            self.g_progress.animated = False
-        self.g_progress.value = 100.0
+            bar.animated = False
+        bar.value = 100.0
         st.set_view("edited")
         st.play(True)
+
+    def _refresh(self, full: bool = False) -> None:
+        if self.view is not None and self.server is not None:
+            self.view.refresh(full=full)
 
     # -- playback --------------------------------------------------------------
     def _play_loop(self) -> None:
@@ -592,464 +400,6 @@ class Studio:
                     self._build_shown = b is not None
                     self.post("status", key="status")
 
-    # -- scene ---------------------------------------------------------------
-    def _build_scene(self) -> None:
-        srv = self.server
-        s = self.session
-        seq = s.seq
-        srv.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
-        # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
-        # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
-        srv.scene.configure_environment_map(None)
-        up = s.up_vector
-        srv.scene.set_up_direction(tuple(up))
-        lo, hi = seq.bbox
-        centre = (lo + hi) / 2
-        diag = seq.diagonal
-        self._point_size = 0.012 * diag
-        srv.initial_camera.look_at = tuple(centre)
-        # look from the side (perpendicular to the longest ground extent) and a little above
-        ext = hi - lo
-        ext_ground = ext * (1 - np.abs(up))
-        side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
-        srv.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
-        srv.initial_camera.up = tuple(up)
-        V0 = s.display_vertices()
-        F = seq.faces
-        self.m_edited = srv.scene.add_mesh_simple(
-            "/edited", V0, F, color=EDITED_COLOR, side="double", cast_shadow=False, receive_shadow=False)
-        self.m_original = srv.scene.add_mesh_simple(
-            "/original", seq.vertices[0], F, color=ORIGINAL_COLOR, opacity=0.35, side="double",
-            cast_shadow=False, receive_shadow=False, visible=False)
-        self.m_edited.on_click(_in_order(self._on_mesh_click))
-        self.m_original.on_click(_in_order(self._on_mesh_click))
-        # ground: a clickable quad at the lowest point, for sketching paths
-        g = s.ground_height()
-        a, b = [np.eye(3)[i] for i in range(3) if abs(up[i]) < 0.5]
-        half = 0.9 * diag
-        c0 = centre - (centre @ up) * up + g * up
-        quad = np.array([c0 - half * a - half * b, c0 + half * a - half * b, c0 + half * a + half * b,
-                         c0 - half * a + half * b])
-        self.m_ground = srv.scene.add_mesh_simple(
-            "/ground", quad, np.array([[0, 1, 2], [0, 2, 3]]), color=GROUND_COLOR, opacity=0.5, side="double",
-            cast_shadow=False, receive_shadow=False)
-        self.m_ground.on_click(_in_order(self._on_ground_click))
-        self._ground = (c0, up)
-        self.h_points = None
-        self.gizmo = srv.scene.add_transform_controls(
-            "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
-        self.gizmo.on_update(_in_order(self._on_gizmo))
-        self._gizmo_for: tuple[str, int] | None = None
-        self._drag_checkpoint = False  # the gizmo drag in progress has its undo step
-        self._drag_client: int | None = None  # the tab whose drag owns the gizmo
-        self._drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
-        self._drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # its last client pose (position, wxyz)
-        self.fp_points = None
-        self.fp_gizmo = srv.scene.add_transform_controls(
-            "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
-        self.fp_gizmo.on_update(_in_order(self._on_footprint_gizmo))
-        self._fp_drag: tuple[str, int] | None = None  # (handle, index) of the footprint drag in progress
-        self._fp_drag_position: np.ndarray | None = None  # its last client position
-        self.path_line = None
-
-    # -- GUI -----------------------------------------------------------------
-    def _build_gui(self) -> None:
-        gui = self.server.gui
-        s = self.session
-        st = s.state
-        T = s.seq.n_frames
-        gui.set_panel_label("meshseq studio")
-        gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
-        # Status and timeline live in a panel of their own (docked at the bottom), so they stay
-        # in view whatever the main panel is scrolled to.
-        self.timeline_panel = gui.add_panel()
-        with self.timeline_panel.add_tab("Timeline"):
-            self.g_status = gui.add_markdown("*starting …*")
-            self.g_progress = gui.add_progress_bar(0.0)
-            self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=0,
-                                          disabled=T < 2)
-            self.g_keyframes = gui.add_button_group("Keyframes", ("(none)",),
-                                                    hint="click a keyframe to go to it (\u2191 / \u2193)")
-            self.g_timeline = gui.add_markdown(st.timeline_markdown())
-            self.g_play = gui.add_button("Play / pause", hint="space")
-        try:
-            self.timeline_panel.dock_below(gui.main_panel)
-        except Exception:  # an older viser: the panel floats
-            log.debug("timeline panel not docked", exc_info=True)
-        gui.add_markdown(f"**{md_escape(self.input_name)}** · {T} frames · {s.seq.n_vertices} vertices")
-        with gui.add_folder("View"):
-            self.g_fps = gui.add_text("FPS", initial_value=f"{st.fps:g}")
-            self.g_view = gui.add_dropdown("View", ("edited", "original", "overlay"), initial_value=st.view)
-        with gui.add_folder("Handles"):
-            self.g_click = gui.add_dropdown("Click on mesh", ("create handle", "select handle", "nothing"),
-                                            initial_value="create handle")
-            self.g_mode = gui.add_dropdown("Region", ("sphere", "rings"), initial_value=st.region_mode)
-            self.g_radius = gui.add_text("Radius", initial_value=f"{float(st.radius):.6g}",
-                                         hint="model units; 1e-3 style numbers are fine")
-            self.g_rings = gui.add_text("Rings", initial_value=str(st.rings))
-            self.g_vertex = gui.add_text("Vertex id", initial_value="0", hint=f"0..{s.seq.n_vertices - 1}")
-            self.g_name = gui.add_text("Name", initial_value="")
-            self.g_create = gui.add_button("Create handle")
-            self.g_handle = gui.add_dropdown("Handle", ("(none)",), initial_value="(none)")
-            self.g_color = gui.add_rgb("Colour", initial_value=(230, 60, 60))
-            self.g_rename = gui.add_button("Rename handle")
-            self.g_deselect = gui.add_button("Deselect", hint="Esc")
-            self.g_delete = gui.add_button("Delete handle", color="red")
-            self.g_handles = gui.add_markdown(st.handles_markdown())
-        with gui.add_folder("Keyframe"):
-            gui.add_markdown("Drag the gizmo on the selected handle, or type an offset:")
-            self.g_offset = gui.add_text("Offset", initial_value="0 0 0", hint="x y z, e.g. 0.1 0 -5e-3")
-            self.g_rotate = gui.add_text("Rotate (deg xyz)", initial_value="0 0 0")
-            self.g_apply = gui.add_button("Apply offset")
-            self.g_remove_kf = gui.add_button("Remove keyframe")
-            self.g_influence = gui.add_text("Influence", initial_value="",
-                                            hint="first last: the frames this keyframe acts on (empty: to its neighbours)")
-            self.g_set_influence = gui.add_button("Set influence")
-            with gui.add_folder("Undo", expand_by_default=True):
-                self.g_undo = gui.add_button("Undo", hint="Ctrl-Z")
-                self.g_redo = gui.add_button("Redo", hint="Ctrl-Shift-Z")
-        with gui.add_folder("Propagate"):
-            self.g_propagate = gui.add_button("Propagate", color="green")
-        with gui.add_folder("Footprints & path", expand_by_default=False):
-            self.g_detect = gui.add_button("Detect footprints (selected handle)")
-            self.g_footprint = gui.add_dropdown("Footprint", ("(none)",), initial_value="(none)")
-            self.g_fp_offset = gui.add_text("Footprint offset", initial_value="0 0 0")
-            self.g_fp_apply = gui.add_button("Move footprint")
-            self.g_sketch = gui.add_checkbox("Sketch path (click the ground)", initial_value=False)
-            self.g_path_apply = gui.add_button("Apply path")
-            self.g_path_clear = gui.add_button("Clear path")
-        with gui.add_folder("File"):
-            stem = (self.input_name or "edit").replace("/", "_")
-            gui.add_markdown("Files are in the work folder (`--workdir`).")
-            self.g_spec_path = gui.add_text("Spec file", initial_value=f"{stem}.edit.toml")
-            self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz",
-                                              hint="format by extension: " + " ".join(_export_extensions()))
-            self.g_force = gui.add_checkbox("Replace existing", initial_value=False,
-                                            hint="allow the next Save spec / Export to replace an existing file")
-            self.g_save = gui.add_button("Save spec")
-            self.g_load = gui.add_button("Load spec")
-            self.g_export = gui.add_button("Export")
-
-        # Callbacks: only post jobs.  Server-side assignments (client None) are ignored.  They are
-        # async (run on viser's event loop, in the order the browser sent them; posting never blocks).
-        def user(fn):
-            async def cb(event):
-                if event.client is None:
-                    return
-                fn(event)
-            return cb
-
-        self.g_frame.on_update(user(lambda e: self.post("frame", key="frame", frame=int(self.g_frame.value))))
-        self.g_keyframes.on_click(user(lambda e: self.post("goto_keyframe", label=self.g_keyframes.value)))
-        self.g_play.on_click(user(lambda e: self.post("play", on=None)))  # None: toggle when the job runs
-        self.g_fps.on_update(user(lambda e: self.post("fps", fps=self.g_fps.value)))
-        self.g_view.on_update(user(lambda e: self.post("view", view=self.g_view.value)))
-        self.g_mode.on_update(user(lambda e: self.post("region", mode=self.g_mode.value)))
-        self.g_radius.on_update(user(lambda e: self.post("region", radius=self.g_radius.value)))
-        self.g_rings.on_update(user(lambda e: self.post("region", rings=self.g_rings.value)))
-        self.g_create.on_click(user(lambda e: self.post(
-            "create_handle", vertex=self.g_vertex.value, name=self.g_name.value.strip())))
-        self.g_handle.on_update(user(lambda e: self.post(
-            "select", name=None if self.g_handle.value == "(none)" else self.g_handle.value)))
-        self.g_rename.on_click(user(lambda e: self.post("rename_handle", old=None, new=self.g_name.value)))
-        self.g_color.on_update(user(lambda e: self.post(
-            "color", name=None, color=tuple(int(c) for c in self.g_color.value))))
-        self.g_deselect.on_click(user(lambda e: self.post("select", name=None)))
-        self.g_delete.on_click(user(lambda e: self.post("delete_handle", name=None)))
-        self.g_apply.on_click(user(self._on_apply_offset))
-        self.g_remove_kf.on_click(user(lambda e: self.post("remove_keyframe", frame=None)))
-        self.g_set_influence.on_click(user(lambda e: self.post("influence", frame=None, text=self.g_influence.value)))
-        self.g_undo.on_click(user(lambda e: self.post("undo")))
-        self.g_redo.on_click(user(lambda e: self.post("redo")))
-        self.g_propagate.on_click(user(lambda e: self.post("propagate")))
-        self.g_detect.on_click(user(lambda e: self.post("detect")))
-        self.g_footprint.on_update(user(lambda e: self._select_footprint()))
-        self.g_fp_apply.on_click(user(self._on_footprint_offset))
-        self.g_path_apply.on_click(user(lambda e: self.post("apply_path")))
-        self.g_path_clear.on_click(user(lambda e: self.post("clear_path")))
-        self.g_save.on_click(user(lambda e: self.post(
-            "save_spec", path=self.g_spec_path.value, force=bool(self.g_force.value))))
-        self.g_load.on_click(user(lambda e: self.post("load_spec", path=self.g_spec_path.value)))
-        self.g_export.on_click(user(lambda e: self.post(
-            "export", path=self.g_export_path.value, force=bool(self.g_force.value))))
-        self._build_hotkeys(user)
-
-    def _build_hotkeys(self, user) -> None:
-        """Keyboard shortcuts (viser's command palette; they do not fire while typing in a field)."""
-        gui = self.server.gui
-        keys = [
-            ("Play / pause", "space", None, lambda e: self.post("play", on=None)),
-            ("Previous frame", "arrowleft", None, lambda e: self.post("step", key="frame", delta=-1)),
-            ("Next frame", "arrowright", None, lambda e: self.post("step", key="frame", delta=1)),
-            ("Previous keyframe", "arrowdown", None, lambda e: self.post("step_keyframe", delta=-1)),
-            ("Next keyframe", "arrowup", None, lambda e: self.post("step_keyframe", delta=1)),
-            ("Frame the selection", "F", None, self._frame_selection),
-            ("Deselect", "escape", None, lambda e: self.post("select", name=None)),
-            ("Undo", "Z", "cmd/ctrl", lambda e: self.post("undo")),
-            ("Redo", "Z", "cmd/ctrl+shift", lambda e: self.post("redo")),
-        ]
-        self.commands = {}
-        for label, key, mod, fn in keys:
-            try:
-                c = gui.add_command(label, hotkey=key, modifier=mod)
-            except Exception:  # an older viser without commands: the buttons remain
-                log.debug("no command palette", exc_info=True)
-                return
-            c.on_trigger(user(fn))
-            self.commands[label] = c
-
-    def _frame_selection(self, event) -> None:
-        """F: point this tab's camera at the selected handle (other tabs keep their view)."""
-        self.post("frame_selection", client=event.client)
-
-    # -- scene callbacks -------------------------------------------------------
-    def _on_mesh_click(self, event) -> None:
-        mode = self.g_click.value
-        if mode == "nothing":
-            return
-        which = "original" if event.target is self.m_original and self.session.state.view == "original" else "edited"
-        self.post("pick", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction), which=which,
-                  mode=mode, name=self.g_name.value.strip())
-
-    def _on_ground_click(self, event) -> None:
-        if self.g_sketch.value:
-            self.post("ground_click", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction))
-
-    def _on_gizmo(self, event) -> None:
-        # A drag is start -> updates -> end from one client; poses outside a drag are ignored.
-        # The handle and frame are those the drag started on.  The release uses the last pose
-        # the client sent: viser's "end" event carries the handle's stored pose, which a
-        # server-side assignment could have replaced (the refresh leaves the gizmo alone
-        # during a drag, see _refresh, but a refresh already running when the drag starts may
-        # still assign it once).
-        # One drag owns the gizmo: while one tab drags, another tab's gizmo events are ignored
-        # (that tab is told so), and its pose is put back by the refresh after the release.
-        if event.client is None:
-            return
-        if event.phase == "start":
-            if self._gizmo_for is None:
-                return
-            if self._drag is not None and self._drag_client != event.client_id:
-                self._tell(event.client, "The gizmo is being dragged in another tab; try again when it is released.")
-                return
-            self._drag = self._gizmo_for
-            self._drag_client = event.client_id
-            self._drag_pose = None
-            if self.session.state.playing:
-                self.post("play", on=False)  # a drag edits the frame it started on
-            return
-        if self._drag is None or event.client_id != self._drag_client:
-            return
-        name, frame = self._drag
-        final = event.phase == "end"
-        if final:
-            self._drag = None
-            self._drag_client = None
-            position, wxyz = self._drag_pose or (event.target.position, event.target.wxyz)
-            self._drag_pose = None
-        else:
-            position = np.array(event.target.position, float)
-            wxyz = np.array(event.target.wxyz, float)
-            self._drag_pose = (position, wxyz)
-        c = self.session.original_centroid(name, frame)
-        t = np.asarray(position, float) - c
-        R = quat_wxyz_to_matrix(wxyz)
-        self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t, rotation=R,
-                  final=final)
-
-    def _on_apply_offset(self, event) -> None:
-        # the texts as typed (parsed by the job: a bad number is refused on the status line);
-        # the selected handle and the current frame when the job runs (after the jobs posted before)
-        self.post("drag", name=None, frame=None, translate=self.g_offset.value, rotation=self.g_rotate.value,
-                  final=True)
-
-    def _tell(self, client, text: str) -> None:
-        try:
-            client.add_notification("meshseq studio", text, auto_close_seconds=4.0, with_close_button=True)
-        except Exception:  # a client gone meanwhile
-            log.debug("notification failed", exc_info=True)
-
-    def _footprint_choice(self):
-        v = self.g_footprint.value
-        if v == "(none)" or "#" not in v:
-            return None
-        h, i = v.rsplit("#", 1)
-        return h, int(i.split()[0])
-
-    def _select_footprint(self) -> None:
-        self.post("show")
-
-    def _on_footprint_offset(self, event) -> None:
-        ch = self._footprint_choice()
-        if ch is None:
-            return
-        self.post("move_footprint", handle=ch[0], index=ch[1], translate=self.g_fp_offset.value)
-
-    def _on_footprint_gizmo(self, event) -> None:
-        # Only the release moves the footprint, to the last pose the client sent (as for the
-        # handle gizmo: the stored pose of the "end" event may have been assigned server-side).
-        if event.client is None:
-            return
-        if event.phase == "start":
-            self._fp_drag = self._footprint_choice()
-            self._fp_drag_position = None
-            return
-        if self._fp_drag is None:
-            return
-        if event.phase != "end":
-            self._fp_drag_position = np.array(event.target.position, float)
-            return
-        ch, self._fp_drag = self._fp_drag, None
-        position = self._fp_drag_position if self._fp_drag_position is not None else event.target.position
-        self._fp_drag_position = None
-        fp = self.session.footprints[ch[0]][ch[1]]
-        t = np.asarray(position, float) - fp.position
-        self.post("move_footprint", handle=ch[0], index=ch[1], translate=t)
-
-    # -- refresh (runs on the worker) ------------------------------------------
-    def _refresh_text(self) -> None:
-        st = self.session.state
-        build = self.session.build_status()
-        text = f"*{md_escape(st.status)}*"
-        if build is not None:
-            text += f"  \n⏳ {md_escape(build)}"
-        if self.g_status.content != text:
-            self.g_status.content = text
-        tl = st.timeline_markdown()
-        if self.g_timeline.content != tl:
-            self.g_timeline.content = tl
-        hm = st.handles_markdown()
-        if self.g_handles.content != hm:
-            self.g_handles.content = hm
-        ks = st.keyframe_frames()
-        opts = tuple(f"{k} ●" if k == st.frame else str(k) for k in ks) or ("(none)",)
-        if tuple(self.g_keyframes.options) != opts:
-            self.g_keyframes.options = opts
-        marks = tuple(ks)
-        if marks != self._marks_shown:
-            self._marks_shown = marks
-            try:
-                from viser._gui_api import _build_slider_marks
-
-                self.g_frame._marks = _build_slider_marks(marks or None)
-            except Exception:  # marks are a private prop of viser's slider; the button group remains
-                log.debug("slider marks not set", exc_info=True)
-
-    def _refresh(self, full: bool = False) -> None:
-        if not self._scene_ready or self.server is None:
-            return
-        s = self.session
-        st = s.state
-        srv = self.server
-        k = st.frame
-        with srv.atomic():
-            # meshes: positions only
-            if st.view == "original":
-                self.m_edited.visible = False
-                self.m_original.vertices = s.display_vertices(k, "original")
-                self.m_original.opacity = None
-                self.m_original.visible = True
-            else:
-                self.m_edited.vertices = s.display_vertices(k, "edited")
-                self.m_edited.visible = True
-                if st.view == "overlay":
-                    self.m_original.vertices = s.display_vertices(k, "original")
-                    self.m_original.opacity = 0.35
-                    self.m_original.visible = True
-                else:
-                    self.m_original.visible = False
-            V = s.display_vertices(k, "original" if st.view == "original" else "edited")
-            # handle markers, one colour per handle
-            if st.handles:
-                ids = np.concatenate([h.ids for h in st.handles.values()])
-                cols = np.concatenate([np.tile(h.color, (h.ids.size, 1)) for h in st.handles.values()])
-                if full or self.h_points is None or self.h_points.points.shape[0] != ids.size:
-                    if self.h_points is not None:
-                        self.h_points.remove()
-                    self.h_points = srv.scene.add_point_cloud(
-                        "/handles", points=V[ids].astype(np.float32), colors=cols.astype(np.uint8),
-                        point_size=self._point_size, point_shape="circle", precision="float32")
-                else:
-                    self.h_points.points = V[ids].astype(np.float32)
-            elif self.h_points is not None:
-                self.h_points.remove()
-                self.h_points = None
-            # gizmo on the selected handle
-            if st.selected is not None and st.selected in st.handles:
-                self._gizmo_for = (st.selected, k)
-                if self._drag is None:  # during a drag the client owns the gizmo's pose
-                    self.gizmo.position = tuple(s.handle_centroid(st.selected, k))
-                    e = st.edit_at(k, st.selected)
-                    self.gizmo.wxyz = tuple(matrix_to_quat_wxyz(e.rotation)) \
-                        if e is not None and e.rotation is not None else (1.0, 0.0, 0.0, 0.0)
-                self.gizmo.visible = True
-            else:
-                self._gizmo_for = None
-                self.gizmo.visible = False
-            self._refresh_footprints(full)
-            self._refresh_path()
-            # GUI mirrors of the state (server-side assignments do not post jobs)
-            if self.g_frame.value != k:
-                self.g_frame.value = k
-            if self.g_view.value != st.view:
-                self.g_view.value = st.view
-            names = tuple(st.handles) or ("(none)",)
-            if tuple(self.g_handle.options) != names:
-                self.g_handle.options = names
-            want = st.selected or "(none)"
-            if self.g_handle.value != want:
-                self.g_handle.value = want
-            if st.selected is not None and tuple(self.g_color.value) != tuple(st.handles[st.selected].color):
-                self.g_color.value = tuple(st.handles[st.selected].color)
-            self._refresh_text()
-
-    def _refresh_footprints(self, full: bool) -> None:
-        s = self.session
-        srv = self.server
-        fps = [(h, i) for h in s.foot_handles for i in range(len(s.footprints.get(h, [])))]
-        labels = tuple(f"{h}#{i} (frames {s.footprints[h][i].start}-{s.footprints[h][i].end})" for h, i in fps)
-        opts = labels or ("(none)",)
-        if tuple(self.g_footprint.options) != opts:
-            self.g_footprint.options = opts
-        if not fps:
-            if self.fp_points is not None:
-                self.fp_points.remove()
-                self.fp_points = None
-            self.fp_gizmo.visible = False
-            return
-        P = np.array([s.footprint_position(h, i) for h, i in fps], np.float32)
-        ch = self._footprint_choice()
-        cols = np.array([FOOTPRINT_SELECTED if (h, i) == ch else FOOTPRINT_COLOR for h, i in fps], np.uint8)
-        if full or self.fp_points is None or self.fp_points.points.shape[0] != len(P):
-            if self.fp_points is not None:
-                self.fp_points.remove()
-            self.fp_points = srv.scene.add_point_cloud("/footprints", points=P, colors=cols,
-                                                       point_size=2 * self._point_size, point_shape="square",
-                                                       precision="float32")
-        else:
-            self.fp_points.points = P
-            self.fp_points.colors = cols
-        if ch is not None and ch[0] in s.footprints:
-            if self._fp_drag is None:  # during a drag the client owns the gizmo's pose
-                self.fp_gizmo.position = tuple(s.footprint_position(*ch))
-            self.fp_gizmo.visible = True
-        else:
-            self.fp_gizmo.visible = False
-
-    def _refresh_path(self) -> None:
-        st = self.session.state
-        pts = [p for p in (self.session.path or st.path_points)]
-        if len(pts) >= 2:
-            P = np.asarray(pts, np.float32)
-            seg = np.stack([P[:-1], P[1:]], axis=1)
-            if self.path_line is not None:
-                self.path_line.remove()
-            self.path_line = self.server.scene.add_line_segments("/path", seg, colors=PATH_COLOR, thickness=3.0,
-                                                              thickness_units="screen")
-        elif self.path_line is not None:
-            self.path_line.remove()
-            self.path_line = None
-
 
 def _describe(job) -> str:
     action, kw = job
@@ -1057,25 +407,7 @@ def _describe(job) -> str:
     return f"{what} ({kw['path']})" if "path" in kw else what
 
 
-def _export_extensions() -> list[str]:
-    from .. import io
-
-    return list(io.supported_extensions()) if hasattr(io, "supported_extensions") else [".npz"]
-
-
-def _in_order(fn):
-    """An ``async`` wrapper: viser awaits it on its event loop, so events keep their order
-    (plain callbacks run in a thread pool, where a drag's release could overtake its last pose)."""
-
-    async def cb(event):
-        fn(event)
-
-    return cb
-
-
 def _free_port(host: str) -> int:
-    import socket
-
     fam = socket.AF_INET6 if ":" in host else socket.AF_INET
     with socket.socket(fam, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
@@ -1089,15 +421,7 @@ def load_input(name_or_path, faces=None, fps: float | None = None) -> MeshSequen
     is used only where no file of that name exists.
     """
     text = str(name_or_path)
-    if not Path(text).exists():
-        try:
-            from .. import datasets
-        except ImportError:
-            datasets = None
-        names = list(datasets.names()) if datasets is not None and hasattr(datasets, "names") else []
-        if text in names:
-            seq = datasets.load(text)
-            return seq.replace(fps=float(fps)) if fps else seq
-    from .. import load
-
+    if not Path(text).exists() and text in datasets.names():
+        seq = datasets.load(text)
+        return seq.replace(fps=float(fps)) if fps else seq
     return load(text, faces=faces, fps=fps)

@@ -13,6 +13,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ..core.errors import UsageError
+from ..geometry import adjacency_matrix
 
 __all__ = [
     "grow_region",
@@ -38,8 +39,6 @@ def vertex_graph(F: np.ndarray, n: int) -> sp.csr_matrix:
     -------
     A : (n, n) csr_matrix
     """
-    from ..geometry import adjacency_matrix
-
     return adjacency_matrix(F, n)
 
 

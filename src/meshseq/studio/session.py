@@ -16,23 +16,33 @@ computes from that spec).
 from __future__ import annotations
 
 import copy
+import logging
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import logging
-
 import numpy as np
 
+from ..advanced.footprints import detect_footprints
+from ..core._fileutil import check_output
 from ..core.errors import SpecError, UsageError
-from ..core.sequence import MeshSequence
+from ..core.sequence import UP_AXES, MeshSequence
+from ..datasets.twist_bar import twist_bar
+from ..geometry.control import cached_control_mesh
+from ..io import save
+from ..spacetime import Editor, HandleTarget, edit_with_report
+from ..spacetime.handles import rotation_from_spec, select_handle
+from ..spacetime.rigid import root_frames
+from ..spacetime.spec import SolverSpec, load_spec, save_spec
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
+from .throttle import LatestOnly
 
-__all__ = ["UP_VECTORS", "EditSession"]
+__all__ = ["UP_VECTORS", "EditSession", "sequence_root_frames", "warm_up_solver"]
 
 log = logging.getLogger(__name__)
+
 
 class _Build:
     """One background build of the solver for a set of handles (``key`` None: shared pieces only)."""
@@ -47,11 +57,12 @@ class _Build:
         self.seconds: float | None = None
 
 
-def _warm_up() -> None:
-    """Compile the keyframe solver's kernels (numba) on a tiny mesh, so the first real drag does not."""
-    from ..datasets.twist_bar import twist_bar
-    from ..spacetime import Editor, HandleTarget
+def warm_up_solver() -> None:
+    """Compile the keyframe solver's kernels (numba) on a tiny mesh, so the first real drag does not.
 
+    The library has no call for this; it should expose one (say ``meshseq.spacetime.warm_up()``,
+    compiling the kernels a keyframe solve and a propagation use), and this function would call it.
+    """
     seq = twist_bar(frames=2, cross_divisions=3, length_divisions=3)
     ed = Editor(seq, {"a": [0], "b": [seq.n_vertices - 1]}, keyframe_init="linear")
     ed.set_keyframe(1, {"b": HandleTarget(translate=[0.05, 0.0, 0.0])})
@@ -64,11 +75,25 @@ def _copy_keyframes(keyframes: dict) -> dict:
                 for n, e in eds.items()} for k, eds in keyframes.items()}
 
 
+def sequence_root_frames(seq: MeshSequence) -> tuple[np.ndarray, np.ndarray]:
+    """The root frames an :class:`~meshseq.spacetime.Editor` of ``seq`` propagates with (§4.4),
+    computed once for every editor of a session (they depend on the sequence alone).
+
+    The library computes them inside the editor (``Editor._root_frames``, a fit on every
+    ``max(1, n // 2000)``-th vertex); it should expose them, as a function of the sequence and
+    an ``Editor`` argument taking them.  ``tests/studio/test_session_layers.py`` checks that this
+    equals the editor's own to the last bit.
+    """
+    return root_frames(seq.vertices, stride=max(1, seq.n_vertices // 2000))
+
+
+#: up axis name (:data:`meshseq.core.sequence.UP_AXES`) -> unit vector
 UP_VECTORS = {
     "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
     "+Y": (0.0, 1.0, 0.0), "-Y": (0.0, -1.0, 0.0),
     "+Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0),
 }
+assert tuple(UP_VECTORS) == UP_AXES
 
 #: undo steps kept
 UNDO_DEPTH = 200
@@ -87,8 +112,9 @@ class EditSession:
         An edit spec to start from (handles, keyframes, advanced sections).
     drag_iterations : int
         ALS iterations per re-solve while dragging (warm-started).
-    up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}
-        Up axis, for the ground plane (path sketching) and footprint specs.
+    up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}, optional
+        Up axis, for the view, the ground plane (path sketching) and footprint specs; the
+        sequence's own (``seq.up``, from its file) when not given.
     background : bool
         Build the solver on a background thread (:meth:`prepare`); the studio turns it on.
 
@@ -105,10 +131,11 @@ class EditSession:
     {'handle_1': {'vertices': [3]}}
     """
 
-    def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str = "+Y",
+    def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str | None = None,
                  background: bool = False):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
+        up = seq.up if up is None else up
         if up not in UP_VECTORS:
             raise UsageError(f"up: expected one of {', '.join(UP_VECTORS)}, got {up!r}")
         self.seq = seq
@@ -240,12 +267,35 @@ class EditSession:
         self.footprint_edits = {((new if h == old else h), i): v for (h, i), v in self.footprint_edits.items()}
         self.prepare()
 
+    # -- solver options ------------------------------------------------------
+    @property
+    def options(self) -> dict:
+        """Every ``[solver]`` option of the edit, defaults filled in (what :meth:`to_spec` saves
+        are the ones that differ from the default)."""
+        return load_spec({"version": 1, "solver": self.solver}).solver.model_dump(mode="json")
+
+    def set_option(self, key: str, value) -> None:
+        """Set one ``[solver]`` option (validated as the spec's); the propagated result goes stale.
+
+        Raises
+        ------
+        SpecError
+            An unknown key or a value the spec would refuse (``solver.<key>: expected …``).
+        """
+        if key not in SolverSpec.model_fields:
+            raise SpecError(f"expected one of {', '.join(SolverSpec.model_fields)}, got {key!r}", key="solver")
+        defaults = SolverSpec().model_dump(mode="json")
+        checked = load_spec({"version": 1, "solver": {**self.solver, key: value}}).solver.model_dump(mode="json")
+        self.solver = {k: v for k, v in checked.items() if v != defaults.get(k)}
+        self.previews.clear()
+        self.state.version += 1
+        self.state.status = f"solver: {key} = {checked[key]!r}"
+        self.prepare()
+
     # -- the editor --------------------------------------------------------
     def _solver_kwargs(self) -> dict:
         """The spec's ``[solver]`` keys as :class:`Editor` arguments: every key the spec model has
         (a hand-kept list once dropped ``keyframe_init``, so a loaded ``linear`` ran ``subspace``)."""
-        from ..spacetime.spec import SolverSpec
-
         kw = {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
         if kw.get("control_mesh") is not None:  # a file named relative to the spec it came from
             cm = Path(kw["control_mesh"])
@@ -289,8 +339,6 @@ class EditSession:
             self._builds = {key: b}  # older builds are of handle sets that are gone
         self._building = b
         if self._builder is None:
-            from .throttle import LatestOnly
-
             self._builder = LatestOnly(self._build, on_error=lambda e: None, name="meshseq-studio-solver")
         self._builder.submit(b, key="build")
 
@@ -304,28 +352,22 @@ class EditSession:
         with self._shared_lock:
             if self._root is None:
                 stage(f"root frames of {self.seq.n_frames} frames")
-                from ..spacetime.editor import Editor
-
-                self._root = Editor(self.seq, {})._root_frames()
+                self._root = sequence_root_frames(self.seq)
             kw = self._solver_kwargs()
             if kw.get("keyframe_method", "als") == "als" and kw.get("keyframe_init") == "subspace" \
                     and kw.get("control_mesh") is None and not self._control:
                 stage("control mesh for the keyframes' subspace start")
                 try:
-                    from ..geometry.control import cached_control_mesh
-
                     cached_control_mesh(self.seq.vertices[0], self.seq.faces)
                 except Exception:  # noqa: BLE001 -- the editor builds it (or falls back) itself and reports why
                     log.debug("control mesh not prepared", exc_info=True)
                 self._control = True
             if not self._warm:
                 stage("compiling the solver kernels")
-                _warm_up()
+                warm_up_solver()
                 self._warm = True
 
     def _new_editor(self, handles: dict, kw: dict, b: _Build | None = None):
-        from ..spacetime import Editor
-
         self._shared_pieces(b)
         ed = Editor(self.seq, handles, **kw)
         ed._root = self._root  # the sequence's root frames: the same for every editor, read only
@@ -355,8 +397,6 @@ class EditSession:
         With ``wait=False`` returns None while the solver for the current handles is still
         being built in the background (see :meth:`prepare`).
         """
-        from ..spacetime import HandleTarget
-
         st = self.state
         if not st.handles:
             raise UsageError("no handles yet: create a handle first (click a vertex, or give a vertex id)")
@@ -478,8 +518,6 @@ class EditSession:
     # -- footprints and path -------------------------------------------------
     def detect_footprints(self, names: list[str] | None = None, **params) -> dict[str, list]:
         """Detect footprints of foot handles (default: the selected one) on the original sequence."""
-        from ..advanced.footprints import detect_footprints
-
         st = self.state
         if names is None:
             names = [st.selected] if st.selected else []
@@ -574,9 +612,6 @@ class EditSession:
 
         ``force=False`` refuses to replace an existing file (``hint`` says how to allow it).
         """
-        from ..core._fileutil import check_output
-        from ..spacetime.spec import save_spec
-
         path = check_output(Path(path), force=force, hint=hint)
         save_spec(self.to_spec(), path)
         self.state.status = f"saved spec {path}"
@@ -607,9 +642,6 @@ class EditSession:
         self.prepare()
 
     def _load_spec(self, spec) -> None:
-        from ..spacetime.handles import rotation_from_spec, select_handle
-        from ..spacetime.spec import load_spec
-
         sp = load_spec(spec)
         if isinstance(spec, Path) or (isinstance(spec, str) and "\n" not in spec and len(spec) < 4096):
             try:
@@ -651,7 +683,7 @@ class EditSession:
         st.pin_others = True
         st.selected = next(iter(st.handles), None)
         self.state = st
-        defaults = type(sp.solver)().model_dump(mode="json")
+        defaults = SolverSpec().model_dump(mode="json")
         self.solver = {k: v for k, v in sp.solver.model_dump(mode="json").items() if v != defaults.get(k)}
         self.extra_sections = {k: getattr(sp, k).model_dump(mode="json", exclude_unset=True)
                                for k in ("footprints", "path", "mixing", "filter", "morph")
@@ -777,8 +809,6 @@ class EditSession:
         progress : callable, optional
             ``progress(n_done_now, total=None)``, passed to :func:`meshseq.spacetime.edit_with_report`.
         """
-        from ..spacetime import edit_with_report
-
         if not self.state.handles:
             raise UsageError("propagate: no handles yet")
         if not self.state.keyframes and not self.foot_handles and self.path is None:
@@ -800,9 +830,6 @@ class EditSession:
 
     def export(self, path, force: bool = False, hint: str = "pass force=True") -> Path:
         """Write the propagated sequence; the format is chosen by the extension."""
-        from .. import save
-        from ..core._fileutil import check_output
-
         if self.edited is None:
             raise UsageError("export: nothing to export yet (propagate first)")
         path = check_output(path, force=force, hint=hint)

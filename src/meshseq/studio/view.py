@@ -1,0 +1,582 @@
+"""The studio's widgets: the viser scene and panel, what their events post, and how they mirror the state.
+
+:class:`StudioView` is made once the viser server runs.  Every widget is an attribute set in
+its constructor.  Its event callbacks read the widgets (never the session's state) and *post*
+a job (``post(action, key=None, **kw)``, see :mod:`meshseq.studio.actions`); :meth:`refresh`
+and :meth:`refresh_text`, run on the studio's worker after each job, copy the session's state
+into the widgets.  Mesh updates send vertex positions only (the mesh handles' ``vertices``).
+"""
+
+from __future__ import annotations
+
+import logging
+import typing
+from collections.abc import Callable
+
+import numpy as np
+
+from ..io import supported_extensions
+from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from ..spacetime.spec import SolverSpec
+from .safety import md_escape
+from .session import EditSession
+
+try:  # keyframe marks on the slider: a private prop of viser's slider (the button group remains)
+    from viser._gui_api import _build_slider_marks
+except ImportError:  # pragma: no cover -- another viser
+    _build_slider_marks = None
+
+__all__ = ["DEFAULT_CHOICE", "StudioView", "option_choices"]
+
+#: the dropdown entry of an option whose default depends on others (``keyframe_init``)
+DEFAULT_CHOICE = "(default)"
+
+#: ``[solver]`` options edited in the spec only (a file named relative to the spec)
+SPEC_ONLY_OPTIONS = ("control_mesh",)
+
+
+def option_choices(key: str) -> tuple[str, ...] | None:
+    """The choices of a ``[solver]`` option with a fixed set (a dropdown), None for a number."""
+    ann = SolverSpec.model_fields[key].annotation
+    args = typing.get_args(ann) if typing.get_origin(ann) is typing.Union else (ann,)
+    for a in args:
+        if typing.get_origin(a) is typing.Literal:
+            return ((DEFAULT_CHOICE,) if type(None) in args else ()) + typing.get_args(a)
+    return None
+
+
+def option_text(value) -> str:
+    return DEFAULT_CHOICE if value is None else f"{value:g}" if isinstance(value, float) else str(value)
+
+log = logging.getLogger(__name__)
+
+EDITED_COLOR = (160, 190, 220)
+ORIGINAL_COLOR = (200, 200, 200)
+GROUND_COLOR = (225, 225, 215)
+FOOTPRINT_COLOR = (40, 40, 40)
+FOOTPRINT_SELECTED = (255, 200, 0)
+PATH_COLOR = (0, 200, 220)
+
+
+def _in_order(fn):
+    """An ``async`` wrapper: viser awaits it on its event loop, so events keep their order
+    (plain callbacks run in a thread pool, where a drag's release could overtake its last pose)."""
+
+    async def cb(event):
+        fn(event)
+
+    return cb
+
+
+def _user(fn):
+    """An in-order callback for events of a browser tab; server-side assignments (client None) post nothing."""
+
+    async def cb(event):
+        if event.client is None:
+            return
+        fn(event)
+
+    return cb
+
+
+class StudioView:
+    """The scene and panel of one studio.
+
+    Parameters
+    ----------
+    server : viser.ViserServer
+    session : EditSession
+    post : callable
+        ``post(action, key=None, **kw)``: queue a job for the studio's worker.
+    input_name : str
+        Shown at the top of the panel and used for the default file names.
+    """
+
+    def __init__(self, server, session: EditSession, post: Callable, input_name: str):
+        self.server = server
+        self.session = session
+        self.post = post
+        self.input_name = input_name
+        # gizmo ownership: one drag at a time, from one tab
+        self.gizmo_for: tuple[str, int] | None = None  # (handle, frame) the gizmo stands for
+        self.drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
+        self.drag_client: int | None = None  # the tab whose drag owns the gizmo
+        self.drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # its last client pose (position, wxyz)
+        self.fp_drag: tuple[str, int] | None = None  # (handle, index) of the footprint drag in progress
+        self.fp_drag_position: np.ndarray | None = None  # its last client position
+        self.marks_shown: tuple = ()
+        self.h_points = None
+        self.fp_points = None
+        self.path_line = None
+        self.commands: dict = {}
+        self._build_scene()
+        self._build_panel()
+        self._connect()
+
+    # -- scene ---------------------------------------------------------------
+    def _build_scene(self) -> None:
+        srv = self.server
+        s = self.session
+        seq = s.seq
+        srv.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
+        # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
+        # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
+        srv.scene.configure_environment_map(None)
+        up = s.up_vector
+        srv.scene.set_up_direction(tuple(up))
+        lo, hi = seq.bbox
+        centre = (lo + hi) / 2
+        diag = seq.diagonal
+        self.point_size = 0.012 * diag
+        srv.initial_camera.look_at = tuple(centre)
+        # look from the side (perpendicular to the longest ground extent) and a little above
+        ext_ground = (hi - lo) * (1 - np.abs(up))
+        side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
+        srv.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
+        srv.initial_camera.up = tuple(up)
+        F = seq.faces
+        self.m_edited = srv.scene.add_mesh_simple(
+            "/edited", s.display_vertices(), F, color=EDITED_COLOR, side="double", cast_shadow=False,
+            receive_shadow=False)
+        self.m_original = srv.scene.add_mesh_simple(
+            "/original", seq.vertices[0], F, color=ORIGINAL_COLOR, opacity=0.35, side="double",
+            cast_shadow=False, receive_shadow=False, visible=False)
+        # ground: a clickable quad at the lowest point along the up axis, for sketching paths
+        a, b = [np.eye(3)[i] for i in range(3) if abs(up[i]) < 0.5]
+        half = 0.9 * diag
+        c0 = centre - (centre @ up) * up + s.ground_height() * up
+        quad = np.array([c0 - half * a - half * b, c0 + half * a - half * b, c0 + half * a + half * b,
+                         c0 - half * a + half * b])
+        self.m_ground = srv.scene.add_mesh_simple(
+            "/ground", quad, np.array([[0, 1, 2], [0, 2, 3]]), color=GROUND_COLOR, opacity=0.5, side="double",
+            cast_shadow=False, receive_shadow=False)
+        self.ground = (c0, up)
+        self.gizmo = srv.scene.add_transform_controls(
+            "/gizmo", scale=0.12 * diag, depth_test=False, visible=False, disable_sliders=False)
+        self.fp_gizmo = srv.scene.add_transform_controls(
+            "/footprint_gizmo", scale=0.08 * diag, depth_test=False, visible=False, disable_rotations=True)
+
+    # -- panel ---------------------------------------------------------------
+    def _build_panel(self) -> None:
+        gui = self.server.gui
+        s = self.session
+        st = s.state
+        T = s.seq.n_frames
+        gui.set_panel_label("meshseq studio")
+        gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
+        # Status and timeline live in a panel of their own (docked at the bottom), so they stay
+        # in view whatever the main panel is scrolled to.
+        self.timeline_panel = gui.add_panel()
+        with self.timeline_panel.add_tab("Timeline"):
+            self.g_status = gui.add_markdown("*starting …*")
+            self.g_progress = gui.add_progress_bar(0.0)
+            self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=0,
+                                          disabled=T < 2)
+            self.g_keyframes = gui.add_button_group("Keyframes", ("(none)",),
+                                                    hint="click a keyframe to go to it (\u2191 / \u2193)")
+            self.g_timeline = gui.add_markdown(st.timeline_markdown())
+            self.g_play = gui.add_button("Play / pause", hint="space")
+        try:
+            self.timeline_panel.dock_below(gui.main_panel)
+        except Exception:  # an older viser: the panel floats
+            log.debug("timeline panel not docked", exc_info=True)
+        gui.add_markdown(f"**{md_escape(self.input_name)}** · {T} frames · {s.seq.n_vertices} vertices"
+                         f" · up {md_escape(s.up)}")
+        with gui.add_folder("View"):
+            self.g_fps = gui.add_text("FPS", initial_value=f"{st.fps:g}")
+            self.g_view = gui.add_dropdown("View", ("edited", "original", "overlay"), initial_value=st.view)
+        with gui.add_folder("Handles"):
+            self.g_click = gui.add_dropdown("Click on mesh", ("create handle", "select handle", "nothing"),
+                                            initial_value="create handle")
+            self.g_mode = gui.add_dropdown("Region", ("sphere", "rings"), initial_value=st.region_mode)
+            self.g_radius = gui.add_text("Radius", initial_value=f"{float(st.radius):.6g}",
+                                         hint="model units; 1e-3 style numbers are fine")
+            self.g_rings = gui.add_text("Rings", initial_value=str(st.rings))
+            self.g_vertex = gui.add_text("Vertex id", initial_value="0", hint=f"0..{s.seq.n_vertices - 1}")
+            self.g_name = gui.add_text("Name", initial_value="")
+            self.g_create = gui.add_button("Create handle")
+            self.g_handle = gui.add_dropdown("Handle", ("(none)",), initial_value="(none)")
+            self.g_color = gui.add_rgb("Colour", initial_value=(230, 60, 60))
+            self.g_rename = gui.add_button("Rename handle")
+            self.g_deselect = gui.add_button("Deselect", hint="Esc")
+            self.g_delete = gui.add_button("Delete handle", color="red")
+            self.g_handles = gui.add_markdown(st.handles_markdown())
+        with gui.add_folder("Keyframe"):
+            gui.add_markdown("Drag the gizmo on the selected handle, or type an offset:")
+            self.g_offset = gui.add_text("Offset", initial_value="0 0 0", hint="x y z, e.g. 0.1 0 -5e-3")
+            self.g_rotate = gui.add_text("Rotate (deg xyz)", initial_value="0 0 0")
+            self.g_apply = gui.add_button("Apply offset")
+            self.g_remove_kf = gui.add_button("Remove keyframe")
+            self.g_influence = gui.add_text("Influence", initial_value="",
+                                            hint="first last: the frames this keyframe acts on (empty: to its neighbours)")
+            self.g_set_influence = gui.add_button("Set influence")
+            with gui.add_folder("Undo", expand_by_default=True):
+                self.g_undo = gui.add_button("Undo", hint="Ctrl-Z")
+                self.g_redo = gui.add_button("Redo", hint="Ctrl-Shift-Z")
+        with gui.add_folder("Propagate"):
+            self.g_propagate = gui.add_button("Propagate", color="green")
+            # one widget per [solver] option of the spec model, so the panel has every option a spec has
+            self.g_options = {}
+            with gui.add_folder("Solver options", expand_by_default=False):
+                for key, value in s.options.items():
+                    if key in SPEC_ONLY_OPTIONS:
+                        continue
+                    hint = SolverSpec.model_fields[key].description
+                    choices = option_choices(key)
+                    if choices is not None:
+                        self.g_options[key] = gui.add_dropdown(key, choices, initial_value=option_text(value), hint=hint)
+                    else:
+                        self.g_options[key] = gui.add_text(key, initial_value=option_text(value), hint=hint)
+        with gui.add_folder("Footprints & path", expand_by_default=False):
+            self.g_detect = gui.add_button("Detect footprints (selected handle)")
+            self.g_footprint = gui.add_dropdown("Footprint", ("(none)",), initial_value="(none)")
+            self.g_fp_offset = gui.add_text("Footprint offset", initial_value="0 0 0")
+            self.g_fp_apply = gui.add_button("Move footprint")
+            self.g_sketch = gui.add_checkbox("Sketch path (click the ground)", initial_value=False)
+            self.g_path_apply = gui.add_button("Apply path")
+            self.g_path_clear = gui.add_button("Clear path")
+        with gui.add_folder("File"):
+            stem = (self.input_name or "edit").replace("/", "_")
+            gui.add_markdown("Files are in the work folder (`--workdir`).")
+            self.g_spec_path = gui.add_text("Spec file", initial_value=f"{stem}.edit.toml")
+            self.g_export_path = gui.add_text("Export file", initial_value=f"{stem}.edited.npz",
+                                              hint="format by extension: " + " ".join(supported_extensions()))
+            self.g_force = gui.add_checkbox("Replace existing", initial_value=False,
+                                            hint="allow the next Save spec / Export to replace an existing file")
+            self.g_save = gui.add_button("Save spec")
+            self.g_load = gui.add_button("Load spec")
+            self.g_export = gui.add_button("Export")
+
+    # -- events: each posts one job --------------------------------------------
+    def _connect(self) -> None:
+        post = self.post
+        force = lambda: bool(self.g_force.value)  # noqa: E731
+        handle = lambda: None if self.g_handle.value == "(none)" else self.g_handle.value  # noqa: E731
+        # widget -> (event, the job it posts); the lambdas read widgets, never the session
+        events = [
+            (self.g_frame, "update", lambda e: post("frame", key="frame", frame=int(self.g_frame.value))),
+            (self.g_keyframes, "click", lambda e: post("goto_keyframe", label=self.g_keyframes.value)),
+            (self.g_play, "click", lambda e: post("play", on=None)),  # None: toggle when the job runs
+            (self.g_fps, "update", lambda e: post("fps", fps=self.g_fps.value)),
+            (self.g_view, "update", lambda e: post("view", view=self.g_view.value)),
+            (self.g_mode, "update", lambda e: post("region", mode=self.g_mode.value)),
+            (self.g_radius, "update", lambda e: post("region", radius=self.g_radius.value)),
+            (self.g_rings, "update", lambda e: post("region", rings=self.g_rings.value)),
+            (self.g_create, "click", lambda e: post("create_handle", vertex=self.g_vertex.value,
+                                                    name=self.g_name.value.strip())),
+            (self.g_handle, "update", lambda e: post("select", name=handle())),
+            (self.g_rename, "click", lambda e: post("rename_handle", old=None, new=self.g_name.value)),
+            (self.g_color, "update", lambda e: post("color", name=None, color=tuple(int(c) for c in self.g_color.value))),
+            (self.g_deselect, "click", lambda e: post("select", name=None)),
+            (self.g_delete, "click", lambda e: post("delete_handle", name=None)),
+            (self.g_apply, "click", self.on_apply_offset),
+            (self.g_remove_kf, "click", lambda e: post("remove_keyframe", frame=None)),
+            (self.g_set_influence, "click", lambda e: post("influence", frame=None, text=self.g_influence.value)),
+            (self.g_undo, "click", lambda e: post("undo")),
+            (self.g_redo, "click", lambda e: post("redo")),
+            (self.g_propagate, "click", lambda e: post("propagate")),
+            (self.g_detect, "click", lambda e: post("detect")),
+            (self.g_footprint, "update", lambda e: post("show")),
+            (self.g_fp_apply, "click", self.on_footprint_offset),
+            (self.g_path_apply, "click", lambda e: post("apply_path")),
+            (self.g_path_clear, "click", lambda e: post("clear_path")),
+            (self.g_save, "click", lambda e: post("save_spec", path=self.g_spec_path.value, force=force())),
+            (self.g_load, "click", lambda e: post("load_spec", path=self.g_spec_path.value)),
+            (self.g_export, "click", lambda e: post("export", path=self.g_export_path.value, force=force())),
+        ]
+        for key, w in self.g_options.items():
+            events.append((w, "update", lambda e, key=key, w=w: post("option", option=key, value=w.value)))
+        for widget, kind, fn in events:
+            getattr(widget, f"on_{kind}")(_user(fn))
+        self.m_edited.on_click(_in_order(self.on_mesh_click))
+        self.m_original.on_click(_in_order(self.on_mesh_click))
+        self.m_ground.on_click(_in_order(self.on_ground_click))
+        self.gizmo.on_update(_in_order(self.on_gizmo))
+        self.fp_gizmo.on_update(_in_order(self.on_footprint_gizmo))
+        self._build_hotkeys()
+
+    def _build_hotkeys(self) -> None:
+        """Keyboard shortcuts (viser's command palette; they do not fire while typing in a field)."""
+        post = self.post
+        keys = [
+            ("Play / pause", "space", None, lambda e: post("play", on=None)),
+            ("Previous frame", "arrowleft", None, lambda e: post("step", key="frame", delta=-1)),
+            ("Next frame", "arrowright", None, lambda e: post("step", key="frame", delta=1)),
+            ("Previous keyframe", "arrowdown", None, lambda e: post("step_keyframe", delta=-1)),
+            ("Next keyframe", "arrowup", None, lambda e: post("step_keyframe", delta=1)),
+            ("Frame the selection", "F", None, lambda e: post("frame_selection", client=e.client)),
+            ("Deselect", "escape", None, lambda e: post("select", name=None)),
+            ("Undo", "Z", "cmd/ctrl", lambda e: post("undo")),
+            ("Redo", "Z", "cmd/ctrl+shift", lambda e: post("redo")),
+        ]
+        for label, key, mod, fn in keys:
+            try:
+                c = self.server.gui.add_command(label, hotkey=key, modifier=mod)
+            except Exception:  # an older viser without commands: the buttons remain
+                log.debug("no command palette", exc_info=True)
+                return
+            c.on_trigger(_user(fn))
+            self.commands[label] = c
+
+    def on_mesh_click(self, event) -> None:
+        mode = self.g_click.value
+        if mode == "nothing":
+            return
+        which = "original" if event.target is self.m_original and self.session.state.view == "original" else "edited"
+        self.post("pick", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction), which=which,
+                  mode=mode, name=self.g_name.value.strip())
+
+    def on_ground_click(self, event) -> None:
+        if self.g_sketch.value:
+            self.post("ground_click", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction))
+
+    def on_gizmo(self, event) -> None:
+        """A drag is start -> updates -> end from one client; poses outside a drag are ignored.
+
+        The handle and frame are those the drag started on.  The release uses the last pose the
+        client sent: viser's "end" event carries the handle's stored pose, which a server-side
+        assignment could have replaced (the refresh leaves the gizmo alone during a drag, but a
+        refresh already running when the drag starts may still assign it once).  One drag owns
+        the gizmo: while one tab drags, another tab's gizmo events are ignored (that tab is told
+        so), and its pose is put back by the refresh after the release.
+        """
+        if event.client is None:
+            return
+        if event.phase == "start":
+            if self.gizmo_for is None:
+                return
+            if self.drag is not None and self.drag_client != event.client_id:
+                self.tell(event.client, "The gizmo is being dragged in another tab; try again when it is released.")
+                return
+            self.drag, self.drag_client, self.drag_pose = self.gizmo_for, event.client_id, None
+            if self.session.state.playing:
+                self.post("play", on=False)  # a drag edits the frame it started on
+            return
+        if self.drag is None or event.client_id != self.drag_client:
+            return
+        name, frame = self.drag
+        final = event.phase == "end"
+        if final:
+            position, wxyz = self.drag_pose or (event.target.position, event.target.wxyz)
+            self.drag, self.drag_client, self.drag_pose = None, None, None
+        else:
+            position = np.array(event.target.position, float)
+            wxyz = np.array(event.target.wxyz, float)
+            self.drag_pose = (position, wxyz)
+        t = np.asarray(position, float) - self.session.original_centroid(name, frame)
+        self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t,
+                  rotation=quat_wxyz_to_matrix(wxyz), final=final)
+
+    def on_apply_offset(self, event) -> None:
+        # the texts as typed (parsed by the job: a bad number is refused on the status line);
+        # the selected handle and the current frame when the job runs (after the jobs posted before)
+        self.post("drag", name=None, frame=None, translate=self.g_offset.value, rotation=self.g_rotate.value,
+                  final=True)
+
+    def tell(self, client, text: str) -> None:
+        try:
+            client.add_notification("meshseq studio", text, auto_close_seconds=4.0, with_close_button=True)
+        except Exception:  # a client gone meanwhile
+            log.debug("notification failed", exc_info=True)
+
+    def footprint_choice(self) -> tuple[str, int] | None:
+        v = self.g_footprint.value
+        if v == "(none)" or "#" not in v:
+            return None
+        h, i = v.rsplit("#", 1)
+        return h, int(i.split()[0])
+
+    def on_footprint_offset(self, event) -> None:
+        ch = self.footprint_choice()
+        if ch is not None:
+            self.post("move_footprint", handle=ch[0], index=ch[1], translate=self.g_fp_offset.value)
+
+    def on_footprint_gizmo(self, event) -> None:
+        # Only the release moves the footprint, to the last pose the client sent (as for the
+        # handle gizmo: the stored pose of the "end" event may have been assigned server-side).
+        if event.client is None:
+            return
+        if event.phase == "start":
+            self.fp_drag, self.fp_drag_position = self.footprint_choice(), None
+            return
+        if self.fp_drag is None:
+            return
+        if event.phase != "end":
+            self.fp_drag_position = np.array(event.target.position, float)
+            return
+        ch, self.fp_drag = self.fp_drag, None
+        position = self.fp_drag_position if self.fp_drag_position is not None else event.target.position
+        self.fp_drag_position = None
+        t = np.asarray(position, float) - self.session.footprints[ch[0]][ch[1]].position
+        self.post("move_footprint", handle=ch[0], index=ch[1], translate=t)
+
+    # -- refresh (runs on the worker) ------------------------------------------
+    def refresh_text(self) -> None:
+        """The status line, timeline, handle list and keyframe marks."""
+        st = self.session.state
+        build = self.session.build_status()
+        text = f"*{md_escape(st.status)}*"
+        if build is not None:
+            text += f"  \n⏳ {md_escape(build)}"
+        if self.g_status.content != text:
+            self.g_status.content = text
+        tl = st.timeline_markdown()
+        if self.g_timeline.content != tl:
+            self.g_timeline.content = tl
+        hm = st.handles_markdown()
+        if self.g_handles.content != hm:
+            self.g_handles.content = hm
+        ks = st.keyframe_frames()
+        opts = tuple(f"{k} ●" if k == st.frame else str(k) for k in ks) or ("(none)",)
+        if tuple(self.g_keyframes.options) != opts:
+            self.g_keyframes.options = opts
+        marks = tuple(ks)
+        if marks != self.marks_shown and _build_slider_marks is not None:
+            self.marks_shown = marks
+            self.g_frame._marks = _build_slider_marks(marks or None)
+
+    def refresh(self, full: bool = False) -> None:
+        """Everything: meshes (positions only), markers, gizmos, path, and the panel's mirrors of the state."""
+        s = self.session
+        st = s.state
+        k = st.frame
+        with self.server.atomic():
+            self._refresh_meshes(k)
+            self._refresh_handles(k, full)
+            self._refresh_footprints(full)
+            self._refresh_path()
+            # GUI mirrors of the state (server-side assignments do not post jobs)
+            if self.g_frame.value != k:
+                self.g_frame.value = k
+            if self.g_view.value != st.view:
+                self.g_view.value = st.view
+            names = tuple(st.handles) or ("(none)",)
+            if tuple(self.g_handle.options) != names:
+                self.g_handle.options = names
+            want = st.selected or "(none)"
+            if self.g_handle.value != want:
+                self.g_handle.value = want
+            if st.selected is not None and tuple(self.g_color.value) != tuple(st.handles[st.selected].color):
+                self.g_color.value = tuple(st.handles[st.selected].color)
+            if self.g_options:
+                for key, value in s.options.items():
+                    w = self.g_options.get(key)
+                    if w is not None and w.value != option_text(value):
+                        w.value = option_text(value)
+            self.refresh_text()
+
+    def _refresh_meshes(self, k: int) -> None:
+        s = self.session
+        view = s.state.view
+        if view == "original":
+            self.m_edited.visible = False
+            self.m_original.vertices = s.display_vertices(k, "original")
+            self.m_original.opacity = None
+            self.m_original.visible = True
+            return
+        self.m_edited.vertices = s.display_vertices(k, "edited")
+        self.m_edited.visible = True
+        if view == "overlay":
+            self.m_original.vertices = s.display_vertices(k, "original")
+            self.m_original.opacity = 0.35
+            self.m_original.visible = True
+        else:
+            self.m_original.visible = False
+
+    def _refresh_handles(self, k: int, full: bool) -> None:
+        """Handle markers (one colour per handle) and the gizmo on the selected handle."""
+        s = self.session
+        st = s.state
+        V = s.display_vertices(k, "original" if st.view == "original" else "edited")
+        if st.handles:
+            ids = np.concatenate([h.ids for h in st.handles.values()])
+            if full or self.h_points is None or self.h_points.points.shape[0] != ids.size:
+                cols = np.concatenate([np.tile(h.color, (h.ids.size, 1)) for h in st.handles.values()])
+                if self.h_points is not None:
+                    self.h_points.remove()
+                self.h_points = self.server.scene.add_point_cloud(
+                    "/handles", points=V[ids].astype(np.float32), colors=cols.astype(np.uint8),
+                    point_size=self.point_size, point_shape="circle", precision="float32")
+            else:
+                self.h_points.points = V[ids].astype(np.float32)
+        elif self.h_points is not None:
+            self.h_points.remove()
+            self.h_points = None
+        if st.selected is not None and st.selected in st.handles:
+            self.gizmo_for = (st.selected, k)
+            if self.drag is None:  # during a drag the client owns the gizmo's pose
+                self.gizmo.position = tuple(s.handle_centroid(st.selected, k))
+                e = st.edit_at(k, st.selected)
+                self.gizmo.wxyz = tuple(matrix_to_quat_wxyz(e.rotation)) \
+                    if e is not None and e.rotation is not None else (1.0, 0.0, 0.0, 0.0)
+            self.gizmo.visible = True
+        else:
+            self.gizmo_for = None
+            self.gizmo.visible = False
+
+    def _refresh_footprints(self, full: bool) -> None:
+        s = self.session
+        fps = [(h, i) for h in s.foot_handles for i in range(len(s.footprints.get(h, [])))]
+        labels = tuple(f"{h}#{i} (frames {s.footprints[h][i].start}-{s.footprints[h][i].end})" for h, i in fps)
+        opts = labels or ("(none)",)
+        if tuple(self.g_footprint.options) != opts:
+            self.g_footprint.options = opts
+        if not fps:
+            if self.fp_points is not None:
+                self.fp_points.remove()
+                self.fp_points = None
+            self.fp_gizmo.visible = False
+            return
+        P = np.array([s.footprint_position(h, i) for h, i in fps], np.float32)
+        ch = self.footprint_choice()
+        cols = np.array([FOOTPRINT_SELECTED if (h, i) == ch else FOOTPRINT_COLOR for h, i in fps], np.uint8)
+        if full or self.fp_points is None or self.fp_points.points.shape[0] != len(P):
+            if self.fp_points is not None:
+                self.fp_points.remove()
+            self.fp_points = self.server.scene.add_point_cloud(
+                "/footprints", points=P, colors=cols, point_size=2 * self.point_size, point_shape="square",
+                precision="float32")
+        else:
+            self.fp_points.points = P
+            self.fp_points.colors = cols
+        if ch is not None and ch[0] in s.footprints:
+            if self.fp_drag is None:  # during a drag the client owns the gizmo's pose
+                self.fp_gizmo.position = tuple(s.footprint_position(*ch))
+            self.fp_gizmo.visible = True
+        else:
+            self.fp_gizmo.visible = False
+
+    def _refresh_path(self) -> None:
+        pts = list(self.session.path or self.session.state.path_points)
+        if len(pts) >= 2:
+            P = np.asarray(pts, np.float32)
+            seg = np.stack([P[:-1], P[1:]], axis=1)
+            if self.path_line is not None:
+                self.path_line.remove()
+            self.path_line = self.server.scene.add_line_segments("/path", seg, colors=PATH_COLOR, thickness=3.0,
+                                                                 thickness_units="screen")
+        elif self.path_line is not None:
+            self.path_line.remove()
+            self.path_line = None
+
+    def point_camera(self, client) -> None:
+        """Aim one tab's camera at the selected handle, keeping its viewing direction (F)."""
+        s = self.session
+        st = s.state
+        if client is None:
+            return
+        if st.selected is None:
+            st.status = "frame the selection: no handle selected"
+            return
+        ids = st.handles[st.selected].ids
+        V = s.display_vertices(st.frame, "original" if st.view == "original" else "edited")[ids]
+        c = V.mean(axis=0)
+        radius = max(float(np.linalg.norm(V - c, axis=1).max()), 0.05 * s.seq.diagonal)
+        cam = client.camera
+        d = np.asarray(cam.position, float) - np.asarray(cam.look_at, float)
+        d = d / (np.linalg.norm(d) or 1.0)
+        dist = radius / np.tan(max(float(cam.fov), 0.2) / 2) * 1.6
+        with client.atomic():  # position first: viser's look_at setter turns the camera, keeping its position
+            cam.position = tuple(c + dist * d)
+            cam.look_at = tuple(c)
+        st.status = f"framed handle {st.selected!r}"

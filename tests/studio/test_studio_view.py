@@ -1,0 +1,84 @@
+"""The studio's view and action table without a browser: the solver options panel, the input's
+up axis, and the shared root frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshseq.datasets.twist_bar import twist_bar
+from meshseq.spacetime import Editor
+from meshseq.spacetime.spec import SolverSpec
+from meshseq.studio.actions import ACTIONS
+from meshseq.studio.app import Studio
+from meshseq.studio.session import EditSession, sequence_root_frames
+from meshseq.studio.view import SPEC_ONLY_OPTIONS
+
+
+@pytest.fixture(scope="module")
+def bar():
+    return twist_bar(frames=6, cross_divisions=4, length_divisions=6).replace(name="bar")
+
+
+@pytest.fixture
+def studio(bar):
+    st = Studio(bar, port=0).start()
+    yield st
+    st.stop()
+
+
+def test_the_panel_has_every_solver_option_and_sets_it(studio):
+    v, s = studio.view, studio.session
+    assert set(v.g_options) == set(SolverSpec.model_fields) - set(SPEC_ONLY_OPTIONS)
+    assert v.g_options["weights"].options == ("uniform", "cotan")
+    assert v.g_options["keyframe_init"].options == ("(default)", "subspace", "linear")
+    studio.post("option", option="weights", value="cotan")
+    studio.post("option", option="iterations", value="4")  # typed: a number
+    studio.post("option", option="refine_target", value="2.5e-1")
+    assert studio.wait_idle(60) and not studio.errors, studio.errors
+    assert s.to_spec()["solver"] == {"weights": "cotan", "iterations": 4, "refine_target": 0.25}
+    studio.post("option", option="iterations", value="2.5")  # refused on the status line, nothing changes
+    assert studio.wait_idle(60)
+    assert studio.errors == ["error: iterations: expected a whole number, got '2.5'"]
+    assert s.options["iterations"] == 4
+    studio.post("undo")  # one undo step per option
+    assert studio.wait_idle(60) and s.to_spec()["solver"] == {"weights": "cotan", "iterations": 4}
+    assert v.g_options["refine_target"].value == "1.2"  # the widget mirrors the session
+
+
+def test_every_posted_action_is_in_the_table(studio):
+    import inspect
+
+    from meshseq.studio import view
+
+    src = inspect.getsource(view)
+    import re
+
+    posted = set(re.findall(r'post\("([a-z_]+)"', src)) | set(re.findall(r'self\.post\("([a-z_]+)"', src))
+    assert posted and posted <= set(ACTIONS), posted - set(ACTIONS)
+    studio.post("no_such_action")
+    assert studio.wait_idle(30)
+    assert studio.errors == ["error: studio: unknown action 'no_such_action'"]
+
+
+def test_the_up_axis_of_the_input_is_used(bar):
+    # the bar stands along +Y; declared +Z-up (a file saying so), the ground is the lowest z
+    seq = bar.replace(up="+Z")
+    s = EditSession(seq)
+    assert s.up == "+Z" and np.array_equal(s.up_vector, [0, 0, 1])
+    assert s.ground_height() == pytest.approx(seq.vertices[..., 2].min())
+    assert EditSession(bar).up == "+Y"
+    with Studio(seq, port=0) as st:
+        c0, up = st.view.ground
+        assert np.array_equal(up, [0, 0, 1]) and c0[2] == pytest.approx(seq.vertices[..., 2].min())
+        assert st.server.initial_camera.up[2] == pytest.approx(1.0)
+        st.session.detect_footprints([st.session.create_handle(0).name])
+        assert st.session.to_spec()["footprints"]["up"] == "+Z"
+
+
+def test_shared_root_frames_equal_the_editors_own(bar):
+    big = twist_bar(frames=5, cross_divisions=12, length_divisions=40)  # > 2000 vertices: a strided fit
+    for seq in (bar, big):
+        A, b = sequence_root_frames(seq)
+        A0, b0 = Editor(seq, {"h": [0]})._root_frames()
+        assert np.array_equal(A, A0) and np.array_equal(b, b0)
