@@ -29,7 +29,10 @@ CHROMIUM_ARGS = [
 #: the studio's propagated result, its export (.npz keeps float64) and a `meshseq edit` replay of
 #: the saved spec agree to round-off: propagation depends on the spec only
 REPLAY_ATOL = 1e-9
-UI_TIMEOUT_MS = 30_000
+#: generous: the test waits on state (the server's values, the page's elements), never on the clock,
+#: and a loaded machine (other work on both cores) may take many seconds to render a step
+UI_TIMEOUT_MS = 120_000
+WAIT_S = 120.0
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -56,6 +59,7 @@ def open_studio(pw, studio, profile, width: int = 1280, height: int = 800):
         viewport={"width": width, "height": height})
     try:
         page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        page.set_default_timeout(UI_TIMEOUT_MS)  # every playwright step: actionability waits, generous
         n = len(studio.server.get_clients())
         page.goto(studio.url)
         page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
@@ -73,31 +77,53 @@ def row_inputs(page, label: str):
     return row.locator("input:not([type=hidden])")
 
 
-def set_input(page, label: str, value, index: int = 0, handle=None) -> None:
-    """Type a number into (component ``index`` of) a panel input; with ``handle``, wait for the server."""
-    box = row_inputs(page, label).nth(index)
-    box.click()
-    box.fill(str(value))
-    box.press("Enter")
-    if handle is not None:
-        def arrived():
-            v = handle.value
-            v = v[index] if isinstance(v, tuple) else v
-            return abs(float(v) - float(value)) < 1e-12
-        wait_for(arrived, what=f"{label!r}[{index}] = {value} on the server")
+def set_input(page, label: str, value, done, index: int = 0) -> None:
+    """Type a number into (component ``index`` of) a panel input and press Enter, until ``done()``
+    (the server has it)."""
+    def step():
+        box = row_inputs(page, label).nth(index)
+        box.click(timeout=15_000)
+        box.fill(str(value), timeout=15_000)
+        box.press("Enter", timeout=15_000)
+
+    retry(step, done, what=f"{label!r}[{index}] = {value} on the server")
 
 
 def fill_text(page, label: str, value: str, handle) -> None:
-    """Type into a text field and wait until the server has the value (text fields send on change)."""
-    box = row_inputs(page, label).first
-    box.fill(value)
-    box.press("Tab")
-    wait_for(lambda: handle.value == value, what=f"{label!r} = {value!r} on the server")
+    """Type into a text field (it sends on change: Tab out), until the server has the value."""
+    def step():
+        box = row_inputs(page, label).first
+        box.fill(value, timeout=15_000)
+        box.press("Tab", timeout=15_000)
+
+    retry(step, lambda: handle.value == value, what=f"{label!r} = {value!r} on the server")
 
 
-def choose(page, label: str, option: str) -> None:
-    page.get_by_label(label, exact=True).click()
-    page.get_by_role("option", name=option, exact=True).click()
+def retry(step, done, what: str, timeout: float = WAIT_S, attempt_s: float = 15.0) -> None:
+    """Do ``step()`` until ``done()``: a click lost in a re-render of the panel (a loaded machine)
+    is made again.  ``step`` may raise playwright's errors (an element that left the page)."""
+    t_end = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > t_end:
+            wait_for(done, timeout=0, what=what)  # raises with the studio's status
+        try:
+            step()
+        except Exception:  # noqa: BLE001 -- playwright's timeout / detached element: try again
+            pass
+        t0 = time.monotonic()
+        while not done() and time.monotonic() - t0 < attempt_s:
+            time.sleep(0.05)
+
+
+def choose(page, label: str, option: str, done) -> None:
+    """Pick ``option`` in the dropdown ``label``, until the server has it (``done()``)."""
+    def step():
+        opt = page.get_by_role("option", name=option, exact=True)
+        if not opt.is_visible():
+            page.get_by_label(label, exact=True).click(timeout=15_000)
+        opt.click(timeout=15_000)
+
+    retry(step, done, what=f"{label!r} = {option!r} on the server")
 
 
 def click_button(page, name: str) -> None:
@@ -108,7 +134,7 @@ def click_button(page, name: str) -> None:
 CURRENT: dict = {}
 
 
-def wait_for(cond, timeout: float = 30.0, what: str = "condition") -> None:
+def wait_for(cond, timeout: float = WAIT_S, what: str = "condition") -> None:
     t0 = time.monotonic()
     while not cond():
         if time.monotonic() - t0 > timeout:
@@ -126,21 +152,39 @@ def screenshot_rgb(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
 
 
+def settled_screenshot(page, timeout: float = WAIT_S) -> np.ndarray:
+    """A screenshot once the page has stopped changing (two in a row alike): the renderer has drawn
+    the last scene update, however long that takes on a loaded machine."""
+    t_end = time.monotonic() + timeout
+    prev = screenshot_rgb(page)
+    while True:
+        page.wait_for_timeout(100)  # pacing between screenshots, not a wait for something
+        cur = screenshot_rgb(page)
+        if np.array_equal(cur, prev) or time.monotonic() > t_end:
+            return cur
+        prev = cur
+
+
 def find_up_arrow(page, studio) -> tuple[float, float]:
     """A pixel on the cone of the gizmo's up (green) arrow.
 
     The gizmo's pixels are those that change when it is hidden; the green ones
     are the up arrow and its rotation arc, and the topmost is the arrow's tip.
     """
-    page.wait_for_timeout(500)
-    shown = screenshot_rgb(page)
+    shown = settled_screenshot(page)
     studio.view.gizmo.visible = False
-    page.wait_for_timeout(600)
-    hidden = screenshot_rgb(page)
+    t_end = time.monotonic() + WAIT_S
+    while True:  # until the page shows the gizmo gone
+        hidden = settled_screenshot(page)
+        changed = np.abs(shown - hidden).sum(axis=2) > 60
+        if changed.sum() > 20 or time.monotonic() > t_end:
+            break
     studio.view.gizmo.visible = True
-    page.wait_for_timeout(600)
+    t_end = time.monotonic() + WAIT_S
+    while time.monotonic() < t_end:  # until the page shows it back
+        if (np.abs(settled_screenshot(page) - shown).sum(axis=2) > 60).sum() <= 20:
+            break
     r, g, b = shown[..., 0], shown[..., 1], shown[..., 2]
-    changed = np.abs(shown - hidden).sum(axis=2) > 60
     # only the 3-D view counts: left of the panels (a green handle swatch in a scrolled panel also "changes")
     panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
     changed[:, int(panel_left):] = False
@@ -188,8 +232,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
             try:
 
                 # 1. a handle from the panel: rings around the vertex typed in
-                choose(page, "Region", "rings")
-                wait_for(lambda: s.state.region_mode == "rings", what="rings mode")
+                choose(page, "Region", "rings", lambda: s.state.region_mode == "rings")
                 fill_text(page, "Rings", "1", studio.view.g_rings)
                 fill_text(page, "Vertex id", str(base_v), studio.view.g_vertex)
                 fill_text(page, "Name", "base", studio.view.g_name)
@@ -198,8 +241,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 assert base_v in s.state.handles["base"].ids
 
                 # 2. a handle by a real click on the canvas, at the projected position of a top vertex
-                choose(page, "Region", "sphere")
-                wait_for(lambda: s.state.region_mode == "sphere", what="sphere mode")
+                choose(page, "Region", "sphere", lambda: s.state.region_mode == "sphere")
                 fill_text(page, "Radius", "2.5e-1", studio.view.g_radius)  # scientific notation is a number
                 wait_for(lambda: s.state.radius == 0.25, what="radius 0.25")
                 fill_text(page, "Name", "", studio.view.g_name)
@@ -225,8 +267,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 assert np.linalg.norm(V0[tip_ids] - V0[target], axis=1).min() < 0.3
 
                 # 3. keyframe 3: move the tip by typed offsets (the gizmo's numeric twin)
-                set_input(page, "Frame", 3)
-                wait_for(lambda: s.state.frame == 3, what="frame 3")
+                set_input(page, "Frame", 3, lambda: s.state.frame == 3)
                 fill_text(page, "Offset", "0.3 0 1e-1", studio.view.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: 3 in s.previews, what="keyframe 3 solved")
@@ -234,9 +275,9 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 assert np.allclose(c3, [0.3, 0.0, 0.1], atol=2e-3)
 
                 # 4. keyframe 7: a real drag of the gizmo's up arrow on the canvas
-                set_input(page, "Frame", 7)
-                wait_for(lambda: s.state.frame == 7 and studio.view.gizmo_for == (tip, 7), what="frame 7")
-                studio.wait_idle()
+                set_input(page, "Frame", 7, lambda: s.state.frame == 7)
+                wait_for(lambda: studio.view.gizmo_for == (tip, 7), what="the gizmo at frame 7")
+                assert studio.wait_idle(WAIT_S)
                 gx, gy = find_up_arrow(page, studio)
                 page.mouse.move(gx, gy)
                 page.mouse.down()
@@ -244,22 +285,21 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                     page.mouse.move(gx, gy - 3 * k)
                     page.wait_for_timeout(25)
                 page.mouse.up()
-                wait_for(lambda: 7 in s.previews and studio.wait_idle(), what="keyframe 7 from the gizmo drag")
+                wait_for(lambda: 7 in s.previews and studio.wait_idle(1), what="keyframe 7 from the gizmo drag")
                 t7 = s.state.keyframes[7][tip].translate
                 assert t7[1] > 0.05 and abs(t7[1]) > 3 * max(abs(t7[0]), abs(t7[2])), t7
                 assert s.state.keyframe_frames() == [3, 7]
                 page.get_by_text(re.compile(r"keyframes: \[3\] \*?\*?\[?7")).first.wait_for(timeout=UI_TIMEOUT_MS)
 
                 # 5. remove and re-add a keyframe, then propagate and play
-                set_input(page, "Frame", 5)
-                wait_for(lambda: s.state.frame == 5, what="frame 5")
+                set_input(page, "Frame", 5, lambda: s.state.frame == 5)
                 fill_text(page, "Offset", "0.05 0 0", studio.view.g_offset)
                 click_button(page, "Apply offset")
                 wait_for(lambda: s.state.keyframe_frames() == [3, 5, 7], what="keyframe 5")
                 click_button(page, "Remove keyframe")
                 wait_for(lambda: s.state.keyframe_frames() == [3, 7], what="keyframe 5 removed")
                 click_button(page, "Propagate")
-                wait_for(lambda: s.edited is not None and not s.state.result_stale, timeout=60, what="propagation")
+                wait_for(lambda: s.edited is not None and not s.state.result_stale, timeout=300, what="propagation")
                 wait_for(lambda: s.state.playing, what="playback after propagate")
                 f0 = s.state.frame
                 wait_for(lambda: s.state.frame != f0, what="the frame to advance while playing")
@@ -267,12 +307,10 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 wait_for(lambda: not s.state.playing, what="pause")
 
                 # 6. overlay view, screenshot
-                choose(page, "View", "overlay")
-                wait_for(lambda: s.state.view == "overlay", what="overlay view")
-                set_input(page, "Frame", 3)
-                wait_for(lambda: s.state.frame == 3, what="frame 3")
-                studio.wait_idle()
-                page.wait_for_timeout(800)
+                choose(page, "View", "overlay", lambda: s.state.view == "overlay")
+                set_input(page, "Frame", 3, lambda: s.state.frame == 3)
+                assert studio.wait_idle(WAIT_S)
+                settled_screenshot(page)
                 ARTIFACTS.mkdir(exist_ok=True)
                 page.screenshot(path=str(ARTIFACTS / "studio_e2e.png"))
 
@@ -283,7 +321,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 click_button(page, "Export")
                 wait_for(lambda: (tmp_path / "edited.npz").exists() and (tmp_path / "edit.toml").exists(),
                          what="spec and export files")
-                studio.wait_idle()
+                assert studio.wait_idle(WAIT_S)
                 # playing moved the gizmo every frame: none of that may have edited anything
                 assert s.state.keyframe_frames() == [3, 7] and not s.state.result_stale
                 edited = s.edited.vertices.copy()
@@ -292,25 +330,11 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 # 8. sketch two path points by clicking the ground (not applied), then load the spec back
                 box = page.get_by_label("Sketch path (click the ground)")
                 header = page.get_by_text("Footprints & path", exact=True)
-                deadline = time.monotonic() + 90
                 # open the folder: click its header only while the box is not shown (a second click on an
-                # opening folder would close it again); a click lost in a re-render is retried after 15 s
-                while not box.is_visible() and time.monotonic() < deadline:
-                    header.click()
-                    try:
-                        box.wait_for(state="visible", timeout=15000)
-                    except Exception:  # noqa: BLE001 -- playwright's timeout: still closed, click again
-                        continue
-                while not studio.view.g_sketch.value and time.monotonic() < deadline:
-                    try:  # the folder re-renders under load: a click on a box that just left the page is retried
-                        if box.is_visible():
-                            box.click(timeout=10000)
-                    except Exception:  # noqa: BLE001 -- playwright's "not visible" / timeout
-                        pass
-                    t0 = time.monotonic()
-                    while not studio.view.g_sketch.value and time.monotonic() - t0 < 5:
-                        time.sleep(0.05)
-                wait_for(lambda: studio.view.g_sketch.value, what="sketch mode")
+                # opening folder would close it again); then tick the box until the server has it
+                retry(lambda: header.click(timeout=15_000), box.is_visible, what="the folder open")
+                retry(lambda: box.click(timeout=15_000) if box.is_visible() else None,
+                      lambda: studio.view.g_sketch.value, what="sketch mode", attempt_s=5.0)
                 canvas = page.locator("canvas[data-engine]").first.bounding_box()
                 for fx, fy in ((0.15, 0.9), (0.3, 0.85)):
                     page.mouse.click(canvas["x"] + fx * canvas["width"], canvas["y"] + fy * canvas["height"])
@@ -319,7 +343,7 @@ def test_studio_in_chromium(bar, tmp_path, capfd):
                 assert all(abs(p[1] - ground) < 1e-9 for p in s.state.path_points)
                 click_button(page, "Load spec")
                 wait_for(lambda: s.state.status.startswith("loaded spec edit.toml"), what="the spec loaded back")
-                studio.wait_idle()
+                assert studio.wait_idle(WAIT_S)
                 assert s.to_spec() == spec_before and s.state.keyframe_frames() == [3, 7]
                 # the same edit: its propagated result still holds and is kept
                 assert s.edited is not None and not s.state.result_stale
