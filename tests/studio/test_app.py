@@ -166,11 +166,13 @@ def test_colour_of_the_selected_handle(studio):
     assert np.all(studio.view.h_points.colors == [10, 20, 30])
 
 
-def test_server_side_assignments_post_nothing(studio):
-    n = studio._worker.submitted
+def test_server_side_assignments_post_nothing(studio, monkeypatch):
+    posted = []  # the play loop's own "status" ticks (a background build's progress) aside
+    monkeypatch.setattr(studio._worker, "submit", lambda job, key=None: job[0] != "status" and posted.append(job))
     studio.view.g_frame.value = 3  # a server-side assignment fires callbacks with client None
     studio.view.g_view.value = "overlay"
-    assert studio._worker.submitted == n
+    studio.view.g_options["weights"].value = "cotan"
+    assert posted == []
 
 
 def test_errors_reach_the_status_line(studio):

@@ -288,6 +288,8 @@ class Studio:
             act.run(self, kw)
         if act.refresh == "text":
             self.view.refresh_text()
+        elif action == "drag" and not kw.get("final", False):
+            self.view.refresh_drag()  # a pose of a gizmo drag: the mesh and markers only
         else:
             self._refresh(full=act.refresh == "full")
 

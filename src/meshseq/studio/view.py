@@ -465,6 +465,23 @@ class StudioView:
                         w.value = option_text(value)
             self.refresh_text()
 
+    def refresh_drag(self) -> None:
+        """After a pose of a gizmo drag: the edited mesh's positions and the handle markers only
+        (the gizmo belongs to the dragging tab, nothing else changed), plus the status line
+        when its text changed (the first pose of a keyframe, a deferred solve)."""
+        s = self.session
+        st = s.state
+        if st.view == "original" or self.h_points is None or self.drag is None:
+            self.refresh()
+            return
+        V = s.display_vertices(st.frame, "edited")
+        ids = np.concatenate([h.ids for h in st.handles.values()])
+        with self.server.atomic():
+            self.m_edited.vertices = V
+            if self.h_points.points.shape[0] == ids.size:
+                self.h_points.points = V[ids].astype(np.float32)
+            self.refresh_text()
+
     def _refresh_meshes(self, k: int) -> None:
         s = self.session
         view = s.state.view
