@@ -101,3 +101,9 @@ def test_a_bad_option_is_refused_and_changes_nothing(bar):
     with pytest.raises(SpecError, match="expected one of weights"):
         s.set_option("wieghts", "cotan")
     assert s.solver == {} and s.options == SolverSpec().model_dump(mode="json")
+
+
+def test_options_given_to_the_session_override_the_spec(bar):
+    spec = {"version": 1, "solver": {"weights": "cotan", "iterations": 3}, "handles": {"a": {"vertices": [0]}}}
+    s = EditSession(bar, spec=spec, options={"iterations": 5})
+    assert s.to_spec()["solver"] == {"weights": "cotan", "iterations": 5}

@@ -66,6 +66,9 @@ class Studio:
         The access token the page and its websocket must present (``?token=`` in :attr:`url`);
         ``None`` makes an unguessable one, ``False`` switches it off (loopback hosts only).
         Host and Origin are checked in every case (:mod:`meshseq.studio.guard`).
+    options : dict, optional
+        ``[solver]`` options over those of ``spec`` (:meth:`EditSession.set_option`; the panel's
+        *Solver options* change them too).
 
     Examples
     --------
@@ -75,10 +78,13 @@ class Studio:
     """
 
     def __init__(self, seq, spec=None, host: str = "127.0.0.1", port: int = 8080, workdir=None,
-                 input_name: str | None = None, token: str | None | bool = None):
-        self.session = seq if isinstance(seq, EditSession) else EditSession(seq, spec=spec)
-        if isinstance(seq, EditSession) and spec is not None:
-            self.session.load_spec(spec)
+                 input_name: str | None = None, token: str | None | bool = None, options: dict | None = None):
+        self.session = seq if isinstance(seq, EditSession) else EditSession(seq, spec=spec, options=options)
+        if isinstance(seq, EditSession):
+            if spec is not None:
+                self.session.load_spec(spec)
+            for key, value in dict(options or {}).items():
+                self.session.set_option(key, value)
         self.session.background = True  # the solver is built off the worker: the panel never freezes
         self.session.on_solver_ready = lambda b: self.post("solver_ready", seconds=b.seconds)
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:

@@ -117,6 +117,8 @@ class EditSession:
         sequence's own (``seq.up``, from its file) when not given.
     background : bool
         Build the solver on a background thread (:meth:`prepare`); the studio turns it on.
+    options : dict, optional
+        ``[solver]`` options (:meth:`set_option`), over those of ``spec``.
 
     Examples
     --------
@@ -132,7 +134,7 @@ class EditSession:
     """
 
     def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str | None = None,
-                 background: bool = False):
+                 background: bool = False, options: dict | None = None):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         up = seq.up if up is None else up
@@ -173,6 +175,8 @@ class EditSession:
         self._redo: list[tuple[str, dict]] = []
         if spec is not None:
             self.load_spec(spec)
+        for key, value in dict(options or {}).items():  # over the spec's [solver] table
+            self.set_option(key, value)
 
     # -- geometry helpers --------------------------------------------------
     @property
