@@ -13,20 +13,6 @@ from meshseq.studio.app import Studio, load_input
 from meshseq.studio.session import EditSession
 
 
-@pytest.fixture
-def bar():
-    from meshseq.datasets.twist_bar import twist_bar
-
-    return twist_bar(frames=6, cross_divisions=4, length_divisions=6).replace(name="bar")
-
-
-@pytest.fixture
-def studio(bar):
-    st = Studio(bar, port=0).start()
-    yield st
-    st.stop()
-
-
 def gizmo_event(studio, phase, position, wxyz=(1.0, 0.0, 0.0, 0.0)):
     target = SimpleNamespace(position=np.asarray(position, float), wxyz=np.asarray(wxyz, float))
     return SimpleNamespace(client=object(), client_id=1, target=target, phase=phase)

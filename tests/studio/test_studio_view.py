@@ -15,18 +15,6 @@ from meshseq.studio.session import EditSession, sequence_root_frames
 from meshseq.studio.view import SPEC_ONLY_OPTIONS
 
 
-@pytest.fixture(scope="module")
-def bar():
-    return twist_bar(frames=6, cross_divisions=4, length_divisions=6).replace(name="bar")
-
-
-@pytest.fixture
-def studio(bar):
-    st = Studio(bar, port=0).start()
-    yield st
-    st.stop()
-
-
 def test_the_panel_has_every_solver_option_and_sets_it(studio):
     v, s = studio.view, studio.session
     assert set(v.g_options) == set(SolverSpec.model_fields) - set(SPEC_ONLY_OPTIONS)

@@ -225,11 +225,16 @@ def _clear_path(app: Studio, kw: dict) -> None:
     app.session.clear_path()
 
 
-def _save_spec(app: Studio, kw: dict) -> None:
-    p = app.writable(kw, "spec file", "Save spec")
-    app.session.save_spec(p, force=True)
-    app.session.state.status = f"saved spec {app.shown(p)}"
+def _write(app: Studio, kw: dict, what: str, button: str, write) -> None:
+    """Save spec / Export: a file in the work folder, replaced only when "Replace existing" is ticked."""
+    p = app.writable(kw, what, button)
+    write(p, force=True)
+    app.session.state.status = f"{'saved spec' if button == 'Save spec' else 'exported'} {app.shown(p)}"
     app.replaced(kw)
+
+
+def _save_spec(app: Studio, kw: dict) -> None:
+    _write(app, kw, "spec file", "Save spec", app.session.save_spec)
 
 
 def _load_spec(app: Studio, kw: dict) -> None:
@@ -243,10 +248,7 @@ def _load_spec(app: Studio, kw: dict) -> None:
 
 
 def _export(app: Studio, kw: dict) -> None:
-    p = app.writable(kw, "export file", "Export")
-    app.session.export(p, force=True)
-    app.session.state.status = f"exported {app.shown(p)}"
-    app.replaced(kw)
+    _write(app, kw, "export file", "Export", app.session.export)
 
 
 def _play(app: Studio, kw: dict) -> None:
