@@ -65,8 +65,66 @@ def test_the_up_axis_of_the_input_is_used(bar):
 
 
 def test_shared_root_frames_equal_the_editors_own(bar):
-    big = twist_bar(frames=5, cross_divisions=12, length_divisions=40)  # > 2000 vertices: a strided fit
+    big = twist_bar(frames=3, cross_divisions=20, length_divisions=100)  # 8802 vertices: every 4th is fitted
     for seq in (bar, big):
         A, b = sequence_root_frames(seq)
         A0, b0 = Editor(seq, {"h": [0]})._root_frames()
         assert np.array_equal(A, A0) and np.array_equal(b, b0)
+
+
+def test_a_gizmo_pose_redraws_the_edited_mesh_and_markers(studio, bar):
+    from types import SimpleNamespace
+
+    s, v = studio.session, studio.view
+    y = bar.vertices[0, :, 1]
+    studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
+    studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
+    studio.post("frame", key="frame", frame=2)
+    assert studio.wait_idle(60) and v.gizmo_for == ("tip", 2)
+    c = s.original_centroid("tip", 2)
+
+    def event(phase, p):
+        return SimpleNamespace(client=object(), client_id=1, phase=phase,
+                               target=SimpleNamespace(position=np.asarray(p, float), wxyz=np.array([1.0, 0, 0, 0])))
+
+    v.on_gizmo(event("start", c))
+    v.on_gizmo(event("update", c + [0.3, 0, 0]))
+    assert studio.wait_idle(60) and 2 in s.previews and v.drag is not None
+    V = s.previews[2]
+    assert np.allclose(V[s.state.handles["tip"].ids].mean(0), c + [0.3, 0, 0], atol=0.05)
+    assert np.allclose(v.m_edited.vertices, V, atol=1e-6)  # float32 on the wire
+    ids = np.concatenate([h.ids for h in s.state.handles.values()])
+    assert np.allclose(v.h_points.points, V[ids], atol=1e-6)
+    v.on_gizmo(event("end", c + [0.3, 0, 0]))
+    assert studio.wait_idle(60) and v.drag is None
+
+
+def test_a_whole_gizmo_drag_is_one_undo_step_and_a_failed_action_leaves_none(studio, bar):
+    from types import SimpleNamespace
+
+    s, v = studio.session, studio.view
+    y = bar.vertices[0, :, 1]
+    studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
+    studio.post("create_handle", vertex=int(np.argmax(y)), name="tip")
+    studio.post("frame", key="frame", frame=3)
+    assert studio.wait_idle(60)
+    spec_before = s.to_spec()
+    c = s.original_centroid("tip", 3)
+
+    def event(phase, p):
+        return SimpleNamespace(client=object(), client_id=1, phase=phase,
+                               target=SimpleNamespace(position=np.asarray(p, float), wxyz=np.array([1.0, 0, 0, 0])))
+
+    v.on_gizmo(event("start", c))
+    for k in range(1, 6):
+        v.on_gizmo(event("update", c + [0.05 * k, 0, 0]))
+        assert studio.wait_idle(60)  # each pose runs: five drag jobs
+    v.on_gizmo(event("end", c + [0.25, 0, 0]))
+    assert studio.wait_idle(60) and s.state.keyframe_frames() == [3]
+    spec_dragged = s.to_spec()
+    studio.post("drag", name="tip", frame=None, translate="1308x", rotation="0 0 0", final=True)  # refused
+    assert studio.wait_idle(60) and studio.errors and s.to_spec() == spec_dragged
+    studio.post("undo")  # the whole drag, not one pose of it, nor the refused offset
+    assert studio.wait_idle(60) and s.to_spec() == spec_before
+    studio.post("redo")
+    assert studio.wait_idle(60) and s.to_spec() == spec_dragged
