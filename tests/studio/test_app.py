@@ -9,7 +9,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from meshseq.studio.app import Studio, load_input
+from meshseq import datasets
+from meshseq.io import load_input
+from meshseq.studio.app import Studio
 from meshseq.studio.session import EditSession
 
 
@@ -171,10 +173,10 @@ def test_errors_reach_the_status_line(studio):
 def test_load_input_builtin_and_errors(tmp_path):
     from meshseq.errors import MeshseqError
 
-    seq = load_input("twist_bar")
+    seq = load_input("twist_bar", builtins=datasets)  # what `meshseq studio twist_bar` reads
     assert seq.n_frames > 1
     with pytest.raises(MeshseqError):
-        load_input(str(tmp_path / "missing.npz"))
+        load_input(str(tmp_path / "missing.npz"), builtins=datasets)
 
 
 def test_stop_finishes_posted_jobs_first(bar, tmp_path, monkeypatch):

@@ -8,13 +8,14 @@ from pathlib import Path
 
 import typer
 
+from .. import datasets, io
 from ..core.errors import UsageError
+from ..studio.app import Studio
+from ..studio.guard import is_loopback
 
 __all__ = ["register"]
 
 def _check_host(host: str) -> str:
-    from ..studio.guard import is_loopback
-
     if is_loopback(host):
         return host
     try:
@@ -35,6 +36,8 @@ def studio(
                                   "another address makes the editor reachable from the network."),
     faces: str | None = typer.Option(None, "--faces", help="Triangles for a .pc2/.mdd point cache."),
     fps: float | None = typer.Option(None, "--fps", help="Frames per second (overrides the file)."),
+    up: str | None = typer.Option(None, "--up", help="Up axis of the input (+Y, +Z, ...; default: what the file says, else +Y): "
+                                                     "the view, the ground and the footprint/path sections use it."),
     workdir: Path | None = typer.Option(None, "--workdir",
                                            help="Work folder: spec/export paths typed in the panel stay inside it (default: here)."),
     no_token: bool = typer.Option(False, "--no-token",
@@ -44,15 +47,12 @@ def studio(
 
     Prints the URL (with its access token) and serves until Ctrl-C; opens no browser.
     """
-    from ..studio.app import Studio, load_input
-    from ..studio.guard import is_loopback
-
     host = _check_host(host)
     if not 0 <= port <= 65535:
         raise UsageError(f"--port: expected 0..65535, got {port}")
     if no_token and not is_loopback(host):
         raise UsageError(f"--no-token: serving on {host} (beyond this machine) requires the access token")
-    seq = load_input(input, faces=faces, fps=fps)
+    seq = io.load_input(input, faces=faces, fps=fps, up=up, builtins=datasets, strict=False)
     app = Studio(seq, spec=spec, host=host, port=port, workdir=workdir, input_name=seq.name or Path(input).name,
                  token=False if no_token else None)
     try:

@@ -27,10 +27,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from .. import datasets
 from ..core.errors import MeshseqError, UsageError
-from ..core.sequence import MeshSequence
-from ..io import load
 from .actions import ACTIONS
 from .guard import Guard, guarded, is_loopback, new_token
 from .safety import resolve_in
@@ -38,7 +35,7 @@ from .session import EditSession
 from .throttle import LatestOnly
 from .view import StudioView
 
-__all__ = ["Stopped", "Studio", "load_input"]
+__all__ = ["Stopped", "Studio"]
 
 log = logging.getLogger(__name__)
 
@@ -420,16 +417,3 @@ def _free_port(host: str) -> int:
     with socket.socket(fam, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
-
-
-def load_input(name_or_path, faces=None, fps: float | None = None) -> MeshSequence:
-    """A sequence from a file (any supported format, a folder or glob of OBJs) or a built-in name.
-
-    A built-in name (``walker``, ``twist_bar``, ``cloth``: :func:`meshseq.datasets.names`)
-    is used only where no file of that name exists.
-    """
-    text = str(name_or_path)
-    if not Path(text).exists() and text in datasets.names():
-        seq = datasets.load(text)
-        return seq.replace(fps=float(fps)) if fps else seq
-    return load(text, faces=faces, fps=fps)
