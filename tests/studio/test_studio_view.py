@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from types import SimpleNamespace
+
 from meshseq.datasets.twist_bar import twist_bar
 from meshseq.spacetime import Editor
 from meshseq.spacetime.spec import SolverSpec
@@ -13,6 +15,12 @@ from meshseq.studio.actions import ACTIONS
 from meshseq.studio.app import Studio
 from meshseq.studio.session import EditSession, sequence_root_frames
 from meshseq.studio.view import SPEC_ONLY_OPTIONS
+
+
+def gizmo_event(phase, p):
+    """A gizmo event of one browser tab: ``phase`` start / update / end at position ``p``, no rotation."""
+    return SimpleNamespace(client=object(), client_id=1, phase=phase,
+                           target=SimpleNamespace(position=np.asarray(p, float), wxyz=np.array([1.0, 0, 0, 0])))
 
 
 def test_the_panel_has_every_solver_option_and_sets_it(studio):
@@ -73,8 +81,6 @@ def test_shared_root_frames_equal_the_editors_own(bar):
 
 
 def test_a_gizmo_pose_redraws_the_edited_mesh_and_markers(studio, bar):
-    from types import SimpleNamespace
-
     s, v = studio.session, studio.view
     y = bar.vertices[0, :, 1]
     studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
@@ -83,25 +89,19 @@ def test_a_gizmo_pose_redraws_the_edited_mesh_and_markers(studio, bar):
     assert studio.wait_idle(60) and v.gizmo_for == ("tip", 2)
     c = s.original_centroid("tip", 2)
 
-    def event(phase, p):
-        return SimpleNamespace(client=object(), client_id=1, phase=phase,
-                               target=SimpleNamespace(position=np.asarray(p, float), wxyz=np.array([1.0, 0, 0, 0])))
-
-    v.on_gizmo(event("start", c))
-    v.on_gizmo(event("update", c + [0.3, 0, 0]))
+    v.on_gizmo(gizmo_event("start", c))
+    v.on_gizmo(gizmo_event("update", c + [0.3, 0, 0]))
     assert studio.wait_idle(60) and 2 in s.previews and v.drag is not None
     V = s.previews[2]
     assert np.allclose(V[s.state.handles["tip"].ids].mean(0), c + [0.3, 0, 0], atol=0.05)
     assert np.allclose(v.m_edited.vertices, V, atol=1e-6)  # float32 on the wire
     ids = np.concatenate([h.ids for h in s.state.handles.values()])
     assert np.allclose(v.h_points.points, V[ids], atol=1e-6)
-    v.on_gizmo(event("end", c + [0.3, 0, 0]))
+    v.on_gizmo(gizmo_event("end", c + [0.3, 0, 0]))
     assert studio.wait_idle(60) and v.drag is None
 
 
 def test_a_whole_gizmo_drag_is_one_undo_step_and_a_failed_action_leaves_none(studio, bar):
-    from types import SimpleNamespace
-
     s, v = studio.session, studio.view
     y = bar.vertices[0, :, 1]
     studio.post("create_handle", vertex=int(np.argmin(y)), name="base")
@@ -111,15 +111,11 @@ def test_a_whole_gizmo_drag_is_one_undo_step_and_a_failed_action_leaves_none(stu
     spec_before = s.to_spec()
     c = s.original_centroid("tip", 3)
 
-    def event(phase, p):
-        return SimpleNamespace(client=object(), client_id=1, phase=phase,
-                               target=SimpleNamespace(position=np.asarray(p, float), wxyz=np.array([1.0, 0, 0, 0])))
-
-    v.on_gizmo(event("start", c))
+    v.on_gizmo(gizmo_event("start", c))
     for k in range(1, 6):
-        v.on_gizmo(event("update", c + [0.05 * k, 0, 0]))
+        v.on_gizmo(gizmo_event("update", c + [0.05 * k, 0, 0]))
         assert studio.wait_idle(60)  # each pose runs: five drag jobs
-    v.on_gizmo(event("end", c + [0.25, 0, 0]))
+    v.on_gizmo(gizmo_event("end", c + [0.25, 0, 0]))
     assert studio.wait_idle(60) and s.state.keyframe_frames() == [3]
     spec_dragged = s.to_spec()
     studio.post("drag", name="tip", frame=None, translate="1308x", rotation="0 0 0", final=True)  # refused
