@@ -66,6 +66,7 @@ def test_every_spec_option_is_covered():
     assert [k for k, _, _ in CASES] == list(SolverSpec.model_fields)
 
 
+@pytest.mark.slow  # two propagations and a replay per option: about 3 s each, 35 s in all
 @pytest.mark.parametrize("key, value, differs", CASES, ids=[f"{k}={v}" for k, v, _ in CASES])
 def test_option_set_in_the_studio_replays_with_meshseq_edit(bar, tmp_path, key, value, differs, capfd):
     if key == "control_mesh":
