@@ -23,6 +23,9 @@ from ..rotations.quaternion import log_to_matrix
 
 __all__ = ["local_frames_batch", "deltas_batch", "propagated_deltas", "propagated_rhs", "propagated_rhs_frames", "rhs_batch", "scatter_solution", "covariance_batch", "energy_batch"]
 
+#: rows of the solution scattered together (:func:`scatter_solution`)
+SCATTER_BLOCK = 256
+
 if HAVE_NUMBA:
     import numba as nb
 
@@ -197,14 +200,20 @@ if HAVE_NUMBA:
             for r in range(rows.size):
                 out[r, t, 0], out[r, t, 1], out[r, t, 2] = _rhs_row(indptr, indices, w, V, D, rows[r])
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True)
     def _scatter_nb(X, rows, Uc, crow, out):
-        """out[t, rows[r]] = X[r, 3t:3t+3] and out[t, crow[c]] = Uc[t, c] (frames in parallel)."""
+        """out[t, rows[r]] = X[r, 3t:3t+3] and out[t, crow[c]] = Uc[t, c], in blocks of rows: a block of X
+        stays in cache while every frame takes its part (serial: on these 2 shared cores a parallel
+        version ran 5x slower, each thread's strided reads of X missing the cache)."""
         B = out.shape[0]
-        for t in nb.prange(B):
-            for r in range(rows.size):
-                i = rows[r]
-                out[t, i, 0] = X[r, 3 * t]; out[t, i, 1] = X[r, 3 * t + 1]; out[t, i, 2] = X[r, 3 * t + 2]
+        nr = rows.size
+        for lo in range(0, nr, SCATTER_BLOCK):
+            hi = min(nr, lo + SCATTER_BLOCK)
+            for t in range(B):
+                for r in range(lo, hi):
+                    i = rows[r]
+                    out[t, i, 0] = X[r, 3 * t]; out[t, i, 1] = X[r, 3 * t + 1]; out[t, i, 2] = X[r, 3 * t + 2]
+        for t in range(B):
             for c in range(crow.size):
                 i = crow[c]
                 out[t, i, 0] = Uc[t, c, 0]; out[t, i, 1] = Uc[t, c, 1]; out[t, i, 2] = Uc[t, c, 2]

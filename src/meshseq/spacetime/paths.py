@@ -85,8 +85,13 @@ class _FreeHandles:
         self.L_bf = Lb[:, self.free].tocsr()
         self.L_bi = Lb[:, i_ids].tocsr()
         S = Lb[:, b_ids].toarray()
+        #: ``Z = L_ff^-1 L_fb`` (dense, |f| x |b|): by symmetry ``L_bf L_ff^-1 r = Z^T r``, so a frame's free
+        #: rows enter ``x_b`` through one small dense product instead of a triangular solve of every column
+        self.Z = None
         if fac is not None and b_ids.size:
-            S -= self.L_bf @ fac.solve(Lf[:, b_ids].toarray())
+            self.Z = np.ascontiguousarray(fac.solve(Lf[:, b_ids].toarray()))
+            S -= self.L_bf @ self.Z
+            self.G = np.ascontiguousarray((self.L_fH.T @ self.Z).T)  # Z^T L_fH, |b| x |H|
         self.fac_i, self.Z_i = None, None
         if i_ids.size:
             Li = L[i_ids]
@@ -106,8 +111,8 @@ class _FreeHandles:
         y_i = self.fac_i.solve(np.ascontiguousarray(bb[self.i_ids])) if self.fac_i is not None else None
         if self.S is not None:
             r = bb[self.b_ids] - self.L_bH @ uH
-            if self.fac is not None:
-                r = r - self.L_bf @ self.fac.solve(bb[self.free] - self.L_fH @ uH)
+            if self.Z is not None:  # L_bf L_ff^-1 (b_f - L_fH u_H), without solving for the free rows
+                r -= self.Z.T @ bb[self.free] - self.G @ uH
             if y_i is not None:
                 r = r - self.L_bi @ y_i
             x_b = cho_solve(self.S, r)
@@ -200,7 +205,7 @@ class RotationPaths:
             dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
             if keep:
                 self.rhs[int(ts[0])] = rhs
-        return self.settle(Vs[todo][:, self.ids], curve, dev, todo, smooth)
+        return self.settle(Vs[:, self.ids][todo], curve, dev, todo, smooth)  # not Vs[todo]: every vertex of every frame
 
     def settle(self, P: np.ndarray, curve: np.ndarray, dev: np.ndarray, todo: np.ndarray,
                smooth: float | None = None) -> np.ndarray:

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 import os
 
-from ..geometry import edge_weights, one_rings
+from ..geometry import one_rings
 from ..geometry.laplacian import CotanWeights
 from ..linalg import CholeskyFactor, available_backends
 from ..rotations import fit_rotations
@@ -133,7 +133,8 @@ class FrameSystem:
         #: streamed frames that reused the previous factor
         self.n_reused = 0
         if weights == "uniform":
-            W = edge_weights(np.zeros((self.n, 3)), F, "uniform").tocsr().astype(np.float64)
+            ip, ind = self.rings  # the uniform weights are the adjacency matrix: one_rings' own pattern
+            W = sp.csr_matrix((np.ones(ind.size), ind, ip), shape=(self.n, self.n))
             self._uniform = self._build(W)
         else:
             self._init_cotan()
