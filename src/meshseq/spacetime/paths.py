@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import solveh_banded
 
+from ._kernels import rows_product
 from .reconstruct import FrameSystem
 from .rigid import from_root, rigid_fit, to_root
 
@@ -87,18 +88,22 @@ class _FreeHandles:
         S = Lb[:, b_ids].toarray()
         #: ``Z = L_ff^-1 L_fb`` (dense, |f| x |b|): by symmetry ``L_bf L_ff^-1 r = Z^T r``, so a frame's free
         #: rows enter ``x_b`` through one small dense product instead of a triangular solve of every column
+        #: (:func:`._kernels.rows_product`, which reads the free rows where they are)
         self.Z = None
         if fac is not None and b_ids.size:
             self.Z = np.ascontiguousarray(fac.solve(Lf[:, b_ids].toarray()))
             S -= self.L_bf @ self.Z
-            self.G = np.ascontiguousarray((self.L_fH.T @ self.Z).T)  # Z^T L_fH, |b| x |H|
+            self.G = np.ascontiguousarray(self.L_fH.T @ self.Z)  # (Z^T L_fH)^T, |H| x |b|
         self.fac_i, self.Z_i = None, None
         if i_ids.size:
             Li = L[i_ids]
             self.fac_i = CholeskyFactor(Li[:, i_ids].tocsc(), backend=system.backend)
             self.Z_i = self.fac_i.solve(Li[:, b_ids].toarray())  # L_ii^-1 L_ib
             S -= self.L_bi @ self.Z_i
+            self.Z_iT = np.ascontiguousarray(self.Z_i.T)
         self.S = cho_factor(S) if b_ids.size else None
+        # the small dense products of positions() go through rows_product (serial), not a threaded BLAS
+        self._all_held, self._all_b = np.arange(self.held.size), np.arange(b_ids.size)
 
     def positions(self, b: np.ndarray, U_held: np.ndarray) -> np.ndarray:
         """``(B, |M|, 3)`` for a right-hand side ``b (n, B, 3)`` and held positions ``U_held (B, |H|, 3)``."""
@@ -112,13 +117,13 @@ class _FreeHandles:
         if self.S is not None:
             r = bb[self.b_ids] - self.L_bH @ uH
             if self.Z is not None:  # L_bf L_ff^-1 (b_f - L_fH u_H), without solving for the free rows
-                r -= self.Z.T @ bb[self.free] - self.G @ uH
+                r -= rows_product(self.Z, bb, self.free) - rows_product(self.G, uH, self._all_held)
             if y_i is not None:
                 r = r - self.L_bi @ y_i
             x_b = cho_solve(self.S, r)
             x[self.pos_b] = x_b
             if y_i is not None:
-                x[self.pos_i] = y_i - self.Z_i @ x_b
+                x[self.pos_i] = y_i - rows_product(self.Z_iT, x_b, self._all_b)
         elif y_i is not None:
             x[self.pos_i] = y_i
         return np.moveaxis(x.reshape(self.ids.size, B, 3), 1, 0)
