@@ -12,7 +12,10 @@ and the elephant gallop (handles and keyframes defined here), each with
   ``scipy.sparse.linalg.splu`` of the uniform ``L_ff`` factored once, then for every frame its
   right-hand side (meshseq's own numba kernel) and one solve; the same factored once with cholespy;
   and the WEAK peer, every frame's system assembled and ``spsolve``-d (uniform, and cotan for the cotan rows).
-  Per-frame peers are timed on a subset of frames and extrapolated to the frames the edit solves.
+  Per-frame peers are timed on a subset of frames and extrapolated to the frames the edit solves;
+- a peer for the keyframe stage: libigl's ARAP (precomputation + 10 iterations) at every keyframe, to
+  the positions our edit gave the constrained vertices; the bars also quote the fair peer's
+  reconstruction plus these keyframe solves against our whole edit.
 
 Also: triangular-solve throughput (GFlop/s against this machine's measured matrix-multiply peak),
 chunk sizes, and the command line (``meshseq --version`` cold, ``meshseq edit`` on the horse
@@ -199,6 +202,35 @@ def peers(ed, res, frames_solved):
     return result
 
 
+def keyframe_peer(ed, res):
+    """libigl's ARAP at every keyframe (what one would call first for the keyframe solves): precomputation
+    with the editor's constrained vertices, then ``arap_solve`` (10 iterations, as the editor's default)
+    to the positions the edit gave them, from the original frame with those rows set.  Seconds for all
+    keyframes (median of 3), or None without libigl."""
+    try:
+        import igl
+    except ImportError:
+        return None
+    con = ed.system.constrained.astype(np.int64)
+    F = ed.seq.faces.astype(np.int64)
+    out = res.sequence.vertices
+    runs = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for f in ed.keyframes:
+            V = np.ascontiguousarray(ed.seq.vertices[f])
+            data = igl.ARAPData()
+            data.energy = igl.ARAP_ENERGY_TYPE_SPOKES
+            data.max_iter = ed.iterations
+            igl.arap_precomputation(V, F, 3, con, data)
+            tg = np.ascontiguousarray(out[f, con])
+            U0 = V.copy()
+            U0[con] = tg
+            igl.arap_solve(tg, data, U0)
+        runs.append(time.perf_counter() - t0)
+    return statistics.median(runs)
+
+
 def case_section(name, seq, spec, extra_variants=()):
     variants = list(VARIANTS) + list(extra_variants)
     timed_edit(seq, spec, {})  # warm-up (numba caches, page faults)
@@ -215,13 +247,14 @@ def case_section(name, seq, spec, extra_variants=()):
     solved = res.report["counts"]["frames_solved"]
     pr = peers(ed, res, solved)
     fair = min(v[0] for k, v in pr.items() if k in ("splu", "cholespy"))
+    kpeer = keyframe_peer(ed, res)
     lines = [f"### {name}", "", f"{seq.n_vertices} vertices, {seq.n_faces} faces, {seq.n_frames} frames "
              f"({solved} reconstructed).", "",
              "| variant | whole edit s | keyframes | propagation | report | reconstruction | factorizations (reused) "
              "| x fair peer's reconstruction | x default |",
              "|---|---|---|---|---|---|---|---|---|"]
     d_total = median_run(runs[VARIANTS[0][0]])["total"]
-    out = {"default": d_total, "fair": fair}
+    out = {"default": d_total, "fair": fair, "keyframe_peer": kpeer}
     for label, _ in variants:
         rr = runs[label]
         m = median_run(rr)  # the breakdown of the run with the median total (stages of one run add up)
@@ -241,6 +274,9 @@ def case_section(name, seq, spec, extra_variants=()):
               "spsolve cotan": "weak, cotan: per frame cotan weights + assemble + `spsolve`"}
     for k, (tot, per) in pr.items():
         lines.append(f"| {labels[k]} | {tot:.2f} | {1000 * per:.1f} |")
+    if kpeer is not None:
+        lines.append(f"| keyframes peer: libigl `arap_precomputation` + `arap_solve` ({ed.iterations} iterations) at each of "
+                     f"the {len(ed.keyframes)} keyframes | {kpeer:.2f} | - |")
     rec_d = median_run(runs[VARIANTS[0][0]])["reconstruction"]
     rec_c = median_run(runs[VARIANTS[1][0]])["reconstruction"]
     lines += ["", f"Our reconstruction stage: uniform {rec_d:.2f} s ({pr['splu'][0] / max(rec_d, 1e-9):.1f}x faster than "
@@ -388,11 +424,14 @@ def main():
         summary.append((name.split(" (")[0], out))
         print("\n".join(lines), flush=True)
     md += ["### Bars (issue 15)", "", "| case | default whole edit s | fair peer's reconstruction s | ratio (bar >= 3) "
+           "| fair peer's reconstruction + libigl ARAP keyframes s | ratio "
            "| cotan / uniform, default start (bar <= 2) | cotan / uniform, subspace start | cotan without factor reuse / uniform |",
-           "|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|"]
     for nm, o in summary:
         nr = f"{o[NO_REUSE[0]] / o[VARIANTS[0][0]]:.2f}" if NO_REUSE[0] in o else "-"
-        md.append(f"| {nm} | {o['default']:.2f} | {o['fair']:.2f} | **{o['fair'] / o['default']:.2f}** | "
+        kp = o["keyframe_peer"]
+        both = "- | -" if kp is None else f"{o['fair'] + kp:.2f} | **{(o['fair'] + kp) / o['default']:.2f}**"
+        md.append(f"| {nm} | {o['default']:.2f} | {o['fair']:.2f} | **{o['fair'] / o['default']:.2f}** | {both} | "
                   f"**{o[VARIANTS[1][0]] / o[VARIANTS[0][0]]:.2f}** | {o[VARIANTS[3][0]] / o[VARIANTS[2][0]]:.2f} | {nr} |")
     md.append("")
     if default_walker is not None:
