@@ -21,7 +21,9 @@ import numpy as np
 
 from ..rotations import fit_rotations
 from ._kernels import covariance_batch
+from .quality import folded_mask
 from .reconstruct import FrameSystem
+from .refine import repair_folds
 
 __all__ = ["KeyframeConstraints", "als_keyframes", "SUBSPACE_INIT_MAX_KEYFRAMES"]
 
@@ -69,7 +71,7 @@ def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, U: np.ndarray, V: np
 
 
 def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarray, iterations: int,
-                  tol: float = 0.0) -> tuple[np.ndarray, np.ndarray, list]:
+                  tol: float = 0.0, repair: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
     """Alternating least squares for several keyframes at once.
 
     Parameters
@@ -83,6 +85,9 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     iterations : int
     tol : float
         Stop early when the relative energy decrease of every keyframe falls below ``tol`` (0: never).
+    repair : bool
+        Finish with :func:`.refine.repair_folds` on keyframes with triangles turned over against the
+        original frame (when ``iterations > 0``).
 
     Returns
     -------
@@ -114,6 +119,10 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
                 R[b, ids] = fit_rotations(_covariances(system, Vk[b:b + 1], U[b:b + 1])[0, ids].sum(axis=0)[None])[0]
     # else: the rotations of the last global step, so that reconstructing the keyframe from them
     # (as every other frame is) gives back exactly U: the edit propagates without a jump
+    if iterations > 0 and repair:
+        # ALS can settle where a few triangles turn over near a handle moved far (.refine.repair_folds);
+        # the repaired keyframe keeps the rotations of its last global step (they reproduce it)
+        U, R, _ = repair_folds(system, Vk, U, lambda rows, X: folded_mask(Vk[rows], X, system.F), R=R)
     return U, R, energies
 
 

@@ -29,7 +29,7 @@ from ..core.jit import HAVE_NUMBA, use_numba
 from ..core.tolerances import DEGENERATE_AREA_RTOL
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles",
-           "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+           "sampled_distortion", "sample_ids", "folded_mask", "unstable_faces", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
 
 #: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
 UNSTABLE_WINDOW = 2
@@ -275,6 +275,14 @@ def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: fl
     ai = np.einsum("bfi,bfi->bf", Ni, Ni)
     ok = ai > (_min_area2(Vin) if min_area2 is None else min_area2)
     return np.count_nonzero((np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok, axis=1)
+
+
+def folded_mask(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, unstable: np.ndarray | None = None) -> np.ndarray:
+    """``(B, m)`` bool: the triangles :func:`folded_faces` counts, less ``unstable (B, m)`` when given
+    (:func:`unstable_faces` of the same frames: what ``folded_faces.beyond_input`` counts)."""
+    Ni, No = _face_normals(Vin, F), _face_normals(Vout, F)
+    out = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & (np.einsum("bfi,bfi->bf", Ni, Ni) > _min_area2(Vin))
+    return out if unstable is None else out & ~unstable
 
 
 def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE_WINDOW) -> np.ndarray:

@@ -8,15 +8,28 @@ convergence rate measured on the real sequences (about 13 % less distortion per 
 :data:`REFINE_MAX`.  So that a refined frame does not stand out from its unrefined neighbours (jitter),
 the counts are spread in time: a frame gets at least ``k_s - RAMP * |s - t|`` iterations for every
 frame ``s`` that needed ``k_s``.  Frames already within the target cost one distortion estimate.
+
+Fold repair (:func:`repair_folds`, last step of the keyframe solves and of the refinement): ALS from a
+linear start settles, near a handle moved far, into local minima of eq. (2) where a few triangles turn
+over (crane, hand raised 0.25: 21 at the wrist; more iterations or a gradual move of the handle make it
+worse, 29 after 100 iterations).  There the fitted rotations change abruptly from one vertex to the next.
+For every frame with folded triangles, the rotations of the vertices within :data:`FOLD_RING` rings of
+them are smoothed (:data:`FOLD_PASSES` passes of one-ring averaging projected on SO(3)) and the frame is
+solved again with its handles held; repeated up to :data:`FOLD_ROUNDS` times while folds remain, and a
+frame keeps the round with the fewest folds.  Measured on the crane keyframe 60: 21 folds -> 0 in 5
+rounds, distortion 1.88e-3 -> 1.62e-3 (lower: a smooth rotation field there is the better minimum).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
-from .quality import sampled_distortion
+from ..rotations import fit_rotations
+from .quality import folded_mask, sampled_distortion, unstable_faces
 
-__all__ = ["iteration_counts", "REFINE_TARGET", "REFINE_MAX", "RAMP"]
+__all__ = ["iteration_counts", "repair_folds", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING", "FOLD_PASSES",
+           "FOLD_ROUNDS"]
 
 #: in-between frames are refined down towards this multiple of the keyframes' largest distortion
 REFINE_TARGET = 1.2
@@ -24,6 +37,14 @@ REFINE_TARGET = 1.2
 REFINE_MAX = 8
 #: iterations lost per frame of distance from a frame that needed them
 RAMP = 2
+#: fold repair: rotations are smoothed within this many rings of a folded triangle's vertices
+FOLD_RING = 3
+#: fold repair: one-ring averaging passes of the rotations per round
+FOLD_PASSES = 10
+#: fold repair: at most this many smoothing + solve rounds per frame
+FOLD_ROUNDS = 6
+#: fold repair of a sequence: a frame within this many frames of a folded one is smoothed with it
+FOLD_WINDOW = 3
 #: distortion kept per ALS iteration (measured: cow, horse, crane in-between frames, 0.85 - 0.9)
 RATE = 0.87
 
@@ -72,4 +93,105 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
         for s in range(0, fr.size, step):
             ts = fr[s : s + step]
             out[ts] = system.refine(Vs[ts], out[ts], int(k))
-    return {"iterations": its, "limit": limit}
+    repaired, left = _repair_frames(system, Vs, out, np.asarray(todo, np.int64), step)
+    # a repaired frame counts as refined (the report's refined_frames; the caller measures it again)
+    its[repaired] = np.maximum(its[repaired], 1)
+    return {"iterations": its, "limit": limit, "fold_repaired": repaired, "folds_left": left}
+
+
+def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
+    """:func:`repair_folds` on ``out[frames]`` in place, against the folds beyond the input's
+    (``folded_faces.beyond_input``); returns the frames changed and the folds left per frame ``(T,)``."""
+    F = system.F
+    T = Vs.shape[0]
+    changed, left = [], np.zeros(T, np.int64)
+    folded = np.zeros((T, F.shape[0]), bool)
+    for s in range(0, frames.size, step):
+        ts = frames[s : s + step]
+        folded[ts] = folded_mask(Vs[ts], out[ts], F, unstable_faces(Vs, F, ts))
+    if not folded.any():
+        return np.zeros(0, np.int64), left
+    # seeds: the folds of the frames within FOLD_WINDOW (edited frames), so that neighbours move together
+    seeds = folded.copy()
+    hit = np.zeros(T, bool)
+    hit[frames] = True
+    for d in range(1, FOLD_WINDOW + 1):
+        seeds[d:] |= folded[:-d] & hit[d:, None]
+        seeds[:-d] |= folded[d:] & hit[:-d, None]
+    act = frames[seeds[frames].any(axis=1)]
+    for s in range(0, act.size, step):
+        ts = act[s : s + step]
+        unstable = unstable_faces(Vs, F, ts)
+        U, _, cnt = repair_folds(system, Vs[ts], out[ts],
+                                 lambda rows, X, ts=ts, un=unstable: folded_mask(Vs[ts[rows]], X, F, un[rows]),
+                                 seeds=seeds[ts])
+        diff = np.any(U != out[ts], axis=(1, 2))
+        out[ts[diff]] = U[diff]
+        changed.append(ts[diff])
+        left[ts] = cnt
+    return (np.concatenate(changed) if changed else np.zeros(0, np.int64)), left
+
+
+def _ring_matrix(rings, n: int) -> sp.csr_matrix:
+    """One-ring adjacency plus the identity, ``(n, n)`` csr of ones."""
+    indptr, indices = rings
+    A = sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=(n, n))
+    return (A + sp.eye(n, format="csr")).tocsr()
+
+
+def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | None = None,
+                 rounds: int = FOLD_ROUNDS, seeds: np.ndarray | None = None, ring: int = FOLD_RING) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Unfold frames ``Us (B, n, 3)`` (rest ``Vs``) by smoothing their rotations near folded triangles.
+
+    ``folds(rows, U) -> (len(rows), m) bool`` marks the folded triangles of frames ``rows`` given their
+    positions ``U``; ``R (B, n, 3, 3)``: rotations that reproduce ``Us`` (kept for frames left as they are).
+    ``seeds (B, m) bool``: triangles whose neighbourhoods are smoothed in every round besides the current
+    folds (a sequence passes the folds of neighbouring frames, so that consecutive frames get the same
+    treatment); with seeds, every frame with a seed goes through the same rounds (no per-frame best).
+    ``ring``: rings of smoothing around a fold.
+    Returns ``(U, R, folds_left)``: new arrays (``R`` None when it was), the rotations of each frame's last
+    global step, and the folded triangles left per frame.  Constrained vertices stay where ``Us`` has them."""
+    U = Us.copy()
+    R = None if R is None else R.copy()
+    B, n = U.shape[:2]
+    con = system.constrained
+    mask = folds(np.arange(B), U)
+    best = mask.sum(axis=1)
+    coherent = seeds is not None
+    seeds = mask if seeds is None else seeds | mask
+    rows = np.flatnonzero(seeds.any(axis=1))
+    if rows.size == 0 or rounds <= 0 or not best.any():
+        return U, R, best
+    A = _ring_matrix(system.rings, n)
+    F = system.F
+    cur = U[rows]
+    cur_mask = seeds[rows]
+    for _ in range(int(rounds)):
+        Rr = system.rotations(Vs[rows], cur)
+        for b in range(rows.size):
+            m = np.zeros(n)
+            m[F[cur_mask[b]].ravel()] = 1.0
+            for _ in range(ring):
+                m = A @ m
+            reg = np.flatnonzero(m)
+            if reg.size == 0:
+                continue
+            Rb, Ar = Rr[b], A[reg]
+            for _ in range(FOLD_PASSES):
+                Rb[reg] = fit_rotations((Ar @ Rb.reshape(n, 9)).reshape(-1, 3, 3))
+        cur = system.solve(Vs[rows], Rr, cur[:, con])
+        now = folds(rows, cur)
+        cnt = now.sum(axis=1)
+        better = np.ones(rows.size, bool) if coherent else cnt < best[rows]
+        U[rows[better]] = cur[better]
+        if R is not None:
+            R[rows[better]] = Rr[better]
+        best[rows[better]] = cnt[better]
+        if not cnt.any():
+            break
+        if coherent:
+            cur_mask = cur_mask | now
+        else:
+            left = cnt > 0
+            rows, cur, cur_mask = rows[left], cur[left], now[left]
+    return U, R, best
