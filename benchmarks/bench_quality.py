@@ -39,6 +39,8 @@ from meshseq.spacetime.quality import measure  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "quality"
 REPEAT = int(os.environ.get("BENCH_REPEAT", "3"))
+#: BENCH_ROWS="default,before (eq. 5 paths, no refinement)": only these rows (the section is not written)
+ONLY = [r for r in os.environ.get("BENCH_ROWS", "").split(",") if r]
 
 #: name -> (input below ../shared/data, faces or None, spec)
 CASES = {
@@ -92,10 +94,12 @@ def main(names):
              "|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         seq, spec = load_case(name)
-        run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
-        res = {label: run(seq, spec, ov, repeat=REPEAT if label != "subspace start" else 1) for label, ov in ROWS.items()}
-        t_rep = run(seq, spec, {}, report=True)[1]
-        t_lin = res["before (eq. 5 paths, no refinement)"][1]
+        if not ONLY:
+            run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
+        rows = {k: v for k, v in ROWS.items() if not ONLY or k in ONLY}
+        res = {label: run(seq, spec, ov, repeat=REPEAT if label != "subspace start" else 1) for label, ov in rows.items()}
+        t_rep = run(seq, spec, {}, report=True)[1] if "default" in res else 1.0
+        t_lin = res["before (eq. 5 paths, no refinement)"][1] if "before (eq. 5 paths, no refinement)" in res else 1.0
         for label, (q, t, _) in res.items():
             extra = f" +{100 * (t_rep / t - 1):.0f} % |" if label == "default" else " – |"
             row = fmt_row(name, label, q, t, t_lin, extra)
@@ -107,7 +111,7 @@ def main(names):
 if __name__ == "__main__":
     names = sys.argv[1:] or list(CASES)
     lines = main(names)
-    if set(names) == set(CASES):
+    if set(names) == set(CASES) and not ONLY:
         text = (f"Shape quality of default edits on the real sequences (`benchmarks/bench_quality.py`, issue 9). "
                 f"{machine()}; times are medians of {REPEAT} runs (the subspace row: 1) on a loaded shared machine "
                 "(compare the ratios).\n"
