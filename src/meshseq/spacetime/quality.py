@@ -93,6 +93,13 @@ if HAVE_NUMBA:
         return nx * mx + ny * my + nz * mz, nx * nx + ny * ny + nz * nz
 
     @nb.njit(cache=True)
+    def _fold_mask_nb(Vin, Vout, F, min_area2, out):
+        for t in range(Vin.shape[0]):
+            for f in range(F.shape[0]):
+                dot, area2 = _normal_dot(Vin[t], Vout[t], F[f, 0], F[f, 1], F[f, 2])
+                out[t, f] = area2 > min_area2 and dot < 0.0
+
+    @nb.njit(cache=True)
     def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
         T = Vs.shape[0]
         for r in range(frames.shape[0]):
@@ -280,8 +287,13 @@ def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: fl
 def folded_mask(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, unstable: np.ndarray | None = None) -> np.ndarray:
     """``(B, m)`` bool: the triangles :func:`folded_faces` counts, less ``unstable (B, m)`` when given
     (:func:`unstable_faces` of the same frames: what ``folded_faces.beyond_input`` counts)."""
-    Ni, No = _face_normals(Vin, F), _face_normals(Vout, F)
-    out = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & (np.einsum("bfi,bfi->bf", Ni, Ni) > _min_area2(Vin))
+    if use_numba():
+        out = np.empty((Vin.shape[0], F.shape[0]), np.bool_)
+        _fold_mask_nb(np.ascontiguousarray(Vin, np.float64), np.ascontiguousarray(Vout, np.float64),
+                      np.ascontiguousarray(F, np.int64), _min_area2(Vin), out)
+    else:
+        Ni, No = _face_normals(Vin, F), _face_normals(Vout, F)
+        out = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & (np.einsum("bfi,bfi->bf", Ni, Ni) > _min_area2(Vin))
     return out if unstable is None else out & ~unstable
 
 

@@ -15,8 +15,8 @@ over (crane, hand raised 0.25: 21 at the wrist; more iterations or a gradual mov
 worse, 29 after 100 iterations).  There the fitted rotations change abruptly from one vertex to the next.
 For every frame with folded triangles, the rotations of the vertices within :data:`FOLD_RING` rings of
 them are smoothed (:data:`FOLD_PASSES` passes of one-ring averaging projected on SO(3)) and the frame is
-solved again with its handles held; repeated up to :data:`FOLD_ROUNDS` times while folds remain, and a
-frame keeps the round with the fewest folds.  Measured on the crane keyframe 60: 21 folds -> 0 in 5
+solved again with its handles held; repeated up to :data:`FOLD_ROUNDS` times until :data:`FOLD_PATIENCE` rounds
+in a row remove no fold, and a frame keeps the round with the fewest folds.  Measured on the crane keyframe 60: 21 folds -> 0 in 5
 rounds, distortion 1.88e-3 -> 1.62e-3 (lower: a smooth rotation field there is the better minimum).
 """
 
@@ -43,6 +43,8 @@ FOLD_RING = 3
 FOLD_PASSES = 10
 #: fold repair: at most this many smoothing + solve rounds per frame
 FOLD_ROUNDS = 6
+#: fold repair: stop after this many rounds in a row that removed no fold
+FOLD_PATIENCE = 2
 #: fold repair of a sequence: a frame within this many frames of a folded one is smoothed with it
 FOLD_WINDOW = 3
 #: distortion kept per ALS iteration (measured: cow, horse, crane in-between frames, 0.85 - 0.9)
@@ -108,7 +110,11 @@ def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, 
     folded = np.zeros((T, F.shape[0]), bool)
     for s in range(0, frames.size, step):
         ts = frames[s : s + step]
-        folded[ts] = folded_mask(Vs[ts], out[ts], F, unstable_faces(Vs, F, ts))
+        fm = folded_mask(Vs[ts], out[ts], F)  # then the input's own flips taken out where there are folds
+        some = np.flatnonzero(fm.any(axis=1))
+        if some.size:
+            fm[some] &= ~unstable_faces(Vs, F, ts[some])
+        folded[ts] = fm
     if not folded.any():
         return np.zeros(0, np.int64), left
     # seeds: the folds of the frames within FOLD_WINDOW (edited frames), so that neighbours move together
@@ -166,6 +172,7 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
     F = system.F
     cur = U[rows]
     cur_mask = seeds[rows]
+    stall = 0 if coherent else np.zeros(rows.size, np.int64)
     for _ in range(int(rounds)):
         Rr = system.rotations(Vs[rows], cur)
         for b in range(rows.size):
@@ -182,16 +189,23 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
         cur = system.solve(Vs[rows], Rr, cur[:, con])
         now = folds(rows, cur)
         cnt = now.sum(axis=1)
-        better = np.ones(rows.size, bool) if coherent else cnt < best[rows]
+        before = best[rows].copy()
+        better = np.ones(rows.size, bool) if coherent else cnt < before
         U[rows[better]] = cur[better]
         if R is not None:
             R[rows[better]] = Rr[better]
         best[rows[better]] = cnt[better]
-        if not cnt.any():
-            break
+        # stop after FOLD_PATIENCE rounds in a row that removed no fold (e.g. a triangle the input itself
+        # folds against its neighbours); a flat round is often followed by progress (crane: 21, 3, 3, 1, 1, 0)
         if coherent:
+            stall = stall + 1 if cnt.sum() >= before.sum() else 0
+            if not cnt.any() or stall >= FOLD_PATIENCE:
+                break
             cur_mask = cur_mask | now
         else:
-            left = cnt > 0
-            rows, cur, cur_mask = rows[left], cur[left], now[left]
+            stall = np.where(cnt < before, 0, stall + 1)
+            left = (cnt > 0) & (stall < FOLD_PATIENCE)
+            if not left.any():
+                break
+            rows, cur, cur_mask, stall = rows[left], cur[left], now[left], stall[left]
     return U, R, best
