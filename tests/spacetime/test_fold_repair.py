@@ -42,15 +42,15 @@ def _folded_bar(bar):
     R = np.broadcast_to(np.eye(3), V.shape + (3,)).copy()
     R[patch] = _rot_x(np.pi)
     U = sys_.solve(V[None], R[None], V[None, sys_.constrained])[0]
-    return sys_, V, F, U
+    return sys_, V, F, U, R
 
 
 def test_repair_unfolds_a_folded_patch(bar):
-    sys_, V, F, U = _folded_bar(bar)
+    sys_, V, F, U, R0 = _folded_bar(bar)
     before = _folds(V, U, F)
     assert before > 0
     Ur, R, left = repair_folds(sys_, V[None], U[None], lambda rows, X: folded_mask(V[None].repeat(len(rows), 0), X, F),
-                               R=np.zeros((1,) + V.shape + (3,)))
+                               R=R0[None])
     assert _folds(V, Ur[0], F) == 0 == left[0]
     # closer to the rest shape, the fold-free answer, than the folded input was (independent distance)
     assert np.abs(Ur[0] - V).max() < 0.5 * np.abs(U - V).max()
@@ -61,7 +61,7 @@ def test_repair_unfolds_a_folded_patch(bar):
 
 
 def test_repair_leaves_a_fold_free_frame_alone(bar):
-    sys_, V, F, _ = _folded_bar(bar)
+    sys_, V, F, _, _ = _folded_bar(bar)
     U = bar.vertices[3]  # twisted, no fold against itself
     Ur, _, left = repair_folds(sys_, U[None], U[None], lambda rows, X: folded_mask(U[None], X, F))
     assert left[0] == 0 and np.array_equal(Ur[0], U)
