@@ -29,7 +29,7 @@ from ..core.jit import HAVE_NUMBA, use_numba
 from ..core.tolerances import DEGENERATE_AREA_RTOL
 
 __all__ = ["volumes", "folded_faces", "edge_stretch", "stretch_histogram", "histogram_percentiles",
-           "sampled_distortion", "sample_ids", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
+           "sampled_distortion", "sample_ids", "folded_mask", "unstable_faces", "jitter", "temporal", "QualityAccumulator", "measure", "STRETCH_PERCENTILES", "summary_lines"]
 
 #: a triangle whose input normal flips between frame t and t +- d (d <= this) is unstable at t
 UNSTABLE_WINDOW = 2
@@ -91,6 +91,13 @@ if HAVE_NUMBA:
         e2x = W[c, 0] - W[a, 0]; e2y = W[c, 1] - W[a, 1]; e2z = W[c, 2] - W[a, 2]
         mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
         return nx * mx + ny * my + nz * mz, nx * nx + ny * ny + nz * nz
+
+    @nb.njit(cache=True)
+    def _fold_mask_nb(Vin, Vout, F, min_area2, out):
+        for t in range(Vin.shape[0]):
+            for f in range(F.shape[0]):
+                dot, area2 = _normal_dot(Vin[t], Vout[t], F[f, 0], F[f, 1], F[f, 2])
+                out[t, f] = area2 > min_area2 and dot < 0.0
 
     @nb.njit(cache=True)
     def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
@@ -275,6 +282,19 @@ def folded_faces(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, min_area2: fl
     ai = np.einsum("bfi,bfi->bf", Ni, Ni)
     ok = ai > (_min_area2(Vin) if min_area2 is None else min_area2)
     return np.count_nonzero((np.einsum("bfi,bfi->bf", Ni, No) < 0) & ok, axis=1)
+
+
+def folded_mask(Vin: np.ndarray, Vout: np.ndarray, F: np.ndarray, unstable: np.ndarray | None = None) -> np.ndarray:
+    """``(B, m)`` bool: the triangles :func:`folded_faces` counts, less ``unstable (B, m)`` when given
+    (:func:`unstable_faces` of the same frames: what ``folded_faces.beyond_input`` counts)."""
+    if use_numba():
+        out = np.empty((Vin.shape[0], F.shape[0]), np.bool_)
+        _fold_mask_nb(np.ascontiguousarray(Vin, np.float64), np.ascontiguousarray(Vout, np.float64),
+                      np.ascontiguousarray(F, np.int64), _min_area2(Vin), out)
+    else:
+        Ni, No = _face_normals(Vin, F), _face_normals(Vout, F)
+        out = (np.einsum("bfi,bfi->bf", Ni, No) < 0) & (np.einsum("bfi,bfi->bf", Ni, Ni) > _min_area2(Vin))
+    return out if unstable is None else out & ~unstable
 
 
 def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE_WINDOW) -> np.ndarray:
