@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import meshseq
-from meshseq.spacetime import Editor, load_spec
+from meshseq.spec import editor_from_spec, load_spec
 from meshseq.spacetime.quality import folded_mask
 from meshseq.spacetime.reconstruct import FrameSystem
 from meshseq.spacetime.refine import repair_folds
@@ -72,6 +72,6 @@ def test_crane_keyframe_60_has_no_fold_with_the_default_solve():
     # measured: the default keyframe solve (linear start, 10 ALS iterations) folds 21 triangles at the
     # wrist of the raised hand (none of them flips in the input within 2 frames); with the repair 0
     seq = meshseq.load(data_path("crane", "crane.pc2"))
-    ed = Editor.from_spec(seq, load_spec(EXAMPLES / "crane_hand_raise.json"))
+    ed = editor_from_spec(seq, load_spec(EXAMPLES / "crane_hand_raise.json"))
     U = ed.solve_keyframe(60, init="method")  # a keyframe solve only: no propagation
     assert _folds(seq.vertices[60], U, seq.faces) == 0

@@ -156,6 +156,8 @@ class Editor:
         self.seq = seq
         #: ALS iterations the last propagation gave each frame by ``refine_target`` (None: none)
         self.refined: np.ndarray | None = None
+        #: in-between frames the last propagation changed to undo folded triangles (refine.repair_folds)
+        self.fold_repaired: np.ndarray | None = None
         self._volume_fix = None
         #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
         self.paths_fallback: str | None = None
@@ -581,6 +583,7 @@ class Editor:
                 info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
                                            estimates=None if acc is None else acc.distortion)
                 self.refined = info["iterations"]
+                self.fold_repaired = info["fold_repaired"]
                 redo = np.flatnonzero(self.refined)
                 if redo.size:
                     if vfix is not None:

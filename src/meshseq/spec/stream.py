@@ -449,7 +449,9 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "handle_paths": "rotations" if paths is not None else "curve", "handle_paths_reason": reason,
             "refined": refined, "refine_limit": limit, "resumed_from": start, "moved_vertices": int(ids.size),
-            "streamed_solver": dict(ed.stream_overrides), "timings": timings, "output": [str(p) for p in w.files]}
+            "streamed_solver": dict(ed.stream_overrides),
+            # refine.repair_folds needs the frames around a fold at once: keyframes only when streamed
+            "fold_repair": "keyframes", "timings": timings, "output": [str(p) for p in w.files]}
 
 
 def eta_line(done: int, total: int, seconds: float, start: int = 0) -> str:
