@@ -55,6 +55,9 @@ def correspond_command(
               f"{r['markers']} markers, {r['seconds']:.1f} s")
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
               f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
+        if r.get("fold_clusters"):
+            where = ", ".join(f"{c['faces']} near source vertex {c['vertex']} ({c['marker']})" for c in r["fold_clusters"][:3])
+            print(f"  largest fold groups: {where}; markers placed there are the remedy")
     if rep_path is not None:
         write_json(r, rep_path)
 

@@ -20,7 +20,7 @@ from ..geometry import face_normals
 from .closest import SurfaceLocator
 from .register import DEFAULT_STAGES, Registration
 
-__all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "MAP_FORMAT"]
+__all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "folded_faces", "fold_clusters", "MAP_FORMAT"]
 
 #: written into every map file; a file with another value is refused
 MAP_FORMAT = "meshseq.surface_map/1"
@@ -106,15 +106,51 @@ def resample(target, smap: SurfaceMap, name: str | None = None):
                           name=name or ((target.name or "target") + "_remeshed"), groups={}, uvs=None, normals=None)
 
 
-def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
-    """Triangles of the remeshed surface ``(V_mapped, F)`` facing against the target surface under them.
+def folded_faces(V_mapped, F, Vt, Ft, face_of_vertex) -> np.ndarray:
+    """Boolean per triangle of the remeshed surface ``(V_mapped, F)``: it faces against the target under it.
 
     A triangle is folded when its normal makes an obtuse angle with the mean normal of the target
     triangles its three vertices lie on.  Degenerate remeshed triangles count as folded.
     """
     n_src = face_normals(V_mapped, F, unit=False)
     n_tgt = face_normals(Vt, Ft)[face_of_vertex[F]].sum(1)
-    return int(np.sum(np.einsum("ij,ij->i", n_src, n_tgt) <= 0))
+    return np.einsum("ij,ij->i", n_src, n_tgt) <= 0
+
+
+def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
+    """How many :func:`folded_faces` the remeshed surface has."""
+    return int(folded_faces(V_mapped, F, Vt, Ft, face_of_vertex).sum())
+
+
+def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
+    """Where the folds gather: the connected groups of folded triangles (sharing a vertex), largest first.
+
+    Each entry: ``faces`` (how many), ``vertex`` (the source vertex nearest the group's centre), and
+    the ``marker`` nearest that centre with its ``distance`` (relative to the source's bounding-box
+    diagonal) -- a marker added or corrected there is the remedy the docs describe.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    F = np.asarray(F, np.int64)
+    V = np.asarray(V_source, float)
+    bad = np.where(np.asarray(folded, bool))[0]
+    if not len(bad):
+        return []
+    inc = sp.csr_matrix((np.ones(3 * len(bad)), (np.repeat(np.arange(len(bad)), 3), F[bad].ravel())),
+                        shape=(len(bad), len(V)))
+    _, lab = connected_components(inc @ inc.T, directed=False)
+    sizes = np.bincount(lab)
+    diag = float(np.linalg.norm(np.ptp(V, axis=0)))
+    M = V[markers.source]
+    out = []
+    for c in np.argsort(-sizes, kind="stable")[:top]:
+        centre = V[F[bad[lab == c]]].mean((0, 1))
+        d = np.linalg.norm(M - centre, axis=1)
+        k = int(np.argmin(d))
+        out.append({"faces": int(sizes[c]), "vertex": int(np.argmin(np.linalg.norm(V - centre, axis=1))),
+                    "marker": markers.names[k], "distance": float(d[k] / diag)})
+    return out
 
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
@@ -166,7 +202,7 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
     tri = Ft[face]
     marker_err = np.linalg.norm(pts[markers.source] - Vt[markers.target], axis=1) / diag
-    folds = count_folds(pts, Fs, Vt, Ft, face)
+    folded = folded_faces(pts, Fs, Vt, Ft, face)
     report = {
         "source_vertices": int(len(Vs)), "target_vertices": int(len(Vt)), "frame": int(frame), "target_frame": int(tf),
         "markers": len(markers.names), "motion_frames": 0 if mot is None else int(len(mot[0])),
@@ -174,7 +210,8 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         "projection": {"mean": float(dist.mean() / diag), "max": float(dist.max() / diag)},
         "marker_error": {"mean": float(marker_err.mean()), "max": float(marker_err.max()),
                          "worst": markers.names[int(np.argmax(marker_err))]},
-        "folds": folds,
+        "folds": int(folded.sum()),
+        "fold_clusters": fold_clusters(Fs, folded, Vs, markers),
         "seconds": round(time.perf_counter() - t0, 3),
     }
     return SurfaceMap(tri.astype(np.int64), bary, np.asarray(Fs, np.int64), int(len(Vt)), report)
