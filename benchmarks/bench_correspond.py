@@ -97,7 +97,7 @@ def main() -> None:
         "## correspond: horse_gallop → elephant_gallop (8,431 onto 42,321 vertices)",
         "",
         f"{machine()}; load average {load_avg:.1f} at the start (a shared machine: wall times inflated).",
-        "45 markers (examples/morph/horse_elephant_markers.toml). Distances: the remeshed surface (vertices and",
+        f"{len(markers.names)} markers (examples/morph/horse_elephant_markers.toml). Distances: the remeshed surface (vertices and",
         "triangle centres) to the true elephant, worst of 8 frames, relative to the diagonal; folds at frame 0.",
         "",
         "| map | wall | CPU | surface distance, mean | max | folds (of 16,843) | marker error |",

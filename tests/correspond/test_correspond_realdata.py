@@ -33,11 +33,12 @@ SURFACE_MEAN_BAR = 0.005
 MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
-#: NOT the issue's bars (2 % and no fold): guards on today's figures (measured 3.2 % and 1,902 folds, 11 %).
+#: NOT the issue's bars (2 % and no fold): guards on today's figures (42 markers: measured 2.67 % at these
+#: frames, 2.78 % over all 48, and 1,585 folds, 9.4 %; with the 45 markers before, 2.80 % and 1,912).
 #: The max is at edge midpoints of long horse edges bridging the chest-leg concavity (vertices lie on
 #: the surface in every frame); the folds are already in the registered surface (docs/advanced.md)
-SURFACE_MAX_GUARD = 0.05
-FOLD_FRACTION_GUARD = 0.12
+SURFACE_MAX_GUARD = 0.03
+FOLD_FRACTION_GUARD = 0.10
 
 
 @pytest.fixture(scope="module")
