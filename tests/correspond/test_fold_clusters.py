@@ -12,7 +12,7 @@ import pytest
 
 from meshseq.correspond import Markers
 from meshseq.correspond.surface_map import fold_clusters, folded_faces
-from tests.deform.meshes import icosphere
+from meshhelpers import icosphere
 
 igl = pytest.importorskip("igl")
 
