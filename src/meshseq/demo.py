@@ -28,6 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
+from . import datasets, render
+from .core._fileutil import atomic_path, check_output
+from .core.errors import MeshseqError
+from .core.sequence import MeshSequence
+from .io import save
+from .modes.footprints import handle_trajectory, make_terrain
+from .modes.path import GroundPath
+from .spec import dumps_toml
+from .spec import run_sections as apply
+
 __all__ = ["DEMO_SPEC", "run_demo", "main", "with_terrain"]
 
 FEET = ["foot_fl", "foot_fr", "foot_hl", "foot_hr"]
@@ -55,8 +65,6 @@ DEMO_SPEC = {
 
 def with_terrain(seq, terrain, lo, hi, resolution: int = 96):
     """A copy of ``seq`` with the terrain's mesh over the ground box ``lo``–``hi`` added (for rendering only)."""
-    from .core.sequence import MeshSequence
-
     V, F = terrain.to_mesh(lo, hi, resolution)
     n = seq.n_vertices
     Vs = np.concatenate([seq.vertices, np.broadcast_to(V, (seq.n_frames,) + V.shape)], axis=1)
@@ -70,8 +78,6 @@ def _feet_box(seqs, margin: float):
 
 def _contact_figures(seq, out, report, terrain) -> dict:
     """Worst sole-to-terrain gap and worst foot drift inside footprints, relative to the diagonal."""
-    from .modes.footprints import handle_trajectory
-
     u = terrain.u
     gap = skate = 0.0
     for n, fps in report["footprints"].items():
@@ -88,8 +94,6 @@ def _contact_figures(seq, out, report, terrain) -> dict:
 
 
 def _path_figures(out, spec) -> dict:
-    from .modes.path import GroundPath
-
     curve = GroundPath.fit(np.asarray(spec["path"]["points"], float), up=spec["path"].get("up", "+Y"))
     dist = curve.distance(out.vertices.mean(1))
     return {"path_length": curve.length, "max_centroid_distance": float(dist.max()),
@@ -122,12 +126,6 @@ def run_demo(out_dir="out", frames: int = 72, resolution: float = 1.0, size=(400
     dict
         The report written to ``walker_fig1_report.json``.
     """
-    from . import datasets, render, save
-    from .core._fileutil import atomic_path, check_output
-    from .spec import run_sections as apply
-    from .modes.footprints import make_terrain
-    from .spec import dumps_toml
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = out_dir / "walker_fig1"
@@ -187,8 +185,6 @@ def main(argv=None) -> int:
     ap.add_argument("--no-video", action="store_true", help="skip the MP4")
     ap.add_argument("--no-force", action="store_true", help="refuse to replace existing outputs")
     a = ap.parse_args(argv)
-    from .core.errors import MeshseqError
-
     try:
         run_demo(a.out, a.frames, a.resolution, video=not a.no_video, force=not a.no_force)
     except MeshseqError as e:
