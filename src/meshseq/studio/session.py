@@ -33,7 +33,7 @@ from ..geometry.control import cached_control_mesh
 from ..io import save
 from ..pipeline import edit_with_report
 from ..spacetime import Editor, HandleTarget
-from ..spacetime.handles import rotation_from_spec, select_handle
+from ..spacetime.handles import keyframe_targets, select_handle
 from ..spacetime.rigid import root_frames
 from ..spec.models import ADVANCED_SECTIONS, SolverSpec, load_spec, save_spec
 from .regions import grow_region, pick_vertex, vertex_graph
@@ -666,23 +666,22 @@ class EditSession:
             except UsageError as e:
                 raise SpecError(str(e), key=f"handles.{name}") from None
         st.pin_others = False
-        for i, kf in enumerate(sp.keyframes):
-            if kf.frame >= seq.n_frames:
-                raise SpecError(f"expected 0..{seq.n_frames - 1}, got {kf.frame}", key=f"keyframes[{i}].frame")
-            for name, t in kf.handles.items():
-                c = seq.vertices[kf.frame, st.handles[name].ids].mean(axis=0)
+        # the library's one lowering of spec keyframes (what `meshseq edit` runs), then the studio's
+        # own record: a translation from the handle's centroid in the original at that frame
+        for i, (frame, targets, influence) in enumerate(keyframe_targets(sp.keyframes, seq.n_frames)):
+            for name, t in targets.items():
+                c = seq.vertices[frame, st.handles[name].ids].mean(axis=0)
                 if t.position is not None:
-                    tr = np.asarray(t.position) - c
+                    tr = t.position - c
                 else:
-                    tr = np.asarray(t.translate if t.translate is not None else [0.0, 0.0, 0.0])
-                R = rotation_from_spec(t.rotate) if t.rotate is not None else None
-                st.set_target(kf.frame, name, tr, R)
-            if not kf.handles:
-                st.keyframes[kf.frame] = {}
-            if kf.influence is not None:
-                a, b = (int(x) for x in kf.influence)
+                    tr = t.translate if t.translate is not None else np.zeros(3)
+                st.set_target(frame, name, tr, t.rotation)
+            if not targets:
+                st.keyframes[frame] = {}
+            if influence is not None:
+                a, b = (int(x) for x in influence)
                 try:
-                    st.set_influence(kf.frame, (a, min(b, seq.n_frames - 1)))
+                    st.set_influence(frame, (a, min(b, seq.n_frames - 1)))
                 except UsageError as e:
                     raise SpecError(str(e).split(": ", 1)[-1], key=f"keyframes[{i}].influence") from None
         st.pin_others = True
