@@ -77,7 +77,8 @@ def test_the_original_is_untouched_and_the_copy_sits_where_it_does(scenes, name)
     assert d["copy_modifiers"].tolist() == ["MESH_CACHE"]
 
 
-@pytest.mark.parametrize("name", SCENES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.realdata) if n in ("cow", "abc") else n
+                                  for n in SCENES])  # cow and abc compare with the files in ../shared/data
 def test_the_exported_sequence_is_what_blender_evaluates(scenes, name):
     d, info, seq = _load(scenes, name)
     np.testing.assert_array_equal(seq.vertices, d["before"])
