@@ -31,6 +31,9 @@ def _cow() -> meshseq.MeshSequence:
     return cow.replace(uvs=uv, start_frame=START, fps=FPS, up="+Z", name="cow")
 
 
+#: every case is the elastic cow from ../shared/data, written in each format
+pytestmark = pytest.mark.realdata
+
 CASES = {  # name: (extension, sequence changes, world positions Blender should show from V)
     "usd_y_metres": (".usdc", {"up": "+Y"}, lambda V: V @ Y_TO_Z.T),
     "usd_z_centimetres": (".usda", {"up": "+Z", "meters_per_unit": 0.01}, lambda V: V * 0.01),

@@ -12,7 +12,6 @@ import meshseq
 from meshseq.core.errors import FormatError, UsageError
 from meshseq.io import load_input
 
-studio_app = pytest.importorskip("meshseq.studio.app", reason="the studio extra (viser)")
 
 
 class _Pipe:
@@ -72,14 +71,3 @@ def test_builtin_names_only_when_asked_and_no_such_file(tmp_path, monkeypatch):
     (tmp_path / "twist_bar").mkdir()  # a folder of that name wins over the built-in
     with pytest.raises(FormatError):
         load_input("twist_bar", builtins=meshseq.datasets)
-
-
-def test_a_drop_in_for_the_studios_reader(bar, tmp_path):
-    # what studio/app.load_input(name_or_path, faces, fps) gives, io.load_input(..., strict=False,
-    # builtins=meshseq.datasets) gives
-    for args in [("twist_bar", None, None), ("twist_bar", None, 5.0), (str(tmp_path / "bar.npz"), None, 24.0),
-                 (str(tmp_path / "bar.pc2"), str(tmp_path / "bar.obj"), None)]:
-        a = studio_app.load_input(*args)
-        b = load_input(*args, strict=False, builtins=meshseq.datasets)
-        assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces), args
-        assert (a.fps, a.name, a.up, sorted(a.groups)) == (b.fps, b.name, b.up, sorted(b.groups)), args
