@@ -126,8 +126,8 @@ def print_quality(rep: dict) -> None:
     if fb["max"]:
         worst = int(max(range(len(fb["per_frame"])), key=lambda t: fb["per_frame"][t]))
         print(f"warning: the edit folds triangles (normal against the input's, where the input does not flip "
-              f"them itself) on {len(fb['frames'])} frame(s), at most {fb['max']} (frame {worst}); more ALS "
-              "iterations at keyframes help ([solver] iterations = 40), or a larger handle, see docs/edit-spec.md "
+              f"them itself) on {len(fb['frames'])} frame(s), at most {fb['max']} (frame {worst}) after the solver's "
+              "fold repair; a smaller edit or a larger handle spreads the bend, see docs/edit-spec.md "
               "\"Folds\"", file=sys.stderr)
     v = q["volume_ratio"]
     if v["min"] < 0.97 or v["max"] > 1.03:
