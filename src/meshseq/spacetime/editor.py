@@ -14,39 +14,34 @@ Pipeline of :meth:`Editor.propagate`:
 from __future__ import annotations
 
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
 from ..core.errors import ConstraintError, UsageError
-from ..deform import Deformer
-from ..geometry.control import INSIDE_WINDING, cached_control_mesh
-from ..geometry.mvc import winding_numbers
 from ..core.sequence import MeshSequence, connected_components
+from ..deform import Deformer
 from ..deform.subspace import control_arrays
+from ..geometry.control import cached_control_mesh
 from ..io import read_control_mesh
+from ._clock import Clock
 from .handles import HandleTarget, check_handle_ids
-from .interpolation import key_weights
-from .keyframes import SUBSPACE_INIT_MAX_KEYFRAMES, KeyframeConstraints, als_keyframes, keyframe_constraints
+from .keyframe_start import keyframe_cage, start_solutions
+from .keyframes import KeyframeConstraints, keyframe_constraints, keyframe_signature, solve_keyframes
+from .options import OPTION_NAMES, EditorOptions
 from .paths import RotationPaths
-from .volume import VolumeCorrection
-from .refine import refine_where_needed
-from .propagation import handle_curves, key_values, moved_handles, reconstruct_frames
-from .reconstruct import FrameSystem
+from .propagation import handle_curves, key_values, moved_handles, reached_frames, reconstruct_frames
 from .quality import QualityAccumulator, sample_ids
+from .reconstruct import FrameSystem
+from .refine import refine_where_needed
 from .report import build_report
 from .rigid import root_frames
-from .options import OPTION_NAMES, EditorOptions
 from .transfer import ControlMeshTransfer
+from .volume import VolumeCorrection
 
 __all__ = ["Editor", "EditResult"]
 
-#: fine vertices (at most, every k-th one) tested for enclosure in a transferred control mesh
-CAGE_CHECK_POINTS = 2000
-#: mean value coordinates beyond [-limit, 1 + limit] mean a broken cage: the keyframe starts linear
-MVC_WEIGHT_LIMIT = 4.0
 #: frames per chunk are also capped so a chunk's rotation arrays stay near this many entries
 CHUNK_ENTRIES = 4_000_000
 
@@ -151,38 +146,92 @@ class Editor:
                      keyframe_init=keyframe_init, refine_iterations=refine_iterations, outside=outside,
                      propagation=propagation, chunk_frames=chunk_frames, control_mesh=control_mesh, backend=backend,
                      handle_paths=handle_paths, volume=volume, refine_target=refine_target)
-        #: the options (an :class:`EditorOptions`; keyword arguments override ``options``)
-        self.options = EditorOptions.from_dict(given) if options is None else options.replace(**given)
-        self.seq = seq
         #: ALS iterations the last propagation gave each frame by ``refine_target`` (None: none)
         self.refined: np.ndarray | None = None
         #: in-between frames the last propagation changed to undo folded triangles (refine.repair_folds)
         self.fold_repaired: np.ndarray | None = None
-        self._volume_fix = None
         #: why the last propagation used eq. (5) paths although ``handle_paths="rotations"`` (None: it did not)
         self.paths_fallback: str | None = None
-        self._held_systems: dict = {}
-        control_mesh = self.options.control_mesh
-        if control_mesh is not None:
-            control_mesh = control_arrays(read_control_mesh(control_mesh))
-        self._control_mesh = control_mesh
-        self._transfer = None
-        self._fitted_cages: dict[int, tuple] = {}
-        self._quality_static: dict = {}
         #: keyframe (str) -> the ALS start it used ("linear", "subspace (transferred control mesh)", ...)
         self.keyframe_starts: dict[str, str] = {}
+        self.init_fallback: str | None = None
         self._handles: dict[str, np.ndarray] = {}
         self._keyframes: dict[int, _Keyframe] = {}
+        self._seq: MeshSequence | None = None
+        self._options: EditorOptions | None = None
         self._solutions: dict[int, _Solution] = {}
-        self._system: FrameSystem | None = None
-        self._root = None
         self._deformers: dict[int, object] = {}
-        self._components = None
-        self.init_fallback: str | None = None
-        lo, hi = seq.vertices[0].min(axis=0), seq.vertices[0].max(axis=0)
-        self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
+        self._drop_system()
+        #: the options (an :class:`EditorOptions`; keyword arguments override ``options``)
+        self.options = EditorOptions.from_dict(given) if options is None else options.replace(**given)
+        self.seq = seq
         for name, ids in dict(handles or {}).items():
             self.add_handle(name, ids)
+
+    # ------------------------------------------------------------------ state and invalidation
+    # What each cache depends on, and what drops it:
+    #   sequence (``seq = ...``): everything below, and the mesh caches (components, root frames,
+    #     control mesh transfer, fitted cages, quality constants);
+    #   handles (add / remove) and the options ``weights`` / ``backend``: the factored system and what is
+    #     built on it (held-handle systems, volume correction, subspace deformers, keyframe solutions);
+    #   ``control_mesh``: the transfer, the subspace deformers and the keyframe solutions;
+    #   a keyframe's targets, ``keyframe_method``, ``keyframe_init``, ``iterations``: that keyframe's
+    #     solution (its signature, :func:`.keyframes.keyframe_signature`, no longer matches).
+    @property
+    def seq(self) -> MeshSequence:
+        """The input sequence; setting another one (same vertex count) keeps handles and keyframes and
+        drops every cache."""
+        return self._seq
+
+    @seq.setter
+    def seq(self, seq: MeshSequence) -> None:
+        if not isinstance(seq, MeshSequence):
+            raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
+        for name, ids in self._handles.items():
+            check_handle_ids(name, ids, seq.n_vertices)
+        late = [f for f in self._keyframes if f >= seq.n_frames]
+        if late:
+            raise UsageError(f"seq: expected at least {max(late) + 1} frames (keyframe {max(late)}), got {seq.n_frames}")
+        self._seq = seq
+        self._components = self._root = None
+        self._fitted_cages: dict[int, tuple] = {}
+        self._quality_static: dict = {}
+        lo, hi = seq.vertices[0].min(axis=0), seq.vertices[0].max(axis=0)
+        self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
+        self._drop_cage()
+        self._drop_system()
+
+    @property
+    def options(self) -> EditorOptions:
+        """The :class:`EditorOptions`; setting them drops the caches the changed options invalidate."""
+        return self._options
+
+    @options.setter
+    def options(self, value: EditorOptions) -> None:
+        if not isinstance(value, EditorOptions):
+            raise UsageError(f"options: expected an EditorOptions, got {type(value).__name__}")
+        old = self._options
+        if old is None or value.control_mesh is not old.control_mesh:
+            cm = value.control_mesh
+            self._given_cage = None if cm is None else control_arrays(read_control_mesh(cm))
+            self._drop_cage()
+        self._options = value
+        if old is not None and (old.weights, old.backend) != (value.weights, value.backend):
+            self._drop_system()
+
+    def _drop_cage(self) -> None:
+        self._cage = getattr(self, "_given_cage", None)  # the given control mesh, or built on first use
+        self._transfer = None
+        self._deformers.clear()
+        self._solutions.clear()
+
+    def _drop_system(self) -> None:
+        self._system = None
+        self._rows: dict = {}
+        self._held_systems: dict = {}
+        self._volume_fix = None
+        self._solutions.clear()
+        self._deformers.clear()
 
     # ------------------------------------------------------------------ handles
     @property
@@ -198,7 +247,7 @@ class Editor:
             if other != name and np.intersect1d(ids, oids).size:
                 raise UsageError(f"handle {name!r}: shares vertices with handle {other!r} (expected disjoint handles)")
         self._handles[name] = ids
-        self._invalidate_system()
+        self._drop_system()
 
     def remove_handle(self, name: str) -> None:
         """Remove a handle and its targets at every keyframe."""
@@ -207,14 +256,7 @@ class Editor:
         del self._handles[name]
         for kf in self._keyframes.values():
             kf.targets.pop(name, None)
-        self._invalidate_system()
-
-    def _invalidate_system(self):
-        self._system = None
-        self._held_systems = {}
-        self._volume_fix = None
-        self._solutions.clear()
-        self._deformers.clear()
+        self._drop_system()
 
     # ------------------------------------------------------------------ keyframes
     @property
@@ -309,14 +351,8 @@ class Editor:
 
     # ------------------------------------------------------------------ keyframe solves
     def _signature(self, frame: int) -> tuple:
-        kf = self._keyframes[frame]
-        items = []
-        for name in sorted(kf.targets):
-            t = kf.targets[name]
-            items.append((name, None if t.translate is None else t.translate.tobytes(),
-                          None if t.position is None else t.position.tobytes(),
-                          None if t.rotation is None else t.rotation.tobytes()))
-        return (tuple(items), self.keyframe_method, self.keyframe_init, self.iterations)
+        return keyframe_signature(self._keyframes[frame].targets, self.keyframe_method, self.keyframe_init,
+                                  self.iterations)
 
     def _constraints(self, frame: int) -> KeyframeConstraints:
         """:func:`.keyframes.keyframe_constraints` of a keyframe on this editor's system."""
@@ -325,115 +361,48 @@ class Editor:
                                     self._keyframes[frame].targets, self.weights)
 
     def _deformer(self, frame: int):
-        """The subspace deformer of a keyframe and the start it stands for; checks the transferred cage."""
+        """The subspace deformer of a keyframe (cached) and the start it stands for (``.start``)."""
         d = self._deformers.get(frame)
         if d is None:
-            cm, how = self._keyframe_cage(frame)
+            cm, how = keyframe_cage(self.seq.vertices[frame], frame, self._transferred_control_mesh(frame),
+                                    lambda: self._fitted_cage(frame))
             d = Deformer(self.seq.vertices[frame], self.seq.faces, self.system.constrained, self.weights,
                          control_mesh=cm, backend=self.backend)
             d.start = how
             self._deformers[frame] = d
         return d
 
-    def _keyframe_cage(self, frame: int):
-        """``(control mesh, label)`` for a keyframe: the transferred one when it still encloses the keyframe
-        (every sampled fine vertex has winding number > 1/2), else one fitted to the keyframe itself."""
-        cm = self._transferred_control_mesh(frame)
-        V = self.seq.vertices[frame]
-        if cm is not None:
-            step = max(1, V.shape[0] // CAGE_CHECK_POINTS)
-            w = winding_numbers(V[::step], cm[0], cm[1])
-            outside = float(np.mean(w <= INSIDE_WINDING))
-            if outside == 0.0:
-                return cm, "subspace (transferred control mesh)" if frame else "subspace (control mesh)"
-        else:
-            outside = 1.0
+    def _fitted_cage(self, frame: int):
         if frame not in self._fitted_cages:
-            self._fitted_cages[frame] = cached_control_mesh(V, self.seq.faces)
-        return self._fitted_cages[frame], (f"subspace (control mesh fitted to the keyframe: {100 * outside:.1f} % of "
-                                           "the vertices were outside the transferred one)")
+            self._fitted_cages[frame] = cached_control_mesh(self.seq.vertices[frame], self.seq.faces)
+        return self._fitted_cages[frame]
 
     def _transferred_control_mesh(self, frame: int):
-        """§3.2: the frame-0 control mesh carried to ``frame`` (None: let the deformer build its own)."""
+        """§3.2: the frame-0 control mesh carried to ``frame`` (the transfer is built once)."""
         if self._transfer is None:
             V0 = self.seq.vertices[0]
-            if self._control_mesh is None:
-                self._control_mesh = cached_control_mesh(V0, self.seq.faces)
-            Vc, Fc = self._control_mesh
-            self._transfer = ControlMeshTransfer(V0, self.seq.faces, Vc, Fc)
+            if self._cage is None:
+                self._cage = cached_control_mesh(V0, self.seq.faces)
+            self._transfer = ControlMeshTransfer(V0, self.seq.faces, *self._cage)
         if frame == 0:
-            return self._control_mesh
+            return self._cage
         return (self._transfer.place(self.seq.vertices[frame]), self._transfer.Fc)
 
-    def _initial(self, frames, cons, method: str):
-        """One-shot solutions ``(U, R or None)`` per keyframe for a method (als uses subspace or linear)."""
-        sys_ = self.system
-        Vk = self.seq.vertices[frames]
-        many = method == "subspace" and self.keyframe_method == "als" and len(self._keyframes) > SUBSPACE_INIT_MAX_KEYFRAMES
-        if method == "linear" or many:
-            for f in frames:
-                self.keyframe_starts[str(int(f))] = "linear" + (
-                    f" (more than {SUBSPACE_INIT_MAX_KEYFRAMES} keyframes)" if many else "")
-            return sys_.solve(Vk, None, np.stack([c.Uc for c in cons])), None
-        U = np.empty_like(Vk)
-        R = np.empty(Vk.shape + (3,))
-        for b, f in enumerate(frames):
-            try:
-                d = self._deformer(f)
-                if method == "two_pass":
-                    U[b], R[b] = d.two_pass(cons[b].Uc)
-                    self.keyframe_starts[str(int(f))] = "two_pass"
-                    continue
-                U[b], R[b] = d.subspace(cons[b].Uc)
-                lo, hi = float(d._subspace.W.min()), float(d._subspace.W.max())
-                if lo < -MVC_WEIGHT_LIMIT or hi > 1.0 + MVC_WEIGHT_LIMIT:
-                    raise ArithmeticError(f"mean value coordinates in [{lo:.3g}, {hi:.3g}], beyond "
-                                          f"[-{MVC_WEIGHT_LIMIT:g}, {1 + MVC_WEIGHT_LIMIT:g}]")
-                self.keyframe_starts[str(int(f))] = d.start
-            except (ImportError, RuntimeError, ValueError, ArithmeticError) as e:
-                # no subspace solver here, no control mesh for this shape (e.g. a flat sheet) or a broken
-                # one: start from the linear solution instead (ALS converges from either)
-                self.init_fallback = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"[:200]
-                self.keyframe_starts[str(int(f))] = f"linear (fallback: {self.init_fallback})"
-                U[b] = sys_.solve(Vk[b : b + 1], None, cons[b].Uc[None])[0]
-                R[b] = sys_.rotations(Vk[b : b + 1], U[b : b + 1])[0]
+    def _start(self, frames, cons):
+        """:func:`.keyframe_start.start_solutions` with this editor's caches; records the starts used."""
+        U, R, starts, fallback = start_solutions(self.system, self.seq.vertices[frames], frames, cons,
+                                                 self._init_method(), self._deformer, len(self._keyframes),
+                                                 self.keyframe_method)
+        self.keyframe_starts.update(starts)
+        if fallback is not None:
+            self.init_fallback = fallback
         return U, R
 
     def _solve_keyframes(self, frames, iterations: int, init="method"):
-        """Solve keyframes in chunks; returns ``{frame: (U, R)}``."""
-        sys_ = self.system
-        out = {}
-        todo = []
-        for f in frames:
-            kc = self._constraints(f)
-            if not kc.moves:
-                V = self.seq.vertices[f]
-                out[f] = (V.copy(), np.broadcast_to(np.eye(3), V.shape + (3,)).copy())
-            else:
-                todo.append((f, kc))
-        step = self._chunk()
-        for s in range(0, len(todo), step):
-            part = todo[s : s + step]
-            fr = [f for f, _ in part]
-            cons = [kc for _, kc in part]
-            Vk = self.seq.vertices[fr]
-            if init == "warm":
-                U0 = np.stack([self._solutions[f].U if f in self._solutions else Vk[b] for b, f in enumerate(fr)])
-                missing = [b for b, f in enumerate(fr) if f not in self._solutions]
-                if missing:
-                    Ui, _ = self._initial([fr[b] for b in missing], [cons[b] for b in missing], self._init_method())
-                    U0[missing] = Ui
-            else:
-                U0, R0 = self._initial(fr, cons, self._init_method())
-                if self.keyframe_method != "als":
-                    R0 = sys_.rotations(Vk, U0) if R0 is None or self.keyframe_method == "linear" else R0
-                    for b, f in enumerate(fr):
-                        out[f] = (U0[b], R0[b])
-                    continue
-            U, R, _ = als_keyframes(sys_, Vk, cons, U0, iterations)
-            for b, f in enumerate(fr):
-                out[f] = (U[b], R[b])
-        return out
+        """:func:`.keyframes.solve_keyframes` on this editor's system; ``{frame: (U, R)}``."""
+        warm = {f: s.U for f, s in self._solutions.items()} if init == "warm" else None
+        return solve_keyframes(self.system, self.seq.vertices, frames, self._constraints, self._start,
+                               self.keyframe_method, iterations, self._chunk(), init=init, warm=warm)
 
     def _moved_handles(self, Uk, Vk):
         """:func:`.propagation.moved_handles` of this editor's constrained set."""
@@ -502,18 +471,14 @@ class Editor:
             ``sequence`` (same faces, fps, groups) and ``report``.
         """
         t_all = time.perf_counter()
-        seq, Vs = self.seq, self.seq.vertices
-        T, n = Vs.shape[:2]
+        Vs = self.seq.vertices
+        T = Vs.shape[0]
         frames = self.keyframes
         quality = report if quality is None else bool(quality)
         self.refined = self.paths_fallback = None
         if not frames:
-            acc = QualityAccumulator(Vs, seq.faces) if quality else None
-            rep = build_report(self, Vs, Vs.copy(), np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
-                               {"total": time.perf_counter() - t_all}, 0, full=report, quality=acc)
-            return EditResult(seq.replace(vertices=Vs.copy(), name=seq.name), rep)
-        clock = _Clock()
-
+            return self._unedited(t_all, report, quality)
+        clock = Clock()
         with clock("factor"):
             sys_ = self.system
         # 1. keyframes (cached per keyframe while its targets and the options stay)
@@ -524,21 +489,9 @@ class Editor:
 
         # 4. handle paths: eq. (5) in the root frame, then (rotations) along the propagated rotations
         with clock("trajectories"):
-            C, reached = key_weights(T, [(f, self._keyframes[f].influence) for f in frames], self.outside)
-            # frames that only identity keyframes reach (nothing moved there) come back exactly
-            moving = np.any(Uk != Vs[kf_idx], axis=(1, 2))
-            reached = reached & np.any(C[:, moving] != 0.0, axis=1)
-            con = sys_.constrained
-            Uc_all = Vs[:, con].copy()
-            moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
-            A, b = self._root_frames()
-            if moved:
-                Uc_all[:, cat] = handle_curves(Vs, kf_idx, Uk, ids, sl, C, reached, A, b, self.propagation)
-            paths = None
-            between = reached.copy()
-            between[kf_idx] = False
-            if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
-                paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
+            C, reached = reached_frames(T, [(f, self._keyframes[f].influence) for f in frames], self.outside,
+                                        Uk, Vs[kf_idx])
+            Uc_all, cat, paths = self._handle_paths(C, reached, kf_idx, Uk, Rk)
 
         # 2-3. per-vertex rotations relative to the original local frames, their logarithms
         with clock("rotations"):
@@ -546,91 +499,92 @@ class Editor:
 
         # 5. reconstruction of every other frame, chunk by chunk, measured on the way; refinement
         with clock("reconstruction"):
-            out = Vs.copy()
-            out[kf_idx] = Uk
-            vfix = None
-            if self.volume == "offset" and self.propagation != "displacement":
-                if self._volume_fix is None:
-                    self._volume_fix = VolumeCorrection(seq.faces, n, con, sys_.rings, self.diagonal)
-                vfix = self._volume_fix
-                out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
-            acc = None
-            if quality:
-                with clock.aside("report"):
-                    acc = QualityAccumulator(Vs, seq.faces, rings=sys_.rings, static=self._quality_static)
-                    acc.add(kf_idx, out[kf_idx])
-            is_key = np.zeros(T, bool)
-            is_key[kf_idx] = True
-            todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
-            step = self._chunk()
-            if paths is not None:  # moved handles where the rotations carry them (.paths)
-                with clock.aside("trajectories"):
-                    Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
-            if progress is not None:
-                progress(0, total=int(todo.size))
-
-            def chunk_done(ts):
-                if acc is not None:
-                    with clock.aside("report"):
-                        acc.add(ts, out[ts])
-                if progress is not None:
-                    progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-
-            reconstruct_frames(sys_, Vs, seq.faces, todo, step, C, keyvals, Uc_all, out, self.propagation,
-                               self.refine_iterations, vfix, paths, chunk_done)
-            if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
-                sample = acc.ids if acc is not None else sample_ids(n)
-                info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
-                                           estimates=None if acc is None else acc.distortion)
-                self.refined = info["iterations"]
-                self.fold_repaired = info["fold_repaired"]
-                redo = np.flatnonzero(self.refined)
-                if redo.size:
-                    if vfix is not None:
-                        out[redo] = vfix.apply(Vs[redo], out[redo])[0]
-                    if acc is not None:
-                        with clock.aside("report"):
-                            acc.add(redo, out[redo])
+            out, todo, acc = self._reconstruct(clock, kf_idx, Uk, C, reached, keyvals, Uc_all, cat, paths,
+                                               quality, progress)
         timings = clock.timings
         t0 = time.perf_counter()
         timings["total"] = t0 - t_all
-        rep = build_report(self, Vs, out, Uc_all, con, frames, reached, timings, int(todo.size), full=report,
-                           quality=acc)
+        rep = build_report(self, Vs, out, Uc_all, sys_.constrained, frames, reached, timings, int(todo.size),
+                           full=report, quality=acc)
         rep["timings"]["report"] = time.perf_counter() - t0 + clock.asides.get("report", 0.0)
         rep["timings"]["total"] = time.perf_counter() - t_all
-        return EditResult(seq.replace(vertices=out, name=seq.name), rep)
+        return EditResult(self.seq.replace(vertices=out, name=self.seq.name), rep)
 
+    def _unedited(self, t_all: float, report: bool, quality: bool) -> EditResult:
+        """No keyframe: the input comes back, with its report."""
+        seq, Vs = self.seq, self.seq.vertices
+        T = Vs.shape[0]
+        acc = QualityAccumulator(Vs, seq.faces) if quality else None
+        rep = build_report(self, Vs, Vs.copy(), np.zeros((T, 0, 3)), np.zeros(0, np.int64), [], np.zeros(T, bool),
+                           {"total": time.perf_counter() - t_all}, 0, full=report, quality=acc)
+        return EditResult(seq.replace(vertices=Vs.copy(), name=seq.name), rep)
 
-class _Clock:
-    """Wall-clock seconds per step (``with clock("step"):``).  ``with clock.aside("x"):`` inside a step takes
-    that part out of the step and books it under step ``x`` when ``x`` is timed, else apart in
-    :attr:`asides` (the quality measured while reconstructing belongs to the report)."""
+    def _handle_paths(self, C, reached, kf_idx, Uk, Rk):
+        """Step 4: the constrained positions ``(T, c, 3)`` of every frame (eq. 5 curves of the moved handles),
+        their rows ``cat`` and the rotation-following :class:`.paths.RotationPaths` (None: eq. 5 alone)."""
+        sys_, Vs = self.system, self.seq.vertices
+        Uc_all = Vs[:, sys_.constrained].copy()
+        moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
+        A, b = self._root_frames()
+        if moved:
+            Uc_all[:, cat] = handle_curves(Vs, kf_idx, Uk, ids, sl, C, reached, A, b, self.propagation)
+        between = reached.copy()
+        between[kf_idx] = False
+        paths = None
+        if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
+            paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
+        return Uc_all, cat, paths
 
-    def __init__(self):
-        self._steps: dict[str, float] = {}
-        self.asides: dict[str, float] = {}
+    def _reconstruct(self, clock, kf_idx, Uk, C, reached, keyvals, Uc_all, cat, paths, quality, progress):
+        """Step 5 and the refinement: ``(edited (T, n, 3), the frames solved, the quality accumulator)``."""
+        sys_, Vs, F = self.system, self.seq.vertices, self.seq.faces
+        T, n = Vs.shape[:2]
+        out = Vs.copy()
+        out[kf_idx] = Uk
+        vfix = None
+        if self.volume == "offset" and self.propagation != "displacement":
+            if self._volume_fix is None:
+                self._volume_fix = VolumeCorrection(F, n, sys_.constrained, sys_.rings, self.diagonal)
+            vfix = self._volume_fix
+            out[kf_idx] = vfix.apply(Vs[kf_idx], Uk)[0]
+        acc = None
+        if quality:
+            with clock.aside("report"):
+                acc = QualityAccumulator(Vs, F, rings=sys_.rings, static=self._quality_static)
+                acc.add(kf_idx, out[kf_idx])
+        is_key = np.zeros(T, bool)
+        is_key[kf_idx] = True
+        todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
+        step = self._chunk()
+        if paths is not None:  # moved handles where the rotations carry them (.paths)
+            with clock.aside("trajectories"):
+                Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
+        if progress is not None:
+            progress(0, total=int(todo.size))
 
-    @contextmanager
-    def __call__(self, name: str):
-        t0, aside0 = time.perf_counter(), sum(self.asides.values())
-        try:
-            yield
-        finally:
-            spent = time.perf_counter() - t0 - (sum(self.asides.values()) - aside0)
-            self._steps[name] = self._steps.get(name, 0.0) + spent
+        def chunk_done(ts):
+            if acc is not None:
+                with clock.aside("report"):
+                    acc.add(ts, out[ts])
+            if progress is not None:
+                progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
 
-    @contextmanager
-    def aside(self, name: str):
-        t0 = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.asides[name] = self.asides.get(name, 0.0) + time.perf_counter() - t0
-
-    @property
-    def timings(self) -> dict[str, float]:
-        """Seconds per step, with the asides of timed steps booked to them."""
-        return {k: v + self.asides.get(k, 0.0) for k, v in self._steps.items()}
+        reconstruct_frames(sys_, Vs, F, todo, step, C, keyvals, Uc_all, out, self.propagation,
+                           self.refine_iterations, vfix, paths, chunk_done)
+        if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
+            sample = acc.ids if acc is not None else sample_ids(n)
+            info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
+                                       estimates=None if acc is None else acc.distortion)
+            self.refined = info["iterations"]
+            self.fold_repaired = info["fold_repaired"]
+            redo = np.flatnonzero(self.refined)
+            if redo.size:
+                if vfix is not None:
+                    out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+                if acc is not None:
+                    with clock.aside("report"):
+                        acc.add(redo, out[redo])
+        return out, todo, acc
 
 
 def _option(name: str) -> property:
@@ -644,5 +598,5 @@ def _option(name: str) -> property:
 
 
 for _name in OPTION_NAMES:
-    if _name != "control_mesh":  # the Editor keeps the loaded mesh in ``_control_mesh``
+    if _name != "control_mesh":  # the Editor keeps the loaded mesh in ``_cage`` (set ``options`` to change it)
         setattr(Editor, _name, _option(_name))

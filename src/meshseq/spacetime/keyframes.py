@@ -16,6 +16,7 @@ minimization.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -27,7 +28,8 @@ from .quality import folded_mask
 from .reconstruct import FrameSystem
 from .refine import repair_folds
 
-__all__ = ["KeyframeConstraints", "als_keyframes", "SUBSPACE_INIT_MAX_KEYFRAMES"]
+__all__ = ["KeyframeConstraints", "keyframe_constraints", "keyframe_signature", "als_keyframes", "solve_keyframes",
+           "SUBSPACE_INIT_MAX_KEYFRAMES"]
 
 #: keyframe solves of more keyframes than this start ALS from the linear solution instead of the
 #: subspace one (each subspace solve builds its own control-mesh system; ALS converges from either)
@@ -173,6 +175,67 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
         # the repaired keyframe keeps the rotations of its last global step (they reproduce it)
         U, R, _ = repair_folds(system, Vk, U, lambda rows, X: folded_mask(Vk[rows], X, system.F), R=R)
     return U, R, energies
+
+
+def keyframe_signature(targets: dict, keyframe_method: str, keyframe_init: str, iterations: int) -> tuple:
+    """What a keyframe's canonical solution depends on besides the system: its targets (bytes of every
+    array) and the options of the keyframe solve.  A cached solution of another signature is stale."""
+    items = []
+    for name in sorted(targets):
+        t = targets[name]
+        items.append((name, None if t.translate is None else t.translate.tobytes(),
+                      None if t.position is None else t.position.tobytes(),
+                      None if t.rotation is None else t.rotation.tobytes()))
+    return (tuple(items), keyframe_method, keyframe_init, iterations)
+
+
+def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Callable, start: Callable,
+                    keyframe_method: str, iterations: int, chunk: int, init: str = "method",
+                    warm: dict | None = None) -> dict:
+    """Solve keyframes ``frames`` of the sequence ``Vs (T, n, 3)``, ``chunk`` at a time; ``{frame: (U, R)}``.
+
+    Parameters
+    ----------
+    constraints : callable
+        ``constraints(frame)`` -> :class:`KeyframeConstraints`; a keyframe that moves nothing is the original.
+    start : callable
+        ``start(frames, cons)`` -> ``(U0, R0 or None)``, the one-shot solutions (:mod:`.keyframe_start`).
+    keyframe_method : {"als", "subspace", "linear", "two_pass"}
+        Not ``als``: the start is the solution (rotations fitted to it for ``linear``).
+    init : {"method", "warm"}
+        ``warm`` (ALS only): start from ``warm[frame]`` (a previous solution ``(n, 3)``) where there is one.
+    """
+    out = {}
+    todo = []
+    for f in frames:
+        kc = constraints(f)
+        if not kc.moves:
+            V = Vs[f]
+            out[f] = (V.copy(), np.broadcast_to(np.eye(3), V.shape + (3,)).copy())
+        else:
+            todo.append((f, kc))
+    warm = warm or {}
+    for s in range(0, len(todo), chunk):
+        part = todo[s : s + chunk]
+        fr = [f for f, _ in part]
+        cons = [kc for _, kc in part]
+        Vk = Vs[fr]
+        if init == "warm":
+            U0 = np.stack([warm[f] if f in warm else Vk[b] for b, f in enumerate(fr)])
+            missing = [b for b, f in enumerate(fr) if f not in warm]
+            if missing:
+                U0[missing] = start([fr[b] for b in missing], [cons[b] for b in missing])[0]
+        else:
+            U0, R0 = start(fr, cons)
+            if keyframe_method != "als":
+                R0 = system.rotations(Vk, U0) if R0 is None or keyframe_method == "linear" else R0
+                for b, f in enumerate(fr):
+                    out[f] = (U0[b], R0[b])
+                continue
+        U, R, _ = als_keyframes(system, Vk, cons, U0, iterations)
+        for b, f in enumerate(fr):
+            out[f] = (U[b], R[b])
+    return out
 
 
 def _covariances(system: FrameSystem, Vk, U):

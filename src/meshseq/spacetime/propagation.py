@@ -18,11 +18,21 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotations.quaternion import make_sign_continuous, matrix_to_quat_wxyz, quat_log
+from .interpolation import key_weights
 from .reconstruct import batched_local_frames
 from .rigid import from_root, to_root
 from .trajectory import edit_trajectories, local_translation_trajectories
 
-__all__ = ["moved_handles", "key_values", "handle_curves", "reconstruct_frames", "as_run"]
+__all__ = ["reached_frames", "moved_handles", "key_values", "handle_curves", "reconstruct_frames", "as_run"]
+
+
+def reached_frames(T: int, keys: list, outside: str, Uk: np.ndarray, Vk: np.ndarray):
+    """Step 3's coefficients ``C (T, K)`` (:func:`.interpolation.key_weights` of ``keys``, ``[(frame,
+    influence)]``) and the frames ``reached (T,)`` a keyframe that moves something reaches (``Uk`` its
+    solutions, ``Vk`` the original keyframes): the frames only identity keyframes reach come back exactly."""
+    C, reached = key_weights(T, keys, outside)
+    moving = np.any(Uk != Vk, axis=(1, 2))
+    return C, reached & np.any(C[:, moving] != 0.0, axis=1)
 
 
 def moved_handles(con: np.ndarray, rows: dict, Uk: np.ndarray, Vk: np.ndarray):
