@@ -35,6 +35,8 @@ from ..pipeline import edit_with_report
 from ..spacetime import Editor, HandleTarget
 from ..spacetime.handles import keyframe_targets, select_handle
 from ..spacetime.rigid import root_frames
+from ..spacetime.options import EditorOptions
+from ..spec.lowering import solver_options
 from ..spec.models import ADVANCED_SECTIONS, SolverSpec, load_spec, save_spec
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
@@ -48,8 +50,8 @@ log = logging.getLogger(__name__)
 class _Build:
     """One background build of the solver for a set of handles (``key`` None: shared pieces only)."""
 
-    def __init__(self, key, handles: dict, kw: dict):
-        self.key, self.handles, self.kw = key, handles, kw
+    def __init__(self, key, handles: dict, options):
+        self.key, self.handles, self.options = key, handles, options
         self.done = threading.Event()
         self.editor = None
         self.error: BaseException | None = None
@@ -146,7 +148,11 @@ class EditSession:
         self.state.radius = 0.03 * seq.diagonal
         self.drag_iterations = int(drag_iterations)
         self.up = up
+        self.spec_dir: Path | None = None  # the folder of the spec last loaded from a file
+        #: the ``[solver]`` table as the spec says it (the keys that differ from the default) and its lowering
+        #: by the spec's one lowering, the options every editor of this session runs with
         self.solver: dict = {}
+        self.editor_options: EditorOptions = self._lower_solver({})[1]
         self.extra_sections: dict = {}  # advanced sections the studio does not edit (mixing, filter, morph)
         self.foot_handles: list[str] = []
         self.footprints: dict[str, list] = {}
@@ -170,7 +176,6 @@ class EditSession:
         self._root = None
         self._control = False
         self._warm = False
-        self.spec_dir: Path | None = None  # the folder of the spec last loaded from a file
         self.unsolved: set[int] = set()  # keyframes moved while the solver was being built
         self._undo: list[tuple[str, dict]] = []
         self._redo: list[tuple[str, dict]] = []
@@ -289,28 +294,27 @@ class EditSession:
         """
         if key not in SolverSpec.model_fields:
             raise SpecError(f"expected one of {', '.join(SolverSpec.model_fields)}, got {key!r}", key="solver")
-        defaults = SolverSpec().model_dump(mode="json")
-        checked = load_spec({"version": 1, "solver": {**self.solver, key: value}}).solver.model_dump(mode="json")
-        self.solver = {k: v for k, v in checked.items() if v != defaults.get(k)}
+        self.solver, self.editor_options = self._lower_solver({**self.solver, key: value})
         self.previews.clear()
         self.state.version += 1
-        self.state.status = f"solver: {key} = {checked[key]!r}"
+        self.state.status = f"solver: {key} = {self.options[key]!r}"
         self.prepare()
 
     # -- the editor --------------------------------------------------------
-    def _solver_kwargs(self) -> dict:
-        """The spec's ``[solver]`` keys as :class:`Editor` arguments: every key the spec model has
-        (a hand-kept list once dropped ``keyframe_init``, so a loaded ``linear`` ran ``subspace``)."""
-        kw = {k: self.solver[k] for k in SolverSpec.model_fields if k in self.solver}
-        if kw.get("control_mesh") is not None:  # a file named relative to the spec it came from
-            cm = Path(kw["control_mesh"])
-            kw["control_mesh"] = cm if cm.is_absolute() or self.spec_dir is None else self.spec_dir / cm
-        return kw
+    def _lower_solver(self, table: dict) -> tuple[dict, EditorOptions]:
+        """``(table, options)``: a ``[solver]`` table validated as the spec's (the keys that differ from the
+        default kept) and its :class:`EditorOptions` by :func:`meshseq.spec.lowering.solver_options`, what
+        ``meshseq edit`` runs (``control_mesh`` resolved against the folder of the spec loaded, and it
+        must exist: ``solver.control_mesh: expected an existing mesh file``)."""
+        sp = load_spec({"version": 1, "solver": table})
+        defaults = SolverSpec().model_dump(mode="json")
+        kept = {k: v for k, v in sp.solver.model_dump(mode="json").items() if v != defaults.get(k)}
+        return kept, solver_options(sp, self.spec_dir)
 
     def _solver_key(self) -> tuple:
         """What the editor's factorization depends on: the handles and the solver options."""
         hs = tuple((n, h.ids.tobytes()) for n, h in self.state.handles.items())
-        return hs, tuple(sorted(self._solver_kwargs().items()))
+        return hs, self.editor_options
 
     @property
     def solver_ready(self) -> bool:
@@ -339,7 +343,7 @@ class EditSession:
         key = self._solver_key() if self.state.handles else None
         if key is not None and (key in self._builds or (self._editor is not None and self._editor_key == key)):
             return
-        b = _Build(key, {n: h.ids.copy() for n, h in self.state.handles.items()}, self._solver_kwargs())
+        b = _Build(key, {n: h.ids.copy() for n, h in self.state.handles.items()}, self.editor_options)
         if key is not None:
             self._builds = {key: b}  # older builds are of handle sets that are gone
         self._building = b
@@ -358,9 +362,9 @@ class EditSession:
             if self._root is None:
                 stage(f"root frames of {self.seq.n_frames} frames")
                 self._root = sequence_root_frames(self.seq)
-            kw = self._solver_kwargs()
-            if kw.get("keyframe_method", "als") == "als" and kw.get("keyframe_init") == "subspace" \
-                    and kw.get("control_mesh") is None and not self._control:
+            o = self.editor_options
+            if o.keyframe_method == "als" and o.keyframe_init == "subspace" and o.control_mesh is None \
+                    and not self._control:
                 stage("control mesh for the keyframes' subspace start")
                 try:
                     cached_control_mesh(self.seq.vertices[0], self.seq.faces)
@@ -372,9 +376,9 @@ class EditSession:
                 warm_up_solver()
                 self._warm = True
 
-    def _new_editor(self, handles: dict, kw: dict, b: _Build | None = None):
+    def _new_editor(self, handles: dict, options: EditorOptions, b: _Build | None = None):
         self._shared_pieces(b)
-        ed = Editor(self.seq, handles, **kw)
+        ed = Editor(self.seq, handles, options=options)
         ed._root = self._root  # the sequence's root frames: the same for every editor, read only
         if b is not None:
             b.stage = f"factorizing ({self.seq.n_vertices} vertices, {sum(len(v) for v in handles.values())} in handles)"
@@ -387,7 +391,7 @@ class EditSession:
             if b.key is None:
                 self._shared_pieces(b)
             else:
-                b.editor = self._new_editor(b.handles, b.kw, b)
+                b.editor = self._new_editor(b.handles, b.options, b)
         except BaseException as e:  # noqa: BLE001 -- reported by editor() on the worker
             b.error = e
         finally:
@@ -415,7 +419,7 @@ class EditSession:
             if b is not None and b.error is None and b.editor is not None:
                 ed = b.editor
             else:
-                ed = self._new_editor({n: h.ids for n, h in st.handles.items()}, self._solver_kwargs())
+                ed = self._new_editor({n: h.ids for n, h in st.handles.items()}, self.editor_options)
             self._editor, self._editor_key, self._pushed = ed, key, {}
             self._builds.pop(key, None)
         ed = self._editor
@@ -654,6 +658,9 @@ class EditSession:
                     self.spec_dir = Path(spec).resolve().parent
             except OSError:
                 pass
+        # the [solver] table lowered as `meshseq edit` lowers it: a control mesh file that is not there
+        # fails the Load here (the session is restored), not the first solve later
+        solver, options = self._lower_solver(sp.solver.model_dump(mode="json"))
         seq = self.seq
         st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps)
         st.radius, st.rings, st.region_mode, st.view = (self.state.radius, self.state.rings,
@@ -687,8 +694,7 @@ class EditSession:
         st.pin_others = True
         st.selected = next(iter(st.handles), None)
         self.state = st
-        defaults = SolverSpec().model_dump(mode="json")
-        self.solver = {k: v for k, v in sp.solver.model_dump(mode="json").items() if v != defaults.get(k)}
+        self.solver, self.editor_options = solver, options
         self.extra_sections = {k: getattr(sp, k).model_dump(mode="json", exclude_unset=True)
                                for k in ADVANCED_SECTIONS
                                if getattr(sp, k) is not None}
@@ -733,7 +739,7 @@ class EditSession:
             "footprint_edits": {k: v.copy() for k, v in self.footprint_edits.items()},
             "detect_params": dict(self.detect_params), "up": self.up,
             "path": None if self.path is None else [p.copy() for p in self.path],
-            "solver": dict(self.solver), "extra_sections": copy.deepcopy(self.extra_sections),
+            "solver": dict(self.solver), "editor_options": self.editor_options, "extra_sections": copy.deepcopy(self.extra_sections),
         }
         if full:
             snap.update(state=st, edited=self.edited, report=self.report, previews=dict(self.previews),
@@ -759,7 +765,8 @@ class EditSession:
         self.footprint_edits = {k: v.copy() for k, v in snap["footprint_edits"].items()}
         self.detect_params, self.up = dict(snap["detect_params"]), snap["up"]
         self.path = None if snap["path"] is None else [p.copy() for p in snap["path"]]
-        self.solver, self.extra_sections = dict(snap["solver"]), copy.deepcopy(snap["extra_sections"])
+        self.solver, self.editor_options = dict(snap["solver"]), snap["editor_options"]
+        self.extra_sections = copy.deepcopy(snap["extra_sections"])
         if "state" in snap:
             self.edited, self.report, self.previews = snap["edited"], snap["report"], snap["previews"]
             st.version, st.result_version, self.unsolved = snap["version"], snap["result_version"], snap["unsolved"]
