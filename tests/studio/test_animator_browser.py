@@ -8,13 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from .test_e2e_browser import CURRENT, UI_TIMEOUT_MS, _chromium, fill_text, open_studio, wait_for
+from browserhelpers import CURRENT, UI_TIMEOUT_MS, chromium, fill_text, open_studio, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
-    _chromium()  # skips where Chromium is absent
+    chromium()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq.datasets.twist_bar import twist_bar

@@ -18,30 +18,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browserhelpers import CURRENT, UI_TIMEOUT_MS, WAIT_S, choose, chromium, click_button, fill_text, open_studio, retry, set_input, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]
 #: the studio's propagated result, its export (.npz keeps float64) and a `meshseq edit` replay of
 #: the saved spec agree to round-off: propagation depends on the spec only
 REPLAY_ATOL = 1e-9
-#: generous: the test waits on state (the server's values, the page's elements), never on the clock,
-#: and a loaded machine (other work on both cores) may take many seconds to render a step
-UI_TIMEOUT_MS = 120_000
-WAIT_S = 120.0
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-
-
-def _chromium() -> str:
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"Chromium not found at {CHROMIUM} (make test installs it via scripts/install-system-deps.sh)")
-    pytest.importorskip("playwright.sync_api", reason="playwright (the test extra) is not installed")
-    return CHROMIUM
 
 
 @pytest.fixture
@@ -49,99 +34,6 @@ def bar():
     from meshseq.datasets.twist_bar import twist_bar
 
     return twist_bar(frames=10, cross_divisions=4, length_divisions=10).replace(name="bar")
-
-
-def open_studio(pw, studio, profile, width: int = 1280, height: int = 800):
-    """A fresh Chromium profile on the studio's URL, once its panel is up and the page connected:
-    ``(context, page)``; the caller closes the context."""
-    ctx = pw.chromium.launch_persistent_context(
-        str(profile), executable_path=_chromium(), headless=True, args=CHROMIUM_ARGS,
-        viewport={"width": width, "height": height})
-    try:
-        page = ctx.pages[0] if ctx.pages else ctx.new_page()
-        page.set_default_timeout(UI_TIMEOUT_MS)  # every playwright step: actionability waits, generous
-        n = len(studio.server.get_clients())
-        page.goto(studio.url)
-        page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
-        wait_for(lambda: len(studio.server.get_clients()) > n, what="the browser to connect")
-    except BaseException:
-        ctx.close()
-        raise
-    return ctx, page
-
-
-def row_inputs(page, label: str):
-    """The <input>s of the panel row whose label text is exactly ``label``."""
-    lab = page.locator("p", has_text=re.compile(rf"^{re.escape(label)}$")).first
-    row = lab.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
-    return row.locator("input:not([type=hidden])")
-
-
-def set_input(page, label: str, value, done, index: int = 0) -> None:
-    """Type a number into (component ``index`` of) a panel input and press Enter, until ``done()``
-    (the server has it)."""
-    def step():
-        box = row_inputs(page, label).nth(index)
-        box.click(timeout=15_000)
-        box.fill(str(value), timeout=15_000)
-        box.press("Enter", timeout=15_000)
-
-    retry(step, done, what=f"{label!r}[{index}] = {value} on the server")
-
-
-def fill_text(page, label: str, value: str, handle) -> None:
-    """Type into a text field (it sends on change: Tab out), until the server has the value."""
-    def step():
-        box = row_inputs(page, label).first
-        box.fill(value, timeout=15_000)
-        box.press("Tab", timeout=15_000)
-
-    retry(step, lambda: handle.value == value, what=f"{label!r} = {value!r} on the server")
-
-
-def retry(step, done, what: str, timeout: float = WAIT_S, attempt_s: float = 15.0) -> None:
-    """Do ``step()`` until ``done()``: a click lost in a re-render of the panel (a loaded machine)
-    is made again.  ``step`` may raise playwright's errors (an element that left the page)."""
-    t_end = time.monotonic() + timeout
-    while not done():
-        if time.monotonic() > t_end:
-            wait_for(done, timeout=0, what=what)  # raises with the studio's status
-        try:
-            step()
-        except Exception:  # noqa: BLE001 -- playwright's timeout / detached element: try again
-            pass
-        t0 = time.monotonic()
-        while not done() and time.monotonic() - t0 < attempt_s:
-            time.sleep(0.05)
-
-
-def choose(page, label: str, option: str, done) -> None:
-    """Pick ``option`` in the dropdown ``label``, until the server has it (``done()``)."""
-    def step():
-        opt = page.get_by_role("option", name=option, exact=True)
-        if not opt.is_visible():
-            page.get_by_label(label, exact=True).click(timeout=15_000)
-        opt.click(timeout=15_000)
-
-    retry(step, done, what=f"{label!r} = {option!r} on the server")
-
-
-def click_button(page, name: str) -> None:
-    page.get_by_role("button", name=name, exact=True).click()
-
-
-#: the studio under test, for failure messages
-CURRENT: dict = {}
-
-
-def wait_for(cond, timeout: float = WAIT_S, what: str = "condition") -> None:
-    t0 = time.monotonic()
-    while not cond():
-        if time.monotonic() - t0 > timeout:
-            st = CURRENT.get("studio")
-            extra = f" (status: {st.session.state.status!r}; errors: {st.errors})" if st is not None else ""
-            raise AssertionError(f"timed out waiting for {what}{extra}")
-        time.sleep(0.05)
 
 
 def screenshot_rgb(page) -> np.ndarray:
@@ -210,7 +102,7 @@ def project(client, X, width: int, height: int) -> tuple[float, float]:
 
 
 def test_studio_in_chromium(bar, tmp_path, capfd):
-    _chromium()  # skips where Chromium is absent
+    chromium()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq import load, save
