@@ -20,7 +20,8 @@ UI_TIMEOUT_MS = 120_000
 WAIT_S = 120.0
 
 
-def chromium() -> str:
+def chromium_path() -> str:
+    """The Debian Chromium (skips the test without it or without playwright)."""
     if not Path(CHROMIUM).exists():
         pytest.skip(f"Chromium not found at {CHROMIUM} (make test installs it via scripts/install-system-deps.sh)")
     pytest.importorskip("playwright.sync_api", reason="playwright (the test extra) is not installed")
@@ -31,7 +32,7 @@ def open_studio(pw, studio, profile, width: int = 1280, height: int = 800):
     """A fresh Chromium profile on the studio's URL, once its panel is up and the page connected:
     ``(context, page)``; the caller closes the context."""
     ctx = pw.chromium.launch_persistent_context(
-        str(profile), executable_path=chromium(), headless=True, args=CHROMIUM_ARGS,
+        str(profile), executable_path=chromium_path(), headless=True, args=CHROMIUM_ARGS,
         viewport={"width": width, "height": height})
     try:
         page = ctx.pages[0] if ctx.pages else ctx.new_page()

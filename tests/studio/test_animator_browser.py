@@ -8,13 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from browserhelpers import CURRENT, UI_TIMEOUT_MS, chromium, fill_text, open_studio, wait_for
+from browserhelpers import CURRENT, UI_TIMEOUT_MS, chromium_path, fill_text, open_studio, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
-    chromium()  # skips where Chromium is absent
+    chromium_path()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq.datasets.twist_bar import twist_bar

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browserhelpers import CURRENT, UI_TIMEOUT_MS, WAIT_S, choose, chromium, click_button, fill_text, open_studio, retry, set_input, wait_for
+from browserhelpers import (CURRENT, UI_TIMEOUT_MS, WAIT_S, choose, chromium_path, click_button, fill_text, open_studio,
+                            retry, set_input, wait_for)
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
@@ -102,7 +103,7 @@ def project(client, X, width: int, height: int) -> tuple[float, float]:
 
 
 def test_studio_in_chromium(bar, tmp_path, capfd):
-    chromium()  # skips where Chromium is absent
+    chromium_path()  # skips where Chromium is absent
     from playwright.sync_api import sync_playwright
 
     from meshseq import load, save

@@ -17,7 +17,7 @@ import threading
 import numpy as np
 import pytest
 
-from browserhelpers import CHROMIUM_ARGS, UI_TIMEOUT_MS, chromium, open_studio, wait_for
+from browserhelpers import CHROMIUM_ARGS, UI_TIMEOUT_MS, chromium_path, open_studio, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -68,7 +68,7 @@ def hostile_server():
 
 
 def test_hostile_origin_and_tokenless_client_get_nothing(tmp_path, hostile_server):
-    chromium = chromium()
+    chromium = chromium_path()
     import viser
     from playwright.sync_api import sync_playwright
 
@@ -134,7 +134,7 @@ def test_hostile_origin_and_tokenless_client_get_nothing(tmp_path, hostile_serve
 
 def test_handle_name_cannot_read_server_images(tmp_path):
     """A spec with a handle named like a markdown image: the panel shows the text; no file is read."""
-    chromium = chromium()
+    chromium = chromium_path()
     from playwright.sync_api import sync_playwright
 
     from meshseq.datasets.twist_bar import twist_bar
