@@ -16,7 +16,11 @@ worse, 29 after 100 iterations).  There the fitted rotations change abruptly fro
 For every frame with folded triangles, the rotations of the vertices within :data:`FOLD_RING` rings of
 them are smoothed (:data:`FOLD_PASSES` passes of one-ring averaging projected on SO(3)) and the frame is
 solved again with its handles held; repeated up to :data:`FOLD_ROUNDS` times until :data:`FOLD_PATIENCE` rounds
-in a row remove no fold, and a frame keeps the round with the fewest folds.  Measured on the crane keyframe 60: 21 folds -> 0 in 5
+in a row remove no fold, and a keyframe keeps its round with the fewest folds, a chunk of in-between frames
+the round with the fewest folds over its frames (all its frames from that round, so neighbours match; an
+unrepairable fold is left as it came instead of spread to the frames around it: elephant 1 fold in 1 frame,
+formerly 5 frames).  Which folded triangles the input flips itself is asked of the folded ones only, once per
+frame and triangle (formerly of every triangle of every repaired frame: half of the crane repair's time).  Measured on the crane keyframe 60: 21 folds -> 0 in 5
 rounds, distortion 1.88e-3 -> 1.62e-3 (lower: a smooth rotation field there is the better minimum).
 """
 
@@ -103,18 +107,34 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
 
 def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
     """:func:`repair_folds` on ``out[frames]`` in place, against the folds beyond the input's
-    (``folded_faces.beyond_input``); returns the frames changed and the folds left per frame ``(T,)``."""
+    (``folded_faces.beyond_input``); returns the frames changed and the folds left per frame ``(T,)``.
+
+    Frames are tested for folds first (every triangle, one pass); whether the input itself flips a folded
+    triangle nearby (:func:`.quality.unstable_faces`) is asked of the folded triangles only, so a sequence
+    without folds costs one normal test per triangle and frame."""
     F = system.F
     T = Vs.shape[0]
     changed, left = [], np.zeros(T, np.int64)
+    # whether the input flips a triangle near frame t, asked once per (frame, triangle) folded at some round
+    known = np.zeros((T, F.shape[0]), bool)
+    unstable = np.zeros((T, F.shape[0]), bool)
+
+    def folds(ts, X):
+        """Triangles of frames ``ts`` folded in ``X (len(ts), n, 3)`` that the input does not flip nearby."""
+        fm = folded_mask(Vs[ts], X, F)
+        for r in np.flatnonzero(fm.any(axis=1)):
+            t = ts[r]
+            f = np.flatnonzero(fm[r] & ~known[t])
+            if f.size:
+                unstable[t, f] = unstable_faces(Vs, F[f], [t])[0]
+                known[t, f] = True
+            fm[r] &= ~unstable[t]
+        return fm
+
     folded = np.zeros((T, F.shape[0]), bool)
     for s in range(0, frames.size, step):
         ts = frames[s : s + step]
-        fm = folded_mask(Vs[ts], out[ts], F)  # then the input's own flips taken out where there are folds
-        some = np.flatnonzero(fm.any(axis=1))
-        if some.size:
-            fm[some] &= ~unstable_faces(Vs, F, ts[some])
-        folded[ts] = fm
+        folded[ts] = folds(ts, out[ts])
     if not folded.any():
         return np.zeros(0, np.int64), left
     # seeds: the folds of the frames within FOLD_WINDOW (edited frames), so that neighbours move together
@@ -125,12 +145,10 @@ def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, 
         seeds[d:] |= folded[:-d] & hit[d:, None]
         seeds[:-d] |= folded[d:] & hit[:-d, None]
     act = frames[seeds[frames].any(axis=1)]
+
     for s in range(0, act.size, step):
         ts = act[s : s + step]
-        unstable = unstable_faces(Vs, F, ts)
-        U, _, cnt = repair_folds(system, Vs[ts], out[ts],
-                                 lambda rows, X, ts=ts, un=unstable: folded_mask(Vs[ts[rows]], X, F, un[rows]),
-                                 seeds=seeds[ts])
+        U, _, cnt = repair_folds(system, Vs[ts], out[ts], lambda rows, X, ts=ts: folds(ts[rows], X), seeds=seeds[ts])
         diff = np.any(U != out[ts], axis=(1, 2))
         out[ts[diff]] = U[diff]
         changed.append(ts[diff])
@@ -190,7 +208,9 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
         now = folds(rows, cur)
         cnt = now.sum(axis=1)
         before = best[rows].copy()
-        better = np.ones(rows.size, bool) if coherent else cnt < before
+        # a sequence keeps the round with the fewest folds over its frames (all frames from the same
+        # round: consecutive frames get the same treatment); a keyframe its own best round
+        better = np.full(rows.size, cnt.sum() < before.sum()) if coherent else cnt < before
         U[rows[better]] = cur[better]
         if R is not None:
             R[rows[better]] = Rr[better]
