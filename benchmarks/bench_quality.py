@@ -10,8 +10,10 @@ the volume ratio range over every frame, folded triangles (normal against the in
 on triangles the input itself does not flip within ±2 frames), the largest
 per-frame 99th percentile of ``|log(l/l0)|``, in-between over keyframe distortion (max over frames),
 the jitter ratio (mean second difference, output over input, every vertex and the moved ones), the
-edit's wall time (median of ``REPEAT`` runs; ratio against the "before" row of the same run) and, for
-the default row, the report's cost (``report=True`` over ``report=False``, medians, same run).
+edit's wall time and CPU time (medians of ``REPEAT`` runs; ratios against the "before" row of the same
+run: on a loaded machine the CPU ratio is the steadier one), the wall time of the in-between fold repair
+(the report's ``timings.fold_repair``, and its share of the edit) and, for the default row, the report's
+cost (``report=True`` over ``report=False``, medians, same run).
 
 Bars: volume within ±3 %, 0 folds, in-between/keyframe distortion ≤ 1.5, jitter ≤ 1.05, p99 stretch
 ≤ 0.3, time ≤ the linear start's.
@@ -40,8 +42,8 @@ from meshseq.spacetime.quality import measure  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "quality"
 REPEAT = int(os.environ.get("BENCH_REPEAT", "3"))
-#: BENCH_ROWS="default,before (eq. 5 paths, no refinement)": only these rows (the section is not written)
-ONLY = [r for r in os.environ.get("BENCH_ROWS", "").split(",") if r]
+#: BENCH_ROWS="default;before": only the rows whose labels start so, ';'-separated (the section is not written)
+ONLY = [r.strip() for r in os.environ.get("BENCH_ROWS", "").split(";") if r.strip()]
 
 #: name -> (input below ../shared/data, faces or None, spec)
 CASES = {
@@ -71,39 +73,47 @@ def load_case(name):
 
 
 def run(seq, spec, overrides, repeat=REPEAT, report=False):
-    times, out = [], None
+    """``(quality, median wall s, report, median CPU s, median fold-repair wall s)`` of ``repeat`` edits."""
+    times, cpus, repairs, out = [], [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out, rep = edit_with_report(seq, spec, report=report, **overrides)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        repairs.append(rep.get("timings", {}).get("fold_repair", 0.0))
     frames = sorted(k.frame for k in spec.keyframes)
-    return measure(seq, out, frames), statistics.median(times), rep
+    return (measure(seq, out, frames), statistics.median(times), rep, statistics.median(cpus),
+            statistics.median(repairs))
 
 
-def fmt_row(case, label, q, t, t_lin, extra=" – |"):
+def fmt_row(case, label, res, base, extra=" – |"):
+    q, t, _, cpu, rep_s = res
     v, d, j = q["volume_ratio"], q["distortion"], q["jitter"]
     r = d["inbetween_over_keyframes"]
     fo = q["folded_faces"]
-    return (f"| {case} | {label} | {v['min']:.3f} – {v['max']:.3f} | {fo['max']} ({fo['beyond_input']['max']}) | "
-            f"{q['edge_stretch']['p99_max']:.3f} | {'–' if r is None else f'{r:.2f}'} | "
-            f"{j['ratio']:.3f} / {j['moved_ratio']:.3f} | {t:.1f} s ({t / t_lin:.2f}×) |{extra}")
+    beyond = fo["beyond_input"]
+    return (f"| {case} | {label} | {v['min']:.3f} – {v['max']:.3f} | {fo['max']} ({beyond['max']}; "
+            f"{len(beyond['frames'])} fr) | {q['edge_stretch']['p99_max']:.3f} | {'–' if r is None else f'{r:.2f}'} | "
+            f"{j['ratio']:.3f} / {j['moved_ratio']:.3f} | {t:.1f} s ({t / base[1]:.2f}×) | "
+            f"{cpu:.1f} s ({cpu / base[3]:.2f}×) | {rep_s:.2f} s ({100 * rep_s / t:.0f} %) |{extra}")
 
 
 def main(names):
-    lines = ["| case | row | volume ratio min – max | folded max/frame (beyond the input's) | p99 stretch |"
-             " in-between / key distortion | jitter all / moved | edit time (vs before) | report cost |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | row | volume ratio min – max | folded max/frame (beyond the input's; frames) | p99 stretch |"
+             " in-between / key distortion | jitter all / moved | edit time (vs before) | edit CPU (vs before) |"
+             " fold repair (of the edit) | report cost |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         seq, spec = load_case(name)
         if not ONLY:
             run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
-        rows = {k: v for k, v in ROWS.items() if not ONLY or k in ONLY}
+        rows = {k: v for k, v in ROWS.items() if not ONLY or any(k.startswith(o) for o in ONLY)}
         res = {label: run(seq, spec, ov, repeat=REPEAT if label != "subspace start" else 1) for label, ov in rows.items()}
         t_rep = run(seq, spec, {}, report=True)[1] if "default" in res else 1.0
-        t_lin = res["before (eq. 5 paths, no refinement)"][1] if "before (eq. 5 paths, no refinement)" in res else 1.0
-        for label, (q, t, _) in res.items():
-            extra = f" +{100 * (t_rep / t - 1):.0f} % |" if label == "default" else " – |"
-            row = fmt_row(name, label, q, t, t_lin, extra)
+        base = res.get("before (eq. 5 paths, no refinement)", (None, 1.0, None, 1.0, 0.0))
+        for label, r in res.items():
+            extra = f" +{100 * (t_rep / r[1] - 1):.0f} % |" if label == "default" else " – |"
+            row = fmt_row(name, label, r, base, extra)
             print(row, flush=True)
             lines.append(row)
     return lines

@@ -16,6 +16,7 @@ class Clock:
     def __init__(self):
         self._steps: dict[str, float] = {}
         self.asides: dict[str, float] = {}
+        self._parts: dict[str, float] = {}
 
     @contextmanager
     def __call__(self, name: str):
@@ -34,7 +35,11 @@ class Clock:
         finally:
             self.asides[name] = self.asides.get(name, 0.0) + time.perf_counter() - t0
 
+    def part(self, name: str, seconds: float) -> None:
+        """Book ``seconds`` spent inside a step under ``name`` as well (a part, not taken out of the step)."""
+        self._parts[name] = self._parts.get(name, 0.0) + float(seconds)
+
     @property
     def timings(self) -> dict[str, float]:
-        """Seconds per step, with the asides of timed steps booked to them."""
-        return {k: v + self.asides.get(k, 0.0) for k, v in self._steps.items()}
+        """Seconds per step, with the asides of timed steps booked to them, then the parts."""
+        return {**{k: v + self.asides.get(k, 0.0) for k, v in self._steps.items()}, **self._parts}

@@ -577,6 +577,7 @@ class Editor:
                                        estimates=None if acc is None else acc.distortion)
             self.refined = info["iterations"]
             self.fold_repaired = info["fold_repaired"]
+            clock.part("fold_repair", info["repair_seconds"])  # of the reconstruction's time
             redo = np.flatnonzero(self.refined)
             if redo.size:
                 if vfix is not None:

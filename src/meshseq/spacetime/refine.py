@@ -26,6 +26,8 @@ rounds, distortion 1.88e-3 -> 1.62e-3 (lower: a smooth rotation field there is t
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -77,7 +79,8 @@ def iteration_counts(d: np.ndarray, frames: np.ndarray, limit: float, T: int, km
 
 def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarray, key_frames: np.ndarray,
                         target: float, step: int, sample_ids: np.ndarray, estimates: np.ndarray | None = None) -> dict:
-    """Refine frames of ``out`` in place; returns ``{"iterations": (T,) counts, "limit": distortion aimed at}``.
+    """Refine frames of ``out`` in place; returns ``{"iterations": (T,) counts, "limit": distortion aimed at,
+    "fold_repaired": frames changed by the fold repair, "folds_left": (T,), "repair_seconds": its wall time}``.
 
     ``estimates (T,)``: the sampled distortions of every frame when the caller has them already (the
     report's quality accumulator measures them on the same sample)."""
@@ -99,10 +102,12 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
         for s in range(0, fr.size, step):
             ts = fr[s : s + step]
             out[ts] = system.refine(Vs[ts], out[ts], int(k))
+    t0 = time.perf_counter()
     repaired, left = _repair_frames(system, Vs, out, np.asarray(todo, np.int64), step)
     # a repaired frame counts as refined (the report's refined_frames; the caller measures it again)
     its[repaired] = np.maximum(its[repaired], 1)
-    return {"iterations": its, "limit": limit, "fold_repaired": repaired, "folds_left": left}
+    return {"iterations": its, "limit": limit, "fold_repaired": repaired, "folds_left": left,
+            "repair_seconds": time.perf_counter() - t0}
 
 
 def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
