@@ -5,6 +5,7 @@ Folds are counted here from scratch (face normals of the input against the outpu
 
 import numpy as np
 
+from meshseq.pipeline import edit_with_report
 from meshseq.spacetime.reconstruct import FrameSystem
 from meshseq.spacetime.refine import _repair_frames, repair_folds
 
@@ -87,3 +88,14 @@ def test_coherent_repair_keeps_the_round_with_fewest_folds(bar):
     U, _, left = repair_folds(sys_, Vs, out, folds, seeds=seeds)
     assert len(seen) >= 3 and left.sum() == 1
     assert np.array_equal(U, seen[1])  # seen[0]: the input itself, seen[1]: round 1
+
+
+def test_report_times_the_fold_repair_as_part_of_the_reconstruction(bar):
+    top = bar.vertices[0, bar.groups["top"]].mean(0)
+    spec = {"version": 1,
+            "handles": {"tip": {"sphere": {"frame": 0, "center": top.tolist(), "radius": 0.3}},
+                        "base": {"group": "bottom"}},
+            "keyframes": [{"frame": 6, "handles": {"tip": {"translate": [0.2, 0, 0]}}}]}
+    t = edit_with_report(bar, spec, report=False)[1]["timings"]
+    assert 0.0 <= t["fold_repair"] <= t["reconstruction"] <= t["total"]
+    assert "fold_repair" not in edit_with_report(bar, spec, report=False, refine_target=0)[1]["timings"]
