@@ -111,3 +111,17 @@ def twist_ends(V, F):
     off[(ax + 1) % 3] = 0.3 * span
     tg = np.concatenate([V[lo], (V[hi] - c) @ Rt.T + c + off])
     return ids, tg
+
+
+def flipped_triangles(V, U, F) -> int:
+    """Triangles whose normal in ``U`` points against their normal in ``V`` (a fold count independent of
+    the library's)."""
+    n0 = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n1 = np.cross(U[F[:, 1]] - U[F[:, 0]], U[F[:, 2]] - U[F[:, 0]])
+    return int(np.count_nonzero(np.einsum("fi,fi->f", n0, n1) < 0))
+
+
+def rot_x(a):
+    """Rotation by ``a`` radians about x, (3, 3)."""
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])

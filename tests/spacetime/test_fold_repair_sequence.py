@@ -9,17 +9,7 @@ from meshseq.pipeline import edit_with_report
 from meshseq.spacetime.reconstruct import FrameSystem
 from meshseq.spacetime.refine import _repair_frames, repair_folds
 
-
-def _folds(V, U, F):
-    """Triangles whose normal in ``U`` points against their normal in ``V`` (independent count)."""
-    n0 = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    n1 = np.cross(U[F[:, 1]] - U[F[:, 0]], U[F[:, 2]] - U[F[:, 0]])
-    return int(np.count_nonzero(np.einsum("fi,fi->f", n0, n1) < 0))
-
-
-def _rot_x(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+from meshhelpers import flipped_triangles as _folds, rot_x as _rot_x
 
 
 def _system(bar):
