@@ -72,7 +72,7 @@ def test_crane_default_edit_every_other_frame():
     spec = load_spec(EXAMPLES / "crane_hand_raise.json").to_dict()
     for k in spec["keyframes"]:
         k["frame"] //= 2
-    # measured: volume 0.993-1.013, p99 0.190, jitter 1.008/1.009, in-between/key 1.10; folds 4 (2 beyond
+    # measured (issue 9, fourth pass): jitter 1.001, in-between/key 1.13; folds 4 (2 beyond
     # the input's; 24 (19) before the fold repair of refine.repair_folds, made at the frame-60 keyframe
     # solve and carried by the hold): not met, asserted at the measured level plus one
     _check(seq, load_spec(spec), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=3)
