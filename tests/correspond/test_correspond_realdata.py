@@ -33,12 +33,14 @@ SURFACE_MEAN_BAR = 0.005
 MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
-#: NOT the issue's bars (2 % and no fold): guards on today's figures (42 markers: measured 2.67 % at these
-#: frames, 2.78 % over all 48, and 1,585 folds, 9.4 %; with the 45 markers before, 2.80 % and 1,912).
-#: The max is at edge midpoints of long horse edges bridging the chest-leg concavity (vertices lie on
-#: the surface in every frame); the folds are already in the registered surface (docs/advanced.md)
+#: NOT the issue's bars (2 % and no fold): guards on today's figures.  42 markers, with the fold repair
+#: (correspond.untangle, 10 rounds): max 2.39 % at these frames (vertices, centroids, edge midpoints), and
+#: 1,241 folds at frame 0 (7.4 %; 1,246-1,289 at these frames); without the repair 1,576 (9.4 %), which
+#: the fold guard refuses.  The max is at long horse edges bridging the chest-leg concavity (vertices lie
+#: on the surface in every frame); the folds left are where the elephant has sheets the horse has not
+#: (ear flaps over the shoulder, the rope tail, the soles: docs/advanced.md)
 SURFACE_MAX_GUARD = 0.03
-FOLD_FRACTION_GUARD = 0.10
+FOLD_FRACTION_GUARD = 0.085
 
 
 @pytest.fixture(scope="module")

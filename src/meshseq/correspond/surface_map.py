@@ -19,11 +19,14 @@ from ..core._fileutil import atomic_path
 from ..geometry import face_normals
 from .closest import SurfaceLocator
 from .register import DEFAULT_STAGES, Registration
+from .untangle import folded_faces, untangle
 
 __all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "folded_faces", "fold_clusters", "MAP_FORMAT"]
 
 #: written into every map file; a file with another value is refused
 MAP_FORMAT = "meshseq.surface_map/1"
+#: default rounds of fold repair in :func:`correspond` (see :mod:`meshseq.correspond.untangle`)
+UNTANGLE_ROUNDS = 10
 
 
 @dataclass
@@ -106,17 +109,6 @@ def resample(target, smap: SurfaceMap, name: str | None = None):
                           name=name or ((target.name or "target") + "_remeshed"), groups={}, uvs=None, normals=None)
 
 
-def folded_faces(V_mapped, F, Vt, Ft, face_of_vertex) -> np.ndarray:
-    """Boolean per triangle of the remeshed surface ``(V_mapped, F)``: it faces against the target under it.
-
-    A triangle is folded when its normal makes an obtuse angle with the mean normal of the target
-    triangles its three vertices lie on.  Degenerate remeshed triangles count as folded.
-    """
-    n_src = face_normals(V_mapped, F, unit=False)
-    n_tgt = face_normals(Vt, Ft)[face_of_vertex[F]].sum(1)
-    return np.einsum("ij,ij->i", n_src, n_tgt) <= 0
-
-
 def count_folds(V_mapped, F, Vt, Ft, face_of_vertex) -> int:
     """How many :func:`folded_faces` the remeshed surface has."""
     return int(folded_faces(V_mapped, F, Vt, Ft, face_of_vertex).sum())
@@ -154,7 +146,7 @@ def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
 
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
-               stages=None) -> SurfaceMap:
+               stages=None, untangle_rounds: int = UNTANGLE_ROUNDS) -> SurfaceMap:
     """Register the source onto the target surface and map every source vertex onto it.
 
     Parameters
@@ -171,6 +163,9 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         :class:`~meshseq.correspond.register.Registration`).  An int is the number of frames sampled
         (default 8).
     stages : sequence of (weight, iterations), optional
+    untangle_rounds : int
+        Rounds of fold repair after the projection (:func:`~meshseq.correspond.untangle.untangle`;
+        0: none).  It keeps the round with the fewest folds, never more than the projection left.
 
     Returns
     -------
@@ -199,6 +194,10 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     res = reg.solve(markers.source, Vt[markers.target], stages or DEFAULT_STAGES)
     loc = SurfaceLocator(Vt, Ft)
     face, bary, pts, dist = loc.query(res.V)
+    projected_folds = int(folded_faces(pts, Fs, Vt, Ft, face).sum())
+    face, bary, pts, history = untangle(pts, face, Fs, loc, fixed=markers.source, rounds=untangle_rounds)
+    # distance of the registered surface to where its vertices end up (the repair moves some along the target)
+    dist = np.linalg.norm(pts - res.V, axis=1)
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
     tri = Ft[face]
     marker_err = np.linalg.norm(pts[markers.source] - Vt[markers.target], axis=1) / diag
@@ -210,7 +209,7 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         "projection": {"mean": float(dist.mean() / diag), "max": float(dist.max() / diag)},
         "marker_error": {"mean": float(marker_err.mean()), "max": float(marker_err.max()),
                          "worst": markers.names[int(np.argmax(marker_err))]},
-        "folds": int(folded.sum()),
+        "folds": int(folded.sum()), "folds_projected": projected_folds, "untangle_folds": history,
         "fold_clusters": fold_clusters(Fs, folded, Vs, markers),
         "seconds": round(time.perf_counter() - t0, 3),
     }
