@@ -54,7 +54,8 @@ def correspond_command(
         print(f"{out}: {r['source_vertices']} source vertices on a {r['target_vertices']}-vertex target, "
               f"{r['markers']} markers, {r['seconds']:.1f} s")
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
-              f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}")
+              f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}"
+              + (f" ({r['folds_projected']} before the fold repair)" if r.get("folds_projected", r["folds"]) != r["folds"] else ""))
         if r.get("fold_clusters"):
             where = ", ".join(f"{c['faces']} near source vertex {c['vertex']} ({c['marker']})" for c in r["fold_clusters"][:3])
             print(f"  largest fold groups: {where}; markers placed there are the remedy")
