@@ -44,6 +44,18 @@ def _quality(P, F, E, Ft, frames):
     return worst_mean, worst_max, folds
 
 
+def _against_both(M, A, B, F):
+    """Most triangles, over the frames, facing against both inputs at that frame."""
+    from meshseq.geometry import face_normals
+
+    worst = 0
+    for m, a, b in zip(M, A, B):
+        n = face_normals(m, F, unit=False)
+        worst = max(worst, int(np.sum((np.einsum("ij,ij->i", n, face_normals(a, F, unit=False)) <= 0)
+                                      & (np.einsum("ij,ij->i", n, face_normals(b, F, unit=False)) <= 0))))
+    return worst
+
+
 def _jitter(Vs):
     return float(np.linalg.norm(Vs[2:] - 2 * Vs[1:-1] + Vs[:-2], axis=2).mean())
 
@@ -64,6 +76,7 @@ def main() -> None:
     markers = read_markers(ROOT / "examples" / "morph" / "horse_elephant_markers.toml")
     load_avg = os.getloadavg()[0]
     smap, wall, cpu = _timed(lambda: correspond(H, E, markers))
+    bare, b_wall, b_cpu = _timed(lambda: correspond(H, E, markers, untangle_rounds=0))
 
     def naive():
         s, R, t = similarity_fit(H.vertices[0][markers.source], E.vertices[0][markers.target])
@@ -78,7 +91,8 @@ def main() -> None:
     peer, p_wall, p_cpu = _timed(naive)
     frames = range(0, 48, 6)
     rows = []
-    for label, m, w, c in (("ours: registration + projection", smap, wall, cpu),
+    for label, m, w, c in (("ours: registration + projection + fold repair (default)", smap, wall, cpu),
+                           ("ours without the fold repair (untangle_rounds=0)", bare, b_wall, b_cpu),
                            ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)):
         P = m.apply(E.vertices)
         mean, mx, folds = _quality(P, H.faces, E, E.faces, frames)
@@ -90,8 +104,10 @@ def main() -> None:
     t = blend_weights(48)[:, None, None]
     lin, l_wall, l_cpu = _timed(lambda: (1 - t) * H.vertices + t * R.vertices)
     ref = 0.5 * (_jitter(H.vertices) + _jitter(R.vertices))
-    mrows = [f"| ours: local frames + Laplacian coordinates | {m_wall:.2f} s | {m_cpu:.2f} s | {_jitter(out.vertices) / ref:.2f} |",
-             f"| peer: linear blend of positions | {l_wall:.3f} s | {l_cpu:.3f} s | {_jitter(lin) / ref:.2f} |"]
+    mrows = [f"| ours: local frames + Laplacian coordinates | {m_wall:.2f} s | {m_cpu:.2f} s | {_jitter(out.vertices) / ref:.2f} "
+             f"| {_against_both(out.vertices, H.vertices, R.vertices, H.faces)} |",
+             f"| peer: linear blend of positions | {l_wall:.3f} s | {l_cpu:.3f} s | {_jitter(lin) / ref:.2f} "
+             f"| {_against_both(lin, H.vertices, R.vertices, H.faces)} |"]
     print(*mrows, sep="\n")
     md = "\n".join([
         "## correspond: horse_gallop → elephant_gallop (8,431 onto 42,321 vertices)",
@@ -104,10 +120,11 @@ def main() -> None:
         "|---|---|---|---|---|---|---|",
         *rows,
         "",
-        "48-frame morph through the map (jitter: mean second difference over the mean of the two inputs'):",
+        "48-frame morph through the (default) map (jitter: mean second difference over the mean of the two inputs';",
+        "turned: the most triangles, over the frames, facing against both the horse and the remeshed elephant there):",
         "",
-        "| morph | wall | CPU | jitter ratio |",
-        "|---|---|---|---|",
+        "| morph | wall | CPU | jitter ratio | turned triangles |",
+        "|---|---|---|---|---|",
         *mrows,
     ])
     write_section("correspond", md)

@@ -195,11 +195,12 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     loc = SurfaceLocator(Vt, Ft)
     face, bary, pts, dist = loc.query(res.V)
     projected_folds = int(folded_faces(pts, Fs, Vt, Ft, face).sum())
+    pts0 = pts
     t1 = time.perf_counter()
     face, bary, pts, history = untangle(pts, face, Fs, loc, fixed=markers.source, rounds=untangle_rounds)
     t_untangle = time.perf_counter() - t1
-    # distance of the registered surface to where its vertices end up (the repair moves some along the target)
-    dist = np.linalg.norm(pts - res.V, axis=1)
+    # how far the repair moved vertices along the target (from their closest points)
+    moved = np.linalg.norm(pts - pts0, axis=1)
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
     tri = Ft[face]
     marker_err = np.linalg.norm(pts[markers.source] - Vt[markers.target], axis=1) / diag
@@ -212,6 +213,7 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         "marker_error": {"mean": float(marker_err.mean()), "max": float(marker_err.max()),
                          "worst": markers.names[int(np.argmax(marker_err))]},
         "folds": int(folded.sum()), "folds_projected": projected_folds, "untangle_folds": history,
+        "untangle_moved": {"vertices": int((moved > 0).sum()), "max": float(moved.max() / diag)},
         "untangle_seconds": round(t_untangle, 3), "registration_seconds": round(res.seconds, 3),
         "fold_clusters": fold_clusters(Fs, folded, Vs, markers),
         "seconds": round(time.perf_counter() - t0, 3),
