@@ -8,8 +8,14 @@ code under test.  Distances to the target surface come from libigl.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+
+from meshseq import save
+from meshseq.cli.app import main
+from meshseq.sequence import MeshSequence
 
 from meshseq.correspond.closest import SurfaceLocator
 from meshseq.correspond.untangle import untangle
@@ -90,3 +96,18 @@ def test_the_repair_never_adds_folds():
     _, _, P2, history = untangle(P, face, F, loc, rounds=4)
     assert len(history) == 5 and history[-1] > min(history)  # the later rounds did worse ...
     assert _sphere_folds(P2, F) == min(history) <= before  # ... and the best round is what comes back
+
+
+def test_the_command_line_passes_the_rounds(tmp_path):
+    Vs, Fs = icosphere(2)
+    Vt, Ft = icosphere(3)
+    save(MeshSequence(Vs[None], Fs), tmp_path / "src.npz")
+    save(MeshSequence((Vt * [1.4, 1.0, 0.8])[None], Ft), tmp_path / "tgt.npz")
+    d = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
+    (tmp_path / "m.json").write_text(json.dumps({"markers": {f"m{i}": [int(np.argmax(Vs @ x)), int(np.argmax(Vt @ x))]
+                                                             for i, x in enumerate(d)}}))
+    base = ["-q", "correspond", str(tmp_path / "src.npz"), str(tmp_path / "tgt.npz"), "--markers", str(tmp_path / "m.json")]
+    assert main(base + ["-o", str(tmp_path / "a.npz"), "--repair-rounds", "0", "--report", str(tmp_path / "a.json")]) == 0
+    r = json.loads((tmp_path / "a.json").read_text())
+    assert r["untangle_folds"] == [r["folds_projected"]] == [r["folds"]] and r["untangle_moved"]["vertices"] == 0
+    assert main(base + ["-o", str(tmp_path / "b.npz"), "--repair-rounds", "-1"]) == 2

@@ -15,6 +15,7 @@ import typer
 from ..core._fileutil import write_json
 from ..core.errors import UsageError
 from ..correspond import correspond, read_markers, resample
+from ..correspond.surface_map import UNTANGLE_ROUNDS
 from ..io import files_read
 from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output, state
 
@@ -30,6 +31,7 @@ def correspond_command(
     frame: int = typer.Option(0, "--frame", help="Register this source frame ..."),
     target_frame: Optional[int] = typer.Option(None, "--target-frame", help="... onto this target frame (default: --frame)."),
     no_motion: bool = typer.Option(False, "--no-motion", help="Do not use the motion of sequences of equal length (frames corresponding in time)."),
+    repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of fold repair after the projection (0: none)."),
     report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
     force: bool = ForceOption,
 ):
@@ -44,7 +46,8 @@ def correspond_command(
     src = load_input(source)
     tgt = load_input(target)
     with progress("registering", total=None):
-        smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion)
+        smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion,
+                          untangle_rounds=repair_rounds)
     smap.save(out)
     if rem is not None:
         save_output(resample(tgt, smap), rem, force, inputs=reads)
