@@ -11,8 +11,9 @@ through matched frame pairs), with the blend parameter ``t`` from the schedule
 (``i / (N − 1)``, or its smoothstep).  Per blended frame and vertex, the local frames of the two
 samples (:func:`meshseq.geometry.local_frames`) are interpolated through the
 quaternion log of their relative rotation, the Laplacian coordinates expressed
-in those frames are interpolated linearly, and the mesh is reconstructed from
-``δ(t) = R(t) δ_local(t)`` by one sparse least-squares solve (uniform
+in those frames are interpolated linearly (where the two frames differ by more than 120° -- a
+mismatch, not a turn -- the world δ blend linearly instead, smoothly from 60°), and the mesh is
+reconstructed from ``δ(t) = R(t) δ_local(t)`` by one sparse least-squares solve (uniform
 Laplacian: one factorization serves every frame).  A faint pull towards the
 linearly blended positions fixes the translation and the lowest frequencies
 (blended δ are not exactly integrable, and without it the shape drifts by ~12 %
@@ -45,6 +46,12 @@ __all__ = ["check_compatible", "read_correspondence", "time_warp", "blend_weight
 #: weight (relative to the mean diagonal of LᵀL) pulling towards the linear blend (ties the lowest
 #: frequencies, which inconsistent blended δ leave free to drift from frame to frame)
 ANCHOR_WEIGHT = 1e-5
+#: relative rotation of a vertex's two local frames (degrees) from which its Laplacian coordinates blend
+#: linearly instead of through the interpolated rotation (smoothstep in between).  Horse -> remeshed
+#: elephant: triangles turned against both inputs, worst frame, 456 with rotations everywhere, 127 with
+#: (60, 120), 195 with (90, 150), 122 with (30, 90) (but the shape then follows the linear blend more:
+#: halfway frame 1.4 % of the diagonal from it, against 2.5 %), 131 with δ linear everywhere
+ROTATION_BLEND_DEGREES = (60.0, 120.0)
 #: weight (relative to the mean diagonal of LᵀL) of kept constraints
 CONSTRAINT_WEIGHT = 1e4
 
@@ -154,12 +161,19 @@ def blend_frame(L, F, rings, Vs_, Vt_, t: float) -> tuple[np.ndarray, np.ndarray
 
     Fs = local_frames(Vs_, F, rings)
     Ft = local_frames(Vt_, F, rings)
-    ds = Fs.transpose(0, 2, 1) @ (L @ Vs_)[:, :, None]
-    dt = Ft.transpose(0, 2, 1) @ (L @ Vt_)[:, :, None]
-    Q = Fs.transpose(0, 2, 1) @ Ft
-    Rt = Fs @ log_to_matrix(t * matrix_to_log(Q))
-    d = Rt @ ((1 - t) * ds + t * dt)
-    return d[:, :, 0], (1 - t) * Vs_ + t * Vt_
+    Ls, Lt = L @ Vs_, L @ Vt_
+    ds = Fs.transpose(0, 2, 1) @ Ls[:, :, None]
+    dt = Ft.transpose(0, 2, 1) @ Lt[:, :, None]
+    log = matrix_to_log(Fs.transpose(0, 2, 1) @ Ft)
+    Rt = Fs @ log_to_matrix(t * log)
+    d = (Rt @ ((1 - t) * ds + t * dt))[:, :, 0]
+    # frames turned by more than 120° are not turns of one surface but a mismatch
+    # (a folded patch of the map, a frame on the other side): the geodesic path through a sideways
+    # orientation turns triangles that face like neither input, so those vertices blend δ linearly
+    lo, hi = np.radians(ROTATION_BLEND_DEGREES)
+    w = np.clip((2 * np.linalg.norm(log, axis=1) - lo) / (hi - lo), 0.0, 1.0)[:, None]
+    w = w * w * (3 - 2 * w)
+    return (1 - w) * d + w * ((1 - t) * Ls + t * Lt), (1 - t) * Vs_ + t * Vt_
 
 
 class MorphSolver:
