@@ -114,3 +114,22 @@ def test_morph_ends_and_jitter(run):
         return np.linalg.norm(Vs[2:] - 2 * Vs[1:-1] + Vs[:-2], axis=2).mean()
 
     assert jitter(M.vertices) <= JITTER_BAR * 0.5 * (jitter(H.vertices) + jitter(R.vertices))
+
+
+#: NOT a bar of the issue (it asks for no folds): a guard.  Triangles of the morph facing against both the
+#: horse and the remeshed elephant at the same frame, worst of the 48: 127 (767 with the map before the
+#: fold repair and the blend before its mismatch rule; 456 with the repair alone, 264 with the rule alone)
+TURNED_GUARD = 200
+
+
+def test_morph_turns_few_triangles_against_both_inputs(run):
+    H, R, M = run["horse"], run["remeshed"], run["morph"]
+    F = H.faces
+
+    def normals(V):
+        return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+
+    for k in range(0, 48, 3):
+        n = normals(M.vertices[k])
+        turned = (np.einsum("ij,ij->i", n, normals(H.vertices[k])) <= 0) & (np.einsum("ij,ij->i", n, normals(R.vertices[k])) <= 0)
+        assert turned.sum() < TURNED_GUARD, (k, int(turned.sum()))
