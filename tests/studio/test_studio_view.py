@@ -8,12 +8,11 @@ import pytest
 
 from types import SimpleNamespace
 
-from meshseq.datasets.twist_bar import twist_bar
-from meshseq.spacetime import Editor
 from meshseq.spec.models import SolverSpec
 from meshseq.studio.actions import ACTIONS
 from meshseq.studio.app import Studio
-from meshseq.studio.session import EditSession, sequence_root_frames
+from meshseq.spacetime.roots import sequence_root_frames
+from meshseq.studio.session import EditSession
 from meshseq.studio.view import SPEC_ONLY_OPTIONS
 
 
@@ -72,12 +71,15 @@ def test_the_up_axis_of_the_input_is_used(bar):
         assert st.session.to_spec()["footprints"]["up"] == "+Z"
 
 
-def test_shared_root_frames_equal_the_editors_own(bar):
-    big = twist_bar(frames=3, cross_divisions=20, length_divisions=100)  # 8802 vertices: every 4th is fitted
-    for seq in (bar, big):
-        A, b = sequence_root_frames(seq)
-        A0, b0 = Editor(seq, {"h": [0]})._root_frames()
-        assert np.array_equal(A, A0) and np.array_equal(b, b0)
+def test_every_editor_of_a_session_gets_the_librarys_root_frames(bar):
+    s = EditSession(bar)
+    s.create_handle(0, mode="rings", rings=1)
+    ed = s.editor()
+    A, b = sequence_root_frames(bar.vertices)
+    A0, b0 = ed._root_frames()
+    assert np.array_equal(A, A0) and np.array_equal(b, b0)
+    s.create_handle(bar.n_vertices - 1, mode="rings", rings=1)
+    assert s.editor() is not ed and s.editor()._root_frames()[0] is A0  # one fit for the session
 
 
 def test_a_gizmo_pose_redraws_the_edited_mesh_and_markers(studio, bar):

@@ -36,7 +36,7 @@ from .quality import QualityAccumulator, sample_ids
 from .reconstruct import FrameSystem
 from .refine import refine_where_needed
 from .report import build_report
-from .rigid import root_frames
+from .roots import check_root_frames, root_stride, sequence_root_frames
 from .transfer import ControlMeshTransfer
 from .volume import VolumeCorrection
 
@@ -115,6 +115,9 @@ class Editor:
     options : EditorOptions, optional
         All of the above in one record (:mod:`.options`); keyword arguments given beside it override it.
         Each option is also an attribute (``editor.iterations``; setting one replaces :attr:`options`).
+    root_frames : (A, b), optional
+        The sequence's root frames (:func:`meshseq.spacetime.roots.sequence_root_frames`), computed once
+        for several editors of one sequence; fitted on first use when absent (the same numbers).
 
     Examples
     --------
@@ -137,7 +140,8 @@ class Editor:
                  iterations: int | None = None, keyframe_init: str | None = None, refine_iterations: int | None = None,
                  outside: str | None = None, propagation: str | None = None, chunk_frames: int | None = None,
                  control_mesh=None, backend: str | None = None, handle_paths: str | None = None,
-                 volume: str | None = None, refine_target: float | None = None, *, options: EditorOptions | None = None):
+                 volume: str | None = None, refine_target: float | None = None, *, options: EditorOptions | None = None,
+                 root_frames=None):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         if options is not None and not isinstance(options, EditorOptions):
@@ -165,6 +169,8 @@ class Editor:
         #: the options (an :class:`EditorOptions`; keyword arguments override ``options``)
         self.options = EditorOptions.from_dict(given) if options is None else options.replace(**given)
         self.seq = seq
+        if root_frames is not None:  # after the sequence (setting one drops its root frames)
+            self._root = check_root_frames(root_frames, seq.n_frames)
         for name, ids in dict(handles or {}).items():
             self.add_handle(name, ids)
 
@@ -342,11 +348,11 @@ class Editor:
 
     def _root_stride(self) -> int:
         """Every how many vertices the root-frame fit samples (about 2000 points)."""
-        return max(1, self.seq.n_vertices // 2000)
+        return root_stride(self.seq.n_vertices)
 
     def _root_frames(self):
         if self._root is None:
-            self._root = root_frames(self.seq.vertices, stride=self._root_stride())
+            self._root = sequence_root_frames(self.seq.vertices)
         return self._root
 
     # ------------------------------------------------------------------ keyframe solves

@@ -28,21 +28,21 @@ from ..modes.footprints import detect_footprints
 from ..core._fileutil import check_output
 from ..core.errors import SpecError, UsageError
 from ..core.sequence import UP_AXES, MeshSequence
-from ..datasets.twist_bar import twist_bar
 from ..geometry.control import cached_control_mesh
 from ..io import save
 from ..pipeline import edit_with_report
 from ..spacetime import Editor, HandleTarget
 from ..spacetime.handles import keyframe_targets, select_handle
-from ..spacetime.rigid import root_frames
 from ..spacetime.options import EditorOptions
+from ..spacetime.roots import sequence_root_frames
+from ..spacetime.warmup import warm_up
 from ..spec.lowering import solver_options
 from ..spec.models import ADVANCED_SECTIONS, SolverSpec, load_spec, save_spec
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
 from .throttle import LatestOnly
 
-__all__ = ["UP_VECTORS", "EditSession", "sequence_root_frames", "warm_up_solver"]
+__all__ = ["UP_VECTORS", "EditSession"]
 
 log = logging.getLogger(__name__)
 
@@ -60,34 +60,10 @@ class _Build:
         self.seconds: float | None = None
 
 
-def warm_up_solver() -> None:
-    """Compile the keyframe solver's kernels (numba) on a tiny mesh, so the first real drag does not.
-
-    The library has no call for this; it should expose one (say ``meshseq.spacetime.warm_up()``,
-    compiling the kernels a keyframe solve and a propagation use), and this function would call it.
-    """
-    seq = twist_bar(frames=2, cross_divisions=3, length_divisions=3)
-    ed = Editor(seq, {"a": [0], "b": [seq.n_vertices - 1]}, keyframe_init="linear")
-    ed.set_keyframe(1, {"b": HandleTarget(translate=[0.05, 0.0, 0.0])})
-    ed.solve_keyframe(1, iterations=2)
-
-
 def _copy_keyframes(keyframes: dict) -> dict:
     """A deep copy of ``StudioState.keyframes`` (frame -> handle -> :class:`HandleEdit`), for undo."""
     return {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
                 for n, e in eds.items()} for k, eds in keyframes.items()}
-
-
-def sequence_root_frames(seq: MeshSequence) -> tuple[np.ndarray, np.ndarray]:
-    """The root frames an :class:`~meshseq.spacetime.Editor` of ``seq`` propagates with (§4.4),
-    computed once for every editor of a session (they depend on the sequence alone).
-
-    The library computes them inside the editor (``Editor._root_frames``, a fit on every
-    ``max(1, n // 2000)``-th vertex); it should expose them, as a function of the sequence and
-    an ``Editor`` argument taking them.  ``tests/studio/test_session_layers.py`` checks that this
-    equals the editor's own to the last bit.
-    """
-    return root_frames(seq.vertices, stride=max(1, seq.n_vertices // 2000))
 
 
 #: up axis name (:data:`meshseq.core.sequence.UP_AXES`) -> unit vector
@@ -361,7 +337,7 @@ class EditSession:
         with self._shared_lock:
             if self._root is None:
                 stage(f"root frames of {self.seq.n_frames} frames")
-                self._root = sequence_root_frames(self.seq)
+                self._root = sequence_root_frames(self.seq.vertices)
             o = self.editor_options
             if o.keyframe_method == "als" and o.keyframe_init == "subspace" and o.control_mesh is None \
                     and not self._control:
@@ -373,13 +349,12 @@ class EditSession:
                 self._control = True
             if not self._warm:
                 stage("compiling the solver kernels")
-                warm_up_solver()
+                warm_up(o)
                 self._warm = True
 
     def _new_editor(self, handles: dict, options: EditorOptions, b: _Build | None = None):
         self._shared_pieces(b)
-        ed = Editor(self.seq, handles, options=options)
-        ed._root = self._root  # the sequence's root frames: the same for every editor, read only
+        ed = Editor(self.seq, handles, options=options, root_frames=self._root)  # one fit for every editor of the session
         if b is not None:
             b.stage = f"factorizing ({self.seq.n_vertices} vertices, {sum(len(v) for v in handles.values())} in handles)"
         ed.system  # noqa: B018 -- builds and factors the system now
