@@ -404,11 +404,12 @@ class Editor:
             self.init_fallback = fallback
         return U, R
 
-    def _solve_keyframes(self, frames, iterations: int, init="method"):
+    def _solve_keyframes(self, frames, iterations: int, init="method", repair: bool = True):
         """:func:`.keyframes.solve_keyframes` on this editor's system; ``{frame: (U, R)}``."""
         warm = {f: s.U for f, s in self._solutions.items()} if init == "warm" else None
         return solve_keyframes(self.system, self.seq.vertices, frames, self._constraints, self._start,
-                               self.keyframe_method, iterations, self._chunk(), init=init, warm=warm)
+                               self.keyframe_method, iterations, self._chunk(), init=init, warm=warm,
+                               repair=repair)
 
     def _moved_handles(self, Uk, Vk):
         """:func:`.propagation.moved_handles` of this editor's constrained set."""
@@ -424,7 +425,8 @@ class Editor:
     def _chunk(self) -> int:
         return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
 
-    def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm") -> np.ndarray:
+    def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm",
+                       repair: bool = True) -> np.ndarray:
         """Deform one keyframe (for interactive drags); returns its positions ``(n, 3)``.
 
         Parameters
@@ -436,14 +438,18 @@ class Editor:
         init : {"warm", "method"}
             ``warm`` starts from this keyframe's previous solution (fast while dragging);
             ``method`` from the keyframe method's initial guess (the result :meth:`propagate` uses).
+        repair : bool
+            Finish with the fold repair (:func:`.refine.repair_folds`), as :meth:`propagate`'s keyframe
+            solves do; ``False`` skips it (the intermediate poses of a drag, ~a quarter of an iteration's time).
         """
         if frame not in self._keyframes:
             raise UsageError(f"frame {frame} is not a keyframe (keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
         if init not in ("warm", "method"):
             raise UsageError(f"init: expected 'warm' or 'method', got {init!r}")
         its = self.iterations if iterations is None else int(iterations)
-        U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method")[frame]
-        canonical = init == "method" and its == self.iterations
+        U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method",
+                                     repair=repair)[frame]
+        canonical = init == "method" and its == self.iterations and repair
         self._solutions[frame] = _Solution(self._signature(frame), U, R, canonical)
         return U.copy()
 

@@ -90,7 +90,7 @@ def keyframe_constraints(V, faces, con, rings, rows: dict, targets: dict, weight
             inside[ids] = True
             cnt = indptr[ids + 1] - indptr[ids]
             bi = np.repeat(ids, cnt)
-            bj = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in ids])
+            bj = indices[np.repeat(indptr[ids] - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))]
             keep = ~inside[bj]
             bi, bj = bi[keep], bj[keep]
             if weights == "uniform":
@@ -191,7 +191,7 @@ def keyframe_signature(targets: dict, keyframe_method: str, keyframe_init: str, 
 
 def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Callable, start: Callable,
                     keyframe_method: str, iterations: int, chunk: int, init: str = "method",
-                    warm: dict | None = None) -> dict:
+                    warm: dict | None = None, repair: bool = True) -> dict:
     """Solve keyframes ``frames`` of the sequence ``Vs (T, n, 3)``, ``chunk`` at a time; ``{frame: (U, R)}``.
 
     Parameters
@@ -204,6 +204,8 @@ def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Ca
         Not ``als``: the start is the solution (rotations fitted to it for ``linear``).
     init : {"method", "warm"}
         ``warm`` (ALS only): start from ``warm[frame]`` (a previous solution ``(n, 3)``) where there is one.
+    repair : bool
+        The ALS ends with the fold repair (:func:`als_keyframes`); ``False`` skips it (a drag's poses).
     """
     out = {}
     todo = []
@@ -232,7 +234,7 @@ def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Ca
                 for b, f in enumerate(fr):
                     out[f] = (U0[b], R0[b])
                 continue
-        U, R, _ = als_keyframes(system, Vk, cons, U0, iterations)
+        U, R, _ = als_keyframes(system, Vk, cons, U0, iterations, repair=repair)
         for b, f in enumerate(fr):
             out[f] = (U[b], R[b])
     return out

@@ -74,6 +74,9 @@ UP_VECTORS = {
 }
 assert tuple(UP_VECTORS) == UP_AXES
 
+#: seconds of keyframe solve per gizmo pose (:class:`EditSession` ``drag_budget``)
+DRAG_BUDGET = 0.04
+
 #: undo steps kept
 UNDO_DEPTH = 200
 
@@ -90,7 +93,11 @@ class EditSession:
     spec : path-like, dict, str or EditSpec, optional
         An edit spec to start from (handles, keyframes, advanced sections).
     drag_iterations : int
-        ALS iterations per re-solve while dragging (warm-started).
+        At most this many ALS iterations per pose while dragging (warm-started from the last pose).
+    drag_budget : float
+        Seconds of solve per pose: after the first iteration, another runs only while it fits
+        (a 42k-vertex mesh gets one iteration per pose, a 10k one two).  The release solves the
+        keyframe as :meth:`propagate` does.
     up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}, optional
         Up axis, for the view, the ground plane (path sketching) and footprint specs; the
         sequence's own (``seq.up``, from its file) when not given.
@@ -113,7 +120,7 @@ class EditSession:
     """
 
     def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str | None = None,
-                 background: bool = False, options: dict | None = None):
+                 background: bool = False, options: dict | None = None, drag_budget: float = DRAG_BUDGET):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         up = seq.up if up is None else up
@@ -123,6 +130,7 @@ class EditSession:
         self.state = StudioState(seq.n_frames, seq.n_vertices, seq.fps)
         self.state.radius = 0.03 * seq.diagonal
         self.drag_iterations = int(drag_iterations)
+        self.drag_budget = float(drag_budget)
         self.up = up
         self.spec_dir: Path | None = None  # the folder of the spec last loaded from a file
         #: the ``[solver]`` table as the spec says it (the keys that differ from the default) and its lowering
@@ -426,9 +434,9 @@ class EditSession:
         rotation : (3, 3) float, optional
             Rotation about the centroid (``None``: solved).
         final : bool
-            The drag's release: the editor's full ALS iterations (warm-started)
-            instead of a few.  Propagation re-solves keyframes from the
-            keyframe method's own initial guess, as ``meshseq edit`` does.
+            The drag's release: the keyframe solve :meth:`propagate` uses (the keyframe
+            method from its own start, the editor's full iterations), instead of the few
+            warm-started iterations of a pose (see ``drag_budget``).
         wait : bool
             False: while the solver is still being built in the background, only
             record the target (the keyframe is listed in :attr:`unsolved`; :meth:`solve_unsolved`
@@ -474,25 +482,54 @@ class EditSession:
 
     def _solve_preview(self, ed, frame: int, final: bool) -> np.ndarray:
         t0 = time.perf_counter()
-        iterations = None if final else self.drag_iterations  # None: the editor's full ALS, still warm
-        if frame not in self.previews and ed.keyframe_method == "als":
-            # a keyframe's first solve starts from the linear solution (one solve with the factor
-            # already built); the subspace guess needs a per-frame deformer (seconds at 10k).
-            # Propagation re-solves every keyframe from the method's own guess (meshseq edit's result).
-            init, ed.keyframe_init = ed.keyframe_init, "linear"
-            try:
-                V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
-            finally:
-                ed.keyframe_init = init
+        if final:
+            V, how = self._settle(ed, frame)
         else:
-            V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
+            V, how = self._drag_step(ed, frame, t0), ""
         self.last_solve_seconds = time.perf_counter() - t0
         self.previews[int(frame)] = np.asarray(V)
         if final:  # not on every drag event: a changing status line re-renders the panel in the browser
-            self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms"
+            self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms{how}"
         elif not self.state.status.startswith(f"keyframe {frame}: dragging"):
             self.state.status = f"keyframe {frame}: dragging"
         return self.previews[int(frame)]
+
+    def _drag_step(self, ed, frame: int, t0: float) -> np.ndarray:
+        """One pose of a drag: ALS iterations warm-started from the previous pose's solution, one at
+        least and more (up to :attr:`drag_iterations`) while they fit in :attr:`drag_budget` seconds,
+        so a large mesh answers every pose quickly and converges over the following poses."""
+        if ed.keyframe_method != "als":  # one-shot methods: the method's own solve
+            return ed.solve_keyframe(frame, init="method")
+        done = 0
+        while True:
+            t = time.perf_counter()
+            if done == 0 and frame not in self.previews:
+                # a keyframe's first solve starts from the linear solution (one solve with the factor
+                # already built); the subspace guess needs a per-frame deformer (seconds at 10k)
+                init, ed.keyframe_init = ed.keyframe_init, "linear"
+                try:
+                    V = ed.solve_keyframe(frame, iterations=1, init="warm", repair=False)
+                finally:
+                    ed.keyframe_init = init
+            else:  # the fold repair waits for the release
+                V = ed.solve_keyframe(frame, iterations=1, init="warm", repair=False)
+            done += 1
+            now = time.perf_counter()
+            if done >= self.drag_iterations or now - t0 + (now - t) > self.drag_budget:
+                return V
+
+    def _settle(self, ed, frame: int) -> tuple[np.ndarray, str]:
+        """The release of a drag (and Apply offset, a deferred solve): the keyframe solve
+        :meth:`propagate` uses — the keyframe method from its own start with the editor's full
+        iterations, identical to a fresh ``Editor``'s ``solve_keyframe(frame, init="method")`` and kept by
+        the editor for the propagation.  A subspace start (``keyframe_init = "subspace"`` or the
+        subspace / two-pass methods) builds a deformer per keyframe (seconds at 10k vertices): there
+        the release runs the full ALS warm from the drag, and the propagation re-solves the keyframe."""
+        if ed.keyframe_method == "linear" or (ed.keyframe_method == "als" and ed.keyframe_init == "linear"):
+            return ed.solve_keyframe(frame, init="method"), ""
+        if ed.keyframe_method != "als":
+            return ed.solve_keyframe(frame, init="method"), ""
+        return ed.solve_keyframe(frame, init="warm"), " (warm; Propagate solves it from the subspace start)"
 
     def remove_keyframe(self, frame: int) -> None:
         self.state.remove_keyframe(frame)
