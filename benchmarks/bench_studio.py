@@ -36,6 +36,10 @@ from _report import DATA, machine, write_section
 CHROMIUM = "/usr/bin/chromium"
 DRAG_SECONDS = float(os.environ.get("BENCH_STUDIO_SECONDS", "4"))
 STEP_MS = 16
+#: viser's page sends a gizmo pose at most every 50 ms while dragging (its client-side throttle)
+CLIENT_THROTTLE_S = 0.050
+#: datasets to run (a comma-separated subset of "horse,crane,elephant"); all by default
+SETS = os.environ.get("BENCH_STUDIO_SETS", "horse,crane,elephant").split(",")
 
 
 def datasets():
@@ -43,13 +47,13 @@ def datasets():
 
     out = []
     horse = DATA / "horse_gallop" / "obj"
-    if horse.is_dir():
+    if horse.is_dir() and "horse" in SETS:
         out.append(("horse gallop (Sumner & Popović 2004)", load(horse)))
     crane = DATA / "crane"
-    if (crane / "crane.pc2").exists():
+    if (crane / "crane.pc2").exists() and "crane" in SETS:
         out.append(("crane (Vlasic et al. 2008)", load(crane / "crane.pc2", faces=crane / "crane.obj")))
     ele = DATA / "elephant_gallop" / "elephant_gallop.npz"
-    if ele.exists():
+    if ele.exists() and "elephant" in SETS:
         out.append(("elephant gallop (Sumner & Popović 2004)", load(ele)))
     return out
 
@@ -96,18 +100,94 @@ class Wire:
         return rts, ups, (rts[0] if rts else float("nan"))
 
 
-def drag(page, studio, x, y, seconds: float) -> None:
-    """Hold the up arrow and move the mouse up and down, one move every STEP_MS."""
+def wire_drag(studio, seconds: float, n_vertices: int, lift: float) -> dict:
+    """The studio's own capacity, without a page: a websocket client speaking viser's protocol
+    (token in the URL) drags the gizmo at the fastest rate viser's page sends poses (one every
+    CLIENT_THROTTLE_S), up and down by ``lift``; per pose sent, the time to the next mesh update."""
+    import msgspec
+    import viser
+    from websockets.sync.client import connect
+
+    gizmo = studio.view.gizmo
+    p0 = np.asarray(gizmo.position, float)
+    wxyz = [float(x) for x in gizmo.wxyz]
+    mesh_bytes = 12 * n_vertices
+    sent: list[float] = []
+    recv: list[float] = []
+    done = threading.Event()
+    enc = msgspec.msgpack.encode
+    with connect(f"ws://127.0.0.1:{studio.port}/?token={studio.token}", max_size=None, proxy=None,
+                 subprotocols=[f"viser-v{viser.__version__}"], open_timeout=30) as ws:
+        def reader():
+            while not done.is_set():
+                try:
+                    m = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                except Exception:  # noqa: BLE001 -- closed at the end
+                    return
+                if isinstance(m, bytes) and len(m) >= mesh_bytes:
+                    recv.append(time.perf_counter())
+
+        t = threading.Thread(target=reader, daemon=True)
+        t.start()
+        # viser counts a client as connected once it reports its camera (as the page does first)
+        cam = studio.server.initial_camera
+        ws.send(enc({"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
+                     "position": [float(x) for x in cam.position], "fov": 1.0, "near": 0.01, "far": 1000.0,
+                     "image_height": 800, "image_width": 1280, "look_at": [float(x) for x in cam.look_at],
+                     "up_direction": [float(x) for x in cam.up]}))
+        t_wait = time.monotonic()
+        while not studio.server.get_clients() and time.monotonic() - t_wait < 30:
+            time.sleep(0.05)
+        time.sleep(2.0)  # the scene arrives first (one big message), then the drag
+        recv.clear()
+        ws.send(enc({"type": "TransformControlsDragStartMessage", "name": "/gizmo", "owner": ""}))
+        t_end = time.perf_counter() + seconds
+        k = 0
+        while time.perf_counter() < t_end:
+            k += 1
+            off = lift * (1 - abs((k % 40) - 20) / 20)
+            ws.send(enc({"type": "TransformControlsUpdateMessage", "name": "/gizmo", "wxyz": wxyz,
+                         "position": [float(p0[0]), float(p0[1] + off), float(p0[2])], "owner": ""}))
+            sent.append(time.perf_counter())
+            time.sleep(CLIENT_THROTTLE_S)
+        ws.send(enc({"type": "TransformControlsDragEndMessage", "name": "/gizmo", "owner": ""}))
+        studio.wait_idle(120)
+        time.sleep(0.5)
+        done.set()
+        t.join(2)
+    rec = np.asarray(recv)
+    rts = [float(rec[i] - x) for x in sent if (i := np.searchsorted(rec, x)) < rec.size]
+    during = rec[(rec >= sent[0]) & (rec <= sent[-1])] if sent else rec
+    ups = float(during.size / (sent[-1] - sent[0])) if len(sent) > 1 else 0.0
+    return {"rts": rts, "ups": ups, "events": len(sent), "updates": int(rec.size)}
+
+
+def drag(page, studio, x, y, seconds: float) -> list[float]:
+    """Hold the up arrow and move the mouse up and down, one move every STEP_MS; returns how long
+    each ``mouse.move`` waited for the page to take the event (Chromium acknowledges an input
+    event once the page's main thread has handled it)."""
     page.mouse.move(x, y)
     page.mouse.down()
     t_end = time.perf_counter() + seconds
     k = 0
+    blocked = []
     while time.perf_counter() < t_end:
         k += 1
         off = 40 - abs((k % 80) - 40)  # 0..40 px up, then back
+        t0 = time.perf_counter()
         page.mouse.move(x, y - 2 - off)
+        blocked.append(time.perf_counter() - t0)
         page.wait_for_timeout(STEP_MS)
     page.mouse.up()
+    return blocked
+
+
+#: the page's long tasks (main thread busy > 50 ms), recorded from the start
+LONG_TASKS = """window.__longtasks = [];
+new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__longtasks.push(e.duration); })
+  .observe({entryTypes: ['longtask']});"""
 
 
 def wait_scene(page, wire, timeout: float = 120.0) -> None:
@@ -131,10 +211,12 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
     solves: list[tuple[float, float]] = []  # (when, library solve seconds) per drag job
     run = studio._worker._fn
 
+    releases: list[float] = []  # the release's canonical keyframe solve, apart from the poses
+
     def timed(job):
         out = run(job)
         if job[0] == "drag" and s.last_solve_seconds is not None:
-            solves.append((time.perf_counter(), s.last_solve_seconds))
+            (releases if job[1].get("final") else solves).append((time.perf_counter(), s.last_solve_seconds))
             s.last_solve_seconds = None
         return out
 
@@ -155,6 +237,7 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
             wire = Wire(seq.n_vertices)
             page.on("websocket", wire.attach)
+            page.add_init_script(LONG_TASKS)
             page.goto(studio.url)
             page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=120_000)
             t_wait = time.monotonic()
@@ -170,15 +253,23 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
                 wire.reset()
                 solves.clear()
                 wire.on = True
-                drag(page, studio, x, y, DRAG_SECONDS)
+                page.evaluate("() => { window.__longtasks = []; }")
+                blocked = drag(page, studio, x, y, DRAG_SECONDS)
+                busy = sum(page.evaluate("() => window.__longtasks"))
                 studio.wait_idle(120)
                 time.sleep(0.3)
                 wire.on = False
                 rts, ups, first = wire.round_trips()
                 res[phase] = {"rts": rts, "ups": ups, "first": first, "events": len(wire.sent),
-                              "updates": len(wire.recv), "solves": [x for _, x in solves]}
+                              "updates": len(wire.recv), "solves": [x for _, x in solves],
+                              "blocked": blocked, "busy": busy / 1000 / DRAG_SECONDS}
         finally:
             ctx.close()
+        solves.clear()
+        w = wire_drag(studio, DRAG_SECONDS, seq.n_vertices, 0.05 * seq.diagonal)
+        w["solves"] = [x for _, x in solves]
+        res["wire"] = w
+        res["release"] = [x for _, x in releases]
         res["errors"] = list(studio.errors)
     finally:
         studio.stop()
@@ -201,40 +292,60 @@ def main() -> None:
         for label, seq in sets:
             r = bench_one(label, seq, pw, Path(d))
             results.append(r)
-            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves')})
+            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves', 'blocked')})
                           for k, v in r.items()}, flush=True)
     load1 = os.getloadavg()
 
     def ms(xs, q):
         return 1000 * float(np.percentile(xs, q)) if xs else float("nan")
 
-    rows = []
+    rows, wrows = [], []
     for r in results:
-        f, nw = r["first"], r["new"]
+        f, nw, w = r["first"], r["new"], r["wire"]
         rts = f["rts"] + nw["rts"][1:]  # every event but the new keyframe's first solve
         solves = f["solves"] + nw["solves"]
+        blocked = f["blocked"] + nw["blocked"]
+        name = r["label"].split(" (")[0]
         rows.append(
-            f"| {r['label'].split(' (')[0]} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | "
-            f"{statistics.median([f['ups'], nw['ups']]):.1f} | {1000 * f['first']:.0f} | {1000 * nw['first']:.0f} | "
-            f"{ms(solves, 50):.0f} ({ms(solves, 90):.0f}) | {r['build_s']:.1f} | {f['events'] + nw['events']} |")
-    md = f"""## Studio: browser round trips while dragging
+            f"| {name} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | "
+            f"{statistics.median([f['ups'], nw['ups']]):.1f} | {f['events'] + nw['events']} | "
+            f"{ms(blocked, 50):.0f} | {100 * statistics.median([f['busy'], nw['busy']]):.0f} % | "
+            f"{1000 * f['first']:.0f} | {1000 * nw['first']:.0f} | {ms(solves, 50):.0f} ({ms(solves, 90):.0f}) | "
+            f"{r['build_s']:.1f} |")
+        wrows.append(
+            f"| {name} | {r['n']} | {ms(w['rts'], 50):.0f} ({ms(w['rts'], 90):.0f}) | {w['ups']:.1f} | "
+            f"{w['events']} | {ms(w['solves'], 50):.0f} ({ms(w['solves'], 90):.0f}) | {ms(r['release'], 50):.0f} |")
+    md = f"""## Studio: round trips while dragging
 
-Headless Chromium (Playwright, `/usr/bin/chromium`, software WebGL) drags the gizmo of a sphere
-handle (6 % of the diagonal) with the real mouse, one move every {STEP_MS} ms for {DRAG_SECONDS:g} s,
-at a first keyframe (a third into the sequence) and at a new one (two thirds); a second handle
-holds the bottom. Round trip = a gizmo update sent by the page → the first mesh update it
-receives after it. Library solve = `Editor.solve_keyframe` inside the studio's drag job (the
-peer: the studio cannot answer faster). {machine()}; load average {load0[0]:.1f} before and
-{load1[0]:.1f} after (other jobs share the 2 cores, so every time is an upper bound).
+The studio is started on each sequence with two sphere handles (6 % of the diagonal, top and
+bottom); the top one's gizmo is dragged up and down continuously for {DRAG_SECONDS:g} s. Round trip =
+a gizmo pose sent → the first mesh update received after it. *Library solve* = the keyframe
+solve inside the studio's drag job for each pose (`Editor.solve_keyframe`, warm ALS iterations
+within the 40 ms budget, no fold repair; measured in the same run), the peer: the studio cannot
+answer faster. {machine()}; load average {load0[0]:.1f} before and {load1[0]:.1f} after (other jobs share
+the 2 cores, so every time is an upper bound).
 
-| sequence | vertices | round trip median (p90) ms | updates/s | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s | events |
-|---|---|---|---|---|---|---|---|---|
+**Wire** — a websocket client speaking viser's protocol sends a pose every
+{1000 * CLIENT_THROTTLE_S:.0f} ms, the fastest viser's page ever sends them (its drag messages are throttled to
+50 ms), at a keyframe already made; *release* = the canonical keyframe solve on release.
+
+| sequence | vertices | round trip median (p90) ms | updates/s | poses sent | library solve median (p90) ms | release ms |
+|---|---|---|---|---|---|---|
+{chr(10).join(wrows)}
+
+**Browser** — headless Chromium (Playwright, `/usr/bin/chromium`, software WebGL) drags the
+gizmo's up arrow with the real mouse, one move every {STEP_MS} ms, at a first keyframe (a third into
+the sequence) and at a new one (two thirds). *mouse.move waits* = how long each move waited for
+the page to take it; *page busy* = the page's long tasks (main thread busy > 50 ms) over the drag.
+
+| sequence | vertices | round trip median (p90) ms | updates/s | poses sent | mouse.move waits median ms | page busy | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s |
+|---|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
 
 Goals: median ≤ 50 ms and ≥ 15 updates/s at 10k, ≤ 150 ms at 42k; first drag ≤ 300 ms once the
 solver is ready; a new keyframe's first solve ≤ 1 s at 10k. The solver is built in the
 background when the handles are made (column *solver build*, handles to ready, including the
-sequence's root frames and, for a subspace start, its control mesh); a drag during the build keeps its target and is
+sequence's root frames and the kernels' warm-up); a drag during the build keeps its target and is
 solved when the build ends.
 """
     print(md)
