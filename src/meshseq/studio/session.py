@@ -522,14 +522,12 @@ class EditSession:
         """The release of a drag (and Apply offset, a deferred solve): the keyframe solve
         :meth:`propagate` uses — the keyframe method from its own start with the editor's full
         iterations, identical to a fresh ``Editor``'s ``solve_keyframe(frame, init="method")`` and kept by
-        the editor for the propagation.  A subspace start (``keyframe_init = "subspace"`` or the
-        subspace / two-pass methods) builds a deformer per keyframe (seconds at 10k vertices): there
-        the release runs the full ALS warm from the drag, and the propagation re-solves the keyframe."""
-        if ed.keyframe_method == "linear" or (ed.keyframe_method == "als" and ed.keyframe_init == "linear"):
-            return ed.solve_keyframe(frame, init="method"), ""
-        if ed.keyframe_method != "als":
-            return ed.solve_keyframe(frame, init="method"), ""
-        return ed.solve_keyframe(frame, init="warm"), " (warm; Propagate solves it from the subspace start)"
+        the editor for the propagation.  The ALS subspace start (``keyframe_init = "subspace"``)
+        builds a deformer per keyframe (seconds at 10k vertices): there the release runs the full
+        ALS warm from the drag, and the propagation re-solves the keyframe."""
+        if ed.keyframe_method == "als" and ed.keyframe_init != "linear":
+            return ed.solve_keyframe(frame, init="warm"), " (warm; Propagate solves it from the subspace start)"
+        return ed.solve_keyframe(frame, init="method"), ""
 
     def remove_keyframe(self, frame: int) -> None:
         self.state.remove_keyframe(frame)
