@@ -197,7 +197,8 @@ def wait_scene(page, wire, timeout: float = 120.0) -> None:
 
 
 def bench_one(label, seq, pw, tmp: Path) -> dict:
-    from studio.test_e2e_browser import CHROMIUM_ARGS, find_up_arrow
+    from browserhelpers import CHROMIUM_ARGS
+    from studio.test_e2e_browser import find_up_arrow
 
     from meshseq.studio.app import Studio
 
