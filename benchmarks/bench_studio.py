@@ -113,6 +113,7 @@ def wire_drag(studio, seconds: float, n_vertices: int, lift: float) -> dict:
     wxyz = [float(x) for x in gizmo.wxyz]
     mesh_bytes = 12 * n_vertices
     sent: list[float] = []
+    heights: list[float] = []  # the gizmo height of each pose sent
     recv: list[float] = []
     done = threading.Event()
     enc = msgspec.msgpack.encode
@@ -147,10 +148,11 @@ def wire_drag(studio, seconds: float, n_vertices: int, lift: float) -> dict:
         k = 0
         while time.perf_counter() < t_end:
             k += 1
-            off = lift * (1 - abs((k % 40) - 20) / 20)
+            off = lift * k * CLIENT_THROTTLE_S / seconds  # rising: every pose has its own height
             ws.send(enc({"type": "TransformControlsUpdateMessage", "name": "/gizmo", "wxyz": wxyz,
                          "position": [float(p0[0]), float(p0[1] + off), float(p0[2])], "owner": ""}))
             sent.append(time.perf_counter())
+            heights.append(float(p0[1] + off))
             time.sleep(CLIENT_THROTTLE_S)
         ws.send(enc({"type": "TransformControlsDragEndMessage", "name": "/gizmo", "owner": ""}))
         studio.wait_idle(120)
@@ -161,7 +163,19 @@ def wire_drag(studio, seconds: float, n_vertices: int, lift: float) -> dict:
     rts = [float(rec[i] - x) for x in sent if (i := np.searchsorted(rec, x)) < rec.size]
     during = rec[(rec >= sent[0]) & (rec <= sent[-1])] if sent else rec
     ups = float(during.size / (sent[-1] - sent[0])) if len(sent) > 1 else 0.0
-    return {"rts": rts, "ups": ups, "events": len(sent), "updates": int(rec.size)}
+    return {"rts": rts, "ups": ups, "events": len(sent), "updates": int(rec.size), "sent": sent, "heights": heights}
+
+
+def answered(w: dict, jobs: list[tuple[float, float]], base: float) -> list[float]:
+    """Per pose the studio solved (coalescing skips the others): the pose sent -> its job's end (its
+    mesh update leaves then), matched by the pose's height (``base`` + translate y of the job)."""
+    H = np.asarray(w["heights"])
+    out = []
+    for t_end, ty in jobs:
+        i = int(np.argmin(np.abs(H - (base + ty))))
+        if abs(H[i] - (base + ty)) < 1e-9 * max(1.0, abs(base)) + 1e-9:
+            out.append(t_end - w["sent"][i])
+    return out
 
 
 def drag(page, studio, x, y, seconds: float) -> list[float]:
@@ -213,11 +227,14 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
     run = studio._worker._fn
 
     releases: list[float] = []  # the release's canonical keyframe solve, apart from the poses
+    poses: list[tuple[float, float]] = []  # (job end, translate y) of every pose job
 
     def timed(job):
         out = run(job)
         if job[0] == "drag" and s.last_solve_seconds is not None:
             (releases if job[1].get("final") else solves).append((time.perf_counter(), s.last_solve_seconds))
+            if not job[1].get("final") and not isinstance(job[1]["translate"], str):
+                poses.append((time.perf_counter(), float(np.asarray(job[1]["translate"])[1])))
             s.last_solve_seconds = None
         return out
 
@@ -267,8 +284,13 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
         finally:
             ctx.close()
         solves.clear()
+        poses.clear()
+        name, frame = studio.view.gizmo_for
+        base = float(s.original_centroid(name, frame)[1])
         w = wire_drag(studio, DRAG_SECONDS, seq.n_vertices, 0.05 * seq.diagonal)
         w["solves"] = [x for _, x in solves]
+        w["answered"] = answered(w, list(poses), base)
+        del w["sent"], w["heights"]
         res["wire"] = w
         res["release"] = [x for _, x in releases]
         res["errors"] = list(studio.errors)
@@ -293,7 +315,7 @@ def main() -> None:
         for label, seq in sets:
             r = bench_one(label, seq, pw, Path(d))
             results.append(r)
-            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves', 'blocked')})
+            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves', 'blocked', 'answered')})
                           for k, v in r.items()}, flush=True)
     load1 = os.getloadavg()
 
@@ -314,8 +336,10 @@ def main() -> None:
             f"{1000 * f['first']:.0f} | {1000 * nw['first']:.0f} | {ms(solves, 50):.0f} ({ms(solves, 90):.0f}) | "
             f"{r['build_s']:.1f} |")
         wrows.append(
-            f"| {name} | {r['n']} | {ms(w['rts'], 50):.0f} ({ms(w['rts'], 90):.0f}) | {w['ups']:.1f} | "
-            f"{w['events']} | {ms(w['solves'], 50):.0f} ({ms(w['solves'], 90):.0f}) | {ms(r['release'], 50):.0f} |")
+            f"| {name} | {r['n']} | {ms(w['rts'], 50):.0f} ({ms(w['rts'], 90):.0f}) | "
+            f"{ms(w['answered'], 50):.0f} ({ms(w['answered'], 90):.0f}) | {w['ups']:.1f} | "
+            f"{w['events']} | {len(w['answered'])} | {ms(w['solves'], 50):.0f} ({ms(w['solves'], 90):.0f}) | "
+            f"{ms(r['release'], 50):.0f} |")
     md = f"""## Studio: round trips while dragging
 
 The studio is started on each sequence with two sphere handles (6 % of the diagonal, top and
@@ -328,10 +352,13 @@ the 2 cores, so every time is an upper bound).
 
 **Wire** — a websocket client speaking viser's protocol sends a pose every
 {1000 * CLIENT_THROTTLE_S:.0f} ms, the fastest viser's page ever sends them (its drag messages are throttled to
-50 ms), at a keyframe already made; *release* = the canonical keyframe solve on release.
+50 ms), rising steadily, at a keyframe already made. *Round trip* as above (to the next mesh
+update); *pose to its answer* = a pose sent → the end of the drag job that solved that very pose
+(its mesh update leaves then; poses that arrive while a solve runs are coalesced, only the latest
+is solved); *release* = the canonical keyframe solve on release.
 
-| sequence | vertices | round trip median (p90) ms | updates/s | poses sent | library solve median (p90) ms | release ms |
-|---|---|---|---|---|---|---|
+| sequence | vertices | round trip median (p90) ms | pose to its answer median (p90) ms | updates/s | poses sent | poses solved | library solve median (p90) ms | release ms |
+|---|---|---|---|---|---|---|---|---|
 {chr(10).join(wrows)}
 
 **Browser** — headless Chromium (Playwright, `/usr/bin/chromium`, software WebGL) drags the
