@@ -44,7 +44,7 @@ def test_the_release_is_the_converged_keyframe_solve_and_propagate_keeps_it(bar)
     assert np.array_equal(V, want)  # the release: bit for bit what a fresh editor computes
     assert np.array_equal(s.display_vertices(3), want)
     out = s.propagate().vertices
-    assert np.array_equal(out[3], want)  # the propagation used that very solve
+    assert np.array_equal(out[3], want)  # one keyframe: the propagation's batch of one is that solve
     assert np.abs(edit(bar, s.to_spec()).vertices - out).max() <= REPLAY_ATOL
 
 
@@ -62,9 +62,9 @@ def count_iterations(s):
     calls = []
     orig = ed.solve_keyframe
 
-    def spy(frame, iterations=None, init="warm", repair=True):
+    def spy(frame, iterations=None, init="warm", repair=True, keep=True):
         calls.append(iterations)
-        return orig(frame, iterations=iterations, init=init, repair=repair)
+        return orig(frame, iterations=iterations, init=init, repair=repair, keep=keep)
 
     ed.solve_keyframe = spy
     return calls

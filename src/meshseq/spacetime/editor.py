@@ -426,7 +426,7 @@ class Editor:
         return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
 
     def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm",
-                       repair: bool = True) -> np.ndarray:
+                       repair: bool = True, keep: bool = True) -> np.ndarray:
         """Deform one keyframe (for interactive drags); returns its positions ``(n, 3)``.
 
         Parameters
@@ -441,6 +441,11 @@ class Editor:
         repair : bool
             Finish with the fold repair (:func:`.refine.repair_folds`), as :meth:`propagate`'s keyframe
             solves do; ``False`` skips it (the intermediate poses of a drag, ~a quarter of an iteration's time).
+        keep : bool
+            A canonical solve (``init="method"``, the editor's iterations, ``repair``) is kept for
+            :meth:`propagate`.  ``False``: :meth:`propagate` solves the keyframe again, in one batch with
+            the others as a fresh editor does (a keyframe solved alone agrees with the batch to round-off,
+            which the fold repair's discrete choices can amplify).
         """
         if frame not in self._keyframes:
             raise UsageError(f"frame {frame} is not a keyframe (keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
@@ -449,7 +454,7 @@ class Editor:
         its = self.iterations if iterations is None else int(iterations)
         U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method",
                                      repair=repair)[frame]
-        canonical = init == "method" and its == self.iterations and repair
+        canonical = init == "method" and its == self.iterations and repair and keep
         self._solutions[frame] = _Solution(self._signature(frame), U, R, canonical)
         return U.copy()
 

@@ -521,13 +521,15 @@ class EditSession:
     def _settle(self, ed, frame: int) -> tuple[np.ndarray, str]:
         """The release of a drag (and Apply offset, a deferred solve): the keyframe solve
         :meth:`propagate` uses — the keyframe method from its own start with the editor's full
-        iterations, identical to a fresh ``Editor``'s ``solve_keyframe(frame, init="method")`` and kept by
-        the editor for the propagation.  The ALS subspace start (``keyframe_init = "subspace"``)
+        iterations, identical to a fresh ``Editor``'s ``solve_keyframe(frame, init="method")``.  The
+        propagation solves the keyframes again in one batch, as ``meshseq edit`` does (alone and in a
+        batch they agree to round-off, which the fold repair's choices can amplify).  The ALS subspace start (``keyframe_init = "subspace"``)
         builds a deformer per keyframe (seconds at 10k vertices): there the release runs the full
         ALS warm from the drag, and the propagation re-solves the keyframe."""
         if ed.keyframe_method == "als" and ed.keyframe_init != "linear":
             return ed.solve_keyframe(frame, init="warm"), " (warm; Propagate solves it from the subspace start)"
-        return ed.solve_keyframe(frame, init="method"), ""
+        # not kept for Propagate: it solves all keyframes in one batch, as `meshseq edit` does
+        return ed.solve_keyframe(frame, init="method", keep=False), ""
 
     def remove_keyframe(self, frame: int) -> None:
         self.state.remove_keyframe(frame)
