@@ -36,7 +36,7 @@ from .quality import QualityAccumulator, sample_ids
 from .reconstruct import FrameSystem
 from .refine import refine_where_needed
 from .report import build_report
-from .rigid import root_frames
+from .roots import check_root_frames, root_stride, sequence_root_frames
 from .transfer import ControlMeshTransfer
 from .volume import VolumeCorrection
 
@@ -115,6 +115,9 @@ class Editor:
     options : EditorOptions, optional
         All of the above in one record (:mod:`.options`); keyword arguments given beside it override it.
         Each option is also an attribute (``editor.iterations``; setting one replaces :attr:`options`).
+    root_frames : (A, b), optional
+        The sequence's root frames (:func:`meshseq.spacetime.roots.sequence_root_frames`), computed once
+        for several editors of one sequence; fitted on first use when absent (the same numbers).
 
     Examples
     --------
@@ -137,7 +140,8 @@ class Editor:
                  iterations: int | None = None, keyframe_init: str | None = None, refine_iterations: int | None = None,
                  outside: str | None = None, propagation: str | None = None, chunk_frames: int | None = None,
                  control_mesh=None, backend: str | None = None, handle_paths: str | None = None,
-                 volume: str | None = None, refine_target: float | None = None, *, options: EditorOptions | None = None):
+                 volume: str | None = None, refine_target: float | None = None, *, options: EditorOptions | None = None,
+                 root_frames=None):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         if options is not None and not isinstance(options, EditorOptions):
@@ -165,6 +169,8 @@ class Editor:
         #: the options (an :class:`EditorOptions`; keyword arguments override ``options``)
         self.options = EditorOptions.from_dict(given) if options is None else options.replace(**given)
         self.seq = seq
+        if root_frames is not None:  # after the sequence (setting one drops its root frames)
+            self._root = check_root_frames(root_frames, seq.n_frames)
         for name, ids in dict(handles or {}).items():
             self.add_handle(name, ids)
 
@@ -342,11 +348,11 @@ class Editor:
 
     def _root_stride(self) -> int:
         """Every how many vertices the root-frame fit samples (about 2000 points)."""
-        return max(1, self.seq.n_vertices // 2000)
+        return root_stride(self.seq.n_vertices)
 
     def _root_frames(self):
         if self._root is None:
-            self._root = root_frames(self.seq.vertices, stride=self._root_stride())
+            self._root = sequence_root_frames(self.seq.vertices)
         return self._root
 
     # ------------------------------------------------------------------ keyframe solves
@@ -398,11 +404,12 @@ class Editor:
             self.init_fallback = fallback
         return U, R
 
-    def _solve_keyframes(self, frames, iterations: int, init="method"):
+    def _solve_keyframes(self, frames, iterations: int, init="method", repair: bool = True):
         """:func:`.keyframes.solve_keyframes` on this editor's system; ``{frame: (U, R)}``."""
         warm = {f: s.U for f, s in self._solutions.items()} if init == "warm" else None
         return solve_keyframes(self.system, self.seq.vertices, frames, self._constraints, self._start,
-                               self.keyframe_method, iterations, self._chunk(), init=init, warm=warm)
+                               self.keyframe_method, iterations, self._chunk(), init=init, warm=warm,
+                               repair=repair)
 
     def _moved_handles(self, Uk, Vk):
         """:func:`.propagation.moved_handles` of this editor's constrained set."""
@@ -418,7 +425,8 @@ class Editor:
     def _chunk(self) -> int:
         return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
 
-    def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm") -> np.ndarray:
+    def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm",
+                       repair: bool = True, keep: bool = True) -> np.ndarray:
         """Deform one keyframe (for interactive drags); returns its positions ``(n, 3)``.
 
         Parameters
@@ -430,14 +438,23 @@ class Editor:
         init : {"warm", "method"}
             ``warm`` starts from this keyframe's previous solution (fast while dragging);
             ``method`` from the keyframe method's initial guess (the result :meth:`propagate` uses).
+        repair : bool
+            Finish with the fold repair (:func:`.refine.repair_folds`), as :meth:`propagate`'s keyframe
+            solves do; ``False`` skips it (the intermediate poses of a drag, ~a quarter of an iteration's time).
+        keep : bool
+            A canonical solve (``init="method"``, the editor's iterations, ``repair``) is kept for
+            :meth:`propagate`.  ``False``: :meth:`propagate` solves the keyframe again, in one batch with
+            the others as a fresh editor does (a keyframe solved alone agrees with the batch to round-off,
+            which the fold repair's discrete choices can amplify).
         """
         if frame not in self._keyframes:
             raise UsageError(f"frame {frame} is not a keyframe (keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
         if init not in ("warm", "method"):
             raise UsageError(f"init: expected 'warm' or 'method', got {init!r}")
         its = self.iterations if iterations is None else int(iterations)
-        U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method")[frame]
-        canonical = init == "method" and its == self.iterations
+        U, R = self._solve_keyframes([frame], its, init=init if self.keyframe_method == "als" else "method",
+                                     repair=repair)[frame]
+        canonical = init == "method" and its == self.iterations and repair and keep
         self._solutions[frame] = _Solution(self._signature(frame), U, R, canonical)
         return U.copy()
 

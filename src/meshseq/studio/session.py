@@ -28,21 +28,21 @@ from ..modes.footprints import detect_footprints
 from ..core._fileutil import check_output
 from ..core.errors import SpecError, UsageError
 from ..core.sequence import UP_AXES, MeshSequence
-from ..datasets.twist_bar import twist_bar
 from ..geometry.control import cached_control_mesh
 from ..io import save
 from ..pipeline import edit_with_report
 from ..spacetime import Editor, HandleTarget
 from ..spacetime.handles import keyframe_targets, select_handle
-from ..spacetime.rigid import root_frames
 from ..spacetime.options import EditorOptions
+from ..spacetime.roots import sequence_root_frames
+from ..spacetime.warmup import warm_up
 from ..spec.lowering import solver_options
 from ..spec.models import ADVANCED_SECTIONS, SolverSpec, load_spec, save_spec
 from .regions import grow_region, pick_vertex, vertex_graph
 from .state import Handle, HandleEdit, StudioState
 from .throttle import LatestOnly
 
-__all__ = ["UP_VECTORS", "EditSession", "sequence_root_frames", "warm_up_solver"]
+__all__ = ["UP_VECTORS", "EditSession"]
 
 log = logging.getLogger(__name__)
 
@@ -60,34 +60,10 @@ class _Build:
         self.seconds: float | None = None
 
 
-def warm_up_solver() -> None:
-    """Compile the keyframe solver's kernels (numba) on a tiny mesh, so the first real drag does not.
-
-    The library has no call for this; it should expose one (say ``meshseq.spacetime.warm_up()``,
-    compiling the kernels a keyframe solve and a propagation use), and this function would call it.
-    """
-    seq = twist_bar(frames=2, cross_divisions=3, length_divisions=3)
-    ed = Editor(seq, {"a": [0], "b": [seq.n_vertices - 1]}, keyframe_init="linear")
-    ed.set_keyframe(1, {"b": HandleTarget(translate=[0.05, 0.0, 0.0])})
-    ed.solve_keyframe(1, iterations=2)
-
-
 def _copy_keyframes(keyframes: dict) -> dict:
     """A deep copy of ``StudioState.keyframes`` (frame -> handle -> :class:`HandleEdit`), for undo."""
     return {k: {n: HandleEdit(e.translate.copy(), None if e.rotation is None else e.rotation.copy())
                 for n, e in eds.items()} for k, eds in keyframes.items()}
-
-
-def sequence_root_frames(seq: MeshSequence) -> tuple[np.ndarray, np.ndarray]:
-    """The root frames an :class:`~meshseq.spacetime.Editor` of ``seq`` propagates with (§4.4),
-    computed once for every editor of a session (they depend on the sequence alone).
-
-    The library computes them inside the editor (``Editor._root_frames``, a fit on every
-    ``max(1, n // 2000)``-th vertex); it should expose them, as a function of the sequence and
-    an ``Editor`` argument taking them.  ``tests/studio/test_session_layers.py`` checks that this
-    equals the editor's own to the last bit.
-    """
-    return root_frames(seq.vertices, stride=max(1, seq.n_vertices // 2000))
 
 
 #: up axis name (:data:`meshseq.core.sequence.UP_AXES`) -> unit vector
@@ -97,6 +73,9 @@ UP_VECTORS = {
     "+Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0),
 }
 assert tuple(UP_VECTORS) == UP_AXES
+
+#: seconds of keyframe solve per gizmo pose (:class:`EditSession` ``drag_budget``)
+DRAG_BUDGET = 0.04
 
 #: undo steps kept
 UNDO_DEPTH = 200
@@ -114,7 +93,11 @@ class EditSession:
     spec : path-like, dict, str or EditSpec, optional
         An edit spec to start from (handles, keyframes, advanced sections).
     drag_iterations : int
-        ALS iterations per re-solve while dragging (warm-started).
+        At most this many ALS iterations per pose while dragging (warm-started from the last pose).
+    drag_budget : float
+        Seconds of solve per pose: after the first iteration, another runs only while it fits
+        (a 42k-vertex mesh gets one iteration per pose, a 10k one two).  The release solves the
+        keyframe as :meth:`propagate` does.
     up : {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}, optional
         Up axis, for the view, the ground plane (path sketching) and footprint specs; the
         sequence's own (``seq.up``, from its file) when not given.
@@ -137,7 +120,7 @@ class EditSession:
     """
 
     def __init__(self, seq: MeshSequence, spec=None, drag_iterations: int = 2, up: str | None = None,
-                 background: bool = False, options: dict | None = None):
+                 background: bool = False, options: dict | None = None, drag_budget: float = DRAG_BUDGET):
         if not isinstance(seq, MeshSequence):
             raise UsageError(f"seq: expected a MeshSequence, got {type(seq).__name__}")
         up = seq.up if up is None else up
@@ -147,6 +130,7 @@ class EditSession:
         self.state = StudioState(seq.n_frames, seq.n_vertices, seq.fps)
         self.state.radius = 0.03 * seq.diagonal
         self.drag_iterations = int(drag_iterations)
+        self.drag_budget = float(drag_budget)
         self.up = up
         self.spec_dir: Path | None = None  # the folder of the spec last loaded from a file
         #: the ``[solver]`` table as the spec says it (the keys that differ from the default) and its lowering
@@ -361,7 +345,7 @@ class EditSession:
         with self._shared_lock:
             if self._root is None:
                 stage(f"root frames of {self.seq.n_frames} frames")
-                self._root = sequence_root_frames(self.seq)
+                self._root = sequence_root_frames(self.seq.vertices)
             o = self.editor_options
             if o.keyframe_method == "als" and o.keyframe_init == "subspace" and o.control_mesh is None \
                     and not self._control:
@@ -373,13 +357,12 @@ class EditSession:
                 self._control = True
             if not self._warm:
                 stage("compiling the solver kernels")
-                warm_up_solver()
+                warm_up(o)
                 self._warm = True
 
     def _new_editor(self, handles: dict, options: EditorOptions, b: _Build | None = None):
         self._shared_pieces(b)
-        ed = Editor(self.seq, handles, options=options)
-        ed._root = self._root  # the sequence's root frames: the same for every editor, read only
+        ed = Editor(self.seq, handles, options=options, root_frames=self._root)  # one fit for every editor of the session
         if b is not None:
             b.stage = f"factorizing ({self.seq.n_vertices} vertices, {sum(len(v) for v in handles.values())} in handles)"
         ed.system  # noqa: B018 -- builds and factors the system now
@@ -451,9 +434,9 @@ class EditSession:
         rotation : (3, 3) float, optional
             Rotation about the centroid (``None``: solved).
         final : bool
-            The drag's release: the editor's full ALS iterations (warm-started)
-            instead of a few.  Propagation re-solves keyframes from the
-            keyframe method's own initial guess, as ``meshseq edit`` does.
+            The drag's release: the keyframe solve :meth:`propagate` uses (the keyframe
+            method from its own start, the editor's full iterations), instead of the few
+            warm-started iterations of a pose (see ``drag_budget``).
         wait : bool
             False: while the solver is still being built in the background, only
             record the target (the keyframe is listed in :attr:`unsolved`; :meth:`solve_unsolved`
@@ -499,25 +482,54 @@ class EditSession:
 
     def _solve_preview(self, ed, frame: int, final: bool) -> np.ndarray:
         t0 = time.perf_counter()
-        iterations = None if final else self.drag_iterations  # None: the editor's full ALS, still warm
-        if frame not in self.previews and ed.keyframe_method == "als":
-            # a keyframe's first solve starts from the linear solution (one solve with the factor
-            # already built); the subspace guess needs a per-frame deformer (seconds at 10k).
-            # Propagation re-solves every keyframe from the method's own guess (meshseq edit's result).
-            init, ed.keyframe_init = ed.keyframe_init, "linear"
-            try:
-                V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
-            finally:
-                ed.keyframe_init = init
+        if final:
+            V, how = self._settle(ed, frame)
         else:
-            V = ed.solve_keyframe(frame, iterations=iterations, init="warm")
+            V, how = self._drag_step(ed, frame, t0), ""
         self.last_solve_seconds = time.perf_counter() - t0
         self.previews[int(frame)] = np.asarray(V)
         if final:  # not on every drag event: a changing status line re-renders the panel in the browser
-            self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms"
+            self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms{how}"
         elif not self.state.status.startswith(f"keyframe {frame}: dragging"):
             self.state.status = f"keyframe {frame}: dragging"
         return self.previews[int(frame)]
+
+    def _drag_step(self, ed, frame: int, t0: float) -> np.ndarray:
+        """One pose of a drag: ALS iterations warm-started from the previous pose's solution, one at
+        least and more (up to :attr:`drag_iterations`) while they fit in :attr:`drag_budget` seconds,
+        so a large mesh answers every pose quickly and converges over the following poses."""
+        if ed.keyframe_method != "als":  # one-shot methods: the method's own solve
+            return ed.solve_keyframe(frame, init="method")
+        done = 0
+        while True:
+            t = time.perf_counter()
+            if done == 0 and frame not in self.previews:
+                # a keyframe's first solve starts from the linear solution (one solve with the factor
+                # already built); the subspace guess needs a per-frame deformer (seconds at 10k)
+                init, ed.keyframe_init = ed.keyframe_init, "linear"
+                try:
+                    V = ed.solve_keyframe(frame, iterations=1, init="warm", repair=False)
+                finally:
+                    ed.keyframe_init = init
+            else:  # the fold repair waits for the release
+                V = ed.solve_keyframe(frame, iterations=1, init="warm", repair=False)
+            done += 1
+            now = time.perf_counter()
+            if done >= self.drag_iterations or now - t0 + (now - t) > self.drag_budget:
+                return V
+
+    def _settle(self, ed, frame: int) -> tuple[np.ndarray, str]:
+        """The release of a drag (and Apply offset, a deferred solve): the keyframe solve
+        :meth:`propagate` uses — the keyframe method from its own start with the editor's full
+        iterations, identical to a fresh ``Editor``'s ``solve_keyframe(frame, init="method")``.  The
+        propagation solves the keyframes again in one batch, as ``meshseq edit`` does (alone and in a
+        batch they agree to round-off, which the fold repair's choices can amplify).  The ALS subspace start (``keyframe_init = "subspace"``)
+        builds a deformer per keyframe (seconds at 10k vertices): there the release runs the full
+        ALS warm from the drag, and the propagation re-solves the keyframe."""
+        if ed.keyframe_method == "als" and ed.keyframe_init != "linear":
+            return ed.solve_keyframe(frame, init="warm"), " (warm; Propagate solves it from the subspace start)"
+        # not kept for Propagate: it solves all keyframes in one batch, as `meshseq edit` does
+        return ed.solve_keyframe(frame, init="method", keep=False), ""
 
     def remove_keyframe(self, frame: int) -> None:
         self.state.remove_keyframe(frame)
