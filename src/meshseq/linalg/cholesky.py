@@ -30,11 +30,16 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.errors import ConstraintError, UsageError
+from ..core.jit import use_numba
+from ._trisolve import llt_solve
 
 __all__ = ["CholeskyFactor", "factor_spd", "available_backends", "default_backend", "SINGULAR_CONDITION"]
 
 #: a factorization whose probe solve gives a condition estimate above this counts as singular
 SINGULAR_CONDITION = 1e13
+#: CHOLMOD factors solve at least this many columns with the explicit factor and the numba kernel of
+#: :mod:`._trisolve` (column blocks on every core); fewer go through CHOLMOD's own solve
+NUMBA_SOLVE_COLUMNS = 16
 
 
 def available_backends() -> list[str]:
@@ -97,6 +102,7 @@ class CholeskyFactor:
         self.backend = backend
         self.cholmod_mode = cholmod_mode
         self._A = A
+        self._llt = None  # CHOLMOD: (Lp, Li, Lx, perm) of the factor, made on the first wide solve
         if backend == "cholmod":
             from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
 
@@ -192,7 +198,17 @@ class CholeskyFactor:
                 "the system is singular: some part of the mesh has no constraint (add a handle on it)"
             ) from e
         out._A = A
+        out._llt = None
         return out
+
+    def _explicit(self):
+        """``(Lp, Li, Lx, perm)`` of CHOLMOD's factor as ``L L^T`` (converted from ``L D L^T`` once per factorization)."""
+        if self._llt is None:
+            L = self._f.L().tocsc()
+            L.sort_indices()
+            self._llt = (L.indptr.astype(np.int64), L.indices.astype(np.int64), np.ascontiguousarray(L.data, np.float64),
+                         np.asarray(self._f.P(), np.int64))
+        return self._llt
 
     def _solve_cholespy(self, B: np.ndarray) -> np.ndarray:
         X = np.empty_like(B)
@@ -207,7 +223,10 @@ class CholeskyFactor:
         vec = B.ndim == 1
         B2 = np.ascontiguousarray(B.reshape(self.n, -1))
         if self.backend == "cholmod":
-            X = self._f(B2)
+            if B2.shape[1] >= NUMBA_SOLVE_COLUMNS and use_numba():
+                X = llt_solve(*self._explicit(), B2)
+            else:
+                X = self._f(B2)
         elif self.backend == "cholespy":
             X = self._solve_cholespy(B2)
         else:

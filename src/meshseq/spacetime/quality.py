@@ -59,10 +59,10 @@ if HAVE_NUMBA:
         e2x = cx - ax; e2y = cy - ay; e2z = cz - az
         return vol, e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _faces_nb(Vin, Vout, F, min_area2, vol_in, vol_out, folds):
         B = Vin.shape[0]
-        for t in range(B):
+        for t in nb.prange(B):
             ci = np.zeros(3); co = np.zeros(3)
             n = Vin.shape[1]
             for i in range(n):
@@ -92,17 +92,17 @@ if HAVE_NUMBA:
         mx = e1y * e2z - e1z * e2y; my = e1z * e2x - e1x * e2z; mz = e1x * e2y - e1y * e2x
         return nx * mx + ny * my + nz * mz, nx * nx + ny * ny + nz * nz
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _fold_mask_nb(Vin, Vout, F, min_area2, out):
-        for t in range(Vin.shape[0]):
+        for t in nb.prange(Vin.shape[0]):
             for f in range(F.shape[0]):
                 dot, area2 = _normal_dot(Vin[t], Vout[t], F[f, 0], F[f, 1], F[f, 2])
                 out[t, f] = area2 > min_area2 and dot < 0.0
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
         T = Vs.shape[0]
-        for r in range(frames.shape[0]):
+        for r in nb.prange(frames.shape[0]):
             t = frames[r]
             cnt = 0
             for f in range(F.shape[0]):
@@ -120,10 +120,26 @@ if HAVE_NUMBA:
                         cnt += 1
             out[r] = cnt
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
+    def _unstable_nb(Vs, frames, F, window, out):
+        T = Vs.shape[0]
+        for r in nb.prange(frames.shape[0]):
+            t = frames[r]
+            for f in range(F.shape[0]):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                flip = False
+                for d in range(1, window + 1):
+                    for u in (t - d, t + d):
+                        if 0 <= u < T:
+                            dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
+                            if dd < 0.0:
+                                flip = True
+                out[r, f] = flip
+
+    @nb.njit(cache=True, parallel=True)
     def _stretch_nb(Vin, Vout, E, hmax, hist, smax):
         nb_ = hist.shape[1]
-        for t in range(Vin.shape[0]):
+        for t in nb.prange(Vin.shape[0]):
             m = 0.0
             for k in range(E.shape[0]):
                 i, j = E[k, 0], E[k, 1]
@@ -140,9 +156,9 @@ if HAVE_NUMBA:
                 hist[t, b] += 1
             smax[t] = m
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _sampled_cov_nb(indptr, indices, Vs, Us, ids, out):
-        for t in range(Vs.shape[0]):
+        for t in nb.prange(Vs.shape[0]):
             for r in range(ids.shape[0]):
                 i = ids[r]
                 for a in range(3):
@@ -155,9 +171,9 @@ if HAVE_NUMBA:
                         for b in range(3):
                             out[t, r, a, b] += d * (Vs[t, j, b] - Vs[t, i, b])
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _sampled_energy_nb(indptr, indices, Vs, Us, R, ids, e, rest):
-        for t in range(Vs.shape[0]):
+        for t in nb.prange(Vs.shape[0]):
             acc = 0.0; racc = 0.0
             for r in range(ids.shape[0]):
                 i = ids[r]
@@ -179,11 +195,11 @@ if HAVE_NUMBA:
                     moved[i] = True
                     edited[t] = True
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, parallel=True)
     def _second_diff_nb(Vs, out, moved, res):
         # res[t] = (mean over all vertices of |2nd diff| of Vs, of out, then the same over moved vertices)
         T, n = Vs.shape[0], Vs.shape[1]
-        for t in range(1, T - 1):
+        for t in nb.prange(1, T - 1):
             a = 0.0; b = 0.0; c = 0.0; d = 0.0; k = 0
             for i in range(n):
                 x = Vs[t + 1, i, 0] - 2 * Vs[t, i, 0] + Vs[t - 1, i, 0]
@@ -301,6 +317,10 @@ def unstable_faces(Vs: np.ndarray, F: np.ndarray, frames, window: int = UNSTABLE
     """``(len(frames), m)`` bool: triangles whose normal in the input ``Vs (T, n, 3)`` points against its
     normal at frame ``t`` in some frame ``t ± d``, ``1 <= d <= window``."""
     frames = np.asarray(frames, np.int64)
+    if use_numba():
+        out = np.empty((frames.size, F.shape[0]), np.bool_)
+        _unstable_nb(np.ascontiguousarray(Vs, np.float64), frames, np.ascontiguousarray(F, np.int64), int(window), out)
+        return out
     T = Vs.shape[0]
     N = _face_normals(Vs[frames], F)
     out = np.zeros(N.shape[:2], bool)

@@ -69,9 +69,11 @@ class _Refined:
 
 
 def cotan_backend(backend: str = "auto") -> str:
-    """The backend of per-frame (cotan) factorizations: for ``"auto"``, CHOLMOD when it imports and
-    ``MESHSEQ_CHOLESKY`` does not name another backend (its numeric refactorization reuses one symbolic
-    analysis: measured 6-10x cheaper than cholespy's full factorization, docs/benchmarks.md)."""
+    """The backend of the per-frame systems (uniform and cotan): for ``"auto"``, CHOLMOD when it imports and
+    ``MESHSEQ_CHOLESKY`` does not name another backend.  Cotan: its numeric refactorization reuses one
+    symbolic analysis (measured 6-10x cheaper than cholespy's full factorization); both: its explicit
+    factor solves a chunk's columns with :func:`meshseq.linalg._trisolve.llt_solve` on every core
+    (docs/benchmarks.md, "Reconstruction throughput")."""
     if backend != "auto":
         return backend
     want = os.environ.get("MESHSEQ_CHOLESKY", "")
@@ -232,7 +234,8 @@ class FrameSystem:
         L = (sp.diags(d) - W).tocsr()
         Lff = L[self.free][:, self.free].tocsc()
         Lfc = L[self.free][:, self.constrained].tocsr()
-        fac = CholeskyFactor(Lff, backend=self.backend) if self.free.size else None
+        fac = (CholeskyFactor(Lff, backend=cotan_backend(self.backend), cholmod_mode="simplicial")
+               if self.free.size else None)
         self.n_factorizations += 1
         return W, d, L, Lfc, fac
 
