@@ -183,7 +183,7 @@ if HAVE_NUMBA:
             for i in range(n):
                 _propagated_delta_into(out[t, i], V, N, indptr, indices, C, keyvals, t, i)
 
-    @nb.njit(cache=True, parallel=True)
+    @nb.njit(cache=True, parallel=True, fastmath=True)
     def _propagated_rhs_w_nb(Vs, F, indptr, indices, ws, C, keyvals, rows, out):
         """Per frame (frames in parallel): Δ of every vertex into a per-frame scratch (stays in cache), then
         the right-hand side rows of the vertices ``rows`` with that frame's weights ``ws[t]`` (``ws (B, nnz)``;

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import cho_factor, solveh_banded
+from scipy.linalg import cho_factor, cho_solve, solveh_banded
 
 from ..linalg import CholeskyFactor
 from ._kernels import propagated_rhs, rows_product
@@ -99,13 +99,14 @@ class _FreeHandles:
             S -= self.L_bi @ self.Z_i
             self.Z_iT = np.ascontiguousarray(self.Z_i.T)
         self.S = cho_factor(S) if b_ids.size else None
+        #: ``S^-1`` (|b| x |b|, small): a frame's ``x_b`` by one serial product instead of a LAPACK solve, whose
+        #: threaded BLAS took ~10 ms a chunk on the loaded 2 cores for a 62 x 62 system
+        self.S_inv_T = None if self.S is None else np.ascontiguousarray(cho_solve(self.S, np.eye(b_ids.size)).T)
         # the small dense products of positions() go through rows_product (serial), not a threaded BLAS
         self._all_held, self._all_b = np.arange(self.held.size), np.arange(b_ids.size)
 
     def positions(self, b: np.ndarray, U_held: np.ndarray) -> np.ndarray:
         """``(B, |M|, 3)`` for a right-hand side ``b (n, B, 3)`` and held positions ``U_held (B, |H|, 3)``."""
-        from scipy.linalg import cho_solve
-
         B = b.shape[1]
         uH = np.ascontiguousarray(np.moveaxis(U_held, 0, 1)).reshape(self.held.size, -1)
         bb = b.reshape(self.n, -1)
@@ -117,7 +118,7 @@ class _FreeHandles:
                 r -= rows_product(self.Z, bb, self.free) - rows_product(self.G, uH, self._all_held)
             if y_i is not None:
                 r = r - self.L_bi @ y_i
-            x_b = cho_solve(self.S, r)
+            x_b = rows_product(self.S_inv_T, np.ascontiguousarray(r), self._all_b)
             x[self.pos_b] = x_b
             if y_i is not None:
                 x[self.pos_i] = y_i - rows_product(self.Z_iT, x_b, self._all_b)
@@ -201,8 +202,9 @@ class RotationPaths:
         self.rhs = {}
         for s in range(0, todo.size, step):
             ts = todo[s : s + step]
-            rhs = propagated_rhs(self.held.W, Vs[ts], self.held.F, self.held.rings, C[ts], keyvals)
-            dev[ts] = self.targets(ts, Vs[ts], rhs, C[ts]) - curve[ts]
+            Vt = Vs[ts[0] : ts[-1] + 1] if ts[-1] - ts[0] + 1 == ts.size else Vs[ts]  # a run: a view, not a copy
+            rhs = propagated_rhs(self.held.W, Vt, self.held.F, self.held.rings, C[ts], keyvals)
+            dev[ts] = self.targets(ts, Vt, rhs, C[ts]) - curve[ts]
             if keep:
                 self.rhs[int(ts[0])] = rhs
         return self.settle(Vs[:, self.ids][todo], curve, dev, todo, smooth)  # not Vs[todo]: every vertex of every frame
