@@ -45,6 +45,8 @@ from _report import DATA, machine, write_section  # noqa: E402
 import meshseq  # noqa: E402
 from meshseq.geometry import edge_weights  # noqa: E402
 from meshseq.linalg import CholeskyFactor, available_backends  # noqa: E402
+from meshseq.linalg._trisolve import COLUMN_BLOCK  # noqa: E402
+from meshseq.linalg.cholesky import NUMBA_SOLVE_COLUMNS  # noqa: E402
 from meshseq.pipeline import edit_with_report  # noqa: E402
 from meshseq.spacetime import Editor  # noqa: E402
 from meshseq.spec import editor_from_spec, editor_to_spec, load_spec  # noqa: E402
@@ -304,14 +306,17 @@ def throughput_section(ed):
     Lff = L[sys_.free][:, sys_.free].tocsc()
     backs = []
     if "cholespy" in available_backends():
-        backs.append(("cholespy", CholeskyFactor(Lff, backend="cholespy")))
+        backs.append(("cholespy", CholeskyFactor(Lff, backend="cholespy").solve))
     nnz = None
     if "cholmod" in available_backends():
         for mode in ("simplicial", "supernodal"):
             f = CholeskyFactor(Lff, backend="cholmod", cholmod_mode=mode)
-            backs.append((f"CHOLMOD {mode}", f))
+            backs.append((f"CHOLMOD {mode} (its own solve)", f._f))
             if mode == "simplicial":
                 nnz = f._f.L().nnz
+                # what the edit runs: CHOLMOD's factor, and from NUMBA_SOLVE_COLUMNS columns on the numba kernel
+                backs.append(("**meshseq**: CHOLMOD simplicial factor, `CholeskyFactor.solve` (numba column blocks "
+                              f"of {COLUMN_BLOCK} on both cores from {NUMBA_SOLVE_COLUMNS} columns)", f.solve))
     if nnz is None:
         nnz = int(3.0 * Lff.nnz)  # rough, without CHOLMOD to count the factor
     cols = [3, 87, 348, 1260]
@@ -321,15 +326,15 @@ def throughput_section(ed):
             "| backend | " + " | ".join(f"{k} columns ms (GFlop/s, % peak)" for k in cols) + " |",
             "|---|" + "---|" * len(cols)]
     rng = np.random.default_rng(1)
-    for name, f in backs:
+    for name, solve in backs:
         cells = []
         for k in cols:
             B = rng.normal(size=(Lff.shape[0], k))
-            f.solve(B)
+            solve(B)
             tt = []
             for _ in range(3):
                 t0 = time.perf_counter()
-                f.solve(B)
+                solve(B)
                 tt.append(time.perf_counter() - t0)
             t = statistics.median(tt)
             g = 4 * nnz * k / t / 1e9
@@ -353,10 +358,14 @@ def throughput_section(ed):
 def cli_section(horse):
     """`meshseq --version` cold and `meshseq edit` on the horse gallop tiled to 420 frames vs the library call."""
     exe = str(VENV_BIN / "meshseq")
+    # a normal install keeps its byte-code: this sandbox sets PYTHONDONTWRITEBYTECODE, which made every command
+    # compile ~100 meshseq modules from source at start-up (0.6 s under load); the first run below writes it
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([exe, "--help"], check=True, capture_output=True, env=env)
     ts = []
     for _ in range(10):
         t0 = time.perf_counter()
-        subprocess.run([exe, "--version"], check=True, capture_output=True)
+        subprocess.run([exe, "--version"], check=True, capture_output=True, env=env)
         ts.append(time.perf_counter() - t0)
     lines = [f"`meshseq --version` in a new process: median {statistics.median(ts):.3f} s, max {max(ts):.3f} s (10 runs).", ""]
     if horse is None:
@@ -369,6 +378,8 @@ def cli_section(horse):
         tmp = Path(tmp)
         src = tmp / "horse420.npz"
         meshseq.save(tiled, src)
+        subprocess.run([exe, "--quiet", "edit", str(src), str(spec_path), "-o", str(tmp / "cli.npz"), "--force"],
+                       check=True, capture_output=True, env=env)  # warm-up: numba cache, byte-code
         cli, lib, cli_nr, lib_nr = [], [], [], []
         for _ in range(2):
             for with_report in (True, False):
@@ -376,7 +387,7 @@ def cli_section(horse):
                 if with_report:
                     args += ["--report", str(tmp / "rep.json")]
                 t0 = time.perf_counter()
-                subprocess.run(args, check=True, capture_output=True)
+                subprocess.run(args, check=True, capture_output=True, env=env)
                 (cli if with_report else cli_nr).append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 s = meshseq.load(src)
@@ -389,7 +400,7 @@ def cli_section(horse):
         c, d = min(cli_nr), min(lib_nr)
         same = np.abs(meshseq.load(tmp / "cli.npz").vertices - meshseq.load(tmp / "lib.npz").vertices).max()
     lines += [f"`meshseq edit` on the horse gallop tiled to {T} frames (8431 vertices, examples/horse_gallop.toml, "
-              "npz in and out, warm numba cache), whole process vs the library call in a warm process "
+              "npz in and out, warm numba cache, byte-code written as by a normal install), whole process vs the library call in a warm process "
               "(`meshseq.load` + `edit_with_report(..., quality=True)` as the command calls it + `meshseq.save`), "
               "best of 2:", "",
               "| | CLI (whole process) s | library s | ratio |", "|---|---|---|---|",

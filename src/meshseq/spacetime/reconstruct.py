@@ -335,11 +335,25 @@ class FrameSystem:
                          for t in range(Vs.shape[0])])
 
     def refine(self, Vs: np.ndarray, Us: np.ndarray, iterations: int) -> np.ndarray:
-        """ALS iterations with the constrained vertices held where ``Us`` has them."""
+        """ALS iterations with the constrained vertices held where ``Us`` has them.
+
+        Cotan: frame by frame, each frame's system built and factored once for all its iterations (the
+        iterations of one frame do not depend on the other frames), not once per iteration."""
         Uc = Us[:, self.constrained]
-        for _ in range(int(iterations)):
-            Us = self.solve(Vs, self.rotations(Vs, Us), Uc)
-        return Us
+        its = int(iterations)
+        if self._uniform is not None or its <= 0:
+            for _ in range(its):
+                Us = self.solve(Vs, self.rotations(Vs, Us), Uc)
+            return Us
+        out = np.array(Us, dtype=np.float64, copy=True)
+        stream = Vs.shape[0] > MATRIX_CACHE
+        for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
+            mats = self.matrices(Vs[t], stream=stream)
+            V, U = Vs[t : t + 1], out[t : t + 1]
+            for _ in range(its):
+                U = self.solve_with(mats, V, fit_rotations(covariance_batch(mats[0], V, U)), Uc[t : t + 1])
+            out[t] = U[0]
+        return out
 
     def distortion(self, Vs: np.ndarray, Us: np.ndarray) -> np.ndarray:
         """Eq. (2) energy of ``Us`` against rest ``Vs`` with optimal rotations, over the rest's
