@@ -78,5 +78,13 @@ def llt_solve(Lp: np.ndarray, Li: np.ndarray, Lx: np.ndarray, perm: np.ndarray, 
     (``(P b)_r = b[perm[r]]``), ``B (n, k)`` C-contiguous.  Blocks of ``kb`` columns in parallel when
     there are at least two of them."""
     X = np.empty_like(B)
-    (_solve_parallel if B.shape[1] >= 2 * kb else _solve_serial)(Lp, Li, Lx, perm, B, X, int(kb))
+    k = B.shape[1]
+    if k < 2 * kb:
+        _solve_serial(Lp, Li, Lx, perm, B, X, int(kb))
+        return X
+    # as many blocks as a multiple of the threads, each at most kb wide: 87 columns on 2 threads are
+    # 4 blocks of 22, not 32 + 32 + 23 (one thread idle for a third of the time)
+    threads = max(1, nb.get_num_threads())
+    blocks = threads * -(-k // (kb * threads))
+    _solve_parallel(Lp, Li, Lx, perm, B, X, -(-k // blocks))
     return X

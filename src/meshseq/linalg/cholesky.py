@@ -13,6 +13,10 @@ Where a matrix of one pattern is factored again and again (cotan weights: one sy
 :meth:`CholeskyFactor.refactor` with CHOLMOD reuses the symbolic analysis (ordering, elimination
 tree, pattern of the factor) and recomputes only the numbers, several times cheaper than a full
 factorization (``spacetime.reconstruct.cotan_backend`` picks CHOLMOD there when it is installed).
+A CHOLMOD factor solves :data:`NUMBA_SOLVE_COLUMNS` or more columns with its explicit ``L L^T`` and the
+numba kernel of :mod:`._trisolve` (row-major column blocks on every core): on the walker's ``L_ff`` it
+beats both CHOLMOD's and cholespy's own multi-column solves (docs/benchmarks.md, "Reconstruction
+throughput"), so the per-frame systems of the spacetime editor use CHOLMOD for uniform weights too.
 ``MESHSEQ_CHOLESKY=cholmod`` (or ``scipy``) changes what ``"auto"`` picks, when that backend imports.
 
 Examples
