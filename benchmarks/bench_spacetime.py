@@ -4,7 +4,7 @@ Cases: the built-in walker at 15,274 vertices x 420 frames, the horse gallop (ex
 and the elephant gallop (handles and keyframes defined here), each with
 
 - the DEFAULT settings (a spec holding only handles and keyframes: uniform weights, ALS from the
-  subspace start) and every option (uniform / cotan weights, linear / subspace start), timed as the
+  linear start, refinement and fold repair, rotation-following handle paths) and every option (uniform / cotan weights, linear / subspace start), timed as the
   whole ``Editor.propagate(report=True)`` with a fresh Editor (factorization, keyframe solves and
   report included; reading the data excluded), broken down into keyframes / propagation / report;
 - peers for the reconstruction stage, given the same rotations (fitted to the default edit's output,
