@@ -14,9 +14,12 @@ Where a matrix of one pattern is factored again and again (cotan weights: one sy
 tree, pattern of the factor) and recomputes only the numbers, several times cheaper than a full
 factorization (``spacetime.reconstruct.cotan_backend`` picks CHOLMOD there when it is installed).
 A CHOLMOD factor solves :data:`NUMBA_SOLVE_COLUMNS` or more columns with its explicit ``L L^T`` and the
-numba kernel of :mod:`._trisolve` (row-major column blocks on every core): on the walker's ``L_ff`` it
-beats both CHOLMOD's and cholespy's own multi-column solves (docs/benchmarks.md, "Reconstruction
-throughput"), so the per-frame systems of the spacetime editor use CHOLMOD for uniform weights too.
+numba kernel of :mod:`._trisolve` (row-major column blocks on every core).  Measured on the walker's
+default edit with 8+ engineers' jobs on the 2 cores (load ~20; docs/benchmarks.md, "Reconstruction
+throughput"): its reconstruction stage 11.1 s against 14.6 s with cholespy, the whole edit 39.6 against
+43.6 s (medians of 3, interleaved), about the same CPU time; so the per-frame systems of the spacetime
+editor use CHOLMOD for uniform weights too.  Under that load neither kernel gets near the matrix-multiply
+peak (~1 GFlop/s of ~17 for 1,260 columns).
 ``MESHSEQ_CHOLESKY=cholmod`` (or ``scipy``) changes what ``"auto"`` picks, when that backend imports.
 
 Examples
