@@ -99,42 +99,36 @@ if HAVE_NUMBA:
                 dot, area2 = _normal_dot(Vin[t], Vout[t], F[f, 0], F[f, 1], F[f, 2])
                 out[t, f] = area2 > min_area2 and dot < 0.0
 
+    @nb.njit(cache=True, inline="always")
+    def _flips_nearby(Vs, t, a, b, c, window):
+        """Whether the input normal of face ``(a, b, c)`` at frame ``t`` points against its normal at some ``t ± d``, ``d <= window``."""
+        T = Vs.shape[0]
+        for d in range(1, window + 1):
+            for u in (t - d, t + d):
+                if 0 <= u < T:
+                    dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
+                    if dd < 0.0:
+                        return True
+        return False
+
     @nb.njit(cache=True, parallel=True)
     def _beyond_nb(Vs, frames, Vout, F, min_area2, window, out):
-        T = Vs.shape[0]
         for r in nb.prange(frames.shape[0]):
             t = frames[r]
             cnt = 0
             for f in range(F.shape[0]):
                 a, b, c = F[f, 0], F[f, 1], F[f, 2]
                 dot, area2 = _normal_dot(Vs[t], Vout[r], a, b, c)
-                if area2 > min_area2 and dot < 0.0:
-                    stable = True
-                    for d in range(1, window + 1):
-                        for u in (t - d, t + d):
-                            if 0 <= u < T:
-                                dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
-                                if dd < 0.0:
-                                    stable = False
-                    if stable:
-                        cnt += 1
+                if area2 > min_area2 and dot < 0.0 and not _flips_nearby(Vs, t, a, b, c, window):
+                    cnt += 1
             out[r] = cnt
 
     @nb.njit(cache=True, parallel=True)
     def _unstable_nb(Vs, frames, F, window, out):
-        T = Vs.shape[0]
         for r in nb.prange(frames.shape[0]):
             t = frames[r]
             for f in range(F.shape[0]):
-                a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                flip = False
-                for d in range(1, window + 1):
-                    for u in (t - d, t + d):
-                        if 0 <= u < T:
-                            dd, _ = _normal_dot(Vs[t], Vs[u], a, b, c)
-                            if dd < 0.0:
-                                flip = True
-                out[r, f] = flip
+                out[r, f] = _flips_nearby(Vs, t, F[f, 0], F[f, 1], F[f, 2], window)
 
     @nb.njit(cache=True, parallel=True)
     def _stretch_nb(Vin, Vout, E, hmax, hist, smax):
