@@ -1,10 +1,20 @@
 """The one seam between the advanced modes and the spacetime :class:`~meshseq.spacetime.Editor`.
 
 Every mode reduces to: a (possibly transformed) input sequence, named handles,
-and per keyframe a target pose (centroid position, rotation about the centroid
+and per frame a target pose (centroid position, rotation about the centroid
 relative to the input at that frame) for some handles.  :func:`solve_targets`
-hands that to the Editor and returns the edited sequence and its
-report.
+hands that to the spacetime solver and returns the edited sequence and its report,
+in one of two ways (``keys``):
+
+- ``"propagate"`` (the default; paper §3 with the mode's handle trajectories): only a few of the
+  target frames become keyframes (:func:`propagation_keys`: the first and last, the frames a mode
+  names, e.g. where a footprint begins and ends, and one at least every :data:`KEY_SPACING`
+  frames); they are solved by the Editor's keyframe ALS, the per-vertex rotations are interpolated
+  from them to every other frame (§3 steps 2-3) and each other frame is solved by eq. (1) with the
+  mode's own handle positions at that frame as its boundary condition (§3.3 with the trajectories
+  the mode made instead of eq. (5)), then refined where its distortion is high, as the Editor does;
+- ``"every"``: every target frame is a keyframe, solved on its own by the keyframe ALS (what the
+  modes did before; slower, and the independent solves jitter).
 """
 
 from __future__ import annotations
@@ -13,11 +23,26 @@ import time
 
 import numpy as np
 
-from ..spacetime.editor import Editor
+from ..core.errors import UsageError
+from ..spacetime.editor import CHUNK_ENTRIES, Editor
 from ..spacetime.handles import HandleTarget
+from ..spacetime.interpolation import key_weights
 from ..spacetime.options import EditorOptions
+from ..spacetime.propagation import key_values, reconstruct_frames
+from ..spacetime.quality import QualityAccumulator
+from ..spacetime.refine import refine_where_needed
+from ..spacetime.report import build_report
+from ..spacetime.volume import VolumeCorrection
+from .transforms import similarity_fit
 
-__all__ = ["solve_targets", "editor_options"]
+__all__ = ["solve_targets", "editor_options", "propagation_keys", "KEY_SPACING", "KEYS", "DEFAULT_KEYS"]
+
+#: the largest gap between two keyframes of a propagated mode solve (frames)
+KEY_SPACING = 8
+#: the ways :func:`solve_targets` turns targets into a solve
+KEYS = ("propagate", "every")
+#: the way used when a caller gives none (the benchmark ``benchmarks/bench_modes.py`` switches it to compare)
+DEFAULT_KEYS = "propagate"
 
 
 def editor_options(options) -> "EditorOptions":
@@ -28,8 +53,67 @@ def editor_options(options) -> "EditorOptions":
     return EditorOptions.from_dict(options)
 
 
-def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None):
-    """Set one keyframe per entry of ``targets`` and propagate.
+def propagation_keys(frames, must=(), spacing: int = KEY_SPACING, demand=None) -> np.ndarray:
+    """Keyframes among the target ``frames``: the first, the last, those of ``must`` that have
+    targets, the peaks of ``demand`` and more (evenly spread) wherever two of them are more than
+    ``spacing`` frames apart.
+
+    ``demand`` (T,): how far each frame's targets are from a rigid motion of the input's handles
+    (:func:`edit_demand`); its peaks (the largest value within ``spacing // 2`` frames, above a quarter
+    of the largest) become keyframes, so the frames between keyframes ask less of the
+    propagated rotations than the keyframes next to them.
+
+    >>> propagation_keys(range(20), must=[5]).tolist()
+    [0, 5, 12, 19]
+    >>> d = np.zeros(20); d[9] = 1.0
+    >>> propagation_keys(range(20), demand=d).tolist()
+    [0, 4, 9, 14, 19]
+    """
+    fr = np.unique(np.asarray(list(frames), np.int64))
+    if fr.size == 0:
+        return fr
+    have = set(fr.tolist())
+    keys = {int(fr[0]), int(fr[-1])} | {int(f) for f in must if int(f) in have}
+    if demand is not None:
+        d = np.asarray(demand, float)
+        r = max(1, spacing // 2)
+        top = float(d[fr].max()) if fr.size else 0.0
+        for f in fr:
+            w = fr[np.abs(fr - f) <= r]
+            if top > 0 and d[f] >= 0.25 * top and d[f] >= d[w].max():
+                keys.add(int(f))
+    keys = sorted(keys)
+    out = [keys[0]]
+    for a, b in zip(keys[:-1], keys[1:]):
+        gap = b - a
+        if gap > spacing:
+            k = -(-gap // spacing)  # pieces
+            for j in range(1, k):
+                f = a + round(j * gap / k)
+                cand = fr[(fr > out[-1]) & (fr < b)]
+                if cand.size:
+                    out.append(int(cand[np.argmin(np.abs(cand - f))]))
+        out.append(b)
+    return np.unique(np.asarray(out, np.int64))
+
+
+def edit_demand(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``(T,)`` RMS distance of the handle targets ``X`` from the best rigid motion of the input's
+    handle vertices ``P`` (both ``(T, k, 3)``) per frame: the part of an edit that must deform the mesh."""
+    out = np.zeros(len(P))
+    for t in range(len(P)):
+        _, R, tr = similarity_fit(P[t], X[t], scale=False)
+        out[t] = np.sqrt(((P[t] @ R.T + tr - X[t]) ** 2).sum(1).mean())
+    return out
+
+
+def _handle_target(p, R):
+    return HandleTarget(position=np.asarray(p, float), rotation=None if R is None else np.asarray(R, float))
+
+
+def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None, progress=None,
+                  keys: str | None = None, must=()):
+    """Solve the sequence with the handles at ``targets`` (see the module docstring for ``keys``).
 
     Parameters
     ----------
@@ -41,22 +125,115 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
         (or None, solved) the rotation about the centroid relative to ``seq`` at that frame.
     options : EditorOptions or dict, optional
         The Editor's options (:func:`editor_options`).
+    keys : {"propagate", "every"}, optional
+        Default :data:`DEFAULT_KEYS`.  ``propagate``: a few keyframes, the other frames propagated with the targets as their
+        boundary conditions; ``every``: every target frame a keyframe.  A target whose rotation is
+        to be solved (None) on a frame that is not a keyframe has no boundary condition to give, so
+        such targets are solved ``every`` way.
+    must : iterable of int
+        Frames that must be keyframes (``propagate``).
 
     Returns
     -------
     sequence : MeshSequence
     report : dict
+        The Editor's report, with ``advanced_keyframes`` (how many keyframes were solved),
+        ``advanced_keys`` (the way) and ``advanced_solve_seconds``.
     """
-
+    keys = DEFAULT_KEYS if keys is None else keys
+    if keys not in KEYS:
+        raise UsageError(f"keys: expected one of {', '.join(map(repr, KEYS))}, got {keys!r}")
     t0 = time.perf_counter()
-    ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, options=editor_options(options))
-    for f in sorted(targets):
-        ed.set_keyframe(int(f), {
-            name: HandleTarget(position=np.asarray(p, float), rotation=None if R is None else np.asarray(R, float))
-            for name, (p, R) in targets[f].items()
-        })
-    res = ed.propagate(progress=progress) if progress is not None else ed.propagate()
-    report = dict(getattr(res, "report", {}) or {})
+    opts = editor_options(options)
+    ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, options=opts)
+    solved = any(R is None for d in targets.values() for _, R in d.values())
+    if keys == "every" or solved or len(targets) <= 2 or opts.keyframe_method != "als":
+        for f in sorted(targets):
+            ed.set_keyframe(int(f), {name: _handle_target(p, R) for name, (p, R) in targets[f].items()})
+        res = ed.propagate(progress=progress) if progress is not None else ed.propagate()
+        report = dict(getattr(res, "report", {}) or {})
+        out = res.sequence
+        keys = "every"
+    else:
+        out, report = _propagate(ed, targets, must, progress)
     report.setdefault("advanced_solve_seconds", time.perf_counter() - t0)
-    report["advanced_keyframes"] = len(targets)
-    return res.sequence, report
+    report["advanced_keyframes"] = len(report.get("keyframes", targets))
+    report["advanced_keys"] = keys
+    return out, report
+
+
+def _propagate(ed: Editor, targets: dict, must=(), progress=None):
+    """A few keyframes (:func:`propagation_keys`) by the Editor's ALS, every other target frame by
+    eq. (1) with the propagated rotations and the targets as boundary conditions, refined like
+    :meth:`Editor.propagate`."""
+    t_all = time.perf_counter()
+    seq = ed.seq
+    Vs, F = seq.vertices, seq.faces
+    T, n = Vs.shape[:2]
+    timings: dict = {}
+    t = time.perf_counter()
+    sys_ = ed.system
+    con = sys_.constrained
+    timings["factor"] = time.perf_counter() - t
+    # the boundary conditions: every handle where its target puts it, held where a frame has none
+    t = time.perf_counter()
+    Uc_all = Vs[:, con].copy()
+    rows = {name: np.searchsorted(con, ids) for name, ids in ed.handles.items()}
+    for f, d in targets.items():
+        for name, (p, R) in d.items():
+            P = Vs[f, ed.handles[name]]
+            Uc_all[f, rows[name]] = np.asarray(p, float) + (P - P.mean(0)) @ np.asarray(R, float).T
+    framed = np.zeros(T, bool)
+    framed[list(targets)] = True
+    hrows = np.concatenate(list(rows.values()))
+    kf = propagation_keys(targets, must, demand=edit_demand(Vs[:, con[hrows]], Uc_all[:, hrows]))
+    for f in kf:
+        ed.set_keyframe(int(f), {name: _handle_target(p, R) for name, (p, R) in targets[int(f)].items()})
+    C, reached = key_weights(T, [(int(f), None) for f in kf], ed.outside)
+    reached &= framed
+    timings["trajectories"] = time.perf_counter() - t
+    t = time.perf_counter()
+    Uk = np.stack([ed.solve_keyframe(int(f), init="method") for f in kf])
+    Rk = sys_.rotations(Vs[kf], Uk)
+    Uc_all[kf] = Uk[:, con]
+    timings["keyframes"] = time.perf_counter() - t
+    t = time.perf_counter()
+    keyvals = key_values(Vs[kf], Uk, Rk, F, sys_.rings, ed.propagation)
+    timings["rotations"] = time.perf_counter() - t
+    t = time.perf_counter()
+    out = Vs.copy()
+    out[kf] = Uk
+    vfix = None
+    if ed.volume == "offset" and ed.propagation != "displacement":
+        vfix = VolumeCorrection(F, n, con, sys_.rings, ed.diagonal)
+        out[kf] = vfix.apply(Vs[kf], Uk)[0]
+    acc = QualityAccumulator(Vs, F, rings=sys_.rings)
+    acc.add(kf, out[kf])
+    is_key = np.zeros(T, bool)
+    is_key[kf] = True
+    todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))
+    step = max(1, min(ed.chunk_frames, CHUNK_ENTRIES // (9 * n) or 1))
+    if progress is not None:
+        progress(0, total=int(todo.size))
+
+    def chunk_done(ts):
+        acc.add(ts, out[ts])
+        if progress is not None:
+            progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
+
+    reconstruct_frames(sys_, Vs, F, todo, step, C, keyvals, Uc_all, out, ed.propagation, ed.refine_iterations,
+                       vfix, None, chunk_done)
+    if ed.refine_target > 0 and ed.propagation != "displacement" and todo.size:
+        info = refine_where_needed(sys_, Vs, out, todo, kf, ed.refine_target, step, acc.ids, estimates=acc.distortion)
+        ed.refined = info["iterations"]
+        ed.fold_repaired = info["fold_repaired"]
+        redo = np.flatnonzero(ed.refined)
+        if redo.size:
+            if vfix is not None:
+                out[redo] = vfix.apply(Vs[redo], out[redo])[0]
+            acc.add(redo, out[redo])
+    timings["reconstruction"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t_all
+    rep = build_report(ed, Vs, out, Uc_all[:, :], con, [int(f) for f in kf], reached, timings, int(todo.size),
+                       full=True, quality=acc)
+    return seq.replace(vertices=out, name=seq.name), rep

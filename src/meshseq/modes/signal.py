@@ -23,7 +23,6 @@ from scipy.ndimage import correlate1d, gaussian_filter1d
 
 from ..core.errors import UsageError
 from ..rotations.quaternion import log_to_matrix, matrix_to_log
-from .transforms import mean_rotation
 
 __all__ = ["gaussian_kernel", "log_kernel", "convolve_reflect", "cartoon_filter", "gaussian_smooth",
            "filter_rotations"]
@@ -80,15 +79,25 @@ def gaussian_smooth(X, sigma: float = 3.0, strength: float = 1.0) -> np.ndarray:
 
 
 def filter_rotations(R, filt) -> np.ndarray:
-    """Filter a rotation track ``R`` (T, 3, 3) by filtering the logs about its mean rotation.
+    """Filter a rotation track ``R`` (T, 3, 3): at every frame ``t`` the filter runs on the logs of the
+    track relative to ``R[t]`` (``log(R[t]^T R[s])``, zero at ``t``) and ``R*[t] = R[t] exp(filtered[t])``.
 
-    ``filt`` maps a ``(T, 3)`` signal to a filtered one.  Working about the
-    chordal mean keeps the logs small and continuous.
+    ``filt`` maps a ``(T, 3)`` signal to a filtered one.  Linearizing about each frame's own rotation
+    keeps the logs small wherever the filter's window reaches (a few σ), so a track that turns by
+    more than 180° overall (the elastic cow spins while it jumps) is filtered as smoothly as a
+    small wobble; logs about one mean rotation wrap at 180° there and the filter then averages
+    rotations half a turn apart (measured: Gaussian targets 180° off the input on the cow).
+
+    >>> Z = lambda a: np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    >>> R = np.stack([Z(a) for a in np.linspace(0, 2 * np.pi, 17)])   # a whole turn at constant speed
+    >>> S = filter_rotations(R, lambda X: gaussian_smooth(X, 1.0))   # unchanged away from the ends
+    >>> bool(np.allclose(S[4:-4], R[4:-4], atol=1e-9))
+    True
     """
-
     R = np.asarray(R, float)
-    M = mean_rotation(R)
-    rel = np.einsum("ji,tjk->tik", M, R)
-    L = matrix_to_log(rel)
-    Lf = filt(L)
-    return np.einsum("ij,tjk->tik", M, log_to_matrix(Lf))
+    T = len(R)
+    out = np.empty_like(R)
+    for t in range(T):
+        L = matrix_to_log(np.einsum("ji,sjk->sik", R[t], R))
+        out[t] = R[t] @ log_to_matrix(np.asarray(filt(L), float)[t][None])[0]
+    return out

@@ -188,7 +188,8 @@ def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float =
             # rotation relative to the input at frame k: R_new(k) R_orig(k)^T
             d[n] = (c[k], R[k] @ traj[n][1][k].T)
         targets[k] = d
-    out, report = solve_targets(seq, handles, targets, options, progress=progress)
+    must = [f for lst in fps.values() for fp in lst for f in (fp.start, fp.end)]
+    out, report = solve_targets(seq, handles, targets, options, progress=progress, must=must)
     report["filter"] = {
         "kind": kind, "sigma": sigma, "strength": strength, "handles": list(handles),
         "parents": parents, "unfiltered_footprints": {n: len(v) for n, v in fps.items()},

@@ -331,7 +331,10 @@ def plant(seq, handles: dict, footprints: dict, options=None, extra_targets=None
     for f, d in footprint_targets(seq, handles, footprints).items():
         targets.setdefault(f, {}).update(d)
     used = {n: handles[n] for d in targets.values() for n in d}
-    return solve_targets(seq, used, targets, options, progress=progress)
+    # keyframes where a footprint begins and ends (paper §4.1: footprint frames are keyframes; the
+    # frames inside a footprint and between footprints are propagated with the feet at their targets)
+    must = [f for fps in footprints.values() for fp in fps for f in (fp.start, fp.end)]
+    return solve_targets(seq, used, targets, options, progress=progress, must=must)
 
 
 def foot_skate(seq, ids, fp: Footprint) -> float:
