@@ -102,15 +102,28 @@ HORSE = {"head": {"sphere": {"frame": 0, "center": [0.073, 1.30, 0.568], "radius
          "hind_hooves": {"sphere": {"frame": 0, "center": [0.10, 0.047, -0.726], "radius": 0.09}}}
 
 
-def horse_mixing():
-    """The gallop's head and front hoof follow those of the gallop's first 32 frames slowed to 48 (a
-    resampled variant of the same capture), the hind hooves held."""
+def horse_mixing(pairs=("head",), frames=os.environ.get("BENCH_MIX_FRAMES", "0:32")):
+    """The gallop's head follows the head of the gallop's first 32 frames slowed to 48 (a resampled
+    variant of the same capture), the hooves held."""
     seq = _load("horse_gallop/obj")
     sp = load_spec({"version": 1, "handles": HORSE})
     h = select_handles(sp.handles, seq)
-    src = seq.frames("0:32")
-    pairs = [("head", "head"), ("front_hoof", "front_hoof")]
-    return seq, seq, lambda: mix(seq, h, src, h, pairs, hold=["hind_hooves"])
+    src = seq.frames(frames)
+    pairs = [(p, p) for p in os.environ.get("BENCH_MIX_PAIRS", ",".join(pairs)).split(",")]
+    hold = [n for n in HORSE if n not in dict(pairs)]
+    return seq, seq, lambda: mix(seq, h, src, h, pairs, hold=hold)
+
+
+def horse_collapse_mixing():
+    """The gallop's head follows the head of the collapsing horse (Sumner & Popović's cloth-simulated
+    collapse, its first 48 frames; a handle of its own vertex order, chosen by the same sphere on its
+    frame 0), aligned rigidly; the hooves held."""
+    seq = _load("horse_gallop/obj")
+    d = np.load(DATA / "horse_collapse" / "horse_collapse.npz")
+    src = meshseq.MeshSequence(d["vertices"][:48].astype(float), d["faces"])
+    h = select_handles(load_spec({"version": 1, "handles": HORSE}).handles, seq)
+    hs = select_handles(load_spec({"version": 1, "handles": {"head": HORSE["head"]}}).handles, src)
+    return seq, seq, lambda: mix(seq, h, src, hs, [("head", "head")], align="rigid", hold=["front_hoof", "hind_hooves"])
 
 
 COW = {"head": {"sphere": {"frame": 0, "center": [0.956, 0.848, 0.015], "radius": 0.15}},
@@ -130,6 +143,7 @@ CASES = {
     "crane footprints": crane_footprints,
     "crane path": crane_path,
     "horse mixing": horse_mixing,
+    "horse mixing collapse": horse_collapse_mixing,
     "cow filter cartoon": lambda: _cow_filter("cartoon"),
     "cow filter gaussian": lambda: _cow_filter("gaussian"),
 }

@@ -1,0 +1,129 @@
+"""The §4 modes' solve by propagation (issue 9 item 6): a few keyframes, the other frames by eq. (1)
+with the propagated rotations and the mode's handle positions; and rotation filtering of tracks that
+turn further than half a turn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshseq.advanced import apply
+from meshseq.modes import _solve
+from meshseq.modes._solve import edit_demand, propagation_keys, solve_targets
+from meshseq.datasets import twist_bar
+from meshseq.modes.footprints.detect import detect_footprints
+from meshseq.modes.signal import cartoon_filter, filter_rotations, gaussian_smooth
+from meshseq.rotations.quaternion import log_to_matrix
+from meshseq.spacetime.quality import measure
+
+FEET = ["foot_l", "foot_r"]
+
+
+def _about_z(theta):
+    """Rotations by ``theta`` radians about z (the logs are quaternion logs: half the angle)."""
+    return log_to_matrix(np.outer(np.asarray(theta) / 2, [0.0, 0.0, 1.0]))
+
+
+@pytest.mark.parametrize("filt", [lambda X: gaussian_smooth(X, 2.0), lambda X: cartoon_filter(X, 2.0, 3.0)],
+                         ids=["gaussian", "cartoon"])
+def test_filter_rotations_of_a_track_turning_twice_is_the_filtered_angle(filt):
+    # rotations about one axis commute, so filtering the track is filtering its (unwrapped) angle:
+    # an independent scalar computation, at every frame including the mirrored ends
+    t = np.arange(120.0)
+    # two whole turns, speeding up, with a wobble (within the filter's reach of 8 frames it turns < 180°)
+    theta = 4 * np.pi * (t / 119) ** 2 + 0.3 * np.sin(t / 3)
+    got = filter_rotations(_about_z(theta), filt)
+    want = _about_z(filt(theta[:, None])[:, 0])
+    assert np.abs(got - want).max() < 1e-9
+    assert np.abs(got - _about_z(theta)).max() > 1e-2  # the filter did something
+
+
+def test_propagation_keys_keep_ends_footprint_bounds_peaks_and_spacing():
+    frames = range(3, 40)
+    d = np.zeros(40)
+    d[21] = 2.0
+    d[30] = 0.1  # below a quarter of the largest: not a peak
+    keys = propagation_keys(frames, must=[10, 17, 50], demand=d).tolist()
+    assert keys[0] == 3 and keys[-1] == 39
+    assert {10, 17, 21} <= set(keys) and 50 not in keys and 30 not in keys
+    assert max(np.diff(keys)) <= _solve.KEY_SPACING
+
+
+def test_edit_demand_is_zero_for_a_rigid_motion_and_the_offset_otherwise():
+    rng = np.random.default_rng(3)
+    P = rng.normal(size=(4, 30, 3))
+    R = _about_z(np.array([0.0, 0.5, 1.0, 2.0]))
+    X = np.einsum("tij,tnj->tni", R, P) + [1.0, 2.0, 3.0]
+    assert edit_demand(P, X).max() < 1e-12
+    X[:, :15] += [0.0, 0.0, 0.2]  # half of the points move apart from the others: not rigid
+    assert np.all(edit_demand(P, X) > 0.05)
+
+
+def _twist_targets(seq, degrees=60.0):
+    """The twist bar's top turned a further ``degrees`` about the bar's axis, growing over the frames
+    (a smooth ramp), its bottom held: per-frame targets as a mode makes them."""
+    h = {"top": seq.groups["top"], "bottom": seq.groups["bottom"]}
+    T = seq.n_frames
+    targets = {}
+    for k in range(T):
+        a = np.radians(degrees) * (np.sin(np.pi * k / (T - 1)) ** 2)
+        R = _about_y(a)
+        targets[k] = {"top": (seq.vertices[k, h["top"]].mean(0), R),
+                      "bottom": (seq.vertices[k, h["bottom"]].mean(0), np.eye(3))}
+    return h, targets
+
+
+def _about_y(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def test_propagated_frames_meet_the_mode_targets_and_match_every_frame_keyed():
+    seq = twist_bar(frames=33)
+    h, targets = _twist_targets(seq)
+    out, rep = solve_targets(seq, h, targets)
+    assert rep["advanced_keys"] == "propagate"
+    keys = rep["keyframes"]
+    assert 2 < len(keys) < seq.n_frames / 2
+    ref, rep_every = solve_targets(seq, h, targets, keys="every")
+    assert rep_every["advanced_keys"] == "every" and len(rep_every["keyframes"]) == seq.n_frames
+    between = np.setdiff1d(np.arange(seq.n_frames), keys)
+    # the handles where the targets put them, at in-between frames too (every-frame keyframes as the reference)
+    for ids in h.values():
+        assert np.abs(out.vertices[between][:, ids] - ref.vertices[between][:, ids]).max() < 1e-9 * seq.diagonal
+    # the free vertices: the propagated rotations alone (no refinement) give nearly the fully solved
+    # in-between frames (the middle of the bar twists with the top): RMS gap 6 % of the edit; with the
+    # input's rotations instead (propagation removed) 42 %
+    bare, _ = solve_targets(seq, h, targets, {"refine_target": 0})
+    gap = np.linalg.norm(bare.vertices[between] - ref.vertices[between], axis=2)
+    moved = np.linalg.norm(ref.vertices[between] - seq.vertices[between], axis=2)
+    assert moved.max() > 0.1 * seq.diagonal
+    assert np.sqrt((gap ** 2).mean()) < 0.15 * np.sqrt((moved ** 2).mean())
+    q = measure(seq, out, keys)
+    assert q["distortion"]["inbetween_over_keyframes"] <= 1.5
+    assert q["folded_faces"]["beyond_input"]["max"] == 0
+    # (twisting a bar by ARAP shrinks it, 0.82 of its volume here, either way: the same shape)
+    q_every = measure(seq, ref, keys)
+    assert abs(q["volume_ratio"]["min"] - q_every["volume_ratio"]["min"]) < 0.01
+
+
+def test_a_footprint_filter_plants_its_feet_between_keyframes(biped):
+    seq, _ = biped
+    spec = {"version": 1, "handles": {n: {"group": n} for n in FEET},
+            "filter": {"kind": "cartoon", "sigma": 2.0, "strength": 3.0, "feet": FEET}}
+    out, rep = apply(seq, spec)
+    assert rep["advanced_keys"] == "propagate" and len(rep["keyframes"]) < seq.n_frames / 2
+    keys = set(rep["keyframes"])
+    for n in FEET:
+        for f in detect_footprints(seq, seq.groups[n], n):
+            assert {f.start, f.end} <= keys  # a footprint's first and last frame are keyframes
+            got = out.vertices[f.start:f.end + 1, seq.groups[n]].mean(1)
+            assert np.abs(got - f.position).max() < 1e-9 * seq.diagonal
+
+
+def test_solved_rotations_fall_back_to_every_frame_keyed(biped):
+    seq, _ = biped
+    h = {n: seq.groups[n] for n in FEET}
+    targets = {k: {"foot_l": (seq.vertices[k, h["foot_l"]].mean(0) + [0, 0.02, 0], None)} for k in range(seq.n_frames)}
+    _, rep = solve_targets(seq, h, targets)
+    assert rep["advanced_keys"] == "every"  # a rotation to solve has no boundary condition between keyframes
