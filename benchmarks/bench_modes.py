@@ -35,7 +35,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _report import DATA, machine, write_section  # noqa: E402
+from cranehelpers import crane_soles  # noqa: E402  (the soles the real-data tests use)
 
 import meshseq  # noqa: E402
 from meshseq.modes import _solve  # noqa: E402
@@ -55,17 +57,6 @@ def _load(path, faces=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return meshseq.load(DATA / path, faces=None if faces is None else DATA / faces)
-
-
-def crane_soles(seq):
-    """The crane's two soles (the lowest 3 % of frame 0, split across the ground-plane principal axis)."""
-    y = seq.vertices[0, :, 1]
-    low = np.flatnonzero(y < y.min() + 0.03 * (y.max() - y.min()))
-    P = seq.vertices[0, low][:, [0, 2]]
-    P = P - P.mean(0)
-    axis = np.linalg.svd(P, full_matrices=False)[2][0]
-    side = P @ axis > 0
-    return {"left": low[side], "right": low[~side]}
 
 
 def crane_footprints():

@@ -12,6 +12,7 @@ from meshseq.advanced.morphing import morph
 from meshseq.advanced.terrain import make_terrain
 from meshseq.errors import ConstraintError
 
+from cranehelpers import crane_soles
 from shared_data import data_path
 
 pytestmark = pytest.mark.realdata
@@ -25,14 +26,7 @@ SKATE_RTOL = 1e-6
 def crane():
     """Vlasic et al. 2008 crane performance, first 60 frames, with its two soles as handles."""
     seq = load(data_path("crane", "crane.pc2"), faces=data_path("crane", "crane.obj")).frames("0:60")
-    y = seq.vertices[0, :, 1]
-    low = np.flatnonzero(y < y.min() + 0.03 * (y.max() - y.min()))
-    # two soles: split the lowest vertices by the larger ground-plane principal direction
-    P = seq.vertices[0, low][:, [0, 2]]
-    P = P - P.mean(0)
-    axis = np.linalg.svd(P, full_matrices=False)[2][0]
-    side = P @ axis > 0
-    return seq, {"left": low[side], "right": low[~side]}
+    return seq, crane_soles(seq)
 
 
 def test_crane_footprints_alternate(crane):

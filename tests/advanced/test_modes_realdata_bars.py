@@ -16,6 +16,7 @@ from meshseq.spacetime.handles import select_handles
 from meshseq.spacetime.quality import measure
 from meshseq.spec import load_spec
 
+from cranehelpers import crane_soles
 from shared_data import data_path
 
 pytestmark = pytest.mark.realdata
@@ -39,12 +40,7 @@ def _propagated(rep, T):
 @pytest.fixture(scope="module")
 def crane():
     seq = load(data_path("crane", "crane.pc2"), faces=data_path("crane", "crane.obj")).frames("0:60")
-    y = seq.vertices[0, :, 1]
-    low = np.flatnonzero(y < y.min() + 0.03 * (y.max() - y.min()))
-    P = seq.vertices[0, low][:, [0, 2]]
-    P = P - P.mean(0)
-    side = P @ np.linalg.svd(P, full_matrices=False)[2][0] > 0
-    return seq, {"left": low[side], "right": low[~side]}
+    return seq, crane_soles(seq)
 
 
 def test_crane_footprint_moved_default_settings(crane):
