@@ -181,11 +181,14 @@ if __name__ == "__main__":
     names = sys.argv[1:] or list(CASES)
     lines = main(names)
     if set(names) == set(CASES):
-        text = ("The §4 modes on the real sequences, default solver settings, two ways (`benchmarks/bench_modes.py`, "
-                f"issue 9 item 6). {machine()}; times are medians of {REPEAT} run(s) on a loaded shared machine "
+        text = ("## The §4 modes: propagated vs every frame keyed (issue 9 item 6)\n\n"
+                "The §4 modes on the real sequences, default solver settings, two ways (`benchmarks/bench_modes.py`). "
+                f"{machine()}; times are medians of {REPEAT} run(s) on a loaded shared machine "
                 "(compare the ratios within a case).\n"
-                "`every`: every frame a keyframe (before); `propagate`: keyframes at the ends, at each footprint's "
-                "first and last frame and at least every 8 frames, the rest propagated with the mode's handle "
-                "positions as boundary conditions (the default).  Bars: volume 0.97 – 1.03, 0 folds beyond the "
-                "input's, p99 stretch ≤ 0.3, in-between/key ≤ 1.5, jitter ≤ 1.05.\n\n" + "\n".join(lines))
+                "`every`: every frame a keyframe (before); `propagate` (the default): keyframes at the ends, at each "
+                "footprint's first and last frame, at the peaks of the edit's non-rigid demand and at least every 8 "
+                "frames, the rest propagated with the mode's handle positions as boundary conditions "
+                "(docs/advanced.md \"How the modes solve\").  Measured against the input the mode solved (path: the "
+                "input moved rigidly along the new path).  Bars: volume 0.97 – 1.03, 0 folds beyond the input's, "
+                "p99 stretch ≤ 0.3, in-between/key ≤ 1.5, jitter ≤ 1.05.\n\n" + "\n".join(lines))
         write_section("modes", text)
