@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from ..core.errors import UsageError
 from ..spacetime.editor import CHUNK_ENTRIES, Editor
@@ -75,13 +76,12 @@ def propagation_keys(frames, must=(), spacing: int = KEY_SPACING, demand=None) -
     have = set(fr.tolist())
     keys = {int(fr[0]), int(fr[-1])} | {int(f) for f in must if int(f) in have}
     if demand is not None:
-        d = np.asarray(demand, float)
-        r = max(1, spacing // 2)
-        top = float(d[fr].max()) if fr.size else 0.0
-        for f in fr:
-            w = fr[np.abs(fr - f) <= r]
-            if top > 0 and d[f] >= 0.25 * top and d[f] >= d[w].max():
-                keys.add(int(f))
+        d = np.full(max(int(fr[-1]) + 1, len(demand)), -np.inf)
+        d[fr] = np.asarray(demand, float)[fr]
+        top = float(d[fr].max())
+        local = maximum_filter1d(d, size=2 * max(1, spacing // 2) + 1, mode="constant", cval=-np.inf)
+        if top > 0:
+            keys |= {int(f) for f in fr[(d[fr] >= 0.25 * top) & (d[fr] >= local[fr])]}
     keys = sorted(keys)
     out = [keys[0]]
     for a, b in zip(keys[:-1], keys[1:]):
