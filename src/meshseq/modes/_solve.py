@@ -9,7 +9,7 @@ in one of two ways (``keys``):
 - ``"propagate"`` (the default; paper §3 with the mode's handle trajectories): only a few of the
   target frames become keyframes (:func:`propagation_keys`: the first and last, the frames a mode
   names, e.g. where a footprint begins and ends, and one at least every :data:`KEY_SPACING`
-  frames); they are solved by the Editor's keyframe ALS, the per-vertex rotations are interpolated
+  frames); they are solved by the Editor's keyframe solver (``keyframe_method``: ALS by default), the per-vertex rotations are interpolated
   from them to every other frame (§3 steps 2-3) and each other frame is solved by eq. (1) with the
   mode's own handle positions at that frame as its boundary condition (§3.3 with the trajectories
   the mode made instead of eq. (5)), then refined where its distortion is high, as the Editor does;
@@ -147,7 +147,7 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
     opts = editor_options(options)
     ed = Editor(seq, {k: np.asarray(v, np.int64) for k, v in handles.items()}, options=opts)
     solved = any(R is None for d in targets.values() for _, R in d.values())
-    if keys == "every" or solved or len(targets) <= 2 or opts.keyframe_method != "als":
+    if keys == "every" or solved or len(targets) <= 2:
         for f in sorted(targets):
             ed.set_keyframe(int(f), {name: _handle_target(p, R) for name, (p, R) in targets[f].items()})
         res = ed.propagate(progress=progress) if progress is not None else ed.propagate()
