@@ -8,11 +8,13 @@ in one of two ways (``keys``):
 
 - ``"propagate"`` (the default; paper §3 with the mode's handle trajectories): only a few of the
   target frames become keyframes (:func:`propagation_keys`: the first and last, the frames a mode
-  names, e.g. where a footprint begins and ends, and one at least every :data:`KEY_SPACING`
-  frames); they are solved by the Editor's keyframe solver (``keyframe_method``: ALS by default), the per-vertex rotations are interpolated
-  from them to every other frame (§3 steps 2-3) and each other frame is solved by eq. (1) with the
-  mode's own handle positions at that frame as its boundary condition (§3.3 with the trajectories
-  the mode made instead of eq. (5)), then refined where its distortion is high, as the Editor does;
+  names, e.g. where a footprint begins and ends, the peaks of the edit's non-rigid part
+  (:func:`edit_demand`), and one at least every :data:`KEY_SPACING` frames); they are solved by the
+  Editor's keyframe solver (``keyframe_method``, ALS by default), the per-vertex rotations are
+  interpolated from them to every other frame (§3 steps 2-3) and each other frame is solved by
+  eq. (1) with the mode's own handle positions at that frame as its boundary condition (§3.3 with
+  the trajectories the mode made instead of eq. (5)), then refined where its distortion is high,
+  as the Editor does;
 - ``"every"``: every target frame is a keyframe, solved on its own by the keyframe ALS (what the
   modes did before; slower, and the independent solves jitter).
 """
