@@ -27,15 +27,13 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 
 from ..core.errors import UsageError
-from ..spacetime.editor import CHUNK_ENTRIES, Editor
+from ..spacetime._clock import Clock
+from ..spacetime.editor import Editor
 from ..spacetime.handles import HandleTarget
 from ..spacetime.interpolation import key_weights
 from ..spacetime.options import EditorOptions
-from ..spacetime.propagation import key_values, reconstruct_frames
-from ..spacetime.quality import QualityAccumulator
-from ..spacetime.refine import refine_where_needed
+from ..spacetime.propagation import key_values
 from ..spacetime.report import build_report
-from ..spacetime.volume import VolumeCorrection
 from .transforms import similarity_fit
 
 __all__ = ["solve_targets", "editor_options", "propagation_keys", "KEY_SPACING", "KEYS", "DEFAULT_KEYS"]
@@ -165,13 +163,14 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
 
 
 def _propagate(ed: Editor, targets: dict, must=(), progress=None):
-    """A few keyframes (:func:`propagation_keys`) by the Editor's ALS, every other target frame by
-    eq. (1) with the propagated rotations and the targets as boundary conditions, refined like
-    :meth:`Editor.propagate`."""
+    """A few keyframes (:func:`propagation_keys`) by the Editor's keyframe solver, every other target
+    frame by eq. (1) with the propagated rotations and the targets as boundary conditions, then the
+    Editor's own step 5 and refinement (``Editor._reconstruct``, given these boundary conditions and
+    no rotation paths)."""
     t_all = time.perf_counter()
     seq = ed.seq
     Vs, F = seq.vertices, seq.faces
-    T, n = Vs.shape[:2]
+    T = Vs.shape[0]
     timings: dict = {}
     t = time.perf_counter()
     sys_ = ed.system
@@ -202,40 +201,13 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
     t = time.perf_counter()
     keyvals = key_values(Vs[kf], Uk, Rk, F, sys_.rings, ed.propagation)
     timings["rotations"] = time.perf_counter() - t
-    t = time.perf_counter()
-    out = Vs.copy()
-    out[kf] = Uk
-    vfix = None
-    if ed.volume == "offset" and ed.propagation != "displacement":
-        vfix = VolumeCorrection(F, n, con, sys_.rings, ed.diagonal)
-        out[kf] = vfix.apply(Vs[kf], Uk)[0]
-    acc = QualityAccumulator(Vs, F, rings=sys_.rings)
-    acc.add(kf, out[kf])
-    is_key = np.zeros(T, bool)
-    is_key[kf] = True
-    todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))
-    step = max(1, min(ed.chunk_frames, CHUNK_ENTRIES // (9 * n) or 1))
-    if progress is not None:
-        progress(0, total=int(todo.size))
-
-    def chunk_done(ts):
-        acc.add(ts, out[ts])
-        if progress is not None:
-            progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
-
-    reconstruct_frames(sys_, Vs, F, todo, step, C, keyvals, Uc_all, out, ed.propagation, ed.refine_iterations,
-                       vfix, None, chunk_done)
-    if ed.refine_target > 0 and ed.propagation != "displacement" and todo.size:
-        info = refine_where_needed(sys_, Vs, out, todo, kf, ed.refine_target, step, acc.ids, estimates=acc.distortion)
-        ed.refined = info["iterations"]
-        ed.fold_repaired = info["fold_repaired"]
-        redo = np.flatnonzero(ed.refined)
-        if redo.size:
-            if vfix is not None:
-                out[redo] = vfix.apply(Vs[redo], out[redo])[0]
-            acc.add(redo, out[redo])
-    timings["reconstruction"] = time.perf_counter() - t
+    # step 5 and the refinement exactly as the Editor runs them, with these boundary conditions
+    clock = Clock()
+    with clock("reconstruction"):
+        out, todo, acc = ed._reconstruct(clock, kf, Uk, C, reached, keyvals, Uc_all, np.zeros(0, np.int64), None,
+                                         True, progress)
+    timings.update(clock.timings)
     timings["total"] = time.perf_counter() - t_all
-    rep = build_report(ed, Vs, out, Uc_all[:, :], con, [int(f) for f in kf], reached, timings, int(todo.size),
+    rep = build_report(ed, Vs, out, Uc_all, con, [int(f) for f in kf], reached, timings, int(todo.size),
                        full=True, quality=acc)
     return seq.replace(vertices=out, name=seq.name), rep
