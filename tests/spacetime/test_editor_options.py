@@ -99,9 +99,8 @@ def baseline(walker):
     return edit_with_report(walker, _footprints_spec({}))
 
 
-#: (option, value, the result must differ from the default's): every frame is a keyframe of a footprint
-#: edit, so the propagation options change nothing there, and with that many keyframes a subspace start
-#: falls back to the linear one (the label says so); the report says what the Editor ran with
+#: (option, value, the result must differ from the default's; False: not checked, the result may differ
+#: or not); the report says what the Editor ran with
 CASES = [("weights", "cotan", True), ("keyframe_method", "linear", True), ("iterations", 1, True),
          ("keyframe_init", "subspace", False), ("volume", "offset", True), ("refine_iterations", 2, False),
          ("outside", "none", False), ("propagation", "local_translation", False), ("handle_paths", "curve", False),
@@ -132,7 +131,14 @@ def test_the_footprints_mode_honours_control_mesh(walker, tmp_path):
     path = tmp_path / "cage.obj"
     save(datasets.load("twist_bar", frames=1).replace(vertices=Vc[None], faces=Fc, groups={}), path)
     out, rep = edit_with_report(walker, _footprints_spec({"control_mesh": str(path)}))
-    # the control mesh makes the start the subspace one (keyframe_init unset); a footprint edit keys every
-    # frame, more than SUBSPACE_INIT_MAX_KEYFRAMES, so the Editor then starts linear and says why
+    # the control mesh makes the start the subspace one (keyframe_init unset); a footprint edit keys a few
+    # frames (the modes propagate, issue 9), so the keyframes start from the subspace solution (with more
+    # than SUBSPACE_INIT_MAX_KEYFRAMES the Editor would start linear and say why)
     assert rep["solver"]["keyframe_init"] == "subspace"
-    assert set(rep["keyframe_starts"].values()) == {"linear (more than 16 keyframes)"}
+    starts = set(rep["keyframe_starts"].values())
+    if len(rep["keyframes"]) > 16:
+        assert starts == {"linear (more than 16 keyframes)"}
+    else:
+        # (a keyframe where the frame-0 cage's coordinates go out of range falls back, labelled)
+        assert any(s.startswith("subspace") for s in starts), starts
+        assert all(s.startswith(("subspace", "linear (fallback")) for s in starts), starts
