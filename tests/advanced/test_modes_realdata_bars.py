@@ -92,7 +92,7 @@ def test_cow_gaussian_filter_smooths_without_crushing(cow):
     out, rep = apply(cow, {"version": 1, "handles": COW, "filter": {"kind": "gaussian"}})
     q = measure(cow, out, rep["keyframes"])
     assert q["jitter"]["moved_ratio"] < 0.95  # smoother than the input
-    assert q["volume_ratio"]["min"] > 0.9  # (the ±3 % bar is not met: 0.96 - 1.07, see docs/benchmarks.md)
+    assert q["volume_ratio"]["min"] > 0.9  # (the ±3 % bar is not met: 0.96 - 1.08, see docs/benchmarks.md)
 
 
 HORSE = {"head": {"sphere": {"frame": 0, "center": [0.073, 1.30, 0.568], "radius": 0.12}},
