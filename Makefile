@@ -57,16 +57,20 @@ test-fast: $(VENV)/.test
 bench: $(VENV)/.test
 	$(PY) benchmarks/run_all.py
 
-# mutation testing of the solver stages (issue 9); long: on demand, never in CI.  mutmut 3 reads
-# [tool.mutmut] in pyproject.toml (what is mutated, which tests run) and works in ./mutants/.
+# mutation testing of the solver stages (issue 9; docs/testing.md); long: on demand, never in CI.  mutmut 3
+# reads [tool.mutmut] in pyproject.toml (what is mutated, which test folders run) and works in ./mutants/
+# (kept between runs: the test map of the first run is reused, `rm -rf mutants` starts afresh).
 # MUTATE narrows the run to mutant names (globs), e.g. MUTATE='meshseq.spacetime.interpolation.*';
-# MESHSEQ_DATA=/nonexistent skips the real-data tests (quicker, fewer kills).
-MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.modes.* meshseq.spec.*
+# MUTATION_MARKERS picks the tests (PYTEST_ADDOPTS): by default the fast ones, MUTATION_MARKERS= runs all.
+MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.modes.*
+MUTATION_MARKERS ?= not realdata and not browser and not render and not blender and not slow
+MUTATION_NICE ?= 15
 MESHSEQ_DATA ?= $(abspath ../shared/data)
 export MESHSEQ_DATA
 mutation: $(VENV)/.test
 	$(PIP) install -e ".[test,mutation]"
-	$(VENV)/bin/mutmut run $(foreach m,$(MUTATE),"$(m)") || true
+	PYTEST_ADDOPTS='$(if $(MUTATION_MARKERS),-m "$(MUTATION_MARKERS)")' \
+	  nice -n $(MUTATION_NICE) $(VENV)/bin/mutmut run $(foreach m,$(MUTATE),"$(m)") || true
 	$(VENV)/bin/mutmut results
 
 clean:
