@@ -1,0 +1,87 @@
+"""Deformation mixing (paper §4.3) end to end, against what a similarity-transformed source must give.
+
+The target is a bar whose top turns back and forth (a twist growing with height) while the whole bar sways.
+A source that is the target itself under a fixed similarity (scale, rotation, translation) has, after the
+alignment, the target's own handle motion, so mixing must give the target back; a source whose top turns
+twice as far must give the top twice the turn, seen from the target (its rotation conjugated by the
+alignment).  Dropping the scale, the alignment rotation, the conjugation or the rotations themselves fails.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from meshseq.datasets.twist_bar import twist_bar
+from meshseq.modes.mixing import mix
+from meshseq.sequence import MeshSequence
+
+T = 24
+W = 2 * np.pi / 12
+#: the output against the target, relative to the bar's length (measured 2e-15: every handle gets its own pose)
+BACK_RTOL = 1e-9
+
+
+def turn_y(P, deg):
+    a = np.deg2rad(deg)
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * P[..., 0] + s * P[..., 2], P[..., 1], -s * P[..., 0] + c * P[..., 2]], axis=-1)
+
+
+def y_angle(P, Q):
+    P, Q = P - P.mean(0), Q - Q.mean(0)
+    U, _, Vt = np.linalg.svd(Q.T @ P)
+    R = U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt
+    return np.degrees(np.arctan2(R[0, 2] - R[2, 0], R[0, 0] + R[2, 2]))
+
+
+def twisting(b, amp):
+    V0 = b.vertices[0]
+    y = (V0[:, 1] - V0[:, 1].min()) / np.ptp(V0[:, 1])
+    t = np.arange(T)
+    Vs = np.stack([np.stack([turn_y(V0[i], a * y[i]) for i in range(len(V0))]) for a in amp * np.sin(W * t)])
+    # the whole bar travels on a loop (not a line: a line would leave the alignment's rotation undetermined)
+    path = np.stack([0.4 * np.sin(0.5 * W * t), 0.15 * np.sin(W * t), 0.3 * np.cos(0.5 * W * t)], axis=1)
+    return Vs + path[:, None, :]
+
+
+@pytest.fixture(scope="module")
+def bar():
+    return twist_bar(frames=2, angle=0.0, cross_divisions=3, length_divisions=6)
+
+
+def handles(b):
+    return {"bottom": b.groups["bottom"], "top": b.groups["top"]}
+
+
+def similarity(Vs):
+    Q = Rotation.from_rotvec([0.3, -1.1, 0.4]).as_matrix()
+    return 1.7 * Vs @ Q.T + np.array([4.0, -2.0, 1.0])
+
+
+PAIRS = [("bottom", "bottom"), ("top", "top")]
+
+
+@pytest.mark.parametrize("align", ["similarity", "rigid"])
+def test_a_transformed_copy_of_the_target_mixes_back_to_the_target(bar, align):
+    target = MeshSequence(twisting(bar, 30.0), bar.faces, groups=bar.groups)
+    Vsrc = similarity(target.vertices) if align == "similarity" else similarity(target.vertices) / 1.7
+    source = MeshSequence(Vsrc, bar.faces, groups=bar.groups)
+    out, rep = mix(target, handles(bar), source, handles(bar), PAIRS, align=align)
+    L = np.ptp(target.vertices[0, :, 1])
+    assert np.abs(out.vertices - target.vertices).max() <= BACK_RTOL * L
+    if align == "similarity":
+        assert rep["mixing"]["fits"]["top"]["scale"] == pytest.approx(1 / 1.7, rel=1e-6)
+
+
+def test_the_source_turn_comes_through_seen_from_the_target(bar):
+    target = MeshSequence(twisting(bar, 20.0), bar.faces, groups=bar.groups)
+    source = MeshSequence(similarity(twisting(bar, 40.0)), bar.faces, groups=bar.groups)
+    out, _ = mix(target, handles(bar), source, handles(bar), PAIRS, align="similarity")
+    top = bar.groups["top"]
+    V0 = target.vertices[0]
+    got = np.array([y_angle(V0[top], out.vertices[k, top]) for k in range(T)])
+    want = 40.0 * np.sin(W * np.arange(T))
+    assert np.abs(got - want).max() <= 1.0, np.abs(got - want).max()
+    # the bottom follows its (still) source: no turn
+    bot = bar.groups["bottom"]
+    assert max(abs(y_angle(V0[bot], out.vertices[k, bot])) for k in range(T)) <= 0.5
