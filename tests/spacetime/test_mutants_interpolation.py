@@ -63,6 +63,18 @@ CASES = [
     (40, [(8, (3, 12)), (20, None), (30, (26, 35))]),
     (16, [(0, None), (15, None)]),
     (18, [(4, (0, 9)), (9, None)]),  # an influence interval that reaches the neighbouring keyframe
+    # the edges of the identity-key rule (the mutation run's survivors): an interval starting at frame 1,
+    # ending at T - 2, ending 1 or 2 frames before the next key, starting 1 or 2 after the previous one,
+    # reaching back past the previous key; first key at 1 and last at T - 2 (the linear fade's ends)
+    (12, [(5, (1, 8))]),
+    (16, [(8, (4, 14))]),
+    (16, [(5, (2, 9)), (10, None), (14, None)]),
+    (16, [(5, (2, 8)), (10, None)]),
+    (20, [(5, None), (10, (6, 14))]),
+    (20, [(5, None), (10, (7, 14))]),
+    (20, [(5, None), (12, (3, 16))]),
+    (30, [(5, None), (12, (7, 16)), (25, None)]),
+    (10, [(1, None), (8, None)]),
 ]
 
 
@@ -80,6 +92,13 @@ def test_key_weights_equal_the_hermite_spline_written_out(T, keys, outside):
     # reached: where some keyframe has a non-zero coefficient
     ones = reference_curve(T, keys, np.ones(len(keys)), outside)
     assert np.array_equal(reached, np.abs(ones) > 1e-12)
+
+
+def test_no_keyframes_reach_no_frame_and_a_bad_outside_is_named():
+    C, reached = key_weights(7, [], "linear")
+    assert C.shape == (7, 0) and reached.dtype == bool and not reached.any()
+    with pytest.raises(ValueError, match="outside: expected 'hold', 'linear' or 'none', got 'wrap'"):
+        key_weights(7, [(3, None)], "wrap")
 
 
 def test_between_two_keys_the_weight_is_the_smoothstep_not_a_step():
