@@ -98,3 +98,31 @@ def test_a_twisting_top_twists_by_the_cartoon_gain(bar, filter_root):
     assert abs(got - want) <= 0.05 * (g - 1) * top_amp, (got, want)
     # in phase with the input, not reversed
     assert np.corrcoef(ang_in, ang_out)[0, 1] > 0.999
+
+
+@pytest.mark.parametrize("blend", [0, 2, 4])
+def test_a_planted_foot_keeps_its_pose_and_blends_back_linearly(bar, blend):
+    # the bar sways, but holds still over frames 25..35 (a footprint of its bottom handle); the bottom keeps
+    # the planted position there, and d = 1..blend frames from the footprint it is the blend of its original
+    # motion (weight 1 - d / (blend + 1)) and its filtered one (the same run without feet)
+    T2, lo, hi = 70, 25, 35
+    t = np.arange(T2)
+    s = np.where(t < lo, t, np.where(t <= hi, lo, t - (hi - lo)))
+    Vs = bar.vertices[:1] + (0.3 * np.sin(2 * np.pi * s / 25))[:, None, None] * np.array([1.0, 0.0, 0.0])
+    seq = MeshSequence(Vs, bar.faces, groups=bar.groups)
+    h = handles(bar)
+    out, rep = filter_sequence(seq, h, kind="cartoon", sigma=SIGMA, feet=["bottom"], blend_frames=blend)
+    free, _ = filter_sequence(seq, h, kind="cartoon", sigma=SIGMA)
+    assert rep["filter"]["unfiltered_footprints"] == {"bottom": 1}
+    w = np.zeros(T2)
+    w[lo:hi + 1] = 1.0
+    for d in range(1, blend + 1):
+        w[lo - d] = w[hi + d] = 1.0 - d / (blend + 1)
+    bot = h["bottom"]
+    planted = Vs[lo, bot].mean(0)
+    original = Vs[:, bot].mean(1)
+    original[lo:hi + 1] = planted
+    want = w[:, None] * original + (1 - w[:, None]) * free.vertices[:, bot].mean(1)
+    got = out.vertices[:, bot].mean(1)
+    assert np.abs(got - want).max() <= 1e-9
+    assert np.abs(free.vertices[lo:hi + 1, bot].mean(1) - planted).max() > 1e-3  # the filter would move it
