@@ -36,23 +36,24 @@ def bent():
     return seq, h, target
 
 
-def keyframe(seq, h, target, weights):
+def keyframe(bent, weights):
+    """The Editor's keyframe, its rest frame, the constrained vertices and a static Deformer on them."""
+    seq, h, target = bent
     ed = Editor(seq, h, weights=weights, iterations=10)
     ed.set_keyframe(0, {"top": target})
-    return ed.propagate().sequence.vertices[0]
+    U = ed.propagate().sequence.vertices[0]
+    V0 = seq.vertices[0]
+    ids = np.r_[h["bottom"], h["top"]]
+    return U, V0, ids, Deformer(V0, seq.faces, ids, weights)
 
 
 def test_cotan_keyframe_reaches_the_libigl_arap_minimum(bent):
-    seq, h, target = bent
-    V0, F = seq.vertices[0], seq.faces
-    U = keyframe(seq, h, target, "cotan")
-    ids = np.r_[h["bottom"], h["top"]]
-    d = Deformer(V0, F, ids, "cotan")
+    U, V0, ids, d = keyframe(bent, "cotan")
     start = d.linear(U[ids])
     data = igl.ARAPData()
     data.energy = igl.ARAP_ENERGY_TYPE_SPOKES
     data.max_iter = 10
-    igl.arap_precomputation(V0, F, 3, ids.astype(np.int32), data)
+    igl.arap_precomputation(V0, bent[0].faces, 3, ids.astype(np.int32), data)
     theirs = igl.arap_solve(U[ids], data, start.copy())
     length = np.ptp(V0[:, 1])
     assert d.energy(U) <= (1 + PEER_RTOL) * d.energy(theirs)
@@ -62,11 +63,7 @@ def test_cotan_keyframe_reaches_the_libigl_arap_minimum(bent):
 
 
 def test_uniform_keyframe_equals_the_static_deformer(bent):
-    seq, h, target = bent
-    V0, F = seq.vertices[0], seq.faces
-    U = keyframe(seq, h, target, "uniform")
-    ids = np.r_[h["bottom"], h["top"]]
-    d = Deformer(V0, F, ids, "uniform")
+    U, V0, ids, d = keyframe(bent, "uniform")
     own = d.solve(U[ids], iterations=10, init="linear", tol=0).vertices
     assert d.energy(U) <= (1 + PEER_RTOL) * d.energy(own)
     assert np.abs(U - own).max() <= PEER_ATOL * np.ptp(V0[:, 1])
