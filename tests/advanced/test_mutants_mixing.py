@@ -53,9 +53,12 @@ def handles(b):
     return {"bottom": b.groups["bottom"], "top": b.groups["top"]}
 
 
+Q = Rotation.from_rotvec([0.3, -1.1, 0.4]).as_matrix()
+T0 = np.array([4.0, -2.0, 1.0])
+
+
 def similarity(Vs):
-    Q = Rotation.from_rotvec([0.3, -1.1, 0.4]).as_matrix()
-    return 1.7 * Vs @ Q.T + np.array([4.0, -2.0, 1.0])
+    return 1.7 * Vs @ Q.T + T0
 
 
 PAIRS = [("bottom", "bottom"), ("top", "top")]
@@ -69,8 +72,30 @@ def test_a_transformed_copy_of_the_target_mixes_back_to_the_target(bar, align):
     out, rep = mix(target, handles(bar), source, handles(bar), PAIRS, align=align)
     L = np.ptp(target.vertices[0, :, 1])
     assert np.abs(out.vertices - target.vertices).max() <= BACK_RTOL * L
-    if align == "similarity":
-        assert rep["mixing"]["fits"]["top"]["scale"] == pytest.approx(1 / 1.7, rel=1e-6)
+    fit = rep["mixing"]["fits"]["top"]
+    # the report's fit is the inverse of the transform the source was made with
+    s = 1 / 1.7 if align == "similarity" else 1.0
+    assert fit["scale"] == pytest.approx(s, rel=1e-9)
+    assert np.abs(np.array(fit["rotation"]) - Q.T).max() <= 1e-9
+    assert np.abs(np.array(fit["translation"]) + (T0 @ Q) / 1.7).max() <= 1e-9  # both sources: T0 / 1.7 in scale
+    assert fit["rms_fit"] <= 1e-9
+
+
+def test_a_rigid_alignment_does_not_scale_a_larger_source(bar):
+    # a source 1.7x the target's size, aligned rigidly: the fit keeps scale 1 and misses by the size change
+    target = MeshSequence(twisting(bar, 30.0), bar.faces, groups=bar.groups)
+    source = MeshSequence(similarity(target.vertices), bar.faces, groups=bar.groups)
+    out, rep = mix(target, handles(bar), source, handles(bar), PAIRS, align="rigid")
+    fit = rep["mixing"]["fits"]["top"]
+    assert fit["scale"] == 1.0
+    assert np.abs(np.array(fit["rotation"]) - Q.T).max() <= 1e-6
+    top = bar.groups["top"]
+    ct = target.vertices[:, top].mean(1)
+    c_src = (source.vertices[:, top].mean(1) - T0) @ Q  # the source path in the target's axes, 1.7x larger
+    want = c_src - c_src.mean(0) + ct.mean(0)  # the best rigid fit of a scaled copy: centred, not shrunk
+    got = out.vertices[:, top].mean(1)
+    assert np.abs(got - want).max() <= 1e-6
+    assert fit["rms_fit"] == pytest.approx(np.sqrt(((want - ct) ** 2).sum(1).mean()), rel=1e-6)
 
 
 def test_the_source_turn_comes_through_seen_from_the_target(bar):
