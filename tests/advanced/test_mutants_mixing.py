@@ -110,3 +110,20 @@ def test_the_source_turn_comes_through_seen_from_the_target(bar):
     # the bottom follows its (still) source: no turn
     bot = bar.groups["bottom"]
     assert max(abs(y_angle(V0[bot], out.vertices[k, bot])) for k in range(T)) <= 0.5
+
+
+@pytest.mark.parametrize("pairs,hold,key,message", [
+    ([("top", "head")], (), "mixing.pairs[0].target", "unknown handle 'head' (expected one of: bottom, top)"),
+    ([("bottom", "bottom"), ("tail", "top")], (), "mixing.pairs[1].source", "unknown source handle 'tail'"),
+    ([("top", "top")], ("neck",), "mixing.hold[0]", "unknown handle 'neck' (expected one of: bottom, top)"),
+    ([("top", "top")], ("bottom", "top"), "mixing.hold[1]",
+     "handle 'top' is already driven by a pair; it cannot also be held"),
+])
+def test_mixing_errors_name_the_key_and_what_was_expected(bar, pairs, hold, key, message):
+    from meshseq.errors import SpecError
+
+    seq = MeshSequence(twisting(bar, 10.0), bar.faces, groups=bar.groups)
+    with pytest.raises(SpecError) as e:
+        mix(seq, handles(bar), seq, handles(bar), pairs, hold=hold)
+    assert e.value.key == key
+    assert message in str(e.value)
