@@ -127,3 +127,13 @@ def test_mixing_errors_name_the_key_and_what_was_expected(bar, pairs, hold, key,
         mix(seq, handles(bar), seq, handles(bar), pairs, hold=hold)
     assert e.value.key == key
     assert message in str(e.value)
+
+
+def test_no_alignment_imposes_the_source_path_as_it_is(bar):
+    target = MeshSequence(twisting(bar, 30.0), bar.faces, groups=bar.groups)
+    shift = np.array([0.5, 0.25, -0.75])
+    source = MeshSequence(target.vertices + shift, bar.faces, groups=bar.groups)
+    out, rep = mix(target, handles(bar), source, handles(bar), PAIRS, align="none")
+    assert np.abs(out.vertices - (target.vertices + shift)).max() <= 1e-9  # every handle moved: a translation
+    fit = rep["mixing"]["fits"]["top"]
+    assert fit["scale"] == 1.0 and fit["rotation"] == np.eye(3).tolist() and fit["translation"] == [0.0] * 3
