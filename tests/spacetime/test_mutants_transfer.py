@@ -47,6 +47,8 @@ def test_placed_control_vertices_are_the_mean_over_their_bound_vertices(twisting
             want = np.mean(Vs[t][bound] + np.einsum("mab,mb->ma", Fr[bound], x), axis=0)
             assert np.abs(got[c] - want).max() <= 1e-9, (t, c)
     assert np.abs(tr.place(V0) - Vc).max() <= 1e-9  # frame 0 gives the control mesh back
+    if n_b == 8:  # the documented default (the Editor relies on it)
+        assert np.abs(ControlMeshTransfer(V0, F, Vc, Fc).place(Vs[5]) - tr.place(Vs[5])).max() == 0.0
     if n_b > 1:  # the twist moves the box's corners differently through different bound vertices
         one = ControlMeshTransfer(V0, F, Vc, Fc, n_b=1).place(Vs[5])
         assert np.abs(one - tr.place(Vs[5])).max() > 1e-3
