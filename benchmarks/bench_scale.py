@@ -22,13 +22,15 @@ the estimate for 1M vertices x 100k frames on 100 workers from the measured per-
 table is the section "scale-dask".
 
 Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``,
-``python benchmarks/bench_scale.py --dask [--subdivide 1] [--frames 64] [--chunk 4] [--repeat 2]``
+``python benchmarks/bench_scale.py --dask`` (27k vertices, 96 frames in chunks of 8, median of 2: about 3
+minutes on a quiet 2-core machine; ``[--subdivide 1] [--frames 96] [--chunk 8] [--repeat 2]``)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -53,6 +55,15 @@ if case == "write_stream":
 elif case == "edit_stream":
     from meshseq.spec.stream import stream_edit
     stream_edit(path, SPEC, path + ".out.zarr")
+elif case == "edit_view":  # the first T frames of an existing store (the memory series: one input, many T)
+    from meshseq.spec.stream import stream_edit
+    seq = meshseq.load(path)
+    rep = stream_edit(seq[:T] if T < seq.n_frames else seq, SPEC, sys.argv[6], **({"chunk_frames": int(sys.argv[7])} if len(sys.argv) > 7 else {}))
+    print(json.dumps({"timings": rep["timings"], "moved": rep["moved_vertices"]}), file=sys.stderr)
+elif case == "edit_eager_view":
+    from meshseq.pipeline import edit
+    seq = meshseq.load(path)
+    edit((seq[:T] if T < seq.n_frames else seq).to_memory(), SPEC)
 elif case == "edit_eager":
     from meshseq.pipeline import edit
     seq = meshseq.load(path)
@@ -71,7 +82,8 @@ elif case == "read_eager":
     V = seq.vertices
     lo, acc = V.min(axis=(0, 1)), V.sum(axis=0)
 dt = time.perf_counter() - t0
-print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "s": dt}))
+hwm = next((int(l.split()[1]) / 1024 for l in open("/proc/self/status") if l.startswith("VmHWM")), float("nan"))
+print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "hwm_mb": hwm, "s": dt}))
 """
 
 
@@ -81,6 +93,69 @@ def run(case: str, K: int, T: int, path: Path, res: float) -> dict:
     if r.returncode != 0:
         raise SystemExit(f"{case} T={T} failed:\n{r.stderr[-2000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def run_logged(case: str, T: int, path: Path, out: Path, log: Path, limit_gb: float | None = None,
+               chunk: int | None = None) -> dict:
+    """One edit case in a child process (under ``prlimit --as`` when ``limit_gb``), its stderr in ``log``."""
+    cmd = [sys.executable, "-c", CHILD, case, "0", str(T), str(path), "1", str(out)] + ([str(chunk)] if chunk else [])
+    if limit_gb:
+        cmd = ["prlimit", f"--as={int(limit_gb * 2**30)}", "--"] + cmd
+    with open(log, "a") as err:
+        err.write(f"$ {' '.join(cmd[:3] + ['...'] + cmd[-5:])}\n")
+        err.flush()
+        r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=err, text=True)
+    subprocess.run(["rm", "-rf", str(out)])
+    if r.returncode != 0:
+        return {"failed": r.returncode}
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None, write_doc: bool, log: Path,
+                 chunk: int | None = None) -> None:
+    """``--memory STORE``: the streamed edit of the first T frames of STORE for each T (peak RSS, frames/s),
+    optionally under ``prlimit --as`` and beside an in-memory edit of a smaller store (``--eager``)."""
+    import meshseq
+
+    lazy = meshseq.load(store)
+    n = lazy.n_vertices
+    rows = []
+    outdir = Path(tempfile.mkdtemp(prefix="bench_mem_", dir=Path(store).parent))
+    for T in Ts:
+        r = run_logged("edit_view", T, Path(store), outdir / f"o{T}.zarr", log, limit_gb, chunk)
+        rows.append((T, r))
+        print(T, r, f"load {os.getloadavg()[0]:.1f}", flush=True)
+    peer = None
+    if eager:
+        e = meshseq.load(eager)
+        Te = e.n_frames
+        rs = run_logged("edit_view", Te, Path(eager), outdir / "se.zarr", log, None, chunk)
+        rm = run_logged("edit_eager_view", Te, Path(eager), outdir / "me.zarr", log)
+        peer = (e.n_vertices, Te, rs, rm)
+        print("peer", peer, flush=True)
+    subprocess.run(["rm", "-rf", str(outdir)])
+    lim = f"under `prlimit --as={limit_gb:g}G` (address space, a hard limit)" if limit_gb else "no limit"
+    lines = [f"### Streamed edit, {n:,} vertices, {lim} — `benchmarks/bench_scale.py --memory`", "",
+             f"`stream_edit` of the first T frames of `{Path(store).name}` (the walker subdivided; default solver, 3 handles, 2 "
+             "keyframes at 0.2 T and 0.7 T, zarr to zarr), each T in its own child process; peak RSS = `VmHWM`. "
+             f"Load average at the end {os.getloadavg()[0]:.1f} on 2 cores (times inflated by the load).", "",
+             "| frames | peak RSS MB | s | frames/s |", "|---:|---:|---:|---:|"]
+    for T, r in rows:
+        lines.append(f"| {T} | {r['hwm_mb']:.0f} | {r['s']:.0f} | {T / r['s']:.2f} |" if "failed" not in r
+                     else f"| {T} | failed (exit {r['failed']}) | – | – |")
+    ok = [r for _, r in rows if "failed" not in r]
+    if len(ok) > 1:
+        lines += ["", f"Peak RSS from T = {rows[0][0]} to {rows[-1][0]}: x{ok[-1]['hwm_mb'] / ok[0]['hwm_mb']:.3f} "
+                  f"(max/min over the series x{max(r['hwm_mb'] for r in ok) / min(r['hwm_mb'] for r in ok):.3f}; bar: <= 1.10)."]
+    if peer:
+        ne, Te, rs, rm = peer
+        lines += ["", f"At a size that fits in memory ({ne:,} vertices x {Te} frames, same run): streamed "
+                  f"{Te / rs['s']:.2f} frames/s ({rs['hwm_mb']:.0f} MB), in memory (`meshseq.edit` on the loaded sequence) "
+                  f"{Te / rm['s']:.2f} frames/s ({rm['hwm_mb']:.0f} MB)."]
+    md = "\n".join(lines)
+    print(md)
+    if write_doc:
+        write_section(f"scale-memory-{n // 1000}k", md)
 
 
 def _noop(x):
@@ -96,6 +171,26 @@ def _burn(n):
     for i in range(n):
         x += i * 0.5
     return time.perf_counter() - t
+
+
+def import_cost(repeat: int = 5) -> dict:
+    """Seconds to import the streamed edit in a fresh process, without and with Dask distributed, and
+    whether the first imported Dask (it must not)."""
+    import statistics
+
+    code = ("import sys, time; t = time.perf_counter(); import meshseq.spec.stream{extra}; "
+            "print(time.perf_counter() - t, any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))")
+    out = {}
+    for key, extra in (("meshseq", ""), ("meshseq+distributed", ", distributed")):
+        ts = []
+        for _ in range(repeat):
+            r = subprocess.run([sys.executable, "-c", code.format(extra=extra)], capture_output=True, text=True, check=True)
+            sec, loaded = r.stdout.split()
+            ts.append(float(sec))
+            if key == "meshseq":
+                out["dask_loaded"] = loaded == "True"
+        out[key] = statistics.median(ts)
+    return out
 
 
 def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: bool) -> None:
@@ -114,7 +209,11 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
             "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
                           {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
     runs = {"in-process": [], "1 worker": [], "2 workers": []}
+    cpus = {k: [] for k in runs}
     info = {}
+    load0 = os.getloadavg()
+    imports = import_cost()
+    print("import cost (s, median of 5):", imports, flush=True)
     with tempfile.TemporaryDirectory(prefix="bench_dask_") as d:
         src = Path(d) / "in.zarr"
         lazy = open_example("walker", subdivide=K, frames=T, resolution=res)
@@ -126,9 +225,12 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
                 rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
                 t = rep["timings"]
                 stage = t["dask"]["stage_seconds"] if w else t["reconstruction"]
+                cpu = t["dask"]["worker_cpu_seconds"] if w else t["reconstruction_cpu"]
                 runs[label].append(stage)
+                cpus[label].append(cpu)
                 info[label] = rep
-                print(label, round(stage, 2), t.get("dask", {}), flush=True)
+                print(f"{label}: stage {stage:.2f} s, CPU {cpu:.2f} s, load {os.getloadavg()[0]:.1f}",
+                      {k: v for k, v in t.get("dask", {}).items() if k != "worker_threads"}, flush=True)
                 subprocess.run(["rm", "-rf", str(out)])
         # scheduler overhead: no-op tasks through the same kind of cluster
         from meshseq.spacetime.distributed import client_for
@@ -154,7 +256,11 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
             client.close()
             cluster.close()
         rep = info["2 workers"]
+    load1 = os.getloadavg()
     med = {k: statistics.median(v) for k, v in runs.items()}
+    cpu = {k: statistics.median(v) for k, v in cpus.items()}
+    threads = info["2 workers"]["timings"]["dask"].get("worker_threads") or {}
+    numba_threads = sorted({v["numba"] for v in threads.values()})
     per_frame_1 = med["1 worker"] / T
     speedup = med["1 worker"] / med["2 workers"]
     # what one task carries: the chunk's moved-handle positions (float64), a frame range, a keyframe when it holds one
@@ -174,15 +280,20 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         "(pass 2: reconstruct, refine, write) timed: in-process = numba's threads in this process; N workers = a "
         "`LocalCluster` of N single-threaded worker processes; the cluster start, the solver's scatter and each "
         "worker's warm-up (its factorization and kernel loading, a one-frame solve) are excluded and given apart. "
-        f"Median of {repeat}. The 2-core machine is shared with five other sessions "
-        "(load 6-12), so two workers do not get two idle cores.",
+        f"Median of {repeat}. On a shared machine (load average well above the core count) two workers do not "
+        "get two idle cores: read the load line and the CPU column with the times.",
         f"Machine: {machine()}.",
         "",
-        "| run | stage s | frames/s | vs 1 worker |",
-        "|---|---:|---:|---:|",
+        f"Load average (1 min) {load0[0]:.1f} at the start, {load1[0]:.1f} at the end; numba threads per worker: "
+        f"{numba_threads}. CPU s = the CPU time of the stage (in-process: this process, all threads; workers: "
+        "summed over the worker processes' tasks), per frame.",
+        "",
+        "| run | stage s | frames/s | vs 1 worker | CPU s per frame |",
+        "|---|---:|---:|---:|---:|",
     ]
     for label in runs:
-        lines.append(f"| {label} | {med[label]:.1f} | {T / med[label]:.2f} | x{med['1 worker'] / med[label]:.2f} |")
+        lines.append(f"| {label} | {med[label]:.1f} | {T / med[label]:.2f} | x{med['1 worker'] / med[label]:.2f} | "
+                     f"{cpu[label] / T:.3f} |")
     lines += [
         "",
         f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). What the machine gave two workers during the run: "
@@ -191,6 +302,9 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         f"for one task at a time. Per frame on one worker: {per_frame_1:.3f} s at {n:,} vertices. Per-worker start "
         f"(2 workers): cluster {rep['timings']['dask']['cluster_start_seconds']:.1f} s, scatter "
         f"{rep['timings']['dask']['scatter_seconds']:.1f} s, warm-up {rep['timings']['dask']['warmup_seconds']:.1f} s.",
+        f"Dask installed but unused: `import meshseq.spec.stream` (what `meshseq edit` imports) took "
+        f"{imports['meshseq']:.2f} s and imported Dask: {imports['dask_loaded']}; with `import distributed` after it "
+        f"{imports['meshseq+distributed']:.2f} s (what a run would pay if it imported Dask; median of 5 fresh processes).",
         f"A task carries {task_bytes / 1e6:.2f} MB of moved-handle positions ({moved:,} vertices x {chunk} frames, "
         "float64) and its frame range; the input chunk is read by the worker from the store, the output chunk "
         f"written by it into the output store; {chunk * 8} bytes of distortions come back.",
@@ -210,19 +324,26 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dask", action="store_true", help="the Dask per-frame stage table instead (see above)")
-    ap.add_argument("--chunk", type=int, default=4)
+    ap.add_argument("--chunk", type=int, default=None, help="--dask: frames per task (default 8)")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--subdivide", type=int, default=1)
-    ap.add_argument("--frames", default="250,500,1000")
+    ap.add_argument("--frames", default=None, help="default 250,500,1000 (--dask: 96)")
     ap.add_argument("--resolution", type=float, default=1.0, help="walker resolution (vertices grow as its square)")
     ap.add_argument("--edit", action="store_true", help="also the streamed edit (and the in-memory edit at the first T)")
     ap.add_argument("--eager-max", type=int, default=500, help="run the eager peers up to this T only (they hold it all)")
     ap.add_argument("--no-write-doc", action="store_true")
+    ap.add_argument("--memory", metavar="STORE", help="the streamed edit of the first T frames of STORE (--frames) instead")
+    ap.add_argument("--limit-gb", type=float, help="--memory: run each edit under prlimit --as=G")
+    ap.add_argument("--eager", metavar="STORE", help="--memory: also streamed vs in-memory edit of this (smaller) store")
+    ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr")
     args = ap.parse_args(argv)
-    if args.dask:
-        return bench_dask(args.subdivide, int(args.frames.split(",")[0]), args.chunk, args.repeat, args.resolution,
-                          not args.no_write_doc)
-    Ts = [int(t) for t in args.frames.split(",")]
+    if args.memory:
+        return bench_memory(args.memory, [int(t) for t in (args.frames or "250,500,1000,2000").split(",")],
+                            args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk)
+    if args.dask:  # defaults sized for a run under 5 minutes on a quiet 2-core machine
+        return bench_dask(args.subdivide, int(args.frames.split(",")[0]) if args.frames else 96, args.chunk or 8,
+                          args.repeat, args.resolution, not args.no_write_doc)
+    Ts = [int(t) for t in (args.frames or "250,500,1000").split(",")]
     K = args.subdivide
     from meshseq.datasets.streamed import open_example
 

@@ -19,6 +19,7 @@ Imported only when ``--workers`` / ``--scheduler`` is given: the default run nev
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -26,9 +27,12 @@ import numpy as np
 from ..core.errors import UsageError
 from ..streaming import open_sequence
 
-__all__ = ["client_for", "run_chunks", "WORKER_ENV"]
+__all__ = ["client_for", "run_chunks", "worker_threads", "WORKER_ENV"]
 
-#: each worker process is one single-threaded solver (the machine's cores are the workers)
+#: each worker process is one single-threaded solver (the machine's cores are the workers).  Set in the
+#: environment the worker process *starts* with (Dask's ``pre-spawn-environ``): a spawned worker imports
+#: the parent's ``__main__`` -- meshseq, numpy, numba -- before Dask's ``env=`` is applied, so with
+#: ``env=`` alone numba kept 2 threads per worker (4 busy threads on 2 cores: two workers ran x0.54 of one).
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 _INPUTS: dict = {}
@@ -46,9 +50,29 @@ def client_for(workers: int | None = None, scheduler: str | None = None):
             return Client(scheduler, timeout=30), None
         except OSError as e:
             raise UsageError(f"--scheduler: could not reach a Dask scheduler at {scheduler} ({e})") from None
-    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=":0",
-                           env=dict(WORKER_ENV))
+    import dask
+
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    try:  # the nanny sets these in this process's environment to spawn the workers with them: put ours back after
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV)}):
+            cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", env=dict(WORKER_ENV))
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return Client(cluster), cluster
+
+
+def worker_threads() -> dict:
+    """What a worker process computes with: numba's threads, the thread variables of its environment and
+    its number of threads; ``client.run(worker_threads)``."""
+    import numba
+
+    return {"numba": int(numba.get_num_threads()), "env": {k: os.environ.get(k) for k in WORKER_ENV},
+            "threads": len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else None}
 
 
 def _read(path, faces, a, e):
@@ -60,16 +84,21 @@ def _read(path, faces, a, e):
 
 
 def _solve_task(solver, path, faces, a, e, W, keys):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     Vs = _read(path, faces, a, e)
     out, d = solver.solve(a, Vs, W, keys)
-    return Vs, out, d, time.perf_counter() - t
+    return Vs, out, d, (time.perf_counter() - t, time.process_time() - c)
 
 
-def _warm(solver, path, faces, W, keys):
-    """Factor on this worker and load the kernels (a one-frame solve): the per-worker start, timed apart."""
+def _warm(solver, path, faces, f, W, keys):
+    """Factor on this worker and load the kernels (frame ``f`` solved and refined once): the per-worker
+    start, timed apart.  ``f`` must be a frame that is reconstructed, else the kernels are loaded by the
+    first real task (measured: the 2-worker stage then paid every kernel load twice)."""
     t = time.perf_counter()
-    solver.solve(0, _read(path, faces, 0, 1), W, keys)
+    Vs = _read(path, faces, f, f + 1)
+    out, _ = solver.solve(f, Vs, W, keys)
+    if solver.refine_limit > 0:
+        solver.refine(Vs, out, np.ones(1, np.int64))
     return time.perf_counter() - t
 
 
@@ -78,15 +107,16 @@ def _d_of(res):
 
 
 def _finish_task(solver, res, its, store, a, dtype):
+    t, c = time.perf_counter(), time.process_time()
     Vs, out = res[0], res[1]
     if its is not None and its.any():
         solver.refine(Vs, out, its)
-    if store is None:
-        return out
-    import zarr
+    if store is not None:
+        import zarr
 
-    zarr.open_group(str(store), mode="r+")["vertices"][a : a + out.shape[0]] = out.astype(dtype)
-    return None
+        zarr.open_group(str(store), mode="r+")["vertices"][a : a + out.shape[0]] = out.astype(dtype)
+        out = None
+    return out, (time.perf_counter() - t, time.process_time() - c)
 
 
 def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=None, lookahead: int = 0,
@@ -111,7 +141,9 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         scatter_s = time.perf_counter() - ts
         tw = time.perf_counter()
         addrs = list(client.scheduler_info()["workers"])
-        warm = client.gather([client.submit(_warm, sol, path, faces, W[0:1], keys_of(0, 1), workers=[ad],
+        work = np.flatnonzero(solver.reached & ~solver.is_key)
+        f = int(work[0]) if work.size else 0
+        warm = client.gather([client.submit(_warm, sol, path, faces, f, W[f : f + 1], keys_of(f, f + 1), workers=[ad],
                                             allow_other_workers=False, pure=False) for ad in addrs])
         warm_s = time.perf_counter() - tw
         ts = time.perf_counter()
@@ -121,7 +153,7 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         known = 0  # chunks (of this run) whose distortions are known, in order
         got = set()
         nxt = done = 0
-        busy = 0.0
+        busy = np.zeros(2)  # the workers' wall and CPU seconds in the tasks
         while done < len(starts):
             while nxt < len(starts) and nxt - done < window:
                 a, e = starts[nxt], ends[nxt]
@@ -148,7 +180,8 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 its_of[i] = its
             while done in fin and fin[done].done():
                 a, e = starts[done], ends[done]
-                out = fin.pop(done).result()
+                out, sec = fin.pop(done).result()
+                busy += sec
                 del res[done]
                 if on_commit is not None:
                     on_commit(a, e, its_of.pop(done))
@@ -160,7 +193,9 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 if progress is not None:
                     progress(e, T, time.perf_counter() - t0)
         return {"workers": n_workers, "tasks": 2 * len(starts), "cluster_start_seconds": startup,
-                "scatter_seconds": scatter_s, "warmup_seconds": warm_s, "warmup_per_worker": warm, "stage_seconds": time.perf_counter() - ts, "worker_solve_seconds": busy}
+                "scatter_seconds": scatter_s, "warmup_seconds": warm_s, "warmup_per_worker": warm, "stage_seconds": time.perf_counter() - ts,
+                "worker_solve_seconds": float(busy[0]), "worker_cpu_seconds": float(busy[1]),
+                "worker_threads": client.run(worker_threads) if cluster is not None else None}
     finally:
         client.close()
         if cluster is not None:

@@ -42,6 +42,9 @@ __all__ = ["RotationPaths", "HANDLE_PATHS"]
 
 #: weight of the second differences when the paths' deviation from eq. (5) is smoothed in time
 PATH_SMOOTHING = 0.5
+#: the dense ``Z = L_ff^-1 L_fb`` (|free| x |rim|) of the moved handles is kept up to this size; past it (a
+#: million vertices: a 500-vertex rim makes 4 GB) each frame solves for its free rows instead (issue 13)
+Z_MAX_BYTES = 2**30
 #: right-hand sides of at most this many numbers are kept from the paths' pass for the reconstruction
 RHS_CACHE_ENTRIES = 32_000_000
 #: ``solver.handle_paths``: "rotations" (this module), "curve" (eq. 5 only)
@@ -87,10 +90,15 @@ class _FreeHandles:
         #: rows enter ``x_b`` through one small dense product instead of a triangular solve of every column
         #: (:func:`._kernels.rows_product`, which reads the free rows where they are)
         self.Z = None
-        if fac is not None and b_ids.size:
+        if fac is not None and b_ids.size and self.free.size * b_ids.size * 8 <= Z_MAX_BYTES:
             self.Z = np.ascontiguousarray(fac.solve(Lf[:, b_ids].toarray()))
             S -= self.L_bf @ self.Z
             self.G = np.ascontiguousarray(self.L_fH.T @ self.Z)  # (Z^T L_fH)^T, |H| x |b|
+        elif fac is not None and b_ids.size:  # Z too big to keep (1M vertices: GBs): S column block by column block,
+            L_fb = Lf[:, b_ids].tocsc()           # and positions() solves for the free rows of each frame instead
+            step = max(1, Z_MAX_BYTES // (8 * max(1, self.free.size)))
+            for c in range(0, b_ids.size, step):
+                S[:, c : c + step] -= self.L_bf @ fac.solve(L_fb[:, c : c + step].toarray())
         self.fac_i, self.Z_i = None, None
         if i_ids.size:
             Li = L[i_ids]
@@ -116,6 +124,8 @@ class _FreeHandles:
             r = bb[self.b_ids] - self.L_bH @ uH
             if self.Z is not None:  # L_bf L_ff^-1 (b_f - L_fH u_H), without solving for the free rows
                 r -= rows_product(self.Z, bb, self.free) - rows_product(self.G, uH, self._all_held)
+            elif self.fac is not None:
+                r -= self.L_bf @ self.fac.solve(np.ascontiguousarray(bb[self.free] - self.L_fH @ uH))
             if y_i is not None:
                 r = r - self.L_bi @ y_i
             x_b = rows_product(self.S_inv_T, np.ascontiguousarray(r), self._all_b)

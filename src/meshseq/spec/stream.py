@@ -42,6 +42,8 @@ from collections import deque
 from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import solveh_banded
 
 from ..core.errors import SpecError, UsageError
 from .. import __version__
@@ -52,7 +54,7 @@ from ..spacetime.distributed import run_chunks
 from ..spacetime.editor import Editor
 from ..spacetime.handles import HandleTarget, select_handles
 from ..spacetime.interpolation import key_weights
-from ..spacetime.paths import RotationPaths
+from ..spacetime.paths import PATH_SMOOTHING, RotationPaths
 from ..spacetime.quality import sample_ids, sampled_distortion
 from ..spacetime.reconstruct import FrameSystem, batched_local_frames
 from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
@@ -65,6 +67,107 @@ __all__ = ["stream_edit", "eta_line", "ChunkSolver", "LOOKAHEAD"]
 
 #: a frame's refinement count depends on the sampled distortion of the frames this close (refine.RAMP)
 LOOKAHEAD = -(-REFINE_MAX // RAMP)
+
+#: a per-frame array of the moved handles' vertices (``(T, k, 3)`` float64) bigger than this many bytes
+#: lives in a temporary file, read and written by frame ranges, so that memory stays flat in T
+SPILL_BYTES = 32 * 2**20
+#: frames of the moved handles' vertices worked on at once between the passes: this many numbers (32 MB)
+WINDOW_ELEMENTS = 2**22
+
+
+class _Rows:
+    """A ``(T,) + shape`` float64 array read and written by frame ranges: in memory up to ``limit`` bytes,
+    else in an unnamed temporary file (``dir``; the system's temporary directory by default), so that a
+    long sequence's per-frame arrays do not grow the process.  Unwritten rows are zero."""
+
+    def __init__(self, T: int, shape: tuple, limit: int = SPILL_BYTES, dir=None):
+        self.T, self.shape = int(T), tuple(int(x) for x in shape)
+        self.row = int(np.prod(self.shape, dtype=np.int64)) * 8
+        self.spilled = self.T * self.row > limit
+        if self.spilled:
+            import tempfile
+
+            self._f = tempfile.TemporaryFile(dir=dir, prefix="meshseq-stream-")
+            self._f.truncate(self.T * self.row)
+            self._a = None
+        else:
+            self._a = np.zeros((self.T,) + self.shape)
+
+    def read(self, a: int, e: int) -> np.ndarray:
+        """Rows ``a:e`` (a new array)."""
+        if not self.spilled:
+            return self._a[a:e].copy()
+        out = np.empty((max(0, e - a),) + self.shape)
+        buf, off = memoryview(out.reshape(-1).view(np.uint8)), a * self.row
+        while buf.nbytes:
+            got = os.preadv(self._f.fileno(), [buf], off)
+            if got <= 0:
+                raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
+            buf, off = buf[got:], off + got
+        return out
+
+    def write(self, a: int, X: np.ndarray) -> None:
+        """Rows ``a : a + len(X)`` set to ``X``."""
+        if not self.spilled:
+            self._a[a : a + X.shape[0]] = X
+            return
+        buf = memoryview(np.ascontiguousarray(X, np.float64).reshape(-1).view(np.uint8))
+        off = a * self.row
+        while buf.nbytes:
+            got = os.pwrite(self._f.fileno(), buf, off)
+            buf, off = buf[got:], off + got
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            a, e, step = k.indices(self.T)
+            assert step == 1
+            return self.read(a, e)
+        k = int(k)
+        return self.read(k, k + 1)[0]
+
+    def close(self) -> None:
+        if self.spilled:
+            self._f.close()
+        self._a = None
+
+
+def _smoothing_margin(weight: float, eps: float = 1e-18) -> int:
+    """Frames past which a deviation's influence on :func:`.paths.smooth_deviation` is below ``eps`` (relative):
+    its system ``I + w D2^T D2`` is banded and its inverse decays by ``|z|`` per frame, ``z`` the root inside
+    the unit circle of ``1 + w (z - 2 + 1/z)^2 = 0`` (0.41 for the default weight 0.5)."""
+    if weight <= 0:
+        return 0
+    rate = min(abs(z) for z in np.roots([weight, -4 * weight, 6 * weight + 1, -4 * weight, weight]) if abs(z) < 1)
+    return int(np.ceil(np.log(eps) / np.log(rate)))
+
+
+def _smooth_window(dev: np.ndarray, free: np.ndarray, weight: float, lo: int, T: int) -> np.ndarray:
+    """:func:`.paths.smooth_deviation` of frames ``lo : lo + len(dev)`` of a ``T``-frame sequence, solved on
+    that window alone (the principal block of the whole system: frames outside held at 0).  Equal to the
+    whole solve on the frames farther than :func:`_smoothing_margin` from the window's ends (except at the
+    sequence's own ends), and identical to it when the window is the whole sequence."""
+    nw = dev.shape[0]
+    out = np.zeros_like(dev)
+    f = np.flatnonzero(free)
+    if f.size == 0:
+        return out
+    if weight <= 0:
+        out[f] = dev[f]
+        return out
+    r0, r1 = max(0, lo - 2), min(T - 2, lo + nw)  # the second differences (rows r: frames r, r+1, r+2) touching it
+    rows = np.repeat(np.arange(r0, r1), 3)
+    cols = rows + np.tile([0, 1, 2], max(r1 - r0, 0))
+    vals = np.tile([1.0, -2.0, 1.0], max(r1 - r0, 0))
+    keep = (cols >= lo) & (cols < lo + nw)
+    D2 = sp.csr_matrix((vals[keep], (rows[keep] - r0, cols[keep] - lo)), shape=(max(r1 - r0, 0), nw))
+    M = (sp.identity(nw) + weight * (D2.T @ D2)).tocsr()[f][:, f]
+    m = f.size
+    ab = np.zeros((3, m))
+    for k in range(3):
+        ab[2 - k, k:] = M.diagonal(k)
+    X = solveh_banded(ab, np.ascontiguousarray(dev[f].reshape(m, -1)))
+    out[f] = X.reshape((m,) + dev.shape[1:])
+    return out
 
 
 class _Frames:
@@ -197,6 +300,25 @@ class ChunkSolver:
         return its[a - lo : e - lo]
 
 
+def _settle(paths: RotationPaths, P_ids: _Rows, W: _Rows, dev: _Rows, todo_all: np.ndarray, blk: int,
+            smooth: float = PATH_SMOOTHING) -> None:
+    """:meth:`RotationPaths.settle` window by window: ``dev`` (the paths' deviations from the eq. (5)
+    positions ``W``) smoothed in time on windows of about ``blk`` frames with :func:`_smoothing_margin`
+    frames either side, then each handle placed rigidly on ``W + dev``; ``W`` is updated in place.
+    Memory: a window's rows, not ``T``'s."""
+    T = W.T
+    margin = _smoothing_margin(smooth)
+    core = max(blk, margin)
+    for a in range(0, T, core):
+        e = min(a + core, T)
+        loc = np.flatnonzero(todo_all[a:e])
+        if loc.size == 0:
+            continue
+        lo, hi = max(0, a - margin), min(T, e + margin)
+        x = _smooth_window(dev.read(lo, hi), todo_all[lo:hi], smooth, lo, T)[a - lo : e - lo]
+        W.write(a, paths.settle(P_ids.read(a, e)[loc], W.read(a, e), x, loc, smooth=0.0))
+
+
 def _resume_key(lazy, spec, options, size, writer_options) -> str:
     """What a partial output must have been made by to be continued: input (sizes, first and last frame,
     name), spec, options, chunk size, output dtype and the meshseq version."""
@@ -215,7 +337,7 @@ def _resume_key(lazy, spec, options, size, writer_options) -> str:
 def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Callable | None = None,
                 overwrite: bool = True, inputs=(), overwrite_hint: str = "pass overwrite=True",
                 writer_options: dict | None = None, resume: bool = False, workers: int | None = None,
-                scheduler: str | None = None, faces=None, **options) -> dict:
+                scheduler: str | None = None, faces=None, spill_bytes: int = SPILL_BYTES, **options) -> dict:
     """Edit a sequence from a spec, reading and writing chunk by chunk.
 
     Parameters
@@ -242,6 +364,9 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         ``scheduler`` (``tcp://host:8786``).  Default: in-process, Dask not imported.
     faces : path or array, optional
         Faces for a point-cache input path (and for the workers that open it).
+    spill_bytes : int
+        The moved handles' per-frame arrays (``T x k x 3`` float64, a few of them) bigger than this go to
+        temporary files read by frame ranges (memory flat in T; default :data:`SPILL_BYTES`, 32 MB).
     **options
         Solver overrides as for :func:`meshseq.edit` (``weights``, ``iterations`` ...).
 
@@ -315,8 +440,9 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     sub0 = V0[::stride]
     A, b = np.empty((T, 3, 3)), np.empty((T, 3))
     c_hat, H = np.empty((T, h, 3)), np.empty((T, h, 3, 3))
-    P_ids = np.empty((T, ids.size, 3))
-    targets = np.zeros((T, ids.size, 3)) if paths is not None else None
+    # the (T, k, 3) arrays of the moved handles' vertices: in temporary files past spill_bytes (flat in T)
+    P_ids = _Rows(T, (ids.size, 3), spill_bytes)
+    targets = _Rows(T, (ids.size, 3), spill_bytes) if paths is not None else None
     if paths is not None:
         paths.A, paths.b = A, b  # RotationPaths.targets reads the root frames of the frames asked for
     step = ed._chunk()
@@ -328,48 +454,59 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         A[a:e], b[a:e] = rigid_fit(np.broadcast_to(sub0, subc.shape), subc)
         if a == 0:
             A[0], b[0] = np.eye(3), 0.0  # as root_frames
-        P_ids[a:e] = V[:, ids]
+        P_ids.write(a, V[:, ids])
         if h and not local_translation:
             c_hat[a:e], H[a:e] = handle_motion(to_root(V[:, ids], A[a:e], b[a:e]), sl, P0=V0[ids])
         if paths is not None:
             loc = np.flatnonzero(todo_all[a:e])
+            tg = np.zeros((e - a, ids.size, 3))
             for s in range(0, loc.size, step):
                 ls = loc[s : s + step]
                 ts = ls + a
                 rhs = propagated_rhs(paths.held.W, V[ls], paths.held.F, paths.held.rings, C[ts], keyvals)
-                targets[ts] = paths.targets(ts, V[ls], rhs, C[ts])
+                tg[ls] = paths.targets(ts, V[ls], rhs, C[ts])
+            targets.write(a, tg)
+            del tg
         del V, subc
     timings["gather"] = time.perf_counter() - t0
 
     # the moved handles' vertices in every frame: eq. (5) trajectories, or the rotation paths
     t0 = time.perf_counter()
-    W = P_ids.copy()
+    W = P_ids
     if h:  # in blocks of frames, so that the temporaries are a block's, not (T, k, 3)
+        W = _Rows(T, (ids.size, 3), spill_bytes)
         Pk = to_root(Uk[:, ids], A[kf_idx], b[kf_idx])
-        P_at_keys = to_root(P_ids[kf_idx], A[kf_idx], b[kf_idx])
+        P_at_keys = to_root(np.stack([P_ids[f] for f in kf_idx]), A[kf_idx], b[kf_idx])
         if local_translation:
             D = (Pk - P_at_keys).reshape(len(frames), -1)
         else:
             G, cc = handle_trajectories(c_hat, H, kf_idx, P_at_keys, Pk, C, reached, sl)
-        blk = max(1, 2**22 // max(1, 3 * ids.size))
+        blk = max(1, WINDOW_ELEMENTS // max(1, 3 * ids.size))
         for a in range(0, T, blk):
             e = min(a + blk, T)
-            P = to_root(P_ids[a:e], A[a:e], b[a:e])
+            Pa = P_ids.read(a, e)
+            P = to_root(Pa, A[a:e], b[a:e])
             Pn = P + (C[a:e] @ D).reshape(P.shape) if local_translation else apply_trajectories(
                 P, G[a:e], cc[a:e], c_hat[a:e], sl)
-            W[a:e] = from_root(Pn, A[a:e], b[a:e])
+            Wa = from_root(Pn, A[a:e], b[a:e])
             r = ~reached[a:e]
-            W[a:e][r] = P_ids[a:e][r]
+            Wa[r] = Pa[r]
+            for k, f in enumerate(frames):
+                if a <= f < e:
+                    Wa[f - a] = Uk[k][ids]
+            W.write(a, Wa)
             if paths is not None:  # targets become the deviations from eq. (5), on the frames reconstructed
                 m = todo_all[a:e]
-                targets[a:e][~m] = 0.0
-                targets[a:e][m] -= W[a:e][m]
-        W[kf_idx] = Uk[:, ids]
+                tg = targets.read(a, e)
+                tg[~m] = 0.0  # keyframes and unreached frames
+                tg[m] -= Wa[m]
+                targets.write(a, tg)
         if paths is not None:
-            todo = np.flatnonzero(todo_all)
-            targets[kf_idx] = 0.0
-            W = paths.settle(P_ids[todo], W, targets, todo)
-    del H, P_ids, targets
+            _settle(paths, P_ids, W, targets, todo_all, blk)
+        P_ids.close()
+    del H
+    if targets is not None:
+        targets.close()
     err = 0.0
     for k, f in enumerate(frames):  # the constraint error at the keyframes (handles where the spec puts them)
         Uc = Vk[k][con].copy()
@@ -386,7 +523,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     key_row = {int(f): k for k, f in enumerate(frames)}
 
     # pass 2: read, reconstruct, refine, write
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     wopts = dict(writer_options or {})
     if zarr_out:
         if size:
@@ -442,7 +579,9 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                     del pV, po
                     if progress is not None:
                         progress(pe, T, time.perf_counter() - t0)
+    W.close()
     timings["reconstruction"] = time.perf_counter() - t0
+    timings["reconstruction_cpu"] = time.process_time() - c0  # this process's CPU (all its threads)
     timings["total"] = time.perf_counter() - t_all
     return {"frames": T, "vertices": n, "keyframes": frames, "frames_reconstructed": int(todo_all.sum()),
             "chunk_frames": size, "max_constraint_error": err,
