@@ -28,19 +28,22 @@ it detects.
 from __future__ import annotations
 
 import contextlib
+import gc
 import re
 from pathlib import Path
 
 import numpy as np
 
 from ..core._fileutil import atomic_path, check_output
-from ..core.errors import FormatError, MeshseqError
+from ..core.axes import to_y_up
+from ..core.errors import FormatError, MeshseqError, UsageError
 from ..core.lazy import LazySequence
 from ..core.sequence import MeshSequence
-from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._common import (OVERWRITE_HINT, AppendingWriter, fan_triangulate, finish, float32_frames, require,
+                      reverse_polygons)
 from ._corners import expand, triangle_corners, y_up
 
-__all__ = ["read_abc", "save_abc", "open_abc", "AbcFrames"]
+__all__ = ["read_abc", "save_abc", "open_abc", "AbcFrames", "AbcWriter"]
 
 
 def _abc(verb: str = "reading"):
@@ -241,36 +244,100 @@ def _corner_param(param, A, t):
     return (vals, scope) if scope and vals.size else None
 
 
-def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray, normals) -> None:
-    a = _abc("writing")
-    A, G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
-    import imath
+class _Archive:
+    """An open Alembic archive at ``tmp`` with the PolyMesh of ``like`` (faces, UVs, fps, start frame, name):
+    :meth:`add` writes one sample (Alembic writes it out as it comes), :meth:`finish` releases the objects,
+    which completes the file."""
 
-    arc = A.OArchive(str(tmp))
-    tsi = arc.addTimeSampling(C.TimeSampling(1.0 / seq.fps, seq.start_frame / seq.fps))
-    name = re.sub(r"[^A-Za-z0-9_]", "_", seq.name or "mesh") or "mesh"
-    xf = G.OXform(arc.getTop(), name)
-    xf.getSchema().set(G.XformSample())
-    pm = G.OPolyMesh(xf, name + "Shape", tsi)
-    sch = pm.getSchema()
-    ind = imath.IntArrayFromBuffer(np.ascontiguousarray(seq.faces[:, ::-1].ravel(), dtype=np.int32))
-    cnt = imath.IntArrayFromBuffer(np.full(seq.n_faces, 3, np.int32))
-    fv = G.GeometryScope.kFacevaryingScope
-    uv = None
-    if seq.uvs is not None:  # per corner, in the stored (clockwise) corner order
-        uv = G.OV2fGeomParamSample(imath.V2fArrayFromBuffer(np.ascontiguousarray(seq.uvs[:, ::-1].reshape(-1, 2), np.float32)), fv)
-    for k in range(seq.n_frames):
-        P = imath.V3fArrayFromBuffer(np.ascontiguousarray(Vs[k]))
+    def __init__(self, tmp: Path, like):
+        a = _abc("writing")
+        A, self.G, C = a.Abc, a.AbcGeom, a.AbcCoreAbstract
+        import imath
+
+        self.imath = imath
+        self.arc = A.OArchive(str(tmp))
+        tsi = self.arc.addTimeSampling(C.TimeSampling(1.0 / like.fps, like.start_frame / like.fps))
+        name = re.sub(r"[^A-Za-z0-9_]", "_", like.name or "mesh") or "mesh"
+        self.xf = self.G.OXform(self.arc.getTop(), name)
+        self.xf.getSchema().set(self.G.XformSample())
+        self.pm = self.G.OPolyMesh(self.xf, name + "Shape", tsi)
+        self.sch = self.pm.getSchema()
+        self.ind = imath.IntArrayFromBuffer(np.ascontiguousarray(like.faces[:, ::-1].ravel(), dtype=np.int32))
+        self.cnt = imath.IntArrayFromBuffer(np.full(like.n_faces, 3, np.int32))
+        self.fv = self.G.GeometryScope.kFacevaryingScope
+        self.uv = None
+        if like.uvs is not None:  # per corner, in the stored (clockwise) corner order
+            self.uv = self.G.OV2fGeomParamSample(imath.V2fArrayFromBuffer(
+                np.ascontiguousarray(like.uvs[:, ::-1].reshape(-1, 2), np.float32)), self.fv)
+        self.k = 0
+
+    def add(self, V: np.ndarray, N=None) -> None:
+        """One frame: positions ``V (n, 3)`` float32 (Y up), corner normals ``N (m, 3, 3)`` or None."""
+        G, imath = self.G, self.imath
+        P = imath.V3fArrayFromBuffer(np.ascontiguousarray(V, np.float32))
         nrm = None
-        if normals is not None:
-            N = np.ascontiguousarray(normals[k][:, ::-1].reshape(-1, 3), np.float32)
-            nrm = G.ON3fGeomParamSample(imath.V3fArrayFromBuffer(N), fv)
-        if uv is not None or nrm is not None:  # repeated arrays are stored once by Alembic
-            extra = (uv if uv is not None else G.OV2fGeomParamSample(),) + ((nrm,) if nrm is not None else ())
-            sch.set(G.OPolyMeshSchemaSample(P, ind, cnt, *extra))
+        if N is not None:
+            nrm = G.ON3fGeomParamSample(imath.V3fArrayFromBuffer(np.ascontiguousarray(N[:, ::-1].reshape(-1, 3), np.float32)), self.fv)
+        if self.uv is not None or nrm is not None:  # repeated arrays are stored once by Alembic
+            extra = (self.uv if self.uv is not None else G.OV2fGeomParamSample(),) + ((nrm,) if nrm is not None else ())
+            self.sch.set(G.OPolyMeshSchemaSample(P, self.ind, self.cnt, *extra))
         else:
-            sch.set(G.OPolyMeshSchemaSample(P, ind, cnt) if k == 0 else G.OPolyMeshSchemaSample(P))
-    # the archive is written out when these objects are released, at the end of this function
+            self.sch.set(G.OPolyMeshSchemaSample(P, self.ind, self.cnt) if self.k == 0 else G.OPolyMeshSchemaSample(P))
+        self.k += 1
+
+    def finish(self) -> None:
+        """Release the archive's objects (children first): Alembic writes the file's end then."""
+        self.sch = self.pm = self.xf = self.uv = self.ind = self.cnt = None
+        self.arc = None
+        gc.collect()
+
+
+def _write(tmp: Path, seq: MeshSequence, Vs: np.ndarray, normals) -> None:
+    out = _Archive(tmp, seq)
+    for k in range(seq.n_frames):
+        out.add(Vs[k], None if normals is None else normals[k])
+    out.finish()
+
+
+class AbcWriter(AppendingWriter):
+    """Append frames to a new Alembic archive, each sample written as it comes (no sequence held); the
+    file appears on :meth:`close` (atomically).  What :func:`save_abc` writes, without per-frame normals
+    (a lazy sequence carries none).  Read back by :func:`read_abc` / :func:`open_abc`."""
+
+    def __init__(self, path, like, n_frames: int, overwrite: bool = True, inputs=(), *,
+                 overwrite_hint: str = OVERWRITE_HINT):
+        _abc("writing")
+        self.path = Path(path)
+        check_output(self.path, overwrite, inputs, overwrite_hint)
+        self.n_frames, self.n_vertices, self.where = int(n_frames), int(like.n_vertices), str(self.path)
+        if self.n_frames < 1:
+            raise UsageError(f"{self.path}: expected at least one frame to write, got {self.n_frames}")
+        self.R = None if like.up == "+Y" else to_y_up(like.up)  # Alembic is Y up
+        self._ctx = atomic_path(self.path)
+        self._out = _Archive(self._ctx.__enter__(), like)
+        self.files = [self.path]
+
+    def append(self, V) -> None:
+        V = np.asarray(self._frames(V), np.float32)
+        if self.R is not None:
+            V = V @ self.R.T.astype(np.float32)
+        for k in range(V.shape[0]):
+            self._out.add(V[k])
+
+    def close(self) -> list:
+        self._check_count()
+        self._out.finish()
+        self._ctx.__exit__(None, None, None)
+        return self.files
+
+    def abort(self) -> None:
+        if self._out is not None:
+            self._out.finish()
+            self._out = None
+        try:
+            self._ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+        except RuntimeError:
+            pass
 
 
 def save_abc(

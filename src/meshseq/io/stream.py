@@ -1,7 +1,7 @@
 """Frames on demand from files, and writers that append chunks of frames (what :mod:`meshseq.streaming` offers).
 
 A *frame writer* (:func:`open_writer`) appends chunks of frames to a zarr store, a PC2 / MDD
-cache or an OBJ sequence; the output appears (atomically) when the writer is closed, so a
+cache, an OBJ sequence or an Alembic archive; the output appears (atomically) when the writer is closed, so a
 sequence can be written without ever holding it.  :func:`open_sequence` opens a sequence as a
 :class:`~meshseq.core.lazy.LazySequence`.  Details: ``docs/scale.md``.
 """
@@ -48,11 +48,11 @@ def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
 
 
 #: formats with an appending writer (``open_writer``)
-STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence")
+STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence", "abc")
 
 
 def open_writer(path, like, n_frames: int, **options):
-    """An appending frame writer for ``path`` (zarr, PC2, MDD, OBJ sequence): ``append(V)`` chunks, then ``close()``.
+    """An appending frame writer for ``path`` (zarr, PC2, MDD, OBJ sequence, Alembic): ``append(V)`` chunks, then ``close()``.
 
     Parameters
     ----------
@@ -76,7 +76,9 @@ def open_writer(path, like, n_frames: int, **options):
         return pointcache.CacheWriter(path, like, n_frames, kind=fmt.name, **options)
     if fmt.name == "obj-sequence":
         return obj.ObjSequenceWriter(path, like, n_frames, **options)
-    raise UsageError(f"{path}: no appending writer for {fmt.name}; expected one of .zarr .pc2 .mdd or an OBJ sequence")
+    if fmt.name == "abc":
+        return alembic.AbcWriter(path, like, n_frames, **options)
+    raise UsageError(f"{path}: no appending writer for {fmt.name}; expected one of .zarr .pc2 .mdd .abc or an OBJ sequence")
 
 
 def stream_copy(seq, path, chunk_frames: int | None = None, progress=None, **options) -> list[Path]:
