@@ -75,3 +75,37 @@ def test_alembic_writer_count_and_abort(tmp_path):
         with open_writer(tmp_path / "d.abc", seq, seq.n_frames) as w:
             w.append(np.full((1, 30, 3), np.nan))
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("ext", [".usd", ".usda"])
+def test_usd_writer_clips_read_back_as_save(tmp_path, ext):
+    pytest.importorskip("pxr")
+    from meshseq.io import usd
+
+    seq = _seq("+Z")
+    seq = seq.replace(groups={"left": np.arange(10)})
+    path = tmp_path / f"a{ext}"
+    with open_writer(path, seq, seq.n_frames) as w:
+        assert isinstance(w, usd.UsdWriter)
+        for a in range(0, seq.n_frames, 4):
+            w.append(seq.vertices[a : a + 4])
+    clips = sorted(p.name for p in usd.clips_folder(path).iterdir())
+    assert clips == ["a.00000.usdc", "a.00001.usdc", "a.00002.usdc", "a.manifest.usda"]  # one layer per chunk
+    meshseq.save(seq, tmp_path / f"b{ext}")
+    a, b = meshseq.load(path), meshseq.load(tmp_path / f"b{ext}")
+    assert np.array_equal(a.vertices, seq.vertices.astype(np.float32).astype(np.float64))
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+    assert (a.fps, a.start_frame, a.up, a.name) == (b.fps, b.start_frame, b.up, b.name) == (24.0, 3, "+Z", "blob")
+    assert np.array_equal(a.uvs, b.uvs) and set(a.groups) == {"left"} and np.array_equal(a.groups["left"], np.arange(10))
+    lazy = usd.open_usd(path)
+    assert lazy.n_frames == 11 and np.array_equal(lazy.read(6, 10), a.vertices[6:10])
+
+
+def test_usd_writer_abort_leaves_nothing(tmp_path):
+    pytest.importorskip("pxr")
+    seq = _seq()
+    w = open_writer(tmp_path / "c.usd", seq, seq.n_frames)
+    w.append(seq.vertices[:5])
+    with pytest.raises(UsageError, match="5 frames written, 11 announced"):
+        w.close()
+    assert list(tmp_path.iterdir()) == []

@@ -1,7 +1,7 @@
 """Frames on demand from files, and writers that append chunks of frames (what :mod:`meshseq.streaming` offers).
 
 A *frame writer* (:func:`open_writer`) appends chunks of frames to a zarr store, a PC2 / MDD
-cache, an OBJ sequence or an Alembic archive; the output appears (atomically) when the writer is closed, so a
+cache, an OBJ sequence, an Alembic archive or a USD file with value clips; the output appears (atomically) when the writer is closed, so a
 sequence can be written without ever holding it.  :func:`open_sequence` opens a sequence as a
 :class:`~meshseq.core.lazy.LazySequence`.  Details: ``docs/scale.md``.
 """
@@ -48,11 +48,11 @@ def open_sequence(path, faces=None, fps: float | None = None) -> LazySequence:
 
 
 #: formats with an appending writer (``open_writer``)
-STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence", "abc")
+STREAM_FORMATS = ("zarr", "pc2", "mdd", "obj-sequence", "abc", "usd")
 
 
 def open_writer(path, like, n_frames: int, **options):
-    """An appending frame writer for ``path`` (zarr, PC2, MDD, OBJ sequence, Alembic): ``append(V)`` chunks, then ``close()``.
+    """An appending frame writer for ``path`` (zarr, PC2, MDD, OBJ sequence, Alembic, USD): ``append(V)`` chunks, then ``close()``.
 
     Parameters
     ----------
@@ -78,7 +78,10 @@ def open_writer(path, like, n_frames: int, **options):
         return obj.ObjSequenceWriter(path, like, n_frames, **options)
     if fmt.name == "abc":
         return alembic.AbcWriter(path, like, n_frames, **options)
-    raise UsageError(f"{path}: no appending writer for {fmt.name}; expected one of .zarr .pc2 .mdd .abc or an OBJ sequence")
+    if fmt.name == "usd":
+        return usd.UsdWriter(path, like, n_frames, **options)
+    raise UsageError(f"{path}: no appending writer for {fmt.name}; expected one of .zarr .pc2 .mdd .abc .usd[a|c] "
+                     "or an OBJ sequence")
 
 
 def stream_copy(seq, path, chunk_frames: int | None = None, progress=None, **options) -> list[Path]:

@@ -22,15 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core._fileutil import atomic_path, check_output
+from ..core._fileutil import atomic_dir, atomic_path, check_output
 from ..core.lazy import LazySequence
 from ..core.errors import FormatError, UsageError
 from ..core.sequence import MeshSequence
-from ._common import OVERWRITE_HINT, fan_triangulate, finish, float32_frames, require, reverse_polygons
+from ._common import (OVERWRITE_HINT, AppendingWriter, fan_triangulate, finish, float32_frames, require,
+                      reverse_polygons)
 from ..core.axes import up_from_token
 from ._corners import expand, triangle_corners
 
-__all__ = ["read_usd", "save_usd", "open_usd", "UsdFrames"]
+__all__ = ["read_usd", "save_usd", "open_usd", "UsdFrames", "UsdWriter", "clips_folder"]
 
 _GROUP_PREFIX = "meshseq:group:"
 
@@ -263,6 +264,56 @@ def _prim_name(name: str | None) -> str:
     return s
 
 
+def _define(stage, like, n_frames: int):
+    """The Mesh of ``like`` on ``stage`` with everything but its per-frame values: stage metadata (up axis,
+    units, fps, time codes), topology, UVs, groups, name."""
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if like.up == "+Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, like.meters_per_unit)
+    t0 = like.start_frame
+    stage.SetTimeCodesPerSecond(like.fps)
+    stage.SetFramesPerSecond(like.fps)
+    stage.SetStartTimeCode(t0)
+    stage.SetEndTimeCode(t0 + n_frames - 1)
+    mesh = UsdGeom.Mesh.Define(stage, "/" + _prim_name(like.name))
+    stage.SetDefaultPrim(mesh.GetPrim())
+    if like.name:
+        mesh.GetPrim().SetCustomDataByKey("meshseq:name", like.name)  # the prim name is sanitized
+    if like.up not in ("+Y", "+Z"):
+        mesh.GetPrim().SetCustomDataByKey("meshseq:up", like.up)  # upAxis holds Y or Z only
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(like.n_faces, 3, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(like.faces.astype(np.int32).ravel()))
+    if like.uvs is not None:
+        st = UsdGeom.PrimvarsAPI(mesh.GetPrim()).CreatePrimvar(
+            "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+        st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(like.uvs.reshape(-1, 2), np.float32)))
+    for g, ids in (like.groups or {}).items():
+        a = mesh.GetPrim().CreateAttribute(_GROUP_PREFIX + _prim_name(g), Sdf.ValueTypeNames.IntArray, custom=True)
+        a.Set(Vt.IntArray.FromNumpy(np.asarray(ids, np.int32)))
+    return mesh
+
+
+def _set_points(mesh, Vs: np.ndarray, t0: float) -> None:
+    """``points`` and ``extent`` of ``mesh`` at time codes ``t0, t0 + 1, ...`` (float32 frames ``Vs``)."""
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+    pts, ext = mesh.CreatePointsAttr(), mesh.CreateExtentAttr()
+    for k in range(Vs.shape[0]):
+        pts.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(Vs[k])), Usd.TimeCode(t0 + k))
+        box = np.stack([Vs[k].min(0), Vs[k].max(0)])
+        ext.Set(Vt.Vec3fArray.FromNumpy(box), Usd.TimeCode(t0 + k))
+
+
+def _new_stage(tmp: Path, path: Path):
+    Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+    tmp.unlink(missing_ok=True)  # CreateNew refuses an existing file
+    stage = Usd.Stage.CreateNew(str(tmp))
+    if stage is None:
+        raise UsageError(f"{path}: usd-core could not create the stage")
+    return stage
+
+
 def save_usd(
     seq: MeshSequence,
     path,
@@ -277,46 +328,102 @@ def save_usd(
     check_output(path, overwrite, inputs, overwrite_hint)
     Vs = float32_frames(seq, path)
     with atomic_path(path) as tmp:
-        tmp.unlink()  # CreateNew refuses an existing file
-        stage = Usd.Stage.CreateNew(str(tmp))
-        if stage is None:
-            raise UsageError(f"{path}: usd-core could not create the stage")
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if seq.up == "+Z" else UsdGeom.Tokens.y)
-        UsdGeom.SetStageMetersPerUnit(stage, seq.meters_per_unit)
+        stage = _new_stage(tmp, path)
+        mesh = _define(stage, seq, seq.n_frames)
         t0 = seq.start_frame
-        stage.SetTimeCodesPerSecond(seq.fps)
-        stage.SetFramesPerSecond(seq.fps)
-        stage.SetStartTimeCode(t0)
-        stage.SetEndTimeCode(t0 + seq.n_frames - 1)
-        mesh = UsdGeom.Mesh.Define(stage, "/" + _prim_name(seq.name))
-        stage.SetDefaultPrim(mesh.GetPrim())
-        if seq.name:
-            mesh.GetPrim().SetCustomDataByKey("meshseq:name", seq.name)  # the prim name is sanitized
-        if seq.up not in ("+Y", "+Z"):
-            mesh.GetPrim().SetCustomDataByKey("meshseq:up", seq.up)  # upAxis holds Y or Z only
-        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
-        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(seq.n_faces, 3, np.int32)))
-        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(seq.faces.astype(np.int32).ravel()))
-        pts = mesh.CreatePointsAttr()
-        ext = mesh.CreateExtentAttr()
-        for k in range(seq.n_frames):
-            pts.Set(Vt.Vec3fArray.FromNumpy(Vs[k]), Usd.TimeCode(t0 + k))
-            box = np.stack([Vs[k].min(0), Vs[k].max(0)])
-            ext.Set(Vt.Vec3fArray.FromNumpy(box), Usd.TimeCode(t0 + k))
-        if seq.uvs is not None:
-            st = UsdGeom.PrimvarsAPI(mesh.GetPrim()).CreatePrimvar(
-                "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
-            st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(seq.uvs.reshape(-1, 2), np.float32)))
+        _set_points(mesh, Vs, t0)
         if seq.normals is not None:
             nrm = mesh.CreateNormalsAttr()
             mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
             for k in range(seq.n_frames):
                 nrm.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(seq.normals[k].reshape(-1, 3), np.float32)),
                         Usd.TimeCode(t0 + k))
-        for g, ids in seq.groups.items():
-            a = mesh.GetPrim().CreateAttribute(_GROUP_PREFIX + _prim_name(g), Sdf.ValueTypeNames.IntArray, custom=True)
-            a.Set(Vt.IntArray.FromNumpy(np.asarray(ids, np.int32)))
         stage.GetRootLayer().Save()
         del stage
     return [path]
+
+
+def clips_folder(path) -> Path:
+    """Where :class:`UsdWriter` puts the value clips of ``path``: ``<name>.clips`` beside it."""
+    path = Path(path)
+    return path.with_name(path.name + ".clips")
+
+
+class UsdWriter(AppendingWriter):
+    """Append frames to a new USD file as *value clips* (USD's own way to split a long cache): each chunk of
+    frames is a crate layer ``<name>.clips/<stem>.<k>.usdc`` written and released as it comes (a USD layer
+    holds its time samples in memory until it is saved, so one layer of every frame would hold the
+    sequence); the file itself holds the topology, UVs, groups, stage metadata and the clip list
+    (``clipAssetPaths``, ``clipActive``, ``clipTimes``, a manifest of ``points`` and ``extent``).  Any
+    USD reader composes them: :func:`read_usd` / :func:`open_usd` read the same frames as from
+    :func:`save_usd`.  The file and its folder appear together on :meth:`close` (atomically); per-frame
+    normals are not written (a lazy sequence carries none)."""
+
+    def __init__(self, path, like, n_frames: int, overwrite: bool = True, inputs=(), *,
+                 overwrite_hint: str = OVERWRITE_HINT):
+        _pxr("writing")
+        self.path = Path(path)
+        check_output(self.path, overwrite, inputs, overwrite_hint)
+        self.folder = clips_folder(self.path)
+        check_output(self.folder, overwrite, inputs, overwrite_hint)
+        self.n_frames, self.n_vertices, self.where = int(n_frames), int(like.n_vertices), str(self.path)
+        if self.n_frames < 1:
+            raise UsageError(f"{self.path}: expected at least one frame to write, got {self.n_frames}")
+        self.like, self.t0, self.prim = like, float(like.start_frame), "/" + _prim_name(like.name)
+        self._dir_ctx = atomic_dir(self.folder)
+        self._dir = Path(self._dir_ctx.__enter__())
+        self._clips: list[tuple[str, float]] = []  # (asset path relative to the file, first time code)
+        self.files = [self.path, self.folder]
+
+    def append(self, V) -> None:
+        Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+        V = np.asarray(self._frames(V), np.float32)
+        if V.shape[0] == 0:
+            return
+        name = f"{self.path.stem}.{len(self._clips):05d}.usdc"
+        layer = _new_stage(self._dir / name, self.path)
+        t = self.t0 + self._given - V.shape[0]
+        _set_points(UsdGeom.Mesh.Define(layer, self.prim), V, t)
+        layer.GetRootLayer().Save()
+        del layer
+        self._clips.append((f"./{self.folder.name}/{name}", t))
+
+    def _manifest(self) -> str:
+        Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+        name = f"{self.path.stem}.manifest.usda"
+        layer = Sdf.Layer.CreateNew(str(self._dir / name))
+        spec = Sdf.CreatePrimInLayer(layer, self.prim)
+        spec.specifier = Sdf.SpecifierOver
+        Sdf.AttributeSpec(spec, "points", Sdf.ValueTypeNames.Point3fArray)
+        Sdf.AttributeSpec(spec, "extent", Sdf.ValueTypeNames.Float3Array)
+        layer.Save()
+        return f"./{self.folder.name}/{name}"
+
+    def close(self) -> list:
+        self._check_count()
+        Gf, Sdf, Usd, UsdGeom, Vt = _pxr("writing")
+        try:
+            manifest = self._manifest()
+            with atomic_path(self.path) as tmp:
+                stage = _new_stage(tmp, self.path)
+                mesh = _define(stage, self.like, self.n_frames)
+                clips = Usd.ClipsAPI(mesh.GetPrim())
+                clips.SetClipAssetPaths(Sdf.AssetPathArray([Sdf.AssetPath(p) for p, _ in self._clips]))
+                clips.SetClipPrimPath(self.prim)
+                clips.SetClipActive([(t, float(i)) for i, (_, t) in enumerate(self._clips)])
+                end = self.t0 + self.n_frames - 1
+                clips.SetClipTimes([(self.t0, self.t0), (end, end)] if end > self.t0 else [(self.t0, self.t0)])
+                clips.SetClipManifestAssetPath(Sdf.AssetPath(manifest))
+                stage.GetRootLayer().Save()
+                del stage
+                self._dir_ctx.__exit__(None, None, None)  # the clips first: the file names them
+        except BaseException:
+            self.abort()
+            raise
+        return self.files
+
+    def abort(self) -> None:
+        try:
+            self._dir_ctx.__exit__(RuntimeError, RuntimeError("aborted"), None)
+        except (RuntimeError, ValueError):
+            pass
