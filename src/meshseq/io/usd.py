@@ -406,16 +406,21 @@ class UsdWriter(AppendingWriter):
             manifest = self._manifest()
             with atomic_path(self.path) as tmp:
                 stage = _new_stage(tmp, self.path)
-                mesh = _define(stage, self.like, self.n_frames)
-                clips = Usd.ClipsAPI(mesh.GetPrim())
-                clips.SetClipAssetPaths(Sdf.AssetPathArray([Sdf.AssetPath(p) for p, _ in self._clips]))
-                clips.SetClipPrimPath(self.prim)
-                clips.SetClipActive([(t, float(i)) for i, (_, t) in enumerate(self._clips)])
-                end = self.t0 + self.n_frames - 1
-                clips.SetClipTimes([(self.t0, self.t0), (end, end)] if end > self.t0 else [(self.t0, self.t0)])
-                clips.SetClipManifestAssetPath(Sdf.AssetPath(manifest))
+                _define(stage, self.like, self.n_frames)
                 stage.GetRootLayer().Save()
                 del stage
+                # the clip list on the layer itself (Sdf, no stage): a stage would try to open the clips, which
+                # are not at their final path until the folder is renamed
+                layer = Sdf.Layer.FindOrOpen(str(tmp))
+                end = self.t0 + self.n_frames - 1
+                layer.GetPrimAtPath(self.prim).SetInfo("clips", {"default": {
+                    "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(p) for p, _ in self._clips]),
+                    "primPath": self.prim,
+                    "active": Vt.Vec2dArray([(t, float(i)) for i, (_, t) in enumerate(self._clips)]),
+                    "times": Vt.Vec2dArray([(self.t0, self.t0), (end, end)] if end > self.t0 else [(self.t0, self.t0)]),
+                    "manifestAssetPath": Sdf.AssetPath(manifest)}})
+                layer.Save()
+                del layer
                 self._dir_ctx.__exit__(None, None, None)  # the clips first: the file names them
         except BaseException:
             self.abort()
