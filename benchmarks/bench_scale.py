@@ -58,7 +58,10 @@ elif case == "edit_stream":
 elif case == "edit_view":  # the first T frames of an existing store (the memory series: one input, many T)
     from meshseq.spec.stream import stream_edit
     seq = meshseq.load(path)
-    rep = stream_edit(seq[:T] if T < seq.n_frames else seq, SPEC, sys.argv[6], **({"chunk_frames": int(sys.argv[7])} if len(sys.argv) > 7 else {}))
+    from meshseq.spec.stream import eta_line
+    prog = lambda d, t, s: print(f"T={T} " + eta_line(d, t, s), file=sys.stderr, flush=True)  # noqa: E731
+    rep = stream_edit(seq[:T] if T < seq.n_frames else seq, SPEC, sys.argv[6], progress=prog,
+                      **({"chunk_frames": int(sys.argv[7])} if len(sys.argv) > 7 else {}))
     print(json.dumps({"timings": rep["timings"], "moved": rep["moved_vertices"]}), file=sys.stderr)
 elif case == "edit_eager_view":
     from meshseq.pipeline import edit
@@ -83,7 +86,8 @@ elif case == "read_eager":
     lo, acc = V.min(axis=(0, 1)), V.sum(axis=0)
 dt = time.perf_counter() - t0
 hwm = next((int(l.split()[1]) / 1024 for l in open("/proc/self/status") if l.startswith("VmHWM")), float("nan"))
-print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "hwm_mb": hwm, "s": dt}))
+ru = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"rss_mb": ru.ru_maxrss / 1024, "hwm_mb": hwm, "s": dt, "cpu_s": ru.ru_utime + ru.ru_stime}))
 """
 
 
@@ -112,19 +116,24 @@ def run_logged(case: str, T: int, path: Path, out: Path, log: Path, limit_gb: fl
 
 
 def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None, write_doc: bool, log: Path,
-                 chunk: int | None = None) -> None:
+                 chunk: int | None = None, jobs: int = 1) -> None:
     """``--memory STORE``: the streamed edit of the first T frames of STORE for each T (peak RSS, frames/s),
     optionally under ``prlimit --as`` and beside an in-memory edit of a smaller store (``--eager``)."""
     import meshseq
 
     lazy = meshseq.load(store)
     n = lazy.n_vertices
-    rows = []
+    from concurrent.futures import ThreadPoolExecutor
+
     outdir = Path(tempfile.mkdtemp(prefix="bench_mem_", dir=Path(store).parent))
-    for T in Ts:
-        r = run_logged("edit_view", T, Path(store), outdir / f"o{T}.zarr", log, limit_gb, chunk)
-        rows.append((T, r))
+
+    def one(T):
+        r = run_logged("edit_view", T, Path(store), outdir / f"o{T}.zarr", log.with_suffix(f".T{T}.log"), limit_gb, chunk)
         print(T, r, f"load {os.getloadavg()[0]:.1f}", flush=True)
+        return T, r
+
+    with ThreadPoolExecutor(max(1, jobs)) as ex:  # concurrent children: peak RSS is per process, times are not
+        rows = list(ex.map(one, Ts))
     peer = None
     if eager:
         e = meshseq.load(eager)
@@ -138,20 +147,23 @@ def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None
     lines = [f"### Streamed edit, {n:,} vertices, {lim} — `benchmarks/bench_scale.py --memory`", "",
              f"`stream_edit` of the first T frames of `{Path(store).name}` (the walker subdivided; default solver, 3 handles, 2 "
              "keyframes at 0.2 T and 0.7 T, zarr to zarr), each T in its own child process; peak RSS = `VmHWM`. "
-             f"Load average at the end {os.getloadavg()[0]:.1f} on 2 cores (times inflated by the load).", "",
-             "| frames | peak RSS MB | s | frames/s |", "|---:|---:|---:|---:|"]
+             f"Load average at the end {os.getloadavg()[0]:.1f} on 2 cores (times inflated by the load)."
+             + (f" The {len(Ts)} children ran {jobs} at a time, so their times share the cores." if jobs > 1 else ""), "",
+             "| frames | peak RSS MB | s | frames/s | CPU s per frame |", "|---:|---:|---:|---:|---:|"]
     for T, r in rows:
-        lines.append(f"| {T} | {r['hwm_mb']:.0f} | {r['s']:.0f} | {T / r['s']:.2f} |" if "failed" not in r
-                     else f"| {T} | failed (exit {r['failed']}) | – | – |")
+        lines.append(f"| {T} | {r['hwm_mb']:.0f} | {r['s']:.0f} | {T / r['s']:.2f} | {r['cpu_s'] / T:.3f} |"
+                     if "failed" not in r else f"| {T} | failed (exit {r['failed']}) | – | – | – |")
     ok = [r for _, r in rows if "failed" not in r]
     if len(ok) > 1:
         lines += ["", f"Peak RSS from T = {rows[0][0]} to {rows[-1][0]}: x{ok[-1]['hwm_mb'] / ok[0]['hwm_mb']:.3f} "
                   f"(max/min over the series x{max(r['hwm_mb'] for r in ok) / min(r['hwm_mb'] for r in ok):.3f}; bar: <= 1.10)."]
     if peer:
         ne, Te, rs, rm = peer
-        lines += ["", f"At a size that fits in memory ({ne:,} vertices x {Te} frames, same run): streamed "
-                  f"{Te / rs['s']:.2f} frames/s ({rs['hwm_mb']:.0f} MB), in memory (`meshseq.edit` on the loaded sequence) "
-                  f"{Te / rm['s']:.2f} frames/s ({rm['hwm_mb']:.0f} MB)."]
+        lines += ["", f"At a size that fits in memory ({ne:,} vertices x {Te} frames, same run, one after the other): "
+                  f"streamed {Te / rs['s']:.2f} frames/s, {rs['cpu_s'] / Te:.3f} CPU s per frame ({rs['hwm_mb']:.0f} MB); "
+                  f"in memory (`meshseq.edit` on the loaded sequence) {Te / rm['s']:.2f} frames/s, "
+                  f"{rm['cpu_s'] / Te:.3f} CPU s per frame ({rm['hwm_mb']:.0f} MB). CPU s include the reading of "
+                  "the input and the keyframe solves."]
     md = "\n".join(lines)
     print(md)
     if write_doc:
@@ -335,11 +347,13 @@ def main(argv=None) -> None:
     ap.add_argument("--memory", metavar="STORE", help="the streamed edit of the first T frames of STORE (--frames) instead")
     ap.add_argument("--limit-gb", type=float, help="--memory: run each edit under prlimit --as=G")
     ap.add_argument("--eager", metavar="STORE", help="--memory: also streamed vs in-memory edit of this (smaller) store")
-    ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr")
+    ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr (one file per T)")
+    ap.add_argument("--jobs", type=int, default=1, help="--memory: children run at once (their times then "
+                    "share the cores; peak RSS is per process)")
     args = ap.parse_args(argv)
     if args.memory:
         return bench_memory(args.memory, [int(t) for t in (args.frames or "250,500,1000,2000").split(",")],
-                            args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk)
+                            args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk, args.jobs)
     if args.dask:  # defaults sized for a run under 5 minutes on a quiet 2-core machine
         return bench_dask(args.subdivide, int(args.frames.split(",")[0]) if args.frames else 96, args.chunk or 8,
                           args.repeat, args.resolution, not args.no_write_doc)
