@@ -11,7 +11,7 @@ import meshseq
 from meshseq.pipeline import edit_with_report
 from meshseq.spacetime.paths import PATH_SMOOTHING, smooth_deviation
 from meshseq.spec import stream as stream_mod
-from meshseq.spec.stream import _Rows, _smooth_window, _smoothing_margin, stream_edit
+from meshseq.spec.stream import _Rows, _smoothing_margin, stream_edit
 
 from streamhelpers import SPEC, small_walker
 
@@ -58,18 +58,21 @@ def test_windows_equal_the_whole_solve(core):
     for a in range(0, T, core):
         e = min(a + core, T)
         lo, hi = max(0, a - m), min(T, e + m)
-        got[a:e] = _smooth_window(dev[lo:hi], free[lo:hi], PATH_SMOOTHING, lo, T)[a - lo : e - lo]
+        got[a:e] = smooth_deviation(dev[lo:hi], free[lo:hi], PATH_SMOOTHING, lo, T)[a - lo : e - lo]
     assert np.abs(got - ref).max() < 1e-12
     # a window with too little margin is not the whole solve (the margin is what makes it exact)
-    short = _smooth_window(dev[90:130], free[90:130], PATH_SMOOTHING, 90, T)[0]
+    short = smooth_deviation(dev[90:130], free[90:130], PATH_SMOOTHING, 90, T)[0]
     assert np.abs(short - ref[90]).max() > 1e-3
 
 
-def test_whole_window_is_bit_identical_to_smooth_deviation():
+def test_whole_sequence_window_equals_the_dense_solve():
     rng = np.random.default_rng(1)
     dev = rng.normal(size=(60, 4, 3))
     free = rng.random(60) > 0.2
-    assert np.array_equal(_smooth_window(dev, free, PATH_SMOOTHING, 0, 60), smooth_deviation(dev, free, PATH_SMOOTHING))
+    assert np.abs(smooth_deviation(dev, free, PATH_SMOOTHING) - _dense_smooth(dev, free, PATH_SMOOTHING)).max() < 1e-12
+    # a window in the middle of a longer sequence is the principal block, not a sequence of its own
+    mid = smooth_deviation(dev[20:40], free[20:40], PATH_SMOOTHING, 20, 60)
+    assert np.abs(mid - smooth_deviation(dev[20:40], free[20:40], PATH_SMOOTHING)).max() > 1e-3
 
 
 @pytest.mark.parametrize("limit", [0, 1 << 40])

@@ -96,7 +96,7 @@ class _FreeHandles:
             self.G = np.ascontiguousarray(self.L_fH.T @ self.Z)  # (Z^T L_fH)^T, |H| x |b|
         elif fac is not None and b_ids.size:  # Z too big to keep (1M vertices: GBs): S column block by column block,
             L_fb = Lf[:, b_ids].tocsc()           # and positions() solves for the free rows of each frame instead
-            step = max(1, Z_MAX_BYTES // (8 * max(1, self.free.size)))
+            step = max(1, 2**26 // (8 * max(1, self.free.size)))  # 64 MB of columns at a time
             for c in range(0, b_ids.size, step):
                 S[:, c : c + step] -= self.L_bf @ fac.solve(L_fb[:, c : c + step].toarray())
         self.fac_i, self.Z_i = None, None
@@ -241,10 +241,15 @@ class RotationPaths:
         return getattr(self, "rhs", {}).pop(int(first), None)
 
 
-def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float) -> np.ndarray:
+def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float, first: int = 0, total: int | None = None) -> np.ndarray:
     """``argmin_x Σ_t |x_t − dev_t|² + weight Σ_t |x_{t+1} − 2 x_t + x_{t−1}|²`` over the ``free`` frames,
-    ``x = 0`` elsewhere (keyframes, unreached frames); ``dev (T, ...)``."""
+    ``x = 0`` elsewhere (keyframes, unreached frames); ``dev (T, ...)``.
+
+    ``first``, ``total``: ``dev`` and ``free`` are frames ``first : first + T`` of a ``total``-frame
+    sequence, solved on that window alone (the principal block of the whole system: the frames outside
+    held at 0), as the streamed edit does window by window (:mod:`meshseq.spec.stream`)."""
     T = dev.shape[0]
+    total = T if total is None else int(total)
     out = np.zeros_like(dev)
     f = np.flatnonzero(free)
     if f.size == 0:
@@ -252,13 +257,18 @@ def smooth_deviation(dev: np.ndarray, free: np.ndarray, weight: float) -> np.nda
     if weight <= 0:
         out[f] = dev[f]
         return out
-    D2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], shape=(max(T - 2, 0), T))
-    M = (sp.identity(T) + weight * (D2.T @ D2)).tocsr()[f][:, f].toarray()
+    r0, r1 = max(0, first - 2), min(total - 2, first + T)  # the second differences (frames r, r+1, r+2) touching it
+    rows = np.repeat(np.arange(r0, r1), 3)
+    cols = rows + np.tile([0, 1, 2], max(r1 - r0, 0))
+    keep = (cols >= first) & (cols < first + T)
+    vals = np.tile([1.0, -2.0, 1.0], max(r1 - r0, 0))[keep]
+    D2 = sp.csr_matrix((vals, (rows[keep] - r0, cols[keep] - first)), shape=(max(r1 - r0, 0), T))
+    M = (sp.identity(T) + weight * (D2.T @ D2)).tocsr()[f][:, f]
     # the frames kept are ascending, so M stays banded (half-bandwidth 2): a banded Cholesky solve
     m = f.size
     ab = np.zeros((3, m))
     for k in range(3):
-        ab[2 - k, k:] = np.diagonal(M, k)
+        ab[2 - k, k:] = M.diagonal(k)
     X = solveh_banded(ab, np.ascontiguousarray(dev[f].reshape(m, -1)))
     out[f] = X.reshape((f.size,) + dev.shape[1:])
     return out

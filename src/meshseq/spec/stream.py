@@ -42,8 +42,6 @@ from collections import deque
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.linalg import solveh_banded
 
 from ..core.errors import SpecError, UsageError
 from .. import __version__
@@ -54,7 +52,7 @@ from ..spacetime.distributed import run_chunks
 from ..spacetime.editor import Editor
 from ..spacetime.handles import HandleTarget, select_handles
 from ..spacetime.interpolation import key_weights
-from ..spacetime.paths import PATH_SMOOTHING, RotationPaths
+from ..spacetime.paths import PATH_SMOOTHING, RotationPaths, smooth_deviation
 from ..spacetime.quality import sample_ids, sampled_distortion
 from ..spacetime.reconstruct import FrameSystem, batched_local_frames
 from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
@@ -139,35 +137,6 @@ def _smoothing_margin(weight: float, eps: float = 1e-18) -> int:
         return 0
     rate = min(abs(z) for z in np.roots([weight, -4 * weight, 6 * weight + 1, -4 * weight, weight]) if abs(z) < 1)
     return int(np.ceil(np.log(eps) / np.log(rate)))
-
-
-def _smooth_window(dev: np.ndarray, free: np.ndarray, weight: float, lo: int, T: int) -> np.ndarray:
-    """:func:`.paths.smooth_deviation` of frames ``lo : lo + len(dev)`` of a ``T``-frame sequence, solved on
-    that window alone (the principal block of the whole system: frames outside held at 0).  Equal to the
-    whole solve on the frames farther than :func:`_smoothing_margin` from the window's ends (except at the
-    sequence's own ends), and identical to it when the window is the whole sequence."""
-    nw = dev.shape[0]
-    out = np.zeros_like(dev)
-    f = np.flatnonzero(free)
-    if f.size == 0:
-        return out
-    if weight <= 0:
-        out[f] = dev[f]
-        return out
-    r0, r1 = max(0, lo - 2), min(T - 2, lo + nw)  # the second differences (rows r: frames r, r+1, r+2) touching it
-    rows = np.repeat(np.arange(r0, r1), 3)
-    cols = rows + np.tile([0, 1, 2], max(r1 - r0, 0))
-    vals = np.tile([1.0, -2.0, 1.0], max(r1 - r0, 0))
-    keep = (cols >= lo) & (cols < lo + nw)
-    D2 = sp.csr_matrix((vals[keep], (rows[keep] - r0, cols[keep] - lo)), shape=(max(r1 - r0, 0), nw))
-    M = (sp.identity(nw) + weight * (D2.T @ D2)).tocsr()[f][:, f]
-    m = f.size
-    ab = np.zeros((3, m))
-    for k in range(3):
-        ab[2 - k, k:] = M.diagonal(k)
-    X = solveh_banded(ab, np.ascontiguousarray(dev[f].reshape(m, -1)))
-    out[f] = X.reshape((m,) + dev.shape[1:])
-    return out
 
 
 class _Frames:
@@ -315,7 +284,7 @@ def _settle(paths: RotationPaths, P_ids: _Rows, W: _Rows, dev: _Rows, todo_all: 
         if loc.size == 0:
             continue
         lo, hi = max(0, a - margin), min(T, e + margin)
-        x = _smooth_window(dev.read(lo, hi), todo_all[lo:hi], smooth, lo, T)[a - lo : e - lo]
+        x = smooth_deviation(dev.read(lo, hi), todo_all[lo:hi], smooth, lo, T)[a - lo : e - lo]
         W.write(a, paths.settle(P_ids.read(a, e)[loc], W.read(a, e), x, loc, smooth=0.0))
 
 
