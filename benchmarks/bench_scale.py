@@ -22,8 +22,8 @@ the estimate for 1M vertices x 100k frames on 100 workers from the measured per-
 table is the section "scale-dask".
 
 Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``,
-``python benchmarks/bench_scale.py --dask`` (27k vertices, 96 frames in chunks of 8, median of 2: about 3
-minutes on a quiet 2-core machine; ``[--subdivide 1] [--frames 96] [--chunk 8] [--repeat 2]``)
+``python benchmarks/bench_scale.py --dask`` (27k vertices, 192 frames in chunks of 16, median of 2: about 3
+minutes on a quiet 2-core machine; ``[--subdivide 1] [--frames 192] [--chunk 16] [--repeat 2]``)
 """
 
 from __future__ import annotations
@@ -336,10 +336,10 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dask", action="store_true", help="the Dask per-frame stage table instead (see above)")
-    ap.add_argument("--chunk", type=int, default=None, help="--dask: frames per task (default 8)")
+    ap.add_argument("--chunk", type=int, default=None, help="--dask: frames per task (default 16)")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--subdivide", type=int, default=1)
-    ap.add_argument("--frames", default=None, help="default 250,500,1000 (--dask: 96)")
+    ap.add_argument("--frames", default=None, help="default 250,500,1000 (--dask: 192)")
     ap.add_argument("--resolution", type=float, default=1.0, help="walker resolution (vertices grow as its square)")
     ap.add_argument("--edit", action="store_true", help="also the streamed edit (and the in-memory edit at the first T)")
     ap.add_argument("--eager-max", type=int, default=500, help="run the eager peers up to this T only (they hold it all)")
@@ -355,7 +355,7 @@ def main(argv=None) -> None:
         return bench_memory(args.memory, [int(t) for t in (args.frames or "250,500,1000,2000").split(",")],
                             args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk, args.jobs)
     if args.dask:  # defaults sized for a run under 5 minutes on a quiet 2-core machine
-        return bench_dask(args.subdivide, int(args.frames.split(",")[0]) if args.frames else 96, args.chunk or 8,
+        return bench_dask(args.subdivide, int(args.frames.split(",")[0]) if args.frames else 192, args.chunk or 16,
                           args.repeat, args.resolution, not args.no_write_doc)
     Ts = [int(t) for t in (args.frames or "250,500,1000").split(",")]
     K = args.subdivide
