@@ -24,8 +24,9 @@ if __name__ == "__main__":
     try:
         after = {k: os.environ.get(k) for k in WORKER_ENV}
         ext = client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.extensions))
+        prof = client.run(lambda: __import__("dask").config.get("distributed.worker.profile.enabled"))
         print(json.dumps({"workers": list(client.run(worker_threads).values()), "restored": before == after,
-                          "stealing": "stealing" in ext}))
+                          "stealing": "stealing" in ext, "profiler": list(prof.values())}))
     finally:
         client.close()
         cluster.close()
@@ -41,6 +42,7 @@ def test_local_cluster_workers_run_one_numba_thread_and_no_stealing(tmp_path):
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["restored"]  # the client's own environment is put back after the workers started
     assert not out["stealing"]  # a chunk's finishing task stays where its reconstruction is
+    assert out["profiler"] == [False]  # no sampling thread beside the single-threaded solve
     (w,) = out["workers"]
     assert w["env"]["NUMBA_NUM_THREADS"] == "1"
     if (os.cpu_count() or 1) >= 2:  # with env= alone numba kept one thread per core

@@ -55,9 +55,11 @@ def client_for(workers: int | None = None, scheduler: str | None = None):
     saved = {k: os.environ.get(k) for k in WORKER_ENV}
     try:  # the nanny sets these in this process's environment to spawn the workers with them: put ours back after
         # no work stealing: a chunk's finishing task belongs where its reconstruction is (a stolen one ships
-        # the chunk's input and output frames between the workers)
+        # the chunk's input and output frames between the workers); no statistical profiler in the workers
+        # (a thread sampling every 10 ms, CPU taken from the single-threaded solve)
         with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV),
-                              "distributed.scheduler.work-stealing": False}):
+                              "distributed.scheduler.work-stealing": False,
+                              "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                                    dashboard_address=":0", env=dict(WORKER_ENV))
     finally:
