@@ -273,7 +273,7 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
     cpu = {k: statistics.median(v) for k, v in cpus.items()}
     threads = info["2 workers"]["timings"]["dask"].get("worker_threads") or {}
     numba_threads = sorted({v["numba"] for v in threads.values()})
-    per_frame_1 = med["1 worker"] / T
+    per_frame_1 = cpu["1 worker"] / T  # CPU s of one single-threaded worker: its wall time on an idle core
     speedup = med["1 worker"] / med["2 workers"]
     # what one task carries: the chunk's moved-handle positions (float64), a frame range, a keyframe when it holds one
     moved = rep.get("moved_vertices", 0)
@@ -311,7 +311,8 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). What the machine gave two workers during the run: "
         f"x{capacity:.2f} (a pure-Python loop, 3 tasks on one worker vs 3 on each of two, same cluster). Scheduler overhead, 2-worker cluster: "
         f"{batch * 1e3:.2f} ms per no-op task submitted as a batch (`client.map`, {m}), {latency * 1e3:.1f} ms round trip "
-        f"for one task at a time. Per frame on one worker: {per_frame_1:.3f} s at {n:,} vertices. Per-worker start "
+        f"for one task at a time. Per frame on one worker: {per_frame_1:.3f} CPU s at {n:,} vertices "
+        f"({med['1 worker'] / T:.3f} s of wall time in this run). Per-worker start "
         f"(2 workers): cluster {rep['timings']['dask']['cluster_start_seconds']:.1f} s, scatter "
         f"{rep['timings']['dask']['scatter_seconds']:.1f} s, warm-up {rep['timings']['dask']['warmup_seconds']:.1f} s.",
         f"Dask installed but unused: `import meshseq.spec.stream` (what `meshseq edit` imports) took "
@@ -321,8 +322,8 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         "float64) and its frame range; the input chunk is read by the worker from the store, the output chunk "
         f"written by it into the output store; {chunk * 8} bytes of distortions come back.",
         "",
-        f"Estimate, 1M vertices x 100k frames on 100 workers (per-frame cost scaled linearly in vertices from this "
-        f"run: {per_frame_big:.1f} s per frame per worker): compute {compute_big / 3600:.1f} h; "
+        f"Estimate, 1M vertices x 100k frames on 100 workers (one worker's CPU s per frame scaled linearly in "
+        f"vertices from this run: {per_frame_big:.2f} s per frame per worker): compute {compute_big / 3600:.1f} h; "
         f"{tasks_big:,} tasks (chunks of {chunk_big} frames) x {batch * 1e3:.2f} ms = {sched_big / 60:.1f} min of "
         "scheduler time, overlapped with the compute; the keyframe solves, pass 1 (reading every frame once on the "
         "client) and the paths' pass come on top (not distributed yet).",
