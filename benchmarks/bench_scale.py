@@ -22,6 +22,9 @@ the estimate for 1M vertices x 100k frames on 100 workers from the measured per-
 table is the section "scale-dask".
 
 Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``,
+``python benchmarks/bench_scale.py --memory STORE [--frames 250,500,1000,2000] [--limit-gb 4] [--jobs J]``: the
+streamed edit of the first T frames of an existing store, peak RSS and CPU s per frame, optionally under
+``prlimit --as`` (section "scale-memory");
 ``python benchmarks/bench_scale.py --dask`` (27k vertices, 192 frames in chunks of 16, median of 2: about 3
 minutes on a quiet 2-core machine; ``[--subdivide 1] [--frames 192] [--chunk 16] [--repeat 2]``)
 """
