@@ -32,6 +32,7 @@ import os
 from ..geometry import one_rings
 from ..geometry.laplacian import CotanWeights
 from ..linalg import CholeskyFactor, available_backends
+from ..linalg import batched as _batched
 from ..rotations import fit_rotations
 from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_rhs,
                        propagated_rhs_frames, rhs_batch, scatter_solution)
@@ -48,6 +49,11 @@ REFINE_STEPS = 3
 #: a refinement has converged when its last correction is below this, relative to the solution (the
 #: round-off floor of a correction is about cond(L) * 1e-16, ~1e-11 here; the error left is far smaller)
 REFINE_TOL = 1e-10
+#: cotan systems of many frames: ``"batched"`` factors a chunk's frames together on every core
+#: (:class:`meshseq.linalg.batched.BatchedCholesky`, one symbolic analysis, exact per-frame factors);
+#: ``"refactor"`` refactors one CHOLMOD factor frame by frame (the former path, kept as an option and as
+#: the tests' second opinion).  ``MESHSEQ_COTAN_SOLVER`` overrides; "batched" needs numba and CHOLMOD.
+COTAN_SOLVER = "refactor"
 
 
 class _Refined:
@@ -66,6 +72,51 @@ class _Refined:
             if float(np.abs(dX).max()) <= REFINE_TOL * scale:
                 return X
         return self.fallback().solve(B)
+
+
+class _BatchedSystems:
+    """Factored cotan systems of ``T`` frames (:meth:`FrameSystem._batch_systems`): ``data (T, nnz)`` their
+    ``L_ff``; ``groups``: ``(frames, factor, exact)`` with a :class:`meshseq.linalg.batched.BatchedFactor`
+    holding one factor per frame of ``frames``: its own (``exact``), or a nearby frame's, solved by
+    iterative refinement against the frame's own matrix as :class:`_Refined` does (and factored after all
+    when the refinement does not converge in :data:`REFINE_STEPS` steps)."""
+
+    def __init__(self, system, data, groups):
+        self.system, self.data, self.groups = system, data, groups
+
+    def _matrix(self, t):
+        ip, ind = self.system._ff[0], self.system._ff[1]
+        nf = self.system.free.size
+        return sp.csc_matrix((self.data[t], ind, ip), shape=(nf, nf))
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``X[t] = L_ff(t)^{-1} rhs[t]`` for ``rhs (T, n_free, C)``."""
+        X = np.empty_like(rhs)
+        groups = []
+        for frames, fac, exact in self.groups:
+            X[frames] = fac.solve(rhs[frames])
+            if exact:
+                groups.append((frames, fac, exact))
+                continue
+            todo, sub = frames, fac
+            scale = np.maximum(np.abs(X[todo]).max(axis=(1, 2)), 1e-300)
+            for _ in range(REFINE_STEPS):
+                res = np.stack([rhs[t] - self._matrix(t) @ X[t] for t in todo])
+                X[todo] += (dX := sub.solve(res))
+                ok = np.abs(dX).max(axis=(1, 2)) <= REFINE_TOL * scale
+                if ok.any():
+                    groups.append((todo[ok], sub.take(np.flatnonzero(ok)), False))
+                todo, scale = todo[~ok], scale[~ok]
+                if not todo.size:
+                    break
+                sub = sub.take(np.flatnonzero(~ok))
+            if todo.size:  # not converged: these frames get their own factors from now on
+                own = self.system._bc.factor(self.data[todo])
+                self.system.n_factorizations += todo.size
+                X[todo] = own.solve(rhs[todo])
+                groups.append((todo, own, True))
+        self.groups = groups
+        return X
 
 
 def cotan_backend(backend: str = "auto") -> str:
@@ -134,6 +185,9 @@ class FrameSystem:
         self.reuse_tolerance = REUSE_TOLERANCE
         #: streamed frames that reused the previous factor
         self.n_reused = 0
+        #: see :data:`COTAN_SOLVER`
+        self.cotan_solver = os.environ.get("MESHSEQ_COTAN_SOLVER", COTAN_SOLVER)
+        self._bc = None  # the BatchedCholesky of the cotan pattern, made on first use
         if weights == "uniform":
             ip, ind = self.rings  # the uniform weights are the adjacency matrix: one_rings' own pattern
             W = sp.csr_matrix((np.ones(ind.size), ind, ip), shape=(self.n, self.n))
@@ -204,6 +258,78 @@ class FrameSystem:
             self._stream_w = w
         self.n_factorizations += 1
         return fac
+
+    # -- cotan, many frames at once (COTAN_SOLVER = "batched") -------------
+    def batched(self) -> bool:
+        """Whether many-frame cotan solves go through :class:`meshseq.linalg.batched.BatchedCholesky`."""
+        return (self._uniform is None and self.cotan_solver == "batched" and self.free.size > 0
+                and _batched.available())
+
+    def _lff_data(self, ws: np.ndarray) -> np.ndarray:
+        """CSC data ``(T, nnz(L_ff))`` of the frames' ``L_ff`` from their weights ``ws (T, nnz(W))``
+        (the degrees summed in the order of ``np.bincount``, as :meth:`_cotan` does)."""
+        ip, ind, dst, src, ddst, drow = self._ff
+        T = ws.shape[0]
+        d = np.empty((T, self.n))
+        for t in range(T):
+            d[t] = np.bincount(self._wrow, weights=ws[t], minlength=self.n)
+        data = np.empty((T, ind.size))
+        data[:, dst] = -ws[:, src]
+        data[:, ddst] = d[:, drow]
+        return data
+
+    def _free_rhs(self, ws: np.ndarray, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """``b_f - L_fc u_c`` of every frame, ``(T, n_free, 3)``, from ``b (n, T, 3)`` and ``Uc (T, k, 3)``."""
+        fip, find, fsrc = self._fc
+        nf, k = self.free.size, self.constrained.size
+        out = np.empty((ws.shape[0], nf, 3))
+        bf = b[self.free]
+        for t in range(ws.shape[0]):
+            out[t] = bf[:, t] - sp.csr_matrix((-ws[t, fsrc], find, fip), shape=(nf, k)) @ Uc[t]
+        return out
+
+    def _batch_systems(self, ws: np.ndarray) -> "_BatchedSystems":
+        """The factored systems of frames with weights ``ws (T, nnz(W))`` (in :meth:`order_frames` order: a
+        frame whose weights match the last factored one's within :attr:`reuse_tolerance` reuses its factor)."""
+        data = self._lff_data(ws)
+        if self._bc is None:
+            nf = self.free.size
+            self._bc = _batched.BatchedCholesky(sp.csc_matrix((data[0], self._ff[1], self._ff[0]), shape=(nf, nf)))
+        T = ws.shape[0]
+        rep = np.arange(T)
+        if self.reuse_tolerance > 0:
+            last = 0
+            for t in range(1, T):
+                if float(np.abs(ws[t] - ws[last]).max()) <= self.reuse_tolerance * float(np.abs(ws[last]).max()):
+                    rep[t] = last
+                else:
+                    last = t
+        uniq = np.flatnonzero(rep == np.arange(T))
+        fac = self._bc.factor(data[uniq])
+        self.n_factorizations += uniq.size
+        groups = [(uniq, fac, True)]
+        near = np.flatnonzero(rep != np.arange(T))
+        if near.size:
+            self.n_reused += near.size
+            groups.append((near, fac.take(np.searchsorted(uniq, rep[near])), False))
+        return _BatchedSystems(self, data, groups)
+
+    def _frames_rhs(self, ws: np.ndarray, Vs: np.ndarray, D: np.ndarray | None) -> np.ndarray:
+        """:meth:`rhs` of frames ``Vs (T, n, 3)`` each with its own weights ``ws``, ``(n, T, 3)``."""
+        cw = self._cw
+        b = np.empty((self.n, Vs.shape[0], 3))
+        for t in range(Vs.shape[0]):
+            W = sp.csr_matrix((ws[t], cw.indices, cw.indptr), shape=(self.n, self.n))
+            d = np.bincount(self._wrow, weights=ws[t], minlength=self.n)
+            b[:, t] = self.rhs((W, d, None, None, None), Vs[t : t + 1], None if D is None else D[t : t + 1])[:, 0]
+        return b
+
+    def _scatter(self, X: np.ndarray, Uc: np.ndarray) -> np.ndarray:
+        """Positions ``(T, n, 3)`` from the free rows ``X (T, n_free, 3)`` and ``Uc (T, k, 3)``."""
+        out = np.empty((X.shape[0], self.n, 3))
+        out[:, self.free] = X
+        out[:, self.constrained] = Uc
+        return out
 
     def order_frames(self, Vs: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``frames`` reordered so that frames with the same cotan weights (a repeated cycle, a hold, a
@@ -298,6 +424,13 @@ class FrameSystem:
             return self.solve_with(self._uniform, Vs, D, Uc)
         out = np.empty_like(Vs)
         stream = Vs.shape[0] > MATRIX_CACHE
+        if stream and self.batched():
+            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
+            ws = np.stack([self._cw.data(V) for V in Vs[o]])
+            Do = None if D is None else D[o]
+            X = self._batch_systems(ws).solve(self._free_rhs(ws, self._frames_rhs(ws, Vs[o], Do), Uc[o]))
+            out[o] = self._scatter(X, Uc[o])
+            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
             mats = self.matrices(Vs[t], stream=stream)
             out[t] = self.solve_with(mats, Vs[t : t + 1], None if D is None else D[t : t + 1], Uc[t : t + 1])[0]
@@ -316,6 +449,11 @@ class FrameSystem:
         ws = np.stack([cw.data(V) for V in Vs])
         b = propagated_rhs_frames(ws, Vs, self.F, rings, C, keyvals)
         out = np.empty_like(Vs)
+        if self.batched() and Vs.shape[0] > 1:
+            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
+            X = self._batch_systems(ws[o]).solve(self._free_rhs(ws[o], b[:, o], Uc[o]))
+            out[o] = self._scatter(X, Uc[o])
+            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])):
             hit = self._cache.get(hash(Vs[t].tobytes()))
             mats = hit if hit is not None else self._cotan(Vs[t], stream=True, w=ws[t])
@@ -347,6 +485,19 @@ class FrameSystem:
             return Us
         out = np.array(Us, dtype=np.float64, copy=True)
         stream = Vs.shape[0] > MATRIX_CACHE
+        if Vs.shape[0] > 1 and self.batched():  # every frame factored once (together) for all its iterations
+            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
+            Vo, Uo, Uco = Vs[o], out[o], Uc[o]
+            ws = np.stack([self._cw.data(V) for V in Vo])
+            systems = self._batch_systems(ws)
+            cw = self._cw
+            for _ in range(its):
+                R = np.stack([fit_rotations(covariance_batch(
+                    sp.csr_matrix((ws[t], cw.indices, cw.indptr), shape=(self.n, self.n)), Vo[t : t + 1],
+                    Uo[t : t + 1]))[0] for t in range(o.size)])
+                Uo = self._scatter(systems.solve(self._free_rhs(ws, self._frames_rhs(ws, Vo, R), Uco)), Uco)
+            out[o] = Uo
+            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
             mats = self.matrices(Vs[t], stream=stream)
             V, U = Vs[t : t + 1], out[t : t + 1]
