@@ -468,5 +468,143 @@ def cli_main(horse_seq=None):
     print(text)
 
 
+# ----------------------------------------------------------------------------- cotan weights (issue 15 item 2)
+COTAN_VARIANTS = [("uniform (default)", {}, None), ("cotan, CHOLMOD refactor per frame (default cotan solver)",
+                  {"weights": "cotan"}, "refactor"), ("cotan, batched factorization (`MESHSEQ_COTAN_SOLVER=batched`)",
+                  {"weights": "cotan"}, "batched")]
+
+
+def _cotan_edit(seq, spec, kw, solver):
+    ed = editor_from_spec(seq, spec, **kw)
+    if solver is not None:
+        ed.system.cotan_solver = solver
+    c0, t0 = time.process_time(), time.perf_counter()
+    res = ed.propagate(report=True)
+    return time.perf_counter() - t0, time.process_time() - c0, res.sequence.vertices, ed.system.n_factorizations
+
+
+def pcg_iterations(ed, frames=8):
+    """CG iterations per frame on the cotan systems of ``frames`` in-between frames, preconditioned by one
+    shared exact factor (the rest frame's cotan L_ff, or that of the frame in the middle of them), started
+    from the unedited frame, stopped when a rigorous bound guarantees 1e-8 in positions:
+    ``|x - x*|_inf <= |A^-1|_inf |r|_inf`` with ``|A^-1|_inf = max(A^-1 1)`` (L_ff is an M-matrix).
+    Returns ``{preconditioner: [iterations]}`` (capped at 200) and the error reached against CHOLMOD."""
+    from meshseq.spacetime._kernels import rhs_batch
+
+    sys_ = ed.system
+    seq = ed.seq
+    todo = [t for t in range(seq.n_frames) if t not in ed.keyframes]
+    pick = todo[:: max(1, len(todo) // frames)][:frames]
+    D = sys_.rotations(seq.vertices[pick], ed._last_out[pick]) if hasattr(ed, "_last_out") else None
+    out = {}
+    mats = []
+    for i, t in enumerate(pick):
+        W, d, _, Lfc, _ = sys_._cotan(seq.vertices[t])
+        L = (sp.diags(d) - W).tocsr()
+        A = L[sys_.free][:, sys_.free].tocsc()
+        Dt = D[i : i + 1] if D is not None else np.broadcast_to(np.eye(3), (1, seq.n_vertices, 3, 3))
+        b = rhs_batch(W, seq.vertices[t : t + 1], np.ascontiguousarray(Dt))[:, 0][sys_.free]
+        b = b - Lfc @ seq.vertices[t, sys_.constrained]
+        mats.append((A, b, seq.vertices[t, sys_.free]))
+    refs = {"rest frame": 0, "middle frame of the 8": pick[len(pick) // 2]}
+    errs = []
+    A0 = mats[0][0]
+    g = CholeskyFactor(A0, backend="cholmod", cholmod_mode="simplicial")
+    c0 = time.process_time()
+    for A, _, _ in mats:
+        g.refactor(A)
+    t_ref = (time.process_time() - c0) / len(mats)
+    c0 = time.process_time()
+    for _, b, _ in mats:
+        g.solve(b)
+    t_sol = (time.process_time() - c0) / len(mats)
+    for name, f in refs.items():
+        W, d, _, _, _ = sys_._cotan(seq.vertices[f])
+        M = CholeskyFactor(((sp.diags(d) - W).tocsr()[sys_.free][:, sys_.free]).tocsc(), backend="cholmod")
+        its = []
+        for A, b, x0 in mats:
+            exact = CholeskyFactor(A, backend="cholmod")
+            N = float(exact.solve(np.ones(A.shape[0])).max())
+            x = x0.copy()
+            r = b - A @ x
+            z = M.solve(r)
+            p = z.copy()
+            rz = np.einsum("ij,ij->j", r, z)
+            k = 0
+            while N * np.abs(r).max() > 1e-8 and k < 200:
+                q = A @ p
+                a = rz / np.einsum("ij,ij->j", p, q)
+                x += a * p
+                r = b - A @ x if k % 10 == 9 else r - a * q
+                z = M.solve(r)
+                rz2 = np.einsum("ij,ij->j", r, z)
+                p = z + (rz2 / rz) * p
+                rz = rz2
+                k += 1
+            its.append(k)
+            errs.append(float(np.abs(x - exact.solve(b)).max()))
+        out[name] = its
+    return out, max(errs), t_ref / max(t_sol, 1e-12)
+
+
+def cotan_main():
+    """``bench_spacetime.py cotan``: cotan against uniform weights, whole default edits, same run."""
+    md = ["## Cotan weights (issue 15 item 2)", "",
+          f"{machine()}; Cholesky backends {available_backends()}; load average {os.getloadavg()[0]:.1f} at the start "
+          f"on {os.cpu_count()} cores (other engineers' jobs: wall times inflated, ratios within one run). Whole "
+          f"`Editor.propagate(report=True)` with default settings but the weights, fresh Editor, medians of {REPEAT} "
+          "interleaved runs after a warm-up; CPU = `time.process_time` of the process (both cores).", "",
+          "| case | variant | whole edit s | CPU s | factorizations | x uniform (wall) | x uniform (CPU) | max diff to CHOLMOD refactor |",
+          "|---|---|---|---|---|---|---|---|"]
+    for case in (walker_case, horse_case, elephant_case):
+        c = case()
+        if c is None:
+            continue
+        name, seq, spec = c
+        for label, kw, solver in COTAN_VARIANTS:  # warm-up: numba caches
+            _cotan_edit(seq, spec, kw, solver)
+        runs = {label: [] for label, _, _ in COTAN_VARIANTS}
+        outs, facs = {}, {}
+        for _ in range(REPEAT):
+            for label, kw, solver in COTAN_VARIANTS:
+                w, cpu, out, nf = _cotan_edit(seq, spec, kw, solver)
+                runs[label].append((w, cpu))
+                outs[label], facs[label] = out, nf
+        u_w = statistics.median(r[0] for r in runs[COTAN_VARIANTS[0][0]])
+        u_c = statistics.median(r[1] for r in runs[COTAN_VARIANTS[0][0]])
+        ref = outs[COTAN_VARIANTS[1][0]]
+        for label, kw, solver in COTAN_VARIANTS:
+            w = statistics.median(r[0] for r in runs[label])
+            cpu = statistics.median(r[1] for r in runs[label])
+            diff = "-" if solver is None else f"{np.abs(outs[label] - ref).max():.1e}"
+            md.append(f"| {name.split(' (')[0]} | {label} | {w:.2f} | {cpu:.2f} | {facs[label]} | **{w / u_w:.2f}** | "
+                      f"{cpu / u_c:.2f} | {diff} |")
+        print("\n".join(md[-3:]), flush=True)
+        if case is not walker_case:
+            ed = editor_from_spec(seq, spec, weights="cotan")
+            res = ed.propagate(report=False)
+            ed._last_out = res.sequence.vertices
+            its, err, ratio = pcg_iterations(ed)
+            md.append("")
+            md.append(f"{name.split(' (')[0]}: preconditioned CG on 8 in-between frames' cotan systems (their own "
+                      "rotations), one shared exact factor, from the unedited frame, stopped by the rigorous 1e-8 bound: "
+                      + "; ".join(f"{k}: {v} iterations" for k, v in its.items())
+                      + f" (largest error reached {err:.0e}; a CHOLMOD numeric refactor costs {ratio:.0f} of its "
+                      "3-column solves here, CPU).")
+            md.append("")
+            md += ["| case | variant | whole edit s | CPU s | factorizations | x uniform (wall) | x uniform (CPU) | max diff to CHOLMOD refactor |",
+                   "|---|---|---|---|---|---|---|---|"]
+    if md[-2].startswith("| case"):
+        md = md[:-2]
+    text = "\n".join(md)
+    write_section("spacetime-cotan", text)
+    print(text)
+
+
 if __name__ == "__main__":
-    cli_main() if sys.argv[1:] == ["cli"] else main()
+    if sys.argv[1:] == ["cli"]:
+        cli_main()
+    elif sys.argv[1:] == ["cotan"]:
+        cotan_main()
+    else:
+        main()

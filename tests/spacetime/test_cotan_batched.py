@@ -4,8 +4,8 @@ CHOLMOD refactor path of the same edit.
 
 Breakages tried (each turned a test here red): the supernode update applied twice per column (its
 ``mark`` dedupe removed), the fill entries not zeroed before the numeric factorization, the reused-factor
-refinement skipped (a reused frame solved with its neighbour's factor only), the lanes of the last
-padded block taken from the wrong frame.
+refinement skipped (every reused frame then falls back to its own factorization: the count test), the
+lanes of a gathered batch taken in the wrong order.
 """
 
 from __future__ import annotations
