@@ -34,3 +34,22 @@ def test_other_arguments_go_to_the_app(capsys):
 
     assert entry(["--debug", "--version"]) == 0  # not the fast path: typer's eager --version callback
     assert capsys.readouterr().out.startswith("meshseq ")
+
+
+def test_plain_edit_imports_no_mode_dependencies():
+    """``meshseq edit`` with ``[handles]`` and ``[[keyframes]]`` only: the spec layer reads the modes' section
+    models, not their code (scipy.ndimage, scipy.interpolate, the built-in datasets: ~1 s of each start)."""
+    heavy = ("scipy.ndimage", "scipy.interpolate", "meshseq.datasets", "meshseq.modes.signal", "meshseq.modes._solve",
+             "meshseq.modes.footprints.locomotion", "meshseq.correspond")
+    out = _run("import sys, meshseq.pipeline, meshseq.spec; "
+               f"print(sorted(m for m in {heavy!r} if m in sys.modules))")
+    assert out.splitlines()[-1] == "[]"
+    # the mode functions still resolve from their packages on first use, and a function named like its
+    # submodule (footprints.locomotion) stays the function
+    out = _run("import meshseq.modes as modes; "
+               "from meshseq.modes.footprints import locomotion, plant; from meshseq.modes import solve_targets; "
+               "from meshseq.modes.morphing import morph; from meshseq.modes.footprints import detect; "
+               "print(callable(locomotion), locomotion.__module__, plant.__name__, solve_targets.__name__, "
+               "morph.__name__, detect.__name__, list(modes.SECTIONS))")
+    assert out.splitlines()[-1] == ("True meshseq.modes.footprints.locomotion plant solve_targets morph "
+                                    "meshseq.modes.footprints.detect ['footprints', 'path', 'mixing', 'filter', 'morph']")

@@ -13,8 +13,10 @@ placement, then one solve: the paper's Fig. 1); ``mixing``, ``filter`` and ``mor
 """
 
 from . import footprints, path, mixing, filtering, morphing  # noqa: F401 -- registration order = section order
-from ._registry import SECTIONS, Section, register_section
-from ._solve import editor_options, solve_targets
+from ._registry import SECTIONS, Section, lazy_exports, register_section
+
+# the runners' seam to the Editor (scipy.ndimage and the spacetime pipeline): imported on first use
+__getattr__ = lazy_exports(__name__, {"._solve": ("editor_options", "solve_targets")})
 
 __all__ = ["SECTIONS", "Section", "register_section", "solve_targets", "editor_options", "footprints", "path",
            "mixing", "filtering", "morphing"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-__all__ = ["Section", "SECTIONS", "register_section"]
+__all__ = ["Section", "SECTIONS", "register_section", "lazy_exports"]
 
 
 @dataclass(frozen=True)
@@ -45,3 +45,27 @@ def register_section(name: str, model: type, run: Callable | None = None, alone:
     s = Section(name, model, run, alone, joins)
     SECTIONS[name] = s
     return s
+
+
+def lazy_exports(package: str, modules: dict) -> Callable:
+    """A module ``__getattr__`` (PEP 562) for a mode package: ``modules`` maps a submodule (``".detect"``)
+    to the names the package exports from it, imported on first use.  Loading a submodule binds all of
+    its names in the package (so a function named like its submodule, ``footprints.locomotion``, wins
+    over the submodule attribute the import sets); an unknown name raises ``AttributeError``, which lets
+    ``from package import submodule`` import the submodule as usual."""
+    import importlib
+    import sys
+
+    where = {name: mod for mod, names in modules.items() for name in names}
+
+    def __getattr__(name: str):
+        mod = where.get(name)
+        if mod is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        m = importlib.import_module(mod, package)
+        ns = vars(sys.modules[package])
+        for n in modules[mod]:
+            ns[n] = getattr(m, n)
+        return ns[name]
+
+    return __getattr__

@@ -1,19 +1,24 @@
 """Deformation filtering (paper §4.4): cartoon / Gaussian filters of the handles' motion in a hierarchy.
 
-Registers the ``filter`` spec section (runs alone).
+Registers the ``filter`` spec section (runs alone).  The functions are imported on first use
+(:func:`.._registry.lazy_exports`).
 """
 
-from .._refs import check_names
-from .._registry import register_section
+from .._registry import lazy_exports, register_section
 from ..sections import FilterSpec
-from .filter import filter_sequence, filter_trajectories, hierarchy_order, root_trajectory, to_parent_frames, to_world
 
 __all__ = ["filter_sequence", "filter_trajectories", "hierarchy_order", "root_trajectory", "to_parent_frames",
            "to_world", "run"]
 
+__getattr__ = lazy_exports(__name__, {".filter": ("filter_sequence", "filter_trajectories", "hierarchy_order",
+                                                  "root_trajectory", "to_parent_frames", "to_world")})
+
 
 def run(seq, spec, handles, options, base_dir=None, progress=None):
     """The registered runner of the ``filter`` section."""
+    from .._refs import check_names
+    from .filter import filter_sequence
+
     f = spec.filter
     names = f.handles if f.handles is not None else list(handles)
     check_names(names, handles, "filter.handles")

@@ -1,18 +1,18 @@
 """Motion mixing (paper §4.3): handles of a source sequence drive handles of the edited one.
 
-Registers the ``mixing`` spec section (runs alone).
+Registers the ``mixing`` spec section (runs alone).  The functions are imported on first use
+(:func:`.._registry.lazy_exports`).
 """
 
 from types import SimpleNamespace
 
 from ...core.errors import SpecError
-from ...spacetime.handles import select_handle
-from .._refs import load_sequence_ref
-from .._registry import register_section
+from .._registry import lazy_exports, register_section
 from ..sections import MixingSpec
-from .transfer import align_trajectory, mix, mixing_targets, resample_trajectory
 
 __all__ = ["align_trajectory", "mix", "mixing_targets", "resample_trajectory", "run"]
+
+__getattr__ = lazy_exports(__name__, {".transfer": ("align_trajectory", "mix", "mixing_targets", "resample_trajectory")})
 
 
 def _selector(source) -> SimpleNamespace:
@@ -26,6 +26,10 @@ def _selector(source) -> SimpleNamespace:
 
 def run(seq, spec, handles, options, base_dir=None, progress=None):
     """The registered runner of the ``mixing`` section."""
+    from ...spacetime.handles import select_handle
+    from .._refs import load_sequence_ref
+    from .transfer import mix
+
     m = spec.mixing
     src = load_sequence_ref(m.source, base_dir, key="mixing.source")
     if m.source_frames:

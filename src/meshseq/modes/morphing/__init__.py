@@ -1,24 +1,28 @@
 """Deformation transfer / morphing (paper §4.5): blended Laplacian coordinates of two sequences.
 
-Registers the ``morph`` spec section (runs alone).
+Registers the ``morph`` spec section (runs alone).  The functions are imported on first use
+(:func:`.._registry.lazy_exports`).
 """
 
 import numpy as np
 
 from ...core.errors import SpecError
-from ...correspond import SurfaceMap
-from .._refs import check_names, load_sequence_ref, resolve
-from .._registry import register_section
+from .._registry import lazy_exports, register_section
 from ..sections import MorphSpec
-from .blend import (MorphSolver, blend_frame, blend_weights, check_compatible, morph, read_correspondence, sample_at,
-                    sample_frames, time_warp)
 
 __all__ = ["MorphSolver", "blend_frame", "blend_weights", "check_compatible", "morph", "read_correspondence",
            "sample_at", "sample_frames", "time_warp", "run"]
 
+__getattr__ = lazy_exports(__name__, {".blend": ("MorphSolver", "blend_frame", "blend_weights", "check_compatible", "morph",
+                                                 "read_correspondence", "sample_at", "sample_frames", "time_warp")})
+
 
 def run(seq, spec, handles, options=None, base_dir=None, progress=None):
     """The registered runner of the ``morph`` section (it reconstructs itself: no Editor options)."""
+    from ...correspond import SurfaceMap
+    from .._refs import check_names, load_sequence_ref, resolve
+    from .blend import morph, read_correspondence
+
     m = spec.morph
     tgt = load_sequence_ref(m.target, base_dir, key="morph.target")
     corr = read_correspondence(resolve(m.correspondence, base_dir), seq.n_vertices) if m.correspondence else None
