@@ -157,3 +157,33 @@ def test_folds_beyond_the_inputs_own_flips():
     acc.add(slice(None), out)
     fb = acc.summary(out, [0])["folded_faces"]["beyond_input"]
     assert fb["per_frame"] == [0, 0, 2, 0, 0] and fb["max"] == 2
+
+
+@pytest.mark.parametrize("holes", [False, True])
+def test_fused_frame_pass_matches_the_separate_measures(holes):
+    """The report's one pass per frame (``_frame_quality_nb``: volumes with the closing fans, folds, stretch,
+    sampled distortion) gives what the separate measures give, and the volumes what numpy's give."""
+    seq = twist_bar(frames=6)
+    F = seq.faces[[f for f in range(seq.n_faces) if f not in (0, 1, 40, 41)]] if holes else seq.faces
+    Vs = seq.vertices
+    rng = np.random.default_rng(1)
+    out = Vs * np.array([1.0, 1.2, 0.9]) + rng.normal(0, 2e-3, Vs.shape)
+    out[3, F[5]] = out[3, F[5][[1, 0, 2]]]  # a fold
+    accs = []
+    for fused in (True, False):
+        acc = Q.QualityAccumulator(Vs, F, sample=40)  # sampled edges and one-rings, as the report does
+        acc.fused = fused
+        acc.add(slice(0, 4), out[:4])
+        acc.add(np.array([4, 5]), out[4:])
+        accs.append(acc)
+    a, b = accs
+    assert a._closure.extra == (2 if holes else 0)
+    np.testing.assert_allclose(a.volume_ratio, b.volume_ratio, rtol=1e-13)
+    np.testing.assert_allclose(a.volume_ratio, Q.volumes(out, F) / Q.volumes(Vs, F), rtol=1e-12)
+    assert a.folded[3] > 0
+    np.testing.assert_array_equal(a.folded, b.folded)
+    np.testing.assert_array_equal(a.folded_beyond, b.folded_beyond)
+    np.testing.assert_array_equal(a.stretch[:, :-1], b.stretch[:, :-1])
+    np.testing.assert_allclose(a.stretch[:, -1], b.stretch[:, -1], rtol=1e-13)
+    np.testing.assert_allclose(a.distortion, b.distortion, rtol=1e-13)
+    assert (a.distortion > 0).all()

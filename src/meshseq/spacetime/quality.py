@@ -25,6 +25,7 @@ import numpy as np
 from ..geometry import one_rings
 from ..geometry.control import close_holes
 from ..rotations import fit_rotations
+from ..rotations.fit import _qcp_one
 from ..core.jit import HAVE_NUMBA, use_numba
 from ..core.tolerances import DEGENERATE_AREA_RTOL
 
@@ -181,6 +182,96 @@ if HAVE_NUMBA:
             e[t] = acc
             rest[t] = racc
 
+    @nb.njit(cache=True, inline="always")
+    def _fan_term(W, t, p, q, o, m):
+        """``(w_p - o) . ((w_q - o) x m)`` of frame ``t``: a closing fan face's volume term (``m`` its apex, less ``o``)."""
+        ax = W[t, p, 0] - o[0]; ay = W[t, p, 1] - o[1]; az = W[t, p, 2] - o[2]
+        bx = W[t, q, 0] - o[0]; by = W[t, q, 1] - o[1]; bz = W[t, q, 2] - o[2]
+        return ax * (by * m[2] - bz * m[1]) + ay * (bz * m[0] - bx * m[2]) + az * (bx * m[1] - by * m[0])
+
+    @nb.njit(cache=True, parallel=True)
+    def _frame_quality_nb(Vin, Vout, F, min_area2, loop_ptr, loop_idx, fan_ptr, fan0, fan1, E, hmax,
+                          indptr, indices, ids, vol_in, vol_out, folds, hist, smax, dist_e, dist_r):
+        """Everything :meth:`QualityAccumulator.add` measures of a frame in one pass over it (frames in
+        parallel), while the frame's input and output sit in cache: volumes (the closing fans of
+        ``_Closure`` included) and folds (as ``_faces_nb`` + ``_fan_volumes``), the stretch histogram (as
+        ``_stretch_nb``) and the sampled distortion (``_sampled_cov_nb``, the rotation fit, then
+        ``_sampled_energy_nb``, per vertex: no ``(B, s, 3, 3)`` arrays)."""
+        B, n = Vin.shape[0], Vin.shape[1]
+        nbins = hist.shape[1]
+        for t in nb.prange(B):
+            ci = np.zeros(3); co = np.zeros(3)
+            for i in range(n):
+                for a in range(3):
+                    ci[a] += Vin[t, i, a]; co[a] += Vout[t, i, a]
+            ci /= n; co /= n
+            vi = 0.0; vo = 0.0; cnt = 0
+            for f in range(F.shape[0]):
+                a, b, c = F[f, 0], F[f, 1], F[f, 2]
+                dv, nx, ny, nz = _volume_normal(Vin, t, a, b, c, ci)
+                vi += dv
+                dv, mx, my, mz = _volume_normal(Vout, t, a, b, c, co)
+                vo += dv
+                if nx * nx + ny * ny + nz * nz > min_area2 and nx * mx + ny * my + nz * mz < 0.0:
+                    cnt += 1
+            # the fans closing boundary loops (face (fan0, fan1, loop centroid)), about the same centroid
+            for k in range(loop_ptr.size - 1):
+                mi = np.zeros(3); mo = np.zeros(3)
+                m = loop_ptr[k + 1] - loop_ptr[k]
+                for r in range(loop_ptr[k], loop_ptr[k + 1]):
+                    j = loop_idx[r]
+                    for a in range(3):
+                        mi[a] += Vin[t, j, a]; mo[a] += Vout[t, j, a]
+                for a in range(3):
+                    mi[a] = mi[a] / m - ci[a]; mo[a] = mo[a] / m - co[a]
+                for r in range(fan_ptr[k], fan_ptr[k + 1]):
+                    p, q = fan0[r], fan1[r]
+                    vi += _fan_term(Vin, t, p, q, ci, mi)
+                    vo += _fan_term(Vout, t, p, q, co, mo)
+            vol_in[t] = vi / 6.0
+            vol_out[t] = vo / 6.0
+            folds[t] = cnt
+            # edge stretch histogram
+            mx_ = 0.0
+            for k in range(E.shape[0]):
+                i, j = E[k, 0], E[k, 1]
+                dx = Vin[t, j, 0] - Vin[t, i, 0]; dy = Vin[t, j, 1] - Vin[t, i, 1]; dz = Vin[t, j, 2] - Vin[t, i, 2]
+                q0 = dx * dx + dy * dy + dz * dz
+                dx = Vout[t, j, 0] - Vout[t, i, 0]; dy = Vout[t, j, 1] - Vout[t, i, 1]; dz = Vout[t, j, 2] - Vout[t, i, 2]
+                q1 = dx * dx + dy * dy + dz * dz
+                st = 0.5 * abs(np.log(q1 / q0)) if q0 > 0.0 and q1 > 0.0 else 0.0  # |log(l1/l0)|, no square roots
+                if st > mx_:
+                    mx_ = st
+                bn = int(st / hmax * nbins)
+                if bn >= nbins:
+                    bn = nbins - 1
+                hist[t, bn] += 1
+            smax[t] = mx_
+            # sampled distortion: covariance, best rotation, residual of each sampled one-ring
+            S = np.empty((3, 3)); R = np.empty((3, 3)); A4 = np.empty((4, 4)); V4 = np.empty((4, 4))
+            acc = 0.0; racc = 0.0
+            for r in range(ids.shape[0]):
+                i = ids[r]
+                for a in range(3):
+                    for b in range(3):
+                        S[a, b] = 0.0
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    for a in range(3):
+                        d = Vout[t, j, a] - Vout[t, i, a]
+                        for b in range(3):
+                            S[a, b] += d * (Vin[t, j, b] - Vin[t, i, b])
+                _qcp_one(S, R, A4, V4)
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    ex = Vin[t, j, 0] - Vin[t, i, 0]; ey = Vin[t, j, 1] - Vin[t, i, 1]; ez = Vin[t, j, 2] - Vin[t, i, 2]
+                    for a in range(3):
+                        ra = Vout[t, j, a] - Vout[t, i, a] - (R[a, 0] * ex + R[a, 1] * ey + R[a, 2] * ez)
+                        acc += ra * ra
+                    racc += ex * ex + ey * ey + ez * ez
+            dist_e[t] = acc
+            dist_r[t] = racc
+
     @nb.njit(cache=True)
     def _moved_nb(Vs, out, moved, edited):
         for t in range(Vs.shape[0]):
@@ -224,6 +315,9 @@ class _Closure:
             same = key[1:] == key[:-1]
             single[1:] &= ~same
             single[:-1] &= ~same
+        self.loop_ptr = np.zeros(1, np.int64)  # the loops and fan edges flattened, for the fused kernel
+        self.loop_idx = self.fan0 = self.fan1 = np.zeros(0, np.int64)
+        self.fan_ptr = np.zeros(1, np.int64)
         if not single.any():
             self.F, self.n, self.extra, self.n_fan = F, n, 0, 0
             return
@@ -242,6 +336,11 @@ class _Closure:
                 fan = new[np.any(new == n + k, axis=1)]
                 self.loops.append(np.unique(fan[fan < n]))
                 self.fan_edges.append((fan[:, 1].copy(), fan[:, 0].copy()))  # faces (b, a, centroid)
+            cat = lambda parts: np.concatenate(parts).astype(np.int64)
+            self.loop_ptr = np.cumsum([0] + [lp.size for lp in self.loops]).astype(np.int64)
+            self.loop_idx = cat(self.loops)
+            self.fan_ptr = np.cumsum([0] + [a.size for a, _ in self.fan_edges]).astype(np.int64)
+            self.fan0, self.fan1 = cat([b for _, b in self.fan_edges]), cat([a for a, _ in self.fan_edges])
 
     def close(self, Vs: np.ndarray) -> np.ndarray:
         if not self.extra:
@@ -491,13 +590,25 @@ class QualityAccumulator:
         self.folded_beyond = np.zeros(T, np.int64)
         self.stretch = np.zeros((T, len(STRETCH_PERCENTILES) + 1))  # percentiles, then max
         self.distortion = np.zeros(T)
+        #: one fused kernel per chunk (numba); False: the separate measures (the reference the tests compare to)
+        self.fused = True
+        self._vs_c = None
 
     def add(self, ts, Vout: np.ndarray) -> None:
         """Measure frames ``ts`` (slice or ids) whose edited positions are ``Vout (B, n, 3)``."""
         Vin = np.ascontiguousarray(self.Vs[ts])
         Vout = np.ascontiguousarray(Vout)
         B = Vin.shape[0]
-        if use_numba():
+        fused = use_numba() and self.fused
+        if fused:
+            vi, vo, fo = np.empty(B), np.empty(B), np.empty(B, np.int64)
+            hist, smax = np.zeros((B, STRETCH_BINS), np.int64), np.empty(B)
+            e, r = np.empty(B), np.empty(B)
+            cl = self._closure
+            _frame_quality_nb(Vin, Vout, self.F, self._min_area2, cl.loop_ptr, cl.loop_idx, cl.fan_ptr, cl.fan0,
+                              cl.fan1, self._E, STRETCH_HIST_MAX, self.rings[0], self.rings[1], self.ids,
+                              vi, vo, fo, hist, smax, e, r)
+        elif use_numba():
             vi, vo, fo = np.empty(B), np.empty(B), np.empty(B, np.int64)
             _faces_nb(Vin, Vout, self.F, self._min_area2, vi, vo, fo)
             vi += _fan_volumes(Vin, self._closure)
@@ -514,20 +625,30 @@ class QualityAccumulator:
             fr = frames[hit]
             if use_numba():
                 cnt = np.empty(hit.size, np.int64)
-                _beyond_nb(np.ascontiguousarray(self.Vs), fr.astype(np.int64), np.ascontiguousarray(Vout[hit]), self.F, self._min_area2,
+                _beyond_nb(self._Vs_c(), fr.astype(np.int64), np.ascontiguousarray(Vout[hit]), self.F, self._min_area2,
                            UNSTABLE_WINDOW, cnt)
                 beyond[hit] = cnt
             else:
-                for r, t in enumerate(fr):
-                    Ni, No = _face_normals(Vin[hit[r]][None], self.F)[0], _face_normals(Vout[hit[r]][None], self.F)[0]
+                for r_, t in enumerate(fr):
+                    Ni, No = _face_normals(Vin[hit[r_]][None], self.F)[0], _face_normals(Vout[hit[r_]][None], self.F)[0]
                     f = np.flatnonzero((np.einsum("fi,fi->f", Ni, No) < 0)
                                        & (np.einsum("fi,fi->f", Ni, Ni) > self._min_area2))
-                    beyond[hit[r]] = np.count_nonzero(~unstable_faces(self.Vs, self.F[f], [t])[0])
+                    beyond[hit[r_]] = np.count_nonzero(~unstable_faces(self.Vs, self.F[f], [t])[0])
         self.folded_beyond[ts] = beyond
-        hist, smax = stretch_histogram(Vin, Vout, self._E)
+        if not fused:
+            hist, smax = stretch_histogram(Vin, Vout, self._E)
         self.stretch[ts, :-1] = histogram_percentiles(hist)
         self.stretch[ts, -1] = smax
-        self.distortion[ts] = sampled_distortion(Vin, Vout, self.rings, self.ids)
+        if fused:
+            self.distortion[ts] = np.where(r > 0, e / np.where(r > 0, r, 1.0), 0.0)
+        else:
+            self.distortion[ts] = sampled_distortion(Vin, Vout, self.rings, self.ids)
+
+    def _Vs_c(self) -> np.ndarray:
+        """The input as a C-contiguous float64 array (a copy made once, only when it is not one already)."""
+        if self._vs_c is None:
+            self._vs_c = np.ascontiguousarray(self.Vs, dtype=np.float64)
+        return self._vs_c
 
     def summary(self, out: np.ndarray, keyframes, temp: dict | None = None) -> dict:
         """The report's ``quality`` section.
