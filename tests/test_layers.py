@@ -64,3 +64,18 @@ def test_no_function_local_imports_of_meshseq_in_the_upper_layers():
         files += sorted(p.rglob("*.py")) if p.is_dir() else [p]
     found = [hit for f in files for hit in _local_imports(f)]
     assert not found, "function-local imports of meshseq modules: " + ", ".join(found)
+
+
+def test_lazy_mode_exports_name_only_their_own_submodules():
+    """The mode packages import their code on first use (``modes._registry.lazy_exports``, issue 15); what they
+    import that way is named at the top of the package, and only its own submodules (``.name``): no upward or
+    sideways import hides there."""
+    found = {}
+    for init in sorted((SRC / "modes").glob("*/__init__.py")) + [SRC / "modes" / "__init__.py"]:
+        for node in ast.walk(ast.parse(init.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_exports":
+                keys = [ast.literal_eval(k) for k in node.args[1].keys]
+                found[init.parent.name] = keys
+    assert set(found) == {"modes", "footprints", "path", "mixing", "filtering", "morphing"}
+    bad = [(p, k) for p, keys in found.items() for k in keys if not (k.startswith(".") and k[1:].isidentifier())]
+    assert not bad, bad

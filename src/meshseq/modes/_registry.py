@@ -49,14 +49,17 @@ def register_section(name: str, model: type, run: Callable | None = None, alone:
 
 def lazy_exports(package: str, modules: dict) -> Callable:
     """A module ``__getattr__`` (PEP 562) for a mode package: ``modules`` maps a submodule (``".detect"``)
-    to the names the package exports from it, imported on first use.  Loading a submodule binds all of
+    to the names the package exports from it (a name, or ``(name in the package, name in the submodule)``),
+    imported on first use; the package's registered runner calls it for its section's code, so no
+    function-local import hides what a mode imports (``tests/test_layers.py``).  Loading a submodule binds all of
     its names in the package (so a function named like its submodule, ``footprints.locomotion``, wins
     over the submodule attribute the import sets); an unknown name raises ``AttributeError``, which lets
     ``from package import submodule`` import the submodule as usual."""
     import importlib
     import sys
 
-    where = {name: mod for mod, names in modules.items() for name in names}
+    pairs = {mod: [(n, n) if isinstance(n, str) else tuple(n) for n in names] for mod, names in modules.items()}
+    where = {alias: mod for mod, names in pairs.items() for alias, _ in names}
 
     def __getattr__(name: str):
         mod = where.get(name)
@@ -64,8 +67,8 @@ def lazy_exports(package: str, modules: dict) -> Callable:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         m = importlib.import_module(mod, package)
         ns = vars(sys.modules[package])
-        for n in modules[mod]:
-            ns[n] = getattr(m, n)
+        for alias, attr in pairs[mod]:
+            ns[alias] = getattr(m, attr)
         return ns[name]
 
     return __getattr__

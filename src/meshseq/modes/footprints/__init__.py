@@ -16,16 +16,14 @@ __getattr__ = lazy_exports(__name__, {
     ".detect": ("Footprint", "detect_all", "detect_footprints", "footprint_frames", "handle_trajectory", "still_intervals"),
     ".planting": ("edit_footprints", "ground_height", "place_on_terrain", "plant"),
     ".terrain": ("make_terrain",),
-    ".locomotion": ("locomotion",),
+    ".locomotion": ("locomotion", ("_run_section", "run")),
 })
 
 
 def run(seq, spec, handles, options, base_dir=None, progress=None):
     """The registered runner of the ``footprints`` section (and of ``path``, which joins it)."""
-    __getattr__("locomotion")  # imports .locomotion and binds its function over the submodule attribute
-    from .locomotion import run as locomotion_run
-
-    return locomotion_run(seq, spec, handles, options, base_dir, progress)
+    # imports .locomotion on first use and binds its function ``locomotion`` over the submodule attribute
+    return __getattr__("_run_section")(seq, spec, handles, options, base_dir, progress)
 
 
 register_section("footprints", FootprintsSpec, run)

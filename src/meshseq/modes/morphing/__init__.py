@@ -4,9 +4,6 @@ Registers the ``morph`` spec section (runs alone).  The functions are imported o
 (:func:`.._registry.lazy_exports`).
 """
 
-import numpy as np
-
-from ...core.errors import SpecError
 from .._registry import lazy_exports, register_section
 from ..sections import MorphSpec
 
@@ -14,31 +11,12 @@ __all__ = ["MorphSolver", "blend_frame", "blend_weights", "check_compatible", "m
            "sample_at", "sample_frames", "time_warp", "run"]
 
 __getattr__ = lazy_exports(__name__, {".blend": ("MorphSolver", "blend_frame", "blend_weights", "check_compatible", "morph",
-                                                 "read_correspondence", "sample_at", "sample_frames", "time_warp")})
+                                                 "read_correspondence", "sample_at", "sample_frames", "time_warp"), ".section": (("_run_section", "run"),)})
 
 
 def run(seq, spec, handles, options=None, base_dir=None, progress=None):
-    """The registered runner of the ``morph`` section (it reconstructs itself: no Editor options)."""
-    from ...correspond import SurfaceMap
-    from .._refs import check_names, load_sequence_ref, resolve
-    from .blend import morph, read_correspondence
-
-    m = spec.morph
-    tgt = load_sequence_ref(m.target, base_dir, key="morph.target")
-    corr = read_correspondence(resolve(m.correspondence, base_dir), seq.n_vertices) if m.correspondence else None
-    if m.surface_map and m.correspondence:
-        raise SpecError("expected surface_map or correspondence, not both", key="morph.surface_map")
-    smap = SurfaceMap.load(resolve(m.surface_map, base_dir)) if m.surface_map else None
-    check_names(m.feet, handles, "morph.feet")
-    cons = []
-    for i, c in enumerate(m.constraints):
-        if c.handle not in handles:
-            raise SpecError(f"unknown handle {c.handle!r}", key=f"morph.constraints[{i}].handle")
-        cons.append((handles[c.handle], c.frames))
-    align = m.align if isinstance(m.align, str) else np.asarray(m.align, float)
-    return morph(seq, tgt, m.source_interval, m.target_interval, m.frames, align, corr,
-                 {n: handles[n] for n in m.feet}, m.detect.model_dump(), cons, m.laplacian,
-                 surface_map=smap, time_pairs=m.time_pairs, blend=m.blend)
+    """The registered runner of the ``morphing`` section (:func:`.section.run`, imported on first use)."""
+    return __getattr__("_run_section")(seq, spec, handles, options, base_dir, progress)
 
 
 register_section("morph", MorphSpec, run, alone=True)
