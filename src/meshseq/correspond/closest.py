@@ -143,8 +143,11 @@ class SurfaceLocator:
             except ImportError:
                 if backend == "igl":
                     raise
-            else:  # libigl's AABB tree: the same answer, faster
-                _, f, pts = igl.point_mesh_squared_distance(P, self.V, self.F)
+            else:  # libigl's AABB tree (built once per locator): the same answer, faster
+                if getattr(self, "_aabb", None) is None:
+                    self._aabb = igl.AABB()
+                    self._aabb.init(self.V, self.F)
+                _, f, pts = self._aabb.squared_distance(self.V, self.F, P)
                 f = np.asarray(f, np.int64).ravel()
                 pts, W = point_triangle(P, *(self.V[self.F[f, i]] for i in range(3)))
                 return f, W, pts, np.linalg.norm(pts - P, axis=1)
