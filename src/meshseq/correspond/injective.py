@@ -1,0 +1,388 @@
+"""Fold-free maps on the target surface: global untangling of a remeshed surface, kept on the target.
+
+A map's points lie on the target surface; a remeshed triangle is *folded* when its normal faces
+against the target triangles under its vertices (:func:`~meshseq.correspond.untangle.folded_faces`).
+Here every free point moves along the target surface to lower one energy over all triangles, measured
+in the plane of each triangle's target normal ``n_f`` (the sum of the unit normals of the target
+triangles under its three vertices, the fold test's reference):
+
+    E = Σ_f a_f · (‖J_f‖² + λ (det J_f² + 1)) / χ(det J_f, ε),     χ(D, ε) = (D + √(ε² + D²)) / 2,
+
+``J_f`` the 2×2 Jacobian from the source triangle (scaled to the target's area) to the remeshed
+triangle projected on that plane, ``a_f`` the source triangle's scaled area.  This is the untangling
+energy of Garanzha et al. 2021 ("Foldover-free maps in 50 lines of code"): for ε → 0 it is infinite on
+a folded triangle, and ε is lowered only as fast as the smallest ``det J`` allows, so the minimizer
+passes through folds to an untangled map; the same energy then evens out the distortion (stretched
+triangles shrink, which is what keeps long edges from bridging concavities of the target).
+
+The points are the unknowns in their tangent planes (two coordinates each; markers fixed): an L-BFGS
+run with the planes and the ``n_f`` frozen, then every moved point goes back onto the target surface
+(exact closest points, on a triangle facing like the point's previous one where the plain closest point
+would jump to the other side of a thin part), then the planes, normals and ε are updated.  An outer
+round whose reprojection would add folds has its step halved (a line search on the injectivity).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..geometry import adjacency_matrix, face_normals, vertex_normals
+from .closest import SurfaceLocator, point_triangle
+from .untangle import folded_faces
+
+__all__ = ["untangle_surface", "surface_energy", "ROUNDS", "LAMBDA"]
+
+#: outer rounds (L-BFGS + reprojection) at most
+ROUNDS = 40
+#: L-BFGS iterations per round
+INNER = 200
+#: first rounds that move every free point (then only the folds and RINGS rings around them)
+GLOBAL_ROUNDS = 4
+#: rings of neighbours moved with the folded triangles after the global rounds
+RINGS = 6
+#: while folds remain, ε shrinks at most by this factor per round (the barrier stays passable)
+EPS_DECAY = 0.5
+#: largest move of a point in one round, in median edges of the remeshed surface
+TRUST = 4.0
+#: weight of the chord term: edge midpoints and triangle centres farther than CHORD_TOL (relative to the
+#: target's diagonal) from the target surface are pulled towards it (a long edge across a concavity)
+CHORD_WEIGHT = 10.0
+CHORD_TOL = 0.01
+#: weight of the area term against the shape term
+LAMBDA = 1.0
+
+
+def _plane_bases(N):
+    """Two unit vectors spanning the plane ⟂ each row of ``N`` (unit; a zero row is taken as z)."""
+    N = np.where((np.abs(N).sum(1) > 0)[:, None], N, np.array([[0.0, 0, 1]]))
+    a = np.where(np.abs(N[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(N, a)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(N, t1)
+
+
+def _reference(Vs, F, scale):
+    """Per source triangle: the inverse of its 2×2 edge matrix in its own plane (scaled), and its area."""
+    e1 = (Vs[F[:, 1]] - Vs[F[:, 0]]) * scale
+    e2 = (Vs[F[:, 2]] - Vs[F[:, 0]]) * scale
+    l1 = np.linalg.norm(e1, axis=1)
+    c = np.linalg.norm(np.cross(e1, e2), axis=1)
+    R = np.zeros((len(F), 2, 2))
+    R[:, 0, 0] = l1
+    R[:, 0, 1] = np.einsum("ij,ij->i", e1, e2) / l1
+    R[:, 1, 1] = c / l1
+    return np.linalg.inv(R), 0.5 * c
+
+
+def _chi(D, eps):
+    """(D + √(ε² + D²)) / 2, without cancellation for D < 0."""
+    D = np.asarray(D, float)
+    root = np.sqrt(eps * eps + D * D)
+    return np.where(D >= 0, 0.5 * (D + root), 0.5 * eps * eps / np.maximum(root - D, 1e-300))
+
+
+def surface_energy(P, F, T1, T2, Rinv, area, eps, lam=LAMBDA, grad=True):
+    """The energy (module docstring) of points ``P`` with frozen face planes ``(T1, T2)``; and its gradient
+    ``(n, 3)`` (in 3D, before the restriction to the tangent planes).  Also returns ``det J`` per face.
+
+    Written out element by element (2×2 matrices, no batched BLAS: it is called thousands of times)."""
+    d1 = P[F[:, 1]] - P[F[:, 0]]
+    d2 = P[F[:, 2]] - P[F[:, 0]]
+    a = (d1 * T1).sum(1)  # Dm = [[a, b], [c, d]]: columns are the two edges in the face plane
+    c = (d1 * T2).sum(1)
+    b = (d2 * T1).sum(1)
+    d = (d2 * T2).sum(1)
+    r00, r01, r10, r11 = Rinv[:, 0, 0], Rinv[:, 0, 1], Rinv[:, 1, 0], Rinv[:, 1, 1]
+    j00, j01 = a * r00 + b * r10, a * r01 + b * r11
+    j10, j11 = c * r00 + d * r10, c * r01 + d * r11
+    det = j00 * j11 - j01 * j10
+    root = np.sqrt(eps * eps + det * det)
+    chi = np.maximum(_chi(det, eps), 1e-300)
+    num = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11 + lam * (det * det + 1.0)
+    f = num / chi
+    E = float((area * f).sum())
+    if not grad:
+        return E, det
+    dchi = 0.5 * (1.0 + det / root)
+    w = area / chi
+    cd = w * (2 * lam * det - f * dchi)  # times d det / dJ = cof(J)
+    g00, g01 = 2 * w * j00 + cd * j11, 2 * w * j01 - cd * j10
+    g10, g11 = 2 * w * j10 - cd * j01, 2 * w * j11 + cd * j00
+    # dE/dDm = dE/dJ @ Rinv^T
+    ga, gb = g00 * r00 + g01 * r01, g00 * r10 + g01 * r11
+    gc, gd = g10 * r00 + g11 * r01, g10 * r10 + g11 * r11
+    g1 = ga[:, None] * T1 + gc[:, None] * T2
+    g2 = gb[:, None] * T1 + gd[:, None] * T2
+    n = len(P)
+    G = np.empty_like(P)
+    for k in range(3):
+        G[:, k] = (np.bincount(F[:, 1], g1[:, k], n) + np.bincount(F[:, 2], g2[:, k], n)
+                   - np.bincount(F[:, 0], g1[:, k] + g2[:, k], n))
+    return E, det, G
+
+
+def _lbfgs(fun, x, iters, memory=8):
+    """Minimize ``fun`` (returning value and gradient) from ``x``: L-BFGS with a backtracking (Armijo) line
+    search; no BLAS (``scipy.optimize``'s L-BFGS-B spent 0.4 s per step in threaded BLAS on a loaded
+    2-core machine, against 9 ms single-threaded)."""
+    E, g = fun(x)
+    S, Y = [], []
+    for _ in range(int(iters)):
+        q = g.copy()
+        al = []
+        for s_, y_ in zip(reversed(S), reversed(Y)):
+            rho = 1.0 / (y_ * s_).sum()
+            a_ = rho * (s_ * q).sum()
+            al.append((rho, a_))
+            q -= a_ * y_
+        if S:
+            q *= (S[-1] * Y[-1]).sum() / (Y[-1] * Y[-1]).sum()
+        else:
+            q *= 1.0 / max(np.sqrt((g * g).sum()), 1e-300)
+        for (s_, y_), (rho, a_) in zip(zip(S, Y), reversed(al)):
+            q += (a_ - rho * (y_ * q).sum()) * s_
+        p = -q
+        slope = (g * p).sum()
+        if not slope < 0:
+            p, slope = -g, -(g * g).sum()
+            S, Y = [], []
+        t = 1.0
+        for _ in range(30):
+            E2, g2 = fun(x + t * p)
+            if np.isfinite(E2) and E2 <= E + 1e-4 * t * slope:
+                break
+            t *= 0.5
+        else:
+            break
+        s_, y_ = t * p, g2 - g
+        if (s_ * y_).sum() > 1e-12 * np.sqrt((s_ * s_).sum() * (y_ * y_).sum()):
+            S.append(s_)
+            Y.append(y_)
+            if len(S) > memory:
+                S.pop(0)
+                Y.pop(0)
+        x, E, g = x + s_, E2, g2
+        if abs(slope) * t < 1e-12 * max(abs(E), 1.0):
+            break
+    return x
+
+
+def _interp_normals(Nv, Ft, face, bary):
+    N = np.einsum("nk,nkd->nd", bary, Nv[Ft[face]])
+    return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+
+
+def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), free=None, V_reference=None,
+                     rounds: int = ROUNDS,
+                     inner: int = INNER, lam: float = LAMBDA, global_rounds: int = GLOBAL_ROUNDS,
+                     rings: int | None = RINGS, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
+                     log=None):
+    """Untangle the surface ``(P, F)`` lying on ``locator``'s mesh, moving its points along that surface.
+
+    Parameters
+    ----------
+    P : (n, 3) float64
+        Points on the target surface, one per source vertex.
+    face : (n,) int64
+        The target triangle of each point.
+    F : (m, 3) int64
+        The source connectivity.
+    V_source : (n, 3) float64
+        The source vertices (the reference shapes of the triangles, scaled to the target's area).
+    V_reference : (n, 3) float64, optional
+        The registered source (in the target's units): where its triangles are well shaped (area within
+        ×4 of the scaled source's, not slivers) they are the reference instead, so that a map without
+        folds stays near the registration.
+    locator : SurfaceLocator
+    fixed : (k,) int
+        Points that stay (the markers).
+    free : (n,) bool, optional
+        Points allowed to move (default: all but ``fixed``).
+    rounds, inner : int
+        Outer rounds (reprojection) and L-BFGS iterations per round.
+    lam : float
+
+    Returns
+    -------
+    face, bary, P, history
+        ``history``: per round, a dict of folds, smallest ``det J``, ε, energy.
+    """
+    t0 = time.perf_counter()
+    P = np.array(P, float)
+    face = np.array(face, np.int64)
+    F = np.asarray(F, np.int64)
+    n = len(P)
+    Vt, Ft = locator.V, locator.F
+    Nt = face_normals(Vt, Ft)
+    Nv = vertex_normals(Vt, Ft)
+    scale = np.sqrt(np.linalg.norm(np.cross(Vt[Ft[:, 1]] - Vt[Ft[:, 0]], Vt[Ft[:, 2]] - Vt[Ft[:, 0]]), axis=1).sum()
+                    / np.linalg.norm(np.cross(V_source[F[:, 1]] - V_source[F[:, 0]],
+                                              V_source[F[:, 2]] - V_source[F[:, 0]]), axis=1).sum())
+    Rinv, area = _reference(np.asarray(V_source, float), F, scale)
+    if V_reference is not None:
+        # the registered surface's own triangles where they are well shaped (the shape the map should
+        # keep); the source's, scaled, where the registration crumpled them
+        Rx, ax = _reference(np.asarray(V_reference, float), F, 1.0)
+        el2 = (np.linalg.norm(V_reference[F[:, [1, 2, 0]]] - V_reference[F], axis=2) ** 2).sum(1)
+        good = (ax > 0.25 * area) & (ax < 4.0 * area) & (4 * np.sqrt(3) * ax > 0.3 * el2)
+        Rinv[good], area[good] = Rx[good], ax[good]
+    area = area / area.sum()
+    allowed = np.ones(n, bool) if free is None else np.array(free, bool)
+    allowed[np.asarray(fixed, np.int64)] = False
+    A = adjacency_matrix(F, n).tocsr().astype(float)
+    edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
+    _, bary = point_triangle(P, *(Vt[Ft[face, i]] for i in range(3)))
+    history = []
+
+    def planes(face):
+        nf = Nt[face][F].sum(1)
+        nf /= np.maximum(np.linalg.norm(nf, axis=1, keepdims=True), 1e-300)
+        return _plane_bases(nf)
+
+    T1, T2 = planes(face)
+    _, det = surface_energy(P, F, T1, T2, Rinv, area, 1.0, lam, grad=False)
+    eps = _next_eps(det, 1.0, 0.0)
+    folds = int(folded_faces(P, F, Vt, Ft, face).sum())
+    best = (folds, face.copy(), bary.copy(), P.copy())
+    for r in range(int(rounds)):
+        if r < global_rounds or rings is None:
+            mov = allowed.copy()
+        else:  # the folded triangles (det J <= 0 in their planes) and `rings` rings around them
+            mov = np.zeros(n, bool)
+            mov[F[det <= 0].ravel()] = True
+            for _ in range(int(rings)):
+                mov |= (A @ mov.astype(float)) > 0
+            mov &= allowed
+        idx = np.where(mov)[0]
+        if not len(idx):
+            break
+        fs = np.where(mov[F].any(1))[0]  # the faces whose energy changes
+        Fs, T1s, T2s, Rs, As = F[fs], T1[fs], T2[fs], Rinv[fs], area[fs]
+        N = _interp_normals(Nv, Ft, face, bary)
+        B1, B2 = _plane_bases(N[idx])
+        P0 = P.copy()
+        k = len(idx)
+
+        chords = _chords(P, edges, F, locator, chord_tol * diag, mov) if chord_weight > 0 else None
+
+        def fun(u, eps=eps):
+            Q = P0.copy()
+            Q[idx] += u[:k, None] * B1 + u[k:, None] * B2
+            E, _, G = surface_energy(Q, Fs, T1s, T2s, Rs, As, eps, lam)
+            if chords is not None:
+                E += _chord_term(Q, chords, chord_weight / diag ** 2, G)
+            Gi = G[idx]
+            return E, np.r_[(Gi * B1).sum(1), (Gi * B2).sum(1)]
+
+        E0 = surface_energy(P0, Fs, T1s, T2s, Rs, As, eps, lam, grad=False)[0]
+        step = _lbfgs(fun, np.zeros(2 * k), inner)
+        # a trust radius: no point moves more than TRUST median edges in one round (its tangent plane is
+        # only good nearby, and a long step reprojects onto another part of the target)
+        el = np.linalg.norm(P[edges[:, 0]] - P[edges[:, 1]], axis=1)
+        radius = TRUST * float(np.median(el))
+        ln = np.hypot(step[:k], step[k:])
+        shrink = np.minimum(1.0, radius / np.maximum(ln, 1e-300))
+        step = step * np.r_[shrink, shrink]
+        # back onto the target; halve the step while the reprojection adds folds
+        for halved in range(5):
+            Q = P0[idx] + step[:k, None] * B1 + step[k:, None] * B2
+            f2, W2, pts, dq = locator.query(Q)
+            # a point whose closest point is far from where it was sent left its part of the surface: it stays
+            away = dq > 0.5 * radius
+            # a point whose closest point faces against where it was: keep it on a triangle facing like that
+            wrong = ((Nt[f2] * N[idx]).sum(1) <= 0.0) & ~away
+            if wrong.any():
+                w = np.where(wrong)[0]
+                fw, Ww, pw, dw = locator.query(Q[w], normals=N[idx[w]], min_cos=0.0)
+                # only nearby: the masked search widens until it finds a triangle, which can be far away
+                ok = (fw >= 0) & (dw <= 2.0 * np.linalg.norm(Q[w] - P0[idx[w]], axis=1))
+                f2[w[ok]], W2[w[ok]], pts[w[ok]] = fw[ok], Ww[ok], pw[ok]
+                pts[w[~ok]], f2[w[~ok]], W2[w[~ok]] = P0[idx[w[~ok]]], face[idx[w[~ok]]], bary[idx[w[~ok]]]
+            if away.any():
+                pts[away], f2[away], W2[away] = P0[idx[away]], face[idx[away]], bary[idx[away]]
+            Pn, fn, bn = P.copy(), face.copy(), bary.copy()
+            Pn[idx], fn[idx], bn[idx] = pts, f2, W2
+            new_folds = int(folded_faces(Pn, F, Vt, Ft, fn).sum())
+            if new_folds <= folds or halved == 4:
+                break
+            step = 0.5 * step
+        P, face, bary, folds = Pn, fn, bn, new_folds
+        T1, T2 = planes(face)
+        E1, det = surface_energy(P, F, T1, T2, Rinv, area, eps, lam, grad=False)
+        E1s = surface_energy(P, Fs, T1[fs], T2[fs], Rs, As, eps, lam, grad=False)[0]
+        history.append({"round": r, "moved": int(k), "folds": folds, "min_det": float(det.min()), "eps": float(eps),
+                        "energy": E1, "halved": halved, "seconds": round(time.perf_counter() - t0, 2)})
+        if log:
+            log(history[-1])
+        if folds < best[0] or (folds == best[0] and folds == 0):
+            best = (folds, face.copy(), bary.copy(), P.copy())
+        sigma = max(1.0 - E1s / max(E0, 1e-300), 0.1)
+        e_new = _next_eps(det, eps, sigma)
+        eps = max(e_new, EPS_DECAY * eps) if folds else e_new
+        if folds == 0 and det.min() > 0 and (r >= global_rounds or abs(E0 - E1s) < 1e-4 * E1s):
+            break
+    _, face, bary, P = best
+    face, bary, P = _unambiguous(P, face, bary, locator, Nt)
+    return face, bary, P, history
+
+
+def _unambiguous(P, face, bary, locator, Nt, steps=(0.02, 0.05, 0.1, 0.2, 0.4)):
+    """Move points that lie where the target touches or crosses itself (another triangle, facing the other
+    way, is as close) a little into their own triangle, so that any closest-point query names a triangle
+    facing like theirs (the fold test of a remeshed frame uses the closest target triangle)."""
+    f2, _, _, _ = locator.query(P)
+    amb = np.where((f2 != face) & ((Nt[f2] * Nt[face]).sum(1) <= 0))[0]
+    Vt, Ft = locator.V, locator.F
+    for t in steps:
+        if not len(amb):
+            break
+        W = (1 - t) * bary[amb] + t / 3.0
+        Q = np.einsum("nk,nkd->nd", W, Vt[Ft[face[amb]]])
+        g, _, _, _ = locator.query(Q)
+        ok = (g == face[amb]) | ((Nt[g] * Nt[face[amb]]).sum(1) > 0)
+        P[amb[ok]], bary[amb[ok]] = Q[ok], W[ok]
+        amb = amb[~ok]
+    return face, bary, P
+
+
+def _chords(P, edges, F, locator, tol, mov):
+    """The edge midpoints and triangle centres of ``(P, F)`` farther than ``tol`` from the target surface
+    (with a moving vertex): per such point its vertices, their weights, the closest surface point and the
+    unit direction away from it (the linearized distance of the chord term)."""
+    groups = []
+    for ids, w in ((edges, 0.5), (F, 1.0 / 3.0)):
+        ids = ids[mov[ids].any(1)]
+        X = P[ids].mean(1)
+        _, _, cp, d = locator.query(X)
+        far = d > tol
+        if far.any():
+            u = (X[far] - cp[far]) / d[far, None]
+            groups.append((ids[far], w, cp[far], u, tol))
+    return groups or None
+
+
+def _chord_term(Q, chords, weight, G):
+    """Σ weight · max(0, (x̄ − c)·u − tol)² over the far chord points; adds its gradient to ``G``."""
+    E = 0.0
+    n = len(Q)
+    for ids, w, cp, u, tol in chords:
+        X = Q[ids].mean(1)
+        d = ((X - cp) * u).sum(1) - tol
+        d = np.maximum(d, 0.0)
+        E += weight * float((d * d).sum())
+        g = (2 * weight * w) * d[:, None] * u
+        for j in range(ids.shape[1]):
+            for c in range(3):
+                G[:, c] += np.bincount(ids[:, j], g[:, c], n)
+    return E
+
+
+def _next_eps(det, eps, sigma):
+    mindet = float(det.min())
+    mu = (1.0 - sigma) * _chi(mindet, eps)
+    if mindet < mu:
+        return 2.0 * np.sqrt(mu * (mu - mindet))
+    return 1e-10
