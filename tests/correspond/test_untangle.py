@@ -107,7 +107,13 @@ def test_the_command_line_passes_the_rounds(tmp_path):
     (tmp_path / "m.json").write_text(json.dumps({"markers": {f"m{i}": [int(np.argmax(Vs @ x)), int(np.argmax(Vt @ x))]
                                                              for i, x in enumerate(d)}}))
     base = ["-q", "correspond", str(tmp_path / "src.npz"), str(tmp_path / "tgt.npz"), "--markers", str(tmp_path / "m.json")]
-    assert main(base + ["-o", str(tmp_path / "a.npz"), "--repair-rounds", "0", "--report", str(tmp_path / "a.json")]) == 0
+    assert main(base + ["-o", str(tmp_path / "a.npz"), "--repair", "smooth", "--repair-rounds", "0",
+                        "--report", str(tmp_path / "a.json")]) == 0
     r = json.loads((tmp_path / "a.json").read_text())
     assert r["untangle_folds"] == [r["folds_projected"]] == [r["folds"]] and r["untangle_moved"]["vertices"] == 0
+    assert r["repair"] == "smooth" and r["surface_untangle"] is None
+    assert main(base + ["-o", str(tmp_path / "c.npz"), "--repair", "none", "--report", str(tmp_path / "c.json")]) == 0
+    r = json.loads((tmp_path / "c.json").read_text())
+    assert r["untangle_folds"] == [r["folds_projected"]] == [r["folds"]] and r["repair"] == "none"
+    assert main(base + ["-o", str(tmp_path / "d.npz"), "--repair", "sideways"]) == 2
     assert main(base + ["-o", str(tmp_path / "b.npz"), "--repair-rounds", "-1"]) == 2

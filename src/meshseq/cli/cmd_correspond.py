@@ -1,7 +1,8 @@
 """``meshseq correspond SRC TGT --markers M -o map.npz``: a surface map from a source mesh onto a target.
 
 No algorithm here: :func:`meshseq.correspond.correspond` registers the source onto the target (markers
-plus closest points) and maps every source vertex to a target triangle and barycentric coordinates.
+plus closest points), maps every source vertex to a target triangle and barycentric coordinates, and
+repairs the folds (``--repair``).
 ``--remeshed`` also writes the target sequence resampled on the source connectivity (every frame).
 """
 
@@ -15,7 +16,8 @@ import typer
 from ..core._fileutil import write_json
 from ..core.errors import UsageError
 from ..correspond import correspond, read_markers, resample
-from ..correspond.surface_map import UNTANGLE_ROUNDS
+from ..correspond.injective import ROUNDS as SURFACE_ROUNDS
+from ..correspond.surface_map import REPAIRS, UNTANGLE_ROUNDS
 from ..io import files_read
 from .common import ForceOption, load_input, output_path, prepare_output, progress, save_output, state
 
@@ -31,7 +33,9 @@ def correspond_command(
     frame: int = typer.Option(0, "--frame", help="Register this source frame ..."),
     target_frame: Optional[int] = typer.Option(None, "--target-frame", help="... onto this target frame (default: --frame)."),
     no_motion: bool = typer.Option(False, "--no-motion", help="Do not use the motion of sequences of equal length (frames corresponding in time)."),
-    repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of fold repair after the projection (0: none)."),
+    repair: str = typer.Option("surface", "--repair", help="Fold repair after the projection: 'surface' (tangential smoothing, then the global untangling on the target surface; the default), 'smooth' (the smoothing alone) or 'none'."),
+    repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of the tangential smoothing (0: none)."),
+    surface_rounds: Optional[int] = typer.Option(None, "--surface-rounds", min=0, help=f"Outer rounds of the surface untangling (default {SURFACE_ROUNDS}; it stops once no fold is left)."),
     report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
     force: bool = ForceOption,
 ):
@@ -42,12 +46,14 @@ def correspond_command(
     out = output_path(output, force, inputs=reads)
     rem = prepare_output(remeshed, force, target, extra_inputs=[source, markers, output])[0] if remeshed else None
     rep_path = output_path(report, force, inputs=reads) if report else None
+    if repair not in REPAIRS:
+        raise UsageError(f"--repair: expected one of {', '.join(REPAIRS)}, got {repair!r}")
     m = read_markers(markers)
     src = load_input(source)
     tgt = load_input(target)
     with progress("registering", total=None):
         smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion,
-                          untangle_rounds=repair_rounds)
+                          untangle_rounds=repair_rounds, repair=repair, surface_rounds=surface_rounds)
     smap.save(out)
     if rem is not None:
         save_output(resample(tgt, smap), rem, force, inputs=reads)
@@ -59,6 +65,9 @@ def correspond_command(
         print(f"  registration residual mean {reg['mean']:.2e}, max {reg['max']:.2e} (of the diagonal); "
               f"marker error max {r['marker_error']['max']:.1e}; folds {r['folds']}"
               + (f" ({r['folds_projected']} before the fold repair)" if r.get("folds_projected", r["folds"]) != r["folds"] else ""))
+        ff = r.get("folds_frames")
+        if ff and ff["max"] != r["folds"]:
+            print(f"  folds over the target's {len(tgt.vertices)} frames: at most {ff['max']} (frame {ff['frame']})")
         if r.get("fold_clusters"):
             where = ", ".join(f"{c['faces']} near source vertex {c['vertex']} ({c['marker']})" for c in r["fold_clusters"][:3])
             print(f"  largest fold groups: {where}; markers placed there are the remedy")

@@ -19,14 +19,18 @@ from ..core._fileutil import atomic_path
 from ..geometry import face_normals
 from .closest import SurfaceLocator
 from .register import DEFAULT_STAGES, Registration
+from .injective import untangle_surface
 from .untangle import folded_faces, untangle
 
 __all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "folded_faces", "fold_clusters", "MAP_FORMAT"]
 
 #: written into every map file; a file with another value is refused
 MAP_FORMAT = "meshseq.surface_map/1"
-#: default rounds of fold repair in :func:`correspond` (see :mod:`meshseq.correspond.untangle`)
+#: default rounds of the tangential fold repair in :func:`correspond` (see :mod:`meshseq.correspond.untangle`)
 UNTANGLE_ROUNDS = 10
+#: fold repairs :func:`correspond` knows: after the tangential smoothing, the global untangling on the
+#: target surface (:mod:`meshseq.correspond.injective`, the default); the smoothing alone; none
+REPAIRS = ("surface", "smooth", "none")
 
 
 @dataclass
@@ -146,7 +150,8 @@ def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
 
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
-               stages=None, untangle_rounds: int = UNTANGLE_ROUNDS) -> SurfaceMap:
+               stages=None, untangle_rounds: int = UNTANGLE_ROUNDS, repair: str = "surface",
+               surface_rounds: int | None = None) -> SurfaceMap:
     """Register the source onto the target surface and map every source vertex onto it.
 
     Parameters
@@ -164,8 +169,15 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         (default 8).
     stages : sequence of (weight, iterations), optional
     untangle_rounds : int
-        Rounds of fold repair after the projection (:func:`~meshseq.correspond.untangle.untangle`;
+        Rounds of tangential fold repair after the projection (:func:`~meshseq.correspond.untangle.untangle`;
         0: none).  It keeps the round with the fewest folds, never more than the projection left.
+    repair : {"surface", "smooth", "none"}
+        ``"surface"`` (default): then the global untangling on the target surface
+        (:func:`~meshseq.correspond.injective.untangle_surface`), which also turns back pieces that
+        landed mirrored; ``"smooth"``: the tangential repair alone; ``"none"``: the plain projection.
+    surface_rounds : int, optional
+        Outer rounds of the surface untangling (default
+        :data:`~meshseq.correspond.injective.ROUNDS`; it stops early once no fold is left).
 
     Returns
     -------
@@ -174,6 +186,8 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         folds, seconds (all distances relative to the target frame's bounding-box diagonal).
     """
     t0 = time.perf_counter()
+    if repair not in REPAIRS:
+        raise ConstraintError(f"correspond: repair must be one of {', '.join(REPAIRS)}, got {repair!r}")
     tf = frame if target_frame is None else target_frame
     for nm, seq, k in (("frame", source, frame), ("target_frame", target, tf)):
         if not 0 <= k < seq.n_frames:
@@ -197,14 +211,25 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     projected_folds = int(folded_faces(pts, Fs, Vt, Ft, face).sum())
     pts0 = pts
     t1 = time.perf_counter()
-    face, bary, pts, history = untangle(pts, face, Fs, loc, fixed=markers.source, rounds=untangle_rounds)
+    rounds = 0 if repair == "none" else untangle_rounds
+    face, bary, pts, history = untangle(pts, face, Fs, loc, fixed=markers.source, rounds=rounds)
     t_untangle = time.perf_counter() - t1
+    surface = None
+    if repair == "surface":
+        t2 = time.perf_counter()
+        kw = {} if surface_rounds is None else {"rounds": int(surface_rounds)}
+        face, bary, pts, sh = untangle_surface(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V, **kw)
+        surface = {"rounds": len(sh), "folds": [h["folds"] for h in sh],
+                   "min_det": sh[-1]["min_det"] if sh else None, "seconds": round(time.perf_counter() - t2, 3)}
     # how far the repair moved vertices along the target (from their closest points)
     moved = np.linalg.norm(pts - pts0, axis=1)
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
     tri = Ft[face]
     marker_err = np.linalg.norm(pts[markers.source] - Vt[markers.target], axis=1) / diag
     folded = folded_faces(pts, Fs, Vt, Ft, face)
+    # the same map on every target frame (same connectivity): folds there, by the same test
+    per_frame = [int(folded_faces(np.einsum("nk,nkd->nd", bary, V[tri]), Fs, V, Ft, face).sum())
+                 for V in target.vertices]
     report = {
         "source_vertices": int(len(Vs)), "target_vertices": int(len(Vt)), "frame": int(frame), "target_frame": int(tf),
         "markers": len(markers.names), "motion_frames": 0 if mot is None else int(len(mot[0])),
@@ -215,6 +240,8 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         "folds": int(folded.sum()), "folds_projected": projected_folds, "untangle_folds": history,
         "untangle_moved": {"vertices": int((moved > 0).sum()), "max": float(moved.max() / diag)},
         "untangle_seconds": round(t_untangle, 3), "registration_seconds": round(res.seconds, 3),
+        "repair": repair, "surface_untangle": surface,
+        "folds_frames": {"max": int(max(per_frame)), "frame": int(np.argmax(per_frame)), "total": int(sum(per_frame))},
         "fold_clusters": fold_clusters(Fs, folded, Vs, markers),
         "seconds": round(time.perf_counter() - t0, 3),
     }
