@@ -54,7 +54,12 @@ def test_a_mirrored_cap_is_turned_back():
     assert np.sqrt(igl.point_mesh_squared_distance(P2, Vt, Ft)[0]).max() < 1e-12
     assert np.allclose(np.einsum("nk,nkd->nd", W, Vt[Ft[f2]]), P2, atol=1e-12)
     assert np.all(W >= -1e-12) and np.allclose(W.sum(1), 1)
+    # markers stay (the default), or slide at most marker_slack x the target's diagonal
     assert np.array_equal(P2[fixed], pts[fixed])
+    diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
+    _, _, P3, _ = untangle_surface(pts, face, F, V, loc, fixed=fixed, marker_slack=1e-3)
+    assert np.linalg.norm(P3[fixed] - pts[fixed], axis=1).max() <= 1e-3 * diag * (1 + 1e-9)
+    assert _sphere_folds(P3, F) == 0
     # the map is close to the identity again (the sphere onto itself): the cap went back, not elsewhere
     assert np.linalg.norm(P2 - V / np.linalg.norm(V, axis=1, keepdims=True), axis=1).max() < 0.25
 

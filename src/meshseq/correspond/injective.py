@@ -8,8 +8,11 @@ triangles under its three vertices, the fold test's reference):
 
     E = Σ_f a_f · (‖J_f‖² + λ (det J_f² + 1)) / χ(det J_f, ε),     χ(D, ε) = (D + √(ε² + D²)) / 2,
 
-``J_f`` the 2×2 Jacobian from the source triangle (scaled to the target's area) to the remeshed
-triangle projected on that plane, ``a_f`` the source triangle's scaled area.  This is the untangling
+``J_f`` the 2×2 Jacobian from the reference triangle (the source's, scaled to the target's area) to
+the remeshed triangle projected on that plane, ``a_f`` the reference triangle's area.  (Measuring the
+shape in 3D instead, so that a triangle standing across the plane pays for its length, slowed the
+untangling: 11 folds left after 32 rounds on horse -> elephant against 1; long edges are capped by a
+guard instead, below.)  This is the untangling
 energy of Garanzha et al. 2021 ("Foldover-free maps in 50 lines of code"): for ε → 0 it is infinite on
 a folded triangle, and ε is lowered only as fast as the smallest ``det J`` allows, so the minimizer
 passes through folds to an untangled map; the same energy then evens out the distortion (stretched
@@ -44,8 +47,14 @@ GLOBAL_ROUNDS = 4
 RINGS = 6
 #: while folds remain, ε shrinks at most by this factor per round (the barrier stays passable)
 EPS_DECAY = 0.5
+#: how far (relative to the target's diagonal) a marker at a fold may slide from its target vertex (issue #14's
+#: bar: 0.5 %).  Off by default: a marker reset after the step spoils the step of its neighbours (on
+#: horse -> elephant 1e-3 left 395 folds after 8 rounds against 48 with the markers fixed)
+MARKER_SLACK = 0.0
 #: largest move of a point in one round, in median edges of the remeshed surface
 TRUST = 4.0
+#: longest edge a move may make, in median edges of the remeshed surface
+EDGE_CAP = 8.0
 #: weight of the chord term: edge midpoints and triangle centres farther than CHORD_TOL (relative to the
 #: target's diagonal) from the target surface are pulled towards it (a long edge across a concavity)
 CHORD_WEIGHT = 10.0
@@ -177,7 +186,7 @@ def _interp_normals(Nv, Ft, face, bary):
 def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), free=None, V_reference=None,
                      rounds: int = ROUNDS,
                      inner: int = INNER, lam: float = LAMBDA, global_rounds: int = GLOBAL_ROUNDS,
-                     rings: int | None = RINGS, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
+                     rings: int | None = RINGS, marker_slack: float = MARKER_SLACK, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
                      log=None):
     """Untangle the surface ``(P, F)`` lying on ``locator``'s mesh, moving its points along that surface.
 
@@ -197,7 +206,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         folds stays near the registration.
     locator : SurfaceLocator
     fixed : (k,) int
-        Points that stay (the markers).
+        The markers: they stay within ``marker_slack`` × the target's diagonal of their points.
     free : (n,) bool, optional
         Points allowed to move (default: all but ``fixed``).
     rounds, inner : int
@@ -230,7 +239,12 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         Rinv[good], area[good] = Rx[good], ax[good]
     area = area / area.sum()
     allowed = np.ones(n, bool) if free is None else np.array(free, bool)
-    allowed[np.asarray(fixed, np.int64)] = False
+    fixed = np.asarray(fixed, np.int64)
+    slack = float(marker_slack) * float(np.linalg.norm(np.ptp(locator.V, axis=0)))
+    if slack <= 0:
+        allowed[fixed] = False
+    is_marker = np.zeros(n, bool)
+    is_marker[fixed] = True
     A = adjacency_matrix(F, n).tocsr().astype(float)
     edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
@@ -242,20 +256,23 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         nf /= np.maximum(np.linalg.norm(nf, axis=1, keepdims=True), 1e-300)
         return _plane_bases(nf)
 
+    P_orig = P.copy()
     T1, T2 = planes(face)
     _, det = surface_energy(P, F, T1, T2, Rinv, area, 1.0, lam, grad=False)
     eps = _next_eps(det, 1.0, 0.0)
     folds = int(folded_faces(P, F, Vt, Ft, face).sum())
     best = (folds, face.copy(), bary.copy(), P.copy())
     for r in range(int(rounds)):
+        bad = np.zeros(n, bool)
+        bad[F[det <= 0].ravel()] = True
         if r < global_rounds or rings is None:
-            mov = allowed.copy()
+            mov = allowed & ~is_marker
         else:  # the folded triangles (det J <= 0 in their planes) and `rings` rings around them
-            mov = np.zeros(n, bool)
-            mov[F[det <= 0].ravel()] = True
+            mov = bad.copy()
             for _ in range(int(rings)):
                 mov |= (A @ mov.astype(float)) > 0
-            mov &= allowed
+            mov &= allowed & ~is_marker
+        mov |= allowed & is_marker & bad  # a marker moves (within its slack) only as a corner of a fold
         idx = np.where(mov)[0]
         if not len(idx):
             break
@@ -301,6 +318,18 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                 ok = (fw >= 0) & (dw <= 2.0 * np.linalg.norm(Q[w] - P0[idx[w]], axis=1))
                 f2[w[ok]], W2[w[ok]], pts[w[ok]] = fw[ok], Ww[ok], pw[ok]
                 pts[w[~ok]], f2[w[~ok]], W2[w[~ok]] = P0[idx[w[~ok]]], face[idx[w[~ok]]], bary[idx[w[~ok]]]
+            # a point whose new place stretches one of its edges beyond EDGE_CAP median edges (and beyond
+            # what it was) stays: such an edge bridges a concavity or spans a limb
+            Pt = P.copy()
+            Pt[idx] = pts
+            e_new = np.linalg.norm(Pt[edges[:, 0]] - Pt[edges[:, 1]], axis=1)
+            long = (e_new > EDGE_CAP * np.median(el)) & (e_new > el * (1 + 1e-9)) & (r >= global_rounds)
+            stretched = np.zeros(n, bool)
+            stretched[edges[long].ravel()] = True
+            away |= stretched[idx]
+            if slack > 0:  # a marker stays within `slack` of where it was asked to be
+                mk = is_marker[idx]
+                away[mk] |= np.linalg.norm(pts[mk] - P_orig[idx[mk]], axis=1) > slack
             if away.any():
                 pts[away], f2[away], W2[away] = P0[idx[away]], face[idx[away]], bary[idx[away]]
             Pn, fn, bn = P.copy(), face.copy(), bary.copy()
