@@ -33,14 +33,17 @@ SURFACE_MEAN_BAR = 0.005
 MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
-#: NOT the issue's bars (2 % and no fold): guards on today's figures.  42 markers, with the fold repair
-#: (correspond.untangle, 10 rounds): max 2.39 % at these frames (vertices, centroids, edge midpoints), and
-#: 1,241 folds at frame 0 (7.4 %; 1,246-1,289 at these frames); without the repair 1,576 (9.4 %), which
-#: the fold guard refuses.  The max is at long horse edges bridging the chest-leg concavity (vertices lie
-#: on the surface in every frame); the folds left are where the elephant has sheets the horse has not
-#: (ear flaps over the shoulder, the rope tail, the soles: docs/advanced.md)
-SURFACE_MAX_GUARD = 0.03
-FOLD_FRACTION_GUARD = 0.085
+#: NOT the issue's bars (2 % and no fold): guards on today's figures.  42 markers, with the default fold
+#: repair (tangential smoothing, then the untangling on the target surface, correspond.injective): max
+#: 2.55 % over the 48 frames (vertices, centroids, edge midpoints); 6 folds at frame 0 (1,245 with the
+#: smoothing alone, which these guards refuse) and at most 40 in any other frame, where the gallop bends
+#: the elephant under a map made at frame 0.  The max is at long horse edges bridging the chest-leg
+#: concavity and the hocks (vertices lie on the surface in every frame; docs/advanced.md)
+SURFACE_MAX_GUARD = 0.028
+FOLD_GUARD_FRAME0 = 15
+FOLD_GUARD_FRAMES = 60
+#: the report counts folds on the map's own triangles, this file on libigl's closest ones
+FOLD_REPORT_SLACK = 3
 
 
 @pytest.fixture(scope="module")
@@ -88,17 +91,23 @@ def test_markers_land_on_their_elephant_vertices(run):
         assert err.max() < MARKER_BAR, (k, m.names[int(np.argmax(err))], err.max())
 
 
-def test_folds_counted_independently(run):
-    E, R, F = run["elephant"], run["remeshed"], run["horse"].faces
-    Vt, Ft = E.vertices[0], E.faces
-    P = R.vertices[0]
+def _folds(P, F, Vt, Ft):
+    """Remeshed triangles whose normal faces against the sum of the unit normals of the target triangles
+    nearest to its three vertices (libigl's closest points)."""
     _, face, _ = igl.point_mesh_squared_distance(P, Vt, Ft)
     n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
     nt = np.cross(Vt[Ft[:, 1]] - Vt[Ft[:, 0]], Vt[Ft[:, 2]] - Vt[Ft[:, 0]])
     nt /= np.maximum(np.linalg.norm(nt, axis=1, keepdims=True), 1e-300)
-    folds = int(np.sum(np.einsum("ij,ij->i", n, nt[np.asarray(face).ravel()][F].sum(1)) <= 0))
-    assert abs(folds - run["report"]["folds"]) <= 0.01 * len(F)  # the report says what we count
-    assert folds < FOLD_FRACTION_GUARD * len(F)
+    return int(np.sum(np.einsum("ij,ij->i", n, nt[np.asarray(face).ravel()][F].sum(1)) <= 0))
+
+
+def test_folds_counted_independently(run):
+    E, R, F = run["elephant"], run["remeshed"], run["horse"].faces
+    folds = _folds(R.vertices[0], F, E.vertices[0], E.faces)
+    assert abs(folds - run["report"]["folds"]) <= FOLD_REPORT_SLACK  # the report says what we count
+    assert folds <= FOLD_GUARD_FRAME0
+    for k in FRAMES[1:]:  # the map is made at frame 0; the gallop bends the elephant under it
+        assert _folds(R.vertices[k], F, E.vertices[k], E.faces) <= FOLD_GUARD_FRAMES, k
 
 
 def test_morph_ends_and_jitter(run):
