@@ -39,9 +39,11 @@ def _quality(P, F, E, Ft, frames):
         Q = np.concatenate([P[k], P[k][F].mean(1)])
         d = np.sqrt(igl.point_mesh_squared_distance(Q, Vt, Ft)[0]) / float(np.linalg.norm(np.ptp(Vt, 0)))
         worst_mean, worst_max = max(worst_mean, d.mean()), max(worst_max, d.max())
-    _, face, _ = igl.point_mesh_squared_distance(P[0], E.vertices[0], Ft)
-    folds = count_folds(P[0], F, E.vertices[0], Ft, np.asarray(face).ravel())
-    return worst_mean, worst_max, folds
+    folds = []
+    for k in (0, *frames):
+        _, face, _ = igl.point_mesh_squared_distance(P[k], E.vertices[k], Ft)
+        folds.append(count_folds(P[k], F, E.vertices[k], Ft, np.asarray(face).ravel()))
+    return worst_mean, worst_max, folds[0], max(folds)
 
 
 def _against_both(M, A, B, F):
@@ -76,7 +78,8 @@ def main() -> None:
     markers = read_markers(ROOT / "examples" / "morph" / "horse_elephant_markers.toml")
     load_avg = os.getloadavg()[0]
     smap, wall, cpu = _timed(lambda: correspond(H, E, markers))
-    bare, b_wall, b_cpu = _timed(lambda: correspond(H, E, markers, untangle_rounds=0))
+    smooth, s_wall, s_cpu = _timed(lambda: correspond(H, E, markers, repair="smooth"))
+    bare, b_wall, b_cpu = _timed(lambda: correspond(H, E, markers, repair="none"))
 
     def naive():
         s, R, t = similarity_fit(H.vertices[0][markers.source], E.vertices[0][markers.target])
@@ -91,13 +94,14 @@ def main() -> None:
     peer, p_wall, p_cpu = _timed(naive)
     frames = range(0, 48, 6)
     rows = []
-    for label, m, w, c in (("ours: registration + projection + fold repair (default)", smap, wall, cpu),
-                           ("ours without the fold repair (untangle_rounds=0)", bare, b_wall, b_cpu),
+    for label, m, w, c in (("ours: registration + projection + smoothing + surface untangling (default)", smap, wall, cpu),
+                           ("ours with the tangential smoothing alone (repair='smooth', the default before)", smooth, s_wall, s_cpu),
+                           ("ours without fold repair (repair='none')", bare, b_wall, b_cpu),
                            ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)):
         P = m.apply(E.vertices)
-        mean, mx, folds = _quality(P, H.faces, E, E.faces, frames)
+        mean, mx, folds, folds_any = _quality(P, H.faces, E, E.faces, frames)
         err = np.linalg.norm(P[0][markers.source] - E.vertices[0][markers.target], axis=1).max() / E.diagonal
-        rows.append(f"| {label} | {w:.1f} s | {c:.1f} s | {100 * mean:.3f} % | {100 * mx:.1f} % | {folds} | {100 * err:.2g} % |")
+        rows.append(f"| {label} | {w:.1f} s | {c:.1f} s | {100 * mean:.3f} % | {100 * mx:.1f} % | {folds} | {folds_any} | {100 * err:.2g} % |")
         print(rows[-1], flush=True)
     R = resample(E, smap)
     (out, _), m_wall, m_cpu = _timed(lambda: morph(H, E, (0, 47), (0, 47), frames=48, align="none", surface_map=smap))
@@ -114,10 +118,11 @@ def main() -> None:
         "",
         f"{machine()}; load average {load_avg:.1f} at the start (a shared machine: wall times inflated).",
         f"{len(markers.names)} markers (examples/morph/horse_elephant_markers.toml). Distances: the remeshed surface (vertices and",
-        "triangle centres) to the true elephant, worst of 8 frames, relative to the diagonal; folds at frame 0.",
+        "triangle centres) to the true elephant, worst of 8 frames, relative to the diagonal; folds at frame 0 and the",
+        "worst of the 8 frames (0, 6, ..., 42).",
         "",
-        "| map | wall | CPU | surface distance, mean | max | folds (of 16,843) | marker error |",
-        "|---|---|---|---|---|---|---|",
+        "| map | wall | CPU | surface distance, mean | max | folds at frame 0 (of 16,843) | worst of the 8 frames | marker error |",
+        "|---|---|---|---|---|---|---|---|",
         *rows,
         "",
         "48-frame morph through the (default) map (jitter: mean second difference over the mean of the two inputs';",
