@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import time
 import warnings
@@ -58,6 +59,8 @@ from ..spacetime.reconstruct import FrameSystem, batched_local_frames
 from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
 from ..spacetime.rigid import from_root, rigid_fit, root_frames, to_root
 from .models import load_spec
+
+log = logging.getLogger(__name__)  # stage and pass-1 chunk lines (INFO) for long runs
 from ..spacetime.trajectory import apply_trajectories, handle_motion, handle_trajectories
 from ..spacetime._kernels import propagated_rhs
 
@@ -374,6 +377,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     sys_ = ed.system
     con = sys_.constrained
     timings["factor"] = time.perf_counter() - t0
+    log.info("keyframe editor built and solved: %.1f s", timings["factor"])
 
     t0 = time.perf_counter()
     small_kf = ed.keyframes
@@ -437,6 +441,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             targets.write(a, tg)
             del tg
         del V, subc
+        log.info("pass 1: frames %d-%d of %d, %.1f s", a, e, T, time.perf_counter() - t0)
     timings["gather"] = time.perf_counter() - t0
 
     # the moved handles' vertices in every frame: eq. (5) trajectories, or the rotation paths
@@ -482,6 +487,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         Uc[cat] = W[f]
         err = max(err, float(np.abs(Uk[k][con] - Uc).max()) if con.size else 0.0)
     timings["trajectories_rotations"] = time.perf_counter() - t0
+    log.info("handle trajectories and paths: %.1f s", timings["trajectories_rotations"])
 
     refine_on = ed.refine_target > 0 and ed.propagation != "displacement" and bool(todo_all.any())
     limit = 0.0
@@ -546,6 +552,8 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                     commit(pa, pe, its)
                     w.append(po)
                     del pV, po
+                    log.info("pass 2: frames %d-%d of %d written, %d refined (%d iterations)", pa, pe, T,
+                             0 if its is None else int(np.count_nonzero(its)), 0 if its is None else int(its.sum()))
                     if progress is not None:
                         progress(pe, T, time.perf_counter() - t0)
     W.close()
