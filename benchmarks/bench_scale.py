@@ -59,17 +59,25 @@ elif case == "edit_stream":
     from meshseq.spec.stream import stream_edit
     stream_edit(path, SPEC, path + ".out.zarr")
 elif case == "edit_view":  # the first T frames of an existing store (the memory series: one input, many T)
+    import logging
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
     from meshseq.spec.stream import stream_edit
     seq = meshseq.load(path)
     from meshseq.spec.stream import eta_line
-    prog = lambda d, t, s: print(f"T={T} " + eta_line(d, t, s), file=sys.stderr, flush=True)  # noqa: E731
+    def prog(d, t, s):  # per chunk: the rate, this process's CPU seconds and its resident memory
+        st = {l.split(":")[0]: int(l.split()[1]) // 1024 for l in open("/proc/self/status") if l.startswith(("VmRSS", "RssAnon", "RssFile"))}
+        print(f"T={T} wall={time.perf_counter() - t0:.1f} cpu={time.process_time():.1f} rss={st['VmRSS']} "
+              f"anon={st['RssAnon']} file={st['RssFile']} " + eta_line(d, t, s), file=sys.stderr, flush=True)
     rep = stream_edit(seq[:T] if T < seq.n_frames else seq, SPEC, sys.argv[6], progress=prog,
                       **({"chunk_frames": int(sys.argv[7])} if len(sys.argv) > 7 else {}))
     print(json.dumps({"timings": rep["timings"], "moved": rep["moved_vertices"]}), file=sys.stderr)
-elif case == "edit_eager_view":
+elif case == "edit_eager_view":  # the in-memory peer: load the frames whole, edit, save (what `meshseq edit` does)
     from meshseq.pipeline import edit
     seq = meshseq.load(path)
-    edit((seq[:T] if T < seq.n_frames else seq).to_memory(), SPEC)
+    res = edit((seq[:T] if T < seq.n_frames else seq).to_memory(), SPEC)
+    print(f"in-memory edit done: wall={time.perf_counter() - t0:.1f} cpu={time.process_time():.1f}", file=sys.stderr, flush=True)
+    if len(sys.argv) > 6:
+        meshseq.save(res, sys.argv[6])
 elif case == "edit_eager":
     from meshseq.pipeline import edit
     seq = meshseq.load(path)
@@ -102,24 +110,110 @@ def run(case: str, K: int, T: int, path: Path, res: float) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+CGROUP_V1 = Path("/sys/fs/cgroup/memory")
+
+
+def _cgroup(limit_gb: float) -> Path:
+    """A cgroup v1 memory group capped at ``limit_gb`` (resident memory *and* page cache charged to it;
+    the kernel reclaims the group's page cache first and OOM-kills inside the group when anonymous
+    memory alone would pass the cap).  Needs root and a cgroup v1 memory controller."""
+    if not (CGROUP_V1 / "memory.limit_in_bytes").exists():
+        raise SystemExit(f"--cgroup-gb: expected a cgroup v1 memory controller at {CGROUP_V1}")
+    g = CGROUP_V1 / f"meshseq_bench_{os.getpid()}_{int(limit_gb * 1000)}"
+    g.mkdir(exist_ok=True)
+    (g / "memory.limit_in_bytes").write_text(str(int(limit_gb * 2**30)))
+    try:  # no swap on this machine; cap memory+swap too where the kernel accounts it
+        (g / "memory.memsw.limit_in_bytes").write_text(str(int(limit_gb * 2**30)))
+    except OSError:
+        pass
+    return g
+
+
+def _cg_stat(g: Path) -> dict:
+    return {k: int(v) for k, v in (l.split() for l in (g / "memory.stat").read_text().splitlines())}
+
+
+def _proc_mem(pid: int) -> dict:
+    """Resident memory of one process (MB) and its CPU seconds, from /proc (0 once it is gone)."""
+    out = {}
+    try:
+        for line in open(f"/proc/{pid}/status"):
+            if line.startswith(("VmRSS", "VmHWM", "RssAnon", "RssFile")):
+                out[line.split(":")[0]] = int(line.split()[1]) / 1024
+        f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        out["cpu_s"] = (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        pass
+    return out
+
+
 def run_logged(case: str, T: int, path: Path, out: Path, log: Path, limit_gb: float | None = None,
-               chunk: int | None = None) -> dict:
-    """One edit case in a child process (under ``prlimit --as`` when ``limit_gb``), its stderr in ``log``."""
+               chunk: int | None = None, cgroup_gb: float | None = None, env: dict | None = None) -> dict:
+    """One edit case in a child process, its stderr in ``log``: under ``prlimit --as`` when ``limit_gb``;
+    in a cgroup v1 memory group capped at ``cgroup_gb`` when given.  Samples of the child's and the group's
+    memory every 2 s go to ``log`` with the suffix ``.mem.tsv``; the result carries their peaks."""
+    import threading
+    import time
+
     cmd = [sys.executable, "-c", CHILD, case, "0", str(T), str(path), "1", str(out)] + ([str(chunk)] if chunk else [])
     if limit_gb:
         cmd = ["prlimit", f"--as={int(limit_gb * 2**30)}", "--"] + cmd
-    with open(log, "a") as err:
-        err.write(f"$ {' '.join(cmd[:3] + ['...'] + cmd[-5:])}\n")
+    g = _cgroup(cgroup_gb) if cgroup_gb else None
+    join = (lambda: (g / "cgroup.procs").write_text(str(os.getpid()))) if g else None  # the child, before exec
+    peaks = {"cg_rss_mb": 0.0, "cg_cache_mb": 0.0, "cg_usage_mb": 0.0, "anon_mb": 0.0}
+    stop = threading.Event()
+    with open(log, "a") as err, open(log.with_suffix(".mem.tsv"), "a") as mem:
+        err.write(f"$ {' '.join(cmd[:3] + ['...'] + cmd[-5:])}" + (f"  [cgroup {g}, {cgroup_gb:g} GiB]" if g else "") + "\n")
         err.flush()
-        r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=err, text=True)
+        mem.write("t_s\tcpu_s\trss_mb\tanon_mb\tfile_mb\tcg_usage_mb\tcg_rss_mb\tcg_cache_mb\tload1\n")
+        t0 = time.perf_counter()
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True, preexec_fn=join,
+                             env={**os.environ, **(env or {})})
+
+        def sample():
+            while not stop.wait(2.0):
+                m = _proc_mem(p.pid)
+                row = [time.perf_counter() - t0, m.get("cpu_s", 0), m.get("VmRSS", 0), m.get("RssAnon", 0), m.get("RssFile", 0)]
+                peaks["anon_mb"] = max(peaks["anon_mb"], m.get("RssAnon", 0))
+                if g:
+                    st = _cg_stat(g)
+                    u = int((g / "memory.usage_in_bytes").read_text()) / 2**20
+                    row += [u, st["rss"] / 2**20, st["cache"] / 2**20]
+                    peaks["cg_usage_mb"] = max(peaks["cg_usage_mb"], u)
+                    peaks["cg_rss_mb"] = max(peaks["cg_rss_mb"], st["rss"] / 2**20)  # anonymous memory of the group
+                    peaks["cg_cache_mb"] = max(peaks["cg_cache_mb"], st["cache"] / 2**20)
+                else:
+                    row += [0, 0, 0]
+                mem.write("\t".join(f"{x:.1f}" for x in row) + f"\t{os.getloadavg()[0]:.1f}\n")
+                mem.flush()
+
+        th = threading.Thread(target=sample, daemon=True)
+        th.start()
+        stdout, _ = p.communicate()
+        stop.set()
+        th.join()
+        rc = p.returncode
+        if g:
+            peaks["cg_max_usage_mb"] = int((g / "memory.max_usage_in_bytes").read_text()) / 2**20
+            peaks["cg_failcnt"] = int((g / "memory.failcnt").read_text())
+            oom = dict(l.split() for l in (g / "memory.oom_control").read_text().splitlines())
+            peaks["cg_oom_kill"] = int(oom.get("oom_kill", 0))
+            peaks["cg_limit_mb"] = int((g / "memory.limit_in_bytes").read_text()) / 2**20
+            err.write(f"cgroup {g.name}: {json.dumps(peaks)}\n")
+            for _ in range(50):  # the group is empty once the child is reaped
+                try:
+                    g.rmdir()
+                    break
+                except OSError:
+                    time.sleep(0.1)
     subprocess.run(["rm", "-rf", str(out)])
-    if r.returncode != 0:
-        return {"failed": r.returncode}
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    if rc != 0:
+        return {"failed": rc, **peaks}
+    return {**json.loads(stdout.strip().splitlines()[-1]), **peaks}
 
 
 def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None, write_doc: bool, log: Path,
-                 chunk: int | None = None, jobs: int = 1) -> None:
+                 chunk: int | None = None, jobs: int = 1, cgroup_gb: float | None = None, env: dict | None = None) -> None:
     """``--memory STORE``: the streamed edit of the first T frames of STORE for each T (peak RSS, frames/s),
     optionally under ``prlimit --as`` and beside an in-memory edit of a smaller store (``--eager``)."""
     import meshseq
@@ -131,7 +225,8 @@ def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None
     outdir = Path(tempfile.mkdtemp(prefix="bench_mem_", dir=Path(store).parent))
 
     def one(T):
-        r = run_logged("edit_view", T, Path(store), outdir / f"o{T}.zarr", log.with_suffix(f".T{T}.log"), limit_gb, chunk)
+        r = run_logged("edit_view", T, Path(store), outdir / f"o{T}.zarr", log.with_suffix(f".T{T}.log"), limit_gb, chunk,
+                       cgroup_gb, env)
         print(T, r, f"load {os.getloadavg()[0]:.1f}", flush=True)
         return T, r
 
@@ -146,16 +241,21 @@ def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None
         peer = (e.n_vertices, Te, rs, rm)
         print("peer", peer, flush=True)
     subprocess.run(["rm", "-rf", str(outdir)])
-    lim = f"under `prlimit --as={limit_gb:g}G` (address space, a hard limit)" if limit_gb else "no limit"
+    lim = (f"under `prlimit --as={limit_gb:g}G` (address space, a hard limit)" if limit_gb else
+           f"in a cgroup v1 memory group capped at {cgroup_gb:g} GiB (`memory.limit_in_bytes`: resident memory and "
+           "the page cache it causes, enforced by the kernel)" if cgroup_gb else "no limit")
     lines = [f"### Streamed edit, {n:,} vertices, {lim} — `benchmarks/bench_scale.py --memory`", "",
              f"`stream_edit` of the first T frames of `{Path(store).name}` (the walker subdivided; default solver, 3 handles, 2 "
              "keyframes at 0.2 T and 0.7 T, zarr to zarr), each T in its own child process; peak RSS = `VmHWM`. "
              f"Load average at the end {os.getloadavg()[0]:.1f} on 2 cores (times inflated by the load)."
              + (f" The {len(Ts)} children ran {jobs} at a time, so their times share the cores." if jobs > 1 else ""), "",
-             "| frames | peak RSS MB | s | frames/s | CPU s per frame |", "|---:|---:|---:|---:|---:|"]
+             "| frames | peak RSS MB | cgroup max usage MB | cgroup anon peak MB | s | frames/s | CPU s per frame "
+             "| CPU µs per frame per vertex |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for T, r in rows:
-        lines.append(f"| {T} | {r['hwm_mb']:.0f} | {r['s']:.0f} | {T / r['s']:.2f} | {r['cpu_s'] / T:.3f} |"
-                     if "failed" not in r else f"| {T} | failed (exit {r['failed']}) | – | – | – |")
+        cg = (f"{r['cg_max_usage_mb']:.0f} | {r['cg_rss_mb']:.0f}" if "cg_max_usage_mb" in r else "– | –")
+        lines.append(f"| {T} | {r['hwm_mb']:.0f} | {cg} | {r['s']:.0f} | {T / r['s']:.2f} | {r['cpu_s'] / T:.3f} | "
+                     f"{r['cpu_s'] / T / n * 1e6:.2f} |"
+                     if "failed" not in r else f"| {T} | failed (exit {r['failed']}) | {cg} | – | – | – | – |")
     ok = [r for _, r in rows if "failed" not in r]
     if len(ok) > 1:
         lines += ["", f"Peak RSS from T = {rows[0][0]} to {rows[-1][0]}: x{ok[-1]['hwm_mb'] / ok[0]['hwm_mb']:.3f} "
@@ -337,9 +437,149 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         write_section("scale-dask", md)
 
 
+BW_CHILD = r"""
+import os, sys, time
+import numpy as np
+kind, size, reps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+if kind == "python":
+    work = lambda: sum(i * 0.5 for i in range(size))  # noqa: E731
+elif kind == "axpy":  # y += a x over two arrays of `size` MB each: DRAM streaming, nothing reused from cache
+    x, y = np.ones(size * 2**17), np.zeros(size * 2**17)
+    work = lambda: np.add(y, x * 0.5, out=y)  # noqa: E731
+elif kind == "stage":  # the streamed edit's per-frame stage itself (pass 2), one process, numba on 1 thread
+    import tempfile
+    import meshseq
+    from meshseq.spec.stream import stream_edit
+    T = size
+    spec = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
+            "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
+                          {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
+    seq = meshseq.load(sys.argv[4])
+    mark = {}
+    def prog(done, total, s):  # the first call comes just before pass 2: wait there for the others
+        if not mark:
+            print("ready", flush=True)
+            sys.stdin.readline()
+            mark["t"], mark["c"] = time.perf_counter(), time.process_time()
+        elif done == total:
+            mark["dt"], mark["dc"] = time.perf_counter() - mark["t"], time.process_time() - mark["c"]
+    with tempfile.TemporaryDirectory(dir=os.path.dirname(sys.argv[4])) as d:
+        stream_edit(seq[:T], spec, os.path.join(d, "o.zarr"), chunk_frames=16, progress=prog)
+    print(mark["dt"], mark["dc"], flush=True)
+    sys.exit(0)
+else:  # "solve": the per-frame stage's triangular solves, with the factor of the walker at subdivision `size`
+    import scipy.sparse as sp
+    from meshseq.datasets.streamed import open_example
+    from meshseq.linalg.cholesky import CholeskyFactor
+    F = open_example("walker", subdivide=size, frames=2).faces
+    n = int(F.max()) + 1
+    r, c = np.r_[F[:, 0], F[:, 1], F[:, 2]], np.r_[F[:, 1], F[:, 2], F[:, 0]]
+    Adj = sp.coo_matrix((np.ones(r.size), (r, c)), (n, n)).tocsr()
+    Adj = ((Adj + Adj.T) > 0).astype(float)
+    L = sp.diags(np.asarray(Adj.sum(1)).ravel()) - Adj
+    # what FrameSystem factors (a graph Laplacian with its handles removed: here a small diagonal instead), as it
+    # does: CHOLMOD simplicial; a chunk of 16 frames is 48 columns, solved by the numba kernel (llt_solve)
+    f = CholeskyFactor((L + sp.identity(n) * 1e-3).tocsc(), backend="cholmod", cholmod_mode="simplicial")
+    B = np.random.default_rng(0).standard_normal((n, 48))
+    f.solve(B)
+    mb = sum(a.nbytes for a in f._explicit()[:3]) / 2**20
+    print(f"# n={n} factor {mb:.1f} MB (values and indices), right-hand side {B.nbytes / 2**20:.1f} MB", file=sys.stderr, flush=True)
+    work = lambda: f.solve(B)  # noqa: E731
+work()
+print("ready", flush=True)
+sys.stdin.readline()
+t, c = time.perf_counter(), time.process_time()
+for _ in range(reps):
+    work()
+print(time.perf_counter() - t, time.process_time() - c, flush=True)
+"""
+
+
+def _bw_round(kind: str, size: int, reps: int, procs: int, store: str = "") -> list:
+    """``procs`` processes doing ``reps`` units of ``kind`` each, started together; their (wall, CPU) seconds."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "NUMBA_NUM_THREADS": "1"}
+    ps = [subprocess.Popen([sys.executable, "-c", BW_CHILD, kind, str(size), str(reps), store], stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for _ in range(procs)]
+    for p in ps:
+        if p.stdout.readline().strip() != "ready":
+            raise SystemExit(f"bandwidth child {kind} failed: {p.stderr.read()[-2000:]}")
+    for p in ps:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    out = []
+    for p in ps:
+        o, e = p.communicate()
+        out.append(tuple(float(x) for x in o.split()))
+        note = [l for l in e.splitlines() if l.startswith("#")]
+        if note:
+            print(kind, size, note[0], flush=True)
+    return out
+
+
+def bench_bandwidth(repeat: int, write_doc: bool, store: str | None = None, frames: int = 768) -> None:
+    """``--bandwidth``: does the machine give two processes twice one's throughput on memory-streaming work?
+    1 process vs 2 at once (single-threaded each), interleaved ``repeat`` times: pure Python (compute only),
+    ``axpy`` over 2 x 256 MB (DRAM bandwidth), and the triangular solves of a factor the size of the per-frame
+    stage's at 27k and 108k vertices.  Ratio = aggregate throughput of 2 / of 1 (2 x t1 / t2)."""
+    import statistics
+
+    cases = [("python", 3_000_000, 3), ("axpy", 256, 20), ("solve", 1, 20), ("solve", 2, 5), ("stage", frames, 0)]
+    tmp = None
+    if store is None:  # the walker subdivided once (27k vertices), as --dask uses
+        from meshseq.datasets.streamed import open_example
+        from meshseq.streaming import stream_copy
+
+        tmp = tempfile.TemporaryDirectory(prefix="bench_bw_")
+        store = str(Path(tmp.name) / "in.zarr")
+        stream_copy(open_example("walker", subdivide=1, frames=frames), store)
+    load0 = os.getloadavg()
+    res = {c: {"r": [], "t1": [], "t2": [], "c1": [], "c2": []} for c in cases}
+    for _ in range(repeat):
+        for c in cases:
+            (w1, c1), = _bw_round(*c, 1, store)
+            two = _bw_round(*c, 2, store)
+            w2, c2 = max(w for w, _ in two), statistics.mean(x for _, x in two)
+            res[c]["r"].append(2 * w1 / w2)
+            res[c]["t1"].append(w1)
+            res[c]["t2"].append(w2)
+            res[c]["c1"].append(c1)
+            res[c]["c2"].append(c2)
+            print(c, f"1 proc {w1:.2f} s (CPU {c1:.2f}), 2 procs {w2:.2f} s (CPU {c2:.2f} each): x{2 * w1 / w2:.2f}, "
+                  f"load {os.getloadavg()[0]:.1f}", flush=True)
+    load1 = os.getloadavg()
+    if tmp is not None:
+        tmp.cleanup()
+    names = {"python": "pure Python loop (compute only)", "axpy": "numpy `y += a x`, 2 x 256 MB (DRAM streaming)",
+             "solve": "triangular solves (CHOLMOD simplicial factor, numba kernel), 48 columns",
+             "stage": "the streamed edit's per-frame stage (pass 2, chunks of 16), no Dask"}
+    lines = ["### Two processes vs one on this VM — `benchmarks/bench_scale.py --bandwidth`", "",
+             f"Each case: one single-threaded process alone, then two at once doing the same work; interleaved, "
+             f"median of {repeat}. Ratio = 2 x (time alone) / (time of the pair): 2.0 when the second core is free "
+             f"and nothing shared limits. Load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end. "
+             f"Machine: {machine()}.", "",
+             "| work | 1 process s | 2 processes s | ratio (median) | ratios | CPU s 1 / 2 (each) |",
+             "|---|---:|---:|---:|---|---:|"]
+    for c in cases:
+        r = res[c]
+        label = names[c[0]] + (f", walker subdivided {c[1]}x" if c[0] == "solve" else
+                               f", {Path(store).name} first {c[1]} frames" if c[0] == "stage" else "")
+        lines.append(f"| {label} | {statistics.median(r['t1']):.2f} | {statistics.median(r['t2']):.2f} | "
+                     f"x{statistics.median(r['r']):.2f} | {', '.join(f'{x:.2f}' for x in r['r'])} | "
+                     f"{statistics.median(r['c1']):.2f} / {statistics.median(r['c2']):.2f} |")
+    md = "\n".join(lines)
+    print(md)
+    if write_doc:
+        write_section("scale-bandwidth", md)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dask", action="store_true", help="the Dask per-frame stage table instead (see above)")
+    ap.add_argument("--store", help="--bandwidth: the zarr store of the per-frame stage case (default: the walker "
+                    "subdivided once, written to a temporary folder)")
+    ap.add_argument("--bandwidth", action="store_true", help="1 vs 2 processes on compute, DRAM-streaming and "
+                    "triangular-solve work (what caps 2 Dask workers on this machine)")
     ap.add_argument("--chunk", type=int, default=None, help="--dask: frames per task (default 16)")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--subdivide", type=int, default=1)
@@ -350,14 +590,22 @@ def main(argv=None) -> None:
     ap.add_argument("--no-write-doc", action="store_true")
     ap.add_argument("--memory", metavar="STORE", help="the streamed edit of the first T frames of STORE (--frames) instead")
     ap.add_argument("--limit-gb", type=float, help="--memory: run each edit under prlimit --as=G")
+    ap.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                    help="--memory: an environment variable for the children (repeatable; e.g. MALLOC_ARENA_MAX=2)")
+    ap.add_argument("--cgroup-gb", type=float, help="--memory: run each edit in a cgroup v1 memory group capped at G GiB "
+                    "(root; resident memory + page cache)")
     ap.add_argument("--eager", metavar="STORE", help="--memory: also streamed vs in-memory edit of this (smaller) store")
     ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr (one file per T)")
     ap.add_argument("--jobs", type=int, default=1, help="--memory: children run at once (their times then "
                     "share the cores; peak RSS is per process)")
     args = ap.parse_args(argv)
+    if args.bandwidth:
+        return bench_bandwidth(max(3, args.repeat), not args.no_write_doc, args.store,
+                               int(args.frames.split(",")[0]) if args.frames else 768)
     if args.memory:
         return bench_memory(args.memory, [int(t) for t in (args.frames or "250,500,1000,2000").split(",")],
-                            args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk, args.jobs)
+                            args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk, args.jobs,
+                            args.cgroup_gb, dict(e.split("=", 1) for e in args.env))
     if args.dask:  # defaults sized for a run under 5 minutes on a quiet 2-core machine
         return bench_dask(args.subdivide, int(args.frames.split(",")[0]) if args.frames else 192, args.chunk or 16,
                           args.repeat, args.resolution, not args.no_write_doc)
