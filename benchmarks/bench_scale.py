@@ -323,7 +323,7 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
     spec = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
             "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
                           {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
-    runs = {"in-process": [], "1 worker": [], "2 workers": []}
+    runs = {"in-process": [], "1 worker": [], "2 workers": [], "2 workers, Dask's queuing": []}
     cpus = {k: [] for k in runs}
     info = {}
     load0 = os.getloadavg()
@@ -335,9 +335,16 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         n = lazy.n_vertices
         stream_copy(lazy, src, chunk_frames=chunk)
         for r in range(repeat):
-            for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2)):
+            for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2), ("2 workers, Dask's queuing", 2)):
                 out = Path(d) / f"o{r}{w}.zarr"
-                rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
+                import meshseq.spacetime.distributed as dist
+
+                sat = dist.SATURATION
+                dist.SATURATION = 1.1 if "queuing" in label else sat  # Dask's default worker-saturation, the peer
+                try:
+                    rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
+                finally:
+                    dist.SATURATION = sat
                 t = rep["timings"]
                 stage = t["dask"]["stage_seconds"] if w else t["reconstruction"]
                 cpu = t["dask"]["worker_cpu_seconds"] if w else t["reconstruction_cpu"]

@@ -35,6 +35,10 @@ __all__ = ["client_for", "run_chunks", "worker_threads", "WORKER_ENV"]
 #: ``env=`` alone numba kept 2 threads per worker (4 busy threads on 2 cores: two workers ran x0.54 of one).
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
+#: ``distributed.scheduler.worker-saturation`` of our LocalCluster (Dask's default 1.1 keeps all but ~1 task
+#: per worker on the scheduler); ``MESHSEQ_DASK_SATURATION`` overrides it (the benchmark compares both)
+SATURATION = float(os.environ.get("MESHSEQ_DASK_SATURATION", "inf"))
+
 _INPUTS: dict = {}
 
 
@@ -57,8 +61,11 @@ def client_for(workers: int | None = None, scheduler: str | None = None):
         # no work stealing: a chunk's finishing task belongs where its reconstruction is (a stolen one ships
         # the chunk's input and output frames between the workers); no statistical profiler in the workers
         # (a thread sampling every 10 ms, CPU taken from the single-threaded solve)
+        # and no scheduler-side queuing (``worker-saturation`` inf): each worker holds its next chunks itself,
+        # so it does not wait a round trip to the scheduler -- which shares the 2 cores -- between tasks
         with dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV),
                               "distributed.scheduler.work-stealing": False,
+                              "distributed.scheduler.worker-saturation": SATURATION,
                               "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                                    dashboard_address=":0", env=dict(WORKER_ENV))
@@ -181,7 +188,9 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 if counts is not None and not (reach >= min(T, ends[i] + lookahead)):
                     continue
                 its = None if counts is None else counts(starts[i], ends[i])
-                fin[i] = client.submit(_finish_task, sol, res[i], its, store, starts[i], dtype, pure=False)
+                # ahead of the solves already queued: a finished chunk frees its worker's memory and lets the
+                # client commit in order and submit the next chunks (the window moves)
+                fin[i] = client.submit(_finish_task, sol, res[i], its, store, starts[i], dtype, pure=False, priority=1)
                 its_of[i] = its
             while done in fin and fin[done].done():
                 a, e = starts[done], ends[done]
