@@ -24,7 +24,13 @@ table is the section "scale-dask".
 Usage: ``python benchmarks/bench_scale.py [--subdivide 1] [--frames 250,500,1000] [--no-write-doc]``,
 ``python benchmarks/bench_scale.py --memory STORE [--frames 250,500,1000,2000] [--limit-gb 4] [--jobs J]``: the
 streamed edit of the first T frames of an existing store, peak RSS and CPU s per frame, optionally under
-``prlimit --as`` (section "scale-memory");
+``prlimit --as`` (``--limit-gb``) or in a cgroup v1 memory group (``--cgroup-gb G``: resident memory and page
+cache capped by the kernel; root), the children's memory sampled every 2 s into ``<log>.T<T>.mem.tsv`` and
+their INFO lines (one per chunk) in ``<log>.T<T>.log``; ``--env KEY=VALUE`` for allocator trials
+(section "scale-memory");
+``python benchmarks/bench_scale.py --bandwidth [--store S] [--frames 768]``: one single-threaded process
+alone vs two at once on pure Python, numpy ``axpy`` over 2 x 256 MB, the per-frame stage's triangular solves
+and the per-frame stage itself (no Dask): whether the hardware caps 2 workers (section "scale-bandwidth");
 ``python benchmarks/bench_scale.py --dask`` (27k vertices, 192 frames in chunks of 16, median of 2: about 3
 minutes on a quiet 2-core machine; ``[--subdivide 1] [--frames 192] [--chunk 16] [--repeat 2]``)
 """
