@@ -1,10 +1,13 @@
-"""Fixtures of the studio's tests: a small twisting bar and a studio serving it (no browser)."""
+"""Fixtures of the studio's tests: a small twisting bar and a studio serving it (no browser) with one
+tab open (a fake client: a real viser client handle whose websocket nobody reads, ``tabhelpers``)."""
 
 from __future__ import annotations
 
 import pytest
 
 from meshseq.datasets.twist_bar import twist_bar
+from tabhelpers import fake_tab
+
 from meshseq.studio.app import Studio
 
 
@@ -16,5 +19,6 @@ def bar():
 @pytest.fixture
 def studio(bar):
     st = Studio(bar, port=0).start()
+    fake_tab(st)  # studio.view: that tab's widgets
     yield st
     st.stop()

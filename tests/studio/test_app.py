@@ -9,6 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tabhelpers import fake_tab
+
 from meshseq import datasets
 from meshseq.io import load_input
 from meshseq.studio.app import Studio
@@ -258,6 +260,7 @@ def test_footprint_gizmo_release_moves_the_footprint():
 
     seq = walker(frames=30, resolution=0.5)
     st = Studio(seq, port=0).start()
+    fake_tab(st)
     try:
         s = st.session
         st.post("create_handle", vertex=int(seq.groups["foot_fl"][0]), name="fl")
@@ -330,31 +333,3 @@ def test_stop_within_the_bound_saves_and_reports_and_leaves_no_temporary(bar, tm
     assert any("not finished: export (out.npz)" in r for r in report), report
     assert any("not done: delete handle" in r for r in report), report
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
-
-
-def test_one_drag_owns_the_gizmo(studio, bar):
-    s = studio.session
-    name, c = bottom_and_top_at_frame_2(studio, bar)
-    told = []
-
-    class Client:
-        def add_notification(self, title, body, **kw):
-            told.append(body)
-
-    def ev(phase, pos, cid, client=None):
-        e = gizmo_event(studio, phase, pos)
-        e.client_id, e.client = cid, client or object()
-        return e
-
-    studio.view.on_gizmo(ev("start", c, 1))
-    studio.view.on_gizmo(ev("update", c + [0.1, 0, 0], 1))
-    studio.view.on_gizmo(ev("start", c, 2, Client()))  # a second tab grabs the gizmo meanwhile: refused
-    assert told and "another tab" in told[0]
-    studio.view.on_gizmo(ev("update", c + [0, 0.5, 0], 2))
-    studio.view.on_gizmo(ev("end", c + [0, 0.5, 0], 2))
-    studio.view.on_gizmo(ev("end", c + [0.1, 0, 0], 1))
-    assert studio.wait_idle(30)
-    assert np.allclose(s.state.keyframes[2][name].translate, [0.1, 0, 0])  # the first tab's drag only
-    # one drag is one undo step
-    s.undo()
-    assert s.state.keyframe_frames() == []

@@ -97,7 +97,10 @@ def studio(tmp_path):
     from meshseq.datasets.twist_bar import twist_bar
     from meshseq.studio.app import Studio
 
+    from tabhelpers import fake_tab
+
     st = Studio(twist_bar(frames=4, cross_divisions=3, length_divisions=4), port=0, workdir=tmp_path).start()
+    fake_tab(st)  # studio.view: the widgets of one tab
     yield st
     st.stop()
 

@@ -64,7 +64,7 @@ def test_the_up_axis_of_the_input_is_used(bar):
     assert s.ground_height() == pytest.approx(seq.vertices[..., 2].min())
     assert EditSession(bar).up == "+Y"
     with Studio(seq, port=0) as st:
-        c0, up = st.view.ground
+        c0, up = st.ground
         assert np.array_equal(up, [0, 0, 1]) and c0[2] == pytest.approx(seq.vertices[..., 2].min())
         assert st.server.initial_camera.up[2] == pytest.approx(1.0)
         st.session.detect_footprints([st.session.create_handle(0).name])

@@ -6,7 +6,8 @@ run on the studio's worker.  Each entry of :data:`ACTIONS` names the function th
 the panel are parsed here, so a bad number is refused on the status line), the undo step it
 makes (``label``; ``None``: it does not change the edit) and what the view redraws afterwards
 (``refresh``: ``"scene"``, ``"full"`` = the markers rebuilt as well, or ``"text"`` = the panel's
-texts only).  "The current frame" and "the selected handle" are read when the job runs.
+texts only).  "The current frame" and "the selected handle" are those of the job's tab
+(``app.session.state`` reads the tab the worker bound), read when the job runs.
 """
 
 from __future__ import annotations
@@ -166,15 +167,17 @@ def _option(app: Studio, kw: dict) -> None:
 
 
 def _undo(app: Studio, kw: dict) -> None:
-    app.session.undo()
+    label = app.session.undo()
     app.drag_checkpoint = False
     app.show_keyframe()
+    app.session.state.status = f"undid {label}"  # what every tab is told (not the keyframe's re-solve)
 
 
 def _redo(app: Studio, kw: dict) -> None:
-    app.session.redo()
+    label = app.session.redo()
     app.drag_checkpoint = False
     app.show_keyframe()
+    app.session.state.status = f"redid {label}"
 
 
 def _propagate(app: Studio, kw: dict) -> None:
@@ -209,7 +212,7 @@ def _pick(app: Studio, kw: dict) -> None:
 
 def _ground_click(app: Studio, kw: dict) -> None:
     st = app.session.state
-    p = ray_plane(kw["origin"], kw["direction"], *app.view.ground)
+    p = ray_plane(kw["origin"], kw["direction"], *app.ground)
     if p is None:
         st.status = "the click missed the ground"
     else:
@@ -268,7 +271,9 @@ def _fps(app: Studio, kw: dict) -> None:
 
 
 def _frame_selection(app: Studio, kw: dict) -> None:
-    app.view.point_camera(kw.get("client"))
+    v = app.current_view()
+    if v is not None:
+        v.point_camera(kw.get("client"))
 
 
 #: job name -> what it does; a job with a ``label`` is one undo step, and a failed one changes nothing

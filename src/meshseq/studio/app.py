@@ -1,9 +1,12 @@
 """The viser front end of ``meshseq studio``: serving, the job worker, stopping.
 
-The widgets are :class:`~meshseq.studio.view.StudioView`'s; every GUI and scene callback
-only posts a job ``(action, kw)`` to one worker (:class:`~meshseq.studio.throttle.LatestOnly`);
-the worker runs it through the table :data:`~meshseq.studio.actions.ACTIONS` (session methods)
-and then refreshes the view.
+The widgets are :class:`~meshseq.studio.view.StudioView`'s, one view per browser tab (viser
+client), made when the tab connects and dropped when it leaves; every GUI and scene callback
+only posts a job ``(action, kw)`` for its tab to one worker
+(:class:`~meshseq.studio.throttle.LatestOnly`); the worker runs it through the table
+:data:`~meshseq.studio.actions.ACTIONS` (session methods) with that tab bound (its frame,
+selection, view; :class:`~meshseq.studio.state.Tabs`) and then refreshes the views: the tab's
+own after a change of its view, every tab after a change of the edit they share.
 Gizmo drags and frame scrubs are keyed jobs, so a burst of events costs one
 solve for the latest pose; a release, a propagate or a button press is a
 barrier job that always runs.  Jobs run in the order they were posted, and
@@ -33,11 +36,19 @@ from .guard import Guard, guarded, is_loopback, new_token
 from .safety import resolve_in
 from .session import EditSession
 from .throttle import LatestOnly
-from .view import StudioView
+from .state import TabState
+from .view import GizmoOwner, StudioView, configure_server, ground_plane
 
 __all__ = ["Stopped", "Studio"]
 
 log = logging.getLogger(__name__)
+
+#: jobs that change only their tab's view: only that tab is redrawn (unless a keyframe got solved)
+TAB_ONLY = frozenset({"show", "frame", "step", "step_keyframe", "goto_keyframe", "select", "view", "play", "fps",
+                      "region", "frame_selection"})
+
+#: jobs whose outcome the other tabs are told on their status line (besides every undo step)
+TOLD = frozenset({"undo", "redo", "propagate", "save_spec", "export"})
 
 
 class Stopped(UsageError):
@@ -111,8 +122,11 @@ class Studio:
         self.stop_report: list[str] = []
         self.errors: list[str] = []
         self.guard: Guard | None = None
-        self.view: StudioView | None = None  # the widgets, made by start()
+        self.views: dict = {}  # client id -> StudioView, one per open tab (made on the worker)
+        self.owner = GizmoOwner()  # one drag owns the gizmo, across the tabs
+        self.ground = ground_plane(self.session)
         self.drag_checkpoint = False  # the gizmo drag in progress has its undo step
+        self._job_tab: TabState | None = None  # the tab of the job the worker runs
 
     # -- lifecycle -----------------------------------------------------------
     @property
@@ -136,8 +150,9 @@ class Studio:
             raise UsageError(f"--port: cannot serve on {self.host}:{self.port} ({e.strerror or e})") from None
         self.port = self.server.get_port()
         self._worker = LatestOnly(self._run_job, on_error=self._report_error)
-        self.view = StudioView(self.server, self.session, self.post, self.input_name)
-        self._refresh(full=True)
+        configure_server(self.server, self.session)
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         self.session.prepare()  # the solver (or, without handles, the sequence's share of it) in the background
         self._stop.clear()
         self._play_thread = threading.Thread(target=self._play_loop, name="meshseq-studio-play", daemon=True)
@@ -235,11 +250,83 @@ class Studio:
             if self._worker.idle():
                 return True
 
+    # -- tabs ----------------------------------------------------------------
+    @property
+    def tabs(self):
+        """The views (:class:`~meshseq.studio.state.Tabs`): the script tab and one per open browser tab."""
+        return self.session.state.tabs
+
+    @property
+    def view(self) -> StudioView | None:
+        """The widgets of the default tab (the oldest open one), None while no tab is open."""
+        return self.views.get(self.tabs.default.key) if len(self.tabs) else None
+
+    def view_of(self, tab: TabState | None) -> StudioView | None:
+        v = None if tab is None or tab.key is None else self.views.get(tab.key)
+        return v if v is not None and v.tab is tab and not v.closed else None
+
+    def current_view(self) -> StudioView | None:
+        """The view of the tab whose job runs (None for the script tab)."""
+        return self.view_of(self.tabs.current)
+
+    async def _on_connect(self, client) -> None:
+        # the tab's state exists from now on (a job posted for it finds it); its widgets are made
+        # on the worker, in order with every other job
+        tab = self.tabs.open(client.client_id)
+        self.post("connect", tab=tab, client=client)
+
+    async def _on_disconnect(self, client) -> None:
+        tab = self.tabs.close(client.client_id)
+        self.post("disconnect", tab=tab, client_id=client.client_id)
+
+    def open_tab(self, client, timeout: float = 60.0) -> StudioView:
+        """Open a tab for ``client`` (a :class:`viser.ClientHandle`; the server does this for every
+        browser tab) and wait for its view.  For scripts and tests (a client of their own)."""
+        tab = self.tabs.open(client.client_id)
+        self.post("connect", tab=tab, client=client)
+        t_end = time.monotonic() + timeout
+        while self.view_of(tab) is None:  # the worker makes it (a solver may be building meanwhile)
+            if time.monotonic() > t_end:
+                raise UsageError(f"studio: the tab of client {client.client_id} did not open in {timeout:g} s")
+            time.sleep(0.01)
+        return self.views[client.client_id]
+
+    def close_tab(self, client_id: int, timeout: float = 60.0) -> None:
+        """Close the tab of ``client_id`` (the server does this when a browser tab leaves)."""
+        tab = self.tabs.close(client_id)
+        self.post("disconnect", tab=tab, client_id=client_id)
+        t_end = time.monotonic() + timeout
+        while client_id in self.views and time.monotonic() < t_end:
+            time.sleep(0.01)
+
+    def _open_view(self, client, tab: TabState) -> None:
+        """The connect job: the tab's widgets and meshes (sent to that client only, once)."""
+        if self.tabs.get(client.client_id) is not tab:  # it left before its view was made
+            return
+        old = self.views.pop(client.client_id, None)
+        if old is not None:
+            old.close()
+        view = StudioView(client, self.session, self.post, self.input_name, tab=tab, owner=self.owner)
+        self.views[client.client_id] = view
+        view.refresh(full=True)
+
+    def _close_view(self, client_id: int, tab: TabState | None) -> None:
+        """The disconnect job: forget the tab's widgets (the client and its scene are gone)."""
+        view = self.views.get(client_id)
+        if view is not None and (tab is None or view.tab is tab):
+            del self.views[client_id]
+            view.close()
+
     # -- jobs ----------------------------------------------------------------
-    def post(self, action: str, key=None, **kw) -> None:
-        """Post a job ``action`` for the worker; keyed jobs coalesce (latest wins)."""
+    def post(self, action: str, key=None, tab: TabState | None = None, **kw) -> None:
+        """Post a job ``action`` for the worker; keyed jobs coalesce (latest wins, per tab).
+
+        ``tab``: the tab it acts for (its frame, selection, view when the job runs); the
+        default tab (the oldest open one, else the script tab) without it."""
         if self._worker is not None:
-            self._worker.submit((action, kw), key=key)
+            tab = tab if tab is not None else self.tabs.default
+            kw["_tab"] = tab
+            self._worker.submit((action, kw), key=None if key is None else (tab.serial, key))
 
     def _report_error(self, e: BaseException) -> None:
         if isinstance(e, MeshseqError):
@@ -248,11 +335,15 @@ class Studio:
             log.exception("studio job failed", exc_info=e)
             msg = f"internal error: {type(e).__name__}: {e}"
         self.errors.append(msg)
-        self.session.state.status = msg
-        try:
-            self._refresh()
-        except Exception:  # the scene may be gone while stopping; nothing more to show
-            log.debug("refresh after error failed", exc_info=True)
+        tab = self._job_tab
+        with self.tabs.bind(tab):  # the error is the tab's whose job failed
+            self.session.state.status = msg
+            try:
+                v = self.view_of(self.tabs.current)
+                if v is not None and self.server is not None:
+                    v.refresh()
+            except Exception:  # the scene may be gone while stopping; nothing more to show
+                log.debug("refresh after error failed", exc_info=True)
 
     def _run_job(self, job) -> None:
         self._running = job
@@ -262,16 +353,29 @@ class Studio:
             self._running = None
 
     def _run_edit(self, job) -> None:
-        """Run one job from :data:`~meshseq.studio.actions.ACTIONS`; a job with an undo label is one
-        undo step (a gizmo drag, many pose jobs then its release, is one), and if it fails it
-        changes nothing and leaves no step."""
+        """Run one job from :data:`~meshseq.studio.actions.ACTIONS` with its tab bound; a job with an
+        undo label is one undo step (a gizmo drag, many pose jobs then its release, is one), and
+        if it fails it changes nothing and leaves no step."""
         action, kw = job
+        tab = kw.get("_tab") or self.tabs.default
+        self._job_tab = tab
+        with self.tabs.bind(tab):
+            self._run_bound(action, kw, tab)
+
+    def _run_bound(self, action: str, kw: dict, tab: TabState) -> None:
+        if action == "connect":
+            self._open_view(kw["client"], tab)
+            return
+        if action == "disconnect":
+            self._close_view(kw["client_id"], tab)
+            return
         act = ACTIONS.get(action)
         if act is None:
             raise UsageError(f"studio: unknown action {action!r}")
         label = act.label
         if action == "pick" and kw.get("mode", "create handle") != "create handle":
             label = None
+        solves = self.session.solves
         if label is not None:
             s = self.session
             new_step = not (action == "drag" and self.drag_checkpoint)
@@ -289,10 +393,24 @@ class Studio:
                 raise
         else:
             act.run(self, kw)
+        st = self.session.state
+        pose = action == "drag" and not kw.get("final", False)
+        if action == "solver_ready":  # every tab is waiting for it
+            for t in self.tabs.all():
+                t.status = st.status
+        elif (label is not None and not pose) or action in TOLD:
+            st.tell_others(f"another tab: {st.status}")  # an edit they share: they see it, and are told
+        me = self.view_of(tab)
         if act.refresh == "text":
-            self.view.refresh_text()
-        elif action == "drag" and not kw.get("final", False):
-            self.view.refresh_drag()  # a pose of a gizmo drag: the mesh and markers only
+            self._refresh(text=True)
+        elif pose:
+            frame = tab.frame if kw.get("frame") is None else int(kw["frame"])
+            for v in self._live_views():
+                with self.tabs.bind(v.tab):
+                    v.refresh_drag() if v is me else v.refresh_follow(frame)  # only tabs showing that frame
+        elif (action in TAB_ONLY or label is None and action == "pick") and self.session.solves == solves:
+            if me is not None and self.server is not None:
+                me.refresh(full=act.refresh == "full")  # this tab's view changed, nobody else's
         else:
             self._refresh(full=act.refresh == "full")
 
@@ -320,9 +438,11 @@ class Studio:
         return p
 
     def replaced(self, kw) -> None:
-        """An overwrite is confirmed once: "Replace existing" is unticked after a write that used it."""
-        if kw.get("force") and self.view is not None:
-            self.view.g_force.value = False
+        """An overwrite is confirmed once: "Replace existing" is unticked (in the tab that wrote)
+        after a write that used it."""
+        v = self.current_view()
+        if kw.get("force") and v is not None:
+            v.g_force.value = False
 
     def path(self, p, what: str = "path") -> Path:
         """A path typed in the panel, inside the work folder (see :func:`.safety.resolve_in`)."""
@@ -332,9 +452,15 @@ class Studio:
         """The Propagate button: the library's propagate, with a progress bar that moves all the time."""
         s = self.session
         st = s.state
-        bar = self.view.g_progress
-        bar.value = 0.0
-        bar.animated = True
+        me = self.tabs.current
+
+        def bars(value: float, animated: bool | None = None) -> None:  # every tab's: the edit is theirs too
+            for v in self._live_views():
+                v.g_progress.value = value
+                if animated is not None:
+                    v.g_progress.animated = animated
+
+        bars(0.0, True)
         done = {"n": 0, "total": s.seq.n_frames}
         phase = {"keyframes": True}
 
@@ -343,9 +469,11 @@ class Studio:
                 raise Stopped("propagate: stopped, the studio is shutting down")
 
         def show(text: str, value: float) -> None:
-            st.status = text
-            bar.value = float(np.clip(value, 0, 100))
-            self.view.refresh_text()
+            # on the worker and on the ticker thread: every tab's status line, each tab bound in turn
+            for t in self.tabs.all():
+                t.status = text if t is me else f"another tab: {text}"
+            bars(float(np.clip(value, 0, 100)))
+            self._refresh(text=True)
 
         def tick_keyframes():
             # the keyframes are solved inside the library's propagate, which reports only frames:
@@ -380,14 +508,18 @@ class Studio:
             phase["keyframes"] = False
             if ticker is not None:
                 ticker.join(1.0)
-            bar.animated = False
-        bar.value = 100.0
+            bars(100.0, False)
         st.set_view("edited")
         st.play(True)
 
-    def _refresh(self, full: bool = False) -> None:
-        if self.view is not None and self.server is not None:
-            self.view.refresh(full=full)
+    def _live_views(self) -> list[StudioView]:
+        return [v for v in list(self.views.values()) if not v.closed] if self.server is not None else []
+
+    def _refresh(self, full: bool = False, text: bool = False) -> None:
+        """Redraw every open tab, each at its own frame with its own selection (``text``: the texts only)."""
+        for v in self._live_views():
+            with self.tabs.bind(v.tab):
+                v.refresh_text() if text else v.refresh(full=full)
 
     # -- playback --------------------------------------------------------------
     def _play_loop(self) -> None:
@@ -396,8 +528,9 @@ class Studio:
         while not self._stop.wait(1 / 60):
             now = time.perf_counter()
             dt, last = now - last, now
-            if self.session.state.tick(dt):
-                self.post("show", key="show")
+            for tab in self.tabs.all():  # each tab plays on its own
+                if tab.tick(dt):
+                    self.post("show", key="show", tab=tab)
             if now - last_status > 0.25:  # a background build's progress, four times a second
                 last_status = now
                 b = self.session.build_status()

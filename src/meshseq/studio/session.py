@@ -144,6 +144,7 @@ class EditSession:
         self.detect_params: dict = {}
         self.path: list[np.ndarray] | None = None
         self.previews: dict[int, np.ndarray] = {}
+        self.solves = 0  # keyframe solves shown so far (the studio redraws every tab after one)
         self.edited: MeshSequence | None = None
         self.report: dict | None = None
         self.last_solve_seconds: float | None = None
@@ -488,6 +489,7 @@ class EditSession:
             V, how = self._drag_step(ed, frame, t0), ""
         self.last_solve_seconds = time.perf_counter() - t0
         self.previews[int(frame)] = np.asarray(V)
+        self.solves += 1
         if final:  # not on every drag event: a changing status line re-renders the panel in the browser
             self.state.status = f"keyframe {frame}: solved in {1000 * self.last_solve_seconds:.0f} ms{how}"
         elif not self.state.status.startswith(f"keyframe {frame}: dragging"):
@@ -660,6 +662,8 @@ class EditSession:
         if kept is not None and self.to_spec() == kept:  # the same edit: its result still holds
             self.edited, self.report = before["edited"], before["report"]
             self.state.result_version = self.state.version
+        # the other tabs keep a selected handle the spec also has, else select nothing
+        self.state.fix_selections({name: ids for name, ids, _ in before["handles"]})
         self.prepare()
 
     def _load_spec(self, spec) -> None:
@@ -674,9 +678,7 @@ class EditSession:
         # fails the Load here (the session is restored), not the first solve later
         solver, options = self._lower_solver(sp.solver.model_dump(mode="json"))
         seq = self.seq
-        st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps)
-        st.radius, st.rings, st.region_mode, st.view = (self.state.radius, self.state.rings,
-                                                        self.state.region_mode, self.state.view)
+        st = StudioState(seq.n_frames, seq.n_vertices, self.state.fps, tabs=self.state.tabs)  # the tabs stay
         # selectors and rotations are read by the functions `meshseq edit` reads them with
         for name, hs in sp.handles.items():
             ids = select_handle(name, hs, seq)
@@ -745,6 +747,7 @@ class EditSession:
             "handles": [(h.name, h.ids.copy(), tuple(h.color)) for h in st.handles.values()],
             "keyframes": _copy_keyframes(st.keyframes),
             "influence": dict(st.influence), "selected": st.selected, "color_next": st._color_next,
+            "selections": {t.serial: t.selected for t in st.tabs.all()},
             "pin_others": st.pin_others,
             "path_points": [p.copy() for p in st.path_points],
             "foot_handles": list(self.foot_handles), "footprints": {k: list(v) for k, v in self.footprints.items()},
@@ -760,6 +763,7 @@ class EditSession:
 
     def restore(self, snap: dict) -> None:
         """Put back a :meth:`snapshot` (undo, redo, a failed load)."""
+        before = {n: h.ids for n, h in self.state.handles.items()}
         if "state" in snap:
             self.state = snap["state"]
         st = self.state
@@ -768,7 +772,14 @@ class EditSession:
             st.handles[name] = Handle(name, ids.copy(), color)
         st.keyframes = _copy_keyframes(snap["keyframes"])
         st.influence = dict(snap["influence"])
-        st.selected = snap["selected"] if snap["selected"] in st.handles else None
+        # selections are the tabs' own: a failed load puts back every tab's; undo / redo puts back
+        # the undoing tab's (when it was open then), and a tab whose handle went selects its namesake
+        # by vertices (a rename undone) or nothing
+        sels = snap.get("selections", {})
+        for t in st.tabs.all() if "state" in snap else [st.tab]:
+            if t.serial in sels:
+                t.selected = sels[t.serial] if sels[t.serial] in st.handles else None
+        st.fix_selections(before)
         st._color_next, st.pin_others = snap["color_next"], snap["pin_others"]
         st.path_points = [p.copy() for p in snap["path_points"]]
         st.footprints = [fp for n in snap["foot_handles"] for fp in snap["footprints"].get(n, [])]

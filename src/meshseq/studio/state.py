@@ -3,10 +3,21 @@
 UI callbacks only change this state (or post a job that does); the work
 (solving, propagating, saving) happens in :mod:`meshseq.studio.session`.
 Everything here is testable without a browser.
+
+Two kinds of state live here.  The *document* (:class:`StudioState`: handles, keyframes,
+influence intervals, footprints, the sketched path, the version) is one per studio and shared
+by every browser tab.  The *view* (:class:`TabState`: current frame, playback, view mode,
+selected handle, region settings, status line) is one per tab; :class:`Tabs` holds them, and
+:class:`StudioState`'s ``frame``, ``selected``, ``status`` … read and write the tab *bound* on
+the calling thread (:meth:`Tabs.bind`; the studio's worker binds the tab whose job it runs),
+else the default tab (the oldest open one; the script tab when none is open).
 """
 
 from __future__ import annotations
 
+import contextlib
+import itertools
+import threading
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -15,7 +26,7 @@ import numpy as np
 from ..core.errors import UsageError
 from .safety import md_escape
 
-__all__ = ["PALETTE", "Handle", "HandleEdit", "RegionMode", "StudioState", "ViewMode"]
+__all__ = ["PALETTE", "Handle", "HandleEdit", "RegionMode", "StudioState", "TabState", "Tabs", "ViewMode"]
 
 ViewMode = Literal["original", "edited", "overlay"]
 RegionMode = Literal["sphere", "rings"]
@@ -81,49 +92,53 @@ def _check_name(name) -> str:
     return name
 
 
-class StudioState:
-    """Handles, selection, keyframes, current frame, view mode and playback.
+class TabState:
+    """What one browser tab looks at: not part of the edit, never saved, never undone.
 
     Parameters
     ----------
     n_frames : int
-        Frames of the sequence being edited.
-    n_vertices : int
     fps : float
-        Playback rate (the sequence's own by default).
+    key : hashable, optional
+        The tab's id (viser's client id); None for the script tab.
 
-    Notes
-    -----
-    ``version`` increases on every change that alters the edit (handles,
-    keyframes); :attr:`result_stale` compares it with the version the last
-    propagated result was computed at.
+    Attributes
+    ----------
+    frame, playing, fps, view, selected, region_mode, radius, rings, status
+        The current frame, playback (and its rate), view mode, selected handle, how a
+        click grows a handle, and the status line of this tab.
     """
 
-    def __init__(self, n_frames: int, n_vertices: int, fps: float = 30.0):
+    _serial = itertools.count(1)
+
+    def __init__(self, n_frames: int, fps: float = 30.0, key=None):
+        self.key = key
+        self.serial = next(TabState._serial)  # distinct even when viser reuses a client id
         self.n_frames = int(n_frames)
-        self.n_vertices = int(n_vertices)
         self.frame = 0
         self.playing = False
         self.fps = float(fps)
         self.view: ViewMode = "edited"
+        self.selected: str | None = None
         self.region_mode: RegionMode = "sphere"
         self.radius = 0.05
         self.rings = 2
-        self.pin_others = True
-        self.handles: dict[str, Handle] = {}
-        self.selected: str | None = None
-        self.keyframes: dict[int, dict[str, HandleEdit]] = {}
-        self.influence: dict[int, tuple[int, int]] = {}  # keyframe -> (first, last) frames it acts on
-        self.footprints: list = []
-        self.selected_footprint: int | None = None
-        self.path_points: list[np.ndarray] = []
-        self.sketching = False
         self.status = "ready"
-        self.progress = 0.0
-        self.version = 0
-        self.result_version: int | None = None
         self._play_clock = 0.0
-        self._color_next = 0
+
+    def fresh(self, key) -> TabState:
+        """A new tab's view: frame 0, edited, nothing selected, playback stopped, this tab's
+        rate and region settings (the studio's defaults)."""
+        t = TabState(self.n_frames, self.fps, key)
+        t.region_mode, t.radius, t.rings = self.region_mode, self.radius, self.rings
+        return t
+
+    def copy(self, key) -> TabState:
+        """Another tab's view, the same as this one (the first tab takes over the script's)."""
+        t = TabState(self.n_frames, self.fps, key)
+        for a in ("frame", "playing", "view", "selected", "region_mode", "radius", "rings", "status"):
+            setattr(t, a, getattr(self, a))
+        return t
 
     # -- frames and playback ----------------------------------------------
     def set_frame(self, k) -> int:
@@ -177,6 +192,176 @@ class StudioState:
             if int(rings) != rings or rings < 0:
                 raise UsageError(f"rings: expected a non-negative integer, got {rings!r}")
             self.rings = int(rings)
+
+
+class Tabs:
+    """The views of one studio: the script tab (scripts, tests, the command line) and one
+    :class:`TabState` per open browser tab.
+
+    The *current* tab of a thread is the one :meth:`bind` set on it, else :attr:`default`:
+    the oldest open tab, or the script tab when no tab is open.
+    """
+
+    def __init__(self, n_frames: int, fps: float = 30.0):
+        self.script = TabState(n_frames, fps, None)
+        self._open: dict = {}  # key -> TabState, oldest first
+        self._lock = threading.Lock()
+        self._local = threading.local()
+
+    def open(self, key) -> TabState:
+        """A tab for a new client: the first one takes over the script tab's view (what the command
+        line or a script set up before the browser came), later ones start fresh."""
+        with self._lock:
+            if key in self._open:
+                return self._open[key]
+            t = self.script.copy(key) if not self._open else self.script.fresh(key)
+            self._open[key] = t
+            return t
+
+    def close(self, key) -> TabState | None:
+        """Forget the tab of a client that left (its state goes with it)."""
+        with self._lock:
+            return self._open.pop(key, None)
+
+    def get(self, key) -> TabState | None:
+        with self._lock:
+            return self._open.get(key)
+
+    def open_tabs(self) -> list[TabState]:
+        with self._lock:
+            return list(self._open.values())
+
+    def all(self) -> list[TabState]:
+        """The script tab and every open tab."""
+        return [self.script, *self.open_tabs()]
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._open)
+
+    @property
+    def default(self) -> TabState:
+        with self._lock:
+            return next(iter(self._open.values()), self.script)
+
+    @property
+    def current(self) -> TabState:
+        t = getattr(self._local, "tab", None)
+        return t if t is not None else self.default
+
+    @contextlib.contextmanager
+    def bind(self, tab: TabState | None):
+        """Make ``tab`` the current tab of this thread for the block (None: keep the current one)."""
+        prev = getattr(self._local, "tab", None)
+        if tab is not None:
+            self._local.tab = tab
+        try:
+            yield self.current
+        finally:
+            self._local.tab = prev
+
+
+def _tab_attr(name: str, doc: str):
+    """A :class:`StudioState` attribute that is the current tab's (see :class:`Tabs`)."""
+    return property(lambda self: getattr(self.tabs.current, name),
+                    lambda self, v: setattr(self.tabs.current, name, v), doc=doc)
+
+
+class StudioState:
+    """The edit (handles, keyframes, influence, footprints, sketched path) and, through
+    :attr:`tabs`, the view of the current tab.
+
+    Parameters
+    ----------
+    n_frames : int
+        Frames of the sequence being edited.
+    n_vertices : int
+    fps : float
+        Playback rate (the sequence's own by default).
+    tabs : Tabs, optional
+        The views to share (a state rebuilt by Load spec keeps the tabs of the one it replaces).
+
+    Notes
+    -----
+    ``version`` increases on every change that alters the edit (handles,
+    keyframes); :attr:`result_stale` compares it with the version the last
+    propagated result was computed at.  ``frame``, ``playing``, ``fps``, ``view``,
+    ``selected``, ``region_mode``, ``radius``, ``rings`` and ``status`` are the current
+    tab's (:class:`TabState`).
+    """
+
+    frame = _tab_attr("frame", "The current tab's frame.")
+    playing = _tab_attr("playing", "Whether the current tab plays.")
+    fps = _tab_attr("fps", "The current tab's playback rate.")
+    view = _tab_attr("view", "The current tab's view mode.")
+    selected = _tab_attr("selected", "The current tab's selected handle (None: none).")
+    region_mode = _tab_attr("region_mode", "How a click in the current tab grows a handle.")
+    radius = _tab_attr("radius", "The current tab's sphere radius.")
+    rings = _tab_attr("rings", "The current tab's ring count.")
+    status = _tab_attr("status", "The current tab's status line.")
+    _play_clock = _tab_attr("_play_clock", "The current tab's playback clock.")
+
+    def __init__(self, n_frames: int, n_vertices: int, fps: float = 30.0, tabs: Tabs | None = None):
+        self.n_frames = int(n_frames)
+        self.n_vertices = int(n_vertices)
+        self.tabs = tabs if tabs is not None else Tabs(n_frames, fps)
+        self.pin_others = True
+        self.handles: dict[str, Handle] = {}
+        self.keyframes: dict[int, dict[str, HandleEdit]] = {}
+        self.influence: dict[int, tuple[int, int]] = {}  # keyframe -> (first, last) frames it acts on
+        self.footprints: list = []
+        self.selected_footprint: int | None = None
+        self.path_points: list[np.ndarray] = []
+        self.sketching = False
+        self.progress = 0.0
+        self.version = 0
+        self.result_version: int | None = None
+        self._color_next = 0
+
+    @property
+    def tab(self) -> TabState:
+        """The current tab (see :class:`Tabs`)."""
+        return self.tabs.current
+
+    # -- frames and playback (the current tab's) -----------------------------
+    def set_frame(self, k) -> int:
+        """Go to frame ``k`` (an integer in ``0..n_frames-1``)."""
+        return self.tab.set_frame(k)
+
+    def set_fps(self, fps) -> None:
+        self.tab.set_fps(fps)
+
+    def play(self, on: bool = True) -> None:
+        self.tab.play(on)
+
+    def tick(self, dt: float) -> bool:
+        """Advance the current tab's playback by ``dt`` seconds (looping); True when the frame changed."""
+        return self.tab.tick(dt)
+
+    def set_view(self, view: str) -> None:
+        self.tab.set_view(view)
+
+    def set_region(self, mode: str | None = None, radius: float | None = None, rings: int | None = None) -> None:
+        self.tab.set_region(mode=mode, radius=radius, rings=rings)
+
+    def tell_others(self, text: str) -> None:
+        """Put ``text`` on the status line of every tab but the current one (an edit they share)."""
+        me = self.tab
+        for t in self.tabs.all():
+            if t is not me:
+                t.status = text
+
+    def fix_selections(self, before: dict[str, np.ndarray]) -> None:
+        """After the handles changed wholesale (undo, redo): a tab whose selected handle is gone
+        selects the handle with the same vertices (a rename undone), else nothing.
+
+        ``before`` maps the handle names before the change to their vertex ids."""
+        for t in self.tabs.all():
+            if t.selected is None or t.selected in self.handles:
+                continue
+            ids = before.get(t.selected)
+            t.selected = next((h.name for h in self.handles.values()
+                               if ids is not None and np.array_equal(h.ids, ids)), None)
 
     # -- handles -----------------------------------------------------------
     def next_name(self) -> str:
@@ -232,8 +417,9 @@ class StudioState:
             if not self.keyframes[k]:
                 del self.keyframes[k]
                 self.influence.pop(k, None)
-        if self.selected == name:
-            self.selected = next(iter(self.handles), None)
+        for t in self.tabs.all():  # every tab that had it selected moves on
+            if t.selected == name:
+                t.selected = next(iter(self.handles), None)
         self.version += 1
 
     def rename_handle(self, old: str, new: str) -> None:
@@ -249,8 +435,9 @@ class StudioState:
         for edits in self.keyframes.values():
             if old in edits:
                 edits[new] = edits.pop(old)
-        if self.selected == old:
-            self.selected = new
+        for t in self.tabs.all():
+            if t.selected == old:
+                t.selected = new
         self.version += 1
 
     def set_color(self, name: str, color) -> None:

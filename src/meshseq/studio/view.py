@@ -1,15 +1,21 @@
 """The studio's widgets: the viser scene and panel, what their events post, and how they mirror the state.
 
-:class:`StudioView` is made once the viser server runs.  Every widget is an attribute set in
-its constructor.  Its event callbacks read the widgets (never the session's state) and *post*
-a job (``post(action, key=None, **kw)``, see :mod:`meshseq.studio.actions`); :meth:`refresh`
-and :meth:`refresh_text`, run on the studio's worker after each job, copy the session's state
-into the widgets.  Mesh updates send vertex positions only (the mesh handles' ``vertices``).
+One :class:`StudioView` per browser tab (viser client), made when the tab connects, on that
+client's own ``client.gui`` and ``client.scene``: each tab has its own panel (what it types
+stays in it until applied), its own frame, selection and view mode (its
+:class:`~meshseq.studio.state.TabState`) and its own copy of the meshes, sent once when it
+connects.  Every widget is an attribute set in the constructor.  Its event callbacks read the
+widgets (never the session's state) and *post* a job for their tab (``post(action, key=None,
+tab=..., **kw)``, see :mod:`meshseq.studio.actions`); :meth:`refresh` and :meth:`refresh_text`,
+run on the studio's worker with the tab bound, copy the session's state into the widgets.  Mesh
+updates send vertex positions only (the mesh handles' ``vertices``).  :func:`configure_server`
+sets what all tabs share (lights, up direction, initial camera, panel label).
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import typing
 from collections.abc import Callable
 
@@ -20,13 +26,14 @@ from ..rotations.quaternion import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from ..spec.models import SolverSpec
 from .safety import md_escape
 from .session import EditSession
+from .state import TabState
 
 try:  # keyframe marks on the slider: a private prop of viser's slider (the button group remains)
     from viser._gui_api import _build_slider_marks
 except ImportError:  # pragma: no cover -- another viser
     _build_slider_marks = None
 
-__all__ = ["DEFAULT_CHOICE", "StudioView", "option_choices"]
+__all__ = ["DEFAULT_CHOICE", "GizmoOwner", "StudioView", "configure_server", "ground_plane", "option_choices"]
 
 #: the dropdown entry of an option whose default depends on others (``keyframe_init``)
 DEFAULT_CHOICE = "(default)"
@@ -79,28 +86,90 @@ def _user(fn):
     return cb
 
 
+def configure_server(server, session: EditSession) -> None:
+    """What every tab shares, set once on the server: lights, up direction, initial camera, the
+    panel's label and theme."""
+    seq = session.seq
+    server.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
+    # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
+    # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
+    server.scene.configure_environment_map(None)
+    up = session.up_vector
+    server.scene.set_up_direction(tuple(up))
+    lo, hi = seq.bbox
+    centre = (lo + hi) / 2
+    diag = seq.diagonal
+    server.initial_camera.look_at = tuple(centre)
+    # look from the side (perpendicular to the longest ground extent) and a little above
+    ext_ground = (hi - lo) * (1 - np.abs(up))
+    side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
+    server.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
+    server.initial_camera.up = tuple(up)
+    server.gui.set_panel_label("meshseq studio")
+    server.gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
+
+
+def ground_plane(session: EditSession) -> tuple[np.ndarray, np.ndarray]:
+    """``(point, up)``: the ground plane (at the lowest point along the up axis, below the centre)."""
+    lo, hi = session.seq.bbox
+    up = session.up_vector
+    centre = (lo + hi) / 2
+    return centre - (centre @ up) * up + session.ground_height() * up, up
+
+
+class GizmoOwner:
+    """Which tab's drag owns the handle gizmo (one drag at a time across the tabs of a studio)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.view: StudioView | None = None
+
+    def take(self, view: StudioView) -> bool:
+        """True when ``view`` may drag now (nobody else does); it then owns the gizmo."""
+        with self._lock:
+            if self.view is not None and self.view is not view:
+                return False
+            self.view = view
+            return True
+
+    def release(self, view: StudioView) -> None:
+        with self._lock:
+            if self.view is view:
+                self.view = None
+
+
 class StudioView:
-    """The scene and panel of one studio.
+    """The scene and panel of one browser tab.
 
     Parameters
     ----------
-    server : viser.ViserServer
+    client : viser.ClientHandle
+        The tab: widgets and scene nodes are made on its ``gui`` and ``scene`` (only it sees them).
     session : EditSession
     post : callable
-        ``post(action, key=None, **kw)``: queue a job for the studio's worker.
+        ``post(action, key=None, tab=None, **kw)``: queue a job for the studio's worker; the view
+        posts with its own ``tab``.
     input_name : str
         Shown at the top of the panel and used for the default file names.
+    tab : TabState, optional
+        This tab's view state (frame, selection, …); a fresh one without it.
+    owner : GizmoOwner, optional
+        Shared by the studio's views: one drag owns the gizmo at a time.
     """
 
-    def __init__(self, server, session: EditSession, post: Callable, input_name: str):
-        self.server = server
+    def __init__(self, client, session: EditSession, post: Callable, input_name: str,
+                 tab: TabState | None = None, owner: GizmoOwner | None = None):
+        self.client = client
+        self.client_id = getattr(client, "client_id", None)
         self.session = session
-        self.post = post
+        self.tab = tab if tab is not None else session.state.tabs.script.fresh(self.client_id)
+        self._post = post
         self.input_name = input_name
         # gizmo ownership: one drag at a time, from one tab
+        self.owner = owner if owner is not None else GizmoOwner()
         self.gizmo_for: tuple[str, int] | None = None  # (handle, frame) the gizmo stands for
-        self.drag: tuple[str, int] | None = None  # (handle, frame) of the gizmo drag in progress
-        self.drag_client: int | None = None  # the tab whose drag owns the gizmo
+        self.drag: tuple[str, int] | None = None  # (handle, frame) of this tab's gizmo drag in progress
+        self.drag_client: int | None = None  # the client of that drag (this tab's)
         self.drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # its last client pose (position, wxyz)
         self.fp_drag: tuple[str, int] | None = None  # (handle, index) of the footprint drag in progress
         self.fp_drag_position: np.ndarray | None = None  # its last client position
@@ -109,31 +178,25 @@ class StudioView:
         self.fp_points = None
         self.path_line = None
         self.commands: dict = {}
+        self.closed = False
         self._build_scene()
         self._build_panel()
         self._connect()
 
+    def post(self, action: str, key=None, **kw) -> None:
+        """Post a job for this tab (its frame, selection and texts when the job runs)."""
+        self._post(action, key=key, tab=self.tab, **kw)
+
     # -- scene ---------------------------------------------------------------
     def _build_scene(self) -> None:
-        srv = self.server
+        srv = self.client  # the tab's own scene: its meshes are sent to it once, here
         s = self.session
         seq = s.seq
-        srv.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
-        # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
-        # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
-        srv.scene.configure_environment_map(None)
         up = s.up_vector
-        srv.scene.set_up_direction(tuple(up))
         lo, hi = seq.bbox
         centre = (lo + hi) / 2
         diag = seq.diagonal
         self.point_size = 0.012 * diag
-        srv.initial_camera.look_at = tuple(centre)
-        # look from the side (perpendicular to the longest ground extent) and a little above
-        ext_ground = (hi - lo) * (1 - np.abs(up))
-        side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
-        srv.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
-        srv.initial_camera.up = tuple(up)
         F = seq.faces
         self.m_edited = srv.scene.add_mesh_simple(
             "/edited", s.display_vertices(), F, color=EDITED_COLOR, side="double", cast_shadow=False,
@@ -144,7 +207,7 @@ class StudioView:
         # ground: a clickable quad at the lowest point along the up axis, for sketching paths
         a, b = [np.eye(3)[i] for i in range(3) if abs(up[i]) < 0.5]
         half = 0.9 * diag
-        c0 = centre - (centre @ up) * up + s.ground_height() * up
+        c0, _ = ground_plane(s)
         quad = np.array([c0 - half * a - half * b, c0 + half * a - half * b, c0 + half * a + half * b,
                          c0 - half * a + half * b])
         self.m_ground = srv.scene.add_mesh_simple(
@@ -158,19 +221,17 @@ class StudioView:
 
     # -- panel ---------------------------------------------------------------
     def _build_panel(self) -> None:
-        gui = self.server.gui
+        gui = self.client.gui
         s = self.session
-        st = s.state
+        st = s.state  # the studio binds this tab while it builds the view
         T = s.seq.n_frames
-        gui.set_panel_label("meshseq studio")
-        gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
         # Status and timeline live in a panel of their own (docked at the bottom), so they stay
         # in view whatever the main panel is scrolled to.
         self.timeline_panel = gui.add_panel()
         with self.timeline_panel.add_tab("Timeline"):
             self.g_status = gui.add_markdown("*starting …*")
             self.g_progress = gui.add_progress_bar(0.0)
-            self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=0,
+            self.g_frame = gui.add_slider("Frame", min=0, max=max(T - 1, 1), step=1, initial_value=st.frame,
                                           disabled=T < 2)
             self.g_keyframes = gui.add_button_group("Keyframes", ("(none)",),
                                                     hint="click a keyframe to go to it (\u2191 / \u2193)")
@@ -249,7 +310,7 @@ class StudioView:
 
     # -- events: each posts one job --------------------------------------------
     def _connect(self) -> None:
-        post = self.post
+        post = self.post  # this tab's
         force = lambda: bool(self.g_force.value)  # noqa: E731
         handle = lambda: None if self.g_handle.value == "(none)" else self.g_handle.value  # noqa: E731
         # widget -> (event, the job it posts); the lambdas read widgets, never the session
@@ -297,7 +358,7 @@ class StudioView:
 
     def _build_hotkeys(self) -> None:
         """Keyboard shortcuts (viser's command palette; they do not fire while typing in a field)."""
-        post = self.post
+        post = self.post  # this tab's
         keys = [
             ("Play / pause", "space", None, lambda e: post("play", on=None)),
             ("Previous frame", "arrowleft", None, lambda e: post("step", key="frame", delta=-1)),
@@ -311,7 +372,7 @@ class StudioView:
         ]
         for label, key, mod, fn in keys:
             try:
-                c = self.server.gui.add_command(label, hotkey=key, modifier=mod)
+                c = self.client.gui.add_command(label, hotkey=key, modifier=mod)
             except Exception:  # an older viser without commands: the buttons remain
                 log.debug("no command palette", exc_info=True)
                 return
@@ -322,7 +383,7 @@ class StudioView:
         mode = self.g_click.value
         if mode == "nothing":
             return
-        which = "original" if event.target is self.m_original and self.session.state.view == "original" else "edited"
+        which = "original" if event.target is self.m_original and self.tab.view == "original" else "edited"
         self.post("pick", origin=tuple(event.ray_origin), direction=tuple(event.ray_direction), which=which,
                   mode=mode, name=self.g_name.value.strip())
 
@@ -346,10 +407,12 @@ class StudioView:
             if self.gizmo_for is None:
                 return
             if self.drag is not None and self.drag_client != event.client_id:
+                return  # one drag per tab (a second pointer of the same tab)
+            if not self.owner.take(self):
                 self.tell(event.client, "The gizmo is being dragged in another tab; try again when it is released.")
                 return
             self.drag, self.drag_client, self.drag_pose = self.gizmo_for, event.client_id, None
-            if self.session.state.playing:
+            if self.tab.playing:
                 self.post("play", on=False)  # a drag edits the frame it started on
             return
         if self.drag is None or event.client_id != self.drag_client:
@@ -359,6 +422,7 @@ class StudioView:
         if final:
             position, wxyz = self.drag_pose or (event.target.position, event.target.wxyz)
             self.drag, self.drag_client, self.drag_pose = None, None, None
+            self.owner.release(self)
         else:
             position = np.array(event.target.position, float)
             wxyz = np.array(event.target.wxyz, float)
@@ -366,6 +430,20 @@ class StudioView:
         t = np.asarray(position, float) - self.session.original_centroid(name, frame)
         self.post("drag", key=None if final else "drag", name=name, frame=frame, translate=t,
                   rotation=quat_wxyz_to_matrix(wxyz), final=final)
+
+    def close(self) -> None:
+        """The tab left: a drag it had in progress is released at its last pose (so the keyframe
+        and its undo step are whole) and the gizmo is free for the other tabs."""
+        self.closed = True
+        if self.drag is not None:
+            name, frame = self.drag
+            pose = self.drag_pose
+            self.drag, self.drag_client, self.drag_pose = None, None, None
+            if pose is not None:
+                t = np.asarray(pose[0], float) - self.session.original_centroid(name, frame)
+                self.post("drag", name=name, frame=frame, translate=t, rotation=quat_wxyz_to_matrix(pose[1]),
+                          final=True)
+        self.owner.release(self)
 
     def on_apply_offset(self, event) -> None:
         # the texts as typed (parsed by the job: a bad number is refused on the status line);
@@ -440,7 +518,7 @@ class StudioView:
         s = self.session
         st = s.state
         k = st.frame
-        with self.server.atomic():
+        with self.client.atomic():
             self._refresh_meshes(k)
             self._refresh_handles(k, full)
             self._refresh_footprints(full)
@@ -450,7 +528,7 @@ class StudioView:
                 self.g_frame.value = k
             if self.g_view.value != st.view:
                 self.g_view.value = st.view
-            names = tuple(st.handles) or ("(none)",)
+            names = ("(none)", *st.handles)  # "(none)" stays a choice: a tab with nothing selected shows it
             if tuple(self.g_handle.options) != names:
                 self.g_handle.options = names
             want = st.selected or "(none)"
@@ -476,10 +554,29 @@ class StudioView:
             return
         V = s.display_vertices(st.frame, "edited")
         ids = np.concatenate([h.ids for h in st.handles.values()])
-        with self.server.atomic():
+        with self.client.atomic():
             self.m_edited.vertices = V
             if self.h_points.points.shape[0] == ids.size:
                 self.h_points.points = V[ids].astype(np.float32)
+            self.refresh_text()
+
+    def refresh_follow(self, frame: int) -> None:
+        """After a pose of another tab's gizmo drag at ``frame``: when this tab shows that frame
+        edited (or overlaid), its edited mesh, handle markers and gizmo follow; otherwise only its
+        texts change (nothing is sent for a frame it does not show)."""
+        s = self.session
+        st = s.state
+        if st.frame != int(frame) or st.view == "original" or self.h_points is None or not st.handles:
+            self.refresh_text()
+            return
+        V = s.display_vertices(st.frame, "edited")
+        ids = np.concatenate([h.ids for h in st.handles.values()])
+        with self.client.atomic():
+            self.m_edited.vertices = V
+            if self.h_points.points.shape[0] == ids.size:
+                self.h_points.points = V[ids].astype(np.float32)
+            if self.drag is None and st.selected in st.handles:
+                self.gizmo.position = tuple(s.handle_centroid(st.selected, st.frame))
             self.refresh_text()
 
     def _refresh_meshes(self, k: int) -> None:
@@ -511,7 +608,7 @@ class StudioView:
                 cols = np.concatenate([np.tile(h.color, (h.ids.size, 1)) for h in st.handles.values()])
                 if self.h_points is not None:
                     self.h_points.remove()
-                self.h_points = self.server.scene.add_point_cloud(
+                self.h_points = self.client.scene.add_point_cloud(
                     "/handles", points=V[ids].astype(np.float32), colors=cols.astype(np.uint8),
                     point_size=self.point_size, point_shape="circle", precision="float32")
             else:
@@ -550,7 +647,7 @@ class StudioView:
         if full or self.fp_points is None or self.fp_points.points.shape[0] != len(P):
             if self.fp_points is not None:
                 self.fp_points.remove()
-            self.fp_points = self.server.scene.add_point_cloud(
+            self.fp_points = self.client.scene.add_point_cloud(
                 "/footprints", points=P, colors=cols, point_size=2 * self.point_size, point_shape="square",
                 precision="float32")
         else:
@@ -570,7 +667,7 @@ class StudioView:
             seg = np.stack([P[:-1], P[1:]], axis=1)
             if self.path_line is not None:
                 self.path_line.remove()
-            self.path_line = self.server.scene.add_line_segments("/path", seg, colors=PATH_COLOR, thickness=3.0,
+            self.path_line = self.client.scene.add_line_segments("/path", seg, colors=PATH_COLOR, thickness=3.0,
                                                                  thickness_units="screen")
         elif self.path_line is not None:
             self.path_line.remove()
