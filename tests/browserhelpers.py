@@ -47,6 +47,28 @@ def open_studio(pw, studio, profile, width: int = 1280, height: int = 800):
     return ctx, page
 
 
+def open_tab(ctx, studio):
+    """Another tab of the browser ``ctx`` on the studio's URL: ``(page, view)``, once its panel is up;
+    ``view`` is the studio's view of that tab (:class:`meshseq.studio.view.StudioView`)."""
+    before = set(studio.server.get_clients())
+    page = ctx.new_page()
+    page.set_default_timeout(UI_TIMEOUT_MS)
+    page.goto(studio.url)
+    page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=UI_TIMEOUT_MS)
+    wait_for(lambda: set(studio.server.get_clients()) - before, what="the tab to connect")
+    (cid,) = set(studio.server.get_clients()) - before
+    wait_for(lambda: cid in studio.views, what="the tab's view")
+    return page, studio.views[cid]
+
+
+def view_of(studio, before: set):
+    """The studio's view of the one client that connected since ``before`` (a set of client ids)."""
+    wait_for(lambda: len(set(studio.server.get_clients()) - before) == 1, what="one new tab")
+    (cid,) = set(studio.server.get_clients()) - before
+    wait_for(lambda: cid in studio.views, what="the tab's view")
+    return studio.views[cid]
+
+
 def row_inputs(page, label: str):
     """The <input>s of the panel row whose label text is exactly ``label``."""
     lab = page.locator("p", has_text=re.compile(rf"^{re.escape(label)}$")).first

@@ -58,21 +58,23 @@ def settled_screenshot(page, timeout: float = WAIT_S) -> np.ndarray:
         prev = cur
 
 
-def find_up_arrow(page, studio) -> tuple[float, float]:
-    """A pixel on the cone of the gizmo's up (green) arrow.
+def find_up_arrow(page, studio, view=None) -> tuple[float, float]:
+    """A pixel on the cone of the gizmo's up (green) arrow in ``page`` (the tab of ``view``; the
+    studio's default tab without it).
 
     The gizmo's pixels are those that change when it is hidden; the green ones
     are the up arrow and its rotation arc, and the topmost is the arrow's tip.
     """
+    view = view if view is not None else studio.view
     shown = settled_screenshot(page)
-    studio.view.gizmo.visible = False
+    view.gizmo.visible = False
     t_end = time.monotonic() + WAIT_S
     while True:  # until the page shows the gizmo gone
         hidden = settled_screenshot(page)
         changed = np.abs(shown - hidden).sum(axis=2) > 60
         if changed.sum() > 20 or time.monotonic() > t_end:
             break
-    studio.view.gizmo.visible = True
+    view.gizmo.visible = True
     t_end = time.monotonic() + WAIT_S
     while time.monotonic() < t_end:  # until the page shows it back
         if (np.abs(settled_screenshot(page) - shown).sum(axis=2) > 60).sum() <= 20:

@@ -152,6 +152,9 @@ def test_handle_name_cannot_read_server_images(tmp_path):
     (work / "s.json").write_text(json.dumps(spec))
     studio = Studio(seq, port=0, workdir=work).start()
     try:
+        from tabhelpers import fake_tab
+
+        fake_tab(studio)  # a tab before the browser's: its panel is checked on the server too
         studio.post("load_spec", path="s.json")
         assert studio.wait_idle(30) and not studio.errors, studio.errors
         assert "data:image" not in studio.view.g_handles._markdown and "data:image" not in studio.view.g_status._markdown

@@ -141,6 +141,7 @@ def test_an_edit_shows_in_every_tab_at_its_own_frame_and_undo_anywhere_undoes_it
     assert studio.wait_idle(60)
     assert np.allclose(b.m_edited.vertices, V2, atol=1e-5)  # at A's frame B sees A's edit
     assert a.tab.frame == 2 and b.tab.selected == "base"
+    a.post("select", name="base")  # A selects something else after its edit (not an undo step)
     # B undoes A's edit: gone in both, and both are told
     b.post("undo")
     assert studio.wait_idle(60) and not studio.errors, studio.errors
@@ -148,7 +149,7 @@ def test_an_edit_shows_in_every_tab_at_its_own_frame_and_undo_anywhere_undoes_it
     assert np.allclose(a.m_edited.vertices, bar.vertices[2], atol=1e-6)
     assert np.allclose(b.m_edited.vertices, bar.vertices[2], atol=1e-6)
     assert "undid move handle" in a.g_status.content and "undid move handle" in b.g_status.content
-    assert a.tab.selected == "tip" and b.tab.selected == "base"  # undo leaves each tab's selection
+    assert a.tab.selected == "base" and b.tab.selected == "base"  # B's undo leaves A's selection alone
     a.post("redo")
     assert studio.wait_idle(120) and s.state.keyframe_frames() == [2]
     assert "redid move handle" in b.g_status.content
@@ -210,6 +211,7 @@ def test_one_drag_owns_the_gizmo_across_tabs(two, bar):
 
 
 def test_a_drag_pose_is_sent_only_to_tabs_showing_its_frame(two, bar):
+    # counted on each client's outgoing buffer: a tab at another frame is sent nothing per pose
     studio, a, b = two
     s = studio.session
     c = s.original_centroid("tip", 2)

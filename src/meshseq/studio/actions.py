@@ -61,7 +61,9 @@ def _nothing(app: Studio, kw: dict) -> None:
 def _solver_ready(app: Studio, kw: dict) -> None:
     s = app.session
     done = s.solve_unsolved()
-    app.show_keyframe()
+    for tab in app.tabs.all():  # every tab standing at a keyframe gets its solve
+        with app.tabs.bind(tab):
+            app.show_keyframe()
     secs = kw.get("seconds")
     s.state.status = ("solver ready" + (f" in {secs:.1f} s" if secs is not None else "")
                       + (f"; solved keyframe(s) {', '.join(map(str, done))}" if done else ""))
