@@ -263,7 +263,7 @@ class Studio:
 
     def view_of(self, tab: TabState | None) -> StudioView | None:
         v = None if tab is None or tab.key is None else self.views.get(tab.key)
-        return v if v is not None and v.tab is tab and not v.closed else None
+        return v if v is not None and v.tab is tab and not v.closed and self.tabs.get(tab.key) is tab else None
 
     def current_view(self) -> StudioView | None:
         """The view of the tab whose job runs (None for the script tab)."""
@@ -513,7 +513,11 @@ class Studio:
         st.play(True)
 
     def _live_views(self) -> list[StudioView]:
-        return [v for v in list(self.views.values()) if not v.closed] if self.server is not None else []
+        """The views of the open tabs (a tab that left is closed at once; its view goes with the
+        disconnect job: nothing is sent to it meanwhile)."""
+        if self.server is None:
+            return []
+        return [v for v in list(self.views.values()) if not v.closed and self.tabs.get(v.client_id) is v.tab]
 
     def _refresh(self, full: bool = False, text: bool = False) -> None:
         """Redraw every open tab, each at its own frame with its own selection (``text``: the texts only)."""
@@ -528,8 +532,8 @@ class Studio:
         while not self._stop.wait(1 / 60):
             now = time.perf_counter()
             dt, last = now - last, now
-            for tab in self.tabs.all():  # each tab plays on its own
-                if tab.tick(dt):
+            for tab in self.tabs.all():  # each tab plays on its own (the script tab has nothing to draw)
+                if tab.tick(dt) and tab.key is not None:
                     self.post("show", key="show", tab=tab)
             if now - last_status > 0.25:  # a background build's progress, four times a second
                 last_status = now
