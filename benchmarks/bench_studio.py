@@ -100,70 +100,16 @@ class Wire:
         return rts, ups, (rts[0] if rts else float("nan"))
 
 
-def wire_drag(studio, seconds: float, n_vertices: int, lift: float) -> dict:
+def wire_drag(studio, seconds: float, n_vertices: int, lift: float, name: str, frame: int) -> dict:
     """The studio's own capacity, without a page: a websocket client speaking viser's protocol
-    (token in the URL) drags the gizmo at the fastest rate viser's page sends poses (one every
-    CLIENT_THROTTLE_S), up and down by ``lift``; per pose sent, the time to the next mesh update."""
-    import msgspec
-    import viser
-    from websockets.sync.client import connect
+    (token in the URL; a tab of its own, on handle ``name`` at ``frame``) drags the gizmo at the
+    fastest rate viser's page sends poses (one every CLIENT_THROTTLE_S), up by ``lift``; per pose
+    sent, the time to the next mesh update."""
+    from _wiretab import WireTab
 
-    gizmo = studio.view.gizmo
-    p0 = np.asarray(gizmo.position, float)
-    wxyz = [float(x) for x in gizmo.wxyz]
-    mesh_bytes = 12 * n_vertices
-    sent: list[float] = []
-    heights: list[float] = []  # the gizmo height of each pose sent
-    recv: list[float] = []
-    done = threading.Event()
-    enc = msgspec.msgpack.encode
-    with connect(f"ws://127.0.0.1:{studio.port}/?token={studio.token}", max_size=None, proxy=None,
-                 subprotocols=[f"viser-v{viser.__version__}"], open_timeout=30) as ws:
-        def reader():
-            while not done.is_set():
-                try:
-                    m = ws.recv(timeout=0.2)
-                except TimeoutError:
-                    continue
-                except Exception:  # noqa: BLE001 -- closed at the end
-                    return
-                if isinstance(m, bytes) and len(m) >= mesh_bytes:
-                    recv.append(time.perf_counter())
-
-        t = threading.Thread(target=reader, daemon=True)
-        t.start()
-        # viser counts a client as connected once it reports its camera (as the page does first)
-        cam = studio.server.initial_camera
-        ws.send(enc({"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
-                     "position": [float(x) for x in cam.position], "fov": 1.0, "near": 0.01, "far": 1000.0,
-                     "image_height": 800, "image_width": 1280, "look_at": [float(x) for x in cam.look_at],
-                     "up_direction": [float(x) for x in cam.up]}))
-        t_wait = time.monotonic()
-        while not studio.server.get_clients() and time.monotonic() - t_wait < 30:
-            time.sleep(0.05)
-        time.sleep(2.0)  # the scene arrives first (one big message), then the drag
-        recv.clear()
-        ws.send(enc({"type": "TransformControlsDragStartMessage", "name": "/gizmo", "owner": ""}))
-        t_end = time.perf_counter() + seconds
-        k = 0
-        while time.perf_counter() < t_end:
-            k += 1
-            off = lift * k * CLIENT_THROTTLE_S / seconds  # rising: every pose has its own height
-            ws.send(enc({"type": "TransformControlsUpdateMessage", "name": "/gizmo", "wxyz": wxyz,
-                         "position": [float(p0[0]), float(p0[1] + off), float(p0[2])], "owner": ""}))
-            sent.append(time.perf_counter())
-            heights.append(float(p0[1] + off))
-            time.sleep(CLIENT_THROTTLE_S)
-        ws.send(enc({"type": "TransformControlsDragEndMessage", "name": "/gizmo", "owner": ""}))
-        studio.wait_idle(120)
-        time.sleep(0.5)
-        done.set()
-        t.join(2)
-    rec = np.asarray(recv)
-    rts = [float(rec[i] - x) for x in sent if (i := np.searchsorted(rec, x)) < rec.size]
-    during = rec[(rec >= sent[0]) & (rec <= sent[-1])] if sent else rec
-    ups = float(during.size / (sent[-1] - sent[0])) if len(sent) > 1 else 0.0
-    return {"rts": rts, "ups": ups, "events": len(sent), "updates": int(rec.size), "sent": sent, "heights": heights}
+    with WireTab(studio, n_vertices) as tab:
+        tab.look_at(name, frame)
+        return tab.drag(seconds, lift)
 
 
 def answered(w: dict, jobs: list[tuple[float, float]], base: float) -> list[float]:
@@ -285,9 +231,9 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
             ctx.close()
         solves.clear()
         poses.clear()
-        name, frame = studio.view.gizmo_for
+        name, frame = "top", k2  # where the page's tab dragged last
         base = float(s.original_centroid(name, frame)[1])
-        w = wire_drag(studio, DRAG_SECONDS, seq.n_vertices, 0.05 * seq.diagonal)
+        w = wire_drag(studio, DRAG_SECONDS, seq.n_vertices, 0.05 * seq.diagonal, name, frame)
         w["solves"] = [x for _, x in solves]
         w["answered"] = answered(w, list(poses), base)
         del w["sent"], w["heights"]
