@@ -151,7 +151,6 @@ def test_one_drag_owns_the_gizmo_across_two_tabs(bar, tmp_path):
                 wait_for(lambda: s.solver_ready and va.gizmo_for == ("tip", 3) and vb.gizmo_for == ("tip", 3),
                          what="the gizmo on the tip in both tabs")
                 ax, ay = find_up_arrow(a, studio, va)
-                bx, by = find_up_arrow(b, studio, vb)  # same initial camera and size: the same place
                 # tab A grabs the gizmo and moves it a little
                 a.mouse.move(ax, ay)
                 a.mouse.down()
@@ -159,13 +158,18 @@ def test_one_drag_owns_the_gizmo_across_two_tabs(bar, tmp_path):
                     a.mouse.move(ax, ay - 4 * k)
                 wait_for(lambda: va.drag is not None and 3 in s.state.keyframes, what="tab A's drag")
                 assert studio.owner.view is va
-                # tab B tries to drag the gizmo far meanwhile: refused, and told
+                # B's gizmo follows A's drag (B shows the same frame and handle): find it where it is now
+                wait_for(lambda: studio.wait_idle(1) and np.allclose(
+                    vb.gizmo.position, s.handle_centroid("tip", 3), atol=1e-9), what="B's gizmo on A's pose")
+                bx, by = find_up_arrow(b, studio, vb)
+                # tab B tries to drag the gizmo far meanwhile: refused, and told (the notice is shown
+                # for a few seconds of the page's time: looked for right after the press)
                 b.mouse.move(bx, by)
                 b.mouse.down()
+                b.get_by_text("The gizmo is being dragged in another tab").first.wait_for(timeout=UI_TIMEOUT_MS)
                 for k in range(1, 6):
                     b.mouse.move(bx, by - 30 * k)
                 b.mouse.up()
-                b.get_by_text("The gizmo is being dragged in another tab").first.wait_for(timeout=UI_TIMEOUT_MS)
                 assert studio.owner.view is va and vb.drag is None  # A still owns it
                 a.mouse.move(ax, ay - 24)
                 a.mouse.up()
