@@ -20,6 +20,29 @@ UI_TIMEOUT_MS = 120_000
 WAIT_S = 120.0
 
 
+#: a page script: ``__watch(needle)`` starts recording, with ``performance.now()``, every distinct text the
+#: page shows that contains ``needle`` (paragraphs and emphasis: viser's markdown) and every value of a
+#: progress bar (``"bar <aria-valuenow>"``), from a MutationObserver; ``__texts`` holds them in order
+#: of appearance, ``__unwatch()`` stops.  What the page *showed*, not what the server sent.
+TEXT_WATCH = """window.__texts = [];
+window.__watch = function (needle) {
+  window.__texts = [];
+  const seen = () => {
+    for (const el of document.querySelectorAll('p, em, [role=progressbar]')) {
+      const t = el.getAttribute('role') === 'progressbar'
+        ? 'bar ' + (el.getAttribute('aria-valuenow') || el.style.width) : el.textContent;
+      if (t && (t.includes(needle) || t.startsWith('bar ')) && !window.__texts.some((x) => x[1] === t))
+        window.__texts.push([performance.now(), t]);
+    }
+  };
+  const obs = new MutationObserver(seen);
+  obs.observe(document.body, {subtree: true, childList: true, characterData: true, attributes: true,
+                              attributeFilter: ['aria-valuenow', 'style']});
+  window.__unwatch = () => obs.disconnect();
+  seen();
+};"""
+
+
 def chromium_path() -> str:
     """The Debian Chromium (skips the test without it or without playwright)."""
     if not Path(CHROMIUM).exists():
