@@ -13,6 +13,13 @@ records, per solve, what the library's keyframe solve took (``EditSession.last_s
 so the round trip can be split into the library solve and the rest (scene update, transport,
 event loop).  The peer is the library solve itself: the studio cannot answer faster than it.
 
+Where the page's time goes, in the same run: the page's animation frames during each drag and
+the CPU our Chromium's processes used (GPU process, where SwiftShader draws, and renderer); the
+page's frame rate with the same mesh traffic and no solves, with the studio's scene and with
+nothing drawn; a bare WebGL2 page of the canvas' size (no viser) as the browser's floor; and the
+status texts the page shows while Propagate runs.  The window is 1280x720 at device pixel ratio 1
+(``VIEWPORT``, ``DPR``); ``BENCH_STUDIO_CHROMIUM_ARGS`` adds Chromium flags.
+
 Goals (issue #16): median <= 50 ms and >= 15 updates/s at 10k, <= 150 ms at 42k, first drag
 <= 300 ms once the solver is ready, a new keyframe's first solve <= 1 s at 10k.
 """
@@ -34,10 +41,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _report import DATA, machine, write_section
 
 CHROMIUM = "/usr/bin/chromium"
-DRAG_SECONDS = float(os.environ.get("BENCH_STUDIO_SECONDS", "4"))
+DRAG_SECONDS = float(os.environ.get("BENCH_STUDIO_SECONDS", "4"))  # the wire drag
+#: the browser drags (each phase): the page sends far fewer poses than the wire client, so longer
+BROWSER_SECONDS = float(os.environ.get("BENCH_STUDIO_BROWSER_SECONDS", "15"))
 STEP_MS = 16
 #: viser's page sends a gizmo pose at most every 50 ms while dragging (its client-side throttle)
 CLIENT_THROTTLE_S = 0.050
+#: the page: a laptop-sized browser window at device pixel ratio 1 (the 3-D canvas is what the
+#: panels leave of it)
+VIEWPORT = {"width": 1280, "height": 720}
+DPR = 1
+#: Chromium's command line beyond the tests' (e.g. '--use-angle=gl-egl' for Mesa's llvmpipe)
+EXTRA_ARGS = [a for a in os.environ.get("BENCH_STUDIO_CHROMIUM_ARGS", "").split() if a]
+#: the page-capacity probe: the server re-sends the edited mesh this often (a drag's rate) for this long
+PUSH_S, PUSH_SECONDS = 0.050, float(os.environ.get("BENCH_STUDIO_PUSH_SECONDS", "8"))
 #: datasets to run (a comma-separated subset of "horse,crane,elephant"); all by default
 SETS = os.environ.get("BENCH_STUDIO_SETS", "horse,crane,elephant").split(",")
 
@@ -144,10 +161,121 @@ def drag(page, studio, x, y, seconds: float) -> list[float]:
     return blocked
 
 
-#: the page's long tasks (main thread busy > 50 ms), recorded from the start
+#: the page's long tasks (main thread busy > 50 ms), recorded from the start; the page's frames
+#: (requestAnimationFrame callbacks while ``__count`` is on); the WebGL context's draw calls (the
+#: status / progress texts the page shows: ``browserhelpers.TEXT_WATCH``, added beside it)
 LONG_TASKS = """window.__longtasks = [];
 new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__longtasks.push(e.duration); })
-  .observe({entryTypes: ['longtask']});"""
+  .observe({entryTypes: ['longtask']});
+window.__frames = 0; window.__count = false;
+(function loop() { requestAnimationFrame(() => { if (window.__count) window.__frames++; loop(); }); })();
+window.__gls = [];
+(function () {
+  const orig = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (type, attrs) {
+    const ctx = orig.call(this, type, attrs);
+    if (ctx && (type === 'webgl2' || type === 'webgl') && !ctx.__counted) {
+      ctx.__counted = true; const rec = {ctx: ctx, draws: 0}; window.__gls.push(rec);
+      for (const name of ['drawElements', 'drawArrays', 'drawElementsInstanced', 'drawArraysInstanced']) {
+        const f = ctx[name]; if (!f) continue;
+        ctx[name] = function (...a) { rec.draws++; return f.apply(this, a); };
+      }
+    }
+    return ctx;
+  };
+})();"""
+
+#: the WebGL context of the 3-D view (the one with the most draw calls): renderer, buffer size, MSAA
+GL_INFO = """() => { const c = window.__gls.reduce((a, b) => (b.draws > a.draws ? b : a), window.__gls[0]);
+  if (!c) return null; const gl = c.ctx; const e = gl.getExtension('WEBGL_debug_renderer_info');
+  return {renderer: e ? gl.getParameter(e.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER),
+          width: gl.drawingBufferWidth, height: gl.drawingBufferHeight, samples: gl.getParameter(gl.SAMPLES),
+          dpr: window.devicePixelRatio}; }"""
+
+_HZ = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def chromium_cpu() -> dict[str, float]:
+    """CPU seconds so far of every Chromium process of this machine's user, by type (``gpu-process``,
+    ``renderer``, ``browser``, ...), from /proc; only the benchmark's Chromium runs under our user's
+    Playwright session, but other sessions' browsers may too: the caller takes differences over
+    processes present at both ends of a window and started by us (see :func:`cpu_window`)."""
+    out: dict[str, float] = {}
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = open(f"/proc/{pid}/cmdline").read().replace("\0", " ").split()
+            st = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[-1].split()
+        except OSError:
+            continue
+        if not cmd or "chromium" not in cmd[0]:
+            continue
+        kind = next((c.split("=", 1)[1] for c in cmd if c.startswith("--type=")), "browser")
+        out[f"{pid} {kind}"] = (int(st[11]) + int(st[12])) / _HZ
+    return out
+
+
+def descendants(root: int) -> set[str]:
+    """Process ids under ``root`` (this benchmark's own Chromium, not other sessions')."""
+    kids: dict[str, list[str]] = {}
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                ppid = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[-1].split()[1]
+            except OSError:
+                continue
+            kids.setdefault(ppid, []).append(pid)
+    out, todo = set(), [str(root)]
+    while todo:
+        p = todo.pop()
+        for c in kids.get(p, []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+class CpuWindow:
+    """CPU seconds our Chromium's processes used between :meth:`start` and :meth:`stop`, by type."""
+
+    def start(self):
+        self.mine = descendants(os.getpid())
+        self.t0, self.c0 = time.perf_counter(), chromium_cpu()
+        return self
+
+    def stop(self) -> dict[str, float]:
+        c1, wall = chromium_cpu(), time.perf_counter() - self.t0
+        by: dict[str, float] = {"wall": wall}
+        for key, t in c1.items():
+            pid, kind = key.split(" ", 1)
+            if pid in self.mine and key in self.c0:
+                by[kind] = by.get(kind, 0.0) + t - self.c0[key]
+        return by
+
+
+def page_frames(page, on: bool) -> int:
+    return int(page.evaluate(f"() => {{ const n = window.__frames; window.__count = {str(on).lower()}; "
+                             f"window.__frames = 0; return n; }}"))
+
+
+def page_capacity(page, studio, seconds: float) -> dict:
+    """The page's own frame rate and cost with nothing else changing: the server re-sends the edited
+    mesh (same positions, nudged) every PUSH_S, as a drag does, without any solve; the page's frames
+    and our Chromium's CPU are counted over ``seconds``."""
+    m = studio.view.m_edited
+    V0 = np.asarray(m.vertices, np.float32).copy()
+    page_frames(page, True)
+    cpu = CpuWindow().start()
+    t_end, k = time.perf_counter() + seconds, 0
+    while time.perf_counter() < t_end:
+        k += 1
+        m.vertices = V0 + np.float32(1e-6 * (k % 5))
+        time.sleep(PUSH_S)
+    frames = page_frames(page, False)
+    c = cpu.stop()
+    m.vertices = V0
+    return {"frames": frames, "fps": frames / c["wall"], "pushes": k, "cpu": c}
 
 
 def wait_scene(page, wire, timeout: float = 120.0) -> None:
@@ -156,8 +284,62 @@ def wait_scene(page, wire, timeout: float = 120.0) -> None:
     page.wait_for_timeout(1500)
 
 
+#: the floor of this machine's headless Chromium: a bare WebGL2 page the size of the studio's 3-D view
+#: (antialiased, as three.js asks) that clears and draws one triangle every animation frame
+BARE_WEBGL = """<!doctype html><body style="margin:0"><canvas id=c width=%d height=%d></canvas><script>
+const gl = document.getElementById('c').getContext('webgl2', {antialias: %s});
+const vs = gl.createShader(gl.VERTEX_SHADER); gl.shaderSource(vs, `#version 300 es
+in vec2 p; void main() { gl_Position = vec4(p, 0.0, 1.0); }`); gl.compileShader(vs);
+const fs = gl.createShader(gl.FRAGMENT_SHADER); gl.shaderSource(fs, `#version 300 es
+precision mediump float; out vec4 c; void main() { c = vec4(0.6, 0.7, 0.9, 1.0); }`); gl.compileShader(fs);
+const pr = gl.createProgram(); gl.attachShader(pr, vs); gl.attachShader(pr, fs); gl.linkProgram(pr); gl.useProgram(pr);
+gl.bindBuffer(gl.ARRAY_BUFFER, gl.createBuffer());
+gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([-0.5, -0.5, 0.5, -0.5, 0.0, 0.5]), gl.STATIC_DRAW);
+gl.enableVertexAttribArray(0); gl.vertexAttribPointer(0, 2, gl.FLOAT, false, 0, 0);
+(function draw() { requestAnimationFrame(() => { gl.clearColor(1, 1, 1, 1);
+  gl.clear(gl.COLOR_BUFFER_BIT); gl.drawArrays(gl.TRIANGLES, 0, 3); draw(); }); })();
+</script></body>"""
+
+
+def bare_webgl(page, width: int, height: int, seconds: float, antialias: bool = True) -> dict:
+    """Frames per second of :data:`BARE_WEBGL`, loaded in ``page`` (the studio's tab, at the end: a
+    second tab could be treated as a background one)."""
+    from urllib.parse import quote
+
+    # a new document (the studio's scripts gone); the init script counts its animation frames
+    page.goto("data:text/html," + quote(BARE_WEBGL % (width, height, str(antialias).lower())))
+    page.wait_for_timeout(1000)
+    page_frames(page, True)
+    cpu = CpuWindow().start()
+    page.wait_for_timeout(int(1000 * seconds))
+    frames = page_frames(page, False)
+    c = cpu.stop()
+    return {"frames": frames, "fps": frames / c["wall"], "cpu": c}
+
+
+def browser_propagate(page, studio) -> dict:
+    """Propagate, watched from the page: every distinct status text (``propagate: …``) and progress
+    bar value the page shows while it runs, with when it appeared (seconds after the press)."""
+    page.evaluate("() => window.__watch('propagate')")
+    t0 = time.perf_counter()
+    page_t0 = float(page.evaluate("() => performance.now()"))
+    studio.post("propagate")
+    assert studio.wait_idle(600), studio.errors
+    wall = time.perf_counter() - t0
+    time.sleep(1.0)  # the last texts reach the page
+    texts = page.evaluate("() => { window.__unwatch(); return window.__texts; }")
+    shown = [((t - page_t0) / 1000, x) for t, x in texts if t >= page_t0]
+    status = [(t, x) for t, x in shown if x.startswith("propagate:")]
+    bars = [(t, x) for t, x in shown if x.startswith("bar ")]
+    during = [t for t, _ in status if t <= wall]
+    gaps = np.diff([0.0] + during + [wall]) if during else np.array([wall])
+    return {"wall": wall, "status": status, "bars": bars, "n_status_during": len(during),
+            "n_bars": len(bars), "first_s": min(during) if during else float("nan"),
+            "longest_gap_s": float(gaps.max())}
+
+
 def bench_one(label, seq, pw, tmp: Path) -> dict:
-    from browserhelpers import CHROMIUM_ARGS
+    from browserhelpers import CHROMIUM_ARGS, TEXT_WATCH
     from studio.test_e2e_browser import find_up_arrow
 
     from meshseq.studio.app import Studio
@@ -195,13 +377,14 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
         assert studio.wait_idle(600) and s.solver_ready, studio.errors
         res["build_s"] = time.perf_counter() - t0
         ctx = pw.chromium.launch_persistent_context(
-            str(tmp / f"profile-{seq.n_vertices}"), executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
-            viewport={"width": 1280, "height": 800})
+            str(tmp / f"profile-{seq.n_vertices}"), executable_path=CHROMIUM, headless=True,
+            args=CHROMIUM_ARGS + EXTRA_ARGS, viewport=VIEWPORT, device_scale_factor=DPR)
         try:
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
             wire = Wire(seq.n_vertices)
             page.on("websocket", wire.attach)
             page.add_init_script(LONG_TASKS)
+            page.add_init_script(TEXT_WATCH)
             page.goto(studio.url)
             page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=120_000)
             t_wait = time.monotonic()
@@ -218,7 +401,11 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
                 solves.clear()
                 wire.on = True
                 page.evaluate("() => { window.__longtasks = []; }")
-                blocked = drag(page, studio, x, y, DRAG_SECONDS)
+                page_frames(page, True)
+                cpu = CpuWindow().start()
+                blocked = drag(page, studio, x, y, BROWSER_SECONDS)
+                c = cpu.stop()
+                frames = page_frames(page, False)
                 busy = sum(page.evaluate("() => window.__longtasks"))
                 studio.wait_idle(120)
                 time.sleep(0.3)
@@ -226,7 +413,26 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
                 rts, ups, first = wire.round_trips()
                 res[phase] = {"rts": rts, "ups": ups, "first": first, "events": len(wire.sent),
                               "updates": len(wire.recv), "solves": [x for _, x in solves],
-                              "blocked": blocked, "busy": busy / 1000 / DRAG_SECONDS}
+                              "blocked": blocked, "busy": busy / 1000 / BROWSER_SECONDS,
+                              "frames": frames, "cpu": c}
+            res["gl"] = page.evaluate(GL_INFO)
+            # the page alone: the same mesh traffic without solves, with the studio's scene and with
+            # nothing drawn (meshes, markers and gizmo hidden), side by side
+            res["capacity"] = page_capacity(page, studio, PUSH_SECONDS)
+            v = studio.view
+            hidden = [h for h in (v.m_edited, v.m_ground, v.h_points, v.gizmo) if h is not None and h.visible]
+            for h in hidden:
+                h.visible = False
+            res["capacity_empty"] = page_capacity(page, studio, PUSH_SECONDS)
+            for h in hidden:
+                h.visible = True
+            res["propagate"] = browser_propagate(page, studio)
+            studio.post("play", on=False)
+            studio.post("frame", frame=k2)
+            assert studio.wait_idle(120), studio.errors
+            gl = res["gl"] or {"width": VIEWPORT["width"], "height": VIEWPORT["height"]}
+            res["bare"] = bare_webgl(page, gl["width"], gl["height"], PUSH_SECONDS)
+            res["bare_noaa"] = bare_webgl(page, gl["width"], gl["height"], PUSH_SECONDS, antialias=False)
         finally:
             ctx.close()
         solves.clear()
@@ -260,25 +466,42 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d, sync_playwright() as pw:
         for label, seq in sets:
             r = bench_one(label, seq, pw, Path(d))
+            r["load"] = os.getloadavg()[0]
             results.append(r)
-            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items() if kk not in ('rts', 'solves', 'blocked', 'answered')})
+            print(label, {k: (v if not isinstance(v, dict) else {kk: vv for kk, vv in v.items()
+                                                                 if kk not in ('rts', 'solves', 'blocked', 'answered')})
                           for k, v in r.items()}, flush=True)
     load1 = os.getloadavg()
+    out = Path(os.environ.get("BENCH_STUDIO_JSON", "")) if os.environ.get("BENCH_STUDIO_JSON") else None
+    if out is not None:
+        import json
 
+        out.write_text(json.dumps(results, default=float))
+    md = report(results, load0, load1)
+    print(md)
+    write_section("studio", md)
+
+
+def report(results: list[dict], load0, load1) -> str:
     def ms(xs, q):
         return 1000 * float(np.percentile(xs, q)) if xs else float("nan")
 
-    rows, wrows = [], []
+    def cores(c: dict) -> float:
+        return sum(v for k, v in c.items() if k != "wall") / c["wall"]
+
+    rows, wrows, prows, grows = [], [], [], []
     for r in results:
         f, nw, w = r["first"], r["new"], r["wire"]
         rts = f["rts"] + nw["rts"][1:]  # every event but the new keyframe's first solve
         solves = f["solves"] + nw["solves"]
         blocked = f["blocked"] + nw["blocked"]
         name = r["label"].split(" (")[0]
+        fps = (f["frames"] + nw["frames"]) / (f["cpu"]["wall"] + nw["cpu"]["wall"])
         rows.append(
             f"| {name} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | "
             f"{statistics.median([f['ups'], nw['ups']]):.1f} | {f['events'] + nw['events']} | "
-            f"{ms(blocked, 50):.0f} | {100 * statistics.median([f['busy'], nw['busy']]):.0f} % | "
+            f"{fps:.1f} | {ms(blocked, 50):.0f} | {100 * statistics.median([f['busy'], nw['busy']]):.0f} % | "
+            f"{statistics.median([cores(f['cpu']), cores(nw['cpu'])]):.2f} | "
             f"{1000 * f['first']:.0f} | {1000 * nw['first']:.0f} | {ms(solves, 50):.0f} ({ms(solves, 90):.0f}) | "
             f"{r['build_s']:.1f} |")
         wrows.append(
@@ -286,35 +509,82 @@ def main() -> None:
             f"{ms(w['answered'], 50):.0f} ({ms(w['answered'], 90):.0f}) | {w['ups']:.1f} | "
             f"{w['events']} | {len(w['answered'])} | {ms(w['solves'], 50):.0f} ({ms(w['solves'], 90):.0f}) | "
             f"{ms(r['release'], 50):.0f} |")
-    md = f"""## Studio: round trips while dragging
+        cap, emp, bare, bare2 = r["capacity"], r["capacity_empty"], r["bare"], r["bare_noaa"]
+        gpu_ms = 1000 * cap["cpu"].get("gpu-process", 0.0) / max(cap["frames"], 1)
+        gpu_ms_e = 1000 * emp["cpu"].get("gpu-process", 0.0) / max(emp["frames"], 1)
+        grows.append(
+            f"| {name} | {cap['fps']:.1f} | {emp['fps']:.1f} | {bare['fps']:.1f} | {bare2['fps']:.1f} | "
+            f"{cores(cap['cpu']):.2f} / {cores(emp['cpu']):.2f} / {cores(bare['cpu']):.2f} | "
+            f"{gpu_ms:.0f} / {gpu_ms_e:.0f} | {r['load']:.0f} |")
+        pr = r["propagate"]
+        texts = [x for _, x in pr["status"]]
+        prows.append(
+            f"| {name} | {pr['wall']:.1f} | {pr['n_status_during']} | {pr['first_s']:.1f} | {pr['longest_gap_s']:.1f} | "
+            f"{pr['n_bars']} | "
+            f"{md_cell(texts[0]) if texts else '–'} … {md_cell(texts[-1]) if texts else '–'} |")
+    gl = next((r["gl"] for r in results if r.get("gl")), None) or {}
+    gl_text = (f"`{gl.get('renderer', '?')}`, a {gl.get('width')}×{gl.get('height')} drawing buffer "
+               f"(the 3-D view of a {VIEWPORT['width']}×{VIEWPORT['height']} window at device pixel ratio "
+               f"{gl.get('dpr', DPR):g}) with {gl.get('samples')}× multisampling")
+    from browserhelpers import CHROMIUM_ARGS
+
+    args = " ".join(CHROMIUM_ARGS + EXTRA_ARGS)
+    return f"""## Studio: round trips while dragging
 
 The studio is started on each sequence with two sphere handles (6 % of the diagonal, top and
-bottom); the top one's gizmo is dragged up and down continuously for {DRAG_SECONDS:g} s. Round trip =
-a gizmo pose sent → the first mesh update received after it. *Library solve* = the keyframe
-solve inside the studio's drag job for each pose (`Editor.solve_keyframe`, warm ALS iterations
-within the 40 ms budget, no fold repair; measured in the same run), the peer: the studio cannot
-answer faster. {machine()}; load average {load0[0]:.1f} before and {load1[0]:.1f} after (other jobs share
-the 2 cores, so every time is an upper bound).
+bottom); the top one's gizmo is dragged up and down continuously. Round trip = a gizmo pose sent →
+the first mesh update received after it. *Library solve* = the keyframe solve inside the studio's
+drag job for each pose (`Editor.solve_keyframe`, warm ALS iterations within the 40 ms budget, no
+fold repair; measured in the same run), the peer: the studio cannot answer faster. {machine()};
+load average {load0[0]:.1f} before and {load1[0]:.1f} after (other jobs share the 2 cores, so every
+time is an upper bound).
 
 **Wire** — a websocket client speaking viser's protocol sends a pose every
-{1000 * CLIENT_THROTTLE_S:.0f} ms, the fastest viser's page ever sends them (its drag messages are throttled to
-50 ms), rising steadily, at a keyframe already made. *Round trip* as above (to the next mesh
-update); *pose to its answer* = a pose sent → the end of the drag job that solved that very pose
-(its mesh update leaves then; poses that arrive while a solve runs are coalesced, only the latest
-is solved); *release* = the canonical keyframe solve on release.
+{1000 * CLIENT_THROTTLE_S:.0f} ms for {DRAG_SECONDS:g} s, the fastest viser's page ever sends them (its drag
+messages are throttled to 50 ms), rising steadily, at a keyframe already made. *Round trip* as
+above (to the next mesh update); *pose to its answer* = a pose sent → the end of the drag job that
+solved that very pose (its mesh update leaves then; poses that arrive while a solve runs are
+coalesced, only the latest is solved); *release* = the canonical keyframe solve on release.
 
 | sequence | vertices | round trip median (p90) ms | pose to its answer median (p90) ms | updates/s | poses sent | poses solved | library solve median (p90) ms | release ms |
 |---|---|---|---|---|---|---|---|---|
 {chr(10).join(wrows)}
 
-**Browser** — headless Chromium (Playwright, `/usr/bin/chromium`, software WebGL) drags the
-gizmo's up arrow with the real mouse, one move every {STEP_MS} ms, at a first keyframe (a third into
-the sequence) and at a new one (two thirds). *mouse.move waits* = how long each move waited for
-the page to take it; *page busy* = the page's long tasks (main thread busy > 50 ms) over the drag.
+**Browser** — headless Chromium (Playwright, `/usr/bin/chromium {args}`), WebGL on
+{gl_text}, drags the gizmo's up arrow with the real mouse, one move every {STEP_MS} ms for
+{BROWSER_SECONDS:g} s, at a first keyframe (a third into the sequence) and at a new one (two
+thirds), in the same run as the wire rows. *page frames/s* = the page's animation frames during
+the drag; *mouse.move waits* = how long each move waited for the page to take it (Chromium hands
+a move to the page at its next frame); *page busy* = the page's long tasks (main thread busy
+> 50 ms) over the drag; *Chromium cores* = CPU seconds of the benchmark's Chromium (all its
+processes) per second of the drag.
 
-| sequence | vertices | round trip median (p90) ms | updates/s | poses sent | mouse.move waits median ms | page busy | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s |
-|---|---|---|---|---|---|---|---|---|---|---|
+| sequence | vertices | round trip median (p90) ms | updates/s | poses sent | page frames/s | mouse.move waits median ms | page busy | Chromium cores | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s |
+|---|---|---|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
+
+**The page alone** — what the page can draw, without any solve: the server re-sends the edited
+mesh's positions every {1000 * PUSH_S:.0f} ms (a drag's traffic) for {PUSH_SECONDS:g} s, with the studio's
+scene shown and with everything hidden (meshes, markers, gizmo: each frame draws almost nothing),
+and beside them a bare WebGL2 page of the same canvas size (a clear and one triangle per animation
+frame, no viser; antialiased as three.js asks, and without multisampling): the floor of this
+browser on this machine at this load. *GPU
+process ms per frame* = the CPU of Chromium's GPU process (SwiftShader draws and composites there)
+per page frame.
+
+| sequence | page frames/s, studio scene | page frames/s, nothing drawn | bare WebGL frames/s | bare WebGL, no multisampling | Chromium cores (scene / nothing / bare) | GPU process CPU ms per frame (scene / nothing) | load |
+|---|---|---|---|---|---|---|---|
+{chr(10).join(grows)}
+
+**Progress in the browser** — Propagate pressed (both keyframes), and every distinct status text
+(`propagate: …`) and progress-bar value the page showed recorded by a MutationObserver in the
+page: *texts* = distinct status texts that appeared before the propagation ended, *first* = when
+the first appeared (s after the press), *longest gap* = the longest time the page showed no new
+text (the library reports frames in chunks).
+
+| sequence | propagate s | status texts seen while it ran | first s | longest gap s | bar values seen | first … last text |
+|---|---|---|---|---|---|---|
+{chr(10).join(prows)}
 
 Goals: median ≤ 50 ms and ≥ 15 updates/s at 10k, ≤ 150 ms at 42k; first drag ≤ 300 ms once the
 solver is ready; a new keyframe's first solve ≤ 1 s at 10k. The solver is built in the
@@ -322,8 +592,10 @@ background when the handles are made (column *solver build*, handles to ready, i
 sequence's root frames and the kernels' warm-up); a drag during the build keeps its target and is
 solved when the build ends.
 """
-    print(md)
-    write_section("studio", md)
+
+
+def md_cell(text: str) -> str:
+    return "`" + text.replace("|", "/").replace("`", "'") + "`"
 
 
 if __name__ == "__main__":
