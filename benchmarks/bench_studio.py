@@ -196,10 +196,10 @@ _HZ = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 
 def chromium_cpu() -> dict[str, float]:
-    """CPU seconds so far of every Chromium process of this machine's user, by type (``gpu-process``,
-    ``renderer``, ``browser``, ...), from /proc; only the benchmark's Chromium runs under our user's
-    Playwright session, but other sessions' browsers may too: the caller takes differences over
-    processes present at both ends of a window and started by us (see :func:`cpu_window`)."""
+    """CPU seconds so far of every Chromium process on the machine, keyed ``"<pid> <type>"`` (type
+    ``gpu-process``, ``renderer``, ``browser``, ...), from /proc.  Other sessions' browsers are in
+    it too: :class:`CpuWindow` keeps only our own processes (descendants of this one) present at
+    both ends of its window."""
     out: dict[str, float] = {}
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
