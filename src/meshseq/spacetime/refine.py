@@ -30,12 +30,13 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..rotations import fit_rotations
-from .quality import folded_mask, sampled_distortion, unstable_faces
+from .quality import UNSTABLE_WINDOW, _min_area2, folded_mask, sampled_distortion, unstable_faces
 
-__all__ = ["iteration_counts", "repair_folds", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING", "FOLD_PASSES",
-           "FOLD_ROUNDS"]
+__all__ = ["iteration_counts", "repair_folds", "LocalRepair", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING",
+           "FOLD_PASSES", "FOLD_ROUNDS", "FOLD_PASSES_LOCAL", "FOLD_ROUNDS_LOCAL", "FOLD_GROW", "FOLD_STIFF", "PATCH_MARGIN"]
 
 #: in-between frames are refined down towards this multiple of the keyframes' largest distortion
 REFINE_TARGET = 1.2
@@ -53,6 +54,21 @@ FOLD_ROUNDS = 6
 FOLD_PATIENCE = 2
 #: fold repair of a sequence: a frame within this many frames of a folded one is smoothed with it
 FOLD_WINDOW = 3
+#: local fold repair: the patch solved reaches this many rings beyond the smoothed region (the rest of the
+#: frame is held)
+PATCH_MARGIN = 3
+#: local fold repair: one-ring averaging passes of the rotations per round
+FOLD_PASSES_LOCAL = 40
+#: local fold repair: at most this many rounds per group of frames
+FOLD_ROUNDS_LOCAL = 30
+#: local fold repair: the smoothed region grows by one ring after FOLD_PATIENCE rounds without progress,
+#: at most this many times
+FOLD_GROW = 4
+#: local fold repair: the edges of the folded triangles and their neighbours weigh this many times more in
+#: the patch solve (times this again each time the patch grows): stiffer, they keep their rest shape
+FOLD_STIFF = 10.0
+#: local fold repair: patch factorizations kept (uniform weights: one per patch, shared by its frames)
+PATCH_CACHE = 16
 #: distortion kept per ALS iteration (measured: cow, horse, crane in-between frames, 0.85 - 0.9)
 RATE = 0.87
 
@@ -110,57 +126,6 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
             "repair_seconds": time.perf_counter() - t0}
 
 
-def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
-    """:func:`repair_folds` on ``out[frames]`` in place, against the folds beyond the input's
-    (``folded_faces.beyond_input``); returns the frames changed and the folds left per frame ``(T,)``.
-
-    Frames are tested for folds first (every triangle, one pass); whether the input itself flips a folded
-    triangle nearby (:func:`.quality.unstable_faces`) is asked of the folded triangles only, so a sequence
-    without folds costs one normal test per triangle and frame."""
-    F = system.F
-    T = Vs.shape[0]
-    changed, left = [], np.zeros(T, np.int64)
-    # whether the input flips a triangle near frame t, asked once per (frame, triangle) folded at some round
-    known = np.zeros((T, F.shape[0]), bool)
-    unstable = np.zeros((T, F.shape[0]), bool)
-
-    def folds(ts, X):
-        """Triangles of frames ``ts`` folded in ``X (len(ts), n, 3)`` that the input does not flip nearby."""
-        fm = folded_mask(Vs[ts], X, F)
-        for r in np.flatnonzero(fm.any(axis=1)):
-            t = ts[r]
-            f = np.flatnonzero(fm[r] & ~known[t])
-            if f.size:
-                unstable[t, f] = unstable_faces(Vs, F[f], [t])[0]
-                known[t, f] = True
-            fm[r] &= ~unstable[t]
-        return fm
-
-    folded = np.zeros((T, F.shape[0]), bool)
-    for s in range(0, frames.size, step):
-        ts = frames[s : s + step]
-        folded[ts] = folds(ts, out[ts])
-    if not folded.any():
-        return np.zeros(0, np.int64), left
-    # seeds: the folds of the frames within FOLD_WINDOW (edited frames), so that neighbours move together
-    seeds = folded.copy()
-    hit = np.zeros(T, bool)
-    hit[frames] = True
-    for d in range(1, FOLD_WINDOW + 1):
-        seeds[d:] |= folded[:-d] & hit[d:, None]
-        seeds[:-d] |= folded[d:] & hit[:-d, None]
-    act = frames[seeds[frames].any(axis=1)]
-
-    for s in range(0, act.size, step):
-        ts = act[s : s + step]
-        U, _, cnt = repair_folds(system, Vs[ts], out[ts], lambda rows, X, ts=ts: folds(ts[rows], X), seeds=seeds[ts])
-        diff = np.any(U != out[ts], axis=(1, 2))
-        out[ts[diff]] = U[diff]
-        changed.append(ts[diff])
-        left[ts] = cnt
-    return (np.concatenate(changed) if changed else np.zeros(0, np.int64)), left
-
-
 def _ring_matrix(rings, n: int) -> sp.csr_matrix:
     """One-ring adjacency plus the identity, ``(n, n)`` csr of ones."""
     indptr, indices = rings
@@ -169,7 +134,7 @@ def _ring_matrix(rings, n: int) -> sp.csr_matrix:
 
 
 def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | None = None,
-                 rounds: int = FOLD_ROUNDS, seeds: np.ndarray | None = None, ring: int = FOLD_RING) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+                 rounds: int | None = None, seeds: np.ndarray | None = None, ring: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Unfold frames ``Us (B, n, 3)`` (rest ``Vs``) by smoothing their rotations near folded triangles.
 
     ``folds(rows, U) -> (len(rows), m) bool`` marks the folded triangles of frames ``rows`` given their
@@ -180,6 +145,9 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
     ``ring``: rings of smoothing around a fold.
     Returns ``(U, R, folds_left)``: new arrays (``R`` None when it was), the rotations of each frame's last
     global step, and the folded triangles left per frame.  Constrained vertices stay where ``Us`` has them."""
+    # read at call time, so that setting the module constants takes effect
+    rounds = FOLD_ROUNDS if rounds is None else rounds
+    ring = FOLD_RING if ring is None else ring
     U = Us.copy()
     R = None if R is None else R.copy()
     B, n = U.shape[:2]
@@ -234,3 +202,296 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
                 break
             rows, cur, cur_mask, stall = rows[left], cur[left], now[left], stall[left]
     return U, R, best
+
+
+# ---------------------------------------------------------------------------------------------- local repair
+def _normals(X: np.ndarray, Fs: np.ndarray) -> np.ndarray:
+    """Doubled-area normals of triangles ``Fs (k, 3)`` at positions ``X (n, 3)``."""
+    a = X[Fs[:, 0]]
+    e, f = X[Fs[:, 1]] - a, X[Fs[:, 2]] - a
+    out = np.empty_like(e)
+    out[:, 0] = e[:, 1] * f[:, 2] - e[:, 2] * f[:, 1]
+    out[:, 1] = e[:, 2] * f[:, 0] - e[:, 0] * f[:, 2]
+    out[:, 2] = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
+    return out
+
+
+class _Layout:
+    """A patch around seed vertices: the smoothed ``region`` (ids), the free vertices solved ``P`` (ids;
+    ``pm`` as a mask), the vertices ``Q`` whose rotations are fitted (the patch and two rings around it) and
+    the triangles ``faces`` checked for folds; the weight-dependent parts per frame (uniform: one for all)."""
+
+    def __init__(self, rep: "LocalRepair", sm: np.ndarray, ring: int, margin: int):
+        region = rep.dilate(sm, ring) & rep.free
+        self.pm = rep.dilate(region, margin) & rep.free
+        self.P = np.flatnonzero(self.pm)
+        self.Q = np.flatnonzero(rep.dilate(self.pm, 2))
+        self.regq = np.searchsorted(self.Q, np.flatnonzero(region))
+        self.pq = np.searchsorted(self.Q, self.P)
+        # FOLD_PASSES_LOCAL one-ring averagings of the region's rows (the rest of Q held), as one operator
+        Ar = rep.A[np.flatnonzero(region)][:, self.Q].tocsr()
+        Ar = sp.diags(1.0 / np.asarray(Ar.sum(axis=1)).ravel()) @ Ar  # averages: the held rows keep their weight
+        keep = np.ones(self.Q.size, bool)
+        keep[self.regq] = False
+        E = sp.csr_matrix((np.ones(int(keep.sum())), np.flatnonzero(keep), np.arange(int(keep.sum()) + 1)),
+                          shape=(int(keep.sum()), self.Q.size))
+        order = np.argsort(np.concatenate([np.flatnonzero(keep), self.regq]))
+        S = sp.vstack([E, Ar]).tocsr()[order]
+        M = S
+        for _ in range(FOLD_PASSES_LOCAL - 1):
+            M = S @ M
+        self.smooth = M[self.regq].tocsr()
+        self.faces = rep.faces_of(rep.dilate(self.pm, 1))
+        self.Fs = rep.F[self.faces]
+        self.rep = rep
+        self._w: dict = {}
+        self._fac: dict = {}
+        self._input: dict = {}
+
+    def folds(self, t: int, X: np.ndarray) -> np.ndarray:
+        """``(len(faces),)`` bool: the triangles of ``faces`` folded at frame ``t`` in ``X (n, 3)`` against the
+        input (``n_in · n_out < 0``), less those degenerate in the input or that it flips itself within
+        ``quality.UNSTABLE_WINDOW`` frames (as ``quality.folded_faces`` and its ``beyond_input``)."""
+        hit = self._input.get(t)
+        Fs = self.Fs
+        if hit is None:
+            Vs = self.rep.Vs
+            ni = _normals(Vs[t], Fs)
+            ok = np.einsum("fi,fi->f", ni, ni) > self.rep.min_area2
+            for d in range(1, UNSTABLE_WINDOW + 1):
+                for u in (t - d, t + d):
+                    if 0 <= u < Vs.shape[0]:
+                        ok &= np.einsum("fi,fi->f", ni, _normals(Vs[u], Fs)) >= 0
+            hit = self._input[t] = (ni, ok)
+        ni, ok = hit
+        return ok & (np.einsum("fi,fi->f", ni, _normals(X, Fs)) < 0)
+
+    def weights(self, t: int):
+        """The rows of ``W`` at frame ``t`` as ``(row starts, row (local), column (Q-local), weight)``: of ``Q``
+        (rows and columns as vertex ids), and of ``P`` (rows and columns ``Q``-local)."""
+        sys_ = self.rep.system
+        key = None if sys_.weights == "uniform" else t
+        hit = self._w.get(key)
+        if hit is None:
+            W = sys_.weights_matrix(self.rep.Vs[t]).tocsr()
+            Wq = W[self.Q]
+            rows = np.repeat(np.arange(self.Q.size), np.diff(Wq.indptr))
+            q = (Wq.indptr[:-1].copy(), self.Q[rows], Wq.indices.copy(), Wq.data.copy())
+            Wp = W[self.P]
+            prow = np.repeat(np.arange(self.P.size), np.diff(Wp.indptr))
+            hit = (q, (Wp.indptr[:-1].copy(), self.pq[prow], np.searchsorted(self.Q, Wp.indices), Wp.data.copy()))
+            if key is None or len(self._w) < 2:
+                self._w[key] = hit
+        return hit
+
+    def factor(self, t: int, stiff: np.ndarray | None, kappa: float):
+        """A solver of ``L_PP`` at frame ``t`` with the edges of triangles ``stiff`` weighted ``kappa`` times
+        more, and those weights ``(|P| rows data)`` (cached per stiff set; cotan: per frame)."""
+        sys_ = self.rep.system
+        skey = None if stiff is None or kappa == 1.0 else (hash(stiff.tobytes()), stiff.size, kappa)
+        key = (None if sys_.weights == "uniform" else t, skey)
+        hit = self._fac.get(key)
+        if hit is None:
+            _, (start, iq, jq, w) = self.weights(t)
+            if skey is not None:  # stiffened weights on the entries of W_P that are edges of ``stiff``
+                K = self.rep.edges_of(stiff)
+                prow = np.repeat(np.arange(self.P.size), np.diff(np.append(start, w.size)))
+                w = w * (1.0 + (kappa - 1.0) * np.asarray(K[self.P[prow], self.Q[jq]]).ravel())
+            Wfull = sp.csr_matrix((w, self.Q[jq], np.append(start, w.size)), shape=(self.P.size, self.rep.n))
+            d = np.asarray(Wfull.sum(axis=1)).ravel()
+            Lpp = (sp.diags(d) - Wfull[:, self.P]).tocsc()
+            held = ~self.pm[self.Q[jq]]
+            Wh = sp.csr_matrix((np.where(held, w, 0.0), self.Q[jq], np.append(start, w.size)), shape=Wfull.shape)
+            hit = (spla.factorized(Lpp), w, Wh)
+            self.rep.n_factors += 1
+            self._fac[key] = hit
+            while len(self._fac) > PATCH_CACHE:
+                self._fac.pop(next(iter(self._fac)))
+        return hit
+
+
+class LocalRepair:
+    """Fold repair on patches around the folds, the rest of each frame held (see the module docstring)."""
+
+    def __init__(self, system, Vs: np.ndarray):
+        self.system, self.Vs = system, Vs
+        self.min_area2 = _min_area2(Vs)
+        self.n = system.n
+        self.F = system.F
+        self.A = _ring_matrix(system.rings, self.n)
+        m = self.F.shape[0]
+        self.FV = sp.csr_matrix((np.ones(3 * m), self.F.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, self.n))
+        self.free = np.ones(self.n, bool)
+        self.free[system.constrained] = False
+        #: patch solves and patch factorizations made
+        self.n_solves = self.n_factors = 0
+
+    def dilate(self, mask: np.ndarray, k: int) -> np.ndarray:
+        x = mask.astype(np.float64)
+        for _ in range(k):
+            x = self.A @ x
+        return x > 0
+
+    def faces_of(self, vmask: np.ndarray) -> np.ndarray:
+        """Triangles with a vertex in ``vmask``."""
+        return np.flatnonzero(self.FV @ vmask.astype(np.float64) > 0)
+
+    def edges_of(self, faces: np.ndarray) -> sp.csr_matrix:
+        """``(n, n)`` 0/1 pattern of the edges of ``faces`` (both directions)."""
+        Fs = self.F[faces]
+        i = np.concatenate([Fs[:, 0], Fs[:, 1], Fs[:, 2], Fs[:, 1], Fs[:, 2], Fs[:, 0]])
+        j = np.concatenate([Fs[:, 1], Fs[:, 2], Fs[:, 0], Fs[:, 0], Fs[:, 1], Fs[:, 2]])
+        K = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(self.n, self.n))
+        K.data[:] = 1.0
+        return K
+
+    def rotations(self, lay: _Layout, t: int, U: np.ndarray) -> np.ndarray:
+        """``(|Q|, 3, 3)``: rotations fitted to ``U`` at frame ``t`` on ``lay.Q``, then smoothed over the
+        region by :data:`FOLD_PASSES` one-ring averages projected on SO(3)."""
+        V = self.Vs[t]
+        (start, i, j, w), _ = lay.weights(t)
+        EV = V[j] - V[i]
+        EU = U[j] - U[i]
+        S = np.add.reduceat((w[:, None, None] * EU[:, :, None]) * EV[:, None, :], start, axis=0)
+        R = fit_rotations(S)
+        if lay.regq.size:
+            # one-ring averages of the matrices, projected on SO(3) once (measured on the crane: as effective
+            # as projecting after every pass, at a tenth of the rotation fits)
+            R[lay.regq] = fit_rotations((lay.smooth @ R.reshape(-1, 9)).reshape(-1, 3, 3))
+        return R
+
+    def solve(self, lay: _Layout, t: int, U: np.ndarray, R: np.ndarray, stiff=None, kappa: float = 1.0) -> np.ndarray:
+        """Frame ``t``'s positions ``U`` with the patch solved (in place) for rotations ``R`` (on ``lay.Q``),
+        every other vertex held; the edges of triangles ``stiff`` weigh ``kappa`` times more."""
+        V = self.Vs[t]
+        _, (start, iq, jq, _) = lay.weights(t)
+        solve, w, Wh = lay.factor(t, stiff, kappa)
+        P, Q = lay.P, lay.Q
+        # L_PP u_P = b_P + W_PH u_H: b_i = sum_j w_ij/2 (R_i + R_j)(v_i - v_j), H the held neighbours
+        rb = 0.5 * np.einsum("kab,kb->ka", R[iq] + R[jq], V[Q[iq]] - V[Q[jq]])
+        b = np.add.reduceat(w[:, None] * rb, start, axis=0) + Wh @ U
+        U[P] = solve(b)
+        self.n_solves += 1
+        return U
+
+    def repair(self, frames: np.ndarray, U: np.ndarray, seeds: np.ndarray):
+        """Repair a group of frames ``frames`` (positions ``U (B, n, 3)``, changed in place) around the seed
+        triangles ``seeds`` (ids).  Every frame of the group goes through the same rounds (neighbours move
+        together) until none has a fold left; a frame keeps every round that does not add folds to it.
+        Returns the folds left per frame (on the patch's triangles)."""
+        sm = np.zeros(self.n, bool)
+        sm[self.F[seeds].ravel()] = True
+        cur = U.copy()
+        ring, kappa, margin = FOLD_RING, 1.0, PATCH_MARGIN
+        lay = _Layout(self, sm, ring, margin)
+        if lay.P.size == 0:  # every vertex around the folds is a handle: nothing to move
+            return np.array([int(lay.folds(int(t), U[b]).sum()) for b, t in enumerate(frames)])
+        now = [lay.folds(int(t), U[b]) for b, t in enumerate(frames)]
+        best = np.array([int(x.sum()) for x in now])
+        # per frame, the triangles folded at some round: stiffened once the smoothing alone stalls
+        stiff = [lay.faces[x] for x in now]
+        stall = 0
+        for _ in range(FOLD_ROUNDS_LOCAL):
+            cnt = np.empty(len(frames), np.int64)
+            for b, t in enumerate(frames):
+                t = int(t)
+                R = self.rotations(lay, t, cur[b])
+                cur[b] = self.solve(lay, t, cur[b], R, stiff[b] if stiff[b].size else None, kappa)
+                x = lay.folds(t, cur[b])
+                cnt[b] = int(x.sum())
+                if cnt[b]:
+                    stiff[b] = np.union1d(stiff[b], lay.faces[x])
+            # a frame takes every round that does not add folds to it (its neighbours in time, without
+            # folds of their own, move with it)
+            take = cnt <= best
+            U[take] = cur[take]
+            stall = 0 if cnt[take].sum() < best[take].sum() else stall + 1
+            best = np.where(take, cnt, best)
+            if not best.any():
+                break
+            if stall >= FOLD_PATIENCE:
+                # the folded triangles stiffer, a wider smoothed region and patch (from the current state)
+                if ring >= FOLD_RING + FOLD_GROW:
+                    break
+                ring, kappa, margin = ring + 1, kappa * FOLD_STIFF, 2 * margin
+                grown = _Layout(self, sm, ring, margin)
+                if grown.P.size == 0:
+                    break
+                lay, stall = grown, 0
+        return best
+
+
+def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
+    F = system.F
+    T, m = Vs.shape[0], F.shape[0]
+    frames = np.asarray(frames, np.int64)
+    left = np.zeros(T, np.int64)
+
+    def beyond(t, fm_faces):
+        """Of the folded triangles ``fm_faces`` (ids) at frame ``t``, those the input does not flip nearby."""
+        if fm_faces.size == 0:
+            return fm_faces
+        return fm_faces[~unstable_faces(Vs, F[fm_faces], [t])[0]]
+
+    folded = {}
+    for s in range(0, frames.size, step):
+        ts = frames[s : s + step]
+        fm = folded_mask(Vs[ts], out[ts], F)
+        for r in np.flatnonzero(fm.any(axis=1)):
+            b = beyond(int(ts[r]), np.flatnonzero(fm[r]))
+            if b.size:
+                folded[int(ts[r])] = b
+    if not folded:
+        return np.zeros(0, np.int64), left
+    hit = np.zeros(T, bool)
+    hit[frames] = True
+    rep = LocalRepair(system, Vs)
+    changed = []
+    for g, seeds in _events(rep, folded, hit):
+        U = out[g].copy()
+        cnt = rep.repair(g, U, seeds)
+        diff = np.any(U != out[g], axis=(1, 2))
+        out[g[diff]] = U[diff]
+        changed.append(g[diff])
+        left[g] += cnt  # sites are disjoint sets of triangles
+    return np.unique(np.concatenate(changed)), left
+
+
+def _events(rep: LocalRepair, folded: dict, hit: np.ndarray):
+    """The repair's units of work: ``(frames, seed triangles)`` per fold site and run of frames.
+
+    Folded triangles whose :data:`FOLD_RING` neighbourhoods touch (over all frames) form one site; a site's
+    frames are those with one of its folds, widened by :data:`FOLD_WINDOW` (edited frames ``hit`` only)
+    and split into runs; a run's seeds are the site's folds within the window of its frames."""
+    from scipy.sparse.csgraph import connected_components
+
+    T = hit.size
+    uf = np.unique(np.concatenate(list(folded.values())))
+    n = rep.n
+    # vertices within FOLD_RING rings of each folded triangle, as rows of a sparse matrix
+    X = sp.csr_matrix((np.ones(3 * uf.size), rep.F[uf].ravel(), np.arange(0, 3 * uf.size + 1, 3)), shape=(uf.size, n))
+    for _ in range(FOLD_RING):
+        X = X @ rep.A
+    X.data[:] = 1.0
+    _, site = connected_components((X @ X.T).tocsr(), directed=False)
+    pos = {int(f): k for k, f in enumerate(uf)}
+    out = []
+    for c in np.unique(site):
+        mine = np.zeros(T, bool)
+        per = {}
+        for t, fs in folded.items():
+            sel = fs[site[[pos[int(f)] for f in fs]] == c]
+            if sel.size:
+                mine[t] = True
+                per[t] = sel
+        near = mine.copy()
+        for d in range(1, FOLD_WINDOW + 1):
+            near[d:] |= mine[:-d]
+            near[:-d] |= mine[d:]
+        idx = np.flatnonzero(near & hit)
+        if idx.size == 0:
+            continue
+        for g in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+            src = [t for t in per if np.abs(g - t).min() <= FOLD_WINDOW]
+            out.append((g, np.unique(np.concatenate([per[t] for t in src]))))
+    return out
