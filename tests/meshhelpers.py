@@ -125,3 +125,28 @@ def rot_x(a):
     """Rotation by ``a`` radians about x, (3, 3)."""
     c, s = np.cos(a), np.sin(a)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def folds_beyond_input(Vs, out, F, frames=None, window: int = 2, area_rtol: float = 1e-14) -> np.ndarray:
+    """Per frame (``frames``, default all), the triangles folded in ``out`` against the input ``Vs`` (normals
+    ``n_in · n_out < 0``) that the input itself does not turn over within ``window`` frames (``n_t ·
+    n_{t±d} < 0``) and that are not degenerate in the input (doubled area below ``2 area_rtol diag^2``):
+    the issue-9 fold bar, written out with numpy independently of ``meshseq.spacetime.quality``."""
+    T = Vs.shape[0]
+    frames = range(T) if frames is None else frames
+    diag = float(np.linalg.norm(Vs[0].max(axis=0) - Vs[0].min(axis=0)))
+    amin = 2.0 * area_rtol * diag * diag
+
+    def nrm(X):
+        return np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
+
+    out_counts = []
+    for t in frames:
+        ni, no = nrm(Vs[t]), nrm(out[t])
+        bad = (np.einsum("fi,fi->f", ni, no) < 0) & (np.linalg.norm(ni, axis=1) > amin)
+        for d in range(1, window + 1):
+            for u in (t - d, t + d):
+                if 0 <= u < T and bad.any():
+                    bad &= np.einsum("fi,fi->f", ni, nrm(Vs[u])) >= 0
+        out_counts.append(int(bad.sum()))
+    return np.array(out_counts)
