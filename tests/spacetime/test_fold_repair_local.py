@@ -91,6 +91,9 @@ def test_the_window_reaches_across_chunk_boundaries():
     assert left[t0] == 0 and _folds(Vs[t0], out[t0], F) == 0
     near = [t for t in range(1, T - 1) if 0 < abs(t - t0) <= FOLD_WINDOW]
     far = [t for t in range(1, T - 1) if abs(t - t0) > FOLD_WINDOW]
+    # both neighbours move with the repaired frame (t0 + 1 is in the next chunk): not a constant the test
+    # follows, the coherence asked for
+    assert moved[t0 - 1] > 0 and moved[t0 + 1] > 0, moved
     assert all(moved[t] > 0 for t in near), moved
     assert all(moved[t] == 0 for t in far), moved
     assert all(_folds(Vs[t], out[t], F) == 0 for t in range(T))

@@ -1,8 +1,9 @@
 """Default-setting edits of real sequences (../shared/data, skipped where absent) against the issue-9 bars.
 
-The specs (examples/quality/) hold only [handles] and [[keyframes]].  The bars met are asserted as bars;
-folds, which are not met on the crane, are asserted at the measured level plus a margin so that a
-regression still turns the test red (see docs/benchmarks.md "quality").  Each default stage of the
+The specs (examples/quality/) hold only [handles] and [[keyframes]].  The bars are asserted as bars, the
+fold bar (no triangle folded beyond the input's own) with a count written out here in numpy
+(meshhelpers.folds_beyond_input), not the library's; all folds, the input's own flips included, at the
+measured level plus a margin (see docs/benchmarks.md "quality").  Each default stage of the
 second pass (rotation-following handle paths, refinement where needed) has a test that fails without it.
 """
 
@@ -15,7 +16,9 @@ from meshseq.pipeline import edit_with_report
 from meshseq.spec import load_spec
 from meshseq.spacetime.quality import measure
 
+from meshhelpers import folds_beyond_input
 from shared_data import data_path
+from meshseq.spacetime import refine
 
 pytestmark = pytest.mark.realdata
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "quality"
@@ -33,6 +36,7 @@ def _check(seq, spec, vol, p99, jit, folds, ratio, beyond=None, **options):
     assert q["distortion"]["inbetween_over_keyframes"] <= ratio
     if beyond is not None:
         assert q["folded_faces"]["beyond_input"]["max"] <= beyond
+        assert folds_beyond_input(seq.vertices, out.vertices, seq.faces).max() <= beyond
     # the report's own (incremental, sampled) figures agree with the fresh measurement
     rq = rep["quality"]
     assert rq["folded_faces"]["per_frame"] == q["folded_faces"]["per_frame"]
@@ -43,8 +47,26 @@ def _check(seq, spec, vol, p99, jit, folds, ratio, beyond=None, **options):
 
 def test_horse_default_edit_meets_the_bars():
     seq = meshseq.load(data_path("horse_gallop", "obj"))
-    # measured: volume 0.994-1.000, p99 0.083, jitter 1.024/1.026, folds 3 (1 beyond the input's), 1.16
-    _check(seq, load_spec(EXAMPLES / "horse_head_hoof.toml"), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=2)
+    # measured: volume 0.994-1.000, p99 0.083, jitter 1.024/1.026, folds 2 (0 beyond the input's; 1 before
+    # the local fold repair, a cap triangle next to keyframes 6 and 30), 1.16
+    _check(seq, load_spec(EXAMPLES / "horse_head_hoof.toml"), (0.97, 1.03), 0.3, 1.05, 4, 1.5, beyond=0)
+
+
+def test_horse_fold_needs_the_stiffened_patch(monkeypatch):
+    # the cap triangle folded at frames 5 and 29 (in-between, input max angle 170 deg): smoothing the
+    # rotations alone does not undo it, stiffening its edges in the patch solve does (refine.FOLD_STIFF)
+    seq = meshseq.load(data_path("horse_gallop", "obj"))
+    spec = load_spec(EXAMPLES / "horse_head_hoof.toml")
+    monkeypatch.setattr(refine, "FOLD_STIFF", 1.0)
+    out = edit_with_report(seq, spec, report=False)[0]
+    assert folds_beyond_input(seq.vertices, out.vertices, seq.faces).max() >= 1
+
+
+def test_elephant_default_edit_meets_the_bars():
+    seq = meshseq.load(data_path("elephant_gallop", "elephant_gallop.npz"))
+    # measured: volume 0.999-1.003, p99 0.152, jitter 1.023/1.025, in-between/key 1.00; folds beyond the
+    # input's 0 (1 before the local fold repair: a sliver, min angle 0.03 deg, at frame 46)
+    _check(seq, load_spec(EXAMPLES / "elephant_head.toml"), (0.97, 1.03), 0.3, 1.05, 1000, 1.5, beyond=0)
 
 
 def test_horse_without_the_rotation_paths_misses_the_distortion_bar():
@@ -75,4 +97,4 @@ def test_crane_default_edit_every_other_frame():
     # measured (issue 9, fourth pass): jitter 1.001, in-between/key 1.13; folds 4 (2 beyond
     # the input's; 24 (19) before the fold repair of refine.repair_folds, made at the frame-60 keyframe
     # solve and carried by the hold): not met, asserted at the measured level plus one
-    _check(seq, load_spec(spec), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=3)
+    _check(seq, load_spec(spec), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=0)

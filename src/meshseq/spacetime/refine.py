@@ -9,19 +9,32 @@ convergence rate measured on the real sequences (about 13 % less distortion per 
 the counts are spread in time: a frame gets at least ``k_s - RAMP * |s - t|`` iterations for every
 frame ``s`` that needed ``k_s``.  Frames already within the target cost one distortion estimate.
 
-Fold repair (:func:`repair_folds`, last step of the keyframe solves and of the refinement): ALS from a
-linear start settles, near a handle moved far, into local minima of eq. (2) where a few triangles turn
-over (crane, hand raised 0.25: 21 at the wrist; more iterations or a gradual move of the handle make it
-worse, 29 after 100 iterations).  There the fitted rotations change abruptly from one vertex to the next.
-For every frame with folded triangles, the rotations of the vertices within :data:`FOLD_RING` rings of
-them are smoothed (:data:`FOLD_PASSES` passes of one-ring averaging projected on SO(3)) and the frame is
-solved again with its handles held; repeated up to :data:`FOLD_ROUNDS` times until :data:`FOLD_PATIENCE` rounds
-in a row remove no fold, and a keyframe keeps its round with the fewest folds, a chunk of in-between frames
-the round with the fewest folds over its frames (all its frames from that round, so neighbours match; an
-unrepairable fold is left as it came instead of spread to the frames around it: elephant 1 fold in 1 frame,
-formerly 5 frames).  Which folded triangles the input flips itself is asked of the folded ones only, once per
-frame and triangle (formerly of every triangle of every repaired frame: half of the crane repair's time).  Measured on the crane keyframe 60: 21 folds -> 0 in 5
-rounds, distortion 1.88e-3 -> 1.62e-3 (lower: a smooth rotation field there is the better minimum).
+Fold repair of keyframes (:func:`repair_folds`, last step of the keyframe solves): ALS from a linear start
+settles, near a handle moved far, into local minima of eq. (2) where a few triangles turn over (crane, hand
+raised 0.25: 21 at the wrist; more iterations or a gradual move of the handle make it worse, 29 after 100
+iterations).  There the fitted rotations change abruptly from one vertex to the next.  The rotations of the
+vertices within :data:`FOLD_RING` rings of the folds are smoothed (:data:`FOLD_PASSES` passes of one-ring
+averaging projected on SO(3)) and the keyframe is solved again with its handles held, up to
+:data:`FOLD_ROUNDS` times until :data:`FOLD_PATIENCE` rounds in a row remove no fold; it keeps its round with
+the fewest folds and the rotations of that global step (they reproduce it, so the edit propagates without a
+jump).  Measured on the crane keyframe 60: 21 folds -> 0 in 5 rounds, distortion 1.88e-3 -> 1.62e-3.
+
+Fold repair of in-between frames (:class:`LocalRepair`, last step of the refinement), on the folds beyond the
+input's (not degenerate in the input, not flipped by the input itself within ``quality.UNSTABLE_WINDOW``
+frames).  Folds whose :data:`FOLD_RING` neighbourhoods touch form a site; its frames (those with one of its
+folds, widened by :data:`FOLD_WINDOW`, edited frames only, split into runs) are repaired together around the
+site's folds: every round fits the rotations on a patch (the smoothed region, :data:`FOLD_RING` rings, plus
+:data:`PATCH_MARGIN`), smooths them over the region (:data:`FOLD_PASSES_LOCAL` one-ring averages, projected
+once) and solves eq. (1) on the patch only, the rest of the frame held (uniform weights: one small
+factorization per patch, shared by its frames).  Every frame of the run goes through the same rounds, so that
+neighbours move together; a frame keeps every round that adds no fold to it.  After :data:`FOLD_PATIENCE`
+rounds without progress the edges of the triangles folded so far weigh :data:`FOLD_STIFF` times more (then
+100, 1000, ...: stiff, they keep their rest shape, which undoes cap triangles and slivers that smoothing
+alone leaves: horse face 11499, elephant face 83942) and the patch grows (one ring smoothed more, twice the
+margin), at most :data:`FOLD_GROW` times, at most :data:`FOLD_ROUNDS_LOCAL` rounds.  Measured on the
+pre-repair states of the four bench_quality edits: crane 358 folds beyond the input's over 121 frames -> 0
+(the former whole-frame rounds: 26 left), horse 2 -> 0, elephant 1 -> 0; the module's constants are read
+when the repair runs.
 """
 
 from __future__ import annotations
@@ -391,9 +404,17 @@ class LocalRepair:
         # per frame, the triangles folded at some round: stiffened once the smoothing alone stalls
         stiff = [lay.faces[x] for x in now]
         stall = 0
+        cnt = best.copy()
         for _ in range(FOLD_ROUNDS_LOCAL):
-            cnt = np.empty(len(frames), np.int64)
+            # frames go on while a frame within FOLD_WINDOW of them has folds left (a long run whose folds
+            # are undone in part stops there; neighbours within the window still move together)
+            act = best > 0
+            for d in range(1, FOLD_WINDOW + 1):
+                act[d:] |= best[:-d] > 0
+                act[:-d] |= best[d:] > 0
             for b, t in enumerate(frames):
+                if not act[b]:
+                    continue
                 t = int(t)
                 R = self.rotations(lay, t, cur[b])
                 cur[b] = self.solve(lay, t, cur[b], R, stiff[b] if stiff[b].size else None, kappa)
@@ -403,7 +424,7 @@ class LocalRepair:
                     stiff[b] = np.union1d(stiff[b], lay.faces[x])
             # a frame takes every round that does not add folds to it (its neighbours in time, without
             # folds of their own, move with it)
-            take = cnt <= best
+            take = (cnt <= best) & act
             U[take] = cur[take]
             stall = 0 if cnt[take].sum() < best[take].sum() else stall + 1
             best = np.where(take, cnt, best)
