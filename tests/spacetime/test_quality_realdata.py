@@ -47,7 +47,7 @@ def _check(seq, spec, vol, p99, jit, folds, ratio, beyond=None, **options):
 
 def test_horse_default_edit_meets_the_bars():
     seq = meshseq.load(data_path("horse_gallop", "obj"))
-    # measured: volume 0.994-1.000, p99 0.083, jitter 1.024/1.026, folds 2 (0 beyond the input's; 1 before
+    # measured: volume 0.994-1.000, p99 0.083, jitter 1.024/1.026, folds 3 (0 beyond the input's; 1 before
     # the local fold repair, a cap triangle next to keyframes 6 and 30), 1.16
     _check(seq, load_spec(EXAMPLES / "horse_head_hoof.toml"), (0.97, 1.03), 0.3, 1.05, 4, 1.5, beyond=0)
 
@@ -66,7 +66,7 @@ def test_elephant_default_edit_meets_the_bars():
     seq = meshseq.load(data_path("elephant_gallop", "elephant_gallop.npz"))
     # measured: volume 0.999-1.003, p99 0.152, jitter 1.023/1.025, in-between/key 1.00; folds beyond the
     # input's 0 (1 before the local fold repair: a sliver, min angle 0.03 deg, at frame 46)
-    _check(seq, load_spec(EXAMPLES / "elephant_head.toml"), (0.97, 1.03), 0.3, 1.05, 1000, 1.5, beyond=0)
+    _check(seq, load_spec(EXAMPLES / "elephant_head.toml"), (0.97, 1.03), 0.3, 1.05, 2, 1.5, beyond=0)
 
 
 def test_horse_without_the_rotation_paths_misses_the_distortion_bar():
@@ -94,7 +94,6 @@ def test_crane_default_edit_every_other_frame():
     spec = load_spec(EXAMPLES / "crane_hand_raise.json").to_dict()
     for k in spec["keyframes"]:
         k["frame"] //= 2
-    # measured (issue 9, fourth pass): jitter 1.001, in-between/key 1.13; folds 4 (2 beyond
-    # the input's; 24 (19) before the fold repair of refine.repair_folds, made at the frame-60 keyframe
-    # solve and carried by the hold): not met, asserted at the measured level plus one
+    # measured (issue 9, fourth pass): jitter 1.001, in-between/key 1.13; folds 4 (2 beyond the input's
+    # with whole-frame repair rounds; 0 with the local repair, refine.LocalRepair): the fold bar asserted
     _check(seq, load_spec(spec), (0.97, 1.03), 0.3, 1.05, 5, 1.5, beyond=0)
