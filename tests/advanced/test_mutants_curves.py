@@ -40,6 +40,7 @@ def test_a_straight_path():
                                atol=1e-5)
     # beyond the ends: along the end tangents
     np.testing.assert_allclose(p.position([-1.5, 5.0]), [[-1.5, 0, 0], [5, 0, 0]], atol=1e-5)
+    np.testing.assert_allclose(p.position([p.length + 1.0]), [[p.length + 1.0, 0, 0]], atol=1e-5)  # one unit past
     np.testing.assert_allclose(p.tangent([0.0, 2.0, 9.0]), np.tile([1.0, 0, 0], (3, 1)), atol=1e-6)
     F = p.frames([1.0])[0]
     np.testing.assert_allclose(F[:, 0], [1, 0, 0], atol=1e-6)
