@@ -77,6 +77,13 @@ def test_stairs(up):
     np.testing.assert_allclose((V @ u)[on], t.height(V[on]), atol=1e-9)
     heights = np.unique(np.round(V @ u, 9))
     np.testing.assert_allclose(heights, 0.1 + 0.2 * np.arange(4), atol=1e-9)
+    # no step limit, the first riser behind the box (start < 0): every riser inside the box is in the mesh
+    open_st = StairsTerrain(step_height=0.2, step_depth=0.5, direction=e1 + e2, start=-1.0, up=up)
+    V, F = open_st.to_mesh(np.outer([-0.4], d)[0], np.outer([2.2], d)[0])
+    assert faces_up(V, F, up)
+    on = np.abs(((V @ d) + 1.0) / 0.5 - np.round(((V @ d) + 1.0) / 0.5)) > 1e-3
+    np.testing.assert_allclose((V @ u)[on], open_st.height(V[on]), atol=1e-9)
+    np.testing.assert_allclose(np.unique(np.round(V @ u, 9)), 0.2 * np.arange(2, 8), atol=1e-9)
     with pytest.raises(UsageError, match="stairs step_depth: expected > 0, got 0"):
         StairsTerrain(step_depth=0)
     with pytest.raises(UsageError, match="terrain direction: expected a vector with a ground component"):
