@@ -96,3 +96,44 @@ def test_footprints_follow_their_frames_transforms():
     np.testing.assert_allclose(g2.vertices - g2.vertices.mean(0), TET[:2] - TET[:2].mean(0), atol=1e-12)
     np.testing.assert_allclose(g2.position, W2.mean(0), atol=1e-9)
     np.testing.assert_allclose(g2.rotation, rot_y(10), atol=1e-12)
+
+
+def test_edit_path_without_footprints_is_the_rigid_transform():
+    from meshseq.modes.path.edit import edit_path
+
+    seq = sliding()
+    pts = np.array([[0.5, 0.0], [0.5, 2.0]])
+    out, report = edit_path(seq, pts, {"foot": [0, 1, 2]}, smoothing=0.0)  # the foot slides: no footprint
+    moved, info = transform_along_path(seq, pts, smoothing=0.0)
+    np.testing.assert_array_equal(out.vertices, moved.vertices)
+    assert report == {"footprints": 0, "path": info.to_dict()}
+    # the up axis reaches the path transform: with +Z up the same slide goes along the new line in (x, y)
+    seq_z = MeshSequence(np.stack([TET + [SPEED * k, 0, 0] for k in range(T)]), FACES)
+    out_z, rep_z = edit_path(seq_z, pts, {}, up="+Z", smoothing=0.0)
+    c = out_z.vertices.mean(1)
+    np.testing.assert_allclose(c[:, 0], 0.5, atol=1e-5)
+    np.testing.assert_allclose(c[:, 1], np.linspace(0, SPEED * (T - 1), T), atol=1e-4)
+
+
+def test_edit_path_plants_the_footprints_and_reports_them():
+    from meshseq.modes.path.edit import edit_path
+
+    # the foot (vertices 0-2) stands still for frames 0-4 while the tip (3) swings; then everything slides
+    Vs = []
+    for k in range(T):
+        V = TET.copy()
+        if k <= 4:
+            V[3] += [0.02 * k, 0, 0]
+        else:
+            V = V + [SPEED * (k - 4), 0, 0]
+            V[3] += [0.08, 0, 0]
+        Vs.append(V)
+    seq = MeshSequence(np.stack(Vs), FACES)
+    pts = np.array([[0.0, 0.0], [0.0, 1.0]])
+    out, report = edit_path(seq, pts, {"foot": [0, 1, 2]}, smoothing=0.0, detect={"min_frames": 3})
+    assert "path" in report and report["path"]["new_length"] == pytest.approx(1.0, rel=1e-6)
+    (fp,) = report["footprints"]["foot"]
+    assert (fp["start"], fp["end"]) == (0, 4)
+    # the planted foot is where the averaged footprint puts it, on every footprint frame
+    for k in range(0, 5):
+        np.testing.assert_allclose(out.vertices[k, :3].mean(0), fp["position"], atol=1e-6)
