@@ -7,6 +7,8 @@ and covariances the sums of the docstrings, its energy the sum itself.  ``check_
 name the argument and what was expected in every error; ``DeformResult`` reports what was run.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -208,7 +210,9 @@ def test_isolated_vertices_are_anchored_where_the_caller_puts_them(R):
     np.testing.assert_array_equal(sys_.constrained, [0, 4, 6])
     np.testing.assert_array_equal(sys_.user_constrained, [0, 4])
     np.testing.assert_array_equal(sys_.free, [1, 2, 3, 5])
-    d = Deformer(V7, F, [0, 4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the Deformer is a library call: it validates without warning
+        d = Deformer(V7, F, [0, 4])
     r = d.solve(V7[[0, 4]] + 1.0, iterations=2)
     np.testing.assert_array_equal(r.vertices[6], V7[6])
 
