@@ -1,8 +1,10 @@
 """``meshseq edit`` says when an edit folds triangles (issue 9 item 4), counting them itself.
 
-The crane hand raise (examples/quality) keeps a few folds beyond the input's after the solver's fold
-repair; the warning line must name how many and on which frame, and agree with an independent count
-of triangles whose normal turns against the input's."""
+The crane hand raise (examples/quality) folds triangles in hundreds of in-between frames before the
+fold repair; with the local repair (the default) none is left beyond the input's own, so ``edit`` prints
+no warning. With the repair's rounds turned off the folds stay: the warning line must name how many and
+on which frame, and agree with an independent count of triangles whose normal turns against the
+input's."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import pytest
 from clihelpers import data_path
 
 import meshseq
+from meshseq.spacetime import refine
 
 pytestmark = [pytest.mark.realdata, pytest.mark.slow]
 
@@ -24,12 +27,22 @@ def _normals(V, F):
     return np.cross(V[..., F[:, 1], :] - V[..., F[:, 0], :], V[..., F[:, 2], :] - V[..., F[:, 0], :])
 
 
-def test_fold_warning_names_the_folds(cli, tmp_path):
+def _fold_warnings(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.startswith("warning: the edit folds triangles")]
+
+
+def test_fold_warning_names_the_folds(cli, tmp_path, monkeypatch):
     pc2, obj = data_path("crane", "crane.pc2"), data_path("crane", "crane.obj")
+    # the default edit: the repair leaves no fold beyond the input's, and edit says nothing
+    res = cli("edit", pc2, SPEC, "--faces", obj, "-o", tmp_path / "repaired.npz")
+    assert res.code == 0, res.err
+    assert _fold_warnings(res.err) == [], res.err
+    # the in-between repair switched off: the folds stay, and the warning names them
+    monkeypatch.setattr(refine, "FOLD_ROUNDS_LOCAL", 0)
     out = tmp_path / "crane_edit.npz"
     res = cli("edit", pc2, SPEC, "--faces", obj, "-o", out)
     assert res.code == 0, res.err
-    lines = [ln for ln in res.err.splitlines() if ln.startswith("warning: the edit folds triangles")]
+    lines = _fold_warnings(res.err)
     assert len(lines) == 1, res.err
     m = re.search(r"on (\d+) frame\(s\), at most (\d+) \(frame (\d+)\)", lines[0])
     assert m, lines[0]

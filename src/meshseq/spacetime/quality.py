@@ -25,7 +25,6 @@ import numpy as np
 from ..geometry import one_rings
 from ..geometry.control import close_holes
 from ..rotations import fit_rotations
-from ..rotations.fit import _qcp_one
 from ..core.jit import HAVE_NUMBA, use_numba
 from ..core.tolerances import DEGENERATE_AREA_RTOL
 
@@ -46,8 +45,10 @@ DISTORTION_SAMPLE = 1500
 #: the report's stretch percentiles are taken over at most this many edges (every k-th one)
 STRETCH_SAMPLE = 12000
 
-if HAVE_NUMBA:
+if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures run
     import numba as nb
+
+    from ..rotations.fit import _qcp_one
 
     @nb.njit(cache=True, inline="always")
     def _volume_normal(V, t, a, b, c, o):
