@@ -187,3 +187,24 @@ def test_fused_frame_pass_matches_the_separate_measures(holes):
     np.testing.assert_allclose(a.stretch[:, -1], b.stretch[:, -1], rtol=1e-13)
     np.testing.assert_allclose(a.distortion, b.distortion, rtol=1e-13)
     assert (a.distortion > 0).all()
+
+
+@pytest.mark.skipif(not Q.HAVE_NUMBA, reason="the fused pass needs numba")
+def test_horn_top_eigenvalue_gives_the_ring_residual_or_declines():
+    """The fused pass takes a ring's residual ``sum |e_u - R e_v|^2`` as ``sum |e_u|^2 + |e_v|^2 - 2 lam``;
+    against the residual of the rotation :func:`fit_rotations` gives (an SVD-free independent path, checked
+    against numpy's SVD here), and it declines (``ok`` False) where the top eigenvalue is repeated."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        Ev = rng.normal(size=(6, 3))  # a ring's rest edges and its deformed edges
+        Eu = Ev @ np.linalg.qr(rng.normal(size=(3, 3)))[0].T * rng.uniform(0.5, 1.5) + rng.normal(0, 0.05, (6, 3))
+        S = Eu.T @ Ev
+        lam, ok = Q._horn_top(S)
+        U, _, Vt = np.linalg.svd(S)
+        R = U @ np.diag([1, 1, np.sign(np.linalg.det(U @ Vt))]) @ Vt  # Kabsch
+        ref = float(((Eu - Ev @ R.T) ** 2).sum())
+        assert ok
+        total = float((Eu ** 2).sum() + (Ev ** 2).sum())
+        assert abs(total - 2 * lam - ref) <= 1e-13 * total
+    lam, ok = Q._horn_top(np.diag([1.0, 1.0, -1.0]))  # Horn's matrix diag(1, 1, 1, -3): a triple top eigenvalue
+    assert not ok and lam == pytest.approx(1.0, rel=1e-4)  # Newton stalls near a multiple root: hence the fallback

@@ -40,6 +40,11 @@ STRETCH_PERCENTILES = (50, 95, 99)
 #: stretch histogram: bins of |log(l/l0)| over [0, STRETCH_HIST_MAX) (the last bin holds the rest)
 STRETCH_HIST_MAX = 2.0
 STRETCH_BINS = 800
+#: the fused pass takes a sampled ring's residual from Horn's top eigenvalue when its derivative gap is above
+#: this times ||S||^3 (else from the rotation and the ring: a nearly repeated top eigenvalue, a fold)
+TOP_SEPARATION = 1e-3
+#: stretch bins the fused pass finds by comparisons, not a logarithm per edge (most edges are in the first few)
+STRETCH_FAST_BINS = 12
 #: the report's distortion is estimated on at most this many vertices (every k-th one)
 DISTORTION_SAMPLE = 1500
 #: the report's stretch percentiles are taken over at most this many edges (every k-th one)
@@ -48,41 +53,55 @@ STRETCH_SAMPLE = 12000
 if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures run
     import numba as nb
 
-    from ..rotations.fit import _qcp_one
+    from ..rotations.fit import _det3, _qcp_one
+
+    @nb.njit(cache=True, inline="always")
+    def _horn_top(S):
+        """``(lam, ok)``: ``lam = max_R tr(R^T S)``, Horn's top eigenvalue of the quaternion matrix of ``S``, by
+        Newton from above on its characteristic quartic (the coefficients of :func:`meshseq.rotations.fit._qcp_one`);
+        ``ok``: the root is simple enough (``|p'(lam)| > TOP_SEPARATION ||S||^3``) for ``lam`` to be exact to
+        ~1e-15 relative, so that ``sum |e_u|^2 + |e_v|^2 - 2 lam`` is the ring's residual."""
+        sxx = S[0, 0]; sxy = S[1, 0]; sxz = S[2, 0]
+        syx = S[0, 1]; syy = S[1, 1]; syz = S[2, 1]
+        szx = S[0, 2]; szy = S[1, 2]; szz = S[2, 2]
+        n00 = sxx + syy + szz; n01 = syz - szy; n02 = szx - sxz; n03 = sxy - syx
+        n11 = sxx - syy - szz; n12 = sxy + syx; n13 = szx + sxz
+        n22 = -sxx + syy - szz; n23 = syz + szy
+        n33 = -sxx - syy + szz
+        f2 = (sxx * sxx + sxy * sxy + sxz * sxz + syx * syx + syy * syy + syz * syz
+              + szx * szx + szy * szy + szz * szz)
+        if f2 == 0.0:
+            return 0.0, True
+        c2 = -2.0 * f2
+        c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
+        m0 = _det3(n11, n12, n13, n12, n22, n23, n13, n23, n33)
+        m1 = _det3(n01, n12, n13, n02, n22, n23, n03, n23, n33)
+        m2 = _det3(n01, n11, n13, n02, n12, n23, n03, n13, n33)
+        m3 = _det3(n01, n11, n12, n02, n12, n22, n03, n13, n23)
+        c0 = n00 * m0 - n01 * m1 + n02 * m2 - n03 * m3
+        lam = np.sqrt(3.0 * f2)
+        dp = 0.0
+        for it in range(60):
+            l2 = lam * lam
+            pv = (l2 + c2) * l2 + c1 * lam + c0
+            dp = (4.0 * l2 + 2.0 * c2) * lam + c1
+            if dp <= 0.0:
+                break
+            step = pv / dp
+            lam -= step
+            if abs(step) <= 1e-16 * lam or step <= 0.0:
+                break
+        return lam, dp > TOP_SEPARATION * f2 * np.sqrt(f2)
 
     @nb.njit(cache=True, inline="always")
     def _volume_normal(V, t, a, b, c, o):
-        """Volume term about ``o`` (6x the tetrahedron's) and the doubled-area normal of face ``(a, b, c)`` of frame ``t``."""
+        """Volume term about ``o`` (6x the tetrahedron's) and the doubled-area normal ``n`` of face ``(a, b, c)``
+        of frame ``t``; one cross product: ``a . (b x c) = a . ((b - a) x (c - a)) = a . n`` (points about ``o``)."""
         ax = V[t, a, 0] - o[0]; ay = V[t, a, 1] - o[1]; az = V[t, a, 2] - o[2]
-        bx = V[t, b, 0] - o[0]; by = V[t, b, 1] - o[1]; bz = V[t, b, 2] - o[2]
-        cx = V[t, c, 0] - o[0]; cy = V[t, c, 1] - o[1]; cz = V[t, c, 2] - o[2]
-        vol = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-        e1x = bx - ax; e1y = by - ay; e1z = bz - az
-        e2x = cx - ax; e2y = cy - ay; e2z = cz - az
-        return vol, e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-
-    @nb.njit(cache=True, parallel=True)
-    def _faces_nb(Vin, Vout, F, min_area2, vol_in, vol_out, folds):
-        B = Vin.shape[0]
-        for t in nb.prange(B):
-            ci = np.zeros(3); co = np.zeros(3)
-            n = Vin.shape[1]
-            for i in range(n):
-                for a in range(3):
-                    ci[a] += Vin[t, i, a]; co[a] += Vout[t, i, a]
-            ci /= n; co /= n
-            vi = 0.0; vo = 0.0; cnt = 0
-            for f in range(F.shape[0]):
-                a, b, c = F[f, 0], F[f, 1], F[f, 2]
-                dv, nx, ny, nz = _volume_normal(Vin, t, a, b, c, ci)  # input normal and volume term
-                vi += dv
-                dv, mx, my, mz = _volume_normal(Vout, t, a, b, c, co)
-                vo += dv
-                if nx * nx + ny * ny + nz * nz > min_area2 and nx * mx + ny * my + nz * mz < 0.0:
-                    cnt += 1
-            vol_in[t] = vi / 6.0
-            vol_out[t] = vo / 6.0
-            folds[t] = cnt
+        e1x = V[t, b, 0] - V[t, a, 0]; e1y = V[t, b, 1] - V[t, a, 1]; e1z = V[t, b, 2] - V[t, a, 2]
+        e2x = V[t, c, 0] - V[t, a, 0]; e2y = V[t, c, 1] - V[t, a, 1]; e2z = V[t, c, 2] - V[t, a, 2]
+        nx = e1y * e2z - e1z * e2y; ny = e1z * e2x - e1x * e2z; nz = e1x * e2y - e1y * e2x
+        return ax * nx + ay * ny + az * nz, nx, ny, nz
 
     @nb.njit(cache=True, inline="always")
     def _normal_dot(V, W, a, b, c):
@@ -195,11 +214,16 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
                           indptr, indices, ids, vol_in, vol_out, folds, hist, smax, dist_e, dist_r):
         """Everything :meth:`QualityAccumulator.add` measures of a frame in one pass over it (frames in
         parallel), while the frame's input and output sit in cache: volumes (the closing fans of
-        ``_Closure`` included) and folds (as ``_faces_nb`` + ``_fan_volumes``), the stretch histogram (as
+        ``_Closure`` included) and folds (as :func:`volumes` + :func:`folded_faces`), the stretch histogram (as
         ``_stretch_nb``) and the sampled distortion (``_sampled_cov_nb``, the rotation fit, then
         ``_sampled_energy_nb``, per vertex: no ``(B, s, 3, 3)`` arrays)."""
         B, n = Vin.shape[0], Vin.shape[1]
         nbins = hist.shape[1]
+        nfast = min(STRETCH_FAST_BINS, nbins)
+        up = np.empty(nfast + 1); lo = np.empty(nfast + 1)  # the ratio bounds g^b, g^-b of the first bins
+        for b in range(nfast + 1):
+            up[b] = np.exp(2.0 * hmax * b / nbins)
+            lo[b] = np.exp(-2.0 * hmax * b / nbins)
         for t in nb.prange(B):
             ci = np.zeros(3); co = np.zeros(3)
             for i in range(n):
@@ -232,23 +256,44 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
             vol_in[t] = vi / 6.0
             vol_out[t] = vo / 6.0
             folds[t] = cnt
-            # edge stretch histogram
-            mx_ = 0.0
+            # edge stretch histogram: bin k of |log(l1/l0)| = |log(q1/q0)| / 2 holds the ratios r = q1/q0 with
+            # g^k <= r < g^(k+1) (or g^-(k+1) < r <= g^-k), g = exp(2 hmax / nbins): the first STRETCH_FAST_BINS
+            # bins (most edges) by comparisons against those bounds, the rest by a logarithm; the maximum
+            # from the largest and smallest ratio (no logarithm per edge)
+            rmax = 1.0; rmin = 1.0
             for k in range(E.shape[0]):
                 i, j = E[k, 0], E[k, 1]
                 dx = Vin[t, j, 0] - Vin[t, i, 0]; dy = Vin[t, j, 1] - Vin[t, i, 1]; dz = Vin[t, j, 2] - Vin[t, i, 2]
                 q0 = dx * dx + dy * dy + dz * dz
                 dx = Vout[t, j, 0] - Vout[t, i, 0]; dy = Vout[t, j, 1] - Vout[t, i, 1]; dz = Vout[t, j, 2] - Vout[t, i, 2]
                 q1 = dx * dx + dy * dy + dz * dz
-                st = 0.5 * abs(np.log(q1 / q0)) if q0 > 0.0 and q1 > 0.0 else 0.0  # |log(l1/l0)|, no square roots
-                if st > mx_:
-                    mx_ = st
-                bn = int(st / hmax * nbins)
-                if bn >= nbins:
-                    bn = nbins - 1
+                bn = 0
+                if q0 > 0.0 and q1 > 0.0:
+                    rr = q1 / q0
+                    if rr > rmax:
+                        rmax = rr
+                    if rr < rmin:
+                        rmin = rr
+                    bn = -1
+                    if rr >= 1.0:
+                        for b in range(1, nfast + 1):
+                            if rr < up[b]:
+                                bn = b - 1
+                                break
+                    else:
+                        for b in range(1, nfast + 1):
+                            if rr > lo[b]:
+                                bn = b - 1
+                                break
+                    if bn < 0:
+                        bn = int(0.5 * abs(np.log(rr)) / hmax * nbins)
+                        if bn >= nbins:
+                            bn = nbins - 1
                 hist[t, bn] += 1
-            smax[t] = mx_
-            # sampled distortion: covariance, best rotation, residual of each sampled one-ring
+            smax[t] = 0.5 * max(np.log(rmax), -np.log(rmin))
+            # sampled distortion of each sampled one-ring: sum |e_u - R e_v|^2 = sum |e_u|^2 + |e_v|^2 - 2 tr(R^T S)
+            # with tr(R^T S) = Horn's top eigenvalue at the best R (no rotation, no second pass over the ring);
+            # a ring whose top eigenvalue is not well separated (a fold) gets the rotation and the residuals
             S = np.empty((3, 3)); R = np.empty((3, 3)); A4 = np.empty((4, 4)); V4 = np.empty((4, 4))
             acc = 0.0; racc = 0.0
             for r in range(ids.shape[0]):
@@ -256,12 +301,21 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
                 for a in range(3):
                     for b in range(3):
                         S[a, b] = 0.0
+                su = 0.0; sv = 0.0
                 for k in range(indptr[i], indptr[i + 1]):
                     j = indices[k]
+                    ex = Vin[t, j, 0] - Vin[t, i, 0]; ey = Vin[t, j, 1] - Vin[t, i, 1]; ez = Vin[t, j, 2] - Vin[t, i, 2]
+                    sv += ex * ex + ey * ey + ez * ez
                     for a in range(3):
                         d = Vout[t, j, a] - Vout[t, i, a]
-                        for b in range(3):
-                            S[a, b] += d * (Vin[t, j, b] - Vin[t, i, b])
+                        su += d * d
+                        S[a, 0] += d * ex; S[a, 1] += d * ey; S[a, 2] += d * ez
+                racc += sv
+                lam, ok = _horn_top(S)
+                if ok:
+                    e = su + sv - 2.0 * lam
+                    acc += e if e > 0.0 else 0.0
+                    continue
                 _qcp_one(S, R, A4, V4)
                 for k in range(indptr[i], indptr[i + 1]):
                     j = indices[k]
@@ -269,7 +323,6 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
                     for a in range(3):
                         ra = Vout[t, j, a] - Vout[t, i, a] - (R[a, 0] * ex + R[a, 1] * ey + R[a, 2] * ez)
                         acc += ra * ra
-                    racc += ex * ex + ey * ey + ez * ez
             dist_e[t] = acc
             dist_r[t] = racc
 
@@ -359,19 +412,6 @@ def volumes(Vs: np.ndarray, F: np.ndarray, _closure: _Closure | None = None) -> 
     Fc = cl.F
     a, b, d = X[:, Fc[:, 0]], X[:, Fc[:, 1]], X[:, Fc[:, 2]]
     return np.einsum("bfi,bfi->b", a, np.cross(b, d)) / 6.0
-
-
-def _fan_volumes(Vs: np.ndarray, cl: _Closure) -> np.ndarray:
-    """Volume terms of the closing fans only (about the vertex centroid), ``(B,)``."""
-    if not cl.extra:
-        return np.zeros(Vs.shape[0])
-    c = Vs.mean(axis=1)
-    out = np.zeros(Vs.shape[0])
-    for loop, (a, b) in zip(cl.loops, cl.fan_edges):
-        m = Vs[:, loop].mean(axis=1) - c
-        pa, pb = Vs[:, b] - c[:, None], Vs[:, a] - c[:, None]  # fan face (b, a, centroid)
-        out += np.einsum("bki,bki->b", pa, np.cross(pb, np.broadcast_to(m[:, None], pa.shape)))
-    return out / 6.0
 
 
 def _face_normals(Vs: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -591,7 +631,8 @@ class QualityAccumulator:
         self.folded_beyond = np.zeros(T, np.int64)
         self.stretch = np.zeros((T, len(STRETCH_PERCENTILES) + 1))  # percentiles, then max
         self.distortion = np.zeros(T)
-        #: one fused kernel per chunk (numba); False: the separate measures (the reference the tests compare to)
+        #: one fused kernel per chunk (numba); False: the separate measures (numpy volumes and folds,
+        #: :func:`stretch_histogram`, :func:`sampled_distortion`: the reference the tests compare to)
         self.fused = True
         self._vs_c = None
 
@@ -609,12 +650,7 @@ class QualityAccumulator:
             _frame_quality_nb(Vin, Vout, self.F, self._min_area2, cl.loop_ptr, cl.loop_idx, cl.fan_ptr, cl.fan0,
                               cl.fan1, self._E, STRETCH_HIST_MAX, self.rings[0], self.rings[1], self.ids,
                               vi, vo, fo, hist, smax, e, r)
-        elif use_numba():
-            vi, vo, fo = np.empty(B), np.empty(B), np.empty(B, np.int64)
-            _faces_nb(Vin, Vout, self.F, self._min_area2, vi, vo, fo)
-            vi += _fan_volumes(Vin, self._closure)
-            vo += _fan_volumes(Vout, self._closure)
-        else:
+        else:  # the separate measures: numpy volumes and folds (the tests' second opinion of the fused pass)
             vi, vo = volumes(Vin, self.F, self._closure), volumes(Vout, self.F, self._closure)
             fo = folded_faces(Vin, Vout, self.F, self._min_area2)
         self.volume_ratio[ts] = np.where(np.abs(vi) > 0, vo / np.where(np.abs(vi) > 0, vi, 1.0), 1.0)
