@@ -3,7 +3,9 @@ measures it replaced, interleaved in one process, and both against the fair peer
 
 For each sequence (horse gallop, elephant gallop, the 420-frame walker; the cases of ``bench_spacetime.py``)
 the default edit (``Editor.propagate(report=True)``, a fresh Editor per run) runs ``BENCH_REPEAT`` times (3)
-with ``QualityAccumulator.fused`` True and False in turn; then ``bench_spacetime.peers`` on the same edit.
+with ``QualityAccumulator.fused`` True and False in turn (False: the separate measures, numpy volumes and folds
+since the separate numba face kernel was removed; the tests' oracle, not the former report pass); then
+``bench_spacetime.peers`` on the same edit.
 Wall and CPU (``time.process_time``, every thread) are medians.  Writes the "spacetime-report" section of
 docs/benchmarks.md.  Run: ``nice -n 10 .venv/bin/python benchmarks/bench_report_pass.py [horse elephant walker]``.
 """
@@ -63,7 +65,7 @@ def case(name):
              "| report pass | whole edit s (CPU s) | report s (share) | keyframes | trajectories | reconstruction (fold repair) "
              "| x fair peer's reconstruction |", "|---|---|---|---|---|---|---|"]
     for f in (True, False):
-        lines.append(f"| {'**fused** (this branch)' if f else 'separate measures (before)'} | {med(f, 'wall'):.2f} "
+        lines.append(f"| {'**fused** (this branch)' if f else 'separate measures (numpy volumes and folds)'} | {med(f, 'wall'):.2f} "
                      f"({med(f, 'cpu'):.2f}) | {med(f, 'report'):.3f} ({100 * med(f, 'report') / med(f, 'wall'):.1f} %) | "
                      f"{med(f, 'keyframes'):.2f} | {med(f, 'trajectories'):.2f} | {med(f, 'reconstruction'):.2f} "
                      f"({med(f, 'fold_repair'):.2f}) | **{fair / med(f, 'wall'):.2f}x** |")
