@@ -1,6 +1,6 @@
 """The local fold repair of in-between frames (refine.LocalRepair, refine._repair_frames; issue 9): a fold is
 undone on a patch around it, the rest of the frame held; the window reaches across chunk boundaries; the
-module constants are read when the repair runs.  Each test fails when its stage is removed or reversed.
+module constants are read when the repair runs; the report times it.  Each test fails when its stage is removed or reversed.
 
 Folds are counted here from scratch (meshhelpers: face normals of the input against the output)."""
 
@@ -8,6 +8,7 @@ import numpy as np
 
 from meshseq.datasets import twist_bar
 from meshseq.geometry import one_rings
+from meshseq.pipeline import edit_with_report
 from meshseq.spacetime import refine
 from meshseq.spacetime.reconstruct import FrameSystem
 from meshseq.spacetime.refine import FOLD_WINDOW, _repair_frames, repair_folds
@@ -143,3 +144,55 @@ def test_the_patch_solve_reproduces_a_global_solve_for_the_same_rotations():
     X[lay.P] += 0.05 * rng.normal(size=(lay.P.size, 3))  # the patch's start does not matter
     got = rep.solve(lay, t, X, R[0][lay.Q])
     assert np.abs(got - U).max() < 1e-10
+
+
+# ---------------------------------------------------------------- on the short twisted bar (conftest ``bar``)
+def _folded_bar(sys_, V, k=6):
+    """``V`` reconstructed with the rotations of ``k`` vertices near its middle turned by 180 degrees."""
+    mid = np.argmin(np.linalg.norm(V - V.mean(axis=0), axis=1))
+    patch = np.argsort(np.linalg.norm(V - V[mid], axis=1))[:k]
+    R = np.broadcast_to(np.eye(3), V.shape + (3,)).copy()
+    R[patch] = _rot_x(np.pi)
+    return sys_.solve(V[None], R[None], V[None, sys_.constrained])[0]
+
+
+def test_sequence_repair_unfolds_the_folded_frame_and_leaves_its_neighbours_unfolded(bar):
+    Vs, F = bar.vertices, bar.faces
+    sys_ = _system(bar)
+    out = Vs.copy()
+    out[5] = _folded_bar(sys_, Vs[5])
+    assert _folds(Vs[5], out[5], F) > 0
+    frames = np.arange(1, Vs.shape[0] - 1)
+    changed, left = _repair_frames(sys_, Vs, out, frames, 4)
+    assert 5 in changed.tolist() and left.sum() == 0
+    assert all(_folds(Vs[t], out[t], F) == 0 for t in range(Vs.shape[0]))
+    # frames outside ``frames`` are never touched; handles stay put
+    assert np.array_equal(out[0], Vs[0]) and np.array_equal(out[-1], Vs[-1])
+    assert np.array_equal(out[:, sys_.constrained], Vs[:, sys_.constrained])
+
+
+def test_sequence_repair_ignores_triangles_the_input_turns_over_itself(bar):
+    # the input flips the patch between frames 4 and 5 (frame 5 is the folded reconstruction of frame 4):
+    # the output at 4, folded like the input at 5, is no fold "beyond the input's" and is left as it is
+    Vs = bar.vertices.copy()
+    F = bar.faces
+    sys_ = _system(bar)
+    Vs[5] = _folded_bar(sys_, Vs[4])
+    out = Vs.copy()
+    out[4] = Vs[5]
+    assert _folds(Vs[4], out[4], F) > 0
+    before = out.copy()
+    changed, left = _repair_frames(sys_, Vs, out, np.array([4]), 4)
+    assert changed.size == 0 and left[4] == 0
+    assert np.array_equal(out, before)
+
+
+def test_report_times_the_fold_repair_as_part_of_the_reconstruction(bar):
+    top = bar.vertices[0, bar.groups["top"]].mean(0)
+    spec = {"version": 1,
+            "handles": {"tip": {"sphere": {"frame": 0, "center": top.tolist(), "radius": 0.3}},
+                        "base": {"group": "bottom"}},
+            "keyframes": [{"frame": 6, "handles": {"tip": {"translate": [0.2, 0, 0]}}}]}
+    t = edit_with_report(bar, spec, report=False)[1]["timings"]
+    assert 0.0 <= t["fold_repair"] <= t["reconstruction"] <= t["total"]
+    assert "fold_repair" not in edit_with_report(bar, spec, report=False, refine_target=0)[1]["timings"]

@@ -147,15 +147,13 @@ def _ring_matrix(rings, n: int) -> sp.csr_matrix:
 
 
 def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | None = None,
-                 rounds: int | None = None, seeds: np.ndarray | None = None, ring: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+                 rounds: int | None = None, ring: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Unfold frames ``Us (B, n, 3)`` (rest ``Vs``) by smoothing their rotations near folded triangles.
 
     ``folds(rows, U) -> (len(rows), m) bool`` marks the folded triangles of frames ``rows`` given their
     positions ``U``; ``R (B, n, 3, 3)``: rotations that reproduce ``Us`` (kept for frames left as they are).
-    ``seeds (B, m) bool``: triangles whose neighbourhoods are smoothed in every round besides the current
-    folds (a sequence passes the folds of neighbouring frames, so that consecutive frames get the same
-    treatment); with seeds, every frame with a seed goes through the same rounds (no per-frame best).
-    ``ring``: rings of smoothing around a fold.
+    ``ring``: rings of smoothing around a fold.  Each frame keeps its own best round (the keyframe solves;
+    in-between frames go to :class:`LocalRepair`, whose frames move together).
     Returns ``(U, R, folds_left)``: new arrays (``R`` None when it was), the rotations of each frame's last
     global step, and the folded triangles left per frame.  Constrained vertices stay where ``Us`` has them."""
     # read at call time, so that setting the module constants takes effect
@@ -167,16 +165,14 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
     con = system.constrained
     mask = folds(np.arange(B), U)
     best = mask.sum(axis=1)
-    coherent = seeds is not None
-    seeds = mask if seeds is None else seeds | mask
-    rows = np.flatnonzero(seeds.any(axis=1))
-    if rows.size == 0 or rounds <= 0 or not best.any():
+    rows = np.flatnonzero(best)
+    if rows.size == 0 or rounds <= 0:
         return U, R, best
     A = _ring_matrix(system.rings, n)
     F = system.F
     cur = U[rows]
-    cur_mask = seeds[rows]
-    stall = 0 if coherent else np.zeros(rows.size, np.int64)
+    cur_mask = mask[rows]
+    stall = np.zeros(rows.size, np.int64)
     for _ in range(int(rounds)):
         Rr = system.rotations(Vs[rows], cur)
         for b in range(rows.size):
@@ -194,26 +190,18 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
         now = folds(rows, cur)
         cnt = now.sum(axis=1)
         before = best[rows].copy()
-        # a sequence keeps the round with the fewest folds over its frames (all frames from the same
-        # round: consecutive frames get the same treatment); a keyframe its own best round
-        better = np.full(rows.size, cnt.sum() < before.sum()) if coherent else cnt < before
+        better = cnt < before  # each keyframe keeps its own best round
         U[rows[better]] = cur[better]
         if R is not None:
             R[rows[better]] = Rr[better]
         best[rows[better]] = cnt[better]
         # stop after FOLD_PATIENCE rounds in a row that removed no fold (e.g. a triangle the input itself
         # folds against its neighbours); a flat round is often followed by progress (crane: 21, 3, 3, 1, 1, 0)
-        if coherent:
-            stall = stall + 1 if cnt.sum() >= before.sum() else 0
-            if not cnt.any() or stall >= FOLD_PATIENCE:
-                break
-            cur_mask = cur_mask | now
-        else:
-            stall = np.where(cnt < before, 0, stall + 1)
-            left = (cnt > 0) & (stall < FOLD_PATIENCE)
-            if not left.any():
-                break
-            rows, cur, cur_mask, stall = rows[left], cur[left], now[left], stall[left]
+        stall = np.where(cnt < before, 0, stall + 1)
+        left = (cnt > 0) & (stall < FOLD_PATIENCE)
+        if not left.any():
+            break
+        rows, cur, cur_mask, stall = rows[left], cur[left], now[left], stall[left]
     return U, R, best
 
 
