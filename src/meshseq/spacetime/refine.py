@@ -23,14 +23,16 @@ Fold repair of in-between frames (:class:`LocalRepair`, last step of the refinem
 input's (not degenerate in the input, not flipped by the input itself within ``quality.UNSTABLE_WINDOW``
 frames).  Folds whose :data:`FOLD_RING` neighbourhoods touch form a site; its frames (those with one of its
 folds, widened by :data:`FOLD_WINDOW`, edited frames only, split into runs) are repaired together around the
-site's folds: every round fits the rotations on a patch (the smoothed region, :data:`FOLD_RING` rings, plus
-:data:`PATCH_MARGIN`), smooths them over the region (:data:`FOLD_PASSES_LOCAL` one-ring averages, projected
-once) and solves eq. (1) on the patch only, the rest of the frame held (uniform weights: one small
-factorization per patch, shared by its frames).  Every frame of the run goes through the same rounds, so that
+site's folds: every round fits the rotations on a patch (the folds' :data:`FOLD_RING` rings, plus
+:data:`PATCH_MARGIN`) and solves eq. (1) on the patch only, the rest of the frame held (uniform weights: one
+small factorization per patch, shared by its frames): a local ALS iteration.  (The rotations are not smoothed
+over the region, as the keyframe repair does: measured on the four bench_quality edits, smoothing them with
+40 one-ring averages undid no fold that the plain iterations leave, and it cost the crane in-between/key
+1.02 -> 1.27 and p99 stretch 0.165 -> 0.217, plus the averaging operator of every patch.)  Every frame of the run goes through the same rounds, so that
 neighbours move together; a frame keeps every round that adds no fold to it.  After :data:`FOLD_PATIENCE`
 rounds without progress the edges of the triangles folded so far weigh :data:`FOLD_STIFF` times more (then
 100, 1000, ...: stiff, they keep their rest shape, which undoes cap triangles and slivers that smoothing
-alone leaves: horse face 11499, elephant face 83942) and the patch grows (one ring smoothed more, twice the
+alone leaves: horse face 11499, elephant face 83942) and the patch grows (one ring more, twice the
 margin), at most :data:`FOLD_GROW` times, at most :data:`FOLD_ROUNDS_LOCAL` rounds.  Measured on the
 pre-repair states of the four bench_quality edits: crane 358 folds beyond the input's over 121 frames -> 0
 (the former whole-frame rounds: 26 left), horse 2 -> 0, elephant 1 -> 0; the module's constants are read
@@ -46,10 +48,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..rotations import fit_rotations
-from .quality import UNSTABLE_WINDOW, _min_area2, folded_mask, sampled_distortion, unstable_faces
+from .quality import UNSTABLE_WINDOW, _min_area2, folded_mask, sampled_distortion
 
 __all__ = ["iteration_counts", "repair_folds", "LocalRepair", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING",
-           "FOLD_PASSES", "FOLD_ROUNDS", "FOLD_PASSES_LOCAL", "FOLD_ROUNDS_LOCAL", "FOLD_GROW", "FOLD_STIFF", "PATCH_MARGIN"]
+           "FOLD_PASSES", "FOLD_ROUNDS", "FOLD_ROUNDS_LOCAL", "FOLD_GROW", "FOLD_STIFF", "PATCH_MARGIN"]
 
 #: in-between frames are refined down towards this multiple of the keyframes' largest distortion
 REFINE_TARGET = 1.2
@@ -67,14 +69,12 @@ FOLD_ROUNDS = 6
 FOLD_PATIENCE = 2
 #: fold repair of a sequence: a frame within this many frames of a folded one is smoothed with it
 FOLD_WINDOW = 3
-#: local fold repair: the patch solved reaches this many rings beyond the smoothed region (the rest of the
+#: local fold repair: the patch solved reaches this many rings beyond the folds' FOLD_RING rings (the rest of the
 #: frame is held)
 PATCH_MARGIN = 3
-#: local fold repair: one-ring averaging passes of the rotations per round
-FOLD_PASSES_LOCAL = 40
 #: local fold repair: at most this many rounds per group of frames
 FOLD_ROUNDS_LOCAL = 30
-#: local fold repair: the smoothed region grows by one ring after FOLD_PATIENCE rounds without progress,
+#: local fold repair: the patch's core grows by one ring after FOLD_PATIENCE rounds without progress,
 #: at most this many times
 FOLD_GROW = 4
 #: local fold repair: the edges of the folded triangles and their neighbours weigh this many times more in
@@ -218,7 +218,7 @@ def _normals(X: np.ndarray, Fs: np.ndarray) -> np.ndarray:
 
 
 class _Layout:
-    """A patch around seed vertices: the smoothed ``region`` (ids), the free vertices solved ``P`` (ids;
+    """A patch around seed vertices: the free vertices solved ``P`` (ids;
     ``pm`` as a mask), the vertices ``Q`` whose rotations are fitted (the patch and two rings around it) and
     the triangles ``faces`` checked for folds; the weight-dependent parts per frame (uniform: one for all)."""
 
@@ -227,27 +227,25 @@ class _Layout:
         self.pm = rep.dilate(region, margin) & rep.free
         self.P = np.flatnonzero(self.pm)
         self.Q = np.flatnonzero(rep.dilate(self.pm, 2))
-        self.regq = np.searchsorted(self.Q, np.flatnonzero(region))
         self.pq = np.searchsorted(self.Q, self.P)
-        # FOLD_PASSES_LOCAL one-ring averagings of the region's rows (the rest of Q held), as one operator
-        Ar = rep.A[np.flatnonzero(region)][:, self.Q].tocsr()
-        Ar = sp.diags(1.0 / np.asarray(Ar.sum(axis=1)).ravel()) @ Ar  # averages: the held rows keep their weight
-        keep = np.ones(self.Q.size, bool)
-        keep[self.regq] = False
-        E = sp.csr_matrix((np.ones(int(keep.sum())), np.flatnonzero(keep), np.arange(int(keep.sum()) + 1)),
-                          shape=(int(keep.sum()), self.Q.size))
-        order = np.argsort(np.concatenate([np.flatnonzero(keep), self.regq]))
-        S = sp.vstack([E, Ar]).tocsr()[order]
-        M = S
-        for _ in range(FOLD_PASSES_LOCAL - 1):
-            M = S @ M
-        self.smooth = M[self.regq].tocsr()
         self.faces = rep.faces_of(rep.dilate(self.pm, 1))
         self.Fs = rep.F[self.faces]
         self.rep = rep
         self._w: dict = {}
         self._fac: dict = {}
         self._input: dict = {}
+        self._rest: dict = {}
+
+    def rest(self, t: int):
+        """The rest-shape edge vectors of frame ``t`` the rounds reuse: ``w_ij (v_j - v_i)`` on the rows of ``Q``
+        (the covariances of :meth:`LocalRepair.rotations`) and ``v_i - v_j`` on the rows of ``P`` (the
+        right-hand side of :meth:`LocalRepair.solve`); cached per frame (a run's frames go through every round)."""
+        hit = self._rest.get(t)
+        if hit is None:
+            V = self.rep.Vs[t]
+            (_, i, j, w), (_, iq, jq, _) = self.weights(t)
+            hit = self._rest[t] = (w[:, None] * (V[j] - V[i]), V[self.Q[iq]] - V[self.Q[jq]])
+        return hit
 
     def folds(self, t: int, X: np.ndarray) -> np.ndarray:
         """``(len(faces),)`` bool: the triangles of ``faces`` folded at frame ``t`` in ``X (n, 3)`` against the
@@ -347,30 +345,22 @@ class LocalRepair:
         return K
 
     def rotations(self, lay: _Layout, t: int, U: np.ndarray) -> np.ndarray:
-        """``(|Q|, 3, 3)``: rotations fitted to ``U`` at frame ``t`` on ``lay.Q``, then smoothed over the
-        region by :data:`FOLD_PASSES` one-ring averages projected on SO(3)."""
-        V = self.Vs[t]
-        (start, i, j, w), _ = lay.weights(t)
-        EV = V[j] - V[i]
+        """``(|Q|, 3, 3)``: rotations fitted to ``U`` at frame ``t`` on ``lay.Q`` (the local step of ALS)."""
+        (start, i, j, _), _ = lay.weights(t)
+        wEV = lay.rest(t)[0]
         EU = U[j] - U[i]
-        S = np.add.reduceat((w[:, None, None] * EU[:, :, None]) * EV[:, None, :], start, axis=0)
-        R = fit_rotations(S)
-        if lay.regq.size:
-            # one-ring averages of the matrices, projected on SO(3) once (measured on the crane: as effective
-            # as projecting after every pass, at a tenth of the rotation fits)
-            R[lay.regq] = fit_rotations((lay.smooth @ R.reshape(-1, 9)).reshape(-1, 3, 3))
-        return R
+        S = np.add.reduceat(EU[:, :, None] * wEV[:, None, :], start, axis=0)
+        return fit_rotations(S)
 
     def solve(self, lay: _Layout, t: int, U: np.ndarray, R: np.ndarray, stiff=None, kappa: float = 1.0) -> np.ndarray:
         """Frame ``t``'s positions ``U`` with the patch solved (in place) for rotations ``R`` (on ``lay.Q``),
         every other vertex held; the edges of triangles ``stiff`` weigh ``kappa`` times more."""
-        V = self.Vs[t]
         _, (start, iq, jq, _) = lay.weights(t)
         solve, w, Wh = lay.factor(t, stiff, kappa)
-        P, Q = lay.P, lay.Q
+        P = lay.P
         # L_PP u_P = b_P + W_PH u_H: b_i = sum_j w_ij/2 (R_i + R_j)(v_i - v_j), H the held neighbours
-        rb = 0.5 * np.einsum("kab,kb->ka", R[iq] + R[jq], V[Q[iq]] - V[Q[jq]])
-        b = np.add.reduceat(w[:, None] * rb, start, axis=0) + Wh @ U
+        rb = np.einsum("kab,kb->ka", R[iq] + R[jq], lay.rest(t)[1])
+        b = np.add.reduceat((0.5 * w)[:, None] * rb, start, axis=0) + Wh @ U
         U[P] = solve(b)
         self.n_solves += 1
         return U
@@ -389,7 +379,7 @@ class LocalRepair:
             return np.array([int(lay.folds(int(t), U[b]).sum()) for b, t in enumerate(frames)])
         now = [lay.folds(int(t), U[b]) for b, t in enumerate(frames)]
         best = np.array([int(x.sum()) for x in now])
-        # per frame, the triangles folded at some round: stiffened once the smoothing alone stalls
+        # per frame, the triangles folded at some round: stiffened once the plain iterations stall
         stiff = [lay.faces[x] for x in now]
         stall = 0
         cnt = best.copy()
@@ -419,7 +409,7 @@ class LocalRepair:
             if not best.any():
                 break
             if stall >= FOLD_PATIENCE:
-                # the folded triangles stiffer, a wider smoothed region and patch (from the current state)
+                # the folded triangles stiffer, a wider patch (from the current state)
                 if ring >= FOLD_RING + FOLD_GROW:
                     break
                 ring, kappa, margin = ring + 1, kappa * FOLD_STIFF, 2 * margin
@@ -440,7 +430,15 @@ def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, 
         """Of the folded triangles ``fm_faces`` (ids) at frame ``t``, those the input does not flip nearby."""
         if fm_faces.size == 0:
             return fm_faces
-        return fm_faces[~unstable_faces(Vs, F[fm_faces], [t])[0]]
+        # quality.unstable_faces on these few triangles, in numpy (its parallel kernel: ~2 ms a call)
+        Fs = F[fm_faces]
+        ni = _normals(Vs[t], Fs)
+        ok = np.ones(fm_faces.size, bool)
+        for d in range(1, UNSTABLE_WINDOW + 1):
+            for u in (t - d, t + d):
+                if 0 <= u < T:
+                    ok &= np.einsum("fi,fi->f", ni, _normals(Vs[u], Fs)) >= 0
+        return fm_faces[ok]
 
     folded = {}
     for s in range(0, frames.size, step):
