@@ -105,8 +105,7 @@ def main(names):
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         seq, spec = load_case(name)
-        if not ONLY:
-            run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
+        run(seq, spec, {}, repeat=1, report=True)  # warm-up: imports, numba caches, first-call costs
         rows = {k: v for k, v in ROWS.items() if not ONLY or any(k.startswith(o) for o in ONLY)}
         res = {label: run(seq, spec, ov, repeat=REPEAT if label != "subspace start" else 1) for label, ov in rows.items()}
         t_rep = run(seq, spec, {}, report=True)[1] if "default" in res else 1.0

@@ -196,3 +196,23 @@ def test_report_times_the_fold_repair_as_part_of_the_reconstruction(bar):
     t = edit_with_report(bar, spec, report=False)[1]["timings"]
     assert 0.0 <= t["fold_repair"] <= t["reconstruction"] <= t["total"]
     assert "fold_repair" not in edit_with_report(bar, spec, report=False, refine_target=0)[1]["timings"]
+
+
+def test_the_patch_rotations_are_the_whole_frame_fit_on_the_patch():
+    # a repair round's local step is ALS's: the rotations fitted on the patch's vertices Q (their full
+    # one-rings) equal those a whole-frame fit gives them (independent: FrameSystem.rotations), for every
+    # frame of a run (the rest-shape edges are cached per frame) -- not smoothed, not the identity
+    bar = _long_bar()
+    Vs = bar.vertices
+    sys_ = _system(bar)
+    rep = refine.LocalRepair(sys_, Vs)
+    U6, patch = _turned(sys_, Vs[6], np.pi / 2)
+    U7, _ = _turned(sys_, Vs[7], np.pi / 3)
+    sm = np.zeros(bar.n_vertices, bool)
+    sm[patch] = True
+    lay = refine._Layout(rep, sm, 2, 2)
+    for t, U in ((6, U6), (7, U7), (6, U6)):
+        want = sys_.rotations(Vs[t : t + 1], U[None])[0][lay.Q]
+        got = rep.rotations(lay, t, U)
+        assert np.abs(got - want).max() < 1e-9
+        assert np.abs(got - np.eye(3)).max() > 0.1  # the turned patch is in Q
