@@ -12,13 +12,17 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from meshseq.datasets.twist_bar import twist_bar
-from meshseq.modes.mixing import mix
+from meshseq.modes.footprints.detect import handle_trajectory
+from meshseq.modes.mixing import mix, mixing_targets
 from meshseq.sequence import MeshSequence
 
 T = 24
 W = 2 * np.pi / 12
 #: the output against the target, relative to the bar's length (measured 2e-15: every handle gets its own pose)
 BACK_RTOL = 1e-9
+#: a rigid source motion given to a still target, the whole bar against that rigid motion (the handles are
+#: exact; the ALS keyframes and propagated frames approximate a 92° turn to 0.84 % of the bar's length)
+RIGID_RTOL = 0.02
 
 
 def turn_y(P, deg):
@@ -137,3 +141,51 @@ def test_no_alignment_imposes_the_source_path_as_it_is(bar):
     assert np.abs(out.vertices - (target.vertices + shift)).max() <= 1e-9  # every handle moved: a translation
     fit = rep["mixing"]["fits"]["top"]
     assert fit["scale"] == 1.0 and fit["rotation"] == np.eye(3).tolist() and fit["translation"] == [0.0] * 3
+
+
+def falling(V0, deg_per_frame=4.0, drop=0.05, offset=(3.0, 0.5, -2.0)):
+    """V0 moved rigidly: tipping about z (through the bar's foot) while it drops, everything shifted by
+    ``offset`` (the source sits elsewhere in its own scene); returns the frames and the motion."""
+    Q = np.stack([Rotation.from_rotvec([0, 0, np.deg2rad(deg_per_frame * k)]).as_matrix() for k in range(T)])
+    d = np.stack([[0.0, -drop * k, 0.0] for k in range(T)]) + offset
+    return np.einsum("tij,nj->tni", Q, V0) + d[:, None], Q, d
+
+
+def test_rest_alignment_gives_a_rigid_source_motion_to_the_target(bar):
+    """A still target mixed from a source that only moves rigidly (it tips and falls, from somewhere else
+    in its own scene): with ``align="rest"`` every pair's handle moves by the source's motion since its
+    frame 0, so the output is that rigid motion of the target (an independent rigid transform of V0).
+    Fitting the trajectories instead (``rigid``) puts the fall somewhere else; leaving the source where
+    it is (``none``) keeps its offset."""
+    V0 = bar.vertices[0]
+    target = MeshSequence(np.repeat(V0[None], T, 0), bar.faces, groups=bar.groups)
+    Vs, Q, d = falling(V0)
+    source = MeshSequence(Vs, bar.faces, groups=bar.groups)
+    want = np.einsum("tij,nj->tni", Q, V0) + (d - d[0])[:, None]
+    L = np.ptp(V0[:, 1])
+    ids = np.concatenate([bar.groups["bottom"], bar.groups["top"]])
+    out, rep = mix(target, handles(bar), source, handles(bar), PAIRS, align="rest")
+    assert np.abs(out.vertices[:, ids] - want[:, ids]).max() <= 1e-9 * L  # the handles exactly
+    # the rest of the bar as closely as the solver reproduces a 92° turn (measured 0.84 % of its length)
+    assert np.abs(out.vertices - want).max() <= RIGID_RTOL * L
+    assert rep["mixing"]["fits"]["top"]["translation"] == pytest.approx(-np.asarray(d[0]))
+    # the targets of the other alignments (no solve needed: the handles land exactly on their targets)
+    traj = {n: handle_trajectory(target.vertices, handles(bar)[n]) for n in ("bottom", "top")}
+    straj = {n: handle_trajectory(source.vertices, handles(bar)[n]) for n in ("bottom", "top")}
+    for align in ("rigid", "none"):
+        _, aligned, _ = mixing_targets(traj, straj, PAIRS, align)
+        assert np.abs(aligned["top"] - want[:, bar.groups["top"]].mean(1)).max() > 0.1 * L, align
+
+
+def test_rest_alignment_starts_the_target_handle_where_it_is():
+    from meshseq.modes.mixing import align_trajectory
+
+    src = np.cumsum(np.ones((10, 3)) * [0.1, -0.2, 0.05], axis=0) + [5.0, 5.0, 5.0]
+    dst = np.zeros((10, 3)) + [1.0, 2.0, 3.0]
+    s, R, t = align_trajectory(src, dst, "rest")
+    assert s == 1.0 and np.array_equal(R, np.eye(3))
+    assert np.allclose(src[0] + t, dst[0]) and np.allclose(src + t - (src[0] + t), src - src[0])
+    from meshseq.errors import SpecError
+
+    with pytest.raises(SpecError, match="mixing.align"):
+        align_trajectory(src, dst, "anchored")

@@ -254,13 +254,15 @@ class MixingSpec(_Section):
 
     ``source`` is the source sequence file (any format meshseq reads), or
     ``dataset:NAME`` for a built-in.  ``align``: ``similarity`` (scale,
-    rotation, translation per pair, Umeyama), ``rigid`` or ``none``.  Sequences
+    rotation, translation per pair, Umeyama), ``rigid``, ``rest`` (the source's
+    motion since its frame 0 applied from the target's frame 0: for a source doing another
+    kind of motion) or ``none``.  Sequences
     of different lengths are resampled in time to the target's frames.
     """
 
     source: Str
     pairs: list[MixPair] = Field(..., min_length=1)
-    align: Literal["similarity", "rigid", "none"] = "similarity"
+    align: Literal["similarity", "rigid", "rest", "none"] = "similarity"
     rotations: Bool = True
     source_frames: Optional[Str] = Field(None, description="'a:b' slice of the source")
     hold: list[Str] = Field(default_factory=list, description="target handles held where the target has them (a flag's pole)")

@@ -7,6 +7,13 @@ the target handle's own trajectory by a similarity transform (Umeyama: scale,
 rotation, translation) — or a rigid one, or none — and the target handle is
 constrained, at every frame, to the aligned position and to the source
 handle's rotation (conjugated by the alignment rotation, relative to frame 0).
+The ``rest`` alignment anchors the source instead of fitting it: the target handle
+starts where it is at frame 0 and moves by the source handle's displacement and
+rotation since the source's frame 0 (same axes and units).  A trajectory fit only
+makes sense for a source doing the same kind of motion (a slowed gallop onto a
+gallop); between different motions it is arbitrary — the collapsing horse's falling
+head fitted rigidly onto the gallop's head loop came out turned by 173°, so the head
+*rose* by 0.7 (a quarter of the horse's diagonal) while the hooves were held.
 A source of another length is resampled in time (positions linearly,
 rotations by normalized linear blending) onto the target's frames.
 
@@ -41,10 +48,22 @@ def resample_trajectory(c, R, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
     return cn, Rn
 
 
+ALIGNS = ("similarity", "rigid", "rest", "none")
+
+
 def align_trajectory(src, dst, mode: str = "similarity", tol: float = 1e-6) -> tuple[float, np.ndarray, np.ndarray]:
-    """Transform ``(s, R, t)`` with ``dst ≈ s R src + t`` for trajectories (T, 3)."""
+    """Transform ``(s, R, t)`` with ``dst ≈ s R src + t`` for trajectories (T, 3).
+
+    ``similarity`` / ``rigid``: the least-squares fit over the whole trajectories; ``rest``: no
+    rotation or scale, the source's frame 0 put on the target's frame 0 (``t = dst[0] − src[0]``);
+    ``none``: the identity.
+    """
+    if mode not in ALIGNS:
+        raise SpecError(f"expected one of {', '.join(map(repr, ALIGNS))}, got {mode!r}", key="mixing.align")
     if mode == "none":
         return 1.0, np.eye(3), np.zeros(3)
+    if mode == "rest":
+        return 1.0, np.eye(3), np.asarray(dst[0], float) - np.asarray(src[0], float)
     spread = np.linalg.norm(src - src.mean(0), axis=1).max()
     scale_ref = max(np.linalg.norm(dst - dst.mean(0), axis=1).max(), np.abs(dst).max(), 1.0)
     sv = np.linalg.svd(src - src.mean(0), compute_uv=False)
@@ -99,7 +118,8 @@ def mix(target, target_handles: dict, source, source_handles: dict, pairs, align
         The sequence whose handle motion is imposed.
     source_handles : dict of str to (k,) int
     pairs : list of (source_name, target_name)
-    align : {"similarity", "rigid", "none"}
+    align : {"similarity", "rigid", "rest", "none"}
+        ``rest`` for a source doing another kind of motion (see the module docstring).
     rotations : bool
         Impose the source handles' rotations too (else solved).
     hold : iterable of str
