@@ -105,16 +105,21 @@ def horse_mixing(pairs=("head",), frames=os.environ.get("BENCH_MIX_FRAMES", "0:3
     return seq, seq, lambda: mix(seq, h, src, h, pairs, hold=hold)
 
 
-def horse_collapse_mixing():
+def horse_collapse_mixing(frames=os.environ.get("BENCH_COLLAPSE_FRAMES", "0:24")):
     """The gallop's head follows the head of the collapsing horse (Sumner & Popović's cloth-simulated
-    collapse, its first 48 frames; a handle of its own vertex order, chosen by the same sphere on its
-    frame 0), aligned rigidly; the hooves held."""
+    collapse; a handle of its own vertex order, chosen by the same sphere on its frame 0), anchored at
+    the rest frame (``align="rest"``: the collapse is another kind of motion, a trajectory fit of it onto
+    the gallop's head loop turned it 173° so the head rose), the hooves held.  By default its first 24
+    frames, resampled onto the gallop's 48: the sag before the cloth crumples (the collapse itself keeps
+    0.945 - 1.013 of its volume there, p99 stretch <= 0.26 against its frame 0; over 48 frames it loses 74 %
+    and reaches 0.60, a demand no held-hooves edit of the gallop can meet: ``horse mixing collapse 48``)."""
     seq = _load("horse_gallop/obj")
     d = np.load(DATA / "horse_collapse" / "horse_collapse.npz")
-    src = meshseq.MeshSequence(d["vertices"][:48].astype(float), d["faces"])
+    a, b = (int(x) for x in frames.split(":"))
+    src = meshseq.MeshSequence(d["vertices"][a:b].astype(float), d["faces"])
     h = select_handles(load_spec({"version": 1, "handles": HORSE}).handles, seq)
     hs = select_handles(load_spec({"version": 1, "handles": {"head": HORSE["head"]}}).handles, src)
-    return seq, seq, lambda: mix(seq, h, src, hs, [("head", "head")], align="rigid", hold=["front_hoof", "hind_hooves"])
+    return seq, seq, lambda: mix(seq, h, src, hs, [("head", "head")], align="rest", hold=["front_hoof", "hind_hooves"])
 
 
 COW = {"head": {"sphere": {"frame": 0, "center": [0.956, 0.848, 0.015], "radius": 0.15}},
@@ -135,6 +140,7 @@ CASES = {
     "crane path": crane_path,
     "horse mixing": horse_mixing,
     "horse mixing collapse": horse_collapse_mixing,
+    "horse mixing collapse 48": lambda: horse_collapse_mixing("0:48"),
     "cow filter cartoon": lambda: _cow_filter("cartoon"),
     "cow filter gaussian": lambda: _cow_filter("gaussian"),
 }

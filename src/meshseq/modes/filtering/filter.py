@@ -5,7 +5,8 @@ vertices, relative to frame 0).  Every handle's parent is the root unless a
 ``parents`` entry names another handle.  Each handle's trajectory (centroid and
 rotation) is expressed in its parent's local frame; the root's world trajectory
 and all relative trajectories are filtered (cartoon ``X − s · X ⊗ LoG`` or
-Gaussian), then composed back to world space from the root down.  Footprints
+Gaussian; the ends padded by point reflection, so a motion at constant speed
+passes unchanged), then composed back to world space from the root down.  Footprints
 of the ``feet`` handles are never filtered: inside a footprint the foot keeps
 its original planted pose, blended back into the filtered motion over
 ``blend_frames`` frames on each side so nothing jumps.  Every frame becomes a
@@ -87,10 +88,12 @@ def to_world(local: dict, root, parents: dict, order) -> dict:
 
 
 def _filter_fn(kind: str, sigma: float, strength: float):
+    # odd (point-reflection) end padding: a handle still moving at the first or last frame keeps its
+    # speed there (mirror padding stopped it: the cow's Gaussian spread the handles 13 % at frame 0)
     if kind == "cartoon":
-        return lambda X: cartoon_filter(X, sigma, strength)
+        return lambda X: cartoon_filter(X, sigma, strength, pad="odd")
     if kind == "gaussian":
-        return lambda X: gaussian_smooth(X, sigma, strength)
+        return lambda X: gaussian_smooth(X, sigma, strength, pad="odd")
     raise SpecError(f"expected 'cartoon' or 'gaussian', got {kind!r}", key="filter.kind")
 
 
