@@ -73,3 +73,53 @@ def test_filtering_a_bar_spinning_and_drifting_at_constant_speed_gives_it_back(k
     seq = MeshSequence(Vs, b.faces, groups=b.groups)
     out, _ = filter_sequence(seq, {"bottom": b.groups["bottom"], "top": b.groups["top"]}, kind=kind, sigma=2.0)
     assert np.abs(out.vertices - Vs).max() <= 1e-6 * np.ptp(V0[:, 1])
+
+
+def _spread(P):
+    return np.sqrt(((P - P.mean(1, keepdims=True)) ** 2).sum(-1).mean(1))
+
+
+def breathing_bar(T=20):
+    """The bar drifting sideways while it grows and shrinks about its centre every 4 frames (±15 %):
+    a fast change of the handles' spread that a σ = 2 Gaussian would flatten."""
+    b = twist_bar(frames=2, angle=0.0, cross_divisions=3, length_divisions=6)
+    V0 = b.vertices[0]
+    c = V0.mean(0)
+    s = 1.0 + 0.15 * np.sin(2 * np.pi * np.arange(T) / 4.0)
+    Vs = c + s[:, None, None] * (V0 - c) + np.outer(np.sin(np.arange(T) / 3.0), [0.3, 0.0, 0.0])[:, None]
+    return MeshSequence(Vs, b.faces, groups=b.groups), b
+
+
+def test_keep_spread_of_restores_each_frames_spread_and_keeps_the_rest():
+    rng = np.random.default_rng(5)
+    traj = {n: (rng.normal(size=(9, 3)) * (1 + i), None) for i, n in enumerate("abc")}
+    filt = {n: (rng.normal(size=(9, 3)), np.eye(3)[None].repeat(9, 0)) for n in "abc"}
+    from meshseq.modes.filtering.filter import keep_spread_of
+
+    out = keep_spread_of(traj, filt)
+    P0, P1, P = (np.stack([d[n][0] for n in "abc"], 1) for d in (traj, filt, out))
+    assert np.allclose(_spread(P), _spread(P0), rtol=1e-12)
+    assert np.allclose(P.mean(1), P1.mean(1), atol=1e-12)  # the filtered placement
+    D, D1 = P - P.mean(1, keepdims=True), P1 - P1.mean(1, keepdims=True)
+    assert np.allclose(np.cross(D, D1), 0.0, atol=1e-12) and (np.einsum("tki,tki->tk", D, D1) > 0).all()  # directions
+    assert all(out[n][1] is filt[n][1] for n in "abc")
+
+
+def test_the_gaussian_keeps_the_handles_spread_by_default_and_the_cartoon_does_not():
+    """The Gaussian smooths where the handles are, not how far apart they are: its output has the
+    input's spread at every frame (the handles land on their targets); switched off, the fast
+    breathing is flattened. The cartoon keeps exaggerating it by default."""
+    seq, b = breathing_bar()
+    h = {"bottom": b.groups["bottom"], "top": b.groups["top"]}
+    want = _spread(np.stack([seq.vertices[:, ids].mean(1) for ids in h.values()], 1))
+
+    def spread_of(out):
+        return _spread(np.stack([out.vertices[:, ids].mean(1) for ids in h.values()], 1))
+
+    out, rep = filter_sequence(seq, h, kind="gaussian", sigma=2.0)
+    assert rep["filter"]["keep_spread"] is True
+    assert np.abs(spread_of(out) - want).max() <= 1e-9 * want.max()
+    off, _ = filter_sequence(seq, h, kind="gaussian", sigma=2.0, keep_spread=False)
+    assert np.abs(spread_of(off) - want).max() > 0.05 * want.max()
+    cart, rep = filter_sequence(seq, h, kind="cartoon", sigma=1.0)
+    assert rep["filter"]["keep_spread"] is False and np.abs(spread_of(cart) - want).max() > 0.05 * want.max()

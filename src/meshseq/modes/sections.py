@@ -276,10 +276,13 @@ class FilterSpec(_Section):
     in frames.  ``handles`` to filter (default: every spec handle);
     ``parents`` maps a handle to its parent handle (default: the root, the
     mesh centroid).  ``feet``: foot handles whose footprints are never
-    filtered (blended back over ``blend_frames``).
+    filtered (blended back over ``blend_frames``).  ``keep_spread``: keep each frame's
+    spread of the handles (their RMS distance from their common centroid) at the input's;
+    default (None): on for ``gaussian``, off for ``cartoon``.
     """
 
     kind: Literal["cartoon", "gaussian"] = "cartoon"
+    keep_spread: Optional[Bool] = None
     sigma: Num = Field(3.0, gt=0, le=100_000)
     strength: Num = Field(1.0, ge=0, le=100)
     handles: Optional[list[Str]] = None

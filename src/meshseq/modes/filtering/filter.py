@@ -31,7 +31,7 @@ from ..transforms import project_rotation
 from .._solve import solve_targets
 
 __all__ = ["root_trajectory", "hierarchy_order", "to_parent_frames", "to_world", "filter_trajectories",
-           "filter_sequence"]
+           "keep_spread_of", "filter_sequence"]
 
 
 def root_trajectory(Vs) -> tuple[np.ndarray, np.ndarray]:
@@ -115,6 +115,33 @@ def filter_trajectories(traj: dict, root, parents: dict, kind="cartoon", sigma=3
     return to_world(flocal, (rc, rR), parents, order)
 
 
+def _spread(P: np.ndarray) -> np.ndarray:
+    """``(T,)`` RMS distance of the points ``P (T, k, 3)`` from their centroid at each frame."""
+    return np.sqrt(((P - P.mean(1, keepdims=True)) ** 2).sum(-1).mean(1))
+
+
+def keep_spread_of(traj: dict, filt: dict) -> dict:
+    """``filt`` with each frame's handle centroids scaled about their common centroid so that their
+    spread (RMS distance from it) is ``traj``'s at that frame; rotations unchanged.
+
+    Why (the Gaussian's default): every frame is solved with the input frame as its rest shape, so a
+    smoothed spread can only be met by stretching or squeezing the body at a constant cross-section.
+    On the elastic cow (its legs stretch up to 3.6× while it bounces) the Gaussian at σ = 3 spread the
+    handles by up to 25 % and the volume followed: 0.95 – 1.08 of the input's.  Keeping the spread
+    still smooths where the handles are and how they turn, not how far apart they are.
+    """
+    names = list(filt)
+    if len(names) < 2:
+        return filt
+    P0 = np.stack([traj[n][0] for n in names], 1)
+    P1 = np.stack([filt[n][0] for n in names], 1)
+    s1 = _spread(P1)
+    f = np.divide(_spread(P0), s1, out=np.ones_like(s1), where=s1 > 0)
+    m = P1.mean(1, keepdims=True)
+    P = m + (P1 - m) * f[:, None, None]
+    return {n: (P[:, i], filt[n][1]) for i, n in enumerate(names)}
+
+
 def _footprint_weights(T: int, fps, blend: int) -> np.ndarray:
     w = np.zeros(T)
     for fp in fps:
@@ -129,7 +156,8 @@ def _footprint_weights(T: int, fps, blend: int) -> np.ndarray:
 
 def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float = 3.0, strength: float = 1.0,
                     parents: dict | None = None, feet=(), detect=None, filter_root: bool = True,
-                    filter_rotations: bool = True, blend_frames: int = 3, options=None, progress=None):
+                    filter_rotations: bool = True, blend_frames: int = 3, keep_spread: bool | None = None,
+                    options=None, progress=None):
     """Deformation filtering end to end.
 
     Parameters
@@ -147,6 +175,9 @@ def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float =
         Handles whose footprints are kept unfiltered.
     detect : dict, optional
         Footprint detection parameters.
+    keep_spread : bool, optional
+        Keep each frame's spread of the handles at the input's (:func:`keep_spread_of`).  Default:
+        on for ``gaussian`` (smoothing), off for ``cartoon`` (its overshoot includes squash and stretch).
     options : EditorOptions or dict, optional
         Editor options.
 
@@ -168,6 +199,10 @@ def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float =
     traj = {n: handle_trajectory(Vs, ids) for n, ids in handles.items()}
     root = root_trajectory(Vs)
     filt = filter_trajectories(traj, root, parents, kind, sigma, strength, filter_root, filter_rotations)
+    if keep_spread is None:
+        keep_spread = kind == "gaussian"
+    if keep_spread and strength != 0:
+        filt = keep_spread_of(traj, filt)
     fps = detect_all(seq, {n: handles[n] for n in feet}, **(detect or {})) if feet else {}
     for n, lst in fps.items():
         if not lst:
@@ -194,7 +229,7 @@ def filter_sequence(seq, handles: dict, *, kind: str = "cartoon", sigma: float =
     must = [f for lst in fps.values() for fp in lst for f in (fp.start, fp.end)]
     out, report = solve_targets(seq, handles, targets, options, progress=progress, must=must)
     report["filter"] = {
-        "kind": kind, "sigma": sigma, "strength": strength, "handles": list(handles),
+        "kind": kind, "sigma": sigma, "strength": strength, "handles": list(handles), "keep_spread": bool(keep_spread),
         "parents": parents, "unfiltered_footprints": {n: len(v) for n, v in fps.items()},
         "max_target_shift": float(max(np.linalg.norm(filt[n][0] - traj[n][0], axis=1).max() for n in handles)),
     }

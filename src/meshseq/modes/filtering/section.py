@@ -19,5 +19,6 @@ def run(seq, spec, handles, options, base_dir=None, progress=None):
             names.append(n)
     return filter_sequence(seq, {n: handles[n] for n in names}, kind=f.kind, sigma=f.sigma, strength=f.strength,
                            parents=f.parents, feet=f.feet, detect=f.detect.model_dump(), filter_root=f.filter_root,
-                           filter_rotations=f.filter_rotations, blend_frames=f.blend_frames, options=options,
+                           filter_rotations=f.filter_rotations, blend_frames=f.blend_frames, keep_spread=f.keep_spread,
+                           options=options,
                            progress=progress)
