@@ -13,7 +13,7 @@ from meshseq.advanced import apply
 from meshseq.modes.footprints.detect import detect_all, handle_trajectory
 from meshseq.modes.mixing import mix
 from meshseq.spacetime.handles import select_handles
-from meshseq.spacetime.quality import measure
+from meshseq.spacetime.quality import measure, volumes
 from meshseq.spec import load_spec
 
 from cranehelpers import crane_soles
@@ -88,11 +88,26 @@ def test_cow_cartoon_filter_default_settings_exaggerates(cow):
 @pytest.mark.slow
 def test_cow_gaussian_filter_smooths_without_crushing(cow):
     """The cow spins by up to 180 deg while it jumps: rotation logs about one mean rotation wrapped and
-    gave targets half a turn off (volume 0.28 of the input's); filtered about each frame they do not."""
+    gave targets half a turn off (volume 0.28 of the input's); filtered about each frame they do not.
+    The Gaussian keeps each frame's spread of the handles (without it the volume was 0.95 - 1.08): the
+    volume is within ±3 % of the input's on every frame but the two landings, where the input itself
+    squashes to 0.45 and 0.61 of its volume within three frames (and a third, to 0.88) and the filter (as it must) smooths the
+    squash out of the handles' trajectories: there at most +7 % (measured 1.064)."""
     out, rep = apply(cow, {"version": 1, "handles": COW, "filter": {"kind": "gaussian"}})
+    assert rep["filter"]["keep_spread"] is True
     q = measure(cow, out, rep["keyframes"])
     assert q["jitter"]["moved_ratio"] < 0.95  # smoother than the input
-    assert q["volume_ratio"]["min"] > 0.9  # (the ±3 % bar is not met: 0.96 - 1.08, see docs/benchmarks.md)
+    assert q["folded_faces"]["beyond_input"]["max"] == 0
+    assert q["edge_stretch"]["p99_max"] <= 0.3
+    v = volumes(out.vertices, cow.faces) / volumes(cow.vertices, cow.faces)
+    vin = volumes(cow.vertices, cow.faces)
+    # the landings: frames whose input volume is below 0.9 of the median of the 7 frames around them
+    around = np.array([np.median(vin[max(0, k - 3):k + 4]) for k in range(cow.n_frames)])
+    landing = vin < 0.9 * around
+    landing |= np.convolve(landing, np.ones(3), "same") > 0  # and the frames either side
+    assert 0 < landing.sum() <= 15, landing.sum()  # three landings (61-65, 122-125, 172-175)
+    assert np.abs(v[~landing] - 1).max() <= 0.03, (v[~landing].min(), v[~landing].max())
+    assert 0.97 <= v.min() and v.max() <= 1.07
 
 
 HORSE = {"head": {"sphere": {"frame": 0, "center": [0.073, 1.30, 0.568], "radius": 0.12}},
