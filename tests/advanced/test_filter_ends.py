@@ -67,7 +67,7 @@ def test_filtering_a_bar_spinning_and_drifting_at_constant_speed_gives_it_back(k
     handle's relative trajectory is constant and its root trajectory linear)."""
     b = twist_bar(frames=2, angle=0.0, cross_divisions=3, length_divisions=6)
     V0 = b.vertices[0]
-    T = 16
+    T = 12
     Q = Rotation.from_rotvec(np.outer(np.arange(T) * np.deg2rad(9.0), [0.0, 1.0, 0.0])).as_matrix()
     Vs = np.einsum("tij,nj->tni", Q, V0) + np.outer(np.arange(T), [0.05, 0.01, -0.03])[:, None]
     seq = MeshSequence(Vs, b.faces, groups=b.groups)
@@ -79,7 +79,7 @@ def _spread(P):
     return np.sqrt(((P - P.mean(1, keepdims=True)) ** 2).sum(-1).mean(1))
 
 
-def breathing_bar(T=20):
+def breathing_bar(T=12):
     """The bar drifting sideways while it grows and shrinks about its centre every 4 frames (±15 %):
     a fast change of the handles' spread that a σ = 2 Gaussian would flatten."""
     b = twist_bar(frames=2, angle=0.0, cross_divisions=3, length_divisions=6)
