@@ -9,23 +9,31 @@ BLENDER_VENV   := .venv-blender
 
 .PHONY: demo test test-fast venv bench mutation clean blender-venv blender-addon blender-screenshot
 
+# The markers (.created, .demo, .test) stand for set-up steps done.  A venv without them (made by hand, or
+# by an older Makefile) counts as set up when scripts/venv_ready.py finds meshseq installed from this checkout
+# with every requirement of the extra: then make only writes the marker (no new venv, no system packages,
+# no pip); `rm .venv/.test` after that still skips, `rm -rf .venv` starts afresh.
+READY = $(PY) scripts/venv_ready.py
+
 $(VENV)/.created:
-	$(PYTHON) -m venv $(VENV)
-	$(PIP) install --upgrade pip
+	@if [ -x $(PY) ] && $(PY) -c "" 2>/dev/null; then echo "make: using the existing $(VENV) ($$($(PY) -V))"; \
+	else $(PYTHON) -m venv $(VENV) && $(PIP) install --upgrade pip; fi
 	touch $@
 
 venv: $(VENV)/.created
 
 $(VENV)/.demo: $(VENV)/.created pyproject.toml
-	bash scripts/install-system-deps.sh --render
-	$(PIP) install -e ".[demo]"
-	$(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2
+	@if $(READY) demo 2>/dev/null; then echo "make: $(VENV) already has meshseq[demo] from this checkout"; else \
+	  bash scripts/install-system-deps.sh --render && \
+	  $(PIP) install -e ".[demo]" && \
+	  { $(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2; }; fi
 	touch $@
 
 $(VENV)/.test: $(VENV)/.created pyproject.toml
-	bash scripts/install-system-deps.sh
-	$(PIP) install -e ".[test]"
-	$(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2
+	@if $(READY) test 2>/dev/null; then echo "make: $(VENV) already has meshseq[test] from this checkout"; else \
+	  bash scripts/install-system-deps.sh && \
+	  $(PIP) install -e ".[test]" && \
+	  { $(PIP) install -e ".[cholmod]" || echo "note: no CHOLMOD (scikit-sparse did not build); cotan solves use cholespy" >&2; }; fi
 	touch $@
 
 demo: $(VENV)/.demo
@@ -61,17 +69,21 @@ bench: $(VENV)/.test
 # reads [tool.mutmut] in pyproject.toml (what is mutated, which test folders run) and works in ./mutants/
 # (kept between runs: the test map of the first run is reused, `rm -rf mutants` starts afresh).
 # MUTATE narrows the run to mutant names (globs), e.g. MUTATE='meshseq.spacetime.interpolation.*';
-# MUTATION_MARKERS picks the tests (PYTEST_ADDOPTS): by default the fast ones, MUTATION_MARKERS= runs all.
+# MUTATION_MARKERS picks the tests (PYTEST_ADDOPTS): by default the fast ones, MUTATION_MARKERS= runs all;
+# MUTATION_ADDOPTS adds pytest options, e.g. MUTATION_ADDOPTS='--ignore=tests/spacetime/test_stream.py'
+# (no single quotes inside).  Both commands get the same PYTEST_ADDOPTS: with other options mutmut sees
+# "changed tests" and collects its test map again (docs/testing.md).
 MUTATE ?= meshseq.spacetime.* meshseq.deform.* meshseq.modes.*
 MUTATION_MARKERS ?= not realdata and not browser and not render and not blender and not slow
+MUTATION_ADDOPTS ?=
 MUTATION_NICE ?= 15
 MESHSEQ_DATA ?= $(abspath ../shared/data)
 export MESHSEQ_DATA
+MUTATION_ENV = PYTEST_ADDOPTS='$(strip $(if $(MUTATION_MARKERS),-m "$(MUTATION_MARKERS)") $(MUTATION_ADDOPTS))'
 mutation: $(VENV)/.test
-	$(PIP) install -e ".[test,mutation]"
-	PYTEST_ADDOPTS='$(if $(MUTATION_MARKERS),-m "$(MUTATION_MARKERS)")' \
-	  nice -n $(MUTATION_NICE) $(VENV)/bin/mutmut run $(foreach m,$(MUTATE),"$(m)") || true
-	$(VENV)/bin/mutmut results
+	@$(READY) test mutation 2>/dev/null || $(PIP) install -e ".[test,mutation]"
+	$(MUTATION_ENV) nice -n $(MUTATION_NICE) $(VENV)/bin/mutmut run $(foreach m,$(MUTATE),"$(m)") || true
+	$(MUTATION_ENV) $(VENV)/bin/mutmut results
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache
