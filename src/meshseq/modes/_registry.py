@@ -52,14 +52,36 @@ def lazy_exports(package: str, modules: dict) -> Callable:
     to the names the package exports from it (a name, or ``(name in the package, name in the submodule)``),
     imported on first use; the package's registered runner calls it for its section's code, so no
     function-local import hides what a mode imports (``tests/test_layers.py``).  Loading a submodule binds all of
-    its names in the package (so a function named like its submodule, ``footprints.locomotion``, wins
-    over the submodule attribute the import sets); an unknown name raises ``AttributeError``, which lets
-    ``from package import submodule`` import the submodule as usual."""
+    its names in the package; an unknown name raises ``AttributeError``, which lets ``from package import
+    submodule`` import the submodule as usual.
+
+    A name exported from the submodule of the same name (``footprints.locomotion``, the function of
+    ``footprints/locomotion.py``) is the export whatever the order of imports: the package's class is
+    switched to one whose ``__setattr__`` binds the submodule's names when the import system sets the
+    submodule as the package's attribute (``import meshseq.modes.footprints.locomotion``, or ``from
+    .locomotion import x`` anywhere), instead of the submodule.  The submodule itself stays in
+    ``sys.modules`` (``importlib.import_module("meshseq.modes.footprints.locomotion")``)."""
     import importlib
     import sys
+    import types
 
     pairs = {mod: [(n, n) if isinstance(n, str) else tuple(n) for n in names] for mod, names in modules.items()}
     where = {alias: mod for mod, names in pairs.items() for alias, _ in names}
+    # submodule name -> its ``.name`` key, for the submodules that export a name equal to their own
+    shadowed = {mod[1:]: mod for mod, names in pairs.items() if mod.startswith(".") and mod[1:] in dict(names)}
+    if shadowed:
+        pkg = sys.modules[package]
+
+        class _Package(type(pkg)):
+            def __setattr__(self, name, value):
+                mod = shadowed.get(name)
+                if mod is not None and isinstance(value, types.ModuleType) and value.__name__ == f"{package}.{name}":
+                    for alias, attr in pairs[mod]:
+                        vars(self)[alias] = getattr(value, attr)
+                    return
+                super().__setattr__(name, value)
+
+        pkg.__class__ = _Package
 
     def __getattr__(name: str):
         mod = where.get(name)
