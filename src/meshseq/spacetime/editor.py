@@ -425,6 +425,66 @@ class Editor:
     def _chunk(self) -> int:
         return max(1, min(self.chunk_frames, CHUNK_ENTRIES // (9 * self.seq.n_vertices) or 1))
 
+    # ------------------------------------------------------------------ the steps, for callers that run them
+    # The public face of the steps :meth:`propagate` runs, for the pipelines that run them with their own
+    # inputs (the streamed edit, :mod:`meshseq.spec.stream`; the modes' many-target solve,
+    # :mod:`meshseq.modes._solve`): the same code as :meth:`propagate`, so their results agree with it.
+    @property
+    def chunk_size(self) -> int:
+        """Frames reconstructed in one multi-column solve: ``chunk_frames``, capped so that a chunk's
+        rotation arrays hold about ``CHUNK_ENTRIES`` (4e6) numbers (``9 n`` a frame); at least 1."""
+        return self._chunk()
+
+    def keyframe_solutions(self, frames=None) -> tuple[np.ndarray, np.ndarray]:
+        """The solved keyframes as :meth:`propagate` uses them: positions ``(K, n, 3)`` and per-vertex
+        rotations ``(K, n, 3, 3)`` of ``frames`` (default: :attr:`keyframes`, ascending).  Cached: a keyframe is
+        solved again only when its targets or the keyframe options changed since its last canonical solve."""
+        frames = self.keyframes if frames is None else [int(f) for f in frames]
+        missing = [f for f in frames if f not in self._keyframes]
+        if missing:
+            raise UsageError(f"frames: {', '.join(map(str, missing))} not keyframes "
+                             f"(keyframes: {', '.join(map(str, self.keyframes)) or 'none'})")
+        sols = self._canonical_solutions(frames)
+        n = self.seq.n_vertices
+        if not sols:
+            return np.zeros((0, n, 3)), np.zeros((0, n, 3, 3))
+        return np.stack([s.U for s in sols]), np.stack([s.R for s in sols])
+
+    def moved_handles(self, Uk, Vk):
+        """The handles that keyframe positions ``Uk`` move away from the input's ``Vk`` (both ``(K, n, 3)``):
+        ``(names, their rows of system.constrained concatenated, those vertices, each handle's slice of
+        them)`` (:func:`.propagation.moved_handles`)."""
+        return self._moved_handles(Uk, Vk)
+
+    def reconstruct(self, key_frames, Uk, C, reached, keyvals, Uc_all, rows=None, paths=None, quality: bool = True,
+                    progress: Callable | None = None, clock: Clock | None = None):
+        """Step 5 and the refinement of :meth:`propagate`, on given boundary conditions.
+
+        ``key_frames (K,)`` with their solved positions ``Uk (K, n, 3)``; ``C (T, K)`` / ``reached (T,)`` the
+        keyframe weights (:func:`.interpolation.key_weights`); ``keyvals (K, 3n)``
+        (:func:`.propagation.key_values`); ``Uc_all (T, c, 3)`` where every frame's constrained vertices
+        (``system.constrained``) go.  ``paths`` (:class:`.paths.RotationPaths`) places the rows ``rows`` of
+        ``Uc_all`` along the propagated rotations as the frames are solved, in place (None: ``Uc_all`` as
+        given).
+        ``quality`` measures the report's shape quality on the way; ``clock`` gets the timings.
+
+        Returns ``(edited (T, n, 3), the frames solved, the quality accumulator or None)``; sets
+        :attr:`refined` and :attr:`fold_repaired` as :meth:`propagate` does.
+        """
+        T, n = self.seq.vertices.shape[:2]
+        key_frames = np.asarray(key_frames, dtype=np.int64).reshape(-1)
+        Uk, Uc_all, C = np.asarray(Uk, float), np.asarray(Uc_all, float), np.asarray(C, float)
+        K, c = key_frames.size, self.system.constrained.size
+        for name, a, shape in (("Uk", Uk, (K, n, 3)), ("C", C, (T, K)), ("reached", np.asarray(reached), (T,)),
+                               ("Uc_all", Uc_all, (T, c, 3))):
+            if a.shape != shape:
+                raise UsageError(f"reconstruct: {name} has shape {a.shape}, expected {shape}")
+        if K and (key_frames.min() < 0 or key_frames.max() >= T):
+            raise UsageError(f"reconstruct: key_frames must be frames of the sequence (0..{T - 1}), got {key_frames.tolist()}")
+        rows = np.zeros(0, np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+        return self._reconstruct(clock if clock is not None else Clock(), key_frames, Uk, C, np.asarray(reached, bool),
+                                 keyvals, Uc_all, rows, paths, bool(quality), progress)
+
     def solve_keyframe(self, frame: int, iterations: int | None = None, init: str = "warm",
                        repair: bool = True, keep: bool = True) -> np.ndarray:
         """Deform one keyframe (for interactive drags); returns its positions ``(n, 3)``.
