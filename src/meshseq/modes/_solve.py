@@ -165,7 +165,7 @@ def solve_targets(seq, handles: dict, targets: dict, options: dict | None = None
 def _propagate(ed: Editor, targets: dict, must=(), progress=None):
     """A few keyframes (:func:`propagation_keys`) by the Editor's keyframe solver, every other target
     frame by eq. (1) with the propagated rotations and the targets as boundary conditions, then the
-    Editor's own step 5 and refinement (``Editor._reconstruct``, given these boundary conditions and
+    Editor's own step 5 and refinement (:meth:`Editor.reconstruct`, given these boundary conditions and
     no rotation paths)."""
     t_all = time.perf_counter()
     seq = ed.seq
@@ -204,8 +204,8 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
     # step 5 and the refinement exactly as the Editor runs them, with these boundary conditions
     clock = Clock()
     with clock("reconstruction"):
-        out, todo, acc = ed._reconstruct(clock, kf, Uk, C, reached, keyvals, Uc_all, np.zeros(0, np.int64), None,
-                                         True, progress)
+        out, todo, acc = ed.reconstruct(kf, Uk, C, reached, keyvals, Uc_all, quality=True, progress=progress,
+                                        clock=clock)
     timings.update(clock.timings)
     timings["total"] = time.perf_counter() - t_all
     rep = build_report(ed, Vs, out, Uc_all, con, [int(f) for f in kf], reached, timings, int(todo.size),

@@ -54,9 +54,11 @@ from ..spacetime.editor import Editor
 from ..spacetime.handles import HandleTarget, select_handles
 from ..spacetime.interpolation import key_weights
 from ..spacetime.paths import PATH_SMOOTHING, RotationPaths, smooth_deviation
+from ..spacetime.propagation import key_values
 from ..spacetime.quality import sample_ids, sampled_distortion
 from ..spacetime.reconstruct import FrameSystem, batched_local_frames
 from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
+from ..spacetime.roots import root_stride
 from ..spacetime.rigid import from_root, rigid_fit, root_frames, to_root
 from .models import load_spec
 
@@ -204,7 +206,7 @@ class ChunkSolver:
         sys_ = ed.system
         self.F, self.n, self.con, self.weights, self.backend = sys_.F, sys_.n, sys_.constrained, sys_.weights, sys_.backend
         self.C, self.keyvals, self.reached, self.is_key, self.cat = C, keyvals, reached, is_key, cat
-        self.propagation, self.refine_iterations, self.step = ed.propagation, ed.refine_iterations, ed._chunk()
+        self.propagation, self.refine_iterations, self.step = ed.propagation, ed.refine_iterations, ed.chunk_size
         self.refine_limit = float(refine_limit)
         self.sample = sample_ids(self.n) if self.refine_limit > 0 else None
         self._system = sys_
@@ -381,10 +383,8 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
 
     t0 = time.perf_counter()
     small_kf = ed.keyframes
-    sols = ed._canonical_solutions(small_kf)
+    Uk, Rk = ed.keyframe_solutions(small_kf)
     frames = [keep[i] for i in small_kf]  # real frame numbers, ascending
-    Uk = np.stack([s.U for s in sols])
-    Rk = np.stack([s.R for s in sols])
     Vk = ed.seq.vertices[small_kf]
     timings["keyframes"] = time.perf_counter() - t0
     C, reached = key_weights(T, [(f, influences[f]) for f in frames], ed.outside)
@@ -394,11 +394,11 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     is_key = np.zeros(T, bool)
     is_key[kf_idx] = True
     todo_all = reached & ~is_key
-    moved, cat, ids, sl = ed._moved_handles(Uk, Vk)
+    moved, cat, ids, sl = ed.moved_handles(Uk, Vk)
     h = len(sl)
     local_translation = ed.propagation == "local_translation"
-    keyvals = ed._key_values(Vk, Uk, Rk)
-    stride = ed._root_stride()  # the sample Editor._root_frames fits (ed.seq has the input's vertices)
+    keyvals = key_values(Vk, Uk, Rk, ed.seq.faces, sys_.rings, ed.propagation)
+    stride = root_stride(ed.seq.n_vertices)  # the sample the Editor's root frames fit (ed.seq has the input's vertices)
 
     # the default handle paths: where the rotations carry the moved handles (built on the keyframe frames)
     paths = reason = None
@@ -418,7 +418,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     targets = _Rows(T, (ids.size, 3), spill_bytes) if paths is not None else None
     if paths is not None:
         paths.A, paths.b = A, b  # RotationPaths.targets reads the root frames of the frames asked for
-    step = ed._chunk()
+    step = ed.chunk_size
     size = int(chunk_frames or (writer_options or {}).get("chunk_frames") or 0) or None
     for a in range(0, T, size or lazy.chunk_frames):
         V = np.asarray(lazy.read(a, min(a + (size or lazy.chunk_frames), T)), np.float64)
