@@ -32,13 +32,16 @@ def run_subprocess(*args, cwd=None, as_nobody: Path | None = None) -> Result:
     """``python -m meshseq ...`` in a child process (real exit status and stderr).
 
     ``as_nobody``: run it as the unprivileged user ``nobody`` (through ``setpriv``; for tests of file
-    permissions, which root ignores), with that folder as its home, numba cache and meshseq cache.
+    permissions, which root ignores), with that folder as its home and meshseq cache, and numba's kernels
+    off (``MESHSEQ_NO_NUMBA=1``: the numpy paths give the same numbers; a fresh numba cache made the child
+    compile every kernel, ~60 s of CPU, for tests about files).
     """
     env = dict(os.environ)
     env.pop("DISPLAY", None)
     cmd = [sys.executable, "-m", "meshseq", *[str(a) for a in args]]
     if as_nobody is not None:
-        env.update(HOME=str(as_nobody), NUMBA_CACHE_DIR=str(as_nobody / "numba"), MESHSEQ_CACHE_DIR="off")
+        env.update(HOME=str(as_nobody), NUMBA_CACHE_DIR=str(as_nobody / "numba"), MESHSEQ_CACHE_DIR="off",
+                   MESHSEQ_NO_NUMBA="1")
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env, timeout=240)
     return Result(p.returncode, p.stdout, p.stderr)
