@@ -61,6 +61,14 @@ CHORD_WEIGHT = 10.0
 CHORD_TOL = 0.01
 #: weight of the area term against the shape term
 LAMBDA = 1.0
+#: with other target frames: rounds after the first phase (the map's frame alone), in every frame, and the
+#: rings moved around the folds there
+FRAME_ROUNDS = 12
+FRAME_RINGS = 3
+#: with other target frames: a triangle enters the energy of another frame where its ``det J`` there is
+#: below this (folded, or close to it), its points carried there by the affine map of the target
+#: triangle they lie on (exact at the points, linear around them)
+FRAME_MARGIN = 0.25
 
 
 def _plane_bases(N):
@@ -187,6 +195,8 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                      rounds: int = ROUNDS,
                      inner: int = INNER, lam: float = LAMBDA, global_rounds: int = GLOBAL_ROUNDS,
                      rings: int | None = RINGS, marker_slack: float = MARKER_SLACK, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
+                     frames=None, frame_rounds: int = FRAME_ROUNDS, frame_rings: int = FRAME_RINGS,
+                     frame_margin: float = FRAME_MARGIN, trust: float = TRUST, edge_cap: float = EDGE_CAP,
                      log=None):
     """Untangle the surface ``(P, F)`` lying on ``locator``'s mesh, moving its points along that surface.
 
@@ -212,11 +222,22 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
     rounds, inner : int
         Outer rounds (reprojection) and L-BFGS iterations per round.
     lam : float
+    chord_weight, chord_tol : float
+        The chord term (:data:`CHORD_WEIGHT`, :data:`CHORD_TOL`; weight 0: none).
+    trust, edge_cap : float
+        The trust radius and the edge cap, in median edges (:data:`TRUST`, :data:`EDGE_CAP`).
+    frames : (K, p, 3) float64, optional
+        Other frames of the target (same connectivity as ``locator``'s mesh): after the ``rounds`` at the
+        map's frame, ``frame_rounds`` more (from the best map so far, moving the folds of any frame and
+        ``frame_rings`` rings) untangle the map, which carries its barycentric coordinates to every frame,
+        in those frames too (see :data:`FRAME_MARGIN`); the fold counts, the halving and the best round
+        then count the folds of every frame.
 
     Returns
     -------
     face, bary, P, history
-        ``history``: per round, a dict of folds, smallest ``det J``, ε, energy.
+        ``history``: per round, a dict of folds (``frame_folds``: of the other frames, summed), smallest
+        ``det J``, ε, energy.
     """
     t0 = time.perf_counter()
     P = np.array(P, float)
@@ -257,24 +278,61 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         return _plane_bases(nf)
 
     P_orig = P.copy()
+    face, bary = _marker_faces(P, face, bary, F, fixed, locator, Nt)
     T1, T2 = planes(face)
     _, det = surface_energy(P, F, T1, T2, Rinv, area, 1.0, lam, grad=False)
     eps = _next_eps(det, 1.0, 0.0)
-    folds = int(folded_faces(P, F, Vt, Ft, face).sum())
-    best = (folds, face.copy(), bary.copy(), P.copy())
-    for r in range(int(rounds)):
+    others = None if frames is None or not len(frames) else _Frames(frames, Vt, Ft)
+
+    def count(P, face, bary, multi=True):
+        """Folds at the map's frame, and summed over the other frames (0 without them or ``multi``)."""
+        f0 = int(folded_faces(P, F, Vt, Ft, face).sum())
+        return f0, (0 if others is None or not multi else int(others.folded(face, bary, F).sum()))
+
+    folds0, folds_k = count(P, face, bary, False)
+    folds = folds0 + folds_k
+    best = (folds0, face.copy(), bary.copy(), P.copy())
+    det_next = None
+    # two phases: `rounds` at the map's frame, then (with other frames) `frame_rounds` in every frame, from
+    # the best map of the first
+    end, phase2 = int(rounds), None
+    r = -1
+    while True:
+        r += 1
+        if phase2 is None and r >= end and others is not None and frame_rounds > 0:
+            phase2, end = r, r + int(frame_rounds)
+            _, face, bary, P = best
+            T1, T2 = planes(face)
+            _, det = surface_energy(P, F, T1, T2, Rinv, area, eps, lam, grad=False)
+            folds0, folds_k = count(P, face, bary)
+            folds = folds0 + folds_k
+            best = (folds, face.copy(), bary.copy(), P.copy())
+            det_next = others.dets(face, bary, F, Rinv, area, lam)
+            if folds == 0 and min(det.min(), det_next.min()) > 0:
+                break
+            eps = max(eps, _next_eps(np.r_[det, det_next.min(0)], eps, 0.0))
+        if r >= end:
+            break
+        multi = phase2 is not None
         bad = np.zeros(n, bool)
         bad[F[det <= 0].ravel()] = True
+        if multi:  # the folds of the other frames too
+            det_k = det_next if det_next is not None else others.dets(face, bary, F, Rinv, area, lam)
+            bad[F[(det_k <= 0).any(0)].ravel()] = True
         if r < global_rounds or rings is None:
             mov = allowed & ~is_marker
         else:  # the folded triangles (det J <= 0 in their planes) and `rings` rings around them
             mov = bad.copy()
-            for _ in range(int(rings)):
+            for _ in range(int(frame_rings if multi else rings)):
                 mov |= (A @ mov.astype(float)) > 0
             mov &= allowed & ~is_marker
         mov |= allowed & is_marker & bad  # a marker moves (within its slack) only as a corner of a fold
         idx = np.where(mov)[0]
         if not len(idx):
+            if phase2 is None:
+                end = r  # on to the other frames (if any)
+                r -= 1
+                continue
             break
         fs = np.where(mov[F].any(1))[0]  # the faces whose energy changes
         Fs, T1s, T2s, Rs, As = F[fs], T1[fs], T2[fs], Rinv[fs], area[fs]
@@ -284,6 +342,9 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         k = len(idx)
 
         chords = _chords(P, edges, F, locator, chord_tol * diag, mov) if chord_weight > 0 else None
+        # the (face, other frame) pairs near a fold there, their points carried there affinely
+        # (a triangle folded at the map's frame is already in its energy there: not again)
+        pairs = others.pairs(face, F, fs[det[fs] > 0], det_k[:, fs[det[fs] > 0]], frame_margin, Rinv, area) if multi else None
 
         def fun(u, eps=eps):
             Q = P0.copy()
@@ -291,6 +352,8 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
             E, _, G = surface_energy(Q, Fs, T1s, T2s, Rs, As, eps, lam)
             if chords is not None:
                 E += _chord_term(Q, chords, chord_weight / diag ** 2, G)
+            if pairs is not None:
+                E += pairs.energy(Q, eps, lam, G)
             Gi = G[idx]
             return E, np.r_[(Gi * B1).sum(1), (Gi * B2).sum(1)]
 
@@ -299,7 +362,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         # a trust radius: no point moves more than TRUST median edges in one round (its tangent plane is
         # only good nearby, and a long step reprojects onto another part of the target)
         el = np.linalg.norm(P[edges[:, 0]] - P[edges[:, 1]], axis=1)
-        radius = TRUST * float(np.median(el))
+        radius = trust * float(np.median(el))
         ln = np.hypot(step[:k], step[k:])
         shrink = np.minimum(1.0, radius / np.maximum(ln, 1e-300))
         step = step * np.r_[shrink, shrink]
@@ -318,15 +381,20 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                 ok = (fw >= 0) & (dw <= 2.0 * np.linalg.norm(Q[w] - P0[idx[w]], axis=1))
                 f2[w[ok]], W2[w[ok]], pts[w[ok]] = fw[ok], Ww[ok], pw[ok]
                 pts[w[~ok]], f2[w[~ok]], W2[w[~ok]] = P0[idx[w[~ok]]], face[idx[w[~ok]]], bary[idx[w[~ok]]]
-            # a point whose new place stretches one of its edges beyond EDGE_CAP median edges (and beyond
-            # what it was) stays: such an edge bridges a concavity or spans a limb
-            Pt = P.copy()
-            Pt[idx] = pts
-            e_new = np.linalg.norm(Pt[edges[:, 0]] - Pt[edges[:, 1]], axis=1)
-            long = (e_new > EDGE_CAP * np.median(el)) & (e_new > el * (1 + 1e-9)) & (r >= global_rounds)
-            stretched = np.zeros(n, bool)
-            stretched[edges[long].ravel()] = True
-            away |= stretched[idx]
+            # a point whose new place stretches one of its edges beyond `edge_cap` median edges (and beyond
+            # what it was) stays: such an edge bridges a concavity or spans a limb.  Until none does: a point
+            # that stays can stretch the edge to a neighbour that moved
+            while r >= global_rounds:
+                Pt = P.copy()
+                Pt[idx] = np.where(away[:, None], P0[idx], pts)
+                e_new = np.linalg.norm(Pt[edges[:, 0]] - Pt[edges[:, 1]], axis=1)
+                long = (e_new > edge_cap * np.median(el)) & (e_new > el * (1 + 1e-9))
+                stretched = np.zeros(n, bool)
+                stretched[edges[long].ravel()] = True
+                add = stretched[idx] & ~away
+                if not add.any():
+                    break
+                away |= add
             if slack > 0:  # a marker stays within `slack` of where it was asked to be
                 mk = is_marker[idx]
                 away[mk] |= np.linalg.norm(pts[mk] - P_orig[idx[mk]], axis=1) > slack
@@ -334,36 +402,165 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                 pts[away], f2[away], W2[away] = P0[idx[away]], face[idx[away]], bary[idx[away]]
             Pn, fn, bn = P.copy(), face.copy(), bary.copy()
             Pn[idx], fn[idx], bn[idx] = pts, f2, W2
-            new_folds = int(folded_faces(Pn, F, Vt, Ft, fn).sum())
-            if new_folds <= folds or halved == 4:
+            nf0, nfk = count(Pn, fn, bn, multi)
+            # before the other frames join (the global rounds), only the map's own frame counts
+            new_folds = nf0 + nfk if multi else nf0
+            if new_folds <= (folds if multi else folds0) or halved == 4:
                 break
             step = 0.5 * step
-        P, face, bary, folds = Pn, fn, bn, new_folds
+        P, face, bary, folds0, folds_k = Pn, fn, bn, nf0, nfk
+        folds = folds0 + folds_k
         T1, T2 = planes(face)
         E1, det = surface_energy(P, F, T1, T2, Rinv, area, eps, lam, grad=False)
         E1s = surface_energy(P, Fs, T1[fs], T2[fs], Rs, As, eps, lam, grad=False)[0]
-        history.append({"round": r, "moved": int(k), "folds": folds, "min_det": float(det.min()), "eps": float(eps),
-                        "energy": E1, "halved": halved, "seconds": round(time.perf_counter() - t0, 2)})
+        if pairs is not None:
+            E1s += pairs.energy(P, eps, lam)
+        history.append({"round": r, "moved": int(k), "folds": folds0, "frame_folds": folds_k, "min_det": float(det.min()),
+                        "eps": float(eps), "energy": E1, "halved": halved, "seconds": round(time.perf_counter() - t0, 2)})
         if log:
             log(history[-1])
-        if folds < best[0] or (folds == best[0] and folds == 0):
-            best = (folds, face.copy(), bary.copy(), P.copy())
-        sigma = max(1.0 - E1s / max(E0, 1e-300), 0.1)
-        e_new = _next_eps(det, eps, sigma)
-        eps = max(e_new, EPS_DECAY * eps) if folds else e_new
-        if folds == 0 and det.min() > 0 and (r >= global_rounds or abs(E0 - E1s) < 1e-4 * E1s):
+        score = folds if multi else folds0
+        if score < best[0] or (score == best[0] and score == 0):
+            best = (score, face.copy(), bary.copy(), P.copy())
+        sigma = max(1.0 - E1s / max(E0 + (pairs.energy(P0, eps, lam) if pairs is not None else 0.0), 1e-300), 0.1)
+        det_next = others.dets(face, bary, F, Rinv, area, lam) if multi else None
+        dmin = det if det_next is None else np.r_[det, det_next.min(0)]
+        e_new = _next_eps(dmin, eps, sigma)
+        eps = max(e_new, EPS_DECAY * eps) if score else e_new
+        if score == 0 and dmin.min() > 0 and (r >= global_rounds or abs(E0 - E1s) < 1e-4 * E1s):
+            if phase2 is None:
+                end = r + 1  # on to the other frames (if any)
+                continue
             break
     _, face, bary, P = best
-    face, bary, P = _unambiguous(P, face, bary, locator, Nt)
+    # markers first, by a hair (they stay within 1e-6 of a target edge of their vertex): an interior point
+    # has one closest triangle
+    mk = np.zeros(n, bool)
+    mk[fixed] = True
+    face, bary, P = _unambiguous(P, face, bary, locator, Nt, np.where(mk)[0], steps=(1e-6, 1e-4))
+    face, bary, P = _unambiguous(P, face, bary, locator, Nt, np.where(~mk)[0])
     return face, bary, P, history
 
 
-def _unambiguous(P, face, bary, locator, Nt, steps=(0.02, 0.05, 0.1, 0.2, 0.4)):
+def _marker_faces(P, face, bary, F, fixed, locator, Nt):
+    """A marker sits on a target vertex, which every triangle around it contains: give it the one facing
+    most like the target triangles under its remeshed neighbours (the closest-point query picks any, and on
+    a thin part's rim -- an ear flap -- one facing the other way makes the marker's remeshed triangles fold
+    by the fold test, though nothing is folded)."""
+    fixed = np.unique(np.asarray(fixed, np.int64))
+    if not len(fixed):
+        return face, bary
+    face, bary = face.copy(), bary.copy()
+    Vt, Ft = locator.V, locator.F
+    d, vt = locator.tree.query(P[fixed])
+    on = d <= 1e-12 * max(float(np.linalg.norm(np.ptp(Vt, axis=0))), 1e-300)
+    # per marker, the target normals under its neighbours in the remeshed surface
+    inc = F[np.isin(F, fixed).any(1)]
+    for v, t in zip(fixed[on], vt[on]):
+        nb = np.unique(inc[(inc == v).any(1)])
+        nb = nb[nb != v]
+        if not len(nb):
+            continue
+        ref = Nt[face[nb]].sum(0)
+        cand = locator.vf[t].indices
+        best = cand[int(np.argmax(Nt[cand] @ ref))]
+        if best != face[v]:
+            face[v] = best
+            bary[v] = (Ft[best] == t).astype(float)
+    return face, bary
+
+
+class _Frames:
+    """Other frames of the target (same connectivity): the map's points carried there by their barycentric
+    coordinates, their folds, ``det J`` in those frames' planes, and the pairs of a triangle and a frame
+    that join the energy."""
+
+    def __init__(self, frames, Vt0, Ft):
+        self.V = np.asarray(frames, float)
+        self.Ft = Ft
+        self.V0 = Vt0
+        self.N = np.stack([face_normals(V, Ft) for V in self.V])
+
+    def positions(self, face, bary):
+        return np.einsum("nk,tnkd->tnd", bary, self.V[:, self.Ft[face]])
+
+    def folded(self, face, bary, F):
+        """(K, m) bool: the fold test of every other frame (its own target normals)."""
+        Pk = self.positions(face, bary)
+        d1 = np.take(Pk, F[:, 1], axis=1) - np.take(Pk, F[:, 0], axis=1)
+        d2 = np.take(Pk, F[:, 2], axis=1) - np.take(Pk, F[:, 0], axis=1)
+        nt = self.N[:, face][:, F].sum(2)
+        return np.einsum("tij,tij->ti", np.cross(d1, d2), nt) <= 0
+
+    def dets(self, face, bary, F, Rinv, area, lam):
+        """(K, m): ``det J`` of every triangle in every other frame, in that frame's fold-test planes."""
+        Pk = self.positions(face, bary)
+        out = np.empty((len(self.V), len(F)))
+        for t in range(len(self.V)):
+            nf = self.N[t][face][F].sum(1)
+            nf /= np.maximum(np.linalg.norm(nf, axis=1, keepdims=True), 1e-300)
+            T1, T2 = _plane_bases(nf)
+            out[t] = surface_energy(Pk[t], F, T1, T2, Rinv, area, 1.0, lam, grad=False)[1]
+        return out
+
+    def pairs(self, face, F, fs, det_fs, margin, Rinv, area):
+        """The pairs (triangle of ``fs``, other frame) with ``det J`` below ``margin`` there."""
+        kk, jj = np.nonzero(det_fs < margin)
+        if not len(kk):
+            return None
+        return _FramePairs(self, face, F, fs[jj], kk, Rinv, area)
+
+
+class _FramePairs:
+    """Energy terms of triangles in other frames: each corner point ``q`` (on the map's frame) is carried
+    to frame ``k`` by the affine map of the target triangle it lies on, ``A q + b`` (edges and a normal
+    scaled by the square root of twice the area to the same edges and normal at frame ``k``)."""
+
+    def __init__(self, fr, face, F, faces, frames, Rinv, area):
+        self.faces, self.frames = faces, frames
+        self.cv = F[faces].ravel()  # corner vertices
+        kc = np.repeat(frames, 3)
+        tri = fr.Ft[face[self.cv]]
+
+        def frame_of(V):
+            a, b, c = V[..., 0, :], V[..., 1, :], V[..., 2, :]
+            e1, e2 = b - a, c - a
+            nr = np.cross(e1, e2)
+            ln = np.linalg.norm(nr, axis=-1, keepdims=True)
+            return a, np.stack([e1, e2, nr / np.sqrt(np.maximum(ln, 1e-300))], axis=-1), ln[..., 0]
+
+        a0, M0, l0 = frame_of(fr.V0[tri])
+        ak, Mk, _ = frame_of(fr.V[kc[:, None], tri])
+        ok = l0 > 1e-12 * max(float(np.median(l0)), 1e-300)  # degenerate target triangles carry by translation
+        A = np.broadcast_to(np.eye(3), M0.shape).copy()
+        A[ok] = Mk[ok] @ np.linalg.inv(M0[ok])
+        self.A = A
+        self.b = ak - np.einsum("cij,cj->ci", A, a0)
+        nt = fr.N[kc, face[self.cv]].reshape(-1, 3, 3).sum(1)
+        nt /= np.maximum(np.linalg.norm(nt, axis=1, keepdims=True), 1e-300)
+        self.T1, self.T2 = _plane_bases(nt)
+        self.R, self.area = Rinv[faces], area[faces]
+        self.Fv = np.arange(3 * len(faces)).reshape(-1, 3)
+
+    def energy(self, Q, eps, lam, G=None):
+        """The pairs' energy at points ``Q`` (the map's frame); adds its gradient to ``G`` when given."""
+        X = np.einsum("cij,cj->ci", self.A, Q[self.cv]) + self.b
+        if G is None:
+            return surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam, grad=False)[0]
+        E, _, Gx = surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam)
+        Gq = np.einsum("cji,cj->ci", self.A, Gx)
+        for c in range(3):
+            G[:, c] += np.bincount(self.cv, Gq[:, c], len(G))
+        return E
+
+
+def _unambiguous(P, face, bary, locator, Nt, ids=None, steps=(0.02, 0.05, 0.1, 0.2, 0.4)):
     """Move points that lie where the target touches or crosses itself (another triangle, facing the other
     way, is as close) a little into their own triangle, so that any closest-point query names a triangle
     facing like theirs (the fold test of a remeshed frame uses the closest target triangle)."""
-    f2, _, _, _ = locator.query(P)
-    amb = np.where((f2 != face) & ((Nt[f2] * Nt[face]).sum(1) <= 0))[0]
+    ids = np.arange(len(P)) if ids is None else np.asarray(ids, np.int64)
+    f2, _, _, _ = locator.query(P[ids])
+    amb = ids[(f2 != face[ids]) & ((Nt[f2] * Nt[face[ids]]).sum(1) <= 0)]
     Vt, Ft = locator.V, locator.F
     for t in steps:
         if not len(amb):

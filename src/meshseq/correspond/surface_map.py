@@ -151,7 +151,7 @@ def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
                stages=None, untangle_rounds: int = UNTANGLE_ROUNDS, repair: str = "surface",
-               surface_rounds: int | None = None) -> SurfaceMap:
+               surface_rounds: int | None = None, all_frames: bool = True) -> SurfaceMap:
     """Register the source onto the target surface and map every source vertex onto it.
 
     Parameters
@@ -178,6 +178,9 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     surface_rounds : int, optional
         Outer rounds of the surface untangling (default
         :data:`~meshseq.correspond.injective.ROUNDS`; it stops early once no fold is left).
+    all_frames : bool
+        The surface untangling also untangles the map in every other target frame (the map carries its
+        barycentric coordinates to all of them), after its global rounds; ``False``: the registered frame alone.
 
     Returns
     -------
@@ -218,7 +221,9 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
     if repair == "surface":
         t2 = time.perf_counter()
         kw = {} if surface_rounds is None else {"rounds": int(surface_rounds)}
-        face, bary, pts, sh = untangle_surface(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V, **kw)
+        others = np.delete(target.vertices, tf, axis=0) if all_frames else None
+        face, bary, pts, sh = untangle_surface(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V,
+                                               frames=others, **kw)
         surface = {"rounds": len(sh), "folds": [h["folds"] for h in sh],
                    "min_det": sh[-1]["min_det"] if sh else None, "seconds": round(time.perf_counter() - t2, 3)}
     # how far the repair moved vertices along the target (from their closest points)
