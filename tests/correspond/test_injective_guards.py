@@ -160,3 +160,28 @@ def test_other_frames_are_untangled_too():
     assert h[-1]["frame_folds"] == 0
     assert np.sqrt(igl.point_mesh_squared_distance(P2, Vt, Ft)[0]).max() < 1e-12
     assert np.array_equal(P2[fixed], pts[fixed])
+
+
+def test_a_marker_on_a_rim_takes_the_triangle_facing_like_its_neighbours():
+    """A marker sits on a target vertex, which triangles facing several ways share (a thin slab's corner:
+    top and sides).  Given a side triangle (as a closest-point query may pick), the map gives it the top
+    one, which its remeshed neighbours lie on, and keeps it on its vertex (within 1e-6 of an edge)."""
+    from meshseq.geometry import box_mesh, face_normals
+
+    Vt, Ft = box_mesh([-1, -1, 0], [1, 1, 0.05])
+    Vs, Fs = grid(5, 5, size=(2.0, 2.0))
+    Vs = Vs - [1.0, 1.0, -0.05]
+    marker = 0  # the corner (-1, -1, 0.05), a vertex of the slab
+    P = Vs.copy()
+    P[1:, :2] *= 0.9  # the others inside the top face
+    loc = SurfaceLocator(Vt, Ft)
+    face, _, pts, _ = loc.query(P)
+    corner = int(np.argmin(np.linalg.norm(Vt - Vs[marker], axis=1)))
+    N = face_normals(Vt, Ft)
+    around = np.where((Ft == corner).any(1))[0]
+    face[marker] = around[np.argmax(N[around] @ [1.0, 0, 0] * -1)]  # the -x side triangle at the corner
+    assert N[face[marker], 2] < 0.5
+    f2, b2, P2, _ = untangle_surface(pts, face, Fs, Vs, loc, fixed=[marker], rounds=0)
+    assert N[f2[marker], 2] > 0.99  # the top
+    assert np.linalg.norm(P2[marker] - Vt[corner]) < 1e-6 * 2.0
+    assert np.allclose(np.einsum("k,kd->d", b2[marker], Vt[Ft[f2[marker]]]), P2[marker], atol=1e-12)
