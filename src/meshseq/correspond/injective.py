@@ -142,8 +142,11 @@ def surface_energy(P, F, T1, T2, Rinv, area, eps, lam=LAMBDA, grad=True):
 
 def _lbfgs(fun, x, iters, memory=8):
     """Minimize ``fun`` (returning value and gradient) from ``x``: L-BFGS with a backtracking (Armijo) line
-    search; no BLAS (``scipy.optimize``'s L-BFGS-B spent 0.4 s per step in threaded BLAS on a loaded
-    2-core machine, against 9 ms single-threaded)."""
+    search; no BLAS.  Measured on the first global round of horse -> elephant (200 iterations, same
+    process, load 13-16): this one 1.93 s CPU (226 evaluations), ``scipy.optimize``'s L-BFGS-B 2.08 s
+    (250; final energy 0.2 % lower) at ``OMP_NUM_THREADS=1`` -- the same speed -- but 21.6 s CPU and
+    123 s wall with the default BLAS threads (their spin-waiting on a loaded 2-core machine), against
+    1.9 s / 15.5 s here.  So it is kept for not depending on the thread setting, not for speed."""
     E, g = fun(x)
     S, Y = [], []
     for _ in range(int(iters)):
@@ -415,7 +418,8 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         E1s = surface_energy(P, Fs, T1[fs], T2[fs], Rs, As, eps, lam, grad=False)[0]
         if pairs is not None:
             E1s += pairs.energy(P, eps, lam)
-        history.append({"round": r, "moved": int(k), "folds": folds0, "frame_folds": folds_k, "min_det": float(det.min()),
+        history.append({"round": r, "moved": int(k), "folds": folds0, "frame_folds": folds_k if multi else None,
+                        "pairs": 0 if pairs is None else int(len(pairs.faces)), "min_det": float(det.min()),
                         "eps": float(eps), "energy": E1, "halved": halved, "seconds": round(time.perf_counter() - t0, 2)})
         if log:
             log(history[-1])
@@ -433,6 +437,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                 continue
             break
     _, face, bary, P = best
+    face, bary = _marker_faces(P, face, bary, F, fixed, locator, Nt)
     # markers first, by a hair (they stay within 1e-6 of a target edge of their vertex): an interior point
     # has one closest triangle
     mk = np.zeros(n, bool)
@@ -443,10 +448,10 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
 
 
 def _marker_faces(P, face, bary, F, fixed, locator, Nt):
-    """A marker sits on a target vertex, which every triangle around it contains: give it the one facing
-    most like the target triangles under its remeshed neighbours (the closest-point query picks any, and on
-    a thin part's rim -- an ear flap -- one facing the other way makes the marker's remeshed triangles fold
-    by the fold test, though nothing is folded)."""
+    """A marker sits on a target vertex, which every triangle around it contains: give it the one that
+    leaves the fewest of its remeshed triangles folded, then the one facing most like the target triangles
+    under its remeshed neighbours (the closest-point query picks any, and on a thin part's rim -- an ear
+    flap -- one facing the other way makes the marker's triangles fold by the fold test)."""
     fixed = np.unique(np.asarray(fixed, np.int64))
     if not len(fixed):
         return face, bary
@@ -454,104 +459,24 @@ def _marker_faces(P, face, bary, F, fixed, locator, Nt):
     Vt, Ft = locator.V, locator.F
     d, vt = locator.tree.query(P[fixed])
     on = d <= 1e-12 * max(float(np.linalg.norm(np.ptp(Vt, axis=0))), 1e-300)
-    # per marker, the target normals under its neighbours in the remeshed surface
-    inc = F[np.isin(F, fixed).any(1)]
+    inc = np.where(np.isin(F, fixed).any(1))[0]
     for v, t in zip(fixed[on], vt[on]):
-        nb = np.unique(inc[(inc == v).any(1)])
-        nb = nb[nb != v]
-        if not len(nb):
+        tris = inc[(F[inc] == v).any(1)]
+        if not len(tris):
             continue
+        nb = np.unique(F[tris])
+        nb = nb[nb != v]
         ref = Nt[face[nb]].sum(0)
+        n_tri = np.cross(P[F[tris, 1]] - P[F[tris, 0]], P[F[tris, 2]] - P[F[tris, 0]])
+        others = (Nt[face[F[tris]]] * (F[tris] != v)[..., None]).sum(1)  # the other two corners' normals
         cand = locator.vf[t].indices
-        best = cand[int(np.argmax(Nt[cand] @ ref))]
+        folds = ((n_tri[None] * (others[None] + Nt[cand][:, None])).sum(2) <= 0).sum(1)
+        score = folds - 1e-3 * np.tanh(Nt[cand] @ ref)
+        best = cand[int(np.argmin(score))]
         if best != face[v]:
             face[v] = best
             bary[v] = (Ft[best] == t).astype(float)
     return face, bary
-
-
-class _Frames:
-    """Other frames of the target (same connectivity): the map's points carried there by their barycentric
-    coordinates, their folds, ``det J`` in those frames' planes, and the pairs of a triangle and a frame
-    that join the energy."""
-
-    def __init__(self, frames, Vt0, Ft):
-        self.V = np.asarray(frames, float)
-        self.Ft = Ft
-        self.V0 = Vt0
-        self.N = np.stack([face_normals(V, Ft) for V in self.V])
-
-    def positions(self, face, bary):
-        return np.einsum("nk,tnkd->tnd", bary, self.V[:, self.Ft[face]])
-
-    def folded(self, face, bary, F):
-        """(K, m) bool: the fold test of every other frame (its own target normals)."""
-        Pk = self.positions(face, bary)
-        d1 = np.take(Pk, F[:, 1], axis=1) - np.take(Pk, F[:, 0], axis=1)
-        d2 = np.take(Pk, F[:, 2], axis=1) - np.take(Pk, F[:, 0], axis=1)
-        nt = self.N[:, face][:, F].sum(2)
-        return np.einsum("tij,tij->ti", np.cross(d1, d2), nt) <= 0
-
-    def dets(self, face, bary, F, Rinv, area, lam):
-        """(K, m): ``det J`` of every triangle in every other frame, in that frame's fold-test planes."""
-        Pk = self.positions(face, bary)
-        out = np.empty((len(self.V), len(F)))
-        for t in range(len(self.V)):
-            nf = self.N[t][face][F].sum(1)
-            nf /= np.maximum(np.linalg.norm(nf, axis=1, keepdims=True), 1e-300)
-            T1, T2 = _plane_bases(nf)
-            out[t] = surface_energy(Pk[t], F, T1, T2, Rinv, area, 1.0, lam, grad=False)[1]
-        return out
-
-    def pairs(self, face, F, fs, det_fs, margin, Rinv, area):
-        """The pairs (triangle of ``fs``, other frame) with ``det J`` below ``margin`` there."""
-        kk, jj = np.nonzero(det_fs < margin)
-        if not len(kk):
-            return None
-        return _FramePairs(self, face, F, fs[jj], kk, Rinv, area)
-
-
-class _FramePairs:
-    """Energy terms of triangles in other frames: each corner point ``q`` (on the map's frame) is carried
-    to frame ``k`` by the affine map of the target triangle it lies on, ``A q + b`` (edges and a normal
-    scaled by the square root of twice the area to the same edges and normal at frame ``k``)."""
-
-    def __init__(self, fr, face, F, faces, frames, Rinv, area):
-        self.faces, self.frames = faces, frames
-        self.cv = F[faces].ravel()  # corner vertices
-        kc = np.repeat(frames, 3)
-        tri = fr.Ft[face[self.cv]]
-
-        def frame_of(V):
-            a, b, c = V[..., 0, :], V[..., 1, :], V[..., 2, :]
-            e1, e2 = b - a, c - a
-            nr = np.cross(e1, e2)
-            ln = np.linalg.norm(nr, axis=-1, keepdims=True)
-            return a, np.stack([e1, e2, nr / np.sqrt(np.maximum(ln, 1e-300))], axis=-1), ln[..., 0]
-
-        a0, M0, l0 = frame_of(fr.V0[tri])
-        ak, Mk, _ = frame_of(fr.V[kc[:, None], tri])
-        ok = l0 > 1e-12 * max(float(np.median(l0)), 1e-300)  # degenerate target triangles carry by translation
-        A = np.broadcast_to(np.eye(3), M0.shape).copy()
-        A[ok] = Mk[ok] @ np.linalg.inv(M0[ok])
-        self.A = A
-        self.b = ak - np.einsum("cij,cj->ci", A, a0)
-        nt = fr.N[kc, face[self.cv]].reshape(-1, 3, 3).sum(1)
-        nt /= np.maximum(np.linalg.norm(nt, axis=1, keepdims=True), 1e-300)
-        self.T1, self.T2 = _plane_bases(nt)
-        self.R, self.area = Rinv[faces], area[faces]
-        self.Fv = np.arange(3 * len(faces)).reshape(-1, 3)
-
-    def energy(self, Q, eps, lam, G=None):
-        """The pairs' energy at points ``Q`` (the map's frame); adds its gradient to ``G`` when given."""
-        X = np.einsum("cij,cj->ci", self.A, Q[self.cv]) + self.b
-        if G is None:
-            return surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam, grad=False)[0]
-        E, _, Gx = surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam)
-        Gq = np.einsum("cji,cj->ci", self.A, Gx)
-        for c in range(3):
-            G[:, c] += np.bincount(self.cv, Gq[:, c], len(G))
-        return E
 
 
 def _unambiguous(P, face, bary, locator, Nt, ids=None, steps=(0.02, 0.05, 0.1, 0.2, 0.4)):

@@ -225,6 +225,7 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         face, bary, pts, sh = untangle_surface(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V,
                                                frames=others, **kw)
         surface = {"rounds": len(sh), "folds": [h["folds"] for h in sh],
+                   "frame_folds": [h["frame_folds"] for h in sh if h["frame_folds"] is not None],
                    "min_det": sh[-1]["min_det"] if sh else None, "seconds": round(time.perf_counter() - t2, 3)}
     # how far the repair moved vertices along the target (from their closest points)
     moved = np.linalg.norm(pts - pts0, axis=1)
