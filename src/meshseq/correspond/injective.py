@@ -479,6 +479,90 @@ def _marker_faces(P, face, bary, F, fixed, locator, Nt):
     return face, bary
 
 
+class _Frames:
+    """Other frames of the target (same connectivity): the map's points carried there by their barycentric
+    coordinates, their folds, ``det J`` in those frames' planes, and the pairs of a triangle and a frame
+    that join the energy."""
+
+    def __init__(self, frames, Vt0, Ft):
+        self.V = np.asarray(frames, float)
+        self.Ft = Ft
+        self.V0 = Vt0
+        self.N = np.stack([face_normals(V, Ft) for V in self.V])
+
+    def positions(self, face, bary):
+        return np.einsum("nk,tnkd->tnd", bary, self.V[:, self.Ft[face]])
+
+    def folded(self, face, bary, F):
+        """(K, m) bool: the fold test of every other frame (its own target normals)."""
+        Pk = self.positions(face, bary)
+        d1 = np.take(Pk, F[:, 1], axis=1) - np.take(Pk, F[:, 0], axis=1)
+        d2 = np.take(Pk, F[:, 2], axis=1) - np.take(Pk, F[:, 0], axis=1)
+        nt = self.N[:, face][:, F].sum(2)
+        return np.einsum("tij,tij->ti", np.cross(d1, d2), nt) <= 0
+
+    def dets(self, face, bary, F, Rinv, area, lam):
+        """(K, m): ``det J`` of every triangle in every other frame, in that frame's fold-test planes."""
+        Pk = self.positions(face, bary)
+        out = np.empty((len(self.V), len(F)))
+        for t in range(len(self.V)):
+            nf = self.N[t][face][F].sum(1)
+            nf /= np.maximum(np.linalg.norm(nf, axis=1, keepdims=True), 1e-300)
+            T1, T2 = _plane_bases(nf)
+            out[t] = surface_energy(Pk[t], F, T1, T2, Rinv, area, 1.0, lam, grad=False)[1]
+        return out
+
+    def pairs(self, face, F, fs, det_fs, margin, Rinv, area):
+        """The pairs (triangle of ``fs``, other frame) with ``det J`` below ``margin`` there."""
+        kk, jj = np.nonzero(det_fs < margin)
+        if not len(kk):
+            return None
+        return _FramePairs(self, face, F, fs[jj], kk, Rinv, area)
+
+
+class _FramePairs:
+    """Energy terms of triangles in other frames: each corner point ``q`` (on the map's frame) is carried
+    to frame ``k`` by the affine map of the target triangle it lies on, ``A q + b`` (edges and a normal
+    scaled by the square root of twice the area to the same edges and normal at frame ``k``)."""
+
+    def __init__(self, fr, face, F, faces, frames, Rinv, area):
+        self.faces, self.frames = faces, frames
+        self.cv = F[faces].ravel()  # corner vertices
+        kc = np.repeat(frames, 3)
+        tri = fr.Ft[face[self.cv]]
+
+        def frame_of(V):
+            a, b, c = V[..., 0, :], V[..., 1, :], V[..., 2, :]
+            e1, e2 = b - a, c - a
+            nr = np.cross(e1, e2)
+            ln = np.linalg.norm(nr, axis=-1, keepdims=True)
+            return a, np.stack([e1, e2, nr / np.sqrt(np.maximum(ln, 1e-300))], axis=-1), ln[..., 0]
+
+        a0, M0, l0 = frame_of(fr.V0[tri])
+        ak, Mk, _ = frame_of(fr.V[kc[:, None], tri])
+        ok = l0 > 1e-12 * max(float(np.median(l0)), 1e-300)  # degenerate target triangles carry by translation
+        A = np.broadcast_to(np.eye(3), M0.shape).copy()
+        A[ok] = Mk[ok] @ np.linalg.inv(M0[ok])
+        self.A = A
+        self.b = ak - np.einsum("cij,cj->ci", A, a0)
+        nt = fr.N[kc, face[self.cv]].reshape(-1, 3, 3).sum(1)
+        nt /= np.maximum(np.linalg.norm(nt, axis=1, keepdims=True), 1e-300)
+        self.T1, self.T2 = _plane_bases(nt)
+        self.R, self.area = Rinv[faces], area[faces]
+        self.Fv = np.arange(3 * len(faces)).reshape(-1, 3)
+
+    def energy(self, Q, eps, lam, G=None):
+        """The pairs' energy at points ``Q`` (the map's frame); adds its gradient to ``G`` when given."""
+        X = np.einsum("cij,cj->ci", self.A, Q[self.cv]) + self.b
+        if G is None:
+            return surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam, grad=False)[0]
+        E, _, Gx = surface_energy(X, self.Fv, self.T1, self.T2, self.R, self.area, eps, lam)
+        Gq = np.einsum("cji,cj->ci", self.A, Gx)
+        for c in range(3):
+            G[:, c] += np.bincount(self.cv, Gq[:, c], len(G))
+        return E
+
+
 def _unambiguous(P, face, bary, locator, Nt, ids=None, steps=(0.02, 0.05, 0.1, 0.2, 0.4)):
     """Move points that lie where the target touches or crosses itself (another triangle, facing the other
     way, is as close) a little into their own triangle, so that any closest-point query names a triangle
