@@ -78,7 +78,7 @@ def main() -> None:
     markers = read_markers(ROOT / "examples" / "morph" / "horse_elephant_markers.toml")
     load_avg = os.getloadavg()[0]
     smap, wall, cpu = _timed(lambda: correspond(H, E, markers))
-    smooth, s_wall, s_cpu = _timed(lambda: correspond(H, E, markers, repair="smooth"))
+    every, o_wall, o_cpu = _timed(lambda: correspond(H, E, markers, all_frames=True))
     bare, b_wall, b_cpu = _timed(lambda: correspond(H, E, markers, repair="none"))
 
     def naive():
@@ -95,7 +95,7 @@ def main() -> None:
     frames = range(0, 48, 6)
     rows = []
     for label, m, w, c in (("ours: registration + projection + smoothing + surface untangling (default)", smap, wall, cpu),
-                           ("ours with the tangential smoothing alone (repair='smooth', the default before)", smooth, s_wall, s_cpu),
+                           ("ours, also untangled in every other frame (all_frames=True, `--all-frames`)", every, o_wall, o_cpu),
                            ("ours without fold repair (repair='none')", bare, b_wall, b_cpu),
                            ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)):
         P = m.apply(E.vertices)
@@ -103,6 +103,11 @@ def main() -> None:
         err = np.linalg.norm(P[0][markers.source] - E.vertices[0][markers.target], axis=1).max() / E.diagonal
         rows.append(f"| {label} | {w:.1f} s | {c:.1f} s | {100 * mean:.3f} % | {100 * mx:.1f} % | {folds} | {folds_any} | {100 * err:.2g} % |")
         print(rows[-1], flush=True)
+    # the default map over all 48 frames (the rows above: 8 of them)
+    mean48, max48, _, folds48 = _quality(smap.apply(E.vertices), H.faces, E, E.faces, range(48))
+    all48 = (f"Over all 48 frames the default map has at most {folds48} folds in a frame, surface distance max "
+             f"{100 * max48:.2f} %, mean {100 * mean48:.3f} % (worst frame).")
+    print(all48)
     R = resample(E, smap)
     (out, _), m_wall, m_cpu = _timed(lambda: morph(H, E, (0, 47), (0, 47), frames=48, align="none", surface_map=smap))
     t = blend_weights(48)[:, None, None]
@@ -124,6 +129,8 @@ def main() -> None:
         "| map | wall | CPU | surface distance, mean | max | folds at frame 0 (of 16,843) | worst of the 8 frames | marker error |",
         "|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        all48,
         "",
         "48-frame morph through the (default) map (jitter: mean second difference over the mean of the two inputs';",
         "turned: the most triangles, over the frames, facing against both the horse and the remeshed elephant there):",

@@ -36,7 +36,7 @@ def correspond_command(
     repair: str = typer.Option("surface", "--repair", help="Fold repair after the projection: 'surface' (tangential smoothing, then the global untangling on the target surface; the default), 'smooth' (the smoothing alone) or 'none'."),
     repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of the tangential smoothing (0: none)."),
     surface_rounds: Optional[int] = typer.Option(None, "--surface-rounds", min=0, help=f"Outer rounds of the surface untangling (default {SURFACE_ROUNDS}; it stops once no fold is left)."),
-    one_frame: bool = typer.Option(False, "--one-frame", help="Untangle the map at the registered frame only (faster; other frames may fold where the target bends under it)."),
+    all_frames: bool = typer.Option(False, "--all-frames", help="Also untangle the map in every other target frame, where the target bends under it (slower: a few more rounds over all frames)."),
     report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
     force: bool = ForceOption,
 ):
@@ -55,7 +55,7 @@ def correspond_command(
     with progress("registering", total=None):
         smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion,
                           untangle_rounds=repair_rounds, repair=repair, surface_rounds=surface_rounds,
-                          all_frames=not one_frame)
+                          all_frames=all_frames)
     smap.save(out)
     if rem is not None:
         save_output(resample(tgt, smap), rem, force, inputs=reads)

@@ -63,7 +63,7 @@ CHORD_TOL = 0.01
 LAMBDA = 1.0
 #: with other target frames: rounds after the first phase (the map's frame alone), in every frame, and the
 #: rings moved around the folds there
-FRAME_ROUNDS = 12
+FRAME_ROUNDS = 6
 FRAME_RINGS = 3
 #: with other target frames: a triangle enters the energy of another frame where its ``det J`` there is
 #: below this (folded, or close to it), its points carried there by the affine map of the target

@@ -151,7 +151,7 @@ def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
                stages=None, untangle_rounds: int = UNTANGLE_ROUNDS, repair: str = "surface",
-               surface_rounds: int | None = None, all_frames: bool = True) -> SurfaceMap:
+               surface_rounds: int | None = None, all_frames: bool = False) -> SurfaceMap:
     """Register the source onto the target surface and map every source vertex onto it.
 
     Parameters
@@ -179,8 +179,10 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         Outer rounds of the surface untangling (default
         :data:`~meshseq.correspond.injective.ROUNDS`; it stops early once no fold is left).
     all_frames : bool
-        The surface untangling also untangles the map in every other target frame (the map carries its
-        barycentric coordinates to all of them), after its global rounds; ``False``: the registered frame alone.
+        After its rounds at the registered frame, the surface untangling also untangles the map in every
+        other target frame (the map carries its barycentric coordinates to all of them; see
+        :func:`~meshseq.correspond.injective.untangle_surface`'s ``frames``).  Off by default: on horse ->
+        elephant it removed a fifth of the other frames' folds for +60-110 % of the time (docs/advanced.md).
 
     Returns
     -------
