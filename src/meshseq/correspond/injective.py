@@ -23,6 +23,12 @@ run with the planes and the ``n_f`` frozen, then every moved point goes back ont
 (exact closest points, on a triangle facing like the point's previous one where the plain closest point
 would jump to the other side of a thin part), then the planes, normals and ε are updated.  An outer
 round whose reprojection would add folds has its step halved (a line search on the injectivity).
+
+With other frames of the target (``frames``), a second phase untangles the map in all of them: the map
+carries one set of barycentric coordinates to every frame, and a triangle made at the map's frame flips
+where the target bends under it.  The triangles folded in any frame (and a few rings) move, with the
+same energy added for each pair of a triangle and a frame where it is folded or nearly so, its points
+carried to that frame by the affine maps of their target triangles.
 """
 
 from __future__ import annotations
