@@ -182,7 +182,8 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         After its rounds at the registered frame, the surface untangling also untangles the map in every
         other target frame (the map carries its barycentric coordinates to all of them; see
         :func:`~meshseq.correspond.injective.untangle_surface`'s ``frames``).  Off by default: on horse ->
-        elephant it removed a fifth of the other frames' folds for +60-110 % of the time (docs/advanced.md).
+        elephant its 6 rounds removed a third of the other frames' folds (~1,330 -> 868) but raised frame
+        0's from 7 to 20 and doubled the untangling's time (docs/advanced.md, the fifth pass).
 
     Returns
     -------
