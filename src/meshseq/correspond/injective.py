@@ -443,7 +443,6 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                 continue
             break
     _, face, bary, P = best
-    face, bary = _marker_faces(P, face, bary, F, fixed, locator, Nt)
     # markers first, by a hair (they stay within 1e-6 of a target edge of their vertex): an interior point
     # has one closest triangle
     mk = np.zeros(n, bool)
@@ -454,10 +453,10 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
 
 
 def _marker_faces(P, face, bary, F, fixed, locator, Nt):
-    """A marker sits on a target vertex, which every triangle around it contains: give it the one that
-    leaves the fewest of its remeshed triangles folded, then the one facing most like the target triangles
-    under its remeshed neighbours (the closest-point query picks any, and on a thin part's rim -- an ear
-    flap -- one facing the other way makes the marker's triangles fold by the fold test)."""
+    """A marker sits on a target vertex, which every triangle around it contains: give it the one facing
+    most like the target triangles under its remeshed neighbours (the closest-point query picks any, and on
+    a thin part's rim -- an ear flap -- one facing the other way makes the marker's remeshed triangles fold
+    by the fold test, though nothing is folded)."""
     fixed = np.unique(np.asarray(fixed, np.int64))
     if not len(fixed):
         return face, bary
@@ -465,20 +464,16 @@ def _marker_faces(P, face, bary, F, fixed, locator, Nt):
     Vt, Ft = locator.V, locator.F
     d, vt = locator.tree.query(P[fixed])
     on = d <= 1e-12 * max(float(np.linalg.norm(np.ptp(Vt, axis=0))), 1e-300)
-    inc = np.where(np.isin(F, fixed).any(1))[0]
+    # per marker, the target normals under its neighbours in the remeshed surface
+    inc = F[np.isin(F, fixed).any(1)]
     for v, t in zip(fixed[on], vt[on]):
-        tris = inc[(F[inc] == v).any(1)]
-        if not len(tris):
-            continue
-        nb = np.unique(F[tris])
+        nb = np.unique(inc[(inc == v).any(1)])
         nb = nb[nb != v]
+        if not len(nb):
+            continue
         ref = Nt[face[nb]].sum(0)
-        n_tri = np.cross(P[F[tris, 1]] - P[F[tris, 0]], P[F[tris, 2]] - P[F[tris, 0]])
-        others = (Nt[face[F[tris]]] * (F[tris] != v)[..., None]).sum(1)  # the other two corners' normals
         cand = locator.vf[t].indices
-        folds = ((n_tri[None] * (others[None] + Nt[cand][:, None])).sum(2) <= 0).sum(1)
-        score = folds - 1e-3 * np.tanh(Nt[cand] @ ref)
-        best = cand[int(np.argmin(score))]
+        best = cand[int(np.argmax(Nt[cand] @ ref))]
         if best != face[v]:
             face[v] = best
             bary[v] = (Ft[best] == t).astype(float)
