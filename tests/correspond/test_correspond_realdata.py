@@ -37,7 +37,8 @@ JITTER_BAR = 1.1
 #: repair (tangential smoothing, then the untangling on the target surface, correspond.injective): max
 #: 2.55 % over the 48 frames (vertices, centroids, edge midpoints); 6 folds at frame 0 (1,245 with the
 #: smoothing alone, which these guards refuse) and at most 40 in any other frame, where the gallop bends
-#: the elephant under a map made at frame 0.  The max is at long horse edges bridging the chest-leg
+#: the elephant under a map made at frame 0 (fifth pass: 6 / 40 again, 1,246 over all 48 frames; max
+#: 2.51 % on the cached registration).  The max is at long horse edges bridging the chest-leg
 #: concavity and the hocks (vertices lie on the surface in every frame; docs/advanced.md)
 SURFACE_MAX_GUARD = 0.028
 FOLD_GUARD_FRAME0 = 15
