@@ -61,12 +61,13 @@ from ..spacetime.refine import RAMP, REFINE_MAX, iteration_counts
 from ..spacetime.roots import root_stride
 from ..spacetime.rigid import from_root, rigid_fit, root_frames, to_root
 from .models import load_spec
+from ..core.allocator import MALLOC_ARENAS, limit_malloc_arenas
 
 log = logging.getLogger(__name__)  # stage and pass-1 chunk lines (INFO) for long runs
 from ..spacetime.trajectory import apply_trajectories, handle_motion, handle_trajectories
 from ..spacetime._kernels import propagated_rhs
 
-__all__ = ["stream_edit", "eta_line", "ChunkSolver", "LOOKAHEAD"]
+__all__ = ["stream_edit", "eta_line", "ChunkSolver", "LOOKAHEAD", "limit_malloc_arenas"]
 
 #: a frame's refinement count depends on the sampled distortion of the frames this close (refine.RAMP)
 LOOKAHEAD = -(-REFINE_MAX // RAMP)
@@ -107,6 +108,21 @@ class _Rows:
             if got <= 0:
                 raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
             buf, off = buf[got:], off + got
+        return out
+
+    def read_columns(self, a: int, e: int, c0: int, c1: int) -> np.ndarray:
+        """Numbers ``c0:c1`` of each flattened row ``a:e``, ``(e - a, c1 - c0)`` (a new array): one read per
+        row, so a window of many frames can be worked on a band of columns at a time."""
+        if not self.spilled:
+            return self._a.reshape(self.T, -1)[a:e, c0:c1].copy()
+        out = np.empty((max(0, e - a), c1 - c0))
+        for r in range(out.shape[0]):
+            buf, off = memoryview(out[r].view(np.uint8)), (a + r) * self.row + c0 * 8
+            while buf.nbytes:
+                got = os.preadv(self._f.fileno(), [buf], off)
+                if got <= 0:
+                    raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
+                buf, off = buf[got:], off + got
         return out
 
     def write(self, a: int, X: np.ndarray) -> None:
@@ -277,20 +293,36 @@ class ChunkSolver:
 def _settle(paths: RotationPaths, P_ids: _Rows, W: _Rows, dev: _Rows, todo_all: np.ndarray, blk: int,
             smooth: float = PATH_SMOOTHING) -> None:
     """:meth:`RotationPaths.settle` window by window: ``dev`` (the paths' deviations from the eq. (5)
-    positions ``W``) smoothed in time on windows of about ``blk`` frames with :func:`_smoothing_margin`
-    frames either side, then each handle placed rigidly on ``W + dev``; ``W`` is updated in place.
-    Memory: a window's rows, not ``T``'s."""
+    positions ``W``) smoothed in time on windows of ``core = max(blk, margin)`` frames with
+    :func:`_smoothing_margin` frames either side, then each handle placed rigidly on ``W + dev``, ``blk``
+    frames at a time; ``W`` is updated in place.
+
+    Memory: the smoothed core (``core`` frames) and ``blk``-frame temporaries, not ``T``'s and not the
+    window's: the smoothing is independent per coordinate, so a window is read and solved a band of
+    columns at a time (:data:`WINDOW_ELEMENTS` numbers).  A whole window of every coordinate, as the
+    first version read, was ``core + 2 margin = 141`` frames: at a million vertices (81,593 moved) 276 MB
+    a copy, and the banded solve's copies of it made the ~1.1 GB transient between the passes."""
     T = W.T
     margin = _smoothing_margin(smooth)
     core = max(blk, margin)
+    width = int(np.prod(dev.shape, dtype=np.int64))
     for a in range(0, T, core):
         e = min(a + core, T)
-        loc = np.flatnonzero(todo_all[a:e])
-        if loc.size == 0:
+        if not todo_all[a:e].any():
             continue
         lo, hi = max(0, a - margin), min(T, e + margin)
-        x = smooth_deviation(dev.read(lo, hi), todo_all[lo:hi], smooth, lo, T)[a - lo : e - lo]
-        W.write(a, paths.settle(P_ids.read(a, e)[loc], W.read(a, e), x, loc, smooth=0.0))
+        band = max(1, WINDOW_ELEMENTS // max(1, hi - lo))
+        x = np.empty((e - a, width))
+        for c in range(0, width, band):
+            ce = min(c + band, width)
+            x[:, c:ce] = smooth_deviation(dev.read_columns(lo, hi, c, ce), todo_all[lo:hi], smooth, lo, T)[a - lo : e - lo]
+        x = x.reshape((e - a,) + dev.shape)
+        for s in range(a, e, blk):  # the rigid placement is per frame: blk frames at a time
+            se = min(s + blk, e)
+            loc = np.flatnonzero(todo_all[s:se])
+            if loc.size:
+                W.write(s, paths.settle(P_ids.read(s, se)[loc], W.read(s, se), x[s - a : se - a], loc, smooth=0.0))
+        del x
 
 
 def _resume_key(lazy, spec, options, size, writer_options) -> str:
