@@ -28,6 +28,8 @@ streamed edit of the first T frames of an existing store, peak RSS and CPU s per
 cache capped by the kernel; root), the children's memory sampled every 2 s into ``<log>.T<T>.mem.tsv`` and
 their INFO lines (one per chunk) in ``<log>.T<T>.log``; ``--env KEY=VALUE`` for allocator trials
 (section "scale-memory");
+``python benchmarks/bench_scale.py --fps STORE [--repeat 3]``: the streamed edit vs the in-memory edit of one store
+that fits, interleaved, medians of frames/s and CPU s per frame (section "scale-fps");
 ``python benchmarks/bench_scale.py --bandwidth [--store S] [--frames 768]``: one single-threaded process
 alone vs two at once on pure Python, numpy ``axpy`` over 2 x 256 MB, the per-frame stage's triangular solves
 and the per-frame stage itself (no Dask): whether the hardware caps 2 workers (section "scale-bandwidth");
@@ -277,6 +279,53 @@ def bench_memory(store: str, Ts: list, limit_gb: float | None, eager: str | None
     print(md)
     if write_doc:
         write_section(f"scale-memory-{n // 1000}k", md)
+
+
+def bench_fps(store: str, repeat: int, write_doc: bool, log: Path, env: dict | None = None) -> None:
+    """``--fps STORE``: the streamed edit of STORE (``stream_edit``, zarr to zarr) against the in-memory edit
+    (``meshseq.edit`` of the loaded sequence, saved to zarr) at a size that fits, each run in its own child,
+    interleaved (A B B A ...) ``repeat`` rounds; medians of wall and CPU seconds per frame (whole runs:
+    reading, keyframe solves, per-frame stage, writing).  Section "scale-fps"."""
+    import statistics
+
+    import meshseq
+
+    lazy = meshseq.load(store)
+    n, T = lazy.n_vertices, lazy.n_frames
+    outdir = Path(tempfile.mkdtemp(prefix="bench_fps_", dir=Path(store).parent))
+    res = {"edit_view": [], "edit_eager_view": []}
+    load0 = os.getloadavg()
+    for r in range(repeat):
+        order = ("edit_view", "edit_eager_view") if r % 2 == 0 else ("edit_eager_view", "edit_view")
+        for case in order:
+            x = run_logged(case, T, Path(store), outdir / f"{case}{r}.zarr", log, env=env)
+            if "failed" in x:
+                raise SystemExit(f"--fps: {case} failed (exit {x['failed']}); see {log}")
+            res[case].append(x)
+            print(case, r, {k: round(x[k], 2) for k in ("s", "cpu_s", "hwm_mb")}, f"load {os.getloadavg()[0]:.1f}", flush=True)
+    load1 = os.getloadavg()
+    subprocess.run(["rm", "-rf", str(outdir)])
+    med = {c: {k: statistics.median(x[k] for x in v) for k in ("s", "cpu_s", "hwm_mb")} for c, v in res.items()}
+    st, mm = med["edit_view"], med["edit_eager_view"]
+    ratio_w, ratio_c = mm["s"] / st["s"], mm["cpu_s"] / st["cpu_s"]
+    per = lambda c, k: ", ".join(f"{x[k]:.1f}" for x in res[c])  # noqa: E731
+    md = "\n".join([
+        "## Scale: streamed vs in-memory edit at a size that fits (issue 13) — `benchmarks/bench_scale.py --fps`", "",
+        f"`{Path(store).name}`: {n:,} vertices x {T} frames; default solver, 3 handles, 2 keyframes at 0.2 T and 0.7 T; "
+        "streamed = `stream_edit` zarr to zarr; in memory = `meshseq.load(...).to_memory()`, `meshseq.edit`, "
+        f"`meshseq.save` to zarr (what `meshseq edit` does). Each run its own child, interleaved A B B A, {repeat} "
+        f"rounds, medians. Load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end (2 cores). "
+        f"Machine: {machine()}.", "",
+        "| edit | frames/s (wall, median) | CPU s per frame (median) | peak RSS MB | walls s | CPU s |",
+        "|---|---:|---:|---:|---|---|",
+        f"| streamed | {T / st['s']:.2f} | {st['cpu_s'] / T:.4f} | {st['hwm_mb']:.0f} | {per('edit_view', 's')} | {per('edit_view', 'cpu_s')} |",
+        f"| in memory | {T / mm['s']:.2f} | {mm['cpu_s'] / T:.4f} | {mm['hwm_mb']:.0f} | {per('edit_eager_view', 's')} | "
+        f"{per('edit_eager_view', 'cpu_s')} |", "",
+        f"Streamed / in memory: frames/s x{ratio_w:.2f} by wall, x{ratio_c:.2f} by CPU (bar: the streamed edit within 10 %, "
+        f"i.e. >= x0.90): {'met' if min(ratio_w, ratio_c) >= 0.9 else 'met by CPU only' if ratio_c >= 0.9 else 'not met'}."])
+    print(md)
+    if write_doc:
+        write_section("scale-fps", md)
 
 
 def _noop(x):
@@ -607,6 +656,8 @@ def main(argv=None) -> None:
                     help="--memory: an environment variable for the children (repeatable; e.g. MALLOC_ARENA_MAX=2)")
     ap.add_argument("--cgroup-gb", type=float, help="--memory: run each edit in a cgroup v1 memory group capped at G GiB "
                     "(root; resident memory + page cache)")
+    ap.add_argument("--fps", metavar="STORE", help="streamed vs in-memory edit of STORE (a size that fits), interleaved, "
+                    "--repeat rounds (default 3), medians")
     ap.add_argument("--eager", metavar="STORE", help="--memory: also streamed vs in-memory edit of this (smaller) store")
     ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr (one file per T)")
     ap.add_argument("--jobs", type=int, default=1, help="--memory: children run at once (their times then "
@@ -615,6 +666,9 @@ def main(argv=None) -> None:
     if args.bandwidth:
         return bench_bandwidth(max(3, args.repeat), not args.no_write_doc, args.store,
                                int(args.frames.split(",")[0]) if args.frames else 768)
+    if args.fps:
+        return bench_fps(args.fps, max(3, args.repeat), not args.no_write_doc, Path(args.log),
+                         dict(e.split("=", 1) for e in args.env))
     if args.memory:
         return bench_memory(args.memory, [int(t) for t in (args.frames or "250,500,1000,2000").split(",")],
                             args.limit_gb, args.eager, not args.no_write_doc, Path(args.log), args.chunk, args.jobs,
