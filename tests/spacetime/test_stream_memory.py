@@ -108,3 +108,24 @@ def test_malloc_arenas_capped_for_the_process(tmp_path):
     out = subprocess.run([sys.executable, "-c", "from meshseq.core.allocator import limit_malloc_arenas as f; print(f())"],
                          capture_output=True, text=True, check=True, env=dict(env, MALLOC_ARENA_MAX="4")).stdout
     assert out.strip() == "False"
+
+
+@pytest.mark.parametrize("env, want", [(None, [MALLOC_ARENAS]), ("0", []), ("3", [3])])
+def test_stream_edit_caps_the_arenas_before_it_opens_the_input(env, want, monkeypatch, tmp_path):
+    calls = []
+    monkeypatch.setattr(stream_mod, "limit_malloc_arenas", lambda n: calls.append(n) or True)
+    if env is None:
+        monkeypatch.delenv("MESHSEQ_MALLOC_ARENAS", raising=False)
+    else:
+        monkeypatch.setenv("MESHSEQ_MALLOC_ARENAS", env)
+    with pytest.raises(Exception, match="missing.zarr"):  # the input is opened after the cap
+        stream_mod.stream_edit(tmp_path / "missing.zarr", {"version": 1}, tmp_path / "o.zarr")
+    assert calls == want
+
+
+def test_stream_edit_refuses_a_bad_arena_count(monkeypatch, tmp_path):
+    from meshseq.core.errors import UsageError
+
+    monkeypatch.setenv("MESHSEQ_MALLOC_ARENAS", "two")
+    with pytest.raises(UsageError, match="MESHSEQ_MALLOC_ARENAS"):
+        stream_mod.stream_edit(tmp_path / "missing.zarr", {"version": 1}, tmp_path / "o.zarr")

@@ -340,6 +340,21 @@ def _resume_key(lazy, spec, options, size, writer_options) -> str:
     return h.hexdigest()[:32]
 
 
+def _cap_arenas() -> None:
+    """:func:`meshseq.core.allocator.limit_malloc_arenas` with ``MESHSEQ_MALLOC_ARENAS`` (default
+    :data:`MALLOC_ARENAS`; ``0``: leave glibc's default).  Measured (docs/scale.md, "the allocator"): the
+    CLI's streamed edit of 27k x 250 peaks at 835-842 MB with the cap against 937-992 MB without, at the
+    same CPU.  It only stops *new* arenas: a caller that opened a zarr store before (its threads have
+    theirs) gets less from it."""
+    raw = os.environ.get("MESHSEQ_MALLOC_ARENAS", "").strip()
+    try:
+        n = int(raw) if raw else MALLOC_ARENAS
+    except ValueError:
+        raise UsageError(f"MESHSEQ_MALLOC_ARENAS: expected a whole number of arenas (0: glibc's default), got {raw!r}") from None
+    if n > 0:
+        limit_malloc_arenas(n)
+
+
 def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Callable | None = None,
                 overwrite: bool = True, inputs=(), overwrite_hint: str = "pass overwrite=True",
                 writer_options: dict | None = None, resume: bool = False, workers: int | None = None,
@@ -384,6 +399,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
         ``handle_paths`` (what ran, and why eq. (5) paths when so), ``resumed_from``, ``timings``.
     """
     t_all = time.perf_counter()
+    _cap_arenas()  # before the input is opened: zarr's threads, numba's, start from here on
     path = None
     if isinstance(inp, LazySequence):
         lazy = inp
