@@ -13,6 +13,7 @@ Pipeline of :meth:`Editor.propagate`:
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -533,7 +534,11 @@ class Editor:
         Parameters
         ----------
         progress : callable, optional
-            ``progress(n_done_now, total=None)`` after each chunk of frames.
+            ``progress(n_done_now, total=None)`` after each chunk of frames (``total`` once, with 0).
+            A callback that also takes ``stage`` (and ``part``) hears every stage as it starts and
+            its steps: ``progress(0, stage=name, part=(done, of))`` for ``"keyframes"``,
+            ``"handle paths"``, ``"rotations"``, ``"rotation paths"``, ``"refinement"``, ``"fold check"``, ``"fold repair"``,
+            ``"report"``, and the frame counts with ``stage="frames"`` (:func:`staged_progress`).
         report : bool
             Compute the full report (distortion and smoothness of every frame); ``False`` keeps only
             constraint errors, counts and times (cheaper, for interactive use).
@@ -552,6 +557,7 @@ class Editor:
         T = Vs.shape[0]
         frames = self.keyframes
         quality = report if quality is None else bool(quality)
+        progress = staged_progress(progress)
         self.refined = self.paths_fallback = None
         if not frames:
             return self._unedited(t_all, report, quality)
@@ -559,18 +565,21 @@ class Editor:
         with clock("factor"):
             sys_ = self.system
         # 1. keyframes (cached per keyframe while its targets and the options stay)
+        progress(0, stage="keyframes", part=(0, len(frames)))
         with clock("keyframes"):
             sols = self._canonical_solutions(frames)
         Uk, Rk = np.stack([s.U for s in sols]), np.stack([s.R for s in sols])
         kf_idx = np.asarray(frames, dtype=np.int64)
 
         # 4. handle paths: eq. (5) in the root frame, then (rotations) along the propagated rotations
+        progress(0, stage="handle paths")
         with clock("trajectories"):
             C, reached = reached_frames(T, [(f, self._keyframes[f].influence) for f in frames], self.outside,
                                         Uk, Vs[kf_idx])
             Uc_all, cat, paths = self._handle_paths(C, reached, kf_idx, Uk, Rk)
 
         # 2-3. per-vertex rotations relative to the original local frames, their logarithms
+        progress(0, stage="rotations")
         with clock("rotations"):
             keyvals = self._key_values(Vs[kf_idx], Uk, Rk)
 
@@ -579,6 +588,7 @@ class Editor:
             out, todo, acc = self._reconstruct(clock, kf_idx, Uk, C, reached, keyvals, Uc_all, cat, paths,
                                                quality, progress)
         timings = clock.timings
+        progress(0, stage="report")
         t0 = time.perf_counter()
         timings["total"] = t0 - t_all
         rep = build_report(self, Vs, out, Uc_all, sys_.constrained, frames, reached, timings, int(todo.size),
@@ -616,6 +626,7 @@ class Editor:
         """Step 5 and the refinement: ``(edited (T, n, 3), the frames solved, the quality accumulator)``."""
         sys_, Vs, F = self.system, self.seq.vertices, self.seq.faces
         T, n = Vs.shape[:2]
+        progress = staged_progress(progress)
         out = Vs.copy()
         out[kf_idx] = Uk
         vfix = None
@@ -634,24 +645,24 @@ class Editor:
         todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
         step = self._chunk()
         if paths is not None:  # moved handles where the rotations carry them (.paths)
+            progress(0, stage="rotation paths")
             with clock.aside("trajectories"):
                 Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
-        if progress is not None:
-            progress(0, total=int(todo.size))
+        progress(0, total=int(todo.size), stage="frames")
 
         def chunk_done(ts):
             if acc is not None:
                 with clock.aside("report"):
                     acc.add(ts, out[ts])
-            if progress is not None:
-                progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size))
+            progress(int(ts.stop - ts.start) if isinstance(ts, slice) else int(ts.size), stage="frames")
 
         reconstruct_frames(sys_, Vs, F, todo, step, C, keyvals, Uc_all, out, self.propagation,
                            self.refine_iterations, vfix, paths, chunk_done)
         if self.refine_target > 0 and self.propagation != "displacement" and todo.size:
             sample = acc.ids if acc is not None else sample_ids(n)
             info = refine_where_needed(sys_, Vs, out, todo, kf_idx, self.refine_target, step, sample,
-                                       estimates=None if acc is None else acc.distortion)
+                                       estimates=None if acc is None else acc.distortion,
+                                       on_step=lambda stage, done, of: progress(0, stage=stage, part=(done, of)))
             self.refined = info["iterations"]
             self.fold_repaired = info["fold_repaired"]
             clock.part("fold_repair", info["repair_seconds"])  # of the reconstruction's time
@@ -663,6 +674,47 @@ class Editor:
                     with clock.aside("report"):
                         acc.add(redo, out[redo])
         return out, todo, acc
+
+
+def staged_progress(progress: Callable | None) -> Callable:
+    """``progress`` as the propagation calls it: ``report(n_done_now, total=None, stage=None, part=None)``.
+
+    A callback that takes ``stage`` (or ``**kwargs``) gets every call, with its stage, and ``part``
+    where it takes that too; one that does not gets the frame counts only, as before stages existed
+    (``progress(n)``, ``progress(0, total=total)``).  None: a callback that does nothing."""
+    if progress is None:
+        return _no_progress
+    if getattr(progress, "_staged", False):
+        return progress
+    try:
+        params = inspect.signature(progress).parameters
+    except (TypeError, ValueError):
+        params = {}
+    kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    takes_stage, takes_part = kw or "stage" in params, kw or "part" in params
+
+    def report(n_done_now: int = 0, total: int | None = None, stage: str | None = None, part=None) -> None:
+        extra = {}
+        if takes_stage:
+            extra["stage"] = stage
+            if takes_part and part is not None:
+                extra["part"] = part
+        elif stage not in (None, "frames"):
+            return  # a stage note: nothing for a callback that counts frames only
+        if total is not None:
+            progress(n_done_now, total=total, **extra)
+        else:
+            progress(n_done_now, **extra)
+
+    report._staged = True
+    return report
+
+
+def _no_progress(n_done_now: int = 0, total: int | None = None, stage: str | None = None, part=None) -> None:
+    return None
+
+
+_no_progress._staged = True
 
 
 def _option(name: str) -> property:

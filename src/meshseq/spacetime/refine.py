@@ -107,12 +107,16 @@ def iteration_counts(d: np.ndarray, frames: np.ndarray, limit: float, T: int, km
 
 
 def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarray, key_frames: np.ndarray,
-                        target: float, step: int, sample_ids: np.ndarray, estimates: np.ndarray | None = None) -> dict:
+                        target: float, step: int, sample_ids: np.ndarray, estimates: np.ndarray | None = None,
+                        on_step=None) -> dict:
     """Refine frames of ``out`` in place; returns ``{"iterations": (T,) counts, "limit": distortion aimed at,
     "fold_repaired": frames changed by the fold repair, "folds_left": (T,), "repair_seconds": its wall time}``.
 
     ``estimates (T,)``: the sampled distortions of every frame when the caller has them already (the
-    report's quality accumulator measures them on the same sample)."""
+    report's quality accumulator measures them on the same sample).  ``on_step(stage, done, total)``,
+    if given, is called as the work goes: ``"refinement"`` with frames measured and refined so far,
+    then ``"fold repair"`` with chunks checked and fold sites repaired (a progress display)."""
+    note = on_step if on_step is not None else (lambda stage, done, total: None)
     T = Vs.shape[0]
     rings = system.rings
     if estimates is not None:
@@ -122,17 +126,22 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
         dk = float(sampled_distortion(Vs[key_frames], out[key_frames], rings, sample_ids).max()) if len(key_frames) else 0.0
         d = np.empty(todo.size)
         for s in range(0, todo.size, step):
+            note("refinement", s, todo.size)
             ts = todo[s : s + step]
             d[s : s + ts.size] = sampled_distortion(Vs[ts], out[ts], rings, sample_ids)
     limit = target * dk
     its = iteration_counts(d, todo, limit, T)
+    n_refine, n_done = int((its > 0).sum()), 0
+    note("refinement", 0, n_refine)
     for k in np.unique(its[its > 0]):
         fr = np.flatnonzero(its == k)
         for s in range(0, fr.size, step):
             ts = fr[s : s + step]
             out[ts] = system.refine(Vs[ts], out[ts], int(k))
+            n_done += ts.size
+            note("refinement", n_done, n_refine)
     t0 = time.perf_counter()
-    repaired, left = _repair_frames(system, Vs, out, np.asarray(todo, np.int64), step)
+    repaired, left = _repair_frames(system, Vs, out, np.asarray(todo, np.int64), step, note)
     # a repaired frame counts as refined (the report's refined_frames; the caller measures it again)
     its[repaired] = np.maximum(its[repaired], 1)
     return {"iterations": its, "limit": limit, "fold_repaired": repaired, "folds_left": left,
@@ -420,7 +429,8 @@ class LocalRepair:
         return best
 
 
-def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int):
+def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int, note=None):
+    note = note if note is not None else (lambda stage, done, total: None)
     F = system.F
     T, m = Vs.shape[0], F.shape[0]
     frames = np.asarray(frames, np.int64)
@@ -442,6 +452,7 @@ def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, 
 
     folded = {}
     for s in range(0, frames.size, step):
+        note("fold check", s, frames.size)
         ts = frames[s : s + step]
         fm = folded_mask(Vs[ts], out[ts], F)
         for r in np.flatnonzero(fm.any(axis=1)):
@@ -454,13 +465,16 @@ def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, 
     hit[frames] = True
     rep = LocalRepair(system, Vs)
     changed = []
-    for g, seeds in _events(rep, folded, hit):
+    events = _events(rep, folded, hit)
+    for i, (g, seeds) in enumerate(events):
+        note("fold repair", i, len(events))
         U = out[g].copy()
         cnt = rep.repair(g, U, seeds)
         diff = np.any(U != out[g], axis=(1, 2))
         out[g[diff]] = U[diff]
         changed.append(g[diff])
         left[g] += cnt  # sites are disjoint sets of triangles
+    note("fold repair", len(events), len(events))
     return np.unique(np.concatenate(changed)), left
 
 
