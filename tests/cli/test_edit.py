@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -150,3 +151,20 @@ def test_edit_refuses_an_obj_pattern_output_over_its_input_frames(cli, tmp_path)
     r = cli("edit", frames / "f_%04d.obj", EXAMPLES / "twist_bar.toml", "-o", frames / "f_%04d.obj", "--force")
     assert r.code == 2 and len(r.err_lines) == 1 and r.err_lines[0].startswith("error:")
     assert sorted(p.name for p in frames.iterdir()) == before
+
+
+def test_edit_progress_lines_name_the_stages(cli, bar_npz, tmp_path, monkeypatch):
+    # MESHSEQ_PROGRESS=lines (the Blender add-on reads them): the library's stages appear in order
+    # after "editing", and the frame count still ends at the frames solved
+    monkeypatch.setenv("MESHSEQ_PROGRESS", "lines")
+    r = cli("edit", bar_npz, EXAMPLES / "twist_bar.toml", "-o", tmp_path / "out.npz")
+    assert r.code == 0, r.err
+    lines = [ln for ln in r.err.splitlines() if ln.startswith("progress: editing")]
+    named = [re.fullmatch(r"progress: editing: ([a-z ]+?)(?: \d+/\d+)? \d+/(?:\d+|\?)", ln) for ln in lines
+             if ln.startswith("progress: editing: ")]
+    assert all(named), lines
+    stages = list(dict.fromkeys(m.group(1) for m in named))
+    assert stages[:3] == ["keyframes", "handle paths", "rotations"] and stages[-1] == "report", lines
+    assert any(ln.startswith("progress: editing: fold check ") for ln in lines), lines
+    frames = [ln for ln in lines if ln.startswith("progress: editing ")]
+    assert frames and frames[-1].endswith(" 9/9"), lines  # 10 frames, one keyframe

@@ -251,22 +251,35 @@ def progress(description: str, total: int | None = None):
     ) as p:
         task = p.add_task(description, total=total)
 
-        def advance(n: int = 1, total: int | None = None):
+        def advance(n: int = 1, total: int | None = None, stage: str | None = None, part=None):
             if total is not None:
                 p.update(task, total=total)
+            if stage is not None:
+                p.update(task, description=_staged(description, stage, part))
             p.advance(task, n)
 
         yield advance
 
 
+def _staged(description: str, stage: str | None, part=None) -> str:
+    """``editing``, ``editing: refinement 40/120``: the library's stage (``meshseq.spacetime``'s
+    progress protocol) and its own count after the bar's description."""
+    if stage is None or stage == "frames":
+        return description
+    if part is not None and part[1]:
+        return f"{description}: {stage} {part[0]}/{part[1]}"
+    return f"{description}: {stage}"
+
+
 def _line_progress(description: str, total: int | None):
     done = [0, total]
 
-    def advance(n: int = 1, total: int | None = None):
+    def advance(n: int = 1, total: int | None = None, stage: str | None = None, part=None):
         if total is not None:
             done[1] = total
         done[0] += n
-        print(f"progress: {description} {done[0]}/{done[1] if done[1] is not None else '?'}", file=sys.stderr, flush=True)
+        print(f"progress: {_staged(description, stage, part)} {done[0]}/{done[1] if done[1] is not None else '?'}",
+              file=sys.stderr, flush=True)
 
     print(f"progress: {description} 0/{total if total is not None else '?'}", file=sys.stderr, flush=True)
     yield advance
