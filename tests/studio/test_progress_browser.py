@@ -41,9 +41,12 @@ def test_propagate_progress_shows_each_step_while_it_runs(tmp_path):
     stuck: list[str] = []
     orig = s.propagate
 
+    stages: list[str] = []  # the library's stage at each step
+
     def gated_propagate(progress=None):
-        def step(n_now=1, total=None):
-            progress(n_now, total)  # the studio's own: status text + bar, refresh_text
+        def step(n_now=0, total=None, stage=None, part=None):
+            progress(n_now, total, stage=stage, part=part)  # the studio's own: it returns once written
+            stages.append(stage)
             release.clear()
             steps.put(s.state.status)
             if not release.wait(WAIT_S):  # the test has not seen it in the page
@@ -88,9 +91,17 @@ def test_propagate_progress_shows_each_step_while_it_runs(tmp_path):
         s.propagate = orig
         studio.stop()
     assert not stuck, f"steps never shown in the page: {stuck}"
-    frames = [t for t in seen_steps if t.endswith(" frames")]
+    # every stage the library went through was on the page while it ran (set-up, frames, the
+    # refinement and fold check after the last chunk, the report)
+    for stage in ("keyframes", "handle paths", "rotations", "frames", "fold check", "report"):
+        assert stage in stages, (stage, stages)
+    named = {"keyframes": "propagate: solving "}
+    for stage in dict.fromkeys(stages):
+        want = named.get(stage, f"propagate: {stage}")
+        assert any(t.startswith(want) for t in seen_steps), (stage, seen_steps)
+    frames = [t for t in seen_steps if t.startswith("propagate: frames ")]
     assert len(frames) >= 3, seen_steps  # 38 frames in chunks of 8: several steps
-    done = [int(t.split()[1]) for t in frames]
+    done = [int(t.split()[2]) for t in frames]
     assert done == sorted(done) and done[-1] == seq.n_frames - 2, frames  # the 38 non-keyframes
     # the bar the page showed moved forward (values in the order the page showed them)
     bars = [float(t.split()[1]) for t in texts if t.startswith("bar ")]

@@ -33,6 +33,7 @@ import viser
 from ..core.errors import MeshseqError, UsageError
 from .actions import ACTIONS
 from .guard import Guard, guarded, is_loopback, new_token
+from .progress import ProgressLine
 from .safety import resolve_in
 from .session import EditSession
 from .throttle import LatestOnly
@@ -127,6 +128,7 @@ class Studio:
         self.ground = ground_plane(self.session)
         self.drag_checkpoint = False  # the gizmo drag in progress has its undo step
         self._job_tab: TabState | None = None  # the tab of the job the worker runs
+        self.progress_line: ProgressLine | None = None  # the last Propagate's (its texts, for tests)
 
     # -- lifecycle -----------------------------------------------------------
     @property
@@ -449,7 +451,8 @@ class Studio:
         return resolve_in(self.workdir, p, what)
 
     def propagate(self) -> None:
-        """The Propagate button: the library's propagate, with a progress bar that moves all the time."""
+        """The Propagate button: the library's propagate, its stages and steps on every tab's status
+        line and bar as they happen, written by one thread (:class:`.progress.ProgressLine`)."""
         s = self.session
         st = s.state
         me = self.tabs.current
@@ -460,55 +463,32 @@ class Studio:
                 if animated is not None:
                     v.g_progress.animated = animated
 
-        bars(0.0, True)
-        done = {"n": 0, "total": s.seq.n_frames}
-        phase = {"keyframes": True}
-
         def check_stop():
             if self._stop.is_set():
                 raise Stopped("propagate: stopped, the studio is shutting down")
 
         def show(text: str, value: float) -> None:
-            # on the worker and on the ticker thread: every tab's status line, each tab bound in turn
+            # every tab's status line (the others are told it is another tab's), then the texts sent
             for t in self.tabs.all():
                 t.status = text if t is me else f"another tab: {text}"
             bars(float(np.clip(value, 0, 100)))
             self._refresh(text=True)
 
-        def tick_keyframes():
-            # the keyframes are solved inside the library's propagate, which reports only frames:
-            # meanwhile the status counts the seconds and the bar creeps towards its first third
-            t0 = time.perf_counter()
-            n = len(st.keyframes)
-            while phase["keyframes"] and not self._stop.wait(0.25):
-                dt = time.perf_counter() - t0
-                if phase["keyframes"]:
-                    show(f"propagate: solving {n} keyframe(s) ({dt:.1f} s)", 33.0 * (1 - np.exp(-dt / 5.0)))
-
-        def progress(n_now: int = 1, total: int | None = None):
-            # the library's progress protocol: progress(n_done_now, total=None); the last two thirds
-            phase["keyframes"] = False
-            check_stop()
-            if total is not None:
-                done["total"] = max(int(total), 1)
-            done["n"] += int(n_now)
-            show(f"propagate: {done['n']} of {done['total']} frames", 33.0 + 67.0 * done["n"] / done["total"])
-
-        ticker = None
+        bars(0.0, True)
+        line = None
         try:
             while st.handles and not s.solver_ready and s.build_status() is not None:
                 check_stop()
                 show(f"propagate: waiting — {s.build_status()}", 0.0)
                 self._stop.wait(0.25)
-            show("propagate: starting", 0.0)
-            ticker = threading.Thread(target=tick_keyframes, name="meshseq-studio-progress", daemon=True)
-            ticker.start()
-            s.propagate(progress=progress)
+            # from here until the library returns, the line's thread is the only writer
+            line = self.progress_line = ProgressLine(show, len(st.keyframes), check=check_stop).start()
+            s.propagate(progress=line)
         finally:
-            phase["keyframes"] = False
-            if ticker is not None:
-                ticker.join(1.0)
+            if line is not None:
+                line.close()
             bars(100.0, False)
+        show(s.propagated_status, 100.0)
         st.set_view("edited")
         st.play(True)
 

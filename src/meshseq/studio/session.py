@@ -147,6 +147,7 @@ class EditSession:
         self.solves = 0  # keyframe solves shown so far (the studio redraws every tab after one)
         self.edited: MeshSequence | None = None
         self.report: dict | None = None
+        self.propagated_status: str | None = None  # the status line of the last propagate
         self.last_solve_seconds: float | None = None
         self._graph = None
         self._editor = None
@@ -841,7 +842,8 @@ class EditSession:
         Parameters
         ----------
         progress : callable, optional
-            ``progress(n_done_now, total=None)``, passed to :func:`meshseq.pipeline.edit_with_report`.
+            ``progress(n_done_now, total=None)``, or with ``stage`` and ``part`` too (the stages and
+            steps, :func:`meshseq.spacetime.editor.staged_progress`), passed to the library's propagate.
         """
         if not self.state.handles:
             raise UsageError("propagate: no handles yet")
@@ -859,7 +861,8 @@ class EditSession:
             res = self.editor().propagate(progress=progress)
             self.edited, self.report = res.sequence, res.report
         self.state.result_version = version
-        self.state.status = f"propagated {self.seq.n_frames} frames in {time.perf_counter() - t0:.1f} s"
+        self.propagated_status = f"propagated {self.seq.n_frames} frames in {time.perf_counter() - t0:.1f} s"
+        self.state.status = self.propagated_status
         return self.edited
 
     def export(self, path, force: bool = False, hint: str = "pass force=True") -> Path:
