@@ -90,7 +90,6 @@ def configure_server(server, session: EditSession) -> None:
     """What every tab shares, set once on the server: lights, up direction, initial camera, the
     panel's label and theme."""
     seq = session.seq
-    server.scene.configure_default_lights(cast_shadow=False)  # shadows off: cheaper software rendering
     # no image-based lighting: with software WebGL (no GPU, a loaded machine) the environment
     # map made each frame 4x slower in Chromium (13 vs 54 frames/s idle on the horse)
     server.scene.configure_environment_map(None)
@@ -105,6 +104,24 @@ def configure_server(server, session: EditSession) -> None:
     side = np.cross(up, np.eye(3)[int(np.argmax(ext_ground))])
     server.initial_camera.position = tuple(centre + 1.0 * diag * side + 0.3 * diag * up)
     server.initial_camera.up = tuple(up)
+    add_lights(server, up, side)
+
+
+def add_lights(server, up: np.ndarray, side: np.ndarray) -> None:
+    """The studio's lights, in the sequence's own frame: a sky/ground light (every face gets some
+    light, by how much it faces up) and a key light from above the camera's side, no shadows.
+
+    viser's default lights are two directional lights from straight above and below, and without
+    its environment map (turned off: it made software-rendered frames 4x slower) nothing lit a
+    vertical face: the edited mesh, seen from the side, drew almost black."""
+    server.scene.configure_default_lights(enabled=False, cast_shadow=False)
+    # a hemisphere light's direction is its position (from the origin)
+    server.scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255), ground_color=(120, 115, 105),
+                                      intensity=1.8, position=tuple(float(x) for x in up))
+    across = np.cross(up, side)
+    key = side + 0.9 * up + 0.35 * across
+    server.scene.add_light_directional("/lights/key", intensity=2.2, cast_shadow=False,
+                                       position=tuple(float(x) for x in key / np.linalg.norm(key)))
     server.gui.set_panel_label("meshseq studio")
     server.gui.configure_theme(show_share_button=False)  # no public tunnel to an editor that writes files
 

@@ -1,0 +1,64 @@
+"""The edited mesh is lit in headless Chromium (issue #16: it drew almost black).
+
+viser's default lights are two directional lights from straight above and below; with its
+environment map off (the studio turns it off: it made software-rendered frames 4x slower) a face
+seen from the side got no light.  The mesh's pixels are those that change when it is hidden;
+their brightness is measured against the mesh's own colour.  Waits are on the page (a screenshot
+that stops changing), never a fixed time.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from browserhelpers import WAIT_S, chromium_path, open_studio
+from studio.test_e2e_browser import settled_screenshot
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def mesh_pixels(page, studio) -> np.ndarray:
+    """RGB (k, 3) of the 3-D view's pixels that change when the edited mesh is hidden."""
+    view = studio.view
+    shown = settled_screenshot(page)
+    view.m_edited.visible = False
+    t_end = time.monotonic() + WAIT_S
+    while True:  # until the page shows the mesh gone
+        hidden = settled_screenshot(page)
+        changed = np.abs(shown - hidden).sum(axis=2) > 30
+        if changed.sum() > 500 or time.monotonic() > t_end:
+            break
+    view.m_edited.visible = True
+    panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
+    changed[:, int(panel_left):] = False
+    return shown[changed]
+
+
+def test_the_edited_mesh_is_lit_from_the_side(tmp_path):
+    chromium_path()  # skips where Chromium is absent
+    from playwright.sync_api import sync_playwright
+
+    from meshseq.datasets.twist_bar import twist_bar
+    from meshseq.studio.app import Studio
+    from meshseq.studio.view import EDITED_COLOR
+
+    seq = twist_bar(frames=6, cross_divisions=6, length_divisions=12)
+    studio = Studio(seq, port=0, workdir=tmp_path).start()
+    try:
+        with sync_playwright() as pw:
+            ctx, page = open_studio(pw, studio, tmp_path / "profile")
+            try:
+                px = mesh_pixels(page, studio)
+            finally:
+                ctx.close()
+    finally:
+        studio.stop()
+    assert px.shape[0] > 2000, px.shape  # the bar covers a good part of the view
+    lum = px @ np.array([0.2126, 0.7152, 0.0722]) / 255
+    own = np.array(EDITED_COLOR) @ np.array([0.2126, 0.7152, 0.0722]) / 255
+    # most of what the camera sees of the bar are its sides: they must show the mesh's colour, not black
+    assert np.percentile(lum, 10) > 0.35 * own, (np.percentile(lum, [10, 50, 90]), own)
+    assert np.median(lum) > 0.6 * own, (np.percentile(lum, [10, 50, 90]), own)
