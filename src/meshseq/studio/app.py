@@ -386,7 +386,7 @@ class Studio:
                 s.checkpoint(label)
                 before = s.snapshot(full=True)
             try:
-                act.run(self, kw)
+                act.run(self, tab, kw)
             except BaseException:
                 if new_step:
                     s.drop_checkpoint()
@@ -394,7 +394,7 @@ class Studio:
                     self.drag_checkpoint = False
                 raise
         else:
-            act.run(self, kw)
+            act.run(self, tab, kw)
         st = self.session.state
         pose = action == "drag" and not kw.get("final", False)
         if action == "solver_ready":  # every tab is waiting for it
@@ -416,11 +416,12 @@ class Studio:
         else:
             self._refresh(full=act.refresh == "full")
 
-    def show_keyframe(self) -> None:
+    def show_keyframe(self, tab: TabState | None = None) -> None:
         """At a keyframe without a solve on screen (after undo, or moved while the solver was
-        building), solve it when the solver is ready, so the frame shows the edit."""
+        building), solve it when the solver is ready, so ``tab``'s frame shows the edit (the
+        current tab's without it)."""
         s = self.session
-        k = s.state.frame
+        k = (tab if tab is not None else self.tabs.current).frame
         if k in s.state.keyframes and k not in s.previews and s.solver_ready and (s.edited is None or s.state.result_stale):
             s.drag_preview(k)
 
@@ -439,10 +440,10 @@ class Studio:
                              f"{button} again to replace it")
         return p
 
-    def replaced(self, kw) -> None:
-        """An overwrite is confirmed once: "Replace existing" is unticked (in the tab that wrote)
-        after a write that used it."""
-        v = self.current_view()
+    def replaced(self, kw, tab: TabState | None = None) -> None:
+        """An overwrite is confirmed once: "Replace existing" is unticked (in the tab that wrote,
+        ``tab``; the current one without it) after a write that used it."""
+        v = self.view_of(tab) if tab is not None else self.current_view()
         if kw.get("force") and v is not None:
             v.g_force.value = False
 
@@ -450,12 +451,13 @@ class Studio:
         """A path typed in the panel, inside the work folder (see :func:`.safety.resolve_in`)."""
         return resolve_in(self.workdir, p, what)
 
-    def propagate(self) -> None:
-        """The Propagate button: the library's propagate, its stages and steps on every tab's status
-        line and bar as they happen, written by one thread (:class:`.progress.ProgressLine`)."""
+    def propagate(self, tab: TabState | None = None) -> None:
+        """The Propagate button (pressed in ``tab``; the current tab without it): the library's
+        propagate, its stages and steps on every tab's status line and bar as they happen, written
+        by one thread (:class:`.progress.ProgressLine`); then ``tab`` plays the result."""
         s = self.session
         st = s.state
-        me = self.tabs.current
+        me = tab if tab is not None else self.tabs.current
 
         def bars(value: float, animated: bool | None = None) -> None:  # every tab's: the edit is theirs too
             for v in self._live_views():
@@ -489,8 +491,8 @@ class Studio:
                 line.close()
             bars(100.0, False)
         show(s.propagated_status, 100.0)
-        st.set_view("edited")
-        st.play(True)
+        me.set_view("edited")
+        me.play(True)
 
     def _live_views(self) -> list[StudioView]:
         """The views of the open tabs (a tab that left is closed at once; its view goes with the

@@ -448,10 +448,11 @@ class StudioState:
             raise UsageError(f"colour: expected 3 integers 0..255, got {color!r}")
         h.color = c  # type: ignore[assignment]
 
-    def select(self, name: str | None) -> None:
+    def select(self, name: str | None, tab: TabState | None = None) -> None:
+        """Select handle ``name`` (None: nothing) in ``tab`` (the current tab without it)."""
         if name is not None:
             self._need_handle(name)
-        self.selected = name
+        (tab if tab is not None else self.tab).selected = name
 
     def _need_handle(self, name) -> Handle:
         if name not in self.handles:
