@@ -333,9 +333,21 @@ def browser_propagate(page, studio) -> dict:
     bars = [(t, x) for t, x in shown if x.startswith("bar ")]
     during = [t for t, _ in status if t <= wall]
     gaps = np.diff([0.0] + during + [wall]) if during else np.array([wall])
+    # the library's own steps: a text whose only change is the seconds of a step that lasts
+    # ("propagate: report — 3 s") is the same step
+    steps, seen = [], set()
+    for t, x in status:
+        key = x.split(" — ")[0]
+        if t <= wall and key not in seen:
+            seen.add(key)
+            steps.append((t, key))
+    sgaps = np.diff([0.0] + [t for t, _ in steps] + [wall]) if steps else np.array([wall])
+    worst = int(np.argmax(sgaps))
     return {"wall": wall, "status": status, "bars": bars, "n_status_during": len(during),
             "n_bars": len(bars), "first_s": min(during) if during else float("nan"),
-            "longest_gap_s": float(gaps.max())}
+            "longest_gap_s": float(gaps.max()), "n_steps": len(steps), "longest_step_gap_s": float(sgaps.max()),
+            "longest_step": steps[worst - 1][1] if 0 < worst <= len(steps) else "(before the first)",
+            "stages": sorted({k.split(":", 1)[1].strip().split(" ")[0] for _, k in steps})}
 
 
 def bench_one(label, seq, pw, tmp: Path) -> dict:
@@ -520,7 +532,7 @@ def report(results: list[dict], load0, load1) -> str:
         texts = [x for _, x in pr["status"]]
         prows.append(
             f"| {name} | {pr['wall']:.1f} | {pr['n_status_during']} | {pr['first_s']:.1f} | {pr['longest_gap_s']:.1f} | "
-            f"{pr['n_bars']} | "
+            f"{pr['n_steps']} | {pr['longest_step_gap_s']:.1f} ({md_cell(pr['longest_step'])}) | {pr['n_bars']} | "
             f"{md_cell(texts[0]) if texts else '–'} … {md_cell(texts[-1]) if texts else '–'} |")
     gl = next((r["gl"] for r in results if r.get("gl")), None) or {}
     gl_text = (f"`{gl.get('renderer', '?')}`, a {gl.get('width')}×{gl.get('height')} drawing buffer "
@@ -580,10 +592,13 @@ per page frame.
 (`propagate: …`) and progress-bar value the page showed recorded by a MutationObserver in the
 page: *texts* = distinct status texts that appeared before the propagation ended, *first* = when
 the first appeared (s after the press), *longest gap* = the longest time the page showed no new
-text (the library reports frames in chunks).
+text; *library steps* = distinct steps the library reported (keyframes, handle paths, rotations,
+each chunk of frames, refinement, fold check and repair, report), a text that changes only by the
+seconds of a step that lasts (`propagate: report — 3 s`) counted once, and the longest time
+between two of them (the step that took it).
 
-| sequence | propagate s | status texts seen while it ran | first s | longest gap s | bar values seen | first … last text |
-|---|---|---|---|---|---|---|
+| sequence | propagate s | status texts seen while it ran | first s | longest gap s | library steps seen | longest gap between steps s (step) | bar values seen | first … last text |
+|---|---|---|---|---|---|---|---|---|
 {chr(10).join(prows)}
 
 Goals: median ≤ 50 ms and ≥ 15 updates/s at 10k, ≤ 150 ms at 42k; first drag ≤ 300 ms once the
