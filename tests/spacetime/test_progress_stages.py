@@ -42,6 +42,9 @@ def test_a_staged_callback_hears_every_stage_in_order_and_the_frames_add_up(bar)
         assert done == sorted(done) and all(p[1] == parts[0][1] for p in parts), parts
     ref = [c[3] for c in calls if c[2] == "refinement"]
     assert ref[-1][0] == ref[-1][1] > 0  # refine_target 0.3: some frames are refined, all reported
+    rp = [c[3] for c in calls if c[2] == "rotation paths"]
+    assert rp and rp[0] == (0, bar.n_frames - 2) and rp[-1] == (bar.n_frames - 2,) * 2, rp  # per chunk of 4
+    assert len(rp) == 1 + int(np.ceil((bar.n_frames - 2) / 4))
     chk = [c[3] for c in calls if c[2] == "fold check"]
     assert chk[-1][1] == bar.n_frames - 2 and len(chk) == int(np.ceil((bar.n_frames - 2) / 4))
 

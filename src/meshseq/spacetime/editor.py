@@ -645,9 +645,10 @@ class Editor:
         todo = sys_.order_frames(Vs, np.flatnonzero(reached & ~is_key))  # cotan: repeated shapes together
         step = self._chunk()
         if paths is not None:  # moved handles where the rotations carry them (.paths)
-            progress(0, stage="rotation paths")
+            progress(0, stage="rotation paths", part=(0, int(todo.size)))
             with clock.aside("trajectories"):
-                Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key)
+                Uc_all[:, cat] = paths.place(Vs, todo, step, C, keyvals, Uc_all[:, cat], reached, is_key,
+                                             on_step=lambda d, n: progress(0, stage="rotation paths", part=(d, n)))
         progress(0, total=int(todo.size), stage="frames")
 
         def chunk_done(ts):

@@ -198,7 +198,8 @@ class RotationPaths:
         return from_root(to_root(Uf, A, b) + gap, A, b)
 
     def place(self, Vs: np.ndarray, todo: np.ndarray, step: int, C: np.ndarray, keyvals: np.ndarray,
-              curve: np.ndarray, reached: np.ndarray, is_key: np.ndarray, smooth: float | None = None) -> np.ndarray:
+              curve: np.ndarray, reached: np.ndarray, is_key: np.ndarray, smooth: float | None = None,
+              on_step=None) -> np.ndarray:
         """Positions ``(T, k, 3)`` of the moved handles' vertices in every frame.
 
         ``curve`` are the eq. (5) positions (exact at keyframes, the original where no keyframe
@@ -206,6 +207,7 @@ class RotationPaths:
         from them by ``δ(t)``; ``δ`` is smoothed in time (:func:`smooth_deviation`, weight ``smooth``,
         default :data:`PATH_SMOOTHING`) with ``δ = 0`` kept at keyframes and unreached frames, so the
         paths add no jitter of their own; then each handle is placed rigidly on ``curve + δ``.
+        ``on_step(done, total)``, if given, after each chunk (frames of ``todo`` done; a progress display).
         """
         dev = np.zeros_like(curve)
         keep = todo.size * Vs.shape[1] * 3 <= RHS_CACHE_ENTRIES
@@ -217,6 +219,8 @@ class RotationPaths:
             dev[ts] = self.targets(ts, Vt, rhs, C[ts]) - curve[ts]
             if keep:
                 self.rhs[int(ts[0])] = rhs
+            if on_step is not None:
+                on_step(s + ts.size, todo.size)
         return self.settle(Vs[:, self.ids][todo], curve, dev, todo, smooth)  # not Vs[todo]: every vertex of every frame
 
     def settle(self, P: np.ndarray, curve: np.ndarray, dev: np.ndarray, todo: np.ndarray,
