@@ -59,6 +59,7 @@ def test_propagate_progress_shows_each_step_while_it_runs(tmp_path):
         studio.post("create_handle", vertex=str(int(np.argmin(y))), name="base")
         studio.post("create_handle", vertex=str(int(np.argmax(y))), name="tip")
         studio.post("option", option="chunk_frames", value="8")
+        studio.post("option", option="refine_target", value="0.3")  # some frames refined: that stage too
         studio.post("drag", name="tip", frame=10, translate="0.2 0 0", rotation="0 0 0", final=True)
         studio.post("drag", name="tip", frame=30, translate="0 0.2 0", rotation="0 0 0", final=True)
         assert studio.wait_idle(300) and not studio.errors, studio.errors
@@ -93,7 +94,7 @@ def test_propagate_progress_shows_each_step_while_it_runs(tmp_path):
     assert not stuck, f"steps never shown in the page: {stuck}"
     # every stage the library went through was on the page while it ran (set-up, frames, the
     # refinement and fold check after the last chunk, the report)
-    for stage in ("keyframes", "handle paths", "rotations", "frames", "fold check", "report"):
+    for stage in ("keyframes", "handle paths", "rotations", "frames", "refinement", "fold check", "report"):
         assert stage in stages, (stage, stages)
     named = {"keyframes": "propagate: solving "}
     for stage in dict.fromkeys(stages):
