@@ -2,7 +2,7 @@
 
 - ``CotanWeights`` (fixed pattern, scatter) against ``geometry.cotan_weights`` (sparse assembly);
 - ``FrameSystem`` cotan solves (block maps, CHOLMOD numeric refactorization, factor reuse with
-  iterative refinement) against scipy ``spsolve`` of each frame's system built from scratch;
+  conjugate gradients preconditioned by a kept factor) against scipy ``spsolve`` of each frame's system built from scratch;
 - a whole cotan ``Editor.propagate`` against the same edit whose per-frame solves are replaced by
   that scipy reference (the code path before issue 15).
 """
@@ -92,19 +92,20 @@ def test_frame_system_cotan_matches_spsolve_built_in(small_walker, rng, backend)
 
 
 def test_reused_factor_that_does_not_converge_falls_back(small_walker, rng, monkeypatch):
-    """A tolerance so loose that very different frames reuse a factor: refinement fails, the frame is refactored."""
+    """A tolerance so loose that very different frames reuse a factor: CG does not converge in its steps,
+    the frame is refactored (and still solved exactly)."""
     seq = small_walker
     con = seq.groups["foot_fl"]
     Vs = seq.vertices[[0, 10, 20, 30, 35, 39]]
     B, n = Vs.shape[:2]
     D = random_rotations(rng, B, n)
     Uc = Vs[:, con]
-    monkeypatch.setattr(rc, "REFINE_STEPS", 1)
+    monkeypatch.setattr(rc, "PCG_STEPS", 1)
     fs = FrameSystem(seq.faces, n, con, "cotan")
-    fs.reuse_tolerance = 10.0
+    fs.reuse_tolerance = 1.0  # every edge may change
     got = fs.solve(Vs, D, Uc)
     assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])
-    assert fs.n_reused == B - 1 and fs.n_factorizations > 1
+    assert fs.n_reused == B - 1 and fs.n_pcg_failed >= 1 and fs.n_factorizations == 1 + fs.n_pcg_failed
 
 
 @pytest.mark.realdata
@@ -191,3 +192,63 @@ def test_cholmod_refactor_is_the_factor_of_the_new_matrix(rng):
     assert np.allclose(A0 @ f.solve(b), b) and np.allclose(A1 @ g.solve(b), b)
     f.refactor(A1)
     assert np.allclose(A1 @ f.solve(b), b)
+
+
+def _near(V, rng, scale=2e-5):
+    """``V`` with every vertex moved by ~``scale`` of the diagonal: cotan weights change a little everywhere."""
+    return V + rng.normal(scale=scale * diag(V), size=V.shape)
+
+
+def test_weights_close_counts_the_edges_that_change():
+    """The rule written out: at most ``tolerance`` of the edges may change by more than REUSE_EDGE_CHANGE of
+    ``|w| + mean |w|``."""
+    ref = np.ones(2000)
+    w = ref.copy()
+    w[:2] = 1.5  # 2 edges of 2000 change by 50 %: 1e-3 allows 2
+    assert rc.weights_close(w, ref, 1e-3)
+    w[2] = 1.5
+    assert not rc.weights_close(w, ref, 1e-3)
+    assert rc.weights_close(ref * (1 + 0.9 * 2 * rc.REUSE_EDGE_CHANGE), ref, 1e-3)  # |dw| <= 0.1 (1 + 1) * 0.9
+    assert not rc.weights_close(ref * (1 + 1.1 * 2 * rc.REUSE_EDGE_CHANGE), ref, 1e-3)
+    assert not rc.weights_close(ref, ref, 0.0)  # 0: no reuse
+
+
+def test_close_frames_are_solved_by_cg_with_a_kept_factor(small_walker, rng):
+    """Frames whose weights are close to an earlier frame's (not equal): solved by CG preconditioned with that
+    frame's factor, ordered next to it, and exact to 1e-8 against scipy's spsolve of their own system."""
+    seq = small_walker
+    con = np.unique(np.concatenate([seq.groups[k] for k in ("foot_fl", "foot_hr", "head")]))
+    V = seq.vertices
+    Vs = np.stack([V[0], V[20], _near(V[0], rng), V[33], _near(V[20], rng), _near(V[0], rng)])
+    B, n = Vs.shape[:2]
+    D = random_rotations(rng, B, n)
+    Uc = Vs[:, con] + rng.normal(scale=0.02, size=(B, con.size, 3))
+    fs = FrameSystem(seq.faces, n, con, "cotan")
+    assert list(fs.order_frames(Vs, np.arange(B))) == [0, 2, 5, 1, 4, 3]
+    got = fs.solve(Vs, D, Uc)
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])
+    assert fs.n_reused == 3 and fs.n_factorizations == 3 and fs.n_pcg_failed == 0
+    assert fs.n_pcg_iterations >= 3  # the weights differ: CG did iterate
+    # the same frames again (a refinement): every factor is kept, nothing is factored
+    again = fs.solve(Vs[[1, 3]], D[[1, 3]], Uc[[1, 3]])
+    assert fs.n_factorizations == 3
+    assert np.abs(again - got[[1, 3]]).max() <= TOL * diag(Vs[0])
+
+
+def test_a_system_solved_again_and_again_gets_its_own_factor(small_walker, rng):
+    """ALS iterations of a frame whose weights are close to a kept frame's: CG for the first solves, then its
+    own factor once the iterations pass PCG_BUDGET; the result equals every frame factored (reuse off)."""
+    seq = small_walker
+    con = seq.groups["foot_fl"]
+    V = seq.vertices
+    Vs = np.stack([V[0], _near(V[0], rng, 5e-6)])
+    Us = Vs + rng.normal(scale=0.01, size=Vs.shape)
+    fs = FrameSystem(seq.faces, Vs.shape[1], con, "cotan")
+    got = fs.refine(Vs, Us, 8)
+    assert fs.n_reused == 1 and fs.n_pcg_failed == 0 and 0 < fs.n_pcg_iterations
+    assert fs.n_factorizations == 2  # its own, after PCG_BUDGET iterations
+    ref = FrameSystem(seq.faces, Vs.shape[1], con, "cotan")
+    ref.reuse_tolerance = 0.0
+    want = ref.refine(Vs, Us, 8)
+    assert ref.n_factorizations == 2 and ref.n_reused == 0
+    assert np.abs(got - want).max() <= TOL * diag(Vs[0])

@@ -30,9 +30,8 @@ import scipy.sparse as sp
 import os
 
 from ..geometry import one_rings
-from ..geometry.laplacian import CotanWeights
+from ..geometry.laplacian import COT_CLAMP, CotanWeights
 from ..linalg import CholeskyFactor, available_backends
-from ..linalg import batched as _batched
 from ..rotations import fit_rotations
 from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_rhs,
                        propagated_rhs_frames, rhs_batch, scatter_solution)
@@ -41,82 +40,91 @@ __all__ = ["FrameSystem", "batched_local_frames", "cotan_backend"]
 
 #: per-frame (cotan) systems kept by :meth:`FrameSystem.matrices` (the ALS iterations of a few keyframes)
 MATRIX_CACHE = 4
-#: a streamed frame whose cotan weights differ from those of the frame factored last by at most this
-#: (max norm, relative to the largest weight) reuses that factor, refined against its own matrix
-REUSE_TOLERANCE = 1e-9
-#: iterative-refinement steps allowed to a reused factor before the frame is refactored after all
-REFINE_STEPS = 3
-#: a refinement has converged when its last correction is below this, relative to the solution (the
-#: round-off floor of a correction is about cond(L) * 1e-16, ~1e-11 here; the error left is far smaller)
-REFINE_TOL = 1e-10
-#: cotan systems of many frames: ``"batched"`` factors a chunk's frames together on every core
-#: (:class:`meshseq.linalg.batched.BatchedCholesky`, one symbolic analysis, exact per-frame factors);
-#: ``"refactor"`` refactors one CHOLMOD factor frame by frame (the former path, kept as an option and as
-#: the tests' second opinion).  ``MESHSEQ_COTAN_SOLVER`` overrides; "batched" needs numba and CHOLMOD.
-COTAN_SOLVER = "refactor"
+#: a cotan frame whose weights are close to those of a kept factor's frame (:meth:`FrameSystem._find`) reuses it
+#: as the preconditioner of a conjugate-gradient solve with its own matrix: "close" is at most this
+#: fraction of the edges changing weight by more than :data:`REUSE_EDGE_CHANGE` (relative to
+#: ``|w| + mean |w|``).  Measured (docs/benchmarks.md, "Cotan weights"): the two gallop cycles of the
+#: horse and the elephant have no such edge between a frame and its twin one cycle later (CG then
+#: converges in 2-3 iterations), neighbouring frames have 1.7-3.5 % (17-40 iterations).
+REUSE_TOLERANCE = 1e-3
+#: see :data:`REUSE_TOLERANCE`
+REUSE_EDGE_CHANGE = 0.1
+#: conjugate-gradient iterations allowed to a reused factor before the frame is refactored after all
+#: (a CHOLMOD numeric refactor costs 11-14 of its 3-column solves on the horse and the elephant)
+PCG_STEPS = 6
+#: a system solved again and again (the ALS iterations of a keyframe or of a refined frame) gets its own
+#: factor once the CG iterations spent on it pass this (about what a refactorization costs, see above)
+PCG_BUDGET = 10
+#: CG has converged when its last preconditioned residual (an estimate of the error left, the preconditioner
+#: being a factor of a nearby matrix) is below this, relative to the solution (the round-off floor of a
+#: correction is about cond(L) * 1e-16, ~1e-11 here)
+PCG_TOL = 1e-10
+#: cotan: the factors of earlier frames kept for reuse (by a later frame of the same weights, the
+#: refinement of a frame, a frame of close weights) take at most this many bytes; the oldest go first
+KEEP_FACTOR_BYTES = 512 * 2**20
 
 
-class _Refined:
-    """A factor of a nearby matrix used for ``A`` by iterative refinement; ``fallback()`` gives an exact
-    factor of ``A`` when the refinement does not converge in :data:`REFINE_STEPS` steps."""
+def _factor_bytes(fac) -> int:
+    """Memory of one factor like ``fac``: its ``L``'s numbers and row indices (CHOLMOD), else a guess from ``A``."""
+    if fac.backend == "cholmod":
+        nnz = int(np.sum(fac._f.L().getnnz()))
+    else:
+        nnz = 5 * fac._A.nnz
+    return 12 * nnz
 
-    def __init__(self, factor, A, fallback):
-        self.factor, self.A, self.fallback = factor, A, fallback
+
+def weights_close(w: np.ndarray, ref: np.ndarray, tolerance: float) -> bool:
+    """Whether cotan weights ``w`` are close enough to ``ref`` for ``ref``'s factor to precondition ``w``'s
+    system (see :data:`REUSE_TOLERANCE`)."""
+    if tolerance <= 0:
+        return False
+    a = np.abs(ref)
+    big = np.abs(w - ref) > REUSE_EDGE_CHANGE * (a + a.mean())
+    return int(np.count_nonzero(big)) <= tolerance * w.size
+
+
+class _Preconditioned:
+    """A factor of a nearby matrix used for ``A``: conjugate gradients on ``A X = B`` (column by column, all
+    columns at once) preconditioned by that factor, started from its solution; ``fallback()`` gives an
+    exact factor of ``A`` when CG does not converge in :data:`PCG_STEPS` iterations, kept for later solves."""
+
+    def __init__(self, system, factor, A, fallback):
+        self.system, self.factor, self.A, self.fallback = system, factor, A, fallback
+        self.exact = None
+        self.spent = 0
 
     def solve(self, B):
-        X = self.factor.solve(B)
+        if self.exact is None and self.spent > PCG_BUDGET:
+            self.exact = self.fallback()
+        if self.exact is not None:
+            return self.exact.solve(B)
+        M, A = self.factor, self.A
+        X = M.solve(B)
+        R = B - A @ X
+        Z = M.solve(R)
         scale = float(np.abs(X).max()) or 1.0
-        for _ in range(REFINE_STEPS):
-            dX = self.factor.solve(B - self.A @ X)
-            X += dX
-            if float(np.abs(dX).max()) <= REFINE_TOL * scale:
+        P = Z.copy()
+        rz = np.einsum("ij,ij->j", R, Z)
+        for k in range(PCG_STEPS + 1):
+            if float(np.abs(Z).max()) <= PCG_TOL * scale:
+                self.system.n_pcg_iterations += k
+                self.spent += k + 1
                 return X
-        return self.fallback().solve(B)
-
-
-class _BatchedSystems:
-    """Factored cotan systems of ``T`` frames (:meth:`FrameSystem._batch_systems`): ``data (T, nnz)`` their
-    ``L_ff``; ``groups``: ``(frames, factor, exact)`` with a :class:`meshseq.linalg.batched.BatchedFactor`
-    holding one factor per frame of ``frames``: its own (``exact``), or a nearby frame's, solved by
-    iterative refinement against the frame's own matrix as :class:`_Refined` does (and factored after all
-    when the refinement does not converge in :data:`REFINE_STEPS` steps)."""
-
-    def __init__(self, system, data, groups):
-        self.system, self.data, self.groups = system, data, groups
-
-    def _matrix(self, t):
-        ip, ind = self.system._ff[0], self.system._ff[1]
-        nf = self.system.free.size
-        return sp.csc_matrix((self.data[t], ind, ip), shape=(nf, nf))
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """``X[t] = L_ff(t)^{-1} rhs[t]`` for ``rhs (T, n_free, C)``."""
-        X = np.empty_like(rhs)
-        groups = []
-        for frames, fac, exact in self.groups:
-            X[frames] = fac.solve(rhs[frames])
-            if exact:
-                groups.append((frames, fac, exact))
-                continue
-            todo, sub = frames, fac
-            scale = np.maximum(np.abs(X[todo]).max(axis=(1, 2)), 1e-300)
-            for _ in range(REFINE_STEPS):
-                res = np.stack([rhs[t] - self._matrix(t) @ X[t] for t in todo])
-                X[todo] += (dX := sub.solve(res))
-                ok = np.abs(dX).max(axis=(1, 2)) <= REFINE_TOL * scale
-                if ok.any():
-                    groups.append((todo[ok], sub.take(np.flatnonzero(ok)), False))
-                todo, scale = todo[~ok], scale[~ok]
-                if not todo.size:
-                    break
-                sub = sub.take(np.flatnonzero(~ok))
-            if todo.size:  # not converged: these frames get their own factors from now on
-                own = self.system._bc.factor(self.data[todo])
-                self.system.n_factorizations += todo.size
-                X[todo] = own.solve(rhs[todo])
-                groups.append((todo, own, True))
-        self.groups = groups
-        return X
+            if k == PCG_STEPS:
+                break
+            Q = A @ P
+            pq = np.einsum("ij,ij->j", P, Q)
+            alpha = np.divide(rz, pq, out=np.zeros_like(rz), where=pq > 0)
+            X += alpha * P
+            R -= alpha * Q
+            Z = M.solve(R)
+            rz2 = np.einsum("ij,ij->j", R, Z)
+            P = Z + np.divide(rz2, rz, out=np.zeros_like(rz), where=rz > 0) * P
+            rz = rz2
+        self.system.n_pcg_iterations += PCG_STEPS
+        self.system.n_pcg_failed += 1
+        self.exact = self.fallback()
+        return self.exact.solve(B)
 
 
 def cotan_backend(backend: str = "auto") -> str:
@@ -179,15 +187,18 @@ class FrameSystem:
         self.n_factorizations = 0
         self._cache: dict = {}
         self._uniform = None
-        self._template = self._stream = None  # cotan: the first factor, and the one refactored in place
-        self._stream_w = None  # the weights the streamed factor was made from
-        #: see :data:`REUSE_TOLERANCE` (0: refactor every streamed frame)
+        self._template = None  # cotan: the first factor (its symbolic analysis serves every copy)
+        #: cotan: factors kept for reuse, oldest first: ``(weights, fingerprint, factor)``, at most
+        #: :data:`KEEP_FACTOR_BYTES` of them
+        self._kept: list = []
+        self._factor_bytes = 0
+        #: see :data:`REUSE_TOLERANCE` (0: factor every frame, keep no factor)
         self.reuse_tolerance = REUSE_TOLERANCE
-        #: streamed frames that reused the previous factor
+        #: frames solved with the kept factor of a frame of close weights (:class:`_Preconditioned`)
         self.n_reused = 0
-        #: see :data:`COTAN_SOLVER`
-        self.cotan_solver = os.environ.get("MESHSEQ_COTAN_SOLVER", COTAN_SOLVER)
-        self._bc = None  # the BatchedCholesky of the cotan pattern, made on first use
+        #: conjugate-gradient iterations of those solves, and those that did
+        #: not converge (refactored after all)
+        self.n_pcg_iterations = self.n_pcg_failed = 0
         if weights == "uniform":
             ip, ind = self.rings  # the uniform weights are the adjacency matrix: one_rings' own pattern
             W = sp.csr_matrix((np.ones(ind.size), ind, ip), shape=(self.n, self.n))
@@ -212,10 +223,13 @@ class FrameSystem:
         Q.sort_indices()
         self._fc = (Q.indptr, Q.indices, Q.data.astype(np.int64) - 1)
         self._cotan_backend = cotan_backend(self.backend)
+        # entries of W compared first when looking for a kept factor of close weights
+        self._fp_idx = np.sort(np.random.default_rng(11).choice(cw.nnz, size=min(2048, cw.nnz), replace=False))
 
     def _cotan(self, V: np.ndarray, stream: bool = False, w: np.ndarray | None = None):
-        """``(W, degree, None, L_fc, factor)`` of one frame (cotan; ``w``: its weights' data when known);
-        ``stream``: refactor the shared factor in place."""
+        """``(W, degree, None, L_fc, factor)`` of one frame (cotan; ``w``: its weights' data when known): a kept
+        factor when one fits (:meth:`_find`), else a new one.  ``stream`` is accepted for the callers that
+        stream frames (nothing differs: every factor is kept within :data:`KEEP_FACTOR_BYTES`)."""
         cw = self._cw
         if w is None:
             w = cw.data(V)
@@ -232,127 +246,73 @@ class FrameSystem:
             Lff = sp.csc_matrix((data, ind, ip), shape=(nf, nf))
             fip, find, fsrc = self._fc
             Lfc = sp.csr_matrix((-w[fsrc], find, fip), shape=(nf, self.constrained.size))
-            sw = self._stream_w
-            if (stream and sw is not None and self.reuse_tolerance > 0
-                    and float(np.abs(w - sw).max()) <= self.reuse_tolerance * float(np.abs(sw).max())):
-                self.n_reused += 1
-                return W, d, None, Lfc, _Refined(self._stream, Lff, lambda: self._factor(Lff, w, True))
-            fac = self._factor(Lff, w, stream)
+            fac = self._find(w, Lff)
+            if fac is None:
+                fac = self._factor(Lff, w)
         return W, d, None, Lfc, fac
 
-    def _factor(self, Lff, w, stream: bool):
-        # the template gives its symbolic analysis to copies and is never refactored in place
-        # unless it is the streamed factor itself
+    def _find(self, w, Lff):
+        """A kept factor for weights ``w``: the factor itself when it was made from ``w``, a
+        :class:`_Preconditioned` solver when from weights close to ``w`` (see :data:`REUSE_TOLERANCE`),
+        else None.  The most recently kept factors are tried first."""
+        fp = w[self._fp_idx]
+        for kw, kfp, kfac in reversed(self._kept):
+            if np.array_equal(fp, kfp) and np.array_equal(w, kw):
+                return kfac
+        for kw, kfp, kfac in reversed(self._kept):
+            if weights_close(fp, kfp, self.reuse_tolerance) and weights_close(w, kw, self.reuse_tolerance):
+                self.n_reused += 1
+                return _Preconditioned(self, kfac, Lff, lambda: self._factor(Lff, w))
+        return None
+
+    def _factor(self, Lff, w):
+        """A new exact factor of ``L_ff`` (weights ``w``), kept for later frames of the same or close weights."""
         if self._template is None:
             fac = self._template = CholeskyFactor(Lff, backend=self._cotan_backend, cholmod_mode="simplicial")
-            if stream:
-                self._stream = fac
-        elif stream:
-            if self._stream is None:
-                fac = self._stream = self._template.refactor(Lff, copy=True)
-            else:
-                fac = self._stream.refactor(Lff)
-        else:
+            self._factor_bytes = _factor_bytes(fac)
+        else:  # the template is never refactored in place: it gives its symbolic analysis to the copies
             fac = self._template.refactor(Lff, copy=True)
-        if stream:
-            self._stream_w = w
         self.n_factorizations += 1
+        if self.reuse_tolerance > 0:
+            self._kept.append((w, w[self._fp_idx], fac))
+            budget = max(1, KEEP_FACTOR_BYTES // max(self._factor_bytes, 1))
+            del self._kept[: max(0, len(self._kept) - budget)]
         return fac
 
-    # -- cotan, many frames at once (COTAN_SOLVER = "batched") -------------
-    def batched(self) -> bool:
-        """Whether many-frame cotan solves go through :class:`meshseq.linalg.batched.BatchedCholesky`."""
-        return (self._uniform is None and self.cotan_solver == "batched" and self.free.size > 0
-                and _batched.available())
-
-    def _lff_data(self, ws: np.ndarray) -> np.ndarray:
-        """CSC data ``(T, nnz(L_ff))`` of the frames' ``L_ff`` from their weights ``ws (T, nnz(W))``
-        (the degrees summed in the order of ``np.bincount``, as :meth:`_cotan` does)."""
-        ip, ind, dst, src, ddst, drow = self._ff
-        T = ws.shape[0]
-        d = np.empty((T, self.n))
-        for t in range(T):
-            d[t] = np.bincount(self._wrow, weights=ws[t], minlength=self.n)
-        data = np.empty((T, ind.size))
-        data[:, dst] = -ws[:, src]
-        data[:, ddst] = d[:, drow]
-        return data
-
-    def _free_rhs(self, ws: np.ndarray, b: np.ndarray, Uc: np.ndarray) -> np.ndarray:
-        """``b_f - L_fc u_c`` of every frame, ``(T, n_free, 3)``, from ``b (n, T, 3)`` and ``Uc (T, k, 3)``."""
-        fip, find, fsrc = self._fc
-        nf, k = self.free.size, self.constrained.size
-        out = np.empty((ws.shape[0], nf, 3))
-        bf = b[self.free]
-        for t in range(ws.shape[0]):
-            out[t] = bf[:, t] - sp.csr_matrix((-ws[t, fsrc], find, fip), shape=(nf, k)) @ Uc[t]
-        return out
-
-    def _batch_systems(self, ws: np.ndarray) -> "_BatchedSystems":
-        """The factored systems of frames with weights ``ws (T, nnz(W))`` (in :meth:`order_frames` order: a
-        frame whose weights match the last factored one's within :attr:`reuse_tolerance` reuses its factor)."""
-        data = self._lff_data(ws)
-        if self._bc is None:
-            nf = self.free.size
-            self._bc = _batched.BatchedCholesky(sp.csc_matrix((data[0], self._ff[1], self._ff[0]), shape=(nf, nf)))
-        T = ws.shape[0]
-        rep = np.arange(T)
-        if self.reuse_tolerance > 0:
-            last = 0
-            for t in range(1, T):
-                if float(np.abs(ws[t] - ws[last]).max()) <= self.reuse_tolerance * float(np.abs(ws[last]).max()):
-                    rep[t] = last
-                else:
-                    last = t
-        uniq = np.flatnonzero(rep == np.arange(T))
-        fac = self._bc.factor(data[uniq])
-        self.n_factorizations += uniq.size
-        groups = [(uniq, fac, True)]
-        near = np.flatnonzero(rep != np.arange(T))
-        if near.size:
-            self.n_reused += near.size
-            groups.append((near, fac.take(np.searchsorted(uniq, rep[near])), False))
-        return _BatchedSystems(self, data, groups)
-
-    def _frames_rhs(self, ws: np.ndarray, Vs: np.ndarray, D: np.ndarray | None) -> np.ndarray:
-        """:meth:`rhs` of frames ``Vs (T, n, 3)`` each with its own weights ``ws``, ``(n, T, 3)``."""
-        cw = self._cw
-        b = np.empty((self.n, Vs.shape[0], 3))
-        for t in range(Vs.shape[0]):
-            W = sp.csr_matrix((ws[t], cw.indices, cw.indptr), shape=(self.n, self.n))
-            d = np.bincount(self._wrow, weights=ws[t], minlength=self.n)
-            b[:, t] = self.rhs((W, d, None, None, None), Vs[t : t + 1], None if D is None else D[t : t + 1])[:, 0]
-        return b
-
-    def _scatter(self, X: np.ndarray, Uc: np.ndarray) -> np.ndarray:
-        """Positions ``(T, n, 3)`` from the free rows ``X (T, n_free, 3)`` and ``Uc (T, k, 3)``."""
-        out = np.empty((X.shape[0], self.n, 3))
-        out[:, self.free] = X
-        out[:, self.constrained] = Uc
-        return out
-
     def order_frames(self, Vs: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """``frames`` reordered so that frames with the same cotan weights (a repeated cycle, a hold, a
-        rigid motion) come one after another and share a factorization (see :data:`REUSE_TOLERANCE`);
-        unchanged for uniform weights.  Groups keep the order of their first frame, frames in a group
-        stay ascending.  Only the order changes, not the result: each frame is still solved with its own
-        matrix."""
+        """``frames`` reordered so that frames with the same or nearly the same cotan weights (a repeated
+        cycle, a hold, a rigid motion) come one after another and share a factorization (see
+        :data:`REUSE_TOLERANCE`); unchanged for uniform weights.  Each group is the frames close to its
+        first frame (the one factored); groups keep the order of their first frame, frames in a group stay
+        ascending.  Only the order changes, not the result: each frame is still solved with its own matrix."""
         frames = np.asarray(frames)
         if self._uniform is not None or frames.size < 3 or self.reuse_tolerance <= 0:
             return frames
-        # fingerprint: the cotangents of a few hundred corners (a reused factor is checked on all weights later)
+        # fingerprint: the clamped cotangents of a thousand corners (a reused factor is checked on all
+        # weights later, and its CG solve falls back to a factorization when it does not converge)
         F = self.F
         rng = np.random.default_rng(7)
-        sub = F[rng.choice(F.shape[0], size=min(256, F.shape[0]), replace=False)]
+        sub = F[rng.choice(F.shape[0], size=min(1024, F.shape[0]), replace=False)]
         P = Vs[frames][:, sub]  # (T, s, 3, 3)
         a, b = P[:, :, 1] - P[:, :, 0], P[:, :, 2] - P[:, :, 0]
         dot = np.einsum("tsi,tsi->ts", a, b)
         cr = np.linalg.norm(np.cross(a, b), axis=-1)
-        cot = dot / np.maximum(cr, 1e-300)
-        key = np.round(np.arctan(cot) * 1e7).astype(np.int64)  # angle at one corner, to 1e-7 radians
-        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        rank = np.argsort(np.argsort(first))  # group number in order of first appearance
-        return frames[np.argsort(rank[inv.ravel()], kind="stable")]
+        cot = np.where(np.abs(dot) <= COT_CLAMP * cr, dot / np.where(cr > 0, cr, 1.0), np.sign(dot) * COT_CLAMP)
+        allowed = self.reuse_tolerance * cot.shape[1]
+        reps: list[int] = []  # rows of cot: the first frame of every group
+        group = np.empty(frames.size, np.int64)
+        for t in range(frames.size):
+            if reps:
+                R = cot[reps]
+                A = np.abs(R)
+                big = np.abs(cot[t] - R) > REUSE_EDGE_CHANGE * (A + A.mean(axis=1, keepdims=True))
+                ok = np.flatnonzero(np.count_nonzero(big, axis=1) <= allowed)
+                if ok.size:
+                    group[t] = ok[0]
+                    continue
+            group[t] = len(reps)
+            reps.append(t)
+        return frames[np.argsort(group, kind="stable")]
 
     # -- matrices ------------------------------------------------------------
     def _build(self, W):
@@ -370,8 +330,8 @@ class FrameSystem:
 
         Uniform: the one factorization.  Cotan: built for ``V`` (``L`` is None: use ``W`` and
         ``degree``); the last :data:`MATRIX_CACHE` are kept, so the ALS iterations of a few keyframes
-        factor once.  ``stream=True`` (many frames, each used once) refactors one shared factor in
-        place and caches nothing: the result is valid until the next streamed call.
+        factor once.  ``stream=True`` (many frames, each used once) caches nothing here; the factors
+        themselves are kept either way (:meth:`_find`).
         """
         if self._uniform is not None:
             return self._uniform
@@ -424,13 +384,6 @@ class FrameSystem:
             return self.solve_with(self._uniform, Vs, D, Uc)
         out = np.empty_like(Vs)
         stream = Vs.shape[0] > MATRIX_CACHE
-        if stream and self.batched():
-            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
-            ws = np.stack([self._cw.data(V) for V in Vs[o]])
-            Do = None if D is None else D[o]
-            X = self._batch_systems(ws).solve(self._free_rhs(ws, self._frames_rhs(ws, Vs[o], Do), Uc[o]))
-            out[o] = self._scatter(X, Uc[o])
-            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
             mats = self.matrices(Vs[t], stream=stream)
             out[t] = self.solve_with(mats, Vs[t : t + 1], None if D is None else D[t : t + 1], Uc[t : t + 1])[0]
@@ -449,11 +402,6 @@ class FrameSystem:
         ws = np.stack([cw.data(V) for V in Vs])
         b = propagated_rhs_frames(ws, Vs, self.F, rings, C, keyvals)
         out = np.empty_like(Vs)
-        if self.batched() and Vs.shape[0] > 1:
-            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
-            X = self._batch_systems(ws[o]).solve(self._free_rhs(ws[o], b[:, o], Uc[o]))
-            out[o] = self._scatter(X, Uc[o])
-            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])):
             hit = self._cache.get(hash(Vs[t].tobytes()))
             mats = hit if hit is not None else self._cotan(Vs[t], stream=True, w=ws[t])
@@ -485,19 +433,6 @@ class FrameSystem:
             return Us
         out = np.array(Us, dtype=np.float64, copy=True)
         stream = Vs.shape[0] > MATRIX_CACHE
-        if Vs.shape[0] > 1 and self.batched():  # every frame factored once (together) for all its iterations
-            o = self.order_frames(Vs, np.arange(Vs.shape[0]))
-            Vo, Uo, Uco = Vs[o], out[o], Uc[o]
-            ws = np.stack([self._cw.data(V) for V in Vo])
-            systems = self._batch_systems(ws)
-            cw = self._cw
-            for _ in range(its):
-                R = np.stack([fit_rotations(covariance_batch(
-                    sp.csr_matrix((ws[t], cw.indices, cw.indptr), shape=(self.n, self.n)), Vo[t : t + 1],
-                    Uo[t : t + 1]))[0] for t in range(o.size)])
-                Uo = self._scatter(systems.solve(self._free_rhs(ws, self._frames_rhs(ws, Vo, R), Uco)), Uco)
-            out[o] = Uo
-            return out
         for t in self.order_frames(Vs, np.arange(Vs.shape[0])) if stream else range(Vs.shape[0]):
             mats = self.matrices(Vs[t], stream=stream)
             V, U = Vs[t : t + 1], out[t : t + 1]
