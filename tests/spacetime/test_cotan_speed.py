@@ -252,3 +252,21 @@ def test_a_system_solved_again_and_again_gets_its_own_factor(small_walker, rng):
     want = ref.refine(Vs, Us, 8)
     assert ref.n_factorizations == 2 and ref.n_reused == 0
     assert np.abs(got - want).max() <= TOL * diag(Vs[0])
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_second_gallop_cycle_is_solved_by_cg_with_the_first_cycles_factor(elephant, rng):
+    """The elephant's frame 33 repeats frame 9 closely but not exactly (float32 data): CG with the kept
+    factor of frame 9, exact to 1e-8 against scipy's spsolve of its own system."""
+    seq = elephant
+    V0 = seq.vertices[0]
+    con = np.flatnonzero((V0[:, 1] < 0.05) | (V0[:, 1] > 1.15))
+    Vs = seq.vertices[[9, 33]]
+    assert np.abs(Vs[1] - Vs[0]).max() > 1e-5  # up to 6e-5: float32 round-off of a transferred pose
+    D = random_rotations(rng, 2, seq.n_vertices, 0.2)
+    Uc = Vs[:, con]
+    fs = FrameSystem(seq.faces, seq.n_vertices, con, "cotan")
+    got = np.concatenate([fs.solve(Vs[i : i + 1], D[i : i + 1], Uc[i : i + 1]) for i in range(2)])
+    assert fs.n_factorizations == 1 and fs.n_reused == 1 and fs.n_pcg_failed == 0 and fs.n_pcg_iterations >= 1
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(V0)
