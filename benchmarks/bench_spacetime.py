@@ -469,18 +469,20 @@ def cli_main(horse_seq=None):
 
 
 # ----------------------------------------------------------------------------- cotan weights (issue 15 item 2)
-COTAN_VARIANTS = [("uniform (default)", {}, None), ("cotan, CHOLMOD refactor per frame (default cotan solver)",
-                  {"weights": "cotan"}, "refactor"), ("cotan, batched factorization (`MESHSEQ_COTAN_SOLVER=batched`)",
-                  {"weights": "cotan"}, "batched")]
+COTAN_VARIANTS = [("uniform (default)", {}, None),
+                  ("cotan: kept factors, CG from a close frame's factor (default)", {"weights": "cotan"}, None),
+                  ("cotan: every frame its own CHOLMOD refactor (`reuse_tolerance = 0`)", {"weights": "cotan"}, 0.0)]
 
 
-def _cotan_edit(seq, spec, kw, solver):
+def _cotan_edit(seq, spec, kw, reuse):
     ed = editor_from_spec(seq, spec, **kw)
-    if solver is not None:
-        ed.system.cotan_solver = solver
+    if reuse is not None:
+        ed.system.reuse_tolerance = reuse
     c0, t0 = time.process_time(), time.perf_counter()
     res = ed.propagate(report=True)
-    return time.perf_counter() - t0, time.process_time() - c0, res.sequence.vertices, ed.system.n_factorizations
+    s = ed.system
+    return (time.perf_counter() - t0, time.process_time() - c0, res.sequence.vertices,
+            f"{s.n_factorizations} / {s.n_reused} / {s.n_pcg_iterations}")
 
 
 def pcg_iterations(ed, frames=8):
@@ -554,9 +556,19 @@ def cotan_main():
           f"on {os.cpu_count()} cores (other engineers' jobs: wall times inflated, ratios within one run). Whole "
           f"`Editor.propagate(report=True)` with default settings but the weights, fresh Editor, medians of {REPEAT} "
           "interleaved runs after a warm-up; CPU = `time.process_time` of the process (both cores).", "",
-          "| case | variant | whole edit s | CPU s | factorizations | x uniform (wall) | x uniform (CPU) | max diff to CHOLMOD refactor |",
+          "Default cotan path: one CHOLMOD symbolic analysis, a numeric refactor per frame that needs one, every factor "
+          "kept (up to `reconstruct.KEEP_FACTOR_BYTES`, 512 MB) for frames of the same weights (a repeat, the "
+          "refinement) and, for frames of close weights (`weights_close`: at most 0.1 % of the edges changing by more "
+          "than 10 % of `|w| + mean |w|`; `order_frames` puts them next to each other), conjugate gradients with the "
+          "frame's own matrix preconditioned by the kept factor, to 1e-10 (refactored when CG needs more than 6 "
+          "iterations). Peer: the same editor with `reuse_tolerance = 0` (every frame its own refactor; the "
+          "reference of the last column).", "",
+          "| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame refactor |",
           "|---|---|---|---|---|---|---|---|"]
-    for case in (walker_case, horse_case, elephant_case):
+    cases = {"walker": walker_case, "horse": horse_case, "elephant": elephant_case}
+    # BENCH_CASES="elephant horse": only those, in that order (the section is rewritten after each case)
+    for key in os.environ.get("BENCH_CASES", "walker horse elephant").split():
+        case = cases[key]
         c = case()
         if c is None:
             continue
@@ -572,15 +584,15 @@ def cotan_main():
                 outs[label], facs[label] = out, nf
         u_w = statistics.median(r[0] for r in runs[COTAN_VARIANTS[0][0]])
         u_c = statistics.median(r[1] for r in runs[COTAN_VARIANTS[0][0]])
-        ref = outs[COTAN_VARIANTS[1][0]]
+        ref = outs[COTAN_VARIANTS[2][0]]
         for label, kw, solver in COTAN_VARIANTS:
             w = statistics.median(r[0] for r in runs[label])
             cpu = statistics.median(r[1] for r in runs[label])
-            diff = "-" if solver is None else f"{np.abs(outs[label] - ref).max():.1e}"
+            diff = "-" if "weights" not in kw else f"{np.abs(outs[label] - ref).max():.1e}"
             md.append(f"| {name.split(' (')[0]} | {label} | {w:.2f} | {cpu:.2f} | {facs[label]} | **{w / u_w:.2f}** | "
                       f"{cpu / u_c:.2f} | {diff} |")
         print("\n".join(md[-3:]), flush=True)
-        if case is not walker_case:
+        if case is not walker_case and os.environ.get("BENCH_COTAN_PCG"):  # the shared-factor CG experiment
             ed = editor_from_spec(seq, spec, weights="cotan")
             res = ed.propagate(report=False)
             ed._last_out = res.sequence.vertices
@@ -591,9 +603,10 @@ def cotan_main():
                       + "; ".join(f"{k}: {v} iterations" for k, v in its.items())
                       + f" (largest error reached {err:.0e}; a CHOLMOD numeric refactor costs {ratio:.0f} of its "
                       "3-column solves here, CPU).")
-            md.append("")
-            md += ["| case | variant | whole edit s | CPU s | factorizations | x uniform (wall) | x uniform (CPU) | max diff to CHOLMOD refactor |",
-                   "|---|---|---|---|---|---|---|---|"]
+        md.append("")
+        md += ["| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame refactor |",
+               "|---|---|---|---|---|---|---|---|"]
+        write_section("spacetime-cotan", "\n".join(md[:-2] if md[-2].startswith("| case") else md))
     if md[-2].startswith("| case"):
         md = md[:-2]
     text = "\n".join(md)
