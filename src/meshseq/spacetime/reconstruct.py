@@ -254,15 +254,20 @@ class FrameSystem:
     def _find(self, w, Lff):
         """A kept factor for weights ``w``: the factor itself when it was made from ``w``, a
         :class:`_Preconditioned` solver when from weights close to ``w`` (see :data:`REUSE_TOLERANCE`),
-        else None.  The most recently kept factors are tried first."""
+        else None.  Of several close ones, the one closest on the fingerprint entries is used."""
         fp = w[self._fp_idx]
         for kw, kfp, kfac in reversed(self._kept):
             if np.array_equal(fp, kfp) and np.array_equal(w, kw):
                 return kfac
-        for kw, kfp, kfac in reversed(self._kept):
-            if weights_close(fp, kfp, self.reuse_tolerance) and weights_close(w, kw, self.reuse_tolerance):
-                self.n_reused += 1
-                return _Preconditioned(self, kfac, Lff, lambda: self._factor(Lff, w))
+        best, key = None, None
+        for i, (kw, kfp, kfac) in enumerate(self._kept):  # the closest on the fingerprint (ties: the newest)
+            if weights_close(fp, kfp, self.reuse_tolerance):
+                k = float(np.abs(fp - kfp).max())
+                if key is None or k <= key:
+                    best, key = i, k
+        if best is not None and weights_close(w, self._kept[best][0], self.reuse_tolerance):
+            self.n_reused += 1
+            return _Preconditioned(self, self._kept[best][2], Lff, lambda: self._factor(Lff, w))
         return None
 
     def _factor(self, Lff, w):
