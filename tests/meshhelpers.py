@@ -150,3 +150,21 @@ def folds_beyond_input(Vs, out, F, frames=None, window: int = 2, area_rtol: floa
                     bad &= np.einsum("fi,fi->f", ni, nrm(Vs[u])) >= 0
         out_counts.append(int(bad.sum()))
     return np.array(out_counts)
+
+
+def mirrored_cap(target_level: int = 5):
+    """A coarse icosphere (level 3) mapped onto a finer one (``target_level``, other connectivity) with its cap
+    mirrored through x = 0, so that the cap is turned inside out on the target: ``(V, F, Vt, Ft, locator,
+    face, pts, fixed, cap)``, where ``face``/``pts`` are the mapped points' target triangles and positions
+    and ``fixed`` three marker vertices far below the cap.  The surface untangling's test case."""
+    from meshseq.correspond.closest import SurfaceLocator
+
+    V, F = icosphere(3)
+    Vt, Ft = icosphere(target_level)
+    P = V.copy()
+    cap = V[:, 2] > 0.45 * np.linalg.norm(V, axis=1)
+    P[cap, 0] *= -1.0
+    loc = SurfaceLocator(Vt, Ft)
+    face, _, pts, _ = loc.query(P)
+    fixed = np.array([int(np.argmin(V[:, 2])), int(np.argmax(V[:, 0] - 3 * V[:, 2])), int(np.argmax(-V[:, 0] - 3 * V[:, 2]))])
+    return V, F, Vt, Ft, loc, face, pts, fixed, cap

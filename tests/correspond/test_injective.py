@@ -14,10 +14,9 @@ import numpy as np
 import pytest
 
 from meshseq.correspond import injective
-from meshseq.correspond.closest import SurfaceLocator
 from meshseq.correspond.injective import surface_energy, untangle_surface
 from meshseq.correspond.untangle import untangle
-from meshhelpers import icosphere
+from meshhelpers import icosphere, mirrored_cap
 
 igl = pytest.importorskip("igl")
 
@@ -28,16 +27,7 @@ def _sphere_folds(P, F):
 
 
 def _mirrored():
-    V, F = icosphere(3)
-    Vt, Ft = icosphere(5)
-    P = V.copy()
-    cap = V[:, 2] > 0.45 * np.linalg.norm(V, axis=1)
-    P[cap, 0] *= -1.0
-    loc = SurfaceLocator(Vt, Ft)
-    face, _, pts, _ = loc.query(P)
-    # markers: three vertices far below the cap
-    fixed = np.array([int(np.argmin(V[:, 2])), int(np.argmax(V[:, 0] - 3 * V[:, 2])), int(np.argmax(-V[:, 0] - 3 * V[:, 2]))])
-    return V, F, Vt, Ft, loc, face, pts, fixed, cap
+    return mirrored_cap(5)
 
 
 def test_a_mirrored_cap_is_turned_back():

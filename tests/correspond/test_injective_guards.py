@@ -18,7 +18,7 @@ import pytest
 from meshseq.correspond import injective
 from meshseq.correspond.closest import SurfaceLocator
 from meshseq.correspond.injective import untangle_surface
-from meshhelpers import grid, icosphere
+from meshhelpers import grid, icosphere, mirrored_cap
 
 igl = pytest.importorskip("igl")
 
@@ -30,14 +30,7 @@ def _edges(F):
 @pytest.fixture(scope="module")
 def mirrored():
     """A coarse icosphere on a finer one with its cap mirrored through x = 0 (turned inside out)."""
-    V, F = icosphere(3)
-    Vt, Ft = icosphere(4)
-    P = V.copy()
-    cap = V[:, 2] > 0.45 * np.linalg.norm(V, axis=1)
-    P[cap, 0] *= -1.0
-    loc = SurfaceLocator(Vt, Ft)
-    face, _, pts, _ = loc.query(P)
-    fixed = np.array([int(np.argmin(V[:, 2])), int(np.argmax(V[:, 0] - 3 * V[:, 2])), int(np.argmax(-V[:, 0] - 3 * V[:, 2]))])
+    V, F, _, _, loc, face, pts, fixed, _ = mirrored_cap(4)
     E = _edges(F)
     med = float(np.median(np.linalg.norm(pts[E[:, 0]] - pts[E[:, 1]], axis=1)))
     return V, F, loc, face, pts, fixed, E, med

@@ -135,9 +135,11 @@ if HAVE_NUMBA:
         return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
     @_nb.njit(cache=True, inline="always")
-    def _qcp_one(S, out, A, V):
-        """Horn's top eigenpair by Newton on the characteristic quartic and the adjugate (QCP,
-        Theobald 2005); falls back to Jacobi sweeps when the top eigenvalue is not well separated."""
+    def _horn_quartic(S):
+        """Horn's quaternion matrix ``N`` of ``S`` (its 10 distinct entries), ``f2 = ||S||_F^2``, and its top
+        eigenvalue ``lam`` by Newton from above on the characteristic quartic (Theobald 2005), with the
+        quartic's slope ``dp`` there (``dp <= 0`` or ``f2 == 0``: no simple root found).  Shared by the
+        rotation fit (:func:`_qcp_one`) and the report's ring residual (``spacetime.quality._horn_top``)."""
         sxx = S[0, 0]; sxy = S[1, 0]; sxz = S[2, 0]
         syx = S[0, 1]; syy = S[1, 1]; syz = S[2, 1]
         szx = S[0, 2]; szy = S[1, 2]; szz = S[2, 2]
@@ -147,30 +149,40 @@ if HAVE_NUMBA:
         n33 = -sxx - syy + szz
         f2 = (sxx * sxx + sxy * sxy + sxz * sxz + syx * syx + syy * syy + syz * syz
               + szx * szx + szy * szy + szz * szz)
+        lam = 0.0
+        dp = 0.0
+        if f2 > 0.0:
+            c2 = -2.0 * f2
+            c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
+            # det of the symmetric 4x4 by cofactors of the first row
+            m0 = _det3(n11, n12, n13, n12, n22, n23, n13, n23, n33)
+            m1 = _det3(n01, n12, n13, n02, n22, n23, n03, n23, n33)
+            m2 = _det3(n01, n11, n13, n02, n12, n23, n03, n13, n33)
+            m3 = _det3(n01, n11, n12, n02, n12, n22, n03, n13, n23)
+            c0 = n00 * m0 - n01 * m1 + n02 * m2 - n03 * m3
+            lam = np.sqrt(3.0 * f2)  # >= nuclear norm >= top eigenvalue: Newton decreases monotonically
+            for it in range(60):
+                l2 = lam * lam
+                pv = (l2 + c2) * l2 + c1 * lam + c0
+                dp = (4.0 * l2 + 2.0 * c2) * lam + c1
+                if dp <= 0.0:
+                    break
+                step = pv / dp
+                lam -= step
+                if abs(step) <= 1e-16 * lam or step <= 0.0:
+                    break
+        return f2, lam, dp, n00, n01, n02, n03, n11, n12, n13, n22, n23, n33
+
+    @_nb.njit(cache=True, inline="always")
+    def _qcp_one(S, out, A, V):
+        """Horn's top eigenpair by Newton on the characteristic quartic and the adjugate (QCP,
+        Theobald 2005); falls back to Jacobi sweeps when the top eigenvalue is not well separated."""
+        f2, lam, dp, n00, n01, n02, n03, n11, n12, n13, n22, n23, n33 = _horn_quartic(S)
         if f2 == 0.0:
             for p in range(3):
                 for q in range(3):
                     out[p, q] = 1.0 if p == q else 0.0
             return
-        c2 = -2.0 * f2
-        c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
-        # det of the symmetric 4x4 by cofactors of the first row
-        m0 = _det3(n11, n12, n13, n12, n22, n23, n13, n23, n33)
-        m1 = _det3(n01, n12, n13, n02, n22, n23, n03, n23, n33)
-        m2 = _det3(n01, n11, n13, n02, n12, n23, n03, n13, n33)
-        m3 = _det3(n01, n11, n12, n02, n12, n22, n03, n13, n23)
-        c0 = n00 * m0 - n01 * m1 + n02 * m2 - n03 * m3
-        lam = np.sqrt(3.0 * f2)  # >= nuclear norm >= top eigenvalue: Newton decreases monotonically
-        for it in range(60):
-            l2 = lam * lam
-            pv = (l2 + c2) * l2 + c1 * lam + c0
-            dp = (4.0 * l2 + 2.0 * c2) * lam + c1
-            if dp <= 0.0:
-                break
-            step = pv / dp
-            lam -= step
-            if abs(step) <= 1e-16 * lam or step <= 0.0:
-                break
         a00 = n00 - lam; a11 = n11 - lam; a22 = n22 - lam; a33 = n33 - lam
         # columns of the adjugate of (N - lam I); all proportional to the top eigenvector
         best = -1.0

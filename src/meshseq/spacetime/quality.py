@@ -53,44 +53,17 @@ STRETCH_SAMPLE = 12000
 if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures run
     import numba as nb
 
-    from ..rotations.fit import _det3, _qcp_one
+    from ..rotations.fit import _horn_quartic, _qcp_one
 
     @nb.njit(cache=True, inline="always")
     def _horn_top(S):
         """``(lam, ok)``: ``lam = max_R tr(R^T S)``, Horn's top eigenvalue of the quaternion matrix of ``S``, by
-        Newton from above on its characteristic quartic (the coefficients of :func:`meshseq.rotations.fit._qcp_one`);
+        Newton from above on its characteristic quartic (:func:`meshseq.rotations.fit._horn_quartic`);
         ``ok``: the root is simple enough (``|p'(lam)| > TOP_SEPARATION ||S||^3``) for ``lam`` to be exact to
         ~1e-15 relative, so that ``sum |e_u|^2 + |e_v|^2 - 2 lam`` is the ring's residual."""
-        sxx = S[0, 0]; sxy = S[1, 0]; sxz = S[2, 0]
-        syx = S[0, 1]; syy = S[1, 1]; syz = S[2, 1]
-        szx = S[0, 2]; szy = S[1, 2]; szz = S[2, 2]
-        n00 = sxx + syy + szz; n01 = syz - szy; n02 = szx - sxz; n03 = sxy - syx
-        n11 = sxx - syy - szz; n12 = sxy + syx; n13 = szx + sxz
-        n22 = -sxx + syy - szz; n23 = syz + szy
-        n33 = -sxx - syy + szz
-        f2 = (sxx * sxx + sxy * sxy + sxz * sxz + syx * syx + syy * syy + syz * syz
-              + szx * szx + szy * szy + szz * szz)
+        f2, lam, dp, _n00, _n01, _n02, _n03, _n11, _n12, _n13, _n22, _n23, _n33 = _horn_quartic(S)
         if f2 == 0.0:
             return 0.0, True
-        c2 = -2.0 * f2
-        c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
-        m0 = _det3(n11, n12, n13, n12, n22, n23, n13, n23, n33)
-        m1 = _det3(n01, n12, n13, n02, n22, n23, n03, n23, n33)
-        m2 = _det3(n01, n11, n13, n02, n12, n23, n03, n13, n33)
-        m3 = _det3(n01, n11, n12, n02, n12, n22, n03, n13, n23)
-        c0 = n00 * m0 - n01 * m1 + n02 * m2 - n03 * m3
-        lam = np.sqrt(3.0 * f2)
-        dp = 0.0
-        for it in range(60):
-            l2 = lam * lam
-            pv = (l2 + c2) * l2 + c1 * lam + c0
-            dp = (4.0 * l2 + 2.0 * c2) * lam + c1
-            if dp <= 0.0:
-                break
-            step = pv / dp
-            lam -= step
-            if abs(step) <= 1e-16 * lam or step <= 0.0:
-                break
         return lam, dp > TOP_SEPARATION * f2 * np.sqrt(f2)
 
     @nb.njit(cache=True, inline="always")

@@ -79,6 +79,17 @@ SPILL_BYTES = 32 * 2**20
 WINDOW_ELEMENTS = 2**22
 
 
+def _pread_exact(fd: int, out: np.ndarray, off: int) -> None:
+    """Fill the contiguous array ``out`` with the bytes of file ``fd`` from byte ``off`` on (short reads
+    retried; end of file before ``out`` is full is an error)."""
+    buf = memoryview(out.view(np.uint8))
+    while buf.nbytes:
+        got = os.preadv(fd, [buf], off)
+        if got <= 0:
+            raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
+        buf, off = buf[got:], off + got
+
+
 class _Rows:
     """A ``(T,) + shape`` float64 array read and written by frame ranges: in memory up to ``limit`` bytes,
     else in an unnamed temporary file (``dir``; the system's temporary directory by default), so that a
@@ -102,12 +113,7 @@ class _Rows:
         if not self.spilled:
             return self._a[a:e].copy()
         out = np.empty((max(0, e - a),) + self.shape)
-        buf, off = memoryview(out.reshape(-1).view(np.uint8)), a * self.row
-        while buf.nbytes:
-            got = os.preadv(self._f.fileno(), [buf], off)
-            if got <= 0:
-                raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
-            buf, off = buf[got:], off + got
+        _pread_exact(self._f.fileno(), out.reshape(-1), a * self.row)
         return out
 
     def read_columns(self, a: int, e: int, c0: int, c1: int) -> np.ndarray:
@@ -117,12 +123,7 @@ class _Rows:
             return self._a.reshape(self.T, -1)[a:e, c0:c1].copy()
         out = np.empty((max(0, e - a), c1 - c0))
         for r in range(out.shape[0]):
-            buf, off = memoryview(out[r].view(np.uint8)), (a + r) * self.row + c0 * 8
-            while buf.nbytes:
-                got = os.preadv(self._f.fileno(), [buf], off)
-                if got <= 0:
-                    raise OSError(f"short read of a temporary file of the streamed edit at byte {off}")
-                buf, off = buf[got:], off + got
+            _pread_exact(self._f.fileno(), out[r], (a + r) * self.row + c0 * 8)
         return out
 
     def write(self, a: int, X: np.ndarray) -> None:
