@@ -28,6 +28,22 @@ class Result:
         return [line for line in self.err.splitlines() if line.strip()]
 
 
+def interactive_signals(then=None):
+    """A ``preexec_fn`` giving the child the default SIGINT, as a command typed at a terminal has.
+
+    A test runner started in the background (``cmd &`` in a script) ignores SIGINT and its children
+    inherit that; the command line keeps an inherited ``SIG_IGN`` on purpose (``nohup``), so a test
+    of Ctrl-C must undo it for its own child.  ``then``: a further ``preexec_fn`` to run after."""
+    import signal
+
+    def setup():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if then is not None:
+            then()
+
+    return setup
+
+
 def run_subprocess(*args, cwd=None, as_nobody: Path | None = None) -> Result:
     """``python -m meshseq ...`` in a child process (real exit status and stderr).
 

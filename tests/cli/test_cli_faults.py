@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import meshseq
-from clihelpers import ROOT, cube_sequence, data_path, run_subprocess, snapshot
+from clihelpers import ROOT, cube_sequence, data_path, interactive_signals, run_subprocess, snapshot
 
 ELEPHANT = "elephant_gallop/elephant_gallop.npz"
 
@@ -33,7 +33,8 @@ def _start(args, cwd, preexec_fn=None) -> subprocess.Popen:
     env = dict(os.environ)
     env.pop("DISPLAY", None)
     return subprocess.Popen([sys.executable, "-m", "meshseq", *map(str, args)], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=preexec_fn)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=interactive_signals(preexec_fn))
 
 
 def _signal_mid_write(args, cwd: Path, sig: int, timeout: float = 120.0):

@@ -230,8 +230,11 @@ def test_cli_serves_prints_url_and_stops_on_ctrl_c():
     import urllib.error
     import urllib.request
 
+    from clihelpers import interactive_signals
+
     proc = subprocess.Popen([sys.executable, "-m", "meshseq", "studio", "twist_bar", "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=interactive_signals())
     try:
         url = None
         t0 = time.monotonic()
