@@ -58,6 +58,25 @@ def settled_screenshot(page, timeout: float = WAIT_S) -> np.ndarray:
         prev = cur
 
 
+def pixels_shown_by(page, node, threshold: float, at_least: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(shown, changed)``: a settled screenshot with scene ``node`` visible, and the mask of the 3-D
+    view's pixels that change by more than ``threshold`` (RGB sum) once it is hidden (waits until at
+    least ``at_least`` do).  ``node`` is made visible again; the panels' column is masked out (a swatch in
+    a scrolled panel also "changes")."""
+    shown = settled_screenshot(page)
+    node.visible = False
+    t_end = time.monotonic() + WAIT_S
+    while True:  # until the page shows the node gone
+        hidden = settled_screenshot(page)
+        changed = np.abs(shown - hidden).sum(axis=2) > threshold
+        if changed.sum() > at_least or time.monotonic() > t_end:
+            break
+    node.visible = True
+    panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
+    changed[:, int(panel_left):] = False
+    return shown, changed
+
+
 def find_up_arrow(page, studio, view=None) -> tuple[float, float]:
     """A pixel on the cone of the gizmo's up (green) arrow in ``page`` (the tab of ``view``; the
     studio's default tab without it).
@@ -66,23 +85,12 @@ def find_up_arrow(page, studio, view=None) -> tuple[float, float]:
     are the up arrow and its rotation arc, and the topmost is the arrow's tip.
     """
     view = view if view is not None else studio.view
-    shown = settled_screenshot(page)
-    view.gizmo.visible = False
-    t_end = time.monotonic() + WAIT_S
-    while True:  # until the page shows the gizmo gone
-        hidden = settled_screenshot(page)
-        changed = np.abs(shown - hidden).sum(axis=2) > 60
-        if changed.sum() > 20 or time.monotonic() > t_end:
-            break
-    view.gizmo.visible = True
+    shown, changed = pixels_shown_by(page, view.gizmo, threshold=60, at_least=20)
     t_end = time.monotonic() + WAIT_S
     while time.monotonic() < t_end:  # until the page shows it back
         if (np.abs(settled_screenshot(page) - shown).sum(axis=2) > 60).sum() <= 20:
             break
     r, g, b = shown[..., 0], shown[..., 1], shown[..., 2]
-    # only the 3-D view counts: left of the panels (a green handle swatch in a scrolled panel also "changes")
-    panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
-    changed[:, int(panel_left):] = False
     green = changed & (g > 170) & (g - r > 50) & (g - b > 35)
     ys, xs = np.nonzero(green)
     assert ys.size > 20, "the gizmo's up arrow is not on the screen"

@@ -9,31 +9,19 @@ that stops changing), never a fixed time.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
 
-from browserhelpers import WAIT_S, chromium_path, open_studio
-from studio.test_e2e_browser import settled_screenshot
+from browserhelpers import chromium_path, open_studio
+from studio.test_e2e_browser import pixels_shown_by
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def mesh_pixels(page, studio) -> np.ndarray:
     """RGB (k, 3) of the 3-D view's pixels that change when the edited mesh is hidden."""
-    view = studio.view
-    shown = settled_screenshot(page)
-    view.m_edited.visible = False
-    t_end = time.monotonic() + WAIT_S
-    while True:  # until the page shows the mesh gone
-        hidden = settled_screenshot(page)
-        changed = np.abs(shown - hidden).sum(axis=2) > 30
-        if changed.sum() > 500 or time.monotonic() > t_end:
-            break
-    view.m_edited.visible = True
-    panel_left = page.get_by_text("meshseq studio", exact=True).first.bounding_box()["x"] - 40
-    changed[:, int(panel_left):] = False
+    shown, changed = pixels_shown_by(page, studio.view.m_edited, threshold=30, at_least=500)
     return shown[changed]
 
 
