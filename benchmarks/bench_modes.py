@@ -10,11 +10,17 @@ handle positions as boundary conditions; ``meshseq.modes._solve``).  Both are me
 input moved rigidly along the new path, i.e. what the solve had to keep), with the propagated run's
 keyframes as "keyframes" for both rows (so in-between / key compares the same frames).
 
-Columns: volume ratio range over every frame, folded triangles max/frame (in brackets: beyond the
+Columns: keyframes (in brackets: how many of them the propagation added after a first pass because a
+propagated frame came out more than ``_solve.REKEY_ABOVE`` times the keyframes' largest distortion),
+volume ratio range over every frame, folded triangles max/frame (in brackets: beyond the
 triangles the input itself flips within ±2 frames), the largest per-frame p99 of ``|log(l/l0)|``,
-in-between over keyframe distortion (max over frames), jitter (mean second difference, output over
-input: all vertices / moved ones), the mode's constraint error (largest, relative to the diagonal),
-wall time (median of ``REPEAT`` runs) and its ratio against the ``every`` row of the same run.
+in-between over keyframe distortion (max over frames), in-between frames against the same frames solved
+as keyframes (the largest distortion over the propagated run's in-between frames, over the same in the
+``every`` row: what the propagation loses, whichever frames are keys; a frame-by-frame ratio is
+dominated by frames the edit barely deforms), jitter (mean second difference, output
+over input: all vertices / moved ones), the mode's constraint error (largest, relative to the diagonal),
+wall and CPU time (``time.process_time``; medians of ``REPEAT`` runs) with their ratios against the
+``every`` row of the same run, and the 1-minute load average when the row was measured.
 
 Bars (issue 9): volume within ±3 %, 0 folds beyond the input's, in-between/key ≤ 1.5, jitter ≤ 1.05,
 p99 stretch ≤ 0.3.
@@ -46,7 +52,7 @@ from meshseq.modes.footprints.detect import detect_all  # noqa: E402
 from meshseq.modes.mixing import mix  # noqa: E402
 from meshseq.modes.path.edit import transform_along_path  # noqa: E402
 from meshseq.spacetime.handles import select_handles  # noqa: E402
-from meshseq.spacetime.quality import measure  # noqa: E402
+from meshseq.spacetime.quality import QualityAccumulator, measure  # noqa: E402
 from meshseq.spec import load_spec, run_sections  # noqa: E402
 
 REPEAT = int(os.environ.get("BENCH_REPEAT", "1"))
@@ -149,35 +155,52 @@ CASES = {
 def run_way(solve, way):
     _solve.DEFAULT_KEYS = way
     try:
-        times = []
+        times, cpus = [], []
         for _ in range(REPEAT):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out, rep = solve()
             times.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
     finally:
         _solve.DEFAULT_KEYS = "propagate"
-    return out, rep, statistics.median(times)
+    return out, rep, (statistics.median(times), statistics.median(cpus))
+
+
+def frame_distortion(ref, out) -> np.ndarray:
+    """``(T,)`` distortion of every frame of ``out`` against ``ref`` (exact, every one-ring)."""
+    acc = QualityAccumulator(ref.vertices, ref.faces, sample=None)
+    acc.add(slice(0, ref.n_frames), out.vertices)
+    return acc.distortion.copy()
 
 
 def main(names):
-    lines = ["| case | way | keyframes | volume ratio min – max | folded max/frame (beyond the input's) | p99 stretch |"
-             " in-between / key distortion | jitter all / moved | constraint error | time (vs every) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | way | keyframes (re-keyed) | volume ratio min – max | folded max/frame (beyond the input's) |"
+             " p99 stretch | in-between / key distortion | in-between max / same frames keyed | jitter all / moved |"
+             " constraint error | wall (vs every) | CPU (vs every) | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         seq, ref, solve = CASES[name]()
         res = {way: run_way(solve, way) for way in WAYS}
         keys = res["propagate"][1].get("keyframes", [])
         t_every = res["every"][2]
+        # the in-between frames against the same frames solved as keyframes (the every row): what the
+        # propagation loses (the ratio to the keyframes' largest also moves with which frames are keys)
+        d_every = frame_distortion(ref, res["every"][0])
+        between = np.setdiff1d(np.arange(ref.n_frames), keys)
         for way, (out, rep, t) in res.items():
+            d_way = d_every if way == "every" else frame_distortion(ref, out)
+            same = d_way[between].max() / d_every[between].max() if between.size else float("nan")
             q = measure(ref, out, keys)
             v, d, j, fo = q["volume_ratio"], q["distortion"], q["jitter"], q["folded_faces"]
             r = d["inbetween_over_keyframes"]
             ce = rep.get("constraint_error", {}).get("max", float("nan"))
-            row = (f"| {name} | {way} | {len(rep.get('keyframes', []))} | {v['min']:.3f} – {v['max']:.3f} | "
+            nk = f"{len(rep.get('keyframes', []))} ({len(rep.get('advanced_rekeyed', []))})"
+            row = (f"| {name} | {way} | {nk} | {v['min']:.3f} – {v['max']:.3f} | "
                    f"{fo['max']} ({fo['beyond_input']['max']}) | {q['edge_stretch']['p99_max']:.3f} | "
-                   f"{'–' if r is None else f'{r:.2f}'} | {j['ratio']:.3f} / "
+                   f"{'–' if r is None else f'{r:.2f}'} | {same:.2f} | {j['ratio']:.3f} / "
                    f"{'–' if j['moved_ratio'] is None else format(j['moved_ratio'], '.3f')} | {ce:.1e} | "
-                   f"{t:.1f} s ({t / t_every:.2f}×) |")
+                   f"{t[0]:.1f} s ({t[0] / t_every[0]:.2f}×) | {t[1]:.1f} s ({t[1] / t_every[1]:.2f}×) | "
+                   f"{os.getloadavg()[0]:.1f} |")
             print(row, flush=True)
             lines.append(row)
     return lines
@@ -190,10 +213,12 @@ if __name__ == "__main__":
         text = ("## The §4 modes: propagated vs every frame keyed (issue 9 item 6)\n\n"
                 "The §4 modes on the real sequences, default solver settings, two ways (`benchmarks/bench_modes.py`). "
                 f"{machine()}; times are medians of {REPEAT} run(s) on a loaded shared machine "
-                "(compare the ratios within a case).\n"
+                "(compare the ratios within a case; the CPU ratio is the one to trust under load).\n"
                 "`every`: every frame a keyframe (before); `propagate` (the default): keyframes at the ends, at each "
                 "footprint's first and last frame, at the peaks of the edit's non-rigid demand and at least every 8 "
-                "frames, the rest propagated with the mode's handle positions as boundary conditions "
+                "frames, the rest propagated with the mode's handle positions as boundary conditions; an "
+                "in-between frame that comes out more than 1.4x the keyframes' largest distortion is made a "
+                "keyframe and the frames between its neighbouring keys solved again (in brackets) "
                 "(docs/advanced.md \"How the modes solve\").  Measured against the input the mode solved (path: the "
                 "input moved rigidly along the new path).  Bars: volume 0.97 – 1.03, 0 folds beyond the input's, "
                 "p99 stretch ≤ 0.3, in-between/key ≤ 1.5, jitter ≤ 1.05.\n\n" + "\n".join(lines))

@@ -9,7 +9,7 @@ import pytest
 
 from meshseq.advanced import apply
 from meshseq.modes import _solve
-from meshseq.modes._solve import edit_demand, propagation_keys, solve_targets
+from meshseq.modes._solve import edit_demand, propagation_keys, rekey_frames, solve_targets
 from meshseq.datasets import twist_bar
 from meshseq.modes.footprints.detect import detect_footprints
 from meshseq.modes.signal import cartoon_filter, filter_rotations, gaussian_smooth
@@ -57,6 +57,42 @@ def test_edit_demand_is_zero_for_a_rigid_motion_and_the_offset_otherwise():
     assert edit_demand(P, X).max() < 1e-12
     X[:, :15] += [0.0, 0.0, 0.2]  # half of the points move apart from the others: not rigid
     assert np.all(edit_demand(P, X) > 0.05)
+
+
+def test_rekey_frames_takes_the_top_of_each_bump_above_the_keyframes_largest():
+    d = np.full(40, 1.0)
+    d[[0, 20, 39]] = [1.0, 2.0, 1.0]  # keyframes: the largest is 2
+    d[[7, 8, 9]] = [2.9, 3.1, 2.95]  # one bump above 1.4 x 2: its top only
+    d[30] = 2.7  # below 2.8: not re-keyed
+    d[34] = 2.81
+    assert rekey_frames(d, [0, 20, 39], np.arange(40)).tolist() == [8, 34]
+    assert rekey_frames(d, [0, 20, 39], np.arange(40), above=1.6).tolist() == []
+    assert rekey_frames(d, [0, 20, 39], [0, 20, 39]).tolist() == []  # only in-between frames
+    assert rekey_frames(np.zeros(40), [0, 39], np.arange(40)).tolist() == []  # nothing to compare with
+
+
+def test_a_frame_propagated_far_worse_than_the_keyframes_becomes_one(monkeypatch):
+    """The keys come from the targets (edit_demand) before any solve; a frame whose propagated solution is
+    then far more distorted than every keyframe's (here: a sharp twist at frame 6, between keys 0 and 12)
+    is solved as a keyframe and only the frames between its neighbouring keys are solved again."""
+    seq = twist_bar(frames=13, cross_divisions=4, length_divisions=12)
+    h = {"top": seq.groups["top"], "bottom": seq.groups["bottom"]}
+    targets = {k: {"top": (seq.vertices[k, h["top"]].mean(0),
+                           _about_y(np.radians(10) * k / 12 + np.radians(70) * np.exp(-((k - 6) / 1.5) ** 2))),
+                   "bottom": (seq.vertices[k, h["bottom"]].mean(0), np.eye(3))} for k in range(13)}
+    monkeypatch.setattr(_solve, "propagation_keys", lambda frames, must=(), spacing=8, demand=None: np.array([0, 12]))
+    default = _solve.REKEY_ROUNDS
+    monkeypatch.setattr(_solve, "REKEY_ROUNDS", 0)
+    bare, rep0 = solve_targets(seq, h, targets)
+    assert rep0["keyframes"] == [0, 12] and rep0["advanced_rekeyed"] == []
+    assert measure(seq, bare, [0, 12])["distortion"]["inbetween_over_keyframes"] > 5
+    monkeypatch.setattr(_solve, "REKEY_ROUNDS", default)  # the default re-keys
+    out, rep = solve_targets(seq, h, targets)
+    assert rep["advanced_rekeyed"] == [6] and rep["keyframes"] == [0, 6, 12]
+    assert measure(seq, out, rep["keyframes"])["distortion"]["inbetween_over_keyframes"] <= 1.5
+    assert np.array_equal(out.vertices[[0, 12]], bare.vertices[[0, 12]])  # the old keyframes kept
+    for ids in h.values():  # the handles on their targets at every frame
+        assert np.abs(out.vertices[:, ids] - bare.vertices[:, ids]).max() < 1e-9 * seq.diagonal
 
 
 def _twist_targets(seq, degrees=60.0):

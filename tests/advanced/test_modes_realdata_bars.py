@@ -99,6 +99,9 @@ def test_cow_gaussian_filter_smooths_without_crushing(cow):
     assert q["jitter"]["moved_ratio"] < 0.95  # smoother than the input
     assert q["folded_faces"]["beyond_input"]["max"] == 0
     assert q["edge_stretch"]["p99_max"] <= 0.3
+    # frames 152 and 160 propagated came out 1.53x the keyframes' largest distortion; they are re-keyed
+    # (modes._solve.rekey_frames) and every in-between frame is within the bar
+    assert q["distortion"]["inbetween_over_keyframes"] <= 1.5
     v = volumes(out.vertices, cow.faces) / volumes(cow.vertices, cow.faces)
     vin = volumes(cow.vertices, cow.faces)
     # the landings: frames whose input volume is below 0.9 of the median of the 7 frames around them

@@ -36,10 +36,16 @@ from ..spacetime.propagation import key_values
 from ..spacetime.report import build_report
 from .transforms import similarity_fit
 
-__all__ = ["solve_targets", "editor_options", "propagation_keys", "KEY_SPACING", "KEYS", "DEFAULT_KEYS"]
+__all__ = ["solve_targets", "editor_options", "propagation_keys", "rekey_frames", "KEY_SPACING", "REKEY_ABOVE",
+           "REKEY_ROUNDS", "KEYS", "DEFAULT_KEYS"]
 
 #: the largest gap between two keyframes of a propagated mode solve (frames)
 KEY_SPACING = 8
+#: an in-between frame whose distortion (after the refinement) is above this multiple of the keyframes'
+#: largest becomes a keyframe too (:func:`rekey_frames`), and the propagation runs again
+REKEY_ABOVE = 1.4
+#: how many times the propagation may run again with more keyframes (0: never)
+REKEY_ROUNDS = 1
 #: the ways :func:`solve_targets` turns targets into a solve
 KEYS = ("propagate", "every")
 #: the way used when a caller gives none (the benchmark ``benchmarks/bench_modes.py`` switches it to compare)
@@ -95,6 +101,37 @@ def propagation_keys(frames, must=(), spacing: int = KEY_SPACING, demand=None) -
                     out.append(int(cand[np.argmin(np.abs(cand - f))]))
         out.append(b)
     return np.unique(np.asarray(out, np.int64))
+
+
+def rekey_frames(distortion, key_frames, frames, above: float | None = None,
+                 spacing: int = KEY_SPACING) -> np.ndarray:
+    """In-between frames to make keyframes: those of ``frames`` whose ``distortion (T,)`` is above ``above``
+    (default :data:`REKEY_ABOVE`) times the keyframes' largest and the largest within ``spacing // 2`` frames
+    (one new keyframe per bump).
+
+    Why: the keys are chosen before the solve, from how far the targets are from a rigid motion
+    (:func:`edit_demand`), which does not always find the frames the solve finds hardest.  A mode gives
+    every frame its targets, so a frame whose propagated solution is much more distorted than every
+    keyframe's can simply be solved as one (the Gaussian filter of the elastic cow: frames 152 and 160,
+    1.53x the keyframes' largest; keyed, the largest in-between is 1.23x).
+
+    >>> d = np.full(20, 1.0); d[[0, 10, 19]] = 1.0; d[13] = 1.6; d[14] = 1.5
+    >>> rekey_frames(d, [0, 10, 19], np.arange(20)).tolist()
+    [13]
+    """
+    above = REKEY_ABOVE if above is None else float(above)
+    d = np.asarray(distortion, float)
+    kf = np.asarray(key_frames, np.int64)
+    fr = np.setdiff1d(np.asarray(frames, np.int64), kf)
+    if kf.size == 0 or fr.size == 0:
+        return np.zeros(0, np.int64)
+    dk = float(d[kf].max())
+    if not dk > 0:
+        return np.zeros(0, np.int64)
+    inb = np.full(d.shape, -np.inf)
+    inb[fr] = d[fr]
+    local = maximum_filter1d(inb, size=2 * max(1, spacing // 2) + 1, mode="constant", cval=-np.inf)
+    return fr[(d[fr] > above * dk) & (d[fr] >= local[fr])]
 
 
 def edit_demand(P: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -188,26 +225,58 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
     framed[list(targets)] = True
     hrows = np.concatenate(list(rows.values()))
     kf = propagation_keys(targets, must, demand=edit_demand(Vs[:, con[hrows]], Uc_all[:, hrows]))
-    for f in kf:
-        ed.set_keyframe(int(f), {name: _handle_target(p, R) for name, (p, R) in targets[int(f)].items()})
-    C, reached = key_weights(T, [(int(f), None) for f in kf], ed.outside)
-    reached &= framed
     timings["trajectories"] = time.perf_counter() - t
-    t = time.perf_counter()
-    Uk = np.stack([ed.solve_keyframe(int(f), init="method") for f in kf])
-    Rk = sys_.rotations(Vs[kf], Uk)
-    Uc_all[kf] = Uk[:, con]
-    timings["keyframes"] = time.perf_counter() - t
-    t = time.perf_counter()
-    keyvals = key_values(Vs[kf], Uk, Rk, F, sys_.rings, ed.propagation)
-    timings["rotations"] = time.perf_counter() - t
-    # step 5 and the refinement exactly as the Editor runs them, with these boundary conditions
+    first = kf
     clock = Clock()
-    with clock("reconstruction"):
-        out, todo, acc = ed.reconstruct(kf, Uk, C, reached, keyvals, Uc_all, quality=True, progress=progress,
-                                        clock=clock)
+    out = acc = None
+    for rnd in range(1 + REKEY_ROUNDS):
+        t = time.perf_counter()
+        for f in kf:
+            if int(f) not in ed.keyframes:
+                ed.set_keyframe(int(f), {name: _handle_target(p, R) for name, (p, R) in targets[int(f)].items()})
+        # in one batch, as Editor.propagate solves them (a keyframe already solved is cached), with the
+        # rotations of their last global step
+        Uk, Rk = ed.keyframe_solutions([int(f) for f in kf])
+        Uc = Uc_all.copy()
+        Uc[kf] = Uk[:, con]
+        C, reached = key_weights(T, [(int(f), None) for f in kf], ed.outside)
+        reached &= framed
+        timings["keyframes"] = timings.get("keyframes", 0.0) + time.perf_counter() - t
+        t = time.perf_counter()
+        keyvals = key_values(Vs[kf], Uk, Rk, F, sys_.rings, ed.propagation)
+        timings["rotations"] = timings.get("rotations", 0.0) + time.perf_counter() - t
+        if out is None:
+            # step 5 and the refinement exactly as the Editor runs them, with these boundary conditions
+            with clock("reconstruction"):
+                out, todo, acc = ed.reconstruct(kf, Uk, C, reached, keyvals, Uc, quality=True, progress=progress,
+                                                clock=clock)
+            n_todo = int(todo.size)
+        else:
+            # again only between the new keyframes' neighbours (every other frame's weights are as they were)
+            redo = np.zeros(T, bool)
+            for f in np.setdiff1d(kf, old):
+                i = np.searchsorted(old, f)
+                redo[old[i - 1] + 1:old[i]] = True
+            refined = None if ed.refined is None else ed.refined.copy()
+            with clock("reconstruction"):
+                part, _, _ = ed.reconstruct(kf, Uk, C, reached & redo, keyvals, Uc, quality=True, progress=None,
+                                            clock=clock)
+            out[redo] = part[redo]
+            if refined is not None and ed.refined is not None:  # the report counts the frames of both rounds
+                refined[redo] = ed.refined[redo]
+                ed.refined = refined
+            if acc is not None:
+                with clock.aside("report"):
+                    acc.add(np.flatnonzero(redo), out[redo])
+        more = (rekey_frames(acc.distortion, kf, np.flatnonzero(reached)) if acc is not None and rnd < REKEY_ROUNDS
+                else np.zeros(0, np.int64))
+        if more.size == 0:
+            break
+        old, kf = kf, np.union1d(kf, more)
+    Uc_all = Uc
     timings.update(clock.timings)
     timings["total"] = time.perf_counter() - t_all
-    rep = build_report(ed, Vs, out, Uc_all, con, [int(f) for f in kf], reached, timings, int(todo.size),
+    rep = build_report(ed, Vs, out, Uc_all, con, [int(f) for f in kf], reached, timings, n_todo,
                        full=True, quality=acc)
+    rep["advanced_rekeyed"] = [int(f) for f in np.setdiff1d(kf, first)]
     return seq.replace(vertices=out, name=seq.name), rep
