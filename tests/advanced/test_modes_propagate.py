@@ -95,6 +95,41 @@ def test_a_frame_propagated_far_worse_than_the_keyframes_becomes_one(monkeypatch
         assert np.abs(out.vertices[:, ids] - bare.vertices[:, ids]).max() < 1e-9 * seq.diagonal
 
 
+def test_a_folded_keyframe_is_unfolded_by_the_local_repair(monkeypatch):
+    """The keyframe ALS's own fold repair (rotation smoothing) leaves folds that a mode's constraints force
+    (the horse mixing collapse: 53 at keyframe 47); the modes run the in-between frames' local repair
+    (spacetime.refine.LocalRepair) on their keyframes too.  Here a keyframe comes back from the solver with
+    a free vertex pushed through the bar's opposite face (its triangles turned over)."""
+    from meshseq.spacetime.editor import Editor
+    from meshseq.spacetime.quality import folded_faces
+
+    seq = twist_bar(frames=13, cross_divisions=4, length_divisions=12)
+    h, targets = _twist_targets(seq)
+    monkeypatch.setattr(_solve, "propagation_keys", lambda frames, must=(), spacing=8, demand=None: np.array([0, 6, 12]))
+    y = seq.vertices[6, :, 1]
+    mid = np.flatnonzero(np.abs(y - np.median(y)) == np.abs(y - np.median(y)).min())[0]
+    axis = seq.vertices[6][np.abs(y - y[mid]) < 1e-9].mean(0)
+    solutions = Editor.keyframe_solutions
+
+    def folded(self, frames=None):
+        U, R = solutions(self, frames)
+        U = U.copy()
+        k = list(frames).index(6)
+        U[k, mid] = axis + 1.8 * (axis - U[k, mid])  # through the axis to beyond the other side
+        injected.append(folded_faces(seq.vertices[[6]], U[[k]], seq.faces)[0])
+        return U, R
+
+    injected = []
+
+    monkeypatch.setattr(Editor, "keyframe_solutions", folded)
+    out, rep = solve_targets(seq, h, targets)
+    assert rep["keyframes"] == [0, 6, 12]
+    assert injected and injected[0] >= 4
+    assert folded_faces(seq.vertices[[6]], out.vertices[[6]], seq.faces)[0] == 0
+    for name, ids in h.items():  # the handles stay on their targets
+        assert np.abs(out.vertices[6, ids].mean(0) - targets[6][name][0]).max() < 1e-9 * seq.diagonal
+
+
 def _twist_targets(seq, degrees=60.0):
     """The twist bar's top turned a further ``degrees`` about the bar's axis, growing over the frames
     (a smooth ramp), its bottom held: per-frame targets as a mode makes them."""

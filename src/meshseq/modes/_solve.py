@@ -33,6 +33,7 @@ from ..spacetime.handles import HandleTarget
 from ..spacetime.interpolation import key_weights
 from ..spacetime.options import EditorOptions
 from ..spacetime.propagation import key_values
+from ..spacetime import refine as _refine  # its local fold repair, run on the keyframes here too
 from ..spacetime.report import build_report
 from .transforms import similarity_fit
 
@@ -113,7 +114,8 @@ def rekey_frames(distortion, key_frames, frames, above: float | None = None,
     (:func:`edit_demand`), which does not always find the frames the solve finds hardest.  A mode gives
     every frame its targets, so a frame whose propagated solution is much more distorted than every
     keyframe's can simply be solved as one (the Gaussian filter of the elastic cow: frames 152 and 160,
-    1.53x the keyframes' largest; keyed, the largest in-between is 1.23x).
+    1.53x the keyframes' largest; keyed, 0.99x: their ALS solutions are 11 % less distorted than the
+    propagated ones, the rest is that the hardest frames are keyframes now).
 
     >>> d = np.full(20, 1.0); d[[0, 10, 19]] = 1.0; d[13] = 1.6; d[14] = 1.5
     >>> rekey_frames(d, [0, 10, 19], np.arange(20)).tolist()
@@ -274,6 +276,27 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
             break
         old, kf = kf, np.union1d(kf, more)
     Uc_all = Uc
+    if ed.refine_target > 0 and ed.propagation != "displacement":
+        # the keyframes too through the in-between frames' local fold repair (.spacetime.refine.LocalRepair,
+        # with the frames around them, so that they move together): the keyframe ALS's own repair smooths
+        # rotations, which does not undo folds a mode's many constraints force (the gallop's head following
+        # the collapsing horse's, hooves held: 53 at keyframe 47 near the held front hoof; this: 0)
+        t = time.perf_counter()
+        near = np.zeros(T, bool)
+        for f in kf:
+            near[max(0, f - _refine.FOLD_WINDOW):f + _refine.FOLD_WINDOW + 1] = True
+        near &= reached
+        near[kf] = True
+        changed, _ = _refine._repair_frames(sys_, Vs, out, np.flatnonzero(near), ed.chunk_size)
+        if changed.size:
+            if acc is not None:
+                with clock.aside("report"):
+                    acc.add(changed, out[changed])
+            if ed.refined is not None:
+                ed.refined[changed] = np.maximum(ed.refined[changed], 1)
+            done = changed if ed.fold_repaired is None else np.union1d(ed.fold_repaired, changed)
+            ed.fold_repaired = np.asarray(done, np.int64)
+        timings["keyframe_fold_repair"] = time.perf_counter() - t
     timings.update(clock.timings)
     timings["total"] = time.perf_counter() - t_all
     rep = build_report(ed, Vs, out, Uc_all, con, [int(f) for f in kf], reached, timings, n_todo,
