@@ -51,3 +51,35 @@ def test_rest_alignment_makes_the_gallops_head_fall_like_the_collapses(horses):
     R = np.array(fits["head"]["rotation"])
     assert np.degrees(np.arccos(np.clip(R[1, 1], -1, 1))) > 90  # the fit turns the up axis over
     assert rigid["head"][-1, 1] > rigid["head"][0, 1]  # and the head rises instead of falling
+
+
+HOLD = {"front_hoof": {"sphere": {"frame": 0, "center": [-0.117, 0.015, 0.095], "radius": 0.07}},
+        "hind_hooves": {"sphere": {"frame": 0, "center": [0.10, 0.047, -0.726], "radius": 0.09}}}
+
+
+@pytest.mark.slow
+def test_the_collapse_mixed_onto_the_gallop_folds_nothing_at_its_keyframes(horses):
+    """The solve, default settings (benchmarks/bench_modes.py "horse mixing collapse"): with the hooves held
+    the sinking head bends the front leg just above the held hoof, and the keyframe ALS folded up to 53
+    triangles there (keyframe 47); its own repair (rotation smoothing) does not undo them, the in-between
+    frames' local repair, which the modes run on their keyframes too, does (one triangle is left at frame 41).
+    The volume is 0.95 - 1.00 of the gallop's: the collapse itself keeps 0.945 - 1.013 of its own."""
+    from meshseq import MeshSequence
+    from meshseq.modes.mixing import mix
+    from meshseq.spacetime.quality import measure
+
+    gallop, C = horses
+    h = select_handles(load_spec({"version": 1, "handles": {**HEAD, **HOLD}}).handles, gallop)
+    hs = {"head": np.flatnonzero(np.linalg.norm(C[0] - [0.073, 1.30, 0.568], axis=1) <= 0.12)}
+    d = np.load(data_path("horse_collapse", "horse_collapse.npz"))
+    src = MeshSequence(C, d["faces"])
+    out, rep = mix(gallop, h, src, hs, [("head", "head")], align="rest", hold=["front_hoof", "hind_hooves"])
+    assert rep["advanced_keys"] == "propagate"
+    q = measure(gallop, out, rep["keyframes"])
+    fo = q["folded_faces"]["beyond_input"]
+    assert max(fo["per_frame"][k] for k in rep["keyframes"]) == 0, fo
+    assert fo["max"] <= 1, fo
+    assert q["edge_stretch"]["p99_max"] <= 0.3
+    assert q["distortion"]["inbetween_over_keyframes"] <= 1.5
+    assert q["jitter"]["ratio"] <= 1.05
+    assert 0.945 <= q["volume_ratio"]["min"] and q["volume_ratio"]["max"] <= 1.03

@@ -128,6 +128,10 @@ def test_a_folded_keyframe_is_unfolded_by_the_local_repair(monkeypatch):
     assert folded_faces(seq.vertices[[6]], out.vertices[[6]], seq.faces)[0] == 0
     for name, ids in h.items():  # the handles stay on their targets
         assert np.abs(out.vertices[6, ids].mean(0) - targets[6][name][0]).max() < 1e-9 * seq.diagonal
+    # a keyframe folded over more than KEY_FOLDS_MAX triangles is left alone (not a local fold)
+    monkeypatch.setattr(_solve, "KEY_FOLDS_MAX", injected[0] - 1)
+    left, _ = solve_targets(seq, h, targets)
+    assert folded_faces(seq.vertices[[6]], left.vertices[[6]], seq.faces)[0] > 0
 
 
 def _twist_targets(seq, degrees=60.0):

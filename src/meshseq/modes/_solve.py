@@ -33,12 +33,13 @@ from ..spacetime.handles import HandleTarget
 from ..spacetime.interpolation import key_weights
 from ..spacetime.options import EditorOptions
 from ..spacetime.propagation import key_values
+from ..spacetime.quality import folded_mask, unstable_faces
 from ..spacetime import refine as _refine  # its local fold repair, run on the keyframes here too
 from ..spacetime.report import build_report
 from .transforms import similarity_fit
 
 __all__ = ["solve_targets", "editor_options", "propagation_keys", "rekey_frames", "KEY_SPACING", "REKEY_ABOVE",
-           "REKEY_ROUNDS", "KEYS", "DEFAULT_KEYS"]
+           "REKEY_ROUNDS", "KEY_FOLDS_MAX", "KEYS", "DEFAULT_KEYS"]
 
 #: the largest gap between two keyframes of a propagated mode solve (frames)
 KEY_SPACING = 8
@@ -47,6 +48,9 @@ KEY_SPACING = 8
 REKEY_ABOVE = 1.4
 #: how many times the propagation may run again with more keyframes (0: never)
 REKEY_ROUNDS = 1
+#: keyframes with folded triangles (beyond the input's) go through the local fold repair when they have at most
+#: this many (the horse collapse's 53 are; its 48-frame variant's 859 are not)
+KEY_FOLDS_MAX = 200
 #: the ways :func:`solve_targets` turns targets into a solve
 KEYS = ("propagate", "every")
 #: the way used when a caller gives none (the benchmark ``benchmarks/bench_modes.py`` switches it to compare)
@@ -282,12 +286,18 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
         # rotations, which does not undo folds a mode's many constraints force (the gallop's head following
         # the collapsing horse's, hooves held: 53 at keyframe 47 near the held front hoof; this: 0)
         t = time.perf_counter()
+        # only keyframes with a few folds: hundreds are not a local fold but an edit the constraints cannot
+        # take (the collapse's 48 frames onto the gallop: 859 beyond the input's; the repair left 665 and
+        # took 10x the solve's time)
+        fm = folded_mask(Vs[kf], out[kf], F, unstable_faces(Vs, F, kf)).sum(axis=1)
+        fix = kf[(fm > 0) & (fm <= KEY_FOLDS_MAX)]
         near = np.zeros(T, bool)
-        for f in kf:
+        for f in fix:
             near[max(0, f - _refine.FOLD_WINDOW):f + _refine.FOLD_WINDOW + 1] = True
         near &= reached
-        near[kf] = True
-        changed, _ = _refine._repair_frames(sys_, Vs, out, np.flatnonzero(near), ed.chunk_size)
+        near[fix] = True
+        changed = (_refine._repair_frames(sys_, Vs, out, np.flatnonzero(near), ed.chunk_size)[0] if fix.size
+                   else np.zeros(0, np.int64))
         if changed.size:
             if acc is not None:
                 with clock.aside("report"):
