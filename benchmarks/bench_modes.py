@@ -218,8 +218,13 @@ if __name__ == "__main__":
                 "footprint's first and last frame, at the peaks of the edit's non-rigid demand and at least every 8 "
                 "frames, the rest propagated with the mode's handle positions as boundary conditions; an "
                 "in-between frame that comes out more than 1.4x the keyframes' largest distortion is made a "
-                "keyframe and the frames between its neighbouring keys solved again (in brackets) "
+                "keyframe and the frames between its neighbouring keys solved again (in brackets); keyframes "
+                "with at most 200 folds go through the in-between frames' local fold repair "
                 "(docs/advanced.md \"How the modes solve\").  Measured against the input the mode solved (path: the "
-                "input moved rigidly along the new path).  Bars: volume 0.97 – 1.03, 0 folds beyond the input's, "
-                "p99 stretch ≤ 0.3, in-between/key ≤ 1.5, jitter ≤ 1.05.\n\n" + "\n".join(lines))
+                "input moved rigidly along the new path), frame by frame: each frame is solved with that input "
+                "frame as its rest shape, and a filter's reference is the input frame too: the cow's volume "
+                "changes by itself (its landings squash it to 0.45 – 0.88 within three frames), the Gaussian "
+                "smooths the squash out of the handles' motion and those frames (63 – 64, 122 – 124) come out "
+                "up to 1.065 of the input's, within ±3 % elsewhere.  Bars: volume 0.97 – 1.03, 0 folds beyond "
+                "the input's, p99 stretch ≤ 0.3, in-between/key ≤ 1.5, jitter ≤ 1.05.\n\n" + "\n".join(lines))
         write_section("modes", text)
