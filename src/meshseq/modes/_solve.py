@@ -14,7 +14,8 @@ in one of two ways (``keys``):
   interpolated from them to every other frame (§3 steps 2-3) and each other frame is solved by
   eq. (1) with the mode's own handle positions at that frame as its boundary condition (§3.3 with
   the trajectories the mode made instead of eq. (5)), then refined where its distortion is high,
-  as the Editor does;
+  as the Editor does; an in-between frame still far more distorted than every keyframe becomes one
+  (:func:`rekey_frames`), and the keyframes go through the in-between frames' local fold repair too;
 - ``"every"``: every target frame is a keyframe, solved on its own by the keyframe ALS (what the
   modes did before; slower, and the independent solves jitter).
 """
