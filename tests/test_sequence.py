@@ -127,3 +127,29 @@ def test_mesh_checks_match_a_brute_force_count(faces):
     E, counts = edge_face_counts(F)
     assert dict(zip(map(tuple, E.tolist()), counts.tolist())) == use
     assert non_manifold_edges(F) == sum(c > 2 for c in use.values())
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_bbox_is_the_smallest_and_largest_of_each_coordinate(dtype):
+    """MeshSequence.bbox and LazySequence.bbox against a loop over every point, NaN and float32 included."""
+    from meshseq.core.lazy import ArrayFrames, LazySequence
+    from meshseq.core.sequence import coordinate_bounds
+
+    rng = np.random.default_rng(3)
+    V = (rng.normal(size=(5, 7, 3)) * [1, 10, 100]).astype(dtype)
+    F = np.array([[0, 1, 2], [2, 3, 4], [4, 5, 6]])
+    pts = V.reshape(-1, 3).tolist()
+    lo = [min(p[k] for p in pts) for k in range(3)]
+    hi = [max(p[k] for p in pts) for k in range(3)]
+    got = coordinate_bounds(V)
+    assert [g.dtype for g in got] == [np.dtype(dtype)] * 2
+    assert got[0].tolist() == lo and got[1].tolist() == hi
+    seq = MeshSequence(V, F)
+    assert seq.bbox[0].tolist() == lo and seq.bbox[1].tolist() == hi
+    lazy = LazySequence(ArrayFrames(V), F)
+    assert [x.tolist() for x in lazy.bbox] == [lo, hi]
+    assert lazy.summary()["bbox"]["min"] == lo and lazy.summary()["bbox"]["max"] == hi
+    W = V.copy()
+    W[2, 3, 1] = np.nan
+    assert np.isnan(coordinate_bounds(W)[0][1]) and np.isnan(coordinate_bounds(W)[1][1])
+    assert coordinate_bounds(W)[0][0] == lo[0]

@@ -30,6 +30,7 @@ from .sequence import (
     MeshSequence,
     boundary_loops,
     connected_components,
+    coordinate_bounds,
     degenerate_faces,
     summary_dict,
     validate_attributes,
@@ -259,8 +260,8 @@ class LazySequence:
             lo = np.full(3, np.inf)
             hi = np.full(3, -np.inf)
             for _, V in self.chunks():
-                lo = np.minimum(lo, V.min(axis=(0, 1)))
-                hi = np.maximum(hi, V.max(axis=(0, 1)))
+                vlo, vhi = coordinate_bounds(V)
+                lo, hi = np.minimum(lo, vlo), np.maximum(hi, vhi)
             self._bbox = (lo.astype(np.float64), hi.astype(np.float64))
         lo, hi = self._bbox
         return lo.copy(), hi.copy()
@@ -278,8 +279,8 @@ class LazySequence:
         deg_any = np.zeros(self.n_faces, bool)
         for a, V in self.chunks():
             V = np.asarray(V, np.float64)
-            lo = np.minimum(lo, V.min(axis=(0, 1)))
-            hi = np.maximum(hi, V.max(axis=(0, 1)))
+            vlo, vhi = coordinate_bounds(V)
+            lo, hi = np.minimum(lo, vlo), np.maximum(hi, vhi)
             d = degenerate_faces(V, self.faces)
             if a == 0:
                 deg0 = d[0]

@@ -32,6 +32,7 @@ __all__ = [
     "duplicate_faces",
     "non_manifold_edges",
     "edge_face_counts",
+    "coordinate_bounds",
 ]
 
 # UP_AXES (the up axes a sequence can declare; the ground is the plane normal to it) comes from meshseq.core.axes
@@ -278,6 +279,23 @@ def degenerate_faces(Vs: np.ndarray, F: np.ndarray) -> np.ndarray:
         diag[diag == 0] = 1.0
         out[t0 : t0 + chunk] = repeated | (area2 <= DEGENERATE_AREA_RTOL * diag[:, None] ** 4)
     return out[0] if single else out
+
+
+def coordinate_bounds(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)``: the smallest and largest of each coordinate of the points ``V`` (``(..., 3)``), each ``(3,)``
+    in ``V``'s dtype (NaN propagates as in ``min``/``max``).
+
+    One reduction per coordinate over a strided view: ``V.min(axis=(0, 1))`` keeps the 3 coordinates as
+    numpy's innermost loop and runs ~17x slower (a 420 x 8431 sequence: 0.25 CPU-s against 0.015, the
+    command line checks every spec against it); the values are the same, min and max are exact.
+
+    >>> coordinate_bounds(np.array([[[0.0, 2, -1], [1, -3, 4]]]))
+    (array([ 0., -3., -1.]), array([1., 2., 4.]))
+    """
+    V = np.asarray(V)
+    lo = np.array([V[..., k].min() for k in range(V.shape[-1])], dtype=V.dtype)
+    hi = np.array([V[..., k].max() for k in range(V.shape[-1])], dtype=V.dtype)
+    return lo, hi
 
 
 def isolated_vertices(F: np.ndarray, n_vertices: int) -> np.ndarray:
@@ -567,7 +585,7 @@ class MeshSequence:
     @property
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper corner over all frames, each ``(3,)``."""
-        return self.vertices.min(axis=(0, 1)), self.vertices.max(axis=(0, 1))
+        return coordinate_bounds(self.vertices)
 
     @property
     def diagonal(self) -> float:
