@@ -237,9 +237,12 @@ def progress(description: str, total: int | None = None):
     if os.environ.get("MESHSEQ_PROGRESS") == "lines" and not state.quiet:
         yield from _line_progress(description, total)
         return
+    if state.quiet or not sys.stderr.isatty():
+        # nothing to show: no bar, and no rich.progress import (~45 ms CPU at start-up of every command)
+        yield _no_progress
+        return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    disable = state.quiet or not sys.stderr.isatty()
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -247,7 +250,6 @@ def progress(description: str, total: int | None = None):
         TimeElapsedColumn(),
         console=console_err(),
         transient=True,
-        disable=disable,
     ) as p:
         task = p.add_task(description, total=total)
 
@@ -259,6 +261,10 @@ def progress(description: str, total: int | None = None):
             p.advance(task, n)
 
         yield advance
+
+
+def _no_progress(n: int = 1, total: int | None = None, stage: str | None = None, part=None) -> None:
+    """The ``advance`` of a progress bar that is not shown."""
 
 
 def _staged(description: str, stage: str | None, part=None) -> str:
