@@ -7,12 +7,32 @@ numba is an optional extra; every numba kernel has a numpy path giving the same 
 from __future__ import annotations
 
 import os
+import sys
 
 __all__ = ["HAVE_NUMBA", "nb", "use_numba"]
 
-try:
-    import numba as nb
 
+def _import_numba():
+    """``import numba``, without numba importing ``coverage`` when no coverage run is under way.
+
+    numba imports ``coverage`` (when installed) only to tell a running coverage session which lines of
+    jitted code it compiled; that import is ~50 ms CPU of every command's start-up (60 % of numba's own
+    import in a venv with the test extras).  A coverage run (``coverage run``, pytest-cov) imports coverage
+    before meshseq, so numba still finds it then; otherwise it is hidden during numba's import only.
+    """
+    hide = "coverage" not in sys.modules
+    if hide:
+        sys.modules["coverage"] = None  # ``import coverage`` raises ImportError, which numba expects
+    try:
+        import numba
+    finally:
+        if hide and sys.modules.get("coverage", 0) is None:
+            del sys.modules["coverage"]
+    return numba
+
+
+try:
+    nb = _import_numba()
     HAVE_NUMBA = True
 except ImportError:  # numba is an optional extra
     nb = None
