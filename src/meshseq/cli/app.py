@@ -15,6 +15,7 @@ import warnings
 import typer
 
 from .. import __version__
+from ..core import numba_cache
 from ..core._fileutil import install_interrupt_handlers, received_signal, transaction
 from ..core.errors import MeshseqError
 from .common import native_output_hidden, state
@@ -111,6 +112,7 @@ def main(argv=None) -> int:
     fails or is stopped by SIGINT / SIGTERM / SIGHUP (exit status ``128 + signal``).
     """
     warnings.formatwarning = _format_warning
+    numba_cache.request()  # this process is the command's: numba's cached kernels load without its full refresh
     args = sys.argv[1:] if argv is None else [str(a) for a in argv]
     restore = install_interrupt_handlers()
     try:

@@ -37,6 +37,11 @@ try:
 except ImportError:  # numba is an optional extra
     nb = None
     HAVE_NUMBA = False
+else:
+    from . import numba_cache
+
+    if numba_cache.requested():  # the command line asked before numba was imported
+        numba_cache.install()
 
 
 def use_numba() -> bool:
