@@ -5,6 +5,7 @@ No algorithm here: :func:`meshseq.spacetime.edit_with_report` does the work.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 from typing import Optional
@@ -42,17 +43,21 @@ def edit_command(
     force: bool = ForceOption,
 ):
     """Edit a whole sequence at keyframes and propagate (paper §3)."""
-    from ..pipeline import edit_with_report
-    from ..spacetime import write_report
-    from ..spec import load_spec
-    from ..spec.models import check_spec_against
-
     t0 = time.perf_counter()
     output = resolve_output(output, fmt)
     faces = None if faces is None else str(faces)
     out, inputs = prepare_output(output, force, input, faces, extra_inputs=[spec, control_mesh])
     rep_path = report_output(report, output, force, inputs)
-    parsed = load_spec(spec)  # spec errors before reading a large input
+    # the input is read on a second thread while this one imports the solver and parses the spec: file reads,
+    # zlib's CRC and numpy's checks release the GIL, so on an idle core the read costs no wall time
+    reading = None if stream else InBackground(load_input, input, faces, up=up)
+
+    from ..pipeline import edit_with_report
+    from ..spacetime import write_report
+    from ..spec import load_spec
+    from ..spec.models import check_spec_against
+
+    parsed = load_spec(spec)  # a spec error is reported at once, whatever the input's size
     if control_mesh is not None and not Path(control_mesh).exists():
         raise UsageError(f"--control-mesh: expected an existing mesh file, got {control_mesh}")
     if (resume or workers is not None or scheduler is not None) and not stream:
@@ -63,7 +68,7 @@ def edit_command(
         if rep_path is not None:
             write_report(dict(rep, input=str(input), spec=str(spec), output=str(output)), rep_path)
         return
-    seq = load_input(input, faces, up=up)
+    seq = reading.result()
     with spec_file(spec):
         check_spec_against(parsed, seq, str(spec))
         with progress("editing", total=None) as advance:
@@ -79,6 +84,31 @@ def edit_command(
         write_report(rep, rep_path)
     print_quality(rep)
     done(output, result, t0, f" (report {rep_path})" if rep_path is not None else "")
+
+
+class InBackground:
+    """``fn(*args, **kwargs)`` on a daemon thread, started at once; :meth:`result` waits for it and returns its
+    value or raises its exception in the caller's thread.  Left unasked (an error raised meanwhile), it ends
+    with the process."""
+
+    def __init__(self, fn, *args, **kwargs):
+        self._value = self._error = None
+        self._thread = threading.Thread(target=self._run, args=(fn, args, kwargs), daemon=True,
+                                        name=f"meshseq-{getattr(fn, '__name__', 'task')}")
+        self._thread.start()
+
+    def _run(self, fn, args, kwargs):
+        try:
+            self._value = fn(*args, **kwargs)
+        except BaseException as e:  # noqa: BLE001 -- handed to the caller by result()
+            self._error = e
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+        return self._value
 
 
 def stream_edit_cli(inp, spec, out, faces=None, up=None, chunk_frames=None, force: bool = False, inputs=(),
