@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
 
 
 def _run(code: str) -> str:
@@ -53,3 +57,30 @@ def test_plain_edit_imports_no_mode_dependencies():
                "morph.__name__, detect.__name__, list(modes.SECTIONS))")
     assert out.splitlines()[-1] == ("True meshseq.modes.footprints.locomotion plant solve_targets morph "
                                     "meshseq.modes.footprints.detect ['footprints', 'path', 'mixing', 'filter', 'morph']")
+
+
+@pytest.mark.slow
+def test_plain_edit_process_loads_no_bar_no_coverage_and_not_numbas_compiler(tmp_path):
+    """``meshseq edit`` in a new process with numba's cache warm (issue 15, the CLI's start-up): no
+    rich.progress (no bar is shown without a terminal), no coverage (no coverage run is under way), and
+    the cached kernels load without numba's compiler context (``numba.np.arraymath``, ``numba.cpython.rangeobj``
+    ...: 0.27 CPU-s of the horse gallop x 420 command), with the same output as numba's own load."""
+    pytest.importorskip("numba")
+    import meshseq
+    from meshseq.datasets import twist_bar
+
+    src, out = tmp_path / "bar.npz", tmp_path / "out.npz"
+    spec = Path(__file__).resolve().parents[2] / "examples" / "twist_bar.toml"
+    meshseq.save(twist_bar(frames=6, cross_divisions=4, length_divisions=11), src)
+    heavy = ("rich.progress", "numba.np.arraymath", "numba.cpython.rangeobj", "numba.np.random.generator_methods")
+    code = ("import sys; pre = 'coverage' in sys.modules; from meshseq.cli.app import main; "
+            f"rc = main(['--quiet', 'edit', {str(src)!r}, {str(spec)!r}, '-o', {str(out)!r}, '--force']); "
+            "from meshseq.core import numba_cache; "
+            f"print(rc, numba_cache.installed(), [m for m in {heavy!r} if m in sys.modules], "
+            "pre or 'coverage' not in sys.modules)")
+    # numba's own load first (it compiles and fills the cache where it is cold): its whole context comes in
+    own = _run("from meshseq.core import numba_cache; numba_cache.request = lambda: False; " + code).splitlines()[-1]
+    assert own.startswith("0 False [") and "numba.np.arraymath" in own
+    first = meshseq.load(out).vertices
+    assert _run(code).splitlines()[-1] == "0 True [] True"
+    assert np.array_equal(meshseq.load(out).vertices, first)  # the same numbers as numba's own load
