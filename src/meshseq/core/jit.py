@@ -16,8 +16,8 @@ def _import_numba():
     """``import numba``, without numba importing ``coverage`` when no coverage run is under way.
 
     numba imports ``coverage`` (when installed) only to tell a running coverage session which lines of
-    jitted code it compiled; that import is ~50 ms CPU of every command's start-up (60 % of numba's own
-    import in a venv with the test extras).  A coverage run (``coverage run``, pytest-cov) imports coverage
+    jitted code it compiled; that import is ~50 ms CPU of every command's start-up (a fifth of numba's own
+    import, in a venv with the test extras).  A coverage run (``coverage run``, pytest-cov) imports coverage
     before meshseq, so numba still finds it then; otherwise it is hidden during numba's import only.
     """
     hide = "coverage" not in sys.modules
