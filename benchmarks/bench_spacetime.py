@@ -356,7 +356,20 @@ def throughput_section(ed):
 
 
 def cli_section(horse):
-    """`meshseq --version` cold and `meshseq edit` on the horse gallop tiled to 420 frames vs the library call."""
+    """`meshseq --version` cold and `meshseq edit` on the horse gallop tiled to 420 frames vs the library call.
+
+    Like with like: the library side is what a library user writes for the same result -- ``meshseq.load``,
+    ``edit_with_report(..., quality=True)`` as the command calls it, ``meshseq.save`` and (with ``--report``)
+    ``write_report`` -- in a warm process (imports done, numba kernels loaded).  The command's side is the
+    whole process: interpreter start, imports, argument parsing, the spec checked against the sequence, the
+    numba kernels loaded from their cache, the same edit, the atomic output and report writes.  Interleaved
+    (the order alternates per round), medians of ``BENCH_CLI_REPEAT`` (5) rounds, wall and CPU time (all
+    threads; the command's via ``RUSAGE_CHILDREN``).
+    """
+    import resource
+
+    from meshseq.spacetime import write_report
+
     exe = str(VENV_BIN / "meshseq")
     # a normal install keeps its byte-code: this sandbox sets PYTHONDONTWRITEBYTECODE, which made every command
     # compile ~100 meshseq modules from source at start-up (0.6 s under load); the first run below writes it
@@ -372,41 +385,60 @@ def cli_section(horse):
         return lines
     seq = horse
     T = 420
+    rounds = int(os.environ.get("BENCH_CLI_REPEAT", 5))
     tiled = seq.replace(vertices=np.concatenate([seq.vertices] * (T // seq.n_frames + 1))[:T], name="horse420")
     spec_path = ROOT / "examples" / "horse_gallop.toml"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         src = tmp / "horse420.npz"
         meshseq.save(tiled, src)
-        subprocess.run([exe, "--quiet", "edit", str(src), str(spec_path), "-o", str(tmp / "cli.npz"), "--force"],
-                       check=True, capture_output=True, env=env)  # warm-up: numba cache, byte-code
-        cli, lib, cli_nr, lib_nr = [], [], [], []
-        for _ in range(2):
+
+        def command(with_report):
+            args = [exe, "--quiet", "edit", str(src), str(spec_path), "-o", str(tmp / "cli.npz"), "--force"]
+            if with_report:
+                args += ["--report", str(tmp / "cli.json")]
+            r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+            subprocess.run(args, check=True, capture_output=True, env=env)
+            t, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+            return t, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+
+        def library(with_report):
+            r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+            s = meshseq.load(src)
+            o, rep = edit_with_report(s, load_spec(spec_path), report=with_report, quality=True,
+                                      base_dir=str(spec_path.parent))
+            meshseq.save(o, tmp / "lib.npz")
+            if with_report:
+                write_report(dict(rep, input=str(src), spec=str(spec_path), output=str(tmp / "lib.npz")), tmp / "lib.json")
+            t, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
+            return t, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+
+        command(True)  # warm-up: numba cache, byte-code
+        library(True)
+        load0 = os.getloadavg()[0]
+        runs = {(who, rep): [] for who in ("cli", "lib") for rep in (True, False)}
+        for i in range(rounds):
             for with_report in (True, False):
-                args = [exe, "--quiet", "edit", str(src), str(spec_path), "-o", str(tmp / "cli.npz"), "--force"]
-                if with_report:
-                    args += ["--report", str(tmp / "rep.json")]
-                t0 = time.perf_counter()
-                subprocess.run(args, check=True, capture_output=True, env=env)
-                (cli if with_report else cli_nr).append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                s = meshseq.load(src)
-                # what `meshseq edit` asks for: the quality section always, the full report with --report
-                o, _ = edit_with_report(s, load_spec(spec_path), report=with_report, quality=True,
-                                        base_dir=str(spec_path.parent))
-                meshseq.save(o, tmp / "lib.npz")
-                (lib if with_report else lib_nr).append(time.perf_counter() - t0)
-        a, b = min(cli), min(lib)
-        c, d = min(cli_nr), min(lib_nr)
+                order = (("cli", command), ("lib", library)) if i % 2 == 0 else (("lib", library), ("cli", command))
+                for who, f in order:
+                    runs[who, with_report].append(f(with_report))
+        load1 = os.getloadavg()[0]
         same = np.abs(meshseq.load(tmp / "cli.npz").vertices - meshseq.load(tmp / "lib.npz").vertices).max()
+
+    def med(who, rep, k):
+        return statistics.median(r[k] for r in runs[who, rep])
+
     lines += [f"`meshseq edit` on the horse gallop tiled to {T} frames (8431 vertices, examples/horse_gallop.toml, "
-              "npz in and out, warm numba cache, byte-code written as by a normal install), whole process vs the library call in a warm process "
-              "(`meshseq.load` + `edit_with_report(..., quality=True)` as the command calls it + `meshseq.save`), "
-              "best of 2:", "",
-              "| | CLI (whole process) s | library s | ratio |", "|---|---|---|---|",
-              f"| with `--report` | {a:.2f} | {b:.2f} | **{a / b:.2f}** |",
-              f"| without a report | {c:.2f} | {d:.2f} | **{c / d:.2f}** |", "",
-              f"CLI and library outputs differ by at most {same:.1e}.", ""]
+              "npz in and out, warm numba cache, byte-code written as by a normal install): the whole process against "
+              "the library call in a warm process (`meshseq.load` + `edit_with_report(..., quality=True)` as the "
+              "command calls it + `meshseq.save` + `write_report` with `--report`); interleaved, medians of "
+              f"{rounds} rounds; load average {load0:.1f} at the start, {load1:.1f} at the end:", "",
+              "| | CLI wall s | library wall s | ratio (bar <= 1.5) | CLI CPU s | library CPU s | CPU ratio |",
+              "|---|---|---|---|---|---|---|"]
+    for rep, name in ((True, "with `--report`"), (False, "without a report")):
+        cw, lw, cc, lc = med("cli", rep, 0), med("lib", rep, 0), med("cli", rep, 1), med("lib", rep, 1)
+        lines.append(f"| {name} | {cw:.2f} | {lw:.2f} | **{cw / lw:.2f}** | {cc:.2f} | {lc:.2f} | {cc / lc:.2f} |")
+    lines += ["", f"CLI and library outputs differ by at most {same:.1e}.", ""]
     return lines
 
 
