@@ -53,40 +53,43 @@ def _fresh(mod):
         sys.path.pop(0)
 
 
-def test_a_cached_kernel_loads_light_and_a_miss_compiles(light, tmp_path, monkeypatch):
-    calls = []
-    full = light.load_overload.__wrapped__
-    monkeypatch.setattr(light.load_overload, "__wrapped__", full)
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """A cache=True kernel in a module of its own, called once (a miss: numba compiles it and fills the cache)."""
+    mod = _kernel_module(tmp_path_factory.mktemp("kern"), "ms_light_kern")
     x = np.arange(5.0)
-    first = _kernel_module(tmp_path, "ms_light_kern")
-    assert first.kern(x).tolist() == (x * x + 1).tolist()  # a miss: numba's path, compiled, saved
-    assert first.kern.stats.cache_misses and not first.kern.stats.cache_hits
-    again = _fresh(first)  # a new dispatcher of the same function: its call is a cache load
-    real_load = light._load_overload
+    assert mod.kern(x).tolist() == (x * x + 1).tolist()
+    assert mod.kern.stats.cache_misses and not mod.kern.stats.cache_hits
+    return mod
+
+
+def test_a_cached_kernel_loads_light(light, compiled, monkeypatch):
+    again = _fresh(compiled)  # a new dispatcher of the same function: its first call is a cache load
+    real_load, calls = light._load_overload, []
 
     def spy(self, sig, ctx):
         calls.append(sig)
         return real_load(self, sig, ctx)
 
     monkeypatch.setattr(light, "_load_overload", spy)
+    x = np.arange(5.0)
     assert again.kern(x).tolist() == (x * x + 1).tolist()
-    assert again.kern.stats.cache_hits and calls  # loaded, by the light path
+    assert again.kern.stats.cache_hits and len(calls) == 1  # loaded once, by the light path (no second try)
+    y = np.arange(3, dtype=np.float32)  # a signature not in the cache: a miss, numba's path compiles it
+    assert again.kern(y).tolist() == (y * y + 1).tolist() and again.kern.stats.cache_misses
 
 
-def test_an_error_in_the_light_load_falls_back_to_numbas_own(light, tmp_path, monkeypatch):
-    x = np.arange(4.0)
-    first = _kernel_module(tmp_path, "ms_light_kern2")
-    first.kern(x)
-    again = _fresh(first)
-    real_load = light._load_overload
-    seen = []
+def test_an_error_in_the_light_load_falls_back_to_numbas_own(light, compiled, monkeypatch):
+    again = _fresh(compiled)
+    real_load, seen = light._load_overload, []
 
     def broken_once(self, sig, ctx):
-        if not seen:
-            seen.append(sig)
+        seen.append(sig)
+        if len(seen) == 1:
             raise RuntimeError("simulated")
         return real_load(self, sig, ctx)
 
     monkeypatch.setattr(light, "_load_overload", broken_once)
+    x = np.arange(4.0)
     assert again.kern(x).tolist() == (x * x + 1).tolist()
-    assert seen and again.kern.stats.cache_hits  # numba's own load (second call of _load_overload) found it
+    assert len(seen) == 2 and again.kern.stats.cache_hits  # numba's own load (the second call) found it
