@@ -237,6 +237,9 @@ class _Layout:
         self.P = np.flatnonzero(self.pm)
         self.Q = np.flatnonzero(rep.dilate(self.pm, 2))
         self.pq = np.searchsorted(self.Q, self.P)
+        #: P-local index of each vertex of Q (-1: not in P)
+        self.qp = np.full(self.Q.size, -1, np.int64)
+        self.qp[self.pq] = np.arange(self.P.size)
         self.faces = rep.faces_of(rep.dilate(self.pm, 1))
         self.Fs = rep.F[self.faces]
         self.rep = rep
@@ -301,15 +304,18 @@ class _Layout:
         hit = self._fac.get(key)
         if hit is None:
             _, (start, iq, jq, w) = self.weights(t)
+            prow = np.repeat(np.arange(self.P.size), np.diff(np.append(start, w.size)))
             if skey is not None:  # stiffened weights on the entries of W_P that are edges of ``stiff``
-                K = self.rep.edges_of(stiff)
-                prow = np.repeat(np.arange(self.P.size), np.diff(np.append(start, w.size)))
-                w = w * (1.0 + (kappa - 1.0) * np.asarray(K[self.P[prow], self.Q[jq]]).ravel())
-            Wfull = sp.csr_matrix((w, self.Q[jq], np.append(start, w.size)), shape=(self.P.size, self.rep.n))
-            d = np.asarray(Wfull.sum(axis=1)).ravel()
-            Lpp = (sp.diags(d) - Wfull[:, self.P]).tocsc()
-            held = ~self.pm[self.Q[jq]]
-            Wh = sp.csr_matrix((np.where(held, w, 0.0), self.Q[jq], np.append(start, w.size)), shape=Wfull.shape)
+                w = w * (1.0 + (kappa - 1.0) * self.rep.is_edge_of(stiff, self.P[prow], self.Q[jq]))
+            # L_PP = diag(row sums of W_P) - W_PP, assembled on the patch's own numbering (no n x n matrices)
+            inP = self.qp[jq] >= 0
+            m = self.P.size
+            d = np.bincount(prow, weights=w, minlength=m)
+            ar = np.arange(m)
+            Lpp = sp.csc_matrix((np.concatenate([d, -w[inP]]), (np.concatenate([ar, prow[inP]]),
+                                                                 np.concatenate([ar, self.qp[jq][inP]]))), shape=(m, m))
+            # the held neighbours' weights, columns Q-local (they multiply U[Q])
+            Wh = sp.csr_matrix((np.where(inP, 0.0, w), jq, np.append(start, w.size)), shape=(m, self.Q.size))
             hit = (spla.factorized(Lpp), w, Wh)
             self.rep.n_factors += 1
             self._fac[key] = hit
@@ -344,14 +350,14 @@ class LocalRepair:
         """Triangles with a vertex in ``vmask``."""
         return np.flatnonzero(self.FV @ vmask.astype(np.float64) > 0)
 
-    def edges_of(self, faces: np.ndarray) -> sp.csr_matrix:
-        """``(n, n)`` 0/1 pattern of the edges of ``faces`` (both directions)."""
+    def is_edge_of(self, faces: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``(len(a),)`` 0/1: whether the vertex pairs ``(a, b)`` are edges of triangles ``faces`` (either direction)."""
         Fs = self.F[faces]
-        i = np.concatenate([Fs[:, 0], Fs[:, 1], Fs[:, 2], Fs[:, 1], Fs[:, 2], Fs[:, 0]])
-        j = np.concatenate([Fs[:, 1], Fs[:, 2], Fs[:, 0], Fs[:, 0], Fs[:, 1], Fs[:, 2]])
-        K = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(self.n, self.n))
-        K.data[:] = 1.0
-        return K
+        i = np.concatenate([Fs[:, 0], Fs[:, 1], Fs[:, 2]])
+        j = np.concatenate([Fs[:, 1], Fs[:, 2], Fs[:, 0]])
+        n = np.int64(self.n)
+        keys = np.minimum(i, j) * n + np.maximum(i, j)
+        return np.isin(np.minimum(a, b) * n + np.maximum(a, b), keys).astype(np.float64)
 
     def rotations(self, lay: _Layout, t: int, U: np.ndarray) -> np.ndarray:
         """``(|Q|, 3, 3)``: rotations fitted to ``U`` at frame ``t`` on ``lay.Q`` (the local step of ALS)."""
@@ -369,7 +375,7 @@ class LocalRepair:
         P = lay.P
         # L_PP u_P = b_P + W_PH u_H: b_i = sum_j w_ij/2 (R_i + R_j)(v_i - v_j), H the held neighbours
         rb = np.einsum("kab,kb->ka", R[iq] + R[jq], lay.rest(t)[1])
-        b = np.add.reduceat((0.5 * w)[:, None] * rb, start, axis=0) + Wh @ U
+        b = np.add.reduceat((0.5 * w)[:, None] * rb, start, axis=0) + Wh @ U[lay.Q]
         U[P] = solve(b)
         self.n_solves += 1
         return U
