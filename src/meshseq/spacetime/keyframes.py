@@ -173,7 +173,7 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     if iterations > 0 and repair:
         # ALS can settle where a few triangles turn over near a handle moved far (.refine.repair_folds);
         # the repaired keyframe keeps the rotations of its last global step (they reproduce it)
-        U, R, _ = repair_folds(system, Vk, U, lambda rows, X: folded_mask(Vk[rows], X, system.F), R=R)
+        U, R, _ = repair_folds(system, Vk, U, lambda rows, X: folded_mask(Vk[rows], X, system.F), R=R, near=True)
     return U, R, energies
 
 

@@ -48,7 +48,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..rotations import fit_rotations
-from .quality import UNSTABLE_WINDOW, _min_area2, folded_mask, sampled_distortion
+from .quality import UNSTABLE_WINDOW, _face_normals, _min_area2, folded_mask, sampled_distortion
 
 __all__ = ["iteration_counts", "repair_folds", "LocalRepair", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING",
            "FOLD_PASSES", "FOLD_ROUNDS", "FOLD_ROUNDS_LOCAL", "FOLD_GROW", "FOLD_STIFF", "PATCH_MARGIN"]
@@ -82,6 +82,13 @@ FOLD_GROW = 4
 FOLD_STIFF = 10.0
 #: local fold repair: patch factorizations kept (uniform weights: one per patch, shared by its frames)
 PATCH_CACHE = 16
+#: keyframe fold repair (``near=True``): a triangle turned further than arccos of this from the input's is a near fold
+NEAR_COS = 0.3
+#: near folds: rotations smoothed within this many rings of them, this many one-ring averages per round (measured
+#: on the crane keyframe 60, rings 1 - 5 x passes 2 - 30: 42 near folds -> 4 with 1 ring and 30 passes, none with
+#: 3 rings or more, and no fold in any)
+NEAR_RING = 1
+NEAR_PASSES = 30
 #: distortion kept per ALS iteration (measured: cow, horse, crane in-between frames, 0.85 - 0.9)
 RATE = 0.87
 
@@ -156,7 +163,8 @@ def _ring_matrix(rings, n: int) -> sp.csr_matrix:
 
 
 def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | None = None,
-                 rounds: int | None = None, ring: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+                 rounds: int | None = None, ring: int | None = None,
+                 near: bool = False) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Unfold frames ``Us (B, n, 3)`` (rest ``Vs``) by smoothing their rotations near folded triangles.
 
     ``folds(rows, U) -> (len(rows), m) bool`` marks the folded triangles of frames ``rows`` given their
@@ -175,9 +183,77 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
     mask = folds(np.arange(B), U)
     best = mask.sum(axis=1)
     rows = np.flatnonzero(best)
-    if rows.size == 0 or rounds <= 0:
+    if (rows.size == 0 and not near) or rounds <= 0:
         return U, R, best
     A = _ring_matrix(system.rings, n)
+    if rows.size:
+        U, R, best = _smooth_rounds(system, Vs, U, R, folds, best, mask, rows, rounds, ring, A)
+    if near:
+        U, R = _near_rounds(system, Vs, U, R, folds, best, rounds, ring, A)
+    return U, R, best
+
+
+def _near_mask(system, Vs: np.ndarray, rows: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``(len(rows), m)`` bool: triangles turned more than ``arccos NEAR_COS`` from the input's (not degenerate)."""
+    F = system.F
+    Ni, No = _face_normals(Vs[rows], F), _face_normals(X, F)
+    ai, ao = np.einsum("bfi,bfi->bf", Ni, Ni), np.einsum("bfi,bfi->bf", No, No)
+    dot = np.einsum("bfi,bfi->bf", Ni, No)
+    return (ai > _min_area2(Vs)) & (dot < NEAR_COS * np.sqrt(ai * ao))
+
+
+def _smooth_region(Rb, mask_b, F, A, ring, n, passes):
+    m = np.zeros(n)
+    m[F[mask_b].ravel()] = 1.0
+    for _ in range(ring):
+        m = A @ m
+    reg = np.flatnonzero(m)
+    if reg.size:
+        Ar = A[reg]
+        for _ in range(passes):
+            Rb[reg] = fit_rotations((Ar @ Rb.reshape(n, 9)).reshape(-1, 3, 3))
+
+
+def _near_rounds(system, Vs, U, R, folds, best, rounds, ring, A):
+    """Rounds of :func:`repair_folds` on the triangles nearly turned over (``arccos NEAR_COS``): a frame keeps
+    a round only when it has no more folds than before and fewer near folds (in-between frames that carry the
+    keyframe's rotations in their own local frames would tip them over)."""
+    B, n = U.shape[:2]
+    con = system.constrained
+    allr = np.arange(B)
+    near = _near_mask(system, Vs, allr, U)
+    nbest = near.sum(axis=1)
+    rows = np.flatnonzero(nbest)
+    if rows.size == 0:
+        return U, R
+    cur, cur_mask = U[rows], near[rows]
+    stall = np.zeros(rows.size, np.int64)
+    for _ in range(int(rounds)):
+        Rr = system.rotations(Vs[rows], cur)
+        for b in range(rows.size):
+            _smooth_region(Rr[b], cur_mask[b], system.F, A, NEAR_RING, n, NEAR_PASSES)
+        cur = system.solve(Vs[rows], Rr, cur[:, con])
+        f = folds(rows, cur).sum(axis=1)
+        now = _near_mask(system, Vs, rows, cur)
+        cnt = now.sum(axis=1)
+        before = nbest[rows].copy()
+        better = (f <= best[rows]) & (cnt < before)
+        U[rows[better]] = cur[better]
+        if R is not None:
+            R[rows[better]] = Rr[better]
+        nbest[rows[better]] = cnt[better]
+        best[rows[better]] = f[better]
+        stall = np.where(better, 0, stall + 1)
+        left = (cnt > 0) & (stall < FOLD_PATIENCE)
+        if not left.any():
+            break
+        rows, cur, cur_mask, stall = rows[left], cur[left], now[left], stall[left]
+    return U, R
+
+
+def _smooth_rounds(system, Vs, U, R, folds, best, mask, rows, rounds, ring, A):
+    B, n = U.shape[:2]
+    con = system.constrained
     F = system.F
     cur = U[rows]
     cur_mask = mask[rows]
