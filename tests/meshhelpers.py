@@ -168,3 +168,12 @@ def mirrored_cap(target_level: int = 5):
     face, _, pts, _ = loc.query(P)
     fixed = np.array([int(np.argmin(V[:, 2])), int(np.argmax(V[:, 0] - 3 * V[:, 2])), int(np.argmax(-V[:, 0] - 3 * V[:, 2]))])
     return V, F, Vt, Ft, loc, face, pts, fixed, cap
+
+
+def near_and_folded(V, U, F):
+    """Counted from scratch: (triangles turned by 72.5 - 90 degrees, triangles turned past 90 degrees) from ``V`` to ``U``."""
+    a, b = V[F], U[F]
+    ni = np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0])
+    no = np.cross(b[:, 1] - b[:, 0], b[:, 2] - b[:, 0])
+    c = np.einsum("fi,fi->f", ni, no) / (np.linalg.norm(ni, axis=1) * np.linalg.norm(no, axis=1))
+    return int(((c >= 0) & (c < 0.3)).sum()), int((c < 0).sum())

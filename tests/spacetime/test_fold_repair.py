@@ -14,7 +14,7 @@ from meshseq.spacetime.quality import folded_mask
 from meshseq.spacetime.reconstruct import FrameSystem
 from meshseq.spacetime.refine import repair_folds
 
-from meshhelpers import flipped_triangles as _folds, rot_x as _rot_x
+from meshhelpers import flipped_triangles as _folds, near_and_folded, rot_x as _rot_x
 from shared_data import data_path
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "quality"
@@ -64,3 +64,6 @@ def test_crane_keyframe_60_has_no_fold_with_the_default_solve():
     ed = editor_from_spec(seq, load_spec(EXAMPLES / "crane_hand_raise.json"))
     U = ed.solve_keyframe(60, init="method")  # a keyframe solve only: no propagation
     assert _folds(seq.vertices[60], U, seq.faces) == 0
+    # and the near folds (turned 72.5 - 90 degrees: in-between frames tip them over) are undone but a few
+    # (measured: 42 without the keyframe repair's near rounds, 5 with them)
+    assert near_and_folded(seq.vertices[60], U, seq.faces)[0] <= 10

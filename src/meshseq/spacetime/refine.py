@@ -194,12 +194,14 @@ def repair_folds(system, Vs: np.ndarray, Us: np.ndarray, folds, R: np.ndarray | 
 
 
 def _near_mask(system, Vs: np.ndarray, rows: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """``(len(rows), m)`` bool: triangles turned more than ``arccos NEAR_COS`` from the input's (not degenerate)."""
+    """``(len(rows), m)`` bool: triangles turned more than ``arccos NEAR_COS`` but less than 90 degrees from the
+    input's (not degenerate in it)."""
     F = system.F
     Ni, No = _face_normals(Vs[rows], F), _face_normals(X, F)
     ai, ao = np.einsum("bfi,bfi->bf", Ni, Ni), np.einsum("bfi,bfi->bf", No, No)
     dot = np.einsum("bfi,bfi->bf", Ni, No)
-    return (ai > _min_area2(Vs)) & (dot < NEAR_COS * np.sqrt(ai * ao))
+    # folded ones (dot < 0) are the fold rounds' (or the input's own: a keyframe keeps those it cannot undo)
+    return (ai > _min_area2(Vs)) & (dot >= 0) & (dot < NEAR_COS * np.sqrt(ai * ao))
 
 
 def _smooth_region(Rb, mask_b, F, A, ring, n, passes):
