@@ -50,16 +50,14 @@ def test_without_near_rounds_the_nearly_folded_triangle_stays():
     assert np.array_equal(Ur[0], U) and near_and_folded(V, Ur[0], F) == (1, 0)
 
 
-def test_near_rounds_keep_a_round_only_when_it_adds_no_fold(monkeypatch):
-    # a smoothing that folds what it touches (rotations turned by 180 degrees in the region) is never kept
-    import meshseq.spacetime.refine as refine
-
+def test_near_rounds_keep_a_round_only_when_it_adds_no_fold():
+    # a fold counter that calls every changed frame folded (one triangle): no near round may be kept
     sys_, V, F, U, R = _turned_bar()
 
-    def folding(Rb, mask_b, F_, A, ring, n, passes):
-        reg = np.unique(F_[mask_b].ravel())
-        Rb[reg] = rot_x(np.pi)
+    def changed_is_folded(rows, X):
+        out = np.zeros((len(rows), F.shape[0]), bool)
+        out[:, 0] = [not np.array_equal(x, U) for x in X]
+        return out
 
-    monkeypatch.setattr(refine, "_smooth_region", folding)
-    Ur, _, left = repair_folds(sys_, V[None], U[None], _folds(V, F), R=R[None], near=True)
+    Ur, _, left = repair_folds(sys_, V[None], U[None], changed_is_folded, R=R[None], near=True)
     assert np.array_equal(Ur[0], U) and left[0] == 0
