@@ -18,6 +18,13 @@ averaging projected on SO(3)) and the keyframe is solved again with its handles 
 :data:`FOLD_ROUNDS` times until :data:`FOLD_PATIENCE` rounds in a row remove no fold; it keeps its round with
 the fewest folds and the rotations of that global step (they reproduce it, so the edit propagates without a
 jump).  Measured on the crane keyframe 60: 21 folds -> 0 in 5 rounds, distortion 1.88e-3 -> 1.62e-3.
+Then (``near=True``, the keyframe solves) the same rounds on the *near folds*, triangles turned more than
+``arccos NEAR_COS`` but less than 90 degrees from the input's, with the rotations smoothed within
+:data:`NEAR_RING` ring(s) (:data:`NEAR_PASSES` averages); a round is kept only when it removes near folds and
+adds no fold.  An in-between frame carries the keyframe's rotations in its own local frames, so a triangle a
+keyframe leaves at 80 - 89 degrees tips over in its neighbours: on the crane (keyframe 60's wrist slivers,
+frames 0 - 59 holding its edit) 42 near folds -> 5, and the in-between folds the local repair then finds
+385 -> 155 (its CPU about halved).
 
 Fold repair of in-between frames (:class:`LocalRepair`, last step of the refinement), on the folds beyond the
 input's (not degenerate in the input, not flipped by the input itself within ``quality.UNSTABLE_WINDOW``
