@@ -77,6 +77,10 @@ LOOKAHEAD = -(-REFINE_MAX // RAMP)
 SPILL_BYTES = 32 * 2**20
 #: frames of the moved handles' vertices worked on at once between the passes: this many numbers (32 MB)
 WINDOW_ELEMENTS = 2**22
+#: pass 1's right-hand sides (the free rows, ``T x n_free x 3`` float64: the size of the float64 output) are
+#: kept for pass 2 -- in a temporary file past ``spill_bytes`` -- when they take at most this fraction of the
+#: free space of the temporary directory; else pass 2 computes them again (a frame's costliest kernel)
+RHS_DISK_FRACTION = 0.5
 
 
 def _pread_exact(fd: int, out: np.ndarray, off: int) -> None:
@@ -239,7 +243,7 @@ class ChunkSolver:
             self._system = FrameSystem(self.F, self.n, self.con, self.weights, backend=self.backend)
         return self._system
 
-    def solve(self, a: int, Vs: np.ndarray, W: np.ndarray, keys: dict):
+    def solve(self, a: int, Vs: np.ndarray, W: np.ndarray, keys: dict, rhs: "_Rows | None" = None):
         sys_ = self.system
         B = Vs.shape[0]
         e = a + B
@@ -260,7 +264,10 @@ class ChunkSolver:
                 Fr = batched_local_frames(Vs[loc], self.F, sys_.rings)
                 out[loc] = Vs[loc] + np.einsum("bnac,bnc->bna", Fr, vals)
             else:
-                U = sys_.solve_propagated(Vs[loc], self.C[glob], self.keyvals, Uc[loc])
+                if rhs is not None:  # the free rows pass 1 computed for the rotation paths (the same numbers)
+                    U = sys_.solve_rhs(sys_.matrices(None), _kept_rhs(rhs, glob, self.n, sys_.free), Uc[loc])
+                else:
+                    U = sys_.solve_propagated(Vs[loc], self.C[glob], self.keyvals, Uc[loc])
                 if self.refine_iterations:
                     U = sys_.refine(Vs[loc], U, self.refine_iterations)
                 out[loc] = U
@@ -289,6 +296,35 @@ class ChunkSolver:
         fr = np.flatnonzero(~np.isnan(d[lo:hi]))
         its = iteration_counts(d[lo:hi][fr], fr, self.refine_limit, hi - lo)
         return its[a - lo : e - lo]
+
+
+def _kept_rhs(rhs: "_Rows", glob, n: int, free: np.ndarray) -> np.ndarray:
+    """The right-hand side ``(n, B, 3)`` of the frames ``glob`` (a slice or indices) from their kept free rows
+    (the constrained rows are not read by :meth:`FrameSystem.solve_rhs`: left unset)."""
+    if isinstance(glob, slice):
+        R = rhs.read(glob.start, glob.stop)
+    else:
+        lo = int(glob.min())
+        R = rhs.read(lo, int(glob.max()) + 1)[glob - lo]
+    b = np.empty((n, R.shape[0], 3))
+    b[free] = np.moveaxis(R, 0, 1)
+    return b
+
+
+def _keep_rhs(T: int, n_free: int, spill_bytes: int) -> bool:
+    """Whether pass 1's right-hand sides (``T x n_free x 3`` float64) are kept for pass 2: in memory up to
+    ``spill_bytes``, else on disk when they fit :data:`RHS_DISK_FRACTION` of the temporary directory's
+    free space."""
+    import shutil
+    import tempfile
+
+    need = T * n_free * 3 * 8
+    if need <= spill_bytes:
+        return True
+    try:
+        return need <= RHS_DISK_FRACTION * shutil.disk_usage(tempfile.gettempdir()).free
+    except OSError:
+        return False
 
 
 def _settle(paths: RotationPaths, P_ids: _Rows, W: _Rows, dev: _Rows, todo_all: np.ndarray, blk: int,
@@ -465,6 +501,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     # the (T, k, 3) arrays of the moved handles' vertices: in temporary files past spill_bytes (flat in T)
     P_ids = _Rows(T, (ids.size, 3), spill_bytes)
     targets = _Rows(T, (ids.size, 3), spill_bytes) if paths is not None else None
+    # pass 1's right-hand sides, reused by pass 2 in this process (Dask workers read no client file)
+    free = sys_.free
+    kept = _Rows(T, (free.size, 3), spill_bytes) if (
+        paths is not None and not distributed and _keep_rhs(T, free.size, spill_bytes)) else None
     if paths is not None:
         paths.A, paths.b = A, b  # RotationPaths.targets reads the root frames of the frames asked for
     step = ed.chunk_size
@@ -487,6 +527,10 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                 ts = ls + a
                 rhs = propagated_rhs(paths.held.W, V[ls], paths.held.F, paths.held.rings, C[ts], keyvals)
                 tg[ls] = paths.targets(ts, V[ls], rhs, C[ts])
+                if kept is not None:
+                    for j, t in enumerate(ts):
+                        kept.write(int(t), rhs[free, j][None])
+                del rhs
             targets.write(a, tg)
             del tg
         del V, subc
@@ -590,7 +634,7 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             for a in starts:
                 e = min(a + size, T)
                 Vs = np.asarray(lazy.read(a, e), np.float64)
-                outc, d[a:e] = solver.solve(a, Vs, W[a:e], keys_of(a, e))
+                outc, d[a:e] = solver.solve(a, Vs, W[a:e], keys_of(a, e), rhs=kept)
                 pending.append((a, e, Vs, outc))
                 del Vs, outc
                 while pending and (counts is None or pending[0][1] + LOOKAHEAD <= e or e == T):
@@ -606,6 +650,8 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
                     if progress is not None:
                         progress(pe, T, time.perf_counter() - t0)
     W.close()
+    if kept is not None:
+        kept.close()
     timings["reconstruction"] = time.perf_counter() - t0
     timings["reconstruction_cpu"] = time.process_time() - c0  # this process's CPU (all its threads)
     timings["total"] = time.perf_counter() - t_all
@@ -613,7 +659,8 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             "chunk_frames": size, "max_constraint_error": err,
             "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "handle_paths": "rotations" if paths is not None else "curve", "handle_paths_reason": reason,
-            "refined": refined, "refine_limit": limit, "resumed_from": start, "moved_vertices": int(ids.size),
+            "refined": refined, "refine_limit": limit,
+            "kept_rhs_bytes": 0 if kept is None else kept.T * kept.row, "kept_rhs_spilled": kept is not None and kept.spilled, "resumed_from": start, "moved_vertices": int(ids.size),
             "streamed_solver": dict(ed.stream_overrides),
             # refine.repair_folds needs the frames around a fold at once: keyframes only when streamed
             "fold_repair": "keyframes", "timings": timings, "output": [str(p) for p in w.files]}
