@@ -659,10 +659,13 @@ def main(argv=None) -> None:
     ap.add_argument("--fps", metavar="STORE", help="streamed vs in-memory edit of STORE (a size that fits), interleaved, "
                     "--repeat rounds (default 3), medians")
     ap.add_argument("--eager", metavar="STORE", help="--memory: also streamed vs in-memory edit of this (smaller) store")
-    ap.add_argument("--log", default="bench_memory.log", help="--memory: the children's stderr (one file per T)")
+    ap.add_argument("--log", default=str(Path(tempfile.gettempdir()) / "meshseq-bench-scale" / "bench_memory.log"),
+                    help="--memory / --fps: the children's stderr (one file per T) and memory samples (.mem.tsv); "
+                    "default in the system's temporary directory, not the working directory")
     ap.add_argument("--jobs", type=int, default=1, help="--memory: children run at once (their times then "
                     "share the cores; peak RSS is per process)")
     args = ap.parse_args(argv)
+    Path(args.log).parent.mkdir(parents=True, exist_ok=True)
     if args.bandwidth:
         return bench_bandwidth(max(3, args.repeat), not args.no_write_doc, args.store,
                                int(args.frames.split(",")[0]) if args.frames else 768)

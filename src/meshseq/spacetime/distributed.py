@@ -5,6 +5,8 @@ Imported only when ``--workers`` / ``--scheduler`` is given: the default run nev
 * The :class:`~meshseq.spec.stream.ChunkSolver` (keyframe rotation logs, interpolation weights,
   which frames to reconstruct; no factorization) is sent to every worker once (``scatter(broadcast=True)``);
   each worker process factors the system the first time it needs it and keeps it.
+* The client places each chunk on the worker with the fewest chunks in flight (:data:`PLACE_CHUNKS`), not
+  Dask's root-task heuristic, which can send runs of chunks to one worker.
 * A task is one chunk: the worker opens the input (a zarr store, PC2 / MDD cache or OBJ sequence on a
   path every worker sees) and reads its frames itself; the scheduler carries only the task's small
   arguments, the moved handles' positions of the chunk (``chunk x k x 3`` float64) and a keyframe
@@ -39,6 +41,10 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_TH
 #: per worker on the scheduler); ``MESHSEQ_DASK_SATURATION`` overrides it (the benchmark compares both)
 SATURATION = float(os.environ.get("MESHSEQ_DASK_SATURATION", "inf"))
 
+#: the client places each chunk on a worker (:func:`run_chunks`); False leaves it to Dask's scheduler (the
+#: benchmark's peer)
+PLACE_CHUNKS = True
+
 _INPUTS: dict = {}
 
 
@@ -68,7 +74,7 @@ def client_for(workers: int | None = None, scheduler: str | None = None):
                               "distributed.scheduler.worker-saturation": SATURATION,
                               "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", env=dict(WORKER_ENV))
+                                   dashboard_address=os.environ.get("MESHSEQ_DASK_DASHBOARD") or None, env=dict(WORKER_ENV))
     finally:
         for k, v in saved.items():
             if v is None:
@@ -96,10 +102,10 @@ def _read(path, faces, a, e):
 
 
 def _solve_task(solver, path, faces, a, e, W, keys):
-    t, c = time.perf_counter(), time.process_time()
+    t, c, t_abs = time.perf_counter(), time.process_time(), time.time()
     Vs = _read(path, faces, a, e)
     out, d = solver.solve(a, Vs, W, keys)
-    return Vs, out, d, (time.perf_counter() - t, time.process_time() - c)
+    return Vs, out, d, (time.perf_counter() - t, time.process_time() - c, os.getpid(), t_abs, time.time())
 
 
 def _warm(solver, path, faces, f, W, keys):
@@ -119,7 +125,7 @@ def _d_of(res):
 
 
 def _finish_task(solver, res, its, store, a, dtype):
-    t, c = time.perf_counter(), time.process_time()
+    t, c, t_abs = time.perf_counter(), time.process_time(), time.time()
     Vs, out = res[0], res[1]
     if its is not None and its.any():
         solver.refine(Vs, out, its)
@@ -128,7 +134,7 @@ def _finish_task(solver, res, its, store, a, dtype):
 
         zarr.open_group(str(store), mode="r+")["vertices"][a : a + out.shape[0]] = out.astype(dtype)
         out = None
-    return out, (time.perf_counter() - t, time.process_time() - c)
+    return out, (time.perf_counter() - t, time.process_time() - c, os.getpid(), t_abs, time.time())
 
 
 def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=None, lookahead: int = 0,
@@ -158,9 +164,20 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         warm = client.gather([client.submit(_warm, sol, path, faces, f, W[f : f + 1], keys_of(f, f + 1), workers=[ad],
                                             allow_other_workers=False, pure=False) for ad in addrs])
         warm_s = time.perf_counter() - tw
-        ts = time.perf_counter()
+        ts, cs, ms = time.perf_counter(), time.process_time(), time.thread_time()
         ends = [min(a + size, T) for a in starts]
         window = 2 * n_workers + 2
+        # each chunk goes to the worker with the fewest solves in flight per thread, at most 2 per thread + 1
+        # queued there, so that a worker starts its next solve without a round trip to the scheduler, and its
+        # finishing task follows it.  Left to the scheduler, the solves are "root-ish" (a group bigger than twice
+        # the threads, one scattered dependency) and Dask assigns them in runs to one worker: measured, with the
+        # solving and finishing tasks in one task group (a wrapper timing them), all 24 solves of a 27k x 384
+        # edit went to one of the two workers; with the groups apart, both got work (docs/scale.md).
+        info = client.scheduler_info()["workers"]
+        slots = {ad: max(1, int(info[ad].get("nthreads", 1))) for ad in addrs}
+        in_flight = {ad: 0 for ad in addrs}
+        owner = {}
+        spans = []  # (pid, start, stop) of every task: each worker's busy time in the stage
         res, dfut, fin, its_of = {}, {}, {}, {}
         known = 0  # chunks (of this run) whose distortions are known, in order
         got = set()
@@ -168,15 +185,24 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         busy = np.zeros(2)  # the workers' wall and CPU seconds in the tasks
         while done < len(starts):
             while nxt < len(starts) and nxt - done < window:
+                ad = min(addrs, key=lambda x: in_flight[x] / slots[x])
+                if in_flight[ad] >= 2 * slots[ad] + 1:
+                    break
                 a, e = starts[nxt], ends[nxt]
-                res[nxt] = client.submit(_solve_task, sol, path, faces, a, e, W[a:e], keys_of(a, e), pure=False)
-                dfut[nxt] = client.submit(_d_of, res[nxt], pure=False)
+                # loose restrictions: a chunk whose worker is gone runs elsewhere instead of waiting for it
+                where = {"workers": [ad], "allow_other_workers": True} if PLACE_CHUNKS else {}
+                res[nxt] = client.submit(_solve_task, sol, path, faces, a, e, W[a:e], keys_of(a, e), pure=False, **where)
+                dfut[nxt] = client.submit(_d_of, res[nxt], pure=False, **where)
+                in_flight[ad] += 1
+                owner[nxt] = ad
                 nxt += 1
             wait(list(dfut.values()) + [f for f in fin.values() if not f.done()], return_when="FIRST_COMPLETED")
             for i, f in list(dfut.items()):
                 if f.done():
                     d[starts[i] : ends[i]], sec = f.result()
-                    busy += sec
+                    busy += sec[:2]
+                    spans.append(sec[2:])
+                    in_flight[owner[i]] -= 1
                     got.add(i)
                     del dfut[i]
             while known in got:
@@ -190,12 +216,15 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 its = None if counts is None else counts(starts[i], ends[i])
                 # ahead of the solves already queued: a finished chunk frees its worker's memory and lets the
                 # client commit in order and submit the next chunks (the window moves)
-                fin[i] = client.submit(_finish_task, sol, res[i], its, store, starts[i], dtype, pure=False, priority=1)
+                where = {"workers": [owner[i]], "allow_other_workers": True} if PLACE_CHUNKS else {}
+                fin[i] = client.submit(_finish_task, sol, res[i], its, store, starts[i], dtype, pure=False, priority=1,
+                                       **where)
                 its_of[i] = its
             while done in fin and fin[done].done():
                 a, e = starts[done], ends[done]
                 out, sec = fin.pop(done).result()
-                busy += sec
+                busy += sec[:2]
+                spans.append(sec[2:])
                 del res[done]
                 if on_commit is not None:
                     on_commit(a, e, its_of.pop(done))
@@ -206,8 +235,18 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
                 done += 1
                 if progress is not None:
                     progress(e, T, time.perf_counter() - t0)
-        return {"workers": n_workers, "tasks": 2 * len(starts), "cluster_start_seconds": startup,
-                "scatter_seconds": scatter_s, "warmup_seconds": warm_s, "warmup_per_worker": warm, "stage_seconds": time.perf_counter() - ts,
+        stage = time.perf_counter() - ts
+        client_cpu, client_loop = time.process_time() - cs, time.thread_time() - ms
+        per_pid = {}
+        for pid, a0, a1 in spans:
+            per_pid[pid] = per_pid.get(pid, 0.0) + (a1 - a0)
+        return {"workers": n_workers, "tasks": 3 * len(starts),
+                # each worker process's share of the stage spent in tasks (1.0: never idle)
+                "worker_busy": {str(k): round(v / stage, 3) for k, v in sorted(per_pid.items())}, "cluster_start_seconds": startup,
+                "scatter_seconds": scatter_s, "warmup_seconds": warm_s, "warmup_per_worker": warm, "stage_seconds": stage,
+                # this process during the stage: all its threads (with a LocalCluster, the scheduler's too) and
+                # the loop above alone (submitting, reading W, committing chunks)
+                "client_cpu_seconds": client_cpu, "client_loop_cpu_seconds": client_loop,
                 "worker_solve_seconds": float(busy[0]), "worker_cpu_seconds": float(busy[1]),
                 "worker_threads": client.run(worker_threads) if cluster is not None else None}
     finally:
