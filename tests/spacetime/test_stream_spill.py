@@ -157,3 +157,20 @@ def test_pass_two_solves_with_pass_one_right_hand_sides(tmp_path, monkeypatch):
     assert again["kept_rhs_bytes"] == 0 and calls["pass2"] > 0
     a, b = meshseq.load(tmp_path / "k.zarr").read(), meshseq.load(tmp_path / "r.zarr").read()
     assert np.abs(a - b).max() <= 1e-12 * walker.diagonal
+
+
+def test_right_hand_sides_kept_within_the_budget(monkeypatch):
+    """Kept in memory up to spill_bytes; on disk up to RHS_KEEP_BYTES and half the temp dir's free space."""
+    import shutil
+    from collections import namedtuple
+
+    need = 100 * 10 * 3 * 8  # T x n_free x 3 float64
+    monkeypatch.setattr(stream_mod, "RHS_KEEP_BYTES", need - 1)
+    assert stream_mod._keep_rhs(100, 10, spill_bytes=need)  # fits in memory: kept whatever the budget
+    assert not stream_mod._keep_rhs(100, 10, spill_bytes=0)  # over the byte budget
+    monkeypatch.setattr(stream_mod, "RHS_KEEP_BYTES", 1 << 40)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(0, 0, 2 * need))
+    assert stream_mod._keep_rhs(100, 10, spill_bytes=0)
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(0, 0, 2 * need - 1))
+    assert not stream_mod._keep_rhs(100, 10, spill_bytes=0)  # more than half the free space

@@ -78,8 +78,11 @@ SPILL_BYTES = 32 * 2**20
 #: frames of the moved handles' vertices worked on at once between the passes: this many numbers (32 MB)
 WINDOW_ELEMENTS = 2**22
 #: pass 1's right-hand sides (the free rows, ``T x n_free x 3`` float64: the size of the float64 output) are
-#: kept for pass 2 -- in a temporary file past ``spill_bytes`` -- when they take at most this fraction of the
-#: free space of the temporary directory; else pass 2 computes them again (a frame's costliest kernel)
+#: kept for pass 2 -- in a temporary file past ``spill_bytes`` -- when they take at most this many bytes and at
+#: most :data:`RHS_DISK_FRACTION` of the free space of the temporary directory; else pass 2 computes them again.
+#: 27k x 250: 160 MB, kept; 1M x 1,000 would be 21.5 GB of writes through the page cache, which a 4 GiB
+#: memory group (the issue's bar) would have to reclaim while writing back: not kept (as measured for that bar)
+RHS_KEEP_BYTES = 8 * 2**30
 RHS_DISK_FRACTION = 0.5
 
 
@@ -313,14 +316,16 @@ def _kept_rhs(rhs: "_Rows", glob, n: int, free: np.ndarray) -> np.ndarray:
 
 def _keep_rhs(T: int, n_free: int, spill_bytes: int) -> bool:
     """Whether pass 1's right-hand sides (``T x n_free x 3`` float64) are kept for pass 2: in memory up to
-    ``spill_bytes``, else on disk when they fit :data:`RHS_DISK_FRACTION` of the temporary directory's
-    free space."""
+    ``spill_bytes``, else on disk up to :data:`RHS_KEEP_BYTES` when they fit :data:`RHS_DISK_FRACTION` of the
+    temporary directory's free space."""
     import shutil
     import tempfile
 
     need = T * n_free * 3 * 8
     if need <= spill_bytes:
         return True
+    if need > RHS_KEEP_BYTES:
+        return False
     try:
         return need <= RHS_DISK_FRACTION * shutil.disk_usage(tempfile.gettempdir()).free
     except OSError:
