@@ -378,8 +378,11 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
     spec = {"version": 1, "handles": {"head": {"group": "head"}, "fl": {"group": "foot_fl"}, "hr": {"group": "foot_hr"}},
             "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
                           {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
-    runs = {"in-process": [], "1 worker": [], "2 workers": [], "2 workers, Dask's queuing": []}
+    runs = {"in-process": [], "1 worker": [], "2 workers": [], "2 workers, Dask's queuing": [],
+            "2 workers, Dask's placement": []}
     cpus = {k: [] for k in runs}
+    clients = {k: [] for k in runs}  # the client process's CPU in the stage (with a LocalCluster, the scheduler's too)
+    busies = {k: [] for k in runs}  # the least busy worker's share of the stage spent in tasks
     info = {}
     load0 = os.getloadavg()
     imports = import_cost()
@@ -390,21 +393,26 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         n = lazy.n_vertices
         stream_copy(lazy, src, chunk_frames=chunk)
         for r in range(repeat):
-            for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2), ("2 workers, Dask's queuing", 2)):
+            for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2), ("2 workers, Dask's queuing", 2),
+                             ("2 workers, Dask's placement", 2)):
                 out = Path(d) / f"o{r}{w}.zarr"
                 import meshseq.spacetime.distributed as dist
 
-                sat = dist.SATURATION
+                sat, place = dist.SATURATION, dist.PLACE_CHUNKS
                 dist.SATURATION = 1.1 if "queuing" in label else sat  # Dask's default worker-saturation, the peer
+                dist.PLACE_CHUNKS = "placement" not in label  # the scheduler places the chunks, the other peer
                 try:
                     rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
                 finally:
-                    dist.SATURATION = sat
+                    dist.SATURATION, dist.PLACE_CHUNKS = sat, place
                 t = rep["timings"]
                 stage = t["dask"]["stage_seconds"] if w else t["reconstruction"]
                 cpu = t["dask"]["worker_cpu_seconds"] if w else t["reconstruction_cpu"]
                 runs[label].append(stage)
                 cpus[label].append(cpu)
+                if w:
+                    clients[label].append(t["dask"]["client_cpu_seconds"])
+                    busies[label].append(min(t["dask"]["worker_busy"].values()) if len(t["dask"]["worker_busy"]) == w else 0.0)
                 info[label] = rep
                 print(f"{label}: stage {stage:.2f} s, CPU {cpu:.2f} s, load {os.getloadavg()[0]:.1f}",
                       {k: v for k, v in t.get("dask", {}).items() if k != "worker_threads"}, flush=True)
@@ -436,6 +444,8 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
     load1 = os.getloadavg()
     med = {k: statistics.median(v) for k, v in runs.items()}
     cpu = {k: statistics.median(v) for k, v in cpus.items()}
+    client_cpu = {k: statistics.median(v) if v else float("nan") for k, v in clients.items()}
+    busy = {k: statistics.median(v) if v else float("nan") for k, v in busies.items()}
     threads = info["2 workers"]["timings"]["dask"].get("worker_threads") or {}
     numba_threads = sorted({v["numba"] for v in threads.values()})
     per_frame_1 = cpu["1 worker"] / T  # CPU s of one single-threaded worker: its wall time on an idle core
@@ -465,13 +475,18 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         f"{numba_threads}. CPU s = the CPU time of the stage (in-process: this process, all threads; workers: "
         "summed over the worker processes' tasks), per frame.",
         "",
-        "| run | stage s | frames/s | vs 1 worker | CPU s per frame |",
-        "|---|---:|---:|---:|---:|",
+        "| run | stage s | frames/s | vs 1 worker | CPU s per frame | client CPU s in the stage | least busy worker |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for label in runs:
         lines.append(f"| {label} | {med[label]:.1f} | {T / med[label]:.2f} | x{med['1 worker'] / med[label]:.2f} | "
-                     f"{cpu[label] / T:.3f} |")
+                     f"{cpu[label] / T:.3f} | {client_cpu[label]:.2f} | {busy[label]:.2f} |")
     lines += [
+        "",
+        "Client CPU = this process's CPU in the stage (the LocalCluster's scheduler runs in it, on the same 2 cores); "
+        "least busy worker = the share of the stage the idler worker spent in tasks (1.00: never waiting); "
+        "\"Dask's placement\" = the scheduler places the chunks (`distributed.PLACE_CHUNKS = False`), the others: the "
+        "client puts each on the worker with the fewest in flight.",
         "",
         f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). What the machine gave two workers during the run: "
         f"x{capacity:.2f} (a pure-Python loop, 3 tasks on one worker vs 3 on each of two, same cluster). Scheduler overhead, 2-worker cluster: "

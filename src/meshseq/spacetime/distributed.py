@@ -45,8 +45,6 @@ SATURATION = float(os.environ.get("MESHSEQ_DASK_SATURATION", "inf"))
 #: benchmark's peer)
 PLACE_CHUNKS = True
 
-_INPUTS: dict = {}
-
 
 def client_for(workers: int | None = None, scheduler: str | None = None):
     """``(client, cluster or None)``: a client of the cluster at ``scheduler``, or of a new ``LocalCluster``
@@ -93,17 +91,24 @@ def worker_threads() -> dict:
             "threads": len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else None}
 
 
-def _read(path, faces, a, e):
-    key = (path, None if faces is None or not isinstance(faces, str) else faces)
-    lazy = _INPUTS.get(key)
-    if lazy is None:
-        lazy = _INPUTS[key] = open_sequence(path, faces=faces)
+def _opened(solver, key, open_):
+    """What this worker opened for this run, kept on the run's solver (scattered once per run, so a later
+    run on a long-lived cluster opens its own input and output again even at the same paths)."""
+    io = solver.__dict__.setdefault("_io", {})
+    if key not in io:
+        io[key] = open_()
+    return io[key]
+
+
+def _read(solver, path, faces, a, e):
+    lazy = _opened(solver, ("in", path, faces if isinstance(faces, str) else None),
+                   lambda: open_sequence(path, faces=faces))
     return np.asarray(lazy.read(a, e), np.float64)
 
 
 def _solve_task(solver, path, faces, a, e, W, keys):
     t, c, t_abs = time.perf_counter(), time.process_time(), time.time()
-    Vs = _read(path, faces, a, e)
+    Vs = _read(solver, path, faces, a, e)
     out, d = solver.solve(a, Vs, W, keys)
     return Vs, out, d, (time.perf_counter() - t, time.process_time() - c, os.getpid(), t_abs, time.time())
 
@@ -113,7 +118,7 @@ def _warm(solver, path, faces, f, W, keys):
     start, timed apart.  ``f`` must be a frame that is reconstructed, else the kernels are loaded by the
     first real task (measured: the 2-worker stage then paid every kernel load twice)."""
     t = time.perf_counter()
-    Vs = _read(path, faces, f, f + 1)
+    Vs = _read(solver, path, faces, f, f + 1)
     out, _ = solver.solve(f, Vs, W, keys)
     if solver.refine_limit > 0:
         solver.refine(Vs, out, np.ones(1, np.int64))
@@ -130,9 +135,14 @@ def _finish_task(solver, res, its, store, a, dtype):
     if its is not None and its.any():
         solver.refine(Vs, out, its)
     if store is not None:
-        import zarr
+        def open_out():
+            import zarr
 
-        zarr.open_group(str(store), mode="r+")["vertices"][a : a + out.shape[0]] = out.astype(dtype)
+            return zarr.open_group(str(store), mode="r+")["vertices"]
+
+        # opened once per worker and run: opening the group reads its metadata (measured 4-9 ms CPU, up to
+        # 280 ms of wall under load, per chunk of ~200 ms)
+        _opened(solver, ("out", str(store)), open_out)[a : a + out.shape[0]] = out.astype(dtype)
         out = None
     return out, (time.perf_counter() - t, time.process_time() - c, os.getpid(), t_abs, time.time())
 

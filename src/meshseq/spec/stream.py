@@ -16,7 +16,9 @@ vertices (``k`` of them), not by the number of frames:
    :meth:`.paths.RotationPaths.settle`), and the keyframe rotation logs and weights as ``propagate``
    computes them;
 4. a second pass reads each chunk, reconstructs its frames with the one factorization
-   (:class:`ChunkSolver`, the same code in-process and on Dask workers), refines the frames whose
+   (:class:`ChunkSolver`, the same code in-process and on Dask workers; in-process with the right-hand
+   sides pass 1 computed for the rotation paths, kept in a temporary file up to :data:`RHS_KEEP_BYTES`),
+   refines the frames whose
    sampled distortion exceeds ``refine_target`` times the keyframes' (:mod:`.refine`; a frame's ALS
    count depends on its neighbours' distortion within :data:`LOOKAHEAD` frames, so a chunk is
    written once the next one is reconstructed) and appends it to an appending writer
@@ -238,6 +240,7 @@ class ChunkSolver:
     def __getstate__(self):
         d = dict(self.__dict__)
         d["_system"] = None  # rebuilt (factored) by the process that uses it
+        d.pop("_io", None)  # a worker's open input and output (spacetime.distributed)
         return d
 
     @property
@@ -438,7 +441,8 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
     dict
         A report: ``frames``, ``vertices``, ``keyframes``, ``frames_reconstructed``, ``chunk_frames``,
         ``max_constraint_error`` (handles at keyframes, absolute), ``refined`` (frames, iterations),
-        ``handle_paths`` (what ran, and why eq. (5) paths when so), ``resumed_from``, ``timings``.
+        ``handle_paths`` (what ran, and why eq. (5) paths when so), ``resumed_from``, ``kept_rhs_bytes`` /
+        ``kept_rhs_spilled`` (pass 1's right-hand sides kept for pass 2, and whether in a file), ``timings``.
     """
     t_all = time.perf_counter()
     _cap_arenas()  # before the input is opened: zarr's threads, numba's, start from here on
@@ -664,8 +668,9 @@ def stream_edit(inp, spec, out, chunk_frames: int | None = None, progress: Calla
             "chunk_frames": size, "max_constraint_error": err,
             "keyframe_starts": {str(keep[int(k)]): v for k, v in ed.keyframe_starts.items()},
             "handle_paths": "rotations" if paths is not None else "curve", "handle_paths_reason": reason,
-            "refined": refined, "refine_limit": limit,
-            "kept_rhs_bytes": 0 if kept is None else kept.T * kept.row, "kept_rhs_spilled": kept is not None and kept.spilled, "resumed_from": start, "moved_vertices": int(ids.size),
+            "refined": refined, "refine_limit": limit, "resumed_from": start, "moved_vertices": int(ids.size),
+            "kept_rhs_bytes": 0 if kept is None else kept.T * kept.row,
+            "kept_rhs_spilled": kept is not None and kept.spilled,
             "streamed_solver": dict(ed.stream_overrides),
             # refine.repair_folds needs the frames around a fold at once: keyframes only when streamed
             "fold_repair": "keyframes", "timings": timings, "output": [str(p) for p in w.files]}
