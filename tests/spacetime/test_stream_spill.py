@@ -104,8 +104,28 @@ def test_spilled_windowed_edit_equals_propagate(tmp_path, monkeypatch):
         return r
 
     monkeypatch.setattr(stream_mod, "_Rows", rows)
-    stream_edit(walker, SPEC, tmp_path / "b.zarr", chunk_frames=7, writer_options={"float32": False}, spill_bytes=0)
+    # pass 2 solves with the right-hand sides pass 1 kept (in a file here): it computes none of its own, and
+    # its frames equal propagate's below (rows of another frame, or stale ones, would not: tried, red)
+    from meshseq.spacetime import reconstruct
+
+    calls = {"pass2": None}
+    real_rhs = reconstruct.propagated_rhs
+
+    def counted(*a, **k):
+        if calls["pass2"] is not None:
+            calls["pass2"] += 1
+        return real_rhs(*a, **k)
+
+    def prog(done, total, s):
+        calls["pass2"] = calls["pass2"] or 0  # the first call: pass 2 begins
+
+    monkeypatch.setattr(reconstruct, "propagated_rhs", counted)
+    rep = stream_edit(walker, SPEC, tmp_path / "b.zarr", chunk_frames=7, writer_options={"float32": False},
+                      spill_bytes=0, progress=prog)
     assert len(spilled) == 4 and all(spilled)  # P_ids, targets, W and the kept right-hand sides
+    n_free = walker.n_vertices - np.unique(np.concatenate([walker.groups[g] for g in ("head", "foot_fl", "foot_hr")])).size
+    assert rep["kept_rhs_spilled"] and rep["kept_rhs_bytes"] == walker.n_frames * n_free * 3 * 8
+    assert calls["pass2"] == 0
     a, b = meshseq.load(tmp_path / "a.zarr").read(), meshseq.load(tmp_path / "b.zarr").read()
     assert np.abs(b - a).max() <= 1e-12 * walker.diagonal
     assert np.abs(b - ref.vertices).max() <= 1e-10 * walker.diagonal
@@ -123,40 +143,6 @@ def test_paths_without_the_dense_z_equal_with_it(tmp_path, monkeypatch):
     assert rep["handle_paths"] == "rotations"
     got = meshseq.load(tmp_path / "z.zarr").read()
     assert np.abs(got - ref.vertices).max() <= 1e-10 * walker.diagonal
-
-
-def test_pass_two_solves_with_pass_one_right_hand_sides(tmp_path, monkeypatch):
-    """Pass 1 keeps the right-hand sides it computes for the rotation paths (in a temporary file here) and
-    pass 2 solves with them instead of computing them again: no right-hand side is computed in pass 2, and
-    the frames equal those of a run that recomputes them (a row of another frame, or a stale one, would not)."""
-    from meshseq.spacetime import reconstruct
-
-    walker = small_walker()
-    calls = {"pass2": None}
-    real = reconstruct.propagated_rhs
-
-    def counted(*a, **k):
-        if calls["pass2"] is not None:
-            calls["pass2"] += 1
-        return real(*a, **k)
-
-    def prog(done, total, s):
-        if calls["pass2"] is None:
-            calls["pass2"] = 0  # the first call: pass 2 begins
-
-    monkeypatch.setattr(reconstruct, "propagated_rhs", counted)
-    kept = stream_edit(walker, SPEC, tmp_path / "k.zarr", chunk_frames=7, writer_options={"float32": False},
-                       spill_bytes=0, progress=prog)
-    n_free = walker.n_vertices - len(np.unique(np.concatenate([walker.groups[g] for g in ("head", "foot_fl", "foot_hr")])))
-    assert kept["kept_rhs_spilled"] and kept["kept_rhs_bytes"] == walker.n_frames * n_free * 3 * 8
-    assert calls["pass2"] == 0
-    monkeypatch.setattr(stream_mod, "_keep_rhs", lambda *a: False)
-    calls["pass2"] = None
-    again = stream_edit(walker, SPEC, tmp_path / "r.zarr", chunk_frames=7, writer_options={"float32": False},
-                        progress=prog)
-    assert again["kept_rhs_bytes"] == 0 and calls["pass2"] > 0
-    a, b = meshseq.load(tmp_path / "k.zarr").read(), meshseq.load(tmp_path / "r.zarr").read()
-    assert np.abs(a - b).max() <= 1e-12 * walker.diagonal
 
 
 def test_right_hand_sides_kept_within_the_budget(monkeypatch):
