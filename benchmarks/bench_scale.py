@@ -379,7 +379,7 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
             "keyframes": [{"frame": int(0.2 * T), "handles": {"head": {"translate": [0, 0.3, 0.1]}}},
                           {"frame": int(0.7 * T), "handles": {"head": {"translate": [0.1, -0.2, 0]}}}]}
     runs = {"in-process": [], "1 worker": [], "2 workers": [], "2 workers, Dask's queuing": [],
-            "2 workers, Dask's placement": []}
+            "2 workers, client's placement": []}
     cpus = {k: [] for k in runs}
     clients = {k: [] for k in runs}  # the client process's CPU in the stage (with a LocalCluster, the scheduler's too)
     busies = {k: [] for k in runs}  # the least busy worker's share of the stage spent in tasks
@@ -394,13 +394,13 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         stream_copy(lazy, src, chunk_frames=chunk)
         for r in range(repeat):
             for label, w in (("in-process", None), ("1 worker", 1), ("2 workers", 2), ("2 workers, Dask's queuing", 2),
-                             ("2 workers, Dask's placement", 2)):
+                             ("2 workers, client's placement", 2)):
                 out = Path(d) / f"o{r}{w}.zarr"
                 import meshseq.spacetime.distributed as dist
 
                 sat, place = dist.SATURATION, dist.PLACE_CHUNKS
                 dist.SATURATION = 1.1 if "queuing" in label else sat  # Dask's default worker-saturation, the peer
-                dist.PLACE_CHUNKS = "placement" not in label  # the scheduler places the chunks, the other peer
+                dist.PLACE_CHUNKS = "placement" in label  # the client places the chunks (off by default)
                 try:
                     rep = stream_edit(str(src), spec, out, chunk_frames=chunk, workers=w)
                 finally:
@@ -485,8 +485,8 @@ def bench_dask(K: int, T: int, chunk: int, repeat: int, res: float, write_doc: b
         "",
         "Client CPU = this process's CPU in the stage (the LocalCluster's scheduler runs in it, on the same 2 cores); "
         "least busy worker = the share of the stage the idler worker spent in tasks (1.00: never waiting); "
-        "\"Dask's placement\" = the scheduler places the chunks (`distributed.PLACE_CHUNKS = False`), the others: the "
-        "client puts each on the worker with the fewest in flight.",
+        "\"client's placement\" = the client puts each chunk on the worker with the fewest in flight "
+        "(`MESHSEQ_DASK_PLACE=1`); the others: Dask's scheduler places them (the default).",
         "",
         f"2 workers / 1 worker: **x{speedup:.2f}** (bar: ≥ 1.7). What the machine gave two workers during the run: "
         f"x{capacity:.2f} (a pure-Python loop, 3 tasks on one worker vs 3 on each of two, same cluster). Scheduler overhead, 2-worker cluster: "

@@ -101,7 +101,7 @@ def test_dask_two_workers_equal_in_process(tmp_path, walker, refined_ref):
     rep = stream_edit(tmp_path / "in.zarr", SPEC, tmp_path / "d.zarr", chunk_frames=5, writer_options=F64,
                       refine_target=0.1, workers=2)
     assert rep["timings"]["dask"]["workers"] == 2
-    # the client placed the chunks on both workers (each spent part of the stage in tasks)
+    # both workers got chunks (each spent part of the stage in tasks)
     busy = rep["timings"]["dask"]["worker_busy"]
     assert len(busy) == 2 and all(0 < b <= 1.0 for b in busy.values())
     assert rep["refined"] == {"frames": int(np.count_nonzero(counts)), "iterations": int(counts.sum())}

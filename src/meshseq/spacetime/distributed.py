@@ -5,8 +5,8 @@ Imported only when ``--workers`` / ``--scheduler`` is given: the default run nev
 * The :class:`~meshseq.spec.stream.ChunkSolver` (keyframe rotation logs, interpolation weights,
   which frames to reconstruct; no factorization) is sent to every worker once (``scatter(broadcast=True)``);
   each worker process factors the system the first time it needs it and keeps it.
-* The client places each chunk on the worker with the fewest chunks in flight (:data:`PLACE_CHUNKS`), not
-  Dask's root-task heuristic, which can send runs of chunks to one worker.
+* Dask's scheduler places the chunks; :data:`PLACE_CHUNKS` has the client place them itself instead (not
+  faster in the runs measured so far).
 * A task is one chunk: the worker opens the input (a zarr store, PC2 / MDD cache or OBJ sequence on a
   path every worker sees) and reads its frames itself; the scheduler carries only the task's small
   arguments, the moved handles' positions of the chunk (``chunk x k x 3`` float64) and a keyframe
@@ -41,9 +41,11 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_TH
 #: per worker on the scheduler); ``MESHSEQ_DASK_SATURATION`` overrides it (the benchmark compares both)
 SATURATION = float(os.environ.get("MESHSEQ_DASK_SATURATION", "inf"))
 
-#: the client places each chunk on a worker (:func:`run_chunks`); False leaves it to Dask's scheduler (the
-#: benchmark's peer)
-PLACE_CHUNKS = True
+#: True: the client places each chunk on the worker with the fewest in flight (:func:`run_chunks`); False (the
+#: default): Dask's scheduler places them.  Measured at load ~10 (27k x 192, chunks of 16, one run each): 1 worker
+#: 7.97 s, 2 workers placed by the client 8.36 s, by Dask 5.06 s; under load 18-21 the workers' busy shares were
+#: 0.85 / 0.80 (client) against 0.90 / 0.87 (Dask).  Kept for the quiet re-run (``MESHSEQ_DASK_PLACE=1``)
+PLACE_CHUNKS = os.environ.get("MESHSEQ_DASK_PLACE", "").strip() in ("1", "true", "yes")
 
 
 def client_for(workers: int | None = None, scheduler: str | None = None):
@@ -177,7 +179,7 @@ def run_chunks(w, solver, starts, size, T, path, faces, W, keys_of, d, counts=No
         ts, cs, ms = time.perf_counter(), time.process_time(), time.thread_time()
         ends = [min(a + size, T) for a in starts]
         window = 2 * n_workers + 2
-        # each chunk goes to the worker with the fewest solves in flight per thread, at most 2 per thread + 1
+        # PLACE_CHUNKS: each chunk goes to the worker with the fewest solves in flight per thread, at most 2 per thread + 1
         # queued there, so that a worker starts its next solve without a round trip to the scheduler, and its
         # finishing task follows it.  Left to the scheduler, the solves are "root-ish" (a group bigger than twice
         # the threads, one scattered dependency) and Dask assigns them in runs to one worker: measured, with the
