@@ -178,3 +178,54 @@ def test_a_marker_on_a_rim_takes_the_triangle_facing_like_its_neighbours():
     assert N[f2[marker], 2] > 0.99  # the top
     assert np.linalg.norm(P2[marker] - Vt[corner]) < 1e-6 * 2.0
     assert np.allclose(np.einsum("k,kd->d", b2[marker], Vt[Ft[f2[marker]]]), P2[marker], atol=1e-12)
+
+
+def test_restart_turns_back_what_the_edge_cap_held(mirrored):
+    """The restart (``untangle_restart``): a first run whose edge cap holds the mirrored cap's points (every
+    fold stays) is untangled by a second one without the cap; the same restart with the cap kept leaves them."""
+    V, F, loc, face, pts, fixed, _, _ = mirrored
+    f1, _, P1, h1 = untangle_surface(pts, face, F, V, loc, fixed=fixed, rounds=1, global_rounds=0, edge_cap=1.2,
+                                     inner=30)
+    centre = V.mean(0)
+
+    def folds(P):  # against the sphere's outward normal
+        n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        return int(np.sum(np.einsum("ij,ij->i", n, P[F].mean(1) - centre) <= 0))
+
+    assert folds(P1) > 100  # the cap held them
+    _, _, P2, h2 = injective.untangle_restart(P1, f1, F, V, loc, fixed=fixed, rounds=4, inner=30)
+    assert folds(P2) == 0 and h2[-1]["folds"] == 0
+    assert np.sqrt(igl.point_mesh_squared_distance(P2, *_sphere(loc))[0]).max() < 1e-12  # on the target
+    _, _, P3, _ = injective.untangle_restart(P1, f1, F, V, loc, fixed=fixed, rounds=1, inner=30, edge_cap=1.2)
+    assert folds(P3) > 100
+
+
+def _sphere(loc):
+    return loc.V, loc.F
+
+
+def test_far_chords_moves_long_edges_away_from_folds():
+    """With ``far_chords`` the rounds after the global ones also move the triangles whose chords are far from
+    the target, where there is no fold: the grid's edges across the valley come down into it; without it
+    nothing moves (no fold, no global round)."""
+    Vt, Ft = _valley(61, 21)
+    Vs, Fs = grid(11, 6, size=(1.0, 1.0))
+    Vs = Vs - [0.5, 0.5, 0]
+    loc = SurfaceLocator(Vt, Ft)
+    face, _, pts, _ = loc.query(Vs)
+    E = _edges(Fs)
+    diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
+    fixed = np.array([0, 10, len(Vs) - 1, len(Vs) - 11])
+
+    def chord(P):
+        Q = np.concatenate([0.5 * (P[E[:, 0]] + P[E[:, 1]]), P[Fs].mean(1)])
+        return float(np.sqrt(igl.point_mesh_squared_distance(Q, Vt, Ft)[0]).max()) / diag
+
+    before = chord(pts)
+    kw = dict(fixed=fixed, rounds=3, global_rounds=0, rings=1)
+    _, _, P1, _ = untangle_surface(pts, face, Fs, Vs, loc, far_chords=True, **kw)
+    _, _, P0, _ = untangle_surface(pts, face, Fs, Vs, loc, **kw)
+    assert chord(P1) < 0.7 * before
+    assert np.abs(P0 - pts).max() < 1e-9 * diag
+    n = np.cross(P1[Fs[:, 1]] - P1[Fs[:, 0]], P1[Fs[:, 2]] - P1[Fs[:, 0]])
+    assert np.all(n[:, 2] > 0)

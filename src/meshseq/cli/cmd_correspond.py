@@ -16,6 +16,7 @@ import typer
 from ..core._fileutil import write_json
 from ..core.errors import UsageError
 from ..correspond import correspond, read_markers, resample
+from ..correspond.injective import RESTART_ROUNDS
 from ..correspond.injective import ROUNDS as SURFACE_ROUNDS
 from ..correspond.surface_map import REPAIRS, UNTANGLE_ROUNDS
 from ..io import files_read
@@ -36,6 +37,7 @@ def correspond_command(
     repair: str = typer.Option("surface", "--repair", help="Fold repair after the projection: 'surface' (tangential smoothing, then the global untangling on the target surface; the default), 'smooth' (the smoothing alone) or 'none'."),
     repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of the tangential smoothing (0: none)."),
     surface_rounds: Optional[int] = typer.Option(None, "--surface-rounds", min=0, help=f"Outer rounds of the surface untangling (default {SURFACE_ROUNDS}; it stops once no fold is left)."),
+    restart_rounds: int = typer.Option(RESTART_ROUNDS, "--restart-rounds", min=0, help="Rounds of the surface untangling's restart from its best map (fresh barrier, no edge cap, the folds and the far chords moved; 0: none)."),
     all_frames: bool = typer.Option(False, "--all-frames", help="Also untangle the map in every other target frame, where the target bends under it (slower: a few more rounds over all frames)."),
     report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
     force: bool = ForceOption,
@@ -55,7 +57,7 @@ def correspond_command(
     with progress("registering", total=None):
         smap = correspond(src, tgt, m, frame=frame, target_frame=target_frame, motion=not no_motion,
                           untangle_rounds=repair_rounds, repair=repair, surface_rounds=surface_rounds,
-                          all_frames=all_frames)
+                          all_frames=all_frames, restart_rounds=restart_rounds)
     smap.save(out)
     if rem is not None:
         save_output(resample(tgt, smap), rem, force, inputs=reads)

@@ -41,7 +41,7 @@ from ..geometry import adjacency_matrix, face_normals, vertex_normals
 from .closest import SurfaceLocator, point_triangle
 from .untangle import folded_faces
 
-__all__ = ["untangle_surface", "surface_energy", "ROUNDS", "LAMBDA"]
+__all__ = ["untangle_surface", "untangle_restart", "surface_energy", "ROUNDS", "LAMBDA", "RESTART_ROUNDS"]
 
 #: outer rounds (L-BFGS + reprojection) at most
 ROUNDS = 40
@@ -75,6 +75,15 @@ FRAME_RINGS = 3
 #: below this (folded, or close to it), its points carried there by the affine map of the target
 #: triangle they lie on (exact at the points, linear around them)
 FRAME_MARGIN = 0.25
+#: the restart (:func:`untangle_restart`): rounds, rings moved around the folded and far-chord triangles,
+#: and the chord weight.  The first run's last rounds stall once ε is small (the barrier holds the
+#: inverted triangles' corners) and its edge cap keeps the corners of the hock's long triangles from
+#: crossing; a second run from its best map, with ε started afresh, no edge cap (the chord term, ten
+#: times stronger, keeps long edges near the surface instead) and the far chords moved too, turns them
+#: back.  Horse -> elephant, from the same map: folds at frame 0 6 -> 2, max distance 2.51 % -> 2.17 %
+RESTART_ROUNDS = 20
+RESTART_RINGS = 8
+RESTART_CHORD_WEIGHT = 100.0
 
 
 def _plane_bases(N):
@@ -206,7 +215,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                      rings: int | None = RINGS, marker_slack: float = MARKER_SLACK, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
                      frames=None, frame_rounds: int = FRAME_ROUNDS, frame_rings: int = FRAME_RINGS,
                      frame_margin: float = FRAME_MARGIN, trust: float = TRUST, edge_cap: float = EDGE_CAP,
-                     log=None):
+                     far_chords: bool = False, log=None):
     """Untangle the surface ``(P, F)`` lying on ``locator``'s mesh, moving its points along that surface.
 
     Parameters
@@ -235,6 +244,10 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         The chord term (:data:`CHORD_WEIGHT`, :data:`CHORD_TOL`; weight 0: none).
     trust, edge_cap : float
         The trust radius and the edge cap, in median edges (:data:`TRUST`, :data:`EDGE_CAP`).
+    far_chords : bool
+        After the global rounds, also move the triangles with a centre or an edge midpoint farther than
+        ``chord_tol`` from the target (and ``rings`` rings around them), not only the folded ones: the chord
+        term then shortens long edges away from the folds too (the restart of :func:`untangle_restart`).
     frames : (K, p, 3) float64, optional
         Other frames of the target (same connectivity as ``locator``'s mesh): after the ``rounds`` at the
         map's frame, ``frame_rounds`` more (from the best map so far, moving the folds of any frame and
@@ -328,6 +341,8 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         if multi:  # the folds of the other frames too
             det_k = det_next if det_next is not None else others.dets(face, bary, F, Rinv, area, lam)
             bad[F[(det_k <= 0).any(0)].ravel()] = True
+        if far_chords and chord_weight > 0 and not (r < global_rounds or rings is None):
+            bad[F[_far_faces(P, edges, F, locator, chord_tol * diag)].ravel()] = True
         if r < global_rounds or rings is None:
             mov = allowed & ~is_marker
         else:  # the folded triangles (det J <= 0 in their planes) and `rings` rings around them
@@ -450,6 +465,19 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
     face, bary, P = _unambiguous(P, face, bary, locator, Nt, np.where(mk)[0], steps=(1e-6, 1e-4))
     face, bary, P = _unambiguous(P, face, bary, locator, Nt, np.where(~mk)[0])
     return face, bary, P, history
+
+
+def untangle_restart(P, face, F, V_source, locator: SurfaceLocator, fixed=(), V_reference=None,
+                     rounds: int = RESTART_ROUNDS, rings: int = RESTART_RINGS,
+                     chord_weight: float = RESTART_CHORD_WEIGHT, **kw):
+    """A second :func:`untangle_surface` from a map it returned: ε started afresh, every round moving the
+    folded triangles and those with a chord farther than ``chord_tol`` from the target (and ``rings``
+    rings), no edge cap, a stronger chord term (:data:`RESTART_ROUNDS`).  It keeps the round with the
+    fewest folds, never more than it was given.  Other keywords go to :func:`untangle_surface`
+    (``frames`` then untangles in the other frames after these rounds)."""
+    kw.setdefault("edge_cap", np.inf)
+    return untangle_surface(P, face, F, V_source, locator, fixed=fixed, V_reference=V_reference, rounds=rounds,
+                            global_rounds=0, rings=rings, chord_weight=chord_weight, far_chords=True, **kw)
 
 
 def _marker_faces(P, face, bary, F, fixed, locator, Nt):
@@ -582,6 +610,18 @@ def _unambiguous(P, face, bary, locator, Nt, ids=None, steps=(0.02, 0.05, 0.1, 0
         P[amb[ok]], bary[amb[ok]] = Q[ok], W[ok]
         amb = amb[~ok]
     return face, bary, P
+
+
+def _far_faces(P, edges, F, locator, tol):
+    """Boolean per triangle of ``(P, F)``: its centre or one of its edge midpoints is farther than ``tol``
+    from the target surface."""
+    far = locator.query(P[F].mean(1))[3] > tol
+    e_far = locator.query(0.5 * (P[edges[:, 0]] + P[edges[:, 1]]))[3] > tol
+    n = len(P)
+    key = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    ek = edges[:, 0] * n + edges[:, 1]
+    hit = np.isin(key[:, 0] * n + key[:, 1], ek[e_far]).reshape(3, -1).any(0)
+    return far | hit
 
 
 def _chords(P, edges, F, locator, tol, mov):

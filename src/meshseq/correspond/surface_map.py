@@ -19,7 +19,7 @@ from ..core._fileutil import atomic_path
 from ..geometry import face_normals
 from .closest import SurfaceLocator
 from .register import DEFAULT_STAGES, Registration
-from .injective import untangle_surface
+from .injective import RESTART_ROUNDS, untangle_restart, untangle_surface
 from .untangle import folded_faces, untangle
 
 __all__ = ["SurfaceMap", "correspond", "resample", "count_folds", "folded_faces", "fold_clusters", "MAP_FORMAT"]
@@ -151,7 +151,8 @@ def fold_clusters(F, folded, V_source, markers, top: int = 8) -> list:
 
 def correspond(source, target, markers, frame: int = 0, target_frame: int | None = None, motion: bool | int = True,
                stages=None, untangle_rounds: int = UNTANGLE_ROUNDS, repair: str = "surface",
-               surface_rounds: int | None = None, all_frames: bool = False) -> SurfaceMap:
+               surface_rounds: int | None = None, all_frames: bool = False,
+               restart_rounds: int = RESTART_ROUNDS) -> SurfaceMap:
     """Register the source onto the target surface and map every source vertex onto it.
 
     Parameters
@@ -184,6 +185,10 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         :func:`~meshseq.correspond.injective.untangle_surface`'s ``frames``).  Off by default: on horse ->
         elephant its 6 rounds removed a third of the other frames' folds (~1,330 -> 868) but raised frame
         0's from 7 to 20 and doubled the untangling's time (docs/advanced.md, the fifth pass).
+    restart_rounds : int
+        Rounds of the surface untangling's restart (:func:`~meshseq.correspond.injective.untangle_restart`:
+        from its best map, ε afresh, the folded and far-chord triangles and 8 rings, no edge cap); 0: none.
+        It runs only where folds or chords farther than 1 % of the diagonal are left.
 
     Returns
     -------
@@ -225,9 +230,16 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         t2 = time.perf_counter()
         kw = {} if surface_rounds is None else {"rounds": int(surface_rounds)}
         others = np.delete(target.vertices, tf, axis=0) if all_frames else None
+        # with a restart, the other frames (if any) join after it
         face, bary, pts, sh = untangle_surface(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V,
-                                               frames=others, **kw)
-        surface = {"rounds": len(sh), "folds": [h["folds"] for h in sh],
+                                               frames=None if restart_rounds > 0 else others, **kw)
+        first = len(sh)
+        if restart_rounds > 0:
+            face, bary, pts, sh2 = untangle_restart(pts, face, Fs, Vs, loc, fixed=markers.source, V_reference=res.V,
+                                                    rounds=int(restart_rounds), frames=others)
+            sh = sh + sh2
+        surface = {"rounds": len(sh), "restart_from": first if restart_rounds > 0 else None,
+                   "folds": [h["folds"] for h in sh],
                    "frame_folds": [h["frame_folds"] for h in sh if h["frame_folds"] is not None],
                    "min_det": sh[-1]["min_det"] if sh else None, "seconds": round(time.perf_counter() - t2, 3)}
     # how far the repair moved vertices along the target (from their closest points)
