@@ -6,7 +6,8 @@ first: for the map, a similarity fit on the markers (Umeyama) and then each hors
 point on the elephant (libigl AABB); for the morph, the linear blend of positions.  Quality is
 measured the same way for both (libigl distances; folds against the target normals; mean second
 difference over the inputs').  One run each: the machine is shared and loaded, so the wall times
-are inflated; CPU time is this process's.
+are inflated; CPU time is this process's.  ``--all-frames`` adds the opt-in row untangled in every frame
+(one more correspondence).
 """
 
 from __future__ import annotations
@@ -78,7 +79,8 @@ def main() -> None:
     markers = read_markers(ROOT / "examples" / "morph" / "horse_elephant_markers.toml")
     load_avg = os.getloadavg()[0]
     smap, wall, cpu = _timed(lambda: correspond(H, E, markers))
-    every, o_wall, o_cpu = _timed(lambda: correspond(H, E, markers, all_frames=True))
+    # the opt-in row costs a correspondence (minutes on a loaded machine): on request (--all-frames)
+    every = _timed(lambda: correspond(H, E, markers, all_frames=True)) if "--all-frames" in sys.argv else None
     bare, b_wall, b_cpu = _timed(lambda: correspond(H, E, markers, repair="none"))
 
     def naive():
@@ -94,10 +96,12 @@ def main() -> None:
     peer, p_wall, p_cpu = _timed(naive)
     frames = range(0, 48, 6)
     rows = []
-    for label, m, w, c in (("ours: registration + projection + smoothing + surface untangling (default)", smap, wall, cpu),
-                           ("ours, also untangled in every other frame (all_frames=True, `--all-frames`)", every, o_wall, o_cpu),
-                           ("ours without fold repair (repair='none')", bare, b_wall, b_cpu),
-                           ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)):
+    cases = [("ours: registration + projection + smoothing + surface untangling and its restart (default)", smap, wall, cpu)]
+    if every is not None:
+        cases.append(("ours, also untangled in every other frame (all_frames=True, `--all-frames`)", *every))
+    cases += [("ours without fold repair (repair='none')", bare, b_wall, b_cpu),
+              ("peer: similarity on the markers + closest point", peer, p_wall, p_cpu)]
+    for label, m, w, c in cases:
         P = m.apply(E.vertices)
         mean, mx, folds, folds_any = _quality(P, H.faces, E, E.faces, frames)
         err = np.linalg.norm(P[0][markers.source] - E.vertices[0][markers.target], axis=1).max() / E.diagonal
@@ -121,7 +125,11 @@ def main() -> None:
     md = "\n".join([
         "## correspond: horse_gallop → elephant_gallop (8,431 onto 42,321 vertices)",
         "",
-        f"{machine()}; load average {load_avg:.1f} at the start (a shared machine: wall times inflated).",
+        f"{machine()}; load average {load_avg:.1f} at the start, {os.getloadavg()[0]:.1f} at the end (a shared machine: "
+        "wall times inflated).",
+        f"The default's parts (wall): registration {smap.report['registration_seconds']:.1f} s, smoothing "
+        f"{smap.report['untangle_seconds']:.1f} s, surface untangling with its restart "
+        f"{(smap.report['surface_untangle'] or {}).get('seconds', 0.0):.1f} s.",
         f"{len(markers.names)} markers (examples/morph/horse_elephant_markers.toml). Distances: the remeshed surface (vertices and",
         "triangle centres) to the true elephant, worst of 8 frames, relative to the diagonal; folds at frame 0 and the",
         "worst of the 8 frames (0, 6, ..., 42).",

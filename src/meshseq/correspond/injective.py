@@ -78,9 +78,10 @@ FRAME_MARGIN = 0.25
 #: the restart (:func:`untangle_restart`): rounds, rings moved around the folded and far-chord triangles,
 #: and the chord weight.  The first run's last rounds stall once ε is small (the barrier holds the
 #: inverted triangles' corners) and its edge cap keeps the corners of the hock's long triangles from
-#: crossing; a second run from its best map, with ε started afresh, no edge cap (the chord term, ten
-#: times stronger, keeps long edges near the surface instead) and the far chords moved too, turns them
-#: back.  Horse -> elephant, from the same map: folds at frame 0 6 -> 2, max distance 2.51 % -> 2.17 %
+#: crossing; a second run from its best map, with ε started afresh and no edge cap (the chord term, ten
+#: times stronger, keeps long edges near the surface instead), turns most of them back.  Horse ->
+#: elephant, from the same map: folds at frame 0 6 -> 2, max distance 2.51 % -> 2.17 % (chord weight
+#: 10 instead: max 3.08 %; 1,000: 17 folds; 300 and tolerance 0.8 %: 4 folds; 30 rounds: the same 2)
 RESTART_ROUNDS = 20
 RESTART_RINGS = 8
 RESTART_CHORD_WEIGHT = 100.0
@@ -215,7 +216,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
                      rings: int | None = RINGS, marker_slack: float = MARKER_SLACK, chord_weight: float = CHORD_WEIGHT, chord_tol: float = CHORD_TOL,
                      frames=None, frame_rounds: int = FRAME_ROUNDS, frame_rings: int = FRAME_RINGS,
                      frame_margin: float = FRAME_MARGIN, trust: float = TRUST, edge_cap: float = EDGE_CAP,
-                     far_chords: bool = False, log=None):
+                     far_chords: bool = False, far_tol: float | None = None, log=None):
     """Untangle the surface ``(P, F)`` lying on ``locator``'s mesh, moving its points along that surface.
 
     Parameters
@@ -246,8 +247,9 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
         The trust radius and the edge cap, in median edges (:data:`TRUST`, :data:`EDGE_CAP`).
     far_chords : bool
         After the global rounds, also move the triangles with a centre or an edge midpoint farther than
-        ``chord_tol`` from the target (and ``rings`` rings around them), not only the folded ones: the chord
-        term then shortens long edges away from the folds too (the restart of :func:`untangle_restart`).
+        ``far_tol`` (default ``chord_tol``; relative to the target's diagonal) from the target, and ``rings``
+        rings around them, not only the folded ones: the chord term then shortens long edges away from the
+        folds too.
     frames : (K, p, 3) float64, optional
         Other frames of the target (same connectivity as ``locator``'s mesh): after the ``rounds`` at the
         map's frame, ``frame_rounds`` more (from the best map so far, moving the folds of any frame and
@@ -342,7 +344,7 @@ def untangle_surface(P, face, F, V_source, locator: SurfaceLocator, fixed=(), fr
             det_k = det_next if det_next is not None else others.dets(face, bary, F, Rinv, area, lam)
             bad[F[(det_k <= 0).any(0)].ravel()] = True
         if far_chords and chord_weight > 0 and not (r < global_rounds or rings is None):
-            bad[F[_far_faces(P, edges, F, locator, chord_tol * diag)].ravel()] = True
+            bad[F[_far_faces(P, edges, F, locator, (chord_tol if far_tol is None else far_tol) * diag)].ravel()] = True
         if r < global_rounds or rings is None:
             mov = allowed & ~is_marker
         else:  # the folded triangles (det J <= 0 in their planes) and `rings` rings around them
@@ -471,13 +473,15 @@ def untangle_restart(P, face, F, V_source, locator: SurfaceLocator, fixed=(), V_
                      rounds: int = RESTART_ROUNDS, rings: int = RESTART_RINGS,
                      chord_weight: float = RESTART_CHORD_WEIGHT, **kw):
     """A second :func:`untangle_surface` from a map it returned: ε started afresh, every round moving the
-    folded triangles and those with a chord farther than ``chord_tol`` from the target (and ``rings``
-    rings), no edge cap, a stronger chord term (:data:`RESTART_ROUNDS`).  It keeps the round with the
-    fewest folds, never more than it was given.  Other keywords go to :func:`untangle_surface`
-    (``frames`` then untangles in the other frames after these rounds)."""
+    folded triangles and ``rings`` rings around them, no edge cap, a stronger chord term
+    (:data:`RESTART_ROUNDS`).  It keeps the round with the fewest folds, never more than it was given.
+    Other keywords go to :func:`untangle_surface` (``frames`` then untangles in the other frames after
+    these rounds; ``far_chords`` also moves the triangles with far chords, off by default: on horse ->
+    elephant, at the chord tolerance of 1 %, it moved ~5,000 points a round and left 4 folds against 2, at
+    four times the time)."""
     kw.setdefault("edge_cap", np.inf)
     return untangle_surface(P, face, F, V_source, locator, fixed=fixed, V_reference=V_reference, rounds=rounds,
-                            global_rounds=0, rings=rings, chord_weight=chord_weight, far_chords=True, **kw)
+                            global_rounds=0, rings=rings, chord_weight=chord_weight, **kw)
 
 
 def _marker_faces(P, face, bary, F, fixed, locator, Nt):
