@@ -34,15 +34,15 @@ MARKER_BAR = 0.005
 ENDS_RTOL = 1e-8
 JITTER_BAR = 1.1
 #: NOT the issue's bars (2 % and no fold): guards on today's figures.  42 markers, with the default fold
-#: repair (tangential smoothing, then the untangling on the target surface, correspond.injective): max
-#: 2.55 % over the 48 frames (vertices, centroids, edge midpoints); 6 folds at frame 0 (1,245 with the
-#: smoothing alone, which these guards refuse) and at most 40 in any other frame, where the gallop bends
-#: the elephant under a map made at frame 0 (fifth pass: 6 / 40 again, 1,246 over all 48 frames; max
-#: 2.51 % on the cached registration).  The max is at long horse edges bridging the chest-leg
-#: concavity and the hocks (vertices lie on the surface in every frame; docs/advanced.md)
-SURFACE_MAX_GUARD = 0.028
-FOLD_GUARD_FRAME0 = 15
-FOLD_GUARD_FRAMES = 60
+#: repair (tangential smoothing, then the untangling on the target surface and its restart,
+#: correspond.injective): max 2.05 % over the 48 frames (vertices, centroids, edge midpoints) on the
+#: cached registration; 1 fold at frame 0 (6 without the restart, which the frame-0 guard refuses; 1,245
+#: with the smoothing alone) and at most 41 in any other frame, where the gallop bends the elephant under
+#: a map made at frame 0.  The max is at long horse edges on the front leg and the hocks (vertices lie
+#: on the surface in every frame; docs/advanced.md)
+SURFACE_MAX_GUARD = 0.023
+FOLD_GUARD_FRAME0 = 3
+FOLD_GUARD_FRAMES = 50
 #: the report counts folds on the map's own triangles, this file on libigl's closest ones
 FOLD_REPORT_SLACK = 3
 

@@ -37,7 +37,7 @@ def correspond_command(
     repair: str = typer.Option("surface", "--repair", help="Fold repair after the projection: 'surface' (tangential smoothing, then the global untangling on the target surface; the default), 'smooth' (the smoothing alone) or 'none'."),
     repair_rounds: int = typer.Option(UNTANGLE_ROUNDS, "--repair-rounds", min=0, help="Rounds of the tangential smoothing (0: none)."),
     surface_rounds: Optional[int] = typer.Option(None, "--surface-rounds", min=0, help=f"Outer rounds of the surface untangling (default {SURFACE_ROUNDS}; it stops once no fold is left)."),
-    restart_rounds: int = typer.Option(RESTART_ROUNDS, "--restart-rounds", min=0, help="Rounds of the surface untangling's restart from its best map (fresh barrier, no edge cap, the folds and 8 rings moved; 0: none)."),
+    restart_rounds: int = typer.Option(RESTART_ROUNDS, "--restart-rounds", min=0, help="Rounds of the surface untangling's restart from its best map (fresh barrier, no edge cap; the folds, the chords beyond 1.8 % of the diagonal and 8 rings around them move; 0: none)."),
     all_frames: bool = typer.Option(False, "--all-frames", help="Also untangle the map in every other target frame, where the target bends under it (slower: a few more rounds over all frames)."),
     report: Optional[str] = typer.Option(None, "--report", help="Also write the measurements as JSON."),
     force: bool = ForceOption,

@@ -79,12 +79,17 @@ FRAME_MARGIN = 0.25
 #: and the chord weight.  The first run's last rounds stall once ε is small (the barrier holds the
 #: inverted triangles' corners) and its edge cap keeps the corners of the hock's long triangles from
 #: crossing; a second run from its best map, with ε started afresh and no edge cap (the chord term, ten
-#: times stronger, keeps long edges near the surface instead), turns most of them back.  Horse ->
-#: elephant, from the same map: folds at frame 0 6 -> 2, max distance 2.51 % -> 2.17 % (chord weight
-#: 10 instead: max 3.08 %; 1,000: 17 folds; 300 and tolerance 0.8 %: 4 folds; 30 rounds: the same 2)
+#: times stronger, keeps long edges near the surface instead), turns them back.  Horse -> elephant, from
+#: the same map: folds at frame 0 6 -> 1, max distance 2.51 % -> 2.05 % (with RESTART_FAR; chord weight
+#: 10 instead of 100: 2 folds, max 3.08 %; 1,000: 17 folds; 300 and tolerance 0.8 %: 4 folds)
 RESTART_ROUNDS = 20
 RESTART_RINGS = 8
 RESTART_CHORD_WEIGHT = 100.0
+#: the restart also moves the triangles with a chord farther than this from the target (relative to the
+#: target's diagonal; and RESTART_RINGS rings): long edges away from the folds.  Horse -> elephant: 1 fold
+#: left at frame 0 against 2 without, max 2.05 % against 2.17 %, +60 % of the restart's time; at the chord
+#: tolerance itself (1 %) it moved ~5,000 points a round and left 4 folds
+RESTART_FAR = 0.018
 
 
 def _plane_bases(N):
@@ -474,12 +479,12 @@ def untangle_restart(P, face, F, V_source, locator: SurfaceLocator, fixed=(), V_
                      chord_weight: float = RESTART_CHORD_WEIGHT, **kw):
     """A second :func:`untangle_surface` from a map it returned: ε started afresh, every round moving the
     folded triangles and ``rings`` rings around them, no edge cap, a stronger chord term
-    (:data:`RESTART_ROUNDS`).  It keeps the round with the fewest folds, never more than it was given.
-    Other keywords go to :func:`untangle_surface` (``frames`` then untangles in the other frames after
-    these rounds; ``far_chords`` also moves the triangles with far chords, off by default: on horse ->
-    elephant, at the chord tolerance of 1 %, it moved ~5,000 points a round and left 4 folds against 2, at
-    four times the time)."""
+    (:data:`RESTART_ROUNDS`), and the triangles with a chord farther than :data:`RESTART_FAR` from the
+    target.  It keeps the round with the fewest folds, never more than it was given.  Other keywords go to
+    :func:`untangle_surface` (``frames`` then untangles in the other frames after these rounds)."""
     kw.setdefault("edge_cap", np.inf)
+    kw.setdefault("far_chords", True)
+    kw.setdefault("far_tol", RESTART_FAR)
     return untangle_surface(P, face, F, V_source, locator, fixed=fixed, V_reference=V_reference, rounds=rounds,
                             global_rounds=0, rings=rings, chord_weight=chord_weight, **kw)
 

@@ -187,7 +187,8 @@ def correspond(source, target, markers, frame: int = 0, target_frame: int | None
         0's from 7 to 20 and doubled the untangling's time (docs/advanced.md, the fifth pass).
     restart_rounds : int
         Rounds of the surface untangling's restart (:func:`~meshseq.correspond.injective.untangle_restart`:
-        from its best map, ε afresh, the folded triangles and 8 rings, no edge cap, chord weight 100); 0: none.
+        from its best map, ε afresh, the folded triangles, those with chords beyond 1.8 % of the diagonal, and
+        8 rings around them, no edge cap, chord weight 100); 0: none.
         It stops at once where no fold is left.
 
     Returns
