@@ -81,7 +81,7 @@ FRAME_MARGIN = 0.25
 #: crossing; a second run from its best map, with ε started afresh and no edge cap (the chord term, ten
 #: times stronger, keeps long edges near the surface instead), turns them back.  Horse -> elephant, from
 #: the same map: folds at frame 0 6 -> 1, max distance 2.51 % -> 2.05 % (with RESTART_FAR; chord weight
-#: 10 instead of 100: 2 folds, max 3.08 %; 1,000: 17 folds; 300 and tolerance 0.8 %: 4 folds)
+#: 10 instead of 100: 2 folds, max 3.08 %; 1,000: no better than the start; 300 and tolerance 0.8 %: 4)
 RESTART_ROUNDS = 20
 RESTART_RINGS = 8
 RESTART_CHORD_WEIGHT = 100.0
