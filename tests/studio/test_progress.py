@@ -65,9 +65,9 @@ def test_propagate_status_one_writer_every_stage_in_order(writes, monkeypatch):
         from meshseq.spacetime.editor import Editor
         solve = Editor._canonical_solutions
 
-        def slow_keyframes(self, frames):  # long enough for a clock to tick during the keyframes
+        def slow_keyframes(self, frames, **kw):  # long enough for a clock to tick during the keyframes
             time.sleep(0.8)
-            return solve(self, frames)
+            return solve(self, frames, **kw)
 
         monkeypatch.setattr(Editor, "_canonical_solutions", slow_keyframes)
         st.post("create_handle", vertex=str(int(np.argmin(y))), name="base")
@@ -97,6 +97,11 @@ def test_propagate_status_one_writer_every_stage_in_order(writes, monkeypatch):
     assert idx == sorted(idx), stages
     for s in ("starting", "keyframes", "handle paths", "rotations", "frames", "refinement", "fold check", "report"):
         assert s in stages, (s, stages)
+    # the keyframe solve shows its steps (each ALS iteration and the fold repair: 2 keyframes in one
+    # batch, the start + 10 iterations + the repair), rising to the last
+    kst = [tuple(map(int, t.split(", step ")[1].split(" — ")[0].split(" of "))) for _, t in steps
+           if stage_of(t) == "keyframes" and ", step " in t]
+    assert kst and kst == sorted(kst) and kst[-1][0] == kst[-1][1] == 12 and len(set(kst)) >= 6, kst
     # the frame counts rise to the frames solved, one text per chunk of 4
     frames = [int(t.split()[2]) for _, t in steps if stage_of(t) == "frames"]
     assert frames == sorted(frames) and frames[-1] == seq.n_frames - 2 and len(set(frames)) >= 5, frames
@@ -136,7 +141,7 @@ def test_a_stage_without_steps_shows_its_seconds():
     now = [0.0]
     written = []
     line = ProgressLine(lambda t, v: written.append((t, v)), n_keyframes=1, period=0.01, clock=lambda: now[0]).start()
-    line(stage="keyframes", part=(0, 1))
+    line(stage="keyframes")
     now[0] = 2.4
     t_end = time.monotonic() + 10
     while written[-1][0] != "propagate: solving 1 keyframe(s) — 2 s" and time.monotonic() < t_end:

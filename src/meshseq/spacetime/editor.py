@@ -405,12 +405,12 @@ class Editor:
             self.init_fallback = fallback
         return U, R
 
-    def _solve_keyframes(self, frames, iterations: int, init="method", repair: bool = True):
+    def _solve_keyframes(self, frames, iterations: int, init="method", repair: bool = True, on_step=None):
         """:func:`.keyframes.solve_keyframes` on this editor's system; ``{frame: (U, R)}``."""
         warm = {f: s.U for f, s in self._solutions.items()} if init == "warm" else None
         return solve_keyframes(self.system, self.seq.vertices, frames, self._constraints, self._start,
                                self.keyframe_method, iterations, self._chunk(), init=init, warm=warm,
-                               repair=repair)
+                               repair=repair, on_step=on_step)
 
     def _moved_handles(self, Uk, Vk):
         """:func:`.propagation.moved_handles` of this editor's constrained set."""
@@ -519,11 +519,11 @@ class Editor:
         self._solutions[frame] = _Solution(self._signature(frame), U, R, canonical)
         return U.copy()
 
-    def _canonical_solutions(self, frames):
+    def _canonical_solutions(self, frames, on_step=None):
         todo = [f for f in frames
                 if not (f in self._solutions and self._solutions[f].canonical and self._solutions[f].signature == self._signature(f))]
         if todo:
-            for f, (U, R) in self._solve_keyframes(todo, self.iterations, init="method").items():
+            for f, (U, R) in self._solve_keyframes(todo, self.iterations, init="method", on_step=on_step).items():
                 self._solutions[f] = _Solution(self._signature(f), U, R, True)
         return [self._solutions[f] for f in frames]
 
@@ -536,7 +536,9 @@ class Editor:
         progress : callable, optional
             ``progress(n_done_now, total=None)`` after each chunk of frames (``total`` once, with 0).
             A callback that also takes ``stage`` (and ``part``) hears every stage as it starts and
-            its steps: ``progress(0, stage=name, part=(done, of))`` for ``"keyframes"``,
+            its steps: ``progress(0, stage=name, part=(done, of))`` for ``"keyframes"`` (the keyframe
+            solve's steps: each batch's start, ALS iteration and fold repair; none when every keyframe's
+            solution is kept from before),
             ``"handle paths"``, ``"rotations"``, ``"rotation paths"``, ``"refinement"``, ``"fold check"``, ``"fold repair"``,
             ``"report"``, and the frame counts with ``stage="frames"`` (:func:`staged_progress`).
         report : bool
@@ -565,9 +567,9 @@ class Editor:
         with clock("factor"):
             sys_ = self.system
         # 1. keyframes (cached per keyframe while its targets and the options stay)
-        progress(0, stage="keyframes", part=(0, len(frames)))
+        progress(0, stage="keyframes")
         with clock("keyframes"):
-            sols = self._canonical_solutions(frames)
+            sols = self._canonical_solutions(frames, on_step=lambda d, n: progress(0, stage="keyframes", part=(d, n)))
         Uk, Rk = np.stack([s.U for s in sols]), np.stack([s.R for s in sols])
         kf_idx = np.asarray(frames, dtype=np.int64)
 

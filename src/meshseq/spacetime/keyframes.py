@@ -122,7 +122,8 @@ def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, U: np.ndarray, V: np
 
 
 def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarray, iterations: int,
-                  tol: float = 0.0, repair: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
+                  tol: float = 0.0, repair: bool = True, on_step: Callable | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, list]:
     """Alternating least squares for several keyframes at once.
 
     Parameters
@@ -139,6 +140,9 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     repair : bool
         Finish with :func:`.refine.repair_folds` on keyframes with triangles turned over against the
         original frame (when ``iterations > 0``).
+    on_step : callable, optional
+        ``on_step()`` after each iteration and after the fold repair (progress for a caller that
+        shows it; it does not change the result).
 
     Returns
     -------
@@ -158,6 +162,8 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
             if kc.anchors:
                 _place_anchors(kc, Uc[b], U[b], Vk[b], R[b])
         U = system.solve(Vk, R, Uc)
+        if on_step is not None:
+            on_step()
         e = system.distortion(Vk, U) if tol > 0 else None
         if e is not None:
             energies.append(e)
@@ -174,6 +180,8 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
         # ALS can settle where a few triangles turn over near a handle moved far (.refine.repair_folds);
         # the repaired keyframe keeps the rotations of its last global step (they reproduce it)
         U, R, _ = repair_folds(system, Vk, U, lambda rows, X: folded_mask(Vk[rows], X, system.F), R=R, near=True)
+        if on_step is not None:
+            on_step()
     return U, R, energies
 
 
@@ -191,7 +199,7 @@ def keyframe_signature(targets: dict, keyframe_method: str, keyframe_init: str, 
 
 def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Callable, start: Callable,
                     keyframe_method: str, iterations: int, chunk: int, init: str = "method",
-                    warm: dict | None = None, repair: bool = True) -> dict:
+                    warm: dict | None = None, repair: bool = True, on_step: Callable | None = None) -> dict:
     """Solve keyframes ``frames`` of the sequence ``Vs (T, n, 3)``, ``chunk`` at a time; ``{frame: (U, R)}``.
 
     Parameters
@@ -206,6 +214,10 @@ def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Ca
         ``warm`` (ALS only): start from ``warm[frame]`` (a previous solution ``(n, 3)``) where there is one.
     repair : bool
         The ALS ends with the fold repair (:func:`als_keyframes`); ``False`` skips it (a drag's poses).
+    on_step : callable, optional
+        ``on_step(done, of)`` at the start (``done`` 0) and after each step of the solve — each
+        batch's start (the one-shot solution), each ALS iteration and the fold repair — counted over
+        all the batches.  Progress only: the result is the same without it.
     """
     out = {}
     todo = []
@@ -217,6 +229,18 @@ def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Ca
         else:
             todo.append((f, kc))
     warm = warm or {}
+    batches = -(-len(todo) // chunk) if todo else 0
+    per_als = int(iterations) + (1 if repair and iterations > 0 else 0) if keyframe_method == "als" else 0
+    total = batches * (1 + per_als)
+    done = [0]
+
+    def step() -> None:
+        done[0] += 1
+        if on_step is not None:
+            on_step(done[0], total)
+
+    if on_step is not None and total:
+        on_step(0, total)
     for s in range(0, len(todo), chunk):
         part = todo[s : s + chunk]
         fr = [f for f, _ in part]
@@ -230,11 +254,13 @@ def solve_keyframes(system: FrameSystem, Vs: np.ndarray, frames, constraints: Ca
         else:
             U0, R0 = start(fr, cons)
             if keyframe_method != "als":
+                step()
                 R0 = system.rotations(Vk, U0) if R0 is None or keyframe_method == "linear" else R0
                 for b, f in enumerate(fr):
                     out[f] = (U0[b], R0[b])
                 continue
-        U, R, _ = als_keyframes(system, Vk, cons, U0, iterations, repair=repair)
+        step()  # the start
+        U, R, _ = als_keyframes(system, Vk, cons, U0, iterations, repair=repair, on_step=step)
         for b, f in enumerate(fr):
             out[f] = (U[b], R[b])
     return out

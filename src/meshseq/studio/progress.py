@@ -46,6 +46,8 @@ def stage_text(stage: str, part: tuple[int, int | None] | None, frames: tuple[in
     if stage == "starting":
         return "propagate: starting"
     if stage == "keyframes":
+        if part is not None and part[1]:  # the solve's steps: starts, ALS iterations, fold repair
+            return f"propagate: solving {n_keyframes} keyframe(s), step {part[0]} of {part[1]}"
         return f"propagate: solving {n_keyframes} keyframe(s)"
     if stage == "frames":
         return f"propagate: frames {done} of {total}"
