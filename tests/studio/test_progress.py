@@ -102,6 +102,9 @@ def test_propagate_status_one_writer_every_stage_in_order(writes, monkeypatch):
     kst = [tuple(map(int, t.split(", step ")[1].split(" — ")[0].split(" of "))) for _, t in steps
            if stage_of(t) == "keyframes" and ", step " in t]
     assert kst and kst == sorted(kst) and kst[-1][0] == kst[-1][1] == 12 and len(set(kst)) >= 6, kst
+    # the handle paths show their three steps (root frames, eq. 5 curves, rotation paths' build)
+    hp = [t.split(" — ")[0] for _, t in steps if stage_of(t) == "handle paths"]
+    assert [f"propagate: handle paths {k} of 3 steps" for k in (1, 2, 3)] == [t for t in hp if " of " in t], hp
     # the frame counts rise to the frames solved, one text per chunk of 4
     frames = [int(t.split()[2]) for _, t in steps if stage_of(t) == "frames"]
     assert frames == sorted(frames) and frames[-1] == seq.n_frames - 2 and len(set(frames)) >= 5, frames

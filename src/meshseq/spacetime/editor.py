@@ -539,7 +539,7 @@ class Editor:
             its steps: ``progress(0, stage=name, part=(done, of))`` for ``"keyframes"`` (the keyframe
             solve's steps: each batch's start, ALS iteration and fold repair; none when every keyframe's
             solution is kept from before),
-            ``"handle paths"``, ``"rotations"``, ``"rotation paths"``, ``"refinement"``, ``"fold check"``, ``"fold repair"``,
+            ``"handle paths"`` (root frames, eq. 5 curves, rotation paths' build: ``(1..3, 3)``), ``"rotations"``, ``"rotation paths"``, ``"refinement"``, ``"fold check"``, ``"fold repair"``,
             ``"report"``, and the frame counts with ``stage="frames"`` (:func:`staged_progress`).
         report : bool
             Compute the full report (distortion and smoothness of every frame); ``False`` keeps only
@@ -578,7 +578,8 @@ class Editor:
         with clock("trajectories"):
             C, reached = reached_frames(T, [(f, self._keyframes[f].influence) for f in frames], self.outside,
                                         Uk, Vs[kf_idx])
-            Uc_all, cat, paths = self._handle_paths(C, reached, kf_idx, Uk, Rk)
+            Uc_all, cat, paths = self._handle_paths(C, reached, kf_idx, Uk, Rk,
+                                                    on_step=lambda d, n: progress(0, stage="handle paths", part=(d, n)))
 
         # 2-3. per-vertex rotations relative to the original local frames, their logarithms
         progress(0, stage="rotations")
@@ -608,20 +609,25 @@ class Editor:
                            {"total": time.perf_counter() - t_all}, 0, full=report, quality=acc)
         return EditResult(seq.replace(vertices=Vs.copy(), name=seq.name), rep)
 
-    def _handle_paths(self, C, reached, kf_idx, Uk, Rk):
+    def _handle_paths(self, C, reached, kf_idx, Uk, Rk, on_step=None):
         """Step 4: the constrained positions ``(T, c, 3)`` of every frame (eq. 5 curves of the moved handles),
-        their rows ``cat`` and the rotation-following :class:`.paths.RotationPaths` (None: eq. 5 alone)."""
+        their rows ``cat`` and the rotation-following :class:`.paths.RotationPaths` (None: eq. 5 alone).
+        ``on_step(done, 3)`` after the root frames, the eq. (5) curves and the rotation paths' build."""
+        step = on_step if on_step is not None else (lambda d, n: None)
         sys_, Vs = self.system, self.seq.vertices
         Uc_all = Vs[:, sys_.constrained].copy()
         moved, cat, ids, sl = self._moved_handles(Uk, Vs[kf_idx])
         A, b = self._root_frames()
+        step(1, 3)
         if moved:
             Uc_all[:, cat] = handle_curves(Vs, kf_idx, Uk, ids, sl, C, reached, A, b, self.propagation)
+        step(2, 3)
         between = reached.copy()
         between[kf_idx] = False
         paths = None
         if moved and between.any() and self.propagation == "rotations" and self.handle_paths == "rotations":
             paths, self.paths_fallback = RotationPaths.build(self, sys_, ids, sl, moved, kf_idx, Uk, Rk, A, b)
+        step(3, 3)
         return Uc_all, cat, paths
 
     def _reconstruct(self, clock, kf_idx, Uk, C, reached, keyvals, Uc_all, cat, paths, quality, progress):

@@ -51,7 +51,8 @@ def stage_text(stage: str, part: tuple[int, int | None] | None, frames: tuple[in
         return f"propagate: solving {n_keyframes} keyframe(s)"
     if stage == "frames":
         return f"propagate: frames {done} of {total}"
-    unit = {"refinement": "frames", "fold check": "frames", "fold repair": "sites", "rotation paths": "frames"}.get(stage)
+    unit = {"refinement": "frames", "fold check": "frames", "fold repair": "sites", "rotation paths": "frames",
+            "handle paths": "steps"}.get(stage)
     if unit is not None and part is not None and part[1]:
         return f"propagate: {stage} {part[0]} of {part[1]} {unit}"
     return f"propagate: {stage}"
