@@ -222,3 +222,38 @@ def test_save_and_export_stay_in_the_work_folder_and_confirm_overwrites(studio, 
     assert studio.view.g_force.value is False  # confirmed once, for that write
     assert s.state.status == "saved spec edit.toml"
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]  # no temporaries left
+
+
+# -- the page script (meshseq.studio.page) ------------------------------------------------
+@pytest.mark.parametrize("encoding", ["gzip", None])
+def test_the_page_carries_the_studio_script_once_at_the_top_of_its_head(studio, encoding):
+    import gzip
+
+    from meshseq.studio.page import PAGE_SCRIPT
+
+    status, headers, body = _get(studio.url, {"Accept-Encoding": encoding} if encoding else {"Accept-Encoding": "identity"})
+    assert status == 200 and headers.get("Content-Encoding", "identity") == (encoding or "identity")
+    assert int(headers["Content-Length"]) == len(body)  # one Content-Length, the new body's
+    html = gzip.decompress(body) if encoding else body
+    assert html.count(PAGE_SCRIPT.encode()) == 1
+    head = html.lower().index(b"<head")
+    # before viser's own scripts: the first <script> of the page is ours
+    assert html.index(b"<script") == html.index(PAGE_SCRIPT.encode()) > head
+    # and the rest of the page is viser's, byte for byte
+    import viser
+
+    from pathlib import Path
+
+    original = (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+    assert html.replace(PAGE_SCRIPT.encode(), b"") == original
+
+
+def test_the_page_script_leaves_other_responses_alone():
+    from websockets.datastructures import Headers
+    from websockets.http11 import Response
+
+    from meshseq.studio.page import with_page_script
+
+    for r in [Response(404, "NOT FOUND", Headers(), b"<head>x"),
+              Response(200, "OK", Headers({"Content-Type": "application/javascript"}), b"<head>x")]:
+        assert with_page_script(r) is r

@@ -18,7 +18,9 @@ goes through :meth:`Guard.check` first:
   SameSite=Strict cookie named after the port, which the page's websocket handshake then
   sends; a script or a second client may send ``?token=`` on the websocket URL instead.
 
-A refused request gets ``403`` and a one-line text body; nothing of the scene is sent.
+A refused request gets ``403`` and a one-line text body; nothing of the scene is sent. A page
+let through gets the studio's page script (:mod:`.page`) and headers that keep its URL (the
+token) out of referrers and frames.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ import secrets
 import threading
 import types
 from urllib.parse import parse_qs, urlsplit
+
+from .page import with_page_script
 
 __all__ = ["LOOPBACK_HOSTS", "Guard", "guarded", "is_loopback", "new_token"]
 
@@ -156,6 +160,7 @@ class Guard:
             if inspect.isawaitable(response):
                 response = await response
             if response is not None:  # the page (a websocket handshake gets None: go on)
+                response = with_page_script(response)
                 h = response.headers
                 h["Cache-Control"] = "no-store"
                 h["Referrer-Policy"] = "no-referrer"  # the token is in the page's URL
