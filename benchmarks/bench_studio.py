@@ -170,19 +170,56 @@ new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__longta
 window.__frames = 0; window.__count = false;
 (function loop() { requestAnimationFrame(() => { if (window.__count) window.__frames++; loop(); }); })();
 window.__gls = [];
+window.__pw = {on: false, big: 1 << 30, sent: [], recv: [], upload: [], paint: [], pending: false};
 (function () {
   const orig = HTMLCanvasElement.prototype.getContext;
   HTMLCanvasElement.prototype.getContext = function (type, attrs) {
+    // the benchmark's context attributes (antialias, preserveDrawingBuffer), as a page setting would
+    const extra = localStorage.getItem('__bench_gl');
+    if (extra && (type === 'webgl2' || type === 'webgl')) attrs = Object.assign({}, attrs || {}, JSON.parse(extra));
     const ctx = orig.call(this, type, attrs);
     if (ctx && (type === 'webgl2' || type === 'webgl') && !ctx.__counted) {
-      ctx.__counted = true; const rec = {ctx: ctx, draws: 0}; window.__gls.push(rec);
+      ctx.__counted = true; const rec = {ctx: ctx, draws: 0, attrs: ctx.getContextAttributes()}; window.__gls.push(rec);
       for (const name of ['drawElements', 'drawArrays', 'drawElementsInstanced', 'drawArraysInstanced']) {
         const f = ctx[name]; if (!f) continue;
         ctx[name] = function (...a) { rec.draws++; return f.apply(this, a); };
       }
+      // the mesh's upload (three.js, inside the frame that draws it) and the next animation frame:
+      // that frame starts once the one that drew the new mesh has been handed to the compositor
+      for (const name of ['bufferData', 'bufferSubData']) {
+        const f = ctx[name];
+        ctx[name] = function (...a) {
+          const pw = window.__pw, d = a[2];
+          if (pw.on && d && d.byteLength >= pw.big) {
+            pw.upload.push(performance.now());
+            if (!pw.pending) { pw.pending = true;
+              requestAnimationFrame(() => { pw.pending = false; pw.paint.push(performance.now()); }); }
+          }
+          return f.apply(this, a);
+        };
+      }
     }
     return ctx;
   };
+  // viser's websocket lives in a worker: the page posts its messages to it and gets the decoded
+  // batches back; both ends are timed here, on the page's clock
+  const W = window.Worker;
+  const big = (m) => m && m.updates && Object.values(m.updates).some((v) => v && v.byteLength >= window.__pw.big);
+  window.Worker = function (...args) {
+    const w = new W(...args);
+    const post = w.postMessage.bind(w);
+    w.postMessage = function (d, t) {
+      if (window.__pw.on && d && d.type === 'send' && d.message && d.message.type === 'TransformControlsUpdateMessage')
+        window.__pw.sent.push(performance.now());
+      return t === undefined ? post(d) : post(d, t);
+    };
+    w.addEventListener('message', (e) => {
+      const d = e.data;
+      if (window.__pw.on && d && d.type === 'message_batch' && d.messages.some(big)) window.__pw.recv.push(performance.now());
+    });
+    return w;
+  };
+  window.Worker.prototype = W.prototype;
 })();"""
 
 #: the WebGL context of the 3-D view (the one with the most draw calls): renderer, buffer size, MSAA
@@ -190,7 +227,8 @@ GL_INFO = """() => { const c = window.__gls.reduce((a, b) => (b.draws > a.draws 
   if (!c) return null; const gl = c.ctx; const e = gl.getExtension('WEBGL_debug_renderer_info');
   return {renderer: e ? gl.getParameter(e.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER),
           width: gl.drawingBufferWidth, height: gl.drawingBufferHeight, samples: gl.getParameter(gl.SAMPLES),
-          dpr: window.devicePixelRatio}; }"""
+          dpr: window.devicePixelRatio, antialias: !!c.attrs.antialias,
+          preserveDrawingBuffer: !!c.attrs.preserveDrawingBuffer}; }"""
 
 _HZ = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
@@ -254,28 +292,96 @@ class CpuWindow:
         return by
 
 
+def page_clock(page, on: bool, big: int = 0) -> dict | None:
+    """Start (``on``) or stop and read the page-side timestamps of :data:`LONG_TASKS`' ``__pw``: gizmo
+    events posted to viser's websocket worker, mesh messages (a typed array of ``big`` bytes or more)
+    it handed back, the mesh's WebGL uploads and the animation frame after each (*painted*)."""
+    if on:
+        page.evaluate(f"() => {{ Object.assign(window.__pw, {{on: true, big: {int(big)}, sent: [], recv: [], "
+                      f"upload: [], paint: []}}); }}")
+        return None
+    return page.evaluate("() => { const p = window.__pw; p.on = false; "
+                         "return {sent: p.sent, recv: p.recv, upload: p.upload, paint: p.paint}; }")
+
+
+def page_round_trips(pc: dict) -> dict:
+    """Per gizmo event the page sent: ms to the first mesh message the page got after it
+    (``recv``) and to the animation frame after the upload of that mesh (``paint``); painted
+    updates per second (paints from the first event to the last paint)."""
+    sent, recv, paint = (np.asarray(pc[k], float) for k in ("sent", "recv", "paint"))
+    out_r, out_p = [], []
+    for t in sent:
+        i = np.searchsorted(recv, t)
+        if i < recv.size:
+            out_r.append(recv[i] - t)
+            j = np.searchsorted(paint, recv[i])
+            if j < paint.size:
+                out_p.append(paint[j] - t)
+    span = (paint[-1] - sent[0]) / 1000 if sent.size and paint.size and paint[-1] > sent[0] else 0.0
+    ups = float(np.sum(paint >= sent[0]) / span) if span > 0 else 0.0
+    return {"recv_ms": out_r, "paint_ms": out_p, "painted_ups": ups, "n_paint": int(paint.size)}
+
+
 def page_frames(page, on: bool) -> int:
     return int(page.evaluate(f"() => {{ const n = window.__frames; window.__count = {str(on).lower()}; "
                              f"window.__frames = 0; return n; }}"))
 
 
-def page_capacity(page, studio, seconds: float) -> dict:
+def page_capacity(page, studio, seconds: float, upload: bool = True) -> dict:
     """The page's own frame rate and cost with nothing else changing: the server re-sends the edited
     mesh (same positions, nudged) every PUSH_S, as a drag does, without any solve; the page's frames
     and our Chromium's CPU are counted over ``seconds``."""
     m = studio.view.m_edited
     V0 = np.asarray(m.vertices, np.float32).copy()
+    g = studio.view.m_ground
+    g0 = tuple(g.position)
     page_frames(page, True)
+    page_clock(page, True, 12 * V0.shape[0])
     cpu = CpuWindow().start()
     t_end, k = time.perf_counter() + seconds, 0
     while time.perf_counter() < t_end:
         k += 1
-        m.vertices = V0 + np.float32(1e-6 * (k % 5))
+        if upload:
+            m.vertices = V0 + np.float32(1e-6 * (k % 5))
+        else:  # a redraw of the same scene: the ground nudged by a hair, the mesh not sent again
+            g.position = (g0[0], g0[1] + 1e-7 * (k % 5), g0[2])
         time.sleep(PUSH_S)
     frames = page_frames(page, False)
     c = cpu.stop()
+    pc = page_clock(page, False)
     m.vertices = V0
-    return {"frames": frames, "fps": frames / c["wall"], "pushes": k, "cpu": c}
+    g.position = g0
+    # per upload: ms to the animation frame after it (the frame that drew it has been handed on)
+    up, pa = np.asarray(pc["upload"]), np.asarray(pc["paint"])
+    lag = [float(pa[i] - t) for t in up for i in [np.searchsorted(pa, t)] if i < pa.size]
+    return {"frames": frames, "fps": frames / c["wall"], "pushes": k, "cpu": c, "upload_to_paint_ms": lag}
+
+
+#: (name, WebGL context attributes forced on the page) of the context-settings rows
+GL_VARIANTS = [("default", {}), ("antialias forced on (viser's own setting)", {"antialias": True}),
+               ("antialias forced off", {"antialias": False}),
+               ("antialias off, no preserveDrawingBuffer", {"antialias": False, "preserveDrawingBuffer": False})]
+
+
+def reload_with(page, studio, attrs: dict, timeout: float = 120.0) -> None:
+    """Reload the page with these WebGL context attributes forced (:data:`LONG_TASKS`), until the
+    studio's only tab is the new one and its scene is drawn."""
+    import json
+
+    before = set(studio.server.get_clients())
+    page.evaluate(f"() => localStorage.setItem('__bench_gl', {json.dumps(json.dumps(attrs))})")
+    page.reload()
+    page.get_by_role("button", name="Create handle", exact=True).wait_for(timeout=timeout * 1000)
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        ids = set(studio.server.get_clients())
+        v = studio.view
+        if ids and not ids & before and v is not None and v.tab.key in ids and len(studio.tabs) == 1:
+            break
+        time.sleep(0.05)
+    else:
+        raise TimeoutError("the reloaded tab did not take over")
+    wait_scene(page, None)
 
 
 def wait_scene(page, wire, timeout: float = 120.0) -> None:
@@ -414,10 +520,14 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
                 wire.on = True
                 page.evaluate("() => { window.__longtasks = []; }")
                 page_frames(page, True)
+                page_clock(page, True, 12 * seq.n_vertices)
                 cpu = CpuWindow().start()
                 blocked = drag(page, studio, x, y, BROWSER_SECONDS)
                 c = cpu.stop()
                 frames = page_frames(page, False)
+                studio.wait_idle(120)
+                time.sleep(0.5)  # the last mesh is drawn
+                pc = page_round_trips(page_clock(page, False))
                 busy = sum(page.evaluate("() => window.__longtasks"))
                 studio.wait_idle(120)
                 time.sleep(0.3)
@@ -426,7 +536,7 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
                 res[phase] = {"rts": rts, "ups": ups, "first": first, "events": len(wire.sent),
                               "updates": len(wire.recv), "solves": [x for _, x in solves],
                               "blocked": blocked, "busy": busy / 1000 / BROWSER_SECONDS,
-                              "frames": frames, "cpu": c}
+                              "frames": frames, "cpu": c, "page": pc}
             res["gl"] = page.evaluate(GL_INFO)
             # the page alone: the same mesh traffic without solves, with the studio's scene and with
             # nothing drawn (meshes, markers and gizmo hidden), side by side
@@ -438,10 +548,25 @@ def bench_one(label, seq, pw, tmp: Path) -> dict:
             res["capacity_empty"] = page_capacity(page, studio, PUSH_SECONDS)
             for h in hidden:
                 h.visible = True
+            # the scene redrawn without a new mesh (no upload): what drawing it costs alone
+            res["capacity_static"] = page_capacity(page, studio, PUSH_SECONDS, upload=False)
+            # a quarter of the pixels (half the window each way): fill rate or vertices?
+            page.set_viewport_size({"width": VIEWPORT["width"] // 2, "height": VIEWPORT["height"] // 2})
+            page.wait_for_timeout(1500)
+            res["gl_small"] = page.evaluate(GL_INFO)
+            res["capacity_small"] = page_capacity(page, studio, PUSH_SECONDS)
+            page.set_viewport_size(VIEWPORT)
+            page.wait_for_timeout(1500)
             res["propagate"] = browser_propagate(page, studio)
             studio.post("play", on=False)
             studio.post("frame", frame=k2)
             assert studio.wait_idle(120), studio.errors
+            # WebGL context settings the page could ask for: a fresh tab each (reloaded), the default
+            # first; three.js asks for antialias, viser for preserveDrawingBuffer
+            res["attrs"] = {}
+            for key, attrs in GL_VARIANTS:
+                reload_with(page, studio, attrs)
+                res["attrs"][key] = {"gl": page.evaluate(GL_INFO), "cap": page_capacity(page, studio, PUSH_SECONDS)}
             gl = res["gl"] or {"width": VIEWPORT["width"], "height": VIEWPORT["height"]}
             res["bare"] = bare_webgl(page, gl["width"], gl["height"], PUSH_SECONDS)
             res["bare_noaa"] = bare_webgl(page, gl["width"], gl["height"], PUSH_SECONDS, antialias=False)
@@ -502,6 +627,7 @@ def report(results: list[dict], load0, load1) -> str:
         return sum(v for k, v in c.items() if k != "wall") / c["wall"]
 
     rows, wrows, prows, grows = [], [], [], []
+    paint_rows, render_rows, attr_rows = [], [], []
     for r in results:
         f, nw, w = r["first"], r["new"], r["wire"]
         rts = f["rts"] + nw["rts"][1:]  # every event but the new keyframe's first solve
@@ -509,6 +635,28 @@ def report(results: list[dict], load0, load1) -> str:
         blocked = f["blocked"] + nw["blocked"]
         name = r["label"].split(" (")[0]
         fps = (f["frames"] + nw["frames"]) / (f["cpu"]["wall"] + nw["cpu"]["wall"])
+        prt = f["page"]["recv_ms"] + nw["page"]["recv_ms"][1:]
+        ppt = f["page"]["paint_ms"] + nw["page"]["paint_ms"][1:]
+        pups = statistics.median([f["page"]["painted_ups"], nw["page"]["painted_ups"]])
+        def pms(xs, q):
+            return float(np.percentile(xs, q)) if xs else float("nan")
+        first_paint = nw["page"]["paint_ms"][0] if nw["page"]["paint_ms"] else float("nan")
+        paint_rows.append(
+            f"| {name} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | {pms(prt, 50):.0f} ({pms(prt, 90):.0f}) | "
+            f"{pms(ppt, 50):.0f} ({pms(ppt, 90):.0f}) | "
+            f"{statistics.median([f['ups'], nw['ups']]):.1f} | {pups:.1f} | {f['events'] + nw['events']} | "
+            f"{first_paint:.0f} | {r['load']:.0f} |")
+        def cap_cells(c):
+            gms = 1000 * c["cpu"].get("gpu-process", 0.0) / max(c["frames"], 1)
+            rms = 1000 * c["cpu"].get("renderer", 0.0) / max(c["frames"], 1)
+            return f"{c['fps']:.1f} / {gms:.0f} / {rms:.0f}"
+        lag = r["capacity"]["upload_to_paint_ms"]
+        srow = [cap_cells(r[k]) for k in ("capacity", "capacity_static", "capacity_empty", "capacity_small")]
+        small = r.get("gl_small") or {}
+        render_rows.append(
+            f"| {name} | {r['n']} | " + " | ".join(srow) +
+            f" | {small.get('width')}×{small.get('height')} | {pms(lag, 50):.0f} ({pms(lag, 90):.0f}) | {r['load']:.0f} |")
+        attr_rows.append(f"| {name} | " + " | ".join(cap_cells(v["cap"]) for v in r["attrs"].values()) + " |")
         rows.append(
             f"| {name} | {r['n']} | {ms(rts, 50):.0f} ({ms(rts, 90):.0f}) | "
             f"{statistics.median([f['ups'], nw['ups']]):.1f} | {f['events'] + nw['events']} | "
@@ -535,6 +683,8 @@ def report(results: list[dict], load0, load1) -> str:
             f"{pr['n_steps']} | {pr['longest_step_gap_s']:.1f} ({md_cell(pr['longest_step'])}) | {pr['n_bars']} | "
             f"{md_cell(texts[0]) if texts else '–'} … {md_cell(texts[-1]) if texts else '–'} |")
     gl = next((r["gl"] for r in results if r.get("gl")), None) or {}
+    variants = [f"{k} ({'antialias' if v['gl'] and v['gl'].get('antialias') else 'single-sampled'})"
+                for k, v in results[0]["attrs"].items()] if results else []
     gl_text = (f"`{gl.get('renderer', '?')}`, a {gl.get('width')}×{gl.get('height')} drawing buffer "
                f"(the 3-D view of a {VIEWPORT['width']}×{VIEWPORT['height']} window at device pixel ratio "
                f"{gl.get('dpr', DPR):g}) with {gl.get('samples')}× multisampling")
@@ -574,6 +724,38 @@ processes) per second of the drag.
 | sequence | vertices | round trip median (p90) ms | updates/s | poses sent | page frames/s | mouse.move waits median ms | page busy | Chromium cores | first drag ms | new keyframe's first ms | library solve median (p90) ms | solver build s |
 |---|---|---|---|---|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
+
+**Received and painted** — the same drags timed on the page's own clock (an init script wraps viser's
+websocket worker and the page's WebGL context): *received* = the gizmo event posted to viser's
+websocket worker → the first decoded mesh message the worker hands back; *painted* = the same event →
+the first animation frame after the upload of that mesh to WebGL (the frame that drew it has been
+handed to the compositor: requestAnimationFrame after the update); *painted updates/s* = such frames
+per second of the drag. The new keyframe's first event is left out of the medians and shown apart.
+
+| sequence | vertices | round trip (the issue's: sent → mesh frame received, Playwright) median (p90) ms | received on the page median (p90) ms | painted median (p90) ms | updates/s received | updates/s painted | events sent | new keyframe's first, painted ms | load |
+|---|---|---|---|---|---|---|---|---|---|
+{chr(10).join(paint_rows)}
+
+**What a frame costs SwiftShader** — the page alone (no solve), the server sending what a drag sends
+every {1000 * PUSH_S:.0f} ms for {PUSH_SECONDS:g} s; each cell *page frames/s / GPU-process CPU ms per frame /
+renderer (the page's own process: JavaScript, three.js) CPU ms per frame*:
+the studio's scene with a new mesh each time (a drag's traffic: upload + draw); the same scene redrawn
+with no new mesh (the ground nudged by 1e-7: draw only); everything hidden; the scene with a new mesh
+in a window of half the width and height (a quarter of the pixels). *upload → painted* = each mesh
+upload to the next animation frame, with the scene at full size.
+
+| sequence | vertices | scene, new mesh | scene, same mesh | nothing drawn | scene, new mesh, ¼ pixels | ¼ canvas | upload → painted median (p90) ms | load |
+|---|---|---|---|---|---|---|---|---|
+{chr(10).join(render_rows)}
+
+WebGL context settings (a fresh tab each, reloaded with the attributes forced on the page; three.js
+asks for `antialias`, viser for `preserveDrawingBuffer`; the studio's page script,
+`meshseq.studio.page`, turns `antialias` off in software GL); cells as above, scene with a new mesh,
+in brackets what the context had:
+
+| sequence | {" | ".join(variants)} |
+|---|{"---|" * len(variants)}
+{chr(10).join(attr_rows)}
 
 **The page alone** — what the page can draw, without any solve: the server re-sends the edited
 mesh's positions every {1000 * PUSH_S:.0f} ms (a drag's traffic) for {PUSH_SECONDS:g} s, with the studio's
