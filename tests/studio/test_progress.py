@@ -152,3 +152,21 @@ def test_a_stage_without_steps_shows_its_seconds():
     line.close()
     assert written[-1][0] == "propagate: solving 1 keyframe(s) — 2 s"
     assert written[-1][1] > written[-2][1]  # the bar creeps on with the seconds
+
+
+def test_the_bar_never_goes_back_when_a_stage_that_crept_gets_its_first_count():
+    """A stage announced without a count creeps with the seconds; its first counted step (handle paths
+    1 of 3 after a long root-frame build) must not pull the bar back."""
+    now = [0.0]
+    written = []
+    line = ProgressLine(lambda t, v: written.append((t, v)), n_keyframes=1, period=0.01, clock=lambda: now[0]).start()
+    line(stage="handle paths")
+    now[0] = 20.0  # the creep nearly fills the stage's share
+    t_end = time.monotonic() + 10
+    while not written[-1][0].endswith("— 20 s") and time.monotonic() < t_end:
+        time.sleep(0.01)
+    crept = written[-1][1]
+    line(stage="handle paths", part=(1, 3))
+    line.close()
+    assert written[-1][0] == "propagate: handle paths 1 of 3 steps"
+    assert crept > 22.0 and written[-1][1] >= crept, written

@@ -98,6 +98,7 @@ class ProgressLine:
         self._stage, self._part = "starting", None
         self._frames = [0, 0]
         self._since = self._step_at = clock()
+        self._bar = 0.0  # the bar never goes back (a stage's creep may pass its first counted step)
         self._seq = 0  # steps noted
         self._written = -1  # the last step written
         self._closed = False
@@ -157,7 +158,8 @@ class ProgressLine:
         text = stage_text(self._stage, self._part, tuple(self._frames), self.n_keyframes)
         if now - self._step_at >= SHOW_SECONDS_AFTER:
             text += f" — {now - self._since:.0f} s"
-        return text, bar_value(self._stage, self._part, tuple(self._frames), now - self._step_at), self._seq
+        self._bar = max(self._bar, bar_value(self._stage, self._part, tuple(self._frames), now - self._step_at))
+        return text, self._bar, self._seq
 
     def _run(self) -> None:
         last = None
