@@ -1,4 +1,4 @@
-"""The animator's basics in headless Chromium: keys, keyframe buttons, undo/redo, numbers as typed.
+"""The animator's basics in headless Chromium: keys, keyframe buttons, undo/redo, influence, numbers as typed.
 
 Every step waits on the studio's state (never on a fixed time), so the test holds under CPU load.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from browserhelpers import CURRENT, UI_TIMEOUT_MS, chromium_path, fill_text, open_studio, wait_for
+from browserhelpers import CURRENT, UI_TIMEOUT_MS, chromium_path, click_button, fill_text, open_studio, retry, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -67,6 +67,18 @@ def test_keys_keyframe_buttons_undo_and_numbers(tmp_path):
                 assert not np.allclose(before, c, atol=1e-3)
                 # Esc deselects: no gizmo
                 key("Escape", lambda: s.state.selected is None and not studio.view.gizmo.visible, "Esc: deselect")
+
+                # the influence interval of a keyframe, typed and set from the panel; undone with Ctrl-Z
+                retry(lambda: page.get_by_role("radio", name="7", exact=True).or_(
+                          page.get_by_role("button", name="7", exact=True)).first.click(),
+                      lambda: s.state.frame == 7, what="frame 7 from its keyframe button")
+                fill_text(page, "Influence", "5 9", studio.view.g_influence)
+                retry(lambda: click_button(page, "Set influence"), lambda: s.state.influence == {7: (5, 9)},
+                      what="keyframe 7 acts on frames 5-9")
+                page.get_by_text("[7: 5–9]", exact=False).first.wait_for(timeout=UI_TIMEOUT_MS)  # the strip
+                assert s.to_spec()["keyframes"][1]["influence"] == [5, 9]
+                key("Control+z", lambda: s.state.influence == {}, "Ctrl-Z: undo the influence")
+                assert s.to_spec() == spec_two
 
                 # numbers as typed: scientific notation accepted, garbage refused on the status line
                 fill_text(page, "Radius", "1e-3", studio.view.g_radius)
