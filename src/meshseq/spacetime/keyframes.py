@@ -28,8 +28,15 @@ from .quality import folded_mask
 from .reconstruct import FrameSystem
 from .refine import repair_folds
 
-__all__ = ["KeyframeConstraints", "keyframe_constraints", "keyframe_signature", "als_keyframes", "solve_keyframes",
+__all__ = ["ALS_MOMENTUM", "KeyframeConstraints", "keyframe_constraints", "keyframe_signature", "als_keyframes", "solve_keyframes",
            "SUBSPACE_INIT_MAX_KEYFRAMES"]
+
+#: heavy-ball factor of the keyframe ALS (:func:`als_keyframes`).  The eq. (2) ALS creeps: on the horse and
+#: elephant gallops' keyframes plain ALS is still ~1 % of the diagonal from its 40-iteration shape after 10
+#: iterations.  With the local step taken at ``U_k + 0.7 (U_k - U_{k-1})`` (restarted where a step turns
+#: back) 6 iterations reach a lower energy than 10 plain ones on every keyframe of both (docs/benchmarks.md,
+#: "keyframe ALS"), so the default ``iterations`` is 6.
+ALS_MOMENTUM = 0.7
 
 #: keyframe solves of more keyframes than this start ALS from the linear solution instead of the
 #: subspace one (each subspace solve builds its own control-mesh system; ALS converges from either)
@@ -122,8 +129,8 @@ def _place_anchors(kc: KeyframeConstraints, Uc: np.ndarray, U: np.ndarray, V: np
 
 
 def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarray, iterations: int,
-                  tol: float = 0.0, repair: bool = True, on_step: Callable | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, list]:
+                  tol: float = 0.0, repair: bool = True, on_step: Callable | None = None,
+                  momentum: float | None = None) -> tuple[np.ndarray, np.ndarray, list]:
     """Alternating least squares for several keyframes at once.
 
     Parameters
@@ -143,6 +150,9 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     on_step : callable, optional
         ``on_step()`` after each iteration and after the fold repair (progress for a caller that
         shows it; it does not change the result).
+    momentum : float, optional
+        Heavy-ball factor of the iterates (default :data:`ALS_MOMENTUM`; 0: plain ALS): every local step
+        looks at ``U_k + momentum (U_k - U_{k-1})``, restarted where a step turns back.
 
     Returns
     -------
@@ -156,12 +166,30 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
     U = U0.copy()
     U[:, c] = Uc
     energies = []
+    beta = ALS_MOMENTUM if momentum is None else float(momentum)
+    X, prev, step = U, None, None  # X: where the next local step looks (U extrapolated along the last step)
     for _ in range(int(iterations)):
-        R = fit_rotations(_covariances(system, Vk, U))
+        R = fit_rotations(_covariances(system, Vk, X))
         for b, kc in enumerate(cons):
             if kc.anchors:
-                _place_anchors(kc, Uc[b], U[b], Vk[b], R[b])
+                _place_anchors(kc, Uc[b], X[b], Vk[b], R[b])
         U = system.solve(Vk, R, Uc)
+        if beta > 0:
+            # heavy-ball extrapolation of the ALS iterates, restarted (per keyframe) where a step turns back
+            # against the one before (the gradient-restart rule of O'Donoghue & Candes 2015): U itself is
+            # always a global step's solution, from the rotations R that reproduce it
+            new = U - prev if prev is not None else None
+            if new is not None:
+                go = np.full(len(U), beta)
+                if step is not None:
+                    go[np.einsum("bij,bij->b", new, step) < 0] = 0.0
+                X = U + go[:, None, None] * new
+                step = np.where(go[:, None, None] > 0, new, 0.0)
+            else:
+                X = U
+            prev = U
+        else:
+            X = U
         if on_step is not None:
             on_step()
         e = system.distortion(Vk, U) if tol > 0 else None
