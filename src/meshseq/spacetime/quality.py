@@ -47,8 +47,6 @@ TOP_SEPARATION = 1e-3
 STRETCH_FAST_BINS = 12
 #: the report's distortion is estimated on at most this many vertices (every k-th one)
 DISTORTION_SAMPLE = 1500
-#: the report's stretch percentiles are taken over at most this many edges (every k-th one)
-STRETCH_SAMPLE = 12000
 
 if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures run
     import numba as nb
@@ -182,9 +180,28 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
         bx = W[t, q, 0] - o[0]; by = W[t, q, 1] - o[1]; bz = W[t, q, 2] - o[2]
         return ax * (by * m[2] - bz * m[1]) + ay * (bz * m[0] - bx * m[2]) + az * (bx * m[1] - by * m[0])
 
+    @nb.njit(cache=True, inline="always")
+    def _stretch_bin(q0, q1, up, lo, nfast, hmax, nbins):
+        """Bin of ``|log(l1/l0)| = |log(q1/q0)| / 2`` (``q`` squared lengths) and the ratio ``q1/q0`` (1 for a
+        zero-length edge, bin 0): the first ``nfast`` bins by comparisons against their bounds, the rest by a
+        logarithm."""
+        if not (q0 > 0.0 and q1 > 0.0):
+            return 0, 1.0
+        rr = q1 / q0
+        if rr >= 1.0:
+            for b in range(1, nfast + 1):
+                if rr < up[b]:
+                    return b - 1, rr
+        else:
+            for b in range(1, nfast + 1):
+                if rr > lo[b]:
+                    return b - 1, rr
+        bn = int(0.5 * abs(np.log(rr)) / hmax * nbins)
+        return (bn if bn < nbins else nbins - 1), rr
+
     @nb.njit(cache=True, parallel=True)
     def _frame_quality_nb(Vin, Vout, F, min_area2, loop_ptr, loop_idx, fan_ptr, fan0, fan1, E, hmax,
-                          indptr, indices, ids, vol_in, vol_out, folds, hist, smax, dist_e, dist_r):
+                          indptr, indices, ids, vol_in, vol_out, folds, hist, smax, dist_e, dist_r, ring_stretch):
         """Everything :meth:`QualityAccumulator.add` measures of a frame in one pass over it (frames in
         parallel), while the frame's input and output sit in cache: volumes (the closing fans of
         ``_Closure`` included) and folds (as :func:`volumes` + :func:`folded_faces`), the stretch histogram (as
@@ -234,36 +251,16 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
             # bins (most edges) by comparisons against those bounds, the rest by a logarithm; the maximum
             # from the largest and smallest ratio (no logarithm per edge)
             rmax = 1.0; rmin = 1.0
-            for k in range(E.shape[0]):
-                i, j = E[k, 0], E[k, 1]
-                dx = Vin[t, j, 0] - Vin[t, i, 0]; dy = Vin[t, j, 1] - Vin[t, i, 1]; dz = Vin[t, j, 2] - Vin[t, i, 2]
-                q0 = dx * dx + dy * dy + dz * dz
-                dx = Vout[t, j, 0] - Vout[t, i, 0]; dy = Vout[t, j, 1] - Vout[t, i, 1]; dz = Vout[t, j, 2] - Vout[t, i, 2]
-                q1 = dx * dx + dy * dy + dz * dz
-                bn = 0
-                if q0 > 0.0 and q1 > 0.0:
-                    rr = q1 / q0
-                    if rr > rmax:
-                        rmax = rr
-                    if rr < rmin:
-                        rmin = rr
-                    bn = -1
-                    if rr >= 1.0:
-                        for b in range(1, nfast + 1):
-                            if rr < up[b]:
-                                bn = b - 1
-                                break
-                    else:
-                        for b in range(1, nfast + 1):
-                            if rr > lo[b]:
-                                bn = b - 1
-                                break
-                    if bn < 0:
-                        bn = int(0.5 * abs(np.log(rr)) / hmax * nbins)
-                        if bn >= nbins:
-                            bn = nbins - 1
-                hist[t, bn] += 1
-            smax[t] = 0.5 * max(np.log(rmax), -np.log(rmin))
+            if not ring_stretch:
+                for k in range(E.shape[0]):
+                    i, j = E[k, 0], E[k, 1]
+                    dx = Vin[t, j, 0] - Vin[t, i, 0]; dy = Vin[t, j, 1] - Vin[t, i, 1]; dz = Vin[t, j, 2] - Vin[t, i, 2]
+                    q0 = dx * dx + dy * dy + dz * dz
+                    dx = Vout[t, j, 0] - Vout[t, i, 0]; dy = Vout[t, j, 1] - Vout[t, i, 1]; dz = Vout[t, j, 2] - Vout[t, i, 2]
+                    q1 = dx * dx + dy * dy + dz * dz
+                    bn, rr = _stretch_bin(q0, q1, up, lo, nfast, hmax, nbins)
+                    rmax = max(rmax, rr); rmin = min(rmin, rr)
+                    hist[t, bn] += 1
             # sampled distortion of each sampled one-ring: sum |e_u - R e_v|^2 = sum |e_u|^2 + |e_v|^2 - 2 tr(R^T S)
             # with tr(R^T S) = Horn's top eigenvalue at the best R (no rotation, no second pass over the ring);
             # a ring whose top eigenvalue is not well separated (a fold) gets the rotation and the residuals
@@ -278,11 +275,18 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
                 for k in range(indptr[i], indptr[i + 1]):
                     j = indices[k]
                     ex = Vin[t, j, 0] - Vin[t, i, 0]; ey = Vin[t, j, 1] - Vin[t, i, 1]; ez = Vin[t, j, 2] - Vin[t, i, 2]
-                    sv += ex * ex + ey * ey + ez * ez
+                    q0 = ex * ex + ey * ey + ez * ez
+                    q1 = 0.0
                     for a in range(3):
                         d = Vout[t, j, a] - Vout[t, i, a]
                         su += d * d
+                        q1 += d * d
                         S[a, 0] += d * ex; S[a, 1] += d * ey; S[a, 2] += d * ez
+                    sv += q0
+                    if ring_stretch:  # the sampled rings' edges are the stretch sample: lengths already here
+                        bn, rr = _stretch_bin(q0, q1, up, lo, nfast, hmax, nbins)
+                        rmax = max(rmax, rr); rmin = min(rmin, rr)
+                        hist[t, bn] += 1
                 racc += sv
                 lam, ok = _horn_top(S)
                 if ok:
@@ -298,6 +302,7 @@ if HAVE_NUMBA:  # the fused kernels; without numba the separate numpy measures r
                         acc += ra * ra
             dist_e[t] = acc
             dist_r[t] = racc
+            smax[t] = 0.5 * max(np.log(rmax), -np.log(rmin))
 
     @nb.njit(cache=True)
     def _moved_nb(Vs, out, moved, edited):
@@ -565,8 +570,10 @@ class QualityAccumulator:
     F : (m, 3) int64
     sample : int or None
         Distortion on the one-rings of every k-th vertex, at most ``sample`` of them, and the edge
-        stretch over every k-th edge, at most ``STRETCH_SAMPLE`` (estimates within a few per cent at
-        a fraction of the cost; volumes and folds are always exact); ``None``: exact, everything.
+        stretch over the edges of those one-rings (the fused pass bins them while it reads them for the
+        distortion: no second walk over an edge list, which cost as much as the distortion itself);
+        estimates within a few per cent at a fraction of the cost; volumes and folds are always exact.
+        ``None``: exact, everything.
     """
 
     def __init__(self, Vs: np.ndarray, F: np.ndarray, sample: int | None = DISTORTION_SAMPLE, rings=None,
@@ -596,8 +603,16 @@ class QualityAccumulator:
         self.sample = sample
         self.ids = sample_ids(n, sample)
         self._closure = st["closure"]
-        E = st["edges"]
-        self._E = E if sample is None else E[:: max(1, -(-len(E) // STRETCH_SAMPLE))].copy()
+        # the edge stretch: every edge (exact), or the edges of the sampled one-rings, which the distortion
+        # estimate reads anyway (the fused pass bins them on the way; ``_E`` lists them for the separate one)
+        self._ring_stretch = sample is not None
+        if self._ring_stretch:
+            indptr, indices = self.rings
+            cnt = indptr[self.ids + 1] - indptr[self.ids]
+            take = np.repeat(indptr[self.ids] - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+            self._E = np.column_stack([np.repeat(self.ids, cnt), indices[take]]).astype(np.int64)
+        else:
+            self._E = st["edges"]
         self._min_area2 = _min_area2(Vs)
         self.volume_ratio = np.ones(T)
         self.folded = np.zeros(T, np.int64)
@@ -622,7 +637,7 @@ class QualityAccumulator:
             cl = self._closure
             _frame_quality_nb(Vin, Vout, self.F, self._min_area2, cl.loop_ptr, cl.loop_idx, cl.fan_ptr, cl.fan0,
                               cl.fan1, self._E, STRETCH_HIST_MAX, self.rings[0], self.rings[1], self.ids,
-                              vi, vo, fo, hist, smax, e, r)
+                              vi, vo, fo, hist, smax, e, r, self._ring_stretch)
         else:  # the separate measures: numpy volumes and folds (the tests' second opinion of the fused pass)
             vi, vo = volumes(Vin, self.F, self._closure), volumes(Vout, self.F, self._closure)
             fo = folded_faces(Vin, Vout, self.F, self._min_area2)
