@@ -122,10 +122,10 @@ def test_als_tolerance_stops_when_every_keyframe_stalls(bar):
     U0 = system.solve(Vk, None, np.stack([c.Uc for c in cons]))
     _, _, e0 = K.als_keyframes(system, Vk, cons, U0, 6, tol=0.0, repair=False)
     assert e0 == []  # no tolerance: no energies recorded
-    _, _, e = K.als_keyframes(system, Vk, cons, U0, 30, tol=1e-3, repair=False, momentum=0.0)
+    _, _, e = K.als_keyframes(system, Vk, cons, U0, 30, tol=1e-3, repair=False)
     assert 2 <= len(e) < 30
     for a, b in zip(e[:-1], e[1:]):
-        assert np.all(b <= a * (1 + 1e-12))  # plain ALS does not raise the energy
+        assert np.all(b <= a * (1 + 1e-12))  # ALS does not raise the energy
     # it stopped at the first step where both keyframes decreased by less than tol
     rel = [(a - b) / a for a, b in zip(e[:-1], e[1:])]
     assert np.all(rel[-1] <= 1e-3)
@@ -137,7 +137,7 @@ def test_als_tolerance_stops_when_every_keyframe_stalls(bar):
 
 
 def test_als_momentum_beats_plain_als_and_keeps_its_invariants(bar):
-    """The heavy-ball ALS (the default) against plain ALS on the same keyframes: after the first step (no
+    """The heavy-ball ALS (``momentum=0.7``) against plain ALS on the same keyframes: after the first step (no
     previous iterate, no extrapolation) both agree exactly; 6 accelerated iterations reach a lower energy than
     fewer plain ones (the real sequences: 6 of them below 10 plain ones, docs/benchmarks.md), and the returned rotations reproduce the returned positions (a global step's solution)."""
     Vs, F, con, rows, system = setup(bar)
@@ -148,14 +148,16 @@ def test_als_momentum_beats_plain_als_and_keeps_its_invariants(bar):
                                    "uniform") for b in range(2)]
     U0 = system.solve(Vk, None, np.stack([c.Uc for c in cons]))
     one_plain = K.als_keyframes(system, Vk, cons, U0, 1, repair=False, momentum=0.0)[0]
-    np.testing.assert_array_equal(K.als_keyframes(system, Vk, cons, U0, 1, repair=False)[0], one_plain)
-    E = lambda k, m=None: system.distortion(Vk, K.als_keyframes(system, Vk, cons, U0, k, repair=False, momentum=m)[0])
-    assert K.ALS_MOMENTUM > 0
+    np.testing.assert_array_equal(K.als_keyframes(system, Vk, cons, U0, 1, repair=False, momentum=0.7)[0], one_plain)
+    E = lambda k, m=0.7: system.distortion(Vk, K.als_keyframes(system, Vk, cons, U0, k, repair=False, momentum=m)[0])
     for k in (3, 4, 6):  # measured: 4 accelerated iterations below 6 plain ones on this bar
         assert np.all(E(k) < E(k, 0.0))
     assert np.all(E(4) < E(6, 0.0))
     assert np.all(E(6) <= (1 + 1e-3) * E(10, 0.0))  # near the minimum (the bar converges fast)
-    U, R, _ = K.als_keyframes(system, Vk, cons, U0, 6, repair=False)
+    U, R, _ = K.als_keyframes(system, Vk, cons, U0, 6, repair=False, momentum=0.7)
+    assert K.ALS_MOMENTUM == 0.0  # off by default (see its note)
+    np.testing.assert_array_equal(K.als_keyframes(system, Vk, cons, U0, 4, repair=False)[0],
+                                  K.als_keyframes(system, Vk, cons, U0, 4, repair=False, momentum=0.0)[0])
     Uc = np.stack([c.Uc for c in cons])
     np.testing.assert_allclose(system.solve(Vk, R, U[:, system.constrained]), U, atol=1e-10)
     assert np.abs(U[:, system.constrained] - Uc).max() < 1.0  # the handles stayed near their targets
@@ -178,7 +180,7 @@ def _targets(deg, dx):
     return {"top": HandleTarget(translate=np.array([dx, 0.0, 0.0]), rotation=rot_z(deg))}
 
 
-def test_solve_keyframes_identity_chunks_linear_and_warm(bar, monkeypatch):
+def test_solve_keyframes_identity_chunks_linear_and_warm(bar):
     Vs, F, con, rows, system = setup(bar)
     rings = one_rings(F, Vs.shape[1])
     tg = {0: None, 1: _targets(40, 0.3), 2: _targets(-30, -0.2)}
@@ -204,9 +206,7 @@ def test_solve_keyframes_identity_chunks_linear_and_warm(bar, monkeypatch):
         U0 = start([f], [constraints(f)])[0][0]
         np.testing.assert_allclose(lin[f][0], U0, atol=1e-12)
         np.testing.assert_allclose(lin[f][1], system.rotations(Vs[[f]], U0[None])[0], atol=1e-9)
-    # warm: one more iteration from a 4-iteration solution is a 5-iteration solve (plain ALS: the heavy ball
-    # also carries the previous step, which a warm start does not have)
-    monkeypatch.setattr(K, "ALS_MOMENTUM", 0.0)
+    # warm: one more iteration from a 4-iteration solution is a 5-iteration solve
     five = K.solve_keyframes(system, Vs, [1, 2], constraints, start, "als", 5, chunk=2, repair=False)
     four = K.solve_keyframes(system, Vs, [1, 2], constraints, start, "als", 4, chunk=2, repair=False)
     warm = K.solve_keyframes(system, Vs, [1, 2], constraints, start, "als", 1, chunk=2, init="warm",

@@ -36,14 +36,6 @@ def bent():
     return seq, h, target
 
 
-@pytest.fixture
-def plain_als(monkeypatch):
-    """The Editor's keyframe ALS without its heavy-ball extrapolation: the same iterates as the peers'."""
-    from meshseq.spacetime import keyframes
-
-    monkeypatch.setattr(keyframes, "ALS_MOMENTUM", 0.0)
-
-
 def keyframe(bent, weights):
     """The Editor's keyframe, its rest frame, the constrained vertices and a static Deformer on them."""
     seq, h, target = bent
@@ -55,7 +47,7 @@ def keyframe(bent, weights):
     return U, V0, ids, Deformer(V0, seq.faces, ids, weights)
 
 
-def test_cotan_keyframe_reaches_the_libigl_arap_minimum(bent, plain_als):
+def test_cotan_keyframe_reaches_the_libigl_arap_minimum(bent):
     U, V0, ids, d = keyframe(bent, "cotan")
     start = d.linear(U[ids])
     data = igl.ARAPData()
@@ -70,7 +62,7 @@ def test_cotan_keyframe_reaches_the_libigl_arap_minimum(bent, plain_als):
     assert d.energy(start) > 2.0 * d.energy(U)
 
 
-def test_uniform_keyframe_equals_the_static_deformer(bent, plain_als):
+def test_uniform_keyframe_equals_the_static_deformer(bent):
     U, V0, ids, d = keyframe(bent, "uniform")
     own = d.solve(U[ids], iterations=10, init="linear", tol=0).vertices
     assert d.energy(U) <= (1 + PEER_RTOL) * d.energy(own)

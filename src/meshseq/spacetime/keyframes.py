@@ -31,12 +31,15 @@ from .refine import repair_folds
 __all__ = ["ALS_MOMENTUM", "KeyframeConstraints", "keyframe_constraints", "keyframe_signature", "als_keyframes", "solve_keyframes",
            "SUBSPACE_INIT_MAX_KEYFRAMES"]
 
-#: heavy-ball factor of the keyframe ALS (:func:`als_keyframes`).  The eq. (2) ALS creeps: on the horse and
-#: elephant gallops' keyframes plain ALS is still ~1 % of the diagonal from its 40-iteration shape after 10
-#: iterations.  With the local step taken at ``U_k + 0.7 (U_k - U_{k-1})`` (restarted where a step turns
-#: back) 6 iterations reach a lower energy than 10 plain ones on every keyframe of both (docs/benchmarks.md,
-#: "keyframe ALS"), so the default ``iterations`` is 6.
-ALS_MOMENTUM = 0.7
+#: heavy-ball factor of the keyframe ALS (:func:`als_keyframes`; 0: plain ALS, the default).  Plain ALS creeps:
+#: on the horse / elephant / walker keyframes it is still ~1 % of the diagonal from its 40-iteration shape
+#: after 10 iterations; with the local step taken at ``U_k + 0.7 (U_k - U_{k-1})`` (restarted where a step
+#: turns back) 6 iterations reach a 5-7 % lower energy than 10 plain ones at 51-62 % of the CPU time, and 5
+#: come within 0.07 % of the diagonal of the 10-plain shape at ~half of it (docs/benchmarks.md, "Keyframe
+#: ALS").  It is off by default: with 0.7 and 6 iterations the elephant's default edit kept 1 folded triangle
+#: beyond the input and the horse head edit's in-between lift dipped below its test's bound (the shapes
+#: differ by ~0.3 % of the diagonal and the fold repair and rotation paths downstream react to that).
+ALS_MOMENTUM = 0.0
 
 #: keyframe solves of more keyframes than this start ALS from the linear solution instead of the
 #: subspace one (each subspace solve builds its own control-mesh system; ALS converges from either)
@@ -151,8 +154,9 @@ def als_keyframes(system: FrameSystem, Vk: np.ndarray, cons: list, U0: np.ndarra
         ``on_step()`` after each iteration and after the fold repair (progress for a caller that
         shows it; it does not change the result).
     momentum : float, optional
-        Heavy-ball factor of the iterates (default :data:`ALS_MOMENTUM`; 0: plain ALS): every local step
-        looks at ``U_k + momentum (U_k - U_{k-1})``, restarted where a step turns back.
+        Heavy-ball factor of the iterates (default :data:`ALS_MOMENTUM`, 0: plain ALS): every local step
+        looks at ``U_k + momentum (U_k - U_{k-1})``, restarted where a step turns back (then the energy is no
+        longer monotone, and a warm start does not continue a run: it lacks the previous step).
 
     Returns
     -------

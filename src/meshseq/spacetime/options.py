@@ -70,7 +70,7 @@ class EditorOptions:
 
     weights: Weights = "uniform"
     keyframe_method: KeyframeMethod = "als"
-    iterations: int = 6
+    iterations: int = 10
     keyframe_init: KeyframeInit | None = None
     refine_iterations: int = 0
     outside: Outside = "hold"
