@@ -87,7 +87,7 @@ def main():
     md = ["## Keyframe ALS: the heavy ball (issue 15, `bench_keyframe_als.py`)", "",
           f"{machine()}; load {l0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (CPU times, medians of 3). "
           "The keyframes of the default edits, from their linear start, without the fold repair. Energy: eq. (2) of "
-          "each keyframe over that of 10 plain iterations (the former default); distances: the largest over the "
+          "each keyframe over that of 10 plain iterations (the default); distances: the largest over the "
           "keyframes, over the bounding-box diagonal.  The heavy ball is off by default (`ALS_MOMENTUM = 0`): with 6 "
           "iterations the elephant's default edit kept 1 folded triangle beyond the input after the fold repair and the "
           "horse head edit's in-between lift dipped below its test's bound (tests/spacetime, real data).", "",
