@@ -270,3 +270,35 @@ def test_second_gallop_cycle_is_solved_by_cg_with_the_first_cycles_factor(elepha
     got = np.concatenate([fs.solve(Vs[i : i + 1], D[i : i + 1], Uc[i : i + 1]) for i in range(2)])
     assert fs.n_factorizations == 1 and fs.n_reused == 1 and fs.n_pcg_failed == 0 and fs.n_pcg_iterations >= 1
     assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(V0)
+
+
+@pytest.mark.skipif(not rc.use_numba(), reason="the parallel LDL factors need numba")
+def test_propagated_frames_are_factored_in_one_parallel_batch(small_walker, rng, monkeypatch):
+    """solve_propagated factors the frames that need their own factor together (one call of the parallel LDL,
+    before any is solved), reuses them for the equal and close frames, and still solves every frame of its
+    own system exactly (scipy's spsolve, rotations from the same interpolation)."""
+    seq = small_walker
+    con = np.unique(np.concatenate([seq.groups[k] for k in ("foot_fl", "foot_hr", "head")]))
+    V = seq.vertices
+    Vs = np.stack([V[3], V[20], rigid(V[3]), V[33], _near(V[20], rng), V[11]])
+    B, n = Vs.shape[:2]
+    fs = FrameSystem(seq.faces, n, con, "cotan")
+    assert fs._use_ldl
+    C = rng.uniform(0.0, 1.0, size=(B, 2))
+    keyvals = rng.normal(scale=0.2, size=(2, 3 * n))
+    Uc = Vs[:, con] + rng.normal(scale=0.02, size=(B, con.size, 3))
+    calls = []
+    factor = rc.SymbolicLDL.factor
+    monkeypatch.setattr(rc.SymbolicLDL, "factor", lambda self, data: calls.append(len(data)) or factor(self, data))
+    got = fs.solve_propagated(Vs, C, keyvals, Uc)
+    D = propagated_deltas(Vs, seq.faces, fs.rings, C, keyvals)
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])
+    assert calls == [4]  # frames 0, 1, 3, 5 in one batch; 2 (a rigid copy of 0) and 4 (close to 1) reuse them
+    assert fs.n_factorizations == 4 and fs.n_reused == 2  # the rigid copy: equal weights up to round-off
+    calls.clear()
+    again = fs.solve_propagated(Vs, C, keyvals, Uc)  # the same frames again: every factor is kept
+    assert calls == [] and np.abs(again - got).max() <= TOL * diag(Vs[0])
+    ref = FrameSystem(seq.faces, n, con, "cotan")
+    ref.reuse_tolerance = 0.0  # no reuse: every frame factored, still in one batch
+    want = ref.solve_propagated(Vs, C, keyvals, Uc)
+    assert calls == [6] and ref.n_factorizations == 6 and np.abs(want - got).max() <= TOL * diag(Vs[0])

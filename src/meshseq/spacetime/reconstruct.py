@@ -31,7 +31,10 @@ import os
 
 from ..geometry import one_rings
 from ..geometry.laplacian import COT_CLAMP, CotanWeights
+from ..core.errors import ConstraintError
+from ..core.jit import use_numba
 from ..linalg import CholeskyFactor, available_backends
+from ..linalg._ldl import SymbolicLDL
 from ..rotations import fit_rotations
 from ._kernels import (covariance_batch, energy_batch, local_frames_batch, propagated_rhs,
                        propagated_rhs_frames, rhs_batch, scatter_solution)
@@ -66,6 +69,8 @@ KEEP_FACTOR_BYTES = 512 * 2**20
 
 def _factor_bytes(fac) -> int:
     """Memory of one factor like ``fac``: its ``L``'s numbers and row indices (CHOLMOD), else a guess from ``A``."""
+    if fac.backend == "ldl":
+        return 8 * (fac.symbolic.nnz_L + fac.n)
     if fac.backend == "cholmod":
         nnz = int(np.sum(fac._f.L().getnnz()))
     else:
@@ -125,6 +130,24 @@ class _Preconditioned:
         self.system.n_pcg_failed += 1
         self.exact = self.fallback()
         return self.exact.solve(B)
+
+
+class _LDLFactor:
+    """One numeric factor of :class:`meshseq.linalg._ldl.SymbolicLDL` (the cotan systems' default): ``solve(B)``."""
+
+    backend = "ldl"
+
+    def __init__(self, symbolic, Lx, D):
+        self.symbolic, self.Lx, self.D, self.n = symbolic, Lx, D, symbolic.n
+
+    def solve(self, B):
+        return self.symbolic.solve(self.Lx, self.D, B)
+
+    __call__ = solve
+
+
+def _not_positive_definite():
+    return ConstraintError("the system is singular: some part of the mesh has no constraint (add a handle on it)")
 
 
 def cotan_backend(backend: str = "auto") -> str:
@@ -223,6 +246,12 @@ class FrameSystem:
         Q.sort_indices()
         self._fc = (Q.indptr, Q.indices, Q.data.astype(np.int64) - 1)
         self._cotan_backend = cotan_backend(self.backend)
+        #: cotan factors by meshseq's own numeric L D L^T (:mod:`meshseq.linalg._ldl`: one symbolic analysis, a
+        #: batch of frames factored in parallel without the GIL) unless a backend was asked for; made on first use
+        self._use_ldl = (self.backend == "auto" and use_numba()
+                         and os.environ.get("MESHSEQ_CHOLESKY", "") not in available_backends())
+        self._ldl = None
+        self._pre: dict = {}  # factors made by _prefactor for the frames about to be solved (hash of the weights)
         # entries of W compared first when looking for a kept factor of close weights
         self._fp_idx = np.sort(np.random.default_rng(11).choice(cw.nnz, size=min(2048, cw.nnz), replace=False))
 
@@ -255,6 +284,9 @@ class FrameSystem:
         """A kept factor for weights ``w``: the factor itself when it was made from ``w``, a
         :class:`_Preconditioned` solver when from weights close to ``w`` (see :data:`REUSE_TOLERANCE`),
         else None.  Of several close ones, the one closest on the fingerprint entries is used."""
+        pre = self._pre.pop(hash(w.tobytes()), None) if self._pre else None
+        if pre is not None:
+            return pre
         fp = w[self._fp_idx]
         for kw, kfp, kfac in reversed(self._kept):
             if np.array_equal(fp, kfp) and np.array_equal(w, kw):
@@ -272,17 +304,70 @@ class FrameSystem:
 
     def _factor(self, Lff, w):
         """A new exact factor of ``L_ff`` (weights ``w``), kept for later frames of the same or close weights."""
+        if self._use_ldl:
+            return self._factor_batch([Lff.data], [w])[0]
         if self._template is None:
             fac = self._template = CholeskyFactor(Lff, backend=self._cotan_backend, cholmod_mode="simplicial")
             self._factor_bytes = _factor_bytes(fac)
         else:  # the template is never refactored in place: it gives its symbolic analysis to the copies
             fac = self._template.refactor(Lff, copy=True)
         self.n_factorizations += 1
+        self._keep(w, fac)
+        return fac
+
+    def _keep(self, w, fac):
         if self.reuse_tolerance > 0:
             self._kept.append((w, w[self._fp_idx], fac))
             budget = max(1, KEEP_FACTOR_BYTES // max(self._factor_bytes, 1))
             del self._kept[: max(0, len(self._kept) - budget)]
-        return fac
+
+    def _factor_batch(self, datas, ws):
+        """Exact :class:`_LDLFactor` s of the ``L_ff`` with CSC data ``datas`` (weights ``ws``), factored in parallel, kept."""
+        if self._ldl is None:
+            ip, ind = self._ff[:2]
+            nf = self.free.size
+            self._ldl = SymbolicLDL(sp.csc_matrix((np.asarray(datas[0]), ind, ip), shape=(nf, nf)))
+        LX, DX, bad = self._ldl.factor(np.stack(datas))
+        if (bad >= 0).any():
+            raise _not_positive_definite()
+        out = [_LDLFactor(self._ldl, LX[j], DX[j]) for j in range(len(datas))]
+        self._factor_bytes = _factor_bytes(out[0])
+        self.n_factorizations += len(out)
+        for w, fac in zip(ws, out):
+            self._keep(w, fac)
+        return out
+
+    def _lff_data(self, w):
+        """CSC data of ``L_ff`` for weights ``w`` (the pattern of ``_ff``)."""
+        _, ind, dst, src, ddst, drow = self._ff
+        d = np.bincount(self._wrow, weights=w, minlength=self.n)
+        data = np.empty(ind.size)
+        data[dst] = -w[src]
+        data[ddst] = d[drow]
+        return data
+
+    def _prefactor(self, ws, order):
+        """Factor at once (in parallel) the frames of ``order`` (rows of ``ws``) that :meth:`_find` would factor one
+        by one as it meets them: those with neither a kept factor of the same weights nor one of close weights,
+        earlier frames of ``order`` counted as kept.  Only with the LDL factors (:attr:`_use_ldl`)."""
+        if not self._use_ldl or not self.free.size or len(order) < 2:
+            return
+        tol = self.reuse_tolerance
+        known = [(kw, kfp) for kw, kfp, _ in self._kept]
+        new = []
+        for t in order:
+            w = ws[t]
+            fp = w[self._fp_idx]
+            if any(np.array_equal(fp, kfp) and np.array_equal(w, kw) for kw, kfp in known):
+                continue
+            if tol > 0 and any(weights_close(fp, kfp, tol) and weights_close(w, kw, tol) for kw, kfp in known):
+                continue
+            new.append(t)
+            if tol > 0:
+                known.append((w, fp))
+        if len(new) >= 2:
+            facs = self._factor_batch([self._lff_data(ws[t]) for t in new], [ws[t] for t in new])
+            self._pre = {hash(ws[t].tobytes()): f for t, f in zip(new, facs)}
 
     def order_frames(self, Vs: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``frames`` reordered so that frames with the same or nearly the same cotan weights (a repeated
@@ -407,7 +492,9 @@ class FrameSystem:
         ws = np.stack([cw.data(V) for V in Vs])
         b = propagated_rhs_frames(ws, Vs, self.F, rings, C, keyvals)
         out = np.empty_like(Vs)
-        for t in self.order_frames(Vs, np.arange(Vs.shape[0])):
+        order = self.order_frames(Vs, np.arange(Vs.shape[0]))
+        self._prefactor(ws, [t for t in order if hash(Vs[t].tobytes()) not in self._cache])
+        for t in order:
             hit = self._cache.get(hash(Vs[t].tobytes()))
             mats = hit if hit is not None else self._cotan(Vs[t], stream=True, w=ws[t])
             out[t] = self.solve_rhs(mats, b[:, t : t + 1], Uc[t : t + 1])[0]
