@@ -502,14 +502,20 @@ def cli_main(horse_seq=None):
 
 # ----------------------------------------------------------------------------- cotan weights (issue 15 item 2)
 COTAN_VARIANTS = [("uniform (default)", {}, None),
-                  ("cotan: kept factors, CG from a close frame's factor (default)", {"weights": "cotan"}, None),
-                  ("cotan: every frame its own CHOLMOD refactor (`reuse_tolerance = 0`)", {"weights": "cotan"}, 0.0)]
+                  ("cotan (default): batched parallel LDL factors, kept factors, CG from a close frame's factor",
+                   {"weights": "cotan"}, None),
+                  ("cotan, CHOLMOD numeric refactor one frame at a time (the path before `linalg._ldl`)",
+                   {"weights": "cotan"}, {"_use_ldl": False}),
+                  ("cotan: every frame its own LDL factor (`reuse_tolerance = 0`)", {"weights": "cotan"},
+                   {"reuse_tolerance": 0.0})]
+#: the variant every other cotan row is compared with (max diff column)
+COTAN_REFERENCE = 3
 
 
-def _cotan_edit(seq, spec, kw, reuse):
+def _cotan_edit(seq, spec, kw, setup):
     ed = editor_from_spec(seq, spec, **kw)
-    if reuse is not None:
-        ed.system.reuse_tolerance = reuse
+    for k, v in (setup or {}).items():
+        setattr(ed.system, k, v)
     c0, t0 = time.process_time(), time.perf_counter()
     res = ed.propagate(report=True)
     s = ed.system
@@ -588,14 +594,16 @@ def cotan_main():
           f"on {os.cpu_count()} cores (other engineers' jobs: wall times inflated, ratios within one run). Whole "
           f"`Editor.propagate(report=True)` with default settings but the weights, fresh Editor, medians of {REPEAT} "
           "interleaved runs after a warm-up; CPU = `time.process_time` of the process (both cores).", "",
-          "Default cotan path: one CHOLMOD symbolic analysis, a numeric refactor per frame that needs one, every factor "
+          "Default cotan path: one symbolic analysis (`linalg._ldl.SymbolicLDL`: CHOLMOD's ordering, else SuperLU's "
+          "minimum degree), the frames of a chunk that need their own factor factored together by a numba `L D L^T` on "
+          "every core (no GIL; CHOLMOD's refactor holds it, one frame at a time: the third row), every factor "
           "kept (up to `reconstruct.KEEP_FACTOR_BYTES`, 512 MB) for frames of the same weights (a repeat, the "
           "refinement) and, for frames of close weights (`weights_close`: at most 0.1 % of the edges changing by more "
           "than 10 % of `|w| + mean |w|`; `order_frames` puts them next to each other), conjugate gradients with the "
           "frame's own matrix preconditioned by the kept factor, to 1e-10 (refactored when CG needs more than 6 "
-          "iterations). Peer: the same editor with `reuse_tolerance = 0` (every frame its own refactor; the "
-          "reference of the last column).", "",
-          "| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame refactor |",
+          "iterations). Reference of the last column: the same editor with `reuse_tolerance = 0` (every frame its own "
+          "factor).", "",
+          "| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame factor |",
           "|---|---|---|---|---|---|---|---|"]
     cases = {"walker": walker_case, "horse": horse_case, "elephant": elephant_case}
     # BENCH_CASES="elephant horse": only those, in that order (the section is rewritten after each case)
@@ -616,7 +624,7 @@ def cotan_main():
                 outs[label], facs[label] = out, nf
         u_w = statistics.median(r[0] for r in runs[COTAN_VARIANTS[0][0]])
         u_c = statistics.median(r[1] for r in runs[COTAN_VARIANTS[0][0]])
-        ref = outs[COTAN_VARIANTS[2][0]]
+        ref = outs[COTAN_VARIANTS[COTAN_REFERENCE][0]]
         for label, kw, solver in COTAN_VARIANTS:
             w = statistics.median(r[0] for r in runs[label])
             cpu = statistics.median(r[1] for r in runs[label])
@@ -636,7 +644,7 @@ def cotan_main():
                       + f" (largest error reached {err:.0e}; a CHOLMOD numeric refactor costs {ratio:.0f} of its "
                       "3-column solves here, CPU).")
         md.append("")
-        md += ["| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame refactor |",
+        md += ["| case | variant | whole edit s | CPU s | factorizations / CG-solved / CG iterations | x uniform (wall) | x uniform (CPU) | max diff to every-frame factor |",
                "|---|---|---|---|---|---|---|---|"]
         write_section("spacetime-cotan", "\n".join(md[:-2] if md[-2].startswith("| case") else md))
     if md[-2].startswith("| case"):

@@ -17,9 +17,10 @@ frame of a chunk is solved in one multi-column solve.  ``cotan`` weights
 change per frame, but not the pattern of ``L_ff``: the weights are scattered
 into a fixed CSR pattern (:class:`meshseq.geometry.laplacian.CotanWeights`),
 the blocks ``L_ff`` / ``L_fc`` are filled through precomputed index maps, and
-with CHOLMOD the symbolic analysis of the first frame serves every frame
-(a numeric refactorization per frame, several times cheaper than a full one;
-without CHOLMOD each frame is factored from scratch by the chosen backend).
+one symbolic analysis serves every frame (:class:`meshseq.linalg._ldl.SymbolicLDL`;
+a numeric ``L D L^T`` per frame, the frames of a ``solve_propagated`` call that need
+one factored together on every core, no GIL).  With a backend named (or without
+numba) CHOLMOD refactors one frame at a time, other backends factor from scratch.
 """
 
 from __future__ import annotations
