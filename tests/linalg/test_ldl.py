@@ -92,3 +92,12 @@ def test_bad_arguments():
     with pytest.raises(Exception, match="square"):
         SymbolicLDL(sp.csc_matrix(np.ones((2, 3))))
     assert _ldl.HAVE_NUMBA
+
+
+def test_a_singular_matrix_is_flagged(rng):
+    """A Laplacian without the shift is singular (constant null space): its last pivot is round-off against the
+    diagonal, flagged although it may come out positive."""
+    A = grid_laplacians(rng, count=1, shift=0.0)[0]
+    S = SymbolicLDL(A)
+    _, _, bad = S.factor(A.data[None])
+    assert bad[0] >= 0

@@ -302,3 +302,17 @@ def test_propagated_frames_are_factored_in_one_parallel_batch(small_walker, rng,
     ref.reuse_tolerance = 0.0  # no reuse: every frame factored, still in one batch
     want = ref.solve_propagated(Vs, C, keyvals, Uc)
     assert calls == [6] and ref.n_factorizations == 6 and np.abs(want - got).max() <= TOL * diag(Vs[0])
+
+
+def test_cotan_part_without_a_constraint_is_an_error(small_walker):
+    """Two copies of the mesh side by side, handles on one only: the other copy's block of L_ff is singular."""
+    from meshseq.errors import ConstraintError
+
+    seq = small_walker
+    n = seq.n_vertices
+    F = np.concatenate([seq.faces, seq.faces + n])
+    Vs = np.concatenate([seq.vertices[:3], seq.vertices[:3] + [2.0, 0.0, 0.0]], axis=1)
+    con = seq.groups["foot_fl"]
+    fs = FrameSystem(F, 2 * n, con, "cotan")
+    with pytest.raises(ConstraintError, match="singular"):
+        fs.solve_propagated(Vs, np.ones((3, 1)), np.zeros((1, 6 * n)), Vs[:, con])

@@ -21,7 +21,11 @@ import scipy.sparse as sp
 from ..core.errors import UsageError
 from ..core.jit import HAVE_NUMBA
 
-__all__ = ["SymbolicLDL", "fill_reducing_order"]
+__all__ = ["SymbolicLDL", "fill_reducing_order", "PIVOT_FLOOR"]
+
+#: a pivot ``d_k`` at most this fraction of its diagonal entry ``A_kk`` means a singular matrix (``d_k / A_kk``
+#: is at least ``1 / cond(A)``; see :data:`meshseq.linalg.cholesky.SINGULAR_CONDITION`)
+PIVOT_FLOOR = 1e-13
 
 
 def fill_reducing_order(A) -> np.ndarray:
@@ -102,7 +106,9 @@ if HAVE_NUMBA:  # numba kernels (the callers check use_numba(); without numba th
                     Li[p2] = k
                 Lx[p2] = lki
                 nz[i] += 1
-            if not d > 0.0:
+            # a pivot that is not positive, or round-off small against its diagonal (a part of the matrix's graph
+            # with no constraint: singular), stops the factorization
+            if not d > PIVOT_FLOOR * Ux[Up[k + 1] - 1]:
                 return k
             D[k] = d
         return -1
@@ -256,7 +262,8 @@ class SymbolicLDL:
         """Numeric factors of the matrices with CSC data ``data (m, nnz_A)`` on this pattern, in parallel.
 
         Returns ``(Lx (m, nnz_L), D (m, n), bad (m,))``: ``bad[j] >= 0`` is the first pivot of matrix ``j``
-        that is not positive (the matrix is not positive definite; its factor is garbage), else ``-1``."""
+        that is not positive or below :data:`PIVOT_FLOOR` of its diagonal entry (the matrix is not positive
+        definite, or singular; its factor is garbage), else ``-1``."""
         UX = self.upper_values(np.atleast_2d(data))
         m = UX.shape[0]
         LX = np.empty((m, self.nnz_L))

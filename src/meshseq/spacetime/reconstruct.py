@@ -286,8 +286,8 @@ class FrameSystem:
         :class:`_Preconditioned` solver when from weights close to ``w`` (see :data:`REUSE_TOLERANCE`),
         else None.  Of several close ones, the one closest on the fingerprint entries is used."""
         pre = self._pre.pop(hash(w.tobytes()), None) if self._pre else None
-        if pre is not None:
-            return pre
+        if pre is not None and np.array_equal(pre[0], w):
+            return pre[1]
         fp = w[self._fp_idx]
         for kw, kfp, kfac in reversed(self._kept):
             if np.array_equal(fp, kfp) and np.array_equal(w, kw):
@@ -368,7 +368,7 @@ class FrameSystem:
                 known.append((w, fp))
         if len(new) >= 2:
             facs = self._factor_batch([self._lff_data(ws[t]) for t in new], [ws[t] for t in new])
-            self._pre = {hash(ws[t].tobytes()): f for t, f in zip(new, facs)}
+            self._pre = {hash(ws[t].tobytes()): (ws[t], f) for t, f in zip(new, facs)}
 
     def order_frames(self, Vs: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``frames`` reordered so that frames with the same or nearly the same cotan weights (a repeated
