@@ -316,3 +316,25 @@ def test_cotan_part_without_a_constraint_is_an_error(small_walker):
     fs = FrameSystem(F, 2 * n, con, "cotan")
     with pytest.raises(ConstraintError, match="singular"):
         fs.solve_propagated(Vs, np.ones((3, 1)), np.zeros((1, 6 * n)), Vs[:, con])
+
+
+@pytest.mark.skipif(not rc.use_numba(), reason="the parallel LDL factors need numba")
+def test_a_batch_of_factors_stays_within_the_memory_budget(small_walker, rng, monkeypatch):
+    """KEEP_FACTOR_BYTES also bounds one batch: with room for one factor the batch is 2 (the least worth a batch),
+    the other frames are factored one by one as they come, and every frame is still exact."""
+    seq = small_walker
+    con = seq.groups["foot_fl"]
+    Vs = seq.vertices[[2, 9, 17, 26, 38]]
+    B, n = Vs.shape[:2]
+    C = rng.uniform(0.0, 1.0, size=(B, 1))
+    keyvals = rng.normal(scale=0.2, size=(1, 3 * n))
+    Uc = Vs[:, con]
+    calls = []
+    factor = rc.SymbolicLDL.factor
+    monkeypatch.setattr(rc.SymbolicLDL, "factor", lambda self, data: calls.append(len(data)) or factor(self, data))
+    monkeypatch.setattr(rc, "KEEP_FACTOR_BYTES", 1)
+    fs = FrameSystem(seq.faces, n, con, "cotan")
+    got = fs.solve_propagated(Vs, C, keyvals, Uc)
+    assert calls == [2, 1, 1, 1] and fs.n_factorizations == 5
+    D = propagated_deltas(Vs, seq.faces, fs.rings, C, keyvals)
+    assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])

@@ -324,19 +324,26 @@ class FrameSystem:
 
     def _factor_batch(self, datas, ws):
         """Exact :class:`_LDLFactor` s of the ``L_ff`` with CSC data ``datas`` (weights ``ws``), factored in parallel, kept."""
-        if self._ldl is None:
-            ip, ind = self._ff[:2]
-            nf = self.free.size
-            self._ldl = SymbolicLDL(sp.csc_matrix((np.asarray(datas[0]), ind, ip), shape=(nf, nf)))
+        self._symbolic(datas[0])
         LX, DX, bad = self._ldl.factor(np.stack(datas))
         if (bad >= 0).any():
             raise _not_positive_definite()
-        out = [_LDLFactor(self._ldl, LX[j], DX[j]) for j in range(len(datas))]
+        # each factor its own arrays: a kept one must not hold its whole batch in memory
+        out = [_LDLFactor(self._ldl, LX[j].copy(), DX[j].copy()) for j in range(len(datas))]
+        del LX, DX
         self._factor_bytes = _factor_bytes(out[0])
         self.n_factorizations += len(out)
         for w, fac in zip(ws, out):
             self._keep(w, fac)
         return out
+
+    def _symbolic(self, data):
+        """The :class:`SymbolicLDL` of ``L_ff`` (made on first use from CSC data ``data`` of its pattern)."""
+        if self._ldl is None:
+            ip, ind = self._ff[:2]
+            nf = self.free.size
+            self._ldl = SymbolicLDL(sp.csc_matrix((np.asarray(data), ind, ip), shape=(nf, nf)))
+        return self._ldl
 
     def _lff_data(self, w):
         """CSC data of ``L_ff`` for weights ``w`` (the pattern of ``_ff``)."""
@@ -367,6 +374,9 @@ class FrameSystem:
             if tol > 0:
                 known.append((w, fp))
         if len(new) >= 2:
+            # at most KEEP_FACTOR_BYTES of factors at once (a huge mesh: fewer per batch; the rest one by one in _find)
+            S = self._symbolic(self._lff_data(ws[new[0]]))
+            new = new[: max(2, KEEP_FACTOR_BYTES // (8 * (S.nnz_L + S.n)))]
             facs = self._factor_batch([self._lff_data(ws[t]) for t in new], [ws[t] for t in new])
             self._pre = {hash(ws[t].tobytes()): (ws[t], f) for t, f in zip(new, facs)}
 
