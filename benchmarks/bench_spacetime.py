@@ -502,10 +502,10 @@ def cli_main(horse_seq=None):
 
 # ----------------------------------------------------------------------------- cotan weights (issue 15 item 2)
 COTAN_VARIANTS = [("uniform (default)", {}, None),
-                  ("cotan (default): batched parallel LDL factors, kept factors, CG from a close frame's factor",
+                  ("cotan (default): kept factors, CG from a close frame's factor (CHOLMOD refactor when installed)",
                    {"weights": "cotan"}, None),
-                  ("cotan, CHOLMOD numeric refactor one frame at a time (the path before `linalg._ldl`)",
-                   {"weights": "cotan"}, {"_use_ldl": False}),
+                  ("cotan, batched parallel LDL factors (`linalg._ldl`; the default without CHOLMOD)",
+                   {"weights": "cotan"}, {"_use_ldl": True}),
                   ("cotan: every frame its own LDL factor (`reuse_tolerance = 0`)", {"weights": "cotan"},
                    {"reuse_tolerance": 0.0})]
 #: the variant every other cotan row is compared with (max diff column)

@@ -274,7 +274,7 @@ def test_second_gallop_cycle_is_solved_by_cg_with_the_first_cycles_factor(elepha
 
 @pytest.mark.skipif(not rc.use_numba(), reason="the parallel LDL factors need numba")
 def test_propagated_frames_are_factored_in_one_parallel_batch(small_walker, rng, monkeypatch):
-    """solve_propagated factors the frames that need their own factor together (one call of the parallel LDL,
+    """Without CHOLMOD (the LDL factors), solve_propagated factors the frames that need their own factor together (one call of the parallel LDL,
     before any is solved), reuses them for the equal and close frames, and still solves every frame of its
     own system exactly (scipy's spsolve, rotations from the same interpolation)."""
     seq = small_walker
@@ -283,7 +283,7 @@ def test_propagated_frames_are_factored_in_one_parallel_batch(small_walker, rng,
     Vs = np.stack([V[3], V[20], rigid(V[3]), V[33], _near(V[20], rng), V[11]])
     B, n = Vs.shape[:2]
     fs = FrameSystem(seq.faces, n, con, "cotan")
-    assert fs._use_ldl
+    fs._use_ldl = True  # the default without CHOLMOD
     C = rng.uniform(0.0, 1.0, size=(B, 2))
     keyvals = rng.normal(scale=0.2, size=(2, 3 * n))
     Uc = Vs[:, con] + rng.normal(scale=0.02, size=(B, con.size, 3))
@@ -299,6 +299,7 @@ def test_propagated_frames_are_factored_in_one_parallel_batch(small_walker, rng,
     again = fs.solve_propagated(Vs, C, keyvals, Uc)  # the same frames again: every factor is kept
     assert calls == [] and np.abs(again - got).max() <= TOL * diag(Vs[0])
     ref = FrameSystem(seq.faces, n, con, "cotan")
+    ref._use_ldl = True
     ref.reuse_tolerance = 0.0  # no reuse: every frame factored, still in one batch
     want = ref.solve_propagated(Vs, C, keyvals, Uc)
     assert calls == [6] and ref.n_factorizations == 6 and np.abs(want - got).max() <= TOL * diag(Vs[0])
@@ -314,6 +315,7 @@ def test_cotan_part_without_a_constraint_is_an_error(small_walker):
     Vs = np.concatenate([seq.vertices[:3], seq.vertices[:3] + [2.0, 0.0, 0.0]], axis=1)
     con = seq.groups["foot_fl"]
     fs = FrameSystem(F, 2 * n, con, "cotan")
+    fs._use_ldl = True
     with pytest.raises(ConstraintError, match="singular"):
         fs.solve_propagated(Vs, np.ones((3, 1)), np.zeros((1, 6 * n)), Vs[:, con])
 
@@ -334,7 +336,15 @@ def test_a_batch_of_factors_stays_within_the_memory_budget(small_walker, rng, mo
     monkeypatch.setattr(rc.SymbolicLDL, "factor", lambda self, data: calls.append(len(data)) or factor(self, data))
     monkeypatch.setattr(rc, "KEEP_FACTOR_BYTES", 1)
     fs = FrameSystem(seq.faces, n, con, "cotan")
+    fs._use_ldl = True
     got = fs.solve_propagated(Vs, C, keyvals, Uc)
     assert calls == [2, 1, 1, 1] and fs.n_factorizations == 5
     D = propagated_deltas(Vs, seq.faces, fs.rings, C, keyvals)
     assert np.abs(got - reference_solve(seq.faces, con, Vs, D, Uc)).max() <= TOL * diag(Vs[0])
+
+
+def test_the_ldl_factors_are_the_default_only_without_cholmod(small_walker):
+    seq = small_walker
+    fs = FrameSystem(seq.faces, seq.n_vertices, seq.groups["foot_fl"], "cotan")
+    assert fs._use_ldl == (rc.use_numba() and "cholmod" not in available_backends())
+    assert not FrameSystem(seq.faces, seq.n_vertices, seq.groups["foot_fl"], "cotan", backend="cholespy")._use_ldl

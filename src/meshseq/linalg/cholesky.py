@@ -13,7 +13,7 @@ Where a matrix of one pattern is factored again and again (cotan weights: one sy
 :meth:`CholeskyFactor.refactor` with CHOLMOD reuses the symbolic analysis (ordering, elimination
 tree, pattern of the factor) and recomputes only the numbers, several times cheaper than a full
 factorization (``spacetime.reconstruct.cotan_backend`` picks CHOLMOD there when it is installed and a backend
-is named; by default the cotan systems use :mod:`._ldl`, which factors many matrices in parallel).
+is installed; without it the cotan systems use :mod:`._ldl`, which factors many matrices in parallel).
 A CHOLMOD factor solves :data:`NUMBA_SOLVE_COLUMNS` or more columns with its explicit ``L L^T`` and the
 numba kernel of :mod:`._trisolve` (row-major column blocks on every core).  Measured on the walker's
 default edit with 8+ engineers' jobs on the 2 cores (load ~20; docs/benchmarks.md, "Reconstruction

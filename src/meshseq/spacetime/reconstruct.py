@@ -17,10 +17,10 @@ frame of a chunk is solved in one multi-column solve.  ``cotan`` weights
 change per frame, but not the pattern of ``L_ff``: the weights are scattered
 into a fixed CSR pattern (:class:`meshseq.geometry.laplacian.CotanWeights`),
 the blocks ``L_ff`` / ``L_fc`` are filled through precomputed index maps, and
-one symbolic analysis serves every frame (:class:`meshseq.linalg._ldl.SymbolicLDL`;
-a numeric ``L D L^T`` per frame, the frames of a ``solve_propagated`` call that need
-one factored together on every core, no GIL).  With a backend named (or without
-numba) CHOLMOD refactors one frame at a time, other backends factor from scratch.
+one symbolic analysis serves every frame: with CHOLMOD its numeric refactor, one
+frame at a time; without it :class:`meshseq.linalg._ldl.SymbolicLDL` (a numeric
+``L D L^T`` per frame, the frames of a ``solve_propagated`` call that need one
+factored together on every core, no GIL).  Other backends factor from scratch.
 """
 
 from __future__ import annotations
@@ -248,9 +248,13 @@ class FrameSystem:
         self._fc = (Q.indptr, Q.indices, Q.data.astype(np.int64) - 1)
         self._cotan_backend = cotan_backend(self.backend)
         #: cotan factors by meshseq's own numeric L D L^T (:mod:`meshseq.linalg._ldl`: one symbolic analysis, a
-        #: batch of frames factored in parallel without the GIL) unless a backend was asked for; made on first use
-        self._use_ldl = (self.backend == "auto" and use_numba()
-                         and os.environ.get("MESHSEQ_CHOLESKY", "") not in available_backends())
+        #: batch of frames factored in parallel without the GIL) when CHOLMOD is not installed and no backend was
+        #: asked for.  Measured on the elephant (docs/benchmarks.md, "Cotan weights"): without CHOLMOD it halves the
+        #: cotan edit (cholespy factors every frame from scratch); with CHOLMOD its numeric refactor one frame at a
+        #: time was faster still (5.97 s wall / 5.30 s CPU against 8.39 / 6.00, load ~3), so CHOLMOD stays there
+        names = available_backends()
+        self._use_ldl = (self.backend == "auto" and use_numba() and "cholmod" not in names
+                         and os.environ.get("MESHSEQ_CHOLESKY", "") not in names)
         self._ldl = None
         self._pre: dict = {}  # factors made by _prefactor for the frames about to be solved (hash of the weights)
         # entries of W compared first when looking for a kept factor of close weights
