@@ -506,7 +506,7 @@ COTAN_VARIANTS = [("uniform (default)", {}, None),
                    {"weights": "cotan"}, None),
                   ("cotan, batched parallel LDL factors (`linalg._ldl`; the default without CHOLMOD)",
                    {"weights": "cotan"}, {"_use_ldl": True}),
-                  ("cotan: every frame its own LDL factor (`reuse_tolerance = 0`)", {"weights": "cotan"},
+                  ("cotan: every frame its own factor (`reuse_tolerance = 0`)", {"weights": "cotan"},
                    {"reuse_tolerance": 0.0})]
 #: the variant every other cotan row is compared with (max diff column)
 COTAN_REFERENCE = 3
