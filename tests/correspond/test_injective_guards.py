@@ -68,15 +68,20 @@ def _valley(nx, ny):
     return V, F
 
 
-def test_chord_term_pulls_bridging_edges_into_a_valley():
+def _grid_over_valley():
+    """A flat 11 x 6 grid laid over the valley, its points on the valley's surface, its corners fixed."""
     Vt, Ft = _valley(61, 21)
     Vs, Fs = grid(11, 6, size=(1.0, 1.0))
     Vs = Vs - [0.5, 0.5, 0]
     loc = SurfaceLocator(Vt, Ft)
     face, _, pts, _ = loc.query(Vs)
-    E = _edges(Fs)
     diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
     fixed = np.array([0, 10, len(Vs) - 1, len(Vs) - 11])  # the corners
+    return Vt, Ft, Vs, Fs, loc, face, pts, _edges(Fs), diag, fixed
+
+
+def test_chord_term_pulls_bridging_edges_into_a_valley():
+    Vt, Ft, Vs, Fs, loc, face, pts, E, diag, fixed = _grid_over_valley()
 
     def chord(P):  # edge midpoints and triangle centres to the valley surface
         Q = np.concatenate([0.5 * (P[E[:, 0]] + P[E[:, 1]]), P[Fs].mean(1)])
@@ -208,14 +213,7 @@ def test_far_chords_moves_long_edges_away_from_folds():
     """With ``far_chords`` the rounds after the global ones also move the triangles whose chords are far from
     the target, where there is no fold: the grid's edges across the valley come down into it; without it
     nothing moves (no fold, no global round)."""
-    Vt, Ft = _valley(61, 21)
-    Vs, Fs = grid(11, 6, size=(1.0, 1.0))
-    Vs = Vs - [0.5, 0.5, 0]
-    loc = SurfaceLocator(Vt, Ft)
-    face, _, pts, _ = loc.query(Vs)
-    E = _edges(Fs)
-    diag = float(np.linalg.norm(np.ptp(Vt, axis=0)))
-    fixed = np.array([0, 10, len(Vs) - 1, len(Vs) - 11])
+    Vt, Ft, Vs, Fs, loc, face, pts, E, diag, fixed = _grid_over_valley()
 
     def chord(P):
         Q = np.concatenate([0.5 * (P[E[:, 0]] + P[E[:, 1]]), P[Fs].mean(1)])

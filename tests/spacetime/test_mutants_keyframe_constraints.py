@@ -112,7 +112,8 @@ def test_a_solved_rotation_handle_lists_its_rim_edges_and_their_weights(bar, wei
         assert np.any(np.array([cw[e] for e in got]) < floor)  # the floor was exercised
 
 
-def test_als_tolerance_stops_when_every_keyframe_stalls(bar):
+def _two_turned_keyframes(bar):
+    """Frames 1 and 2 of the bar as keyframes, its top moved 0.4 and turned 50 degrees; the linear start."""
     Vs, F, con, rows, system = setup(bar)
     rings = one_rings(F, Vs.shape[1])
     Vk = Vs[[1, 2]]
@@ -120,6 +121,11 @@ def test_als_tolerance_stops_when_every_keyframe_stalls(bar):
                                    {"top": HandleTarget(translate=np.array([0.4, 0.0, 0.0]), rotation=rot_z(50))},
                                    "uniform") for b in range(2)]
     U0 = system.solve(Vk, None, np.stack([c.Uc for c in cons]))
+    return system, Vk, cons, U0
+
+
+def test_als_tolerance_stops_when_every_keyframe_stalls(bar):
+    system, Vk, cons, U0 = _two_turned_keyframes(bar)
     _, _, e0 = K.als_keyframes(system, Vk, cons, U0, 6, tol=0.0, repair=False)
     assert e0 == []  # no tolerance: no energies recorded
     _, _, e = K.als_keyframes(system, Vk, cons, U0, 30, tol=1e-3, repair=False)
@@ -140,13 +146,7 @@ def test_als_momentum_beats_plain_als_and_keeps_its_invariants(bar):
     """The heavy-ball ALS (``momentum=0.7``) against plain ALS on the same keyframes: after the first step (no
     previous iterate, no extrapolation) both agree exactly; 6 accelerated iterations reach a lower energy than
     fewer plain ones (the real sequences: 6 of them below 10 plain ones, docs/benchmarks.md), and the returned rotations reproduce the returned positions (a global step's solution)."""
-    Vs, F, con, rows, system = setup(bar)
-    rings = one_rings(F, Vs.shape[1])
-    Vk = Vs[[1, 2]]
-    cons = [K.keyframe_constraints(Vk[b], F, con, rings, rows,
-                                   {"top": HandleTarget(translate=np.array([0.4, 0.0, 0.0]), rotation=rot_z(50))},
-                                   "uniform") for b in range(2)]
-    U0 = system.solve(Vk, None, np.stack([c.Uc for c in cons]))
+    system, Vk, cons, U0 = _two_turned_keyframes(bar)
     one_plain = K.als_keyframes(system, Vk, cons, U0, 1, repair=False, momentum=0.0)[0]
     np.testing.assert_array_equal(K.als_keyframes(system, Vk, cons, U0, 1, repair=False, momentum=0.7)[0], one_plain)
     E = lambda k, m=0.7: system.distortion(Vk, K.als_keyframes(system, Vk, cons, U0, k, repair=False, momentum=m)[0])
