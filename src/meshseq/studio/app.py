@@ -287,7 +287,9 @@ class Studio:
         tab = self.tabs.open(client.client_id)
         self.post("connect", tab=tab, client=client)
         t_end = time.monotonic() + timeout
-        while self.view_of(tab) is None:  # the worker makes it (a solver may be building meanwhile)
+        # the worker makes the view, then fills its panel (a solver may be building meanwhile): wait for both,
+        # or a caller could read a handle list the first refresh has not sent yet
+        while (v := self.view_of(tab)) is None or not v.opened:
             if time.monotonic() > t_end:
                 raise UsageError(f"studio: the tab of client {client.client_id} did not open in {timeout:g} s")
             time.sleep(0.01)
@@ -311,6 +313,7 @@ class Studio:
         view = StudioView(client, self.session, self.post, self.input_name, tab=tab, owner=self.owner)
         self.views[client.client_id] = view
         view.refresh(full=True)
+        view.opened = True
 
     def _close_view(self, client_id: int, tab: TabState | None) -> None:
         """The disconnect job: forget the tab's widgets (the client and its scene are gone)."""

@@ -196,6 +196,7 @@ class StudioView:
         self.path_line = None
         self.commands: dict = {}
         self.closed = False
+        self.opened = False  # set by the connect job once the first full refresh has sent the panel
         self._build_scene()
         self._build_panel()
         self._connect()
