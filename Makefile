@@ -55,7 +55,7 @@ blender-screenshot: $(VENV)/.test blender-venv
 
 # the full suite (CI runs it): real data, browser, render, Blender and slow tests included
 test: $(VENV)/.test blender-venv
-	$(PY) -m pytest
+	$(PY) -m pytest --durations=25
 
 # the quick loop (under a minute here): everything but the markers below (tests/conftest.py applies them)
 FAST_MARKERS := not realdata and not browser and not render and not blender and not slow
