@@ -1,4 +1,4 @@
-"""The local fold repair of in-between frames (refine.LocalRepair, refine._repair_frames; issue 9): a fold is
+"""The local fold repair of in-between frames (refine.LocalRepair, refine.repair_frames; issue 9): a fold is
 undone on a patch around it, the rest of the frame held; the window reaches across chunk boundaries; the
 module constants are read when the repair runs; the report times it.  Each test fails when its stage is removed or reversed.
 
@@ -11,7 +11,7 @@ from meshseq.geometry import one_rings
 from meshseq.pipeline import edit_with_report
 from meshseq.spacetime import refine
 from meshseq.spacetime.reconstruct import FrameSystem
-from meshseq.spacetime.refine import FOLD_WINDOW, _repair_frames, repair_folds
+from meshseq.spacetime.refine import FOLD_WINDOW, repair_frames, repair_folds
 
 from meshhelpers import flipped_triangles as _folds, folds_beyond_input, rot_x as _rot_x
 
@@ -60,7 +60,7 @@ def test_a_fold_is_undone_on_a_patch_and_the_rest_of_the_frame_is_held():
     out[t], patch = _turned(sys_, Vs[t], np.pi)
     assert folds_beyond_input(Vs, out, F, [t])[0] > 0
     before = out.copy()
-    changed, left = _repair_frames(sys_, Vs, out, np.array([t]), 4)
+    changed, left = repair_frames(sys_, Vs, out, np.array([t]), 4)
     assert changed.tolist() == [t] and left[t] == 0
     assert folds_beyond_input(Vs, out, F, [t])[0] == 0 and _folds(Vs[t], out[t], F) == 0
     moved = np.abs(out[t] - before[t]).max(axis=1) > 0
@@ -87,7 +87,7 @@ def test_the_window_reaches_across_chunk_boundaries():
     t0 = 6
     out[t0] = _turned(sys_, Vs[t0], np.pi)[0]
     before = out.copy()
-    changed, left = _repair_frames(sys_, Vs, out, np.arange(1, T - 1), 2)  # chunks [1 2] [3 4] [5 6] [7 8] ...
+    changed, left = repair_frames(sys_, Vs, out, np.arange(1, T - 1), 2)  # chunks [1 2] [3 4] [5 6] [7 8] ...
     moved = np.abs(out - before).max(axis=(1, 2))
     assert left[t0] == 0 and _folds(Vs[t0], out[t0], F) == 0
     near = [t for t in range(1, T - 1) if 0 < abs(t - t0) <= FOLD_WINDOW]
@@ -121,7 +121,7 @@ def test_the_module_constants_are_read_when_the_repair_runs(monkeypatch):
     out = Vs.copy()
     out[6] = U
     monkeypatch.setattr(refine, "FOLD_ROUNDS_LOCAL", 0)
-    _repair_frames(sys_, Vs, out, np.array([6]), 4)
+    repair_frames(sys_, Vs, out, np.array([6]), 4)
     assert np.array_equal(out[6], U)
 
 
@@ -163,7 +163,7 @@ def test_sequence_repair_unfolds_the_folded_frame_and_leaves_its_neighbours_unfo
     out[5] = _folded_bar(sys_, Vs[5])
     assert _folds(Vs[5], out[5], F) > 0
     frames = np.arange(1, Vs.shape[0] - 1)
-    changed, left = _repair_frames(sys_, Vs, out, frames, 4)
+    changed, left = repair_frames(sys_, Vs, out, frames, 4)
     assert 5 in changed.tolist() and left.sum() == 0
     assert all(_folds(Vs[t], out[t], F) == 0 for t in range(Vs.shape[0]))
     # frames outside ``frames`` are never touched; handles stay put
@@ -182,7 +182,7 @@ def test_sequence_repair_ignores_triangles_the_input_turns_over_itself(bar):
     out[4] = Vs[5]
     assert _folds(Vs[4], out[4], F) > 0
     before = out.copy()
-    changed, left = _repair_frames(sys_, Vs, out, np.array([4]), 4)
+    changed, left = repair_frames(sys_, Vs, out, np.array([4]), 4)
     assert changed.size == 0 and left[4] == 0
     assert np.array_equal(out, before)
 

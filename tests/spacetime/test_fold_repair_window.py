@@ -8,7 +8,7 @@ or widened without bound (the far frames then change too)."""
 import numpy as np
 
 from meshseq.spacetime.reconstruct import FrameSystem
-from meshseq.spacetime.refine import FOLD_WINDOW, _repair_frames
+from meshseq.spacetime.refine import FOLD_WINDOW, repair_frames
 
 from meshhelpers import flipped_triangles as _folds, rot_x as _rot_x
 
@@ -39,7 +39,7 @@ def test_a_fold_smooths_its_neighbouring_frames_within_the_window_only(bar):
     before = out.copy()
     # one chunk for all frames: the window acts within a chunk of ``step`` frames (a chunk without a
     # fold of its own keeps its frames as they are, its best round being the untouched one)
-    changed, left = _repair_frames(sys_, Vs, out, np.arange(1, T - 1), T)
+    changed, left = repair_frames(sys_, Vs, out, np.arange(1, T - 1), T)
     diag = np.linalg.norm(np.ptp(Vs[0], axis=0))
     moved = np.abs(out - before).max(axis=(1, 2)) / diag
     near = [t for t in range(1, T - 1) if 0 < abs(t - t0) <= FOLD_WINDOW]

@@ -297,7 +297,7 @@ def _propagate(ed: Editor, targets: dict, must=(), progress=None):
             near[max(0, f - _refine.FOLD_WINDOW):f + _refine.FOLD_WINDOW + 1] = True
         near &= reached
         near[fix] = True
-        changed = (_refine._repair_frames(sys_, Vs, out, np.flatnonzero(near), ed.chunk_size)[0] if fix.size
+        changed = (_refine.repair_frames(sys_, Vs, out, np.flatnonzero(near), ed.chunk_size)[0] if fix.size
                    else np.zeros(0, np.int64))
         if changed.size:
             if acc is not None:

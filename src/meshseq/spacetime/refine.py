@@ -57,7 +57,7 @@ import scipy.sparse.linalg as spla
 from ..rotations import fit_rotations
 from .quality import UNSTABLE_WINDOW, _face_normals, _min_area2, folded_mask, sampled_distortion
 
-__all__ = ["iteration_counts", "repair_folds", "LocalRepair", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING",
+__all__ = ["iteration_counts", "repair_folds", "repair_frames", "LocalRepair", "REFINE_TARGET", "REFINE_MAX", "RAMP", "FOLD_RING",
            "FOLD_PASSES", "FOLD_ROUNDS", "FOLD_ROUNDS_LOCAL", "FOLD_GROW", "FOLD_STIFF", "PATCH_MARGIN"]
 
 #: in-between frames are refined down towards this multiple of the keyframes' largest distortion
@@ -155,7 +155,7 @@ def refine_where_needed(system, Vs: np.ndarray, out: np.ndarray, todo: np.ndarra
             n_done += ts.size
             note("refinement", n_done, n_refine)
     t0 = time.perf_counter()
-    repaired, left = _repair_frames(system, Vs, out, np.asarray(todo, np.int64), step, note)
+    repaired, left = repair_frames(system, Vs, out, np.asarray(todo, np.int64), step, note)
     # a repaired frame counts as refined (the report's refined_frames; the caller measures it again)
     its[repaired] = np.maximum(its[repaired], 1)
     return {"iterations": its, "limit": limit, "fold_repaired": repaired, "folds_left": left,
@@ -520,7 +520,11 @@ class LocalRepair:
         return best
 
 
-def _repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int, note=None):
+def repair_frames(system, Vs: np.ndarray, out: np.ndarray, frames: np.ndarray, step: int, note=None):
+    """The local fold repair (:class:`LocalRepair`) of ``frames`` of ``out`` (in place), ``step`` frames checked
+    at a time: ``(changed, left)``, the frames it changed and ``(T,)`` the folds beyond the input's it left.
+    ``note(stage, done, total)``, if given, hears ``"fold check"`` / ``"fold repair"`` progress.  The in-between
+    frames' step of :func:`refine_where_needed`; the §4 modes run it on their keyframes too."""
     note = note if note is not None else (lambda stage, done, total: None)
     F = system.F
     T, m = Vs.shape[0], F.shape[0]
